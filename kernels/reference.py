@@ -1,0 +1,601 @@
+"""Float64 NumPy reference of the clearance model (MODEL.md §2, §3), vectorised over designs and ψ.
+
+Every function here is small and named so that the Warp and OpenCL kernels translate it one for one.
+Per-design quantities are arrays of shape (n, 1); ψ arrays are (n, k) or (1, k); candidate points add
+a trailing axis. Lengths in mm, angles in rad.
+
+Clearances are signed Euclidean distances: positive is a gap, negative is interference (minus the
+depth of the point below the boundary of the body it is inside).
+
+* ``sd_circ``: signed distance from a point (polar, circular spline frame) to the circular spline's
+  material; ``sd_flex``: from a point (polar, flexspline gear frame) to the outline of flexspline
+  tooth 0 (its flanks, tip land and root arcs out to ± half a pitch; inside is the tooth and the rim
+  below the root circle).
+* h_RG(ψ) = min of ``sd_circ`` over the flexspline tooth's two tip corners.
+* h_GR(ψ) = min of ``sd_flex`` over the six tip corners of the circular spline around spaces −1, 0, +1.
+* gap(ψ) = min( min over the flexspline outline of ``sd_circ``, min over the circular spline outline of
+  ``sd_flex`` ): for disjoint bodies the distance between them, for overlapping ones minus the deepest
+  penetration of either outline into the other body. It is found exactly (for disjoint bodies) from a
+  finite set of candidate points: every end of every piece of both outlines, the points where a common
+  normal of two pieces meets them (common tangents of the two base circles for flank against flank;
+  the line of centres for arc against arc; a radial line below the base circle against a flank). No
+  other pair of pieces can have a common normal (MODEL.md §3 and the README's note on the model).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import model as M
+
+TWO_PI = 2.0 * math.pi
+INF = np.inf
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+DEEP_ITERATIONS = 40   # golden-section steps along an outline piece (bracket shrinks to 4e-9 of it)
+
+
+# --------------------------------------------------------------------------- small geometry helpers
+
+def wrap_angle(a):
+    """Angle reduced to [−π, π]."""
+    return a - TWO_PI * np.round(a / TWO_PI)
+
+
+def point_distance(d, a, r, t):
+    """Distance between polar points (d, a) and (r, t) about the same centre, written so that it does
+    not cancel when d ≈ r: √((d − r)² + 4 d r sin²((a − t)/2))."""
+    s = np.sin(0.5 * (a - t))
+    return np.sqrt((d - r) ** 2 + 4.0 * d * r * s * s)
+
+
+def involute_polar(roll, r_b, beta_b):
+    """Polar (r, half angle) of the involute point of roll angle ``roll`` (= tan α) whose base point is
+    at half angle β_b: r = r_b √(1 + roll²), angle = β_b − (roll − atan roll)."""
+    return r_b * np.sqrt(1.0 + roll * roll), beta_b - (roll - np.arctan(roll))
+
+
+def flank_distance(d, a, r_b, beta_b, l_lo, l_hi):
+    """Distance from the polar point (d, a ≥ 0) to an involute flank |θ| = τ(r) whose roll lengths run
+    over [l_lo, l_hi], along the flank's normal (tangent to the base circle): r_b |a − τ(d)|. Returns
+    (distance or +inf where the normal's foot falls off the flank, δ = a − τ(d)); δ > 0 is outside the
+    external-tooth shape."""
+    u = np.minimum(r_b / d, 1.0)
+    delta = a - (beta_b - M.inv_arccos(u))
+    l_d = np.sqrt(np.maximum(d * d - r_b * r_b, 0.0))
+    l_foot = l_d - r_b * delta
+    ok = (d > r_b) & (l_foot >= l_lo) & (l_foot <= l_hi)
+    return np.where(ok, r_b * np.abs(delta), INF), delta
+
+
+def arc_distance(d, a, r, a_lo, a_hi):
+    """Distance from (d, a) to the arc of radius r over half angles [a_lo, a_hi] when a lies in that
+    range (|d − r|), else +inf (its ends are counted as corners)."""
+    return np.where((a >= a_lo) & (a <= a_hi), np.abs(d - r), INF)
+
+
+# --------------------------------------------------------------------------- signed distances
+
+def sd_circ(d, theta, g):
+    """Signed distance [mm] from the point at polar (d, θ) in the circular spline frame to the circular
+    spline's material: > 0 in the air (inside a tooth space or inside the tip circle), < 0 inside.
+    θ is reduced to the nearest space, and by the mirror symmetries of the gear the nearest boundary
+    point lies in the half space 0 ≤ θ' ≤ π/Z_G."""
+    p = g.pitch_g
+    a = np.abs(theta - p * np.round(theta / p))
+    dist, delta = flank_distance(d, a, g.r_bg, g.beta_bg, g.l_ag, g.l_fg)
+    dist = np.minimum(dist, point_distance(d, a, g.r_ag, g.tau_ag))   # tip corner
+    dist = np.minimum(dist, point_distance(d, a, g.r_fg, g.tau_fg))   # root corner
+    dist = np.minimum(dist, arc_distance(d, a, g.r_fg, 0.0, g.tau_fg))    # root arc
+    dist = np.minimum(dist, arc_distance(d, a, g.r_ag, g.tau_ag, INF))    # tip land
+    inside = (d >= g.r_fg) | ((d >= g.r_ag) & (delta >= 0.0))
+    return np.where(inside, -dist, dist)
+
+
+def sd_flex(d, phi, g):
+    """Signed distance [mm] from the point at polar (d, φ) in the flexspline gear frame (centre at the
+    origin, tooth 0 along +y) to the outline of tooth 0: flanks, tip land, radial lines below the base
+    circle where the base circle lies above the root circle, root arcs out to |φ| = π/Z_R. > 0 outside;
+    inside is the tooth and the rim below the root circle."""
+    a = np.abs(phi)
+    dist, delta = flank_distance(d, a, g.r_br, g.beta_br, g.l_lo, g.l_ar)
+    dist = np.minimum(dist, point_distance(d, a, g.r_ar, g.tau_ar))   # tip corner
+    dist = np.minimum(dist, point_distance(d, a, g.r_lo, g.tau_lo))   # foot of the involute
+    dist = np.minimum(dist, arc_distance(d, a, g.r_ar, 0.0, g.tau_ar))    # tip land
+    # radial line at angle β_bR from r_fR up to r_bR (only where r_bR > r_fR)
+    has_line = g.r_br > g.r_fr
+    along = d * np.cos(a - g.beta_br)
+    across = np.abs(d * np.sin(a - g.beta_br))
+    dist = np.minimum(dist, np.where(has_line & (along >= g.r_fr) & (along <= g.r_br), across, INF))
+    dist = np.minimum(dist, point_distance(d, a, g.r_fr, g.tau_lo))   # root corner
+    dist = np.minimum(dist, arc_distance(d, a, g.r_fr, g.tau_lo, g.hp_r))  # root arc
+    dist = np.minimum(dist, point_distance(d, a, g.r_fr, g.hp_r))     # end of the root arc
+    inside = (d < g.r_fr) | ((d <= g.r_ar) & np.where(d > g.r_br, delta <= 0.0, a <= g.beta_br))
+    return np.where(inside, -dist, dist)
+
+
+# --------------------------------------------------------------------------- kinematics
+
+def wave_displacement(psi, terms):
+    """Radial displacement w(ψ), tangential displacement v(ψ) = −∫₀^ψ w dψ and w'(ψ) [mm] of the
+    neutral curve for w(ψ) = Σ a_n cos nψ + b_n sin nψ."""
+    w = v = dw = 0.0
+    for n, a, b in terms:
+        c, s = np.cos(n * psi), np.sin(n * psi)
+        w = w + a * c + b * s
+        v = v - (a * s + b * (1.0 - c)) / n
+        dw = dw + n * (b * c - a * s)
+    return w, v, dw
+
+
+def rim_rotation(dw, v, r_m):
+    """μ(ψ) = −atan((w' − v) / r_m): rotation of the rim normal from the radius (inextensible rim)."""
+    return -np.arctan((dw - v) / r_m)
+
+
+@dataclass
+class Placement:
+    """Where the tooth frame of tooth 0 sits in the circular spline frame: origin (ox, oy) and the
+    cosine / sine / angle of the frame rotation ψ_t."""
+    ox: np.ndarray
+    oy: np.ndarray
+    ct: np.ndarray
+    st: np.ndarray
+    psi_t: np.ndarray
+
+
+def tooth_placement(psi, terms, r_m, z_r, z_g):
+    """Tooth frame of tooth 0 at cycle position ψ (circular spline fixed): ρ, θ and ψ_t of MODEL.md §2."""
+    w, v, dw = wave_displacement(psi, terms)
+    phi = psi * (z_g - z_r) / z_g
+    rad = r_m + w
+    rho = np.sqrt(rad * rad + v * v)
+    th = phi + np.arctan2(v, rad)
+    psi_t = phi + rim_rotation(dw, v, r_m)
+    return Placement(-rho * np.sin(th), rho * np.cos(th), np.cos(psi_t), np.sin(psi_t), psi_t)
+
+
+def flex_to_circ(r, ang, pl, r_m):
+    """Polar (r, ang) in the flexspline gear frame → polar (d, θ) in the circular spline frame."""
+    s = np.sin(0.5 * ang)
+    xr = -r * np.sin(ang)
+    yr = (r - r_m) - 2.0 * r * s * s          # r cos(ang) − r_m without cancellation
+    x = pl.ct * xr - pl.st * yr + pl.ox
+    y = pl.st * xr + pl.ct * yr + pl.oy
+    return np.hypot(x, y), np.arctan2(-x, y)
+
+
+def circ_to_flex(r, ang, pl, r_m):
+    """Polar (r, ang) in the circular spline frame → polar (d, φ) in the flexspline gear frame."""
+    dx = -r * np.sin(ang) - pl.ox
+    dy = r * np.cos(ang) - pl.oy
+    xr = pl.ct * dx + pl.st * dy
+    yr = -pl.st * dx + pl.ct * dy + r_m
+    return np.hypot(xr, yr), np.arctan2(-xr, yr)
+
+
+def flex_centre(pl, r_m):
+    """Centre of the flexspline gear frame (the virtual centre of tooth 0) in the circular spline frame."""
+    return pl.ox + r_m * pl.st, pl.oy - r_m * pl.ct
+
+
+# --------------------------------------------------------------------------- candidate points
+
+def _stack(*cols):
+    return np.stack(np.broadcast_arrays(*cols), axis=-1)
+
+
+def flex_tip_corners(g):
+    """The two tip corners of the flexspline tooth, polar in its gear frame, with their side (+1 left)."""
+    return _stack(g.r_ar, g.r_ar), _stack(g.tau_ar, -g.tau_ar), np.array([1, -1])
+
+
+def circ_tip_corners(g):
+    """The six tip corners of the circular spline around spaces −1, 0, +1 (polar, its frame)."""
+    rs, angs, side = [], [], []
+    for j in (-1, 0, 1):
+        for sgn in (1, -1):
+            rs.append(g.r_ag)
+            angs.append(j * g.pitch_g + sgn * g.tau_ag)
+            side.append(sgn if j == 0 else 0)
+    return _stack(*rs), _stack(*angs), np.array(side)
+
+
+def flex_outline_corners(g):
+    """Every end of every piece of the flexspline outline: tip corners, feet of the involutes, root
+    corners, ends of the root arcs (polar, gear frame) and their sides."""
+    r = _stack(g.r_ar, g.r_ar, g.r_lo, g.r_lo, g.r_fr, g.r_fr, g.r_fr, g.r_fr)
+    a = _stack(g.tau_ar, -g.tau_ar, g.tau_lo, -g.tau_lo, g.tau_lo, -g.tau_lo, g.hp_r, -g.hp_r)
+    return r, a, np.array([1, -1, 1, -1, 1, -1, 0, 0])
+
+
+def circ_outline_corners(g):
+    """Tip and root corners of the circular spline around spaces −1, 0, +1 (polar, its frame)."""
+    rs, angs, side = [], [], []
+    for j in (-1, 0, 1):
+        for sgn in (1, -1):
+            for r, t in ((g.r_ag, g.tau_ag), (g.r_fg, g.tau_fg)):
+                rs.append(r)
+                angs.append(j * g.pitch_g + sgn * t)
+                side.append(sgn if j == 0 else 0)
+    return _stack(*rs), _stack(*angs), np.array(side)
+
+
+def common_tangents(pl, g, r_m):
+    """The two external common tangents of the base circles (flexspline about its centre, circular
+    spline about the origin): the only lines that can be normal to a flank of each gear at once.
+    Returns the angles of the lines' normals in the circular spline frame, shape (..., 2), and a mask
+    of where they exist (|O_F| > r_bG − r_bR)."""
+    fx, fy = flex_centre(pl, r_m)
+    dist = np.hypot(fx, fy)
+    k = g.r_bg - g.r_br
+    ok = dist > k
+    cos_g = np.where(ok, k / np.where(ok, dist, 1.0), 1.0)
+    gam = np.arccos(np.minimum(cos_g, 1.0))
+    base = np.arctan2(-fx, fy)                       # polar angle of O_F
+    angles = _stack(base + gam, base - gam)
+    return angles, ok[..., None]
+
+
+def flank_points_on_lines(theta_t, r_b, beta_b, l_lo, l_hi, offset):
+    """Points of both flanks of a tooth (or space) centred at half angle ``offset`` whose normal touches
+    the base circle at polar angle ``theta_t``. Returns (r, angle, valid) for left then right flank,
+    stacked on the last axis; side +1 left, −1 right."""
+    roll_l = wrap_angle(beta_b + offset - theta_t)
+    roll_r = wrap_angle(beta_b - offset + theta_t)
+    out_r, out_a, out_ok = [], [], []
+    for roll, sgn in ((roll_l, 1.0), (roll_r, -1.0)):
+        length = r_b * roll
+        ok = (length >= l_lo) & (length <= l_hi)
+        rr, half = involute_polar(np.where(ok, roll, l_lo / r_b), r_b, beta_b)
+        out_r.append(rr)
+        out_a.append(offset + sgn * half)
+        out_ok.append(ok)
+    return (np.concatenate(out_r, axis=-1), np.concatenate(out_a, axis=-1),
+            np.concatenate(out_ok, axis=-1))
+
+
+def line_of_centres(pl, r_m):
+    """Unit direction from the circular spline centre to the flexspline centre: its polar angle in the
+    circular spline frame and whether it is defined."""
+    fx, fy = flex_centre(pl, r_m)
+    return np.arctan2(-fx, fy), np.hypot(fx, fy) > 1e-12
+
+
+# --------------------------------------------------------------------------- clearances over ψ
+
+class Clearance:
+    """The clearance functions of one batch of designs. Per-design arrays have shape (n, 1)."""
+
+    def __init__(self, design: M.Design):
+        col = lambda x: np.asarray(x, dtype=float).reshape(-1, 1)
+        g = M.geometry(design)
+        n = max(np.size(f) for f in g)
+        self.g = M.Geometry(*[col(np.broadcast_to(f, (n,))) for f in g])
+        self.n = n
+        self.r_m = col(np.broadcast_to(M.neutral_radius(design), (n,)))
+        self.terms = [(k, col(np.broadcast_to(a, (n,))), col(np.broadcast_to(b, (n,))))
+                      for k, a, b in M.wave_harmonics(design)]
+        self.period = M.cycle_period(design)
+        self.waves = int(design.waves)
+
+    def take(self, idx) -> "Clearance":
+        """The same functions for a subset of the designs."""
+        new = object.__new__(Clearance)
+        new.g = M.Geometry(*[f[idx] for f in self.g])
+        new.n = len(new.g.r_r)
+        new.r_m = self.r_m[idx]
+        new.terms = [(k, a[idx], b[idx]) for k, a, b in self.terms]
+        new.period, new.waves = self.period, self.waves
+        return new
+
+    def placement(self, psi):
+        return tooth_placement(psi, self.terms, self.r_m, self.g.z_r, self.g.z_g)
+
+    @staticmethod
+    def _ex(x):
+        return x[..., None]
+
+    def _flex_points_sd(self, pl, r, a):
+        """sd_circ of flexspline points given polar in the gear frame; shapes (..., c)."""
+        plx = Placement(*[self._ex(f) for f in (pl.ox, pl.oy, pl.ct, pl.st, pl.psi_t)])
+        d, th = flex_to_circ(r, a, plx, self._ex(self.r_m))
+        return sd_circ(d, th, M.Geometry(*[self._ex(f) for f in self.g]))
+
+    def _circ_points_sd(self, pl, r, a):
+        """sd_flex of circular spline points given polar in its frame; shapes (..., c)."""
+        plx = Placement(*[self._ex(f) for f in (pl.ox, pl.oy, pl.ct, pl.st, pl.psi_t)])
+        d, ph = circ_to_flex(r, a, plx, self._ex(self.r_m))
+        return sd_flex(d, ph, M.Geometry(*[self._ex(f) for f in self.g]))
+
+    def h_rg(self, psi):
+        """h_RG(ψ) [mm]: flexspline tip corners to the circular spline."""
+        pl = self.placement(psi)
+        r, a, _ = flex_tip_corners(self.g)
+        return self._flex_points_sd(pl, r, a).min(axis=-1)
+
+    def h_gr(self, psi):
+        """h_GR(ψ) [mm]: circular spline tip corners (spaces −1, 0, +1) to flexspline tooth 0."""
+        pl = self.placement(psi)
+        r, a, _ = circ_tip_corners(self.g)
+        return self._circ_points_sd(pl, r, a).min(axis=-1)
+
+    def gap_candidates(self, psi):
+        """Signed distances at every candidate point of both outlines, with sides: returns
+        (values_flex, side_flex, values_circ, side_circ); invalid candidates are +inf."""
+        g, pl = self.g, self.placement(psi)
+        shape = np.broadcast_shapes(np.shape(psi), (self.n, 1))
+        ex = self._ex
+        # flexspline points: corners
+        r0, a0, s0 = flex_outline_corners(g)
+        fr, fa = [np.broadcast_to(r0, shape + (8,))], [np.broadcast_to(a0, shape + (8,))]
+        fok, fside = [np.ones(shape + (8,), bool)], [s0]
+        cr0, ca0, cs0 = circ_outline_corners(g)
+        cr, ca = [np.broadcast_to(cr0, shape + (12,))], [np.broadcast_to(ca0, shape + (12,))]
+        cok, cside = [np.ones(shape + (12,), bool)], [cs0]
+
+        # flank against flank: common tangents of the base circles
+        nang, nok = common_tangents(pl, g, self.r_m)         # (n, k, 2)
+        r_, a_, ok_ = flank_points_on_lines(nang - ex(pl.psi_t), ex(g.r_br), ex(g.beta_br),
+                                            ex(g.l_lo), ex(g.l_ar), 0.0)
+        fr.append(r_); fa.append(a_); fok.append(ok_ & nok)
+        fside.append(np.array([1, 1, -1, -1]))
+        for j in (-1, 0, 1):
+            r_, a_, ok_ = flank_points_on_lines(nang, ex(g.r_bg), ex(g.beta_bg), ex(g.l_ag), ex(g.l_fg),
+                                                j * ex(g.pitch_g))
+            cr.append(r_); ca.append(a_); cok.append(ok_ & nok)
+            cside.append(np.array([1, 1, -1, -1]) if j == 0 else np.zeros(4, int))
+
+        # arc against arc: the line of centres, both directions
+        th_u, uok = line_of_centres(pl, self.r_m)
+        th_dir = _stack(th_u, th_u + math.pi)                  # circular spline frame
+        ph_dir = wrap_angle(th_dir - ex(pl.psi_t))            # flexspline frame
+        aph = np.abs(ph_dir)
+        fr += [np.broadcast_to(ex(g.r_ar), ph_dir.shape), np.broadcast_to(ex(g.r_fr), ph_dir.shape)]
+        fa += [ph_dir, ph_dir]
+        fok += [(aph <= ex(g.tau_ar)) & ex(uok), (aph >= ex(g.tau_lo)) & (aph <= ex(g.hp_r)) & ex(uok)]
+        fside += [np.zeros(2, int), np.zeros(2, int)]
+        p = ex(g.pitch_g)
+        jj = np.round(th_dir / p)
+        red = np.abs(th_dir - jj * p)
+        near = (np.abs(jj) <= 1) & ex(uok)
+        cr += [np.broadcast_to(ex(g.r_fg), th_dir.shape), np.broadcast_to(ex(g.r_ag), th_dir.shape)]
+        ca += [th_dir, th_dir]
+        cok += [near & (red <= ex(g.tau_fg)), near & (red >= ex(g.tau_ag))]
+        cside += [np.zeros(2, int), np.zeros(2, int)]
+
+        # radial line below the flexspline base circle against a circular spline flank
+        fx, fy = flex_centre(pl, self.r_m)
+        for sgn in (1.0, -1.0):
+            ang = ex(sgn * g.beta_br + pl.psi_t)
+            proj = -fx[..., None] * np.sin(ang) + fy[..., None] * np.cos(ang)
+            s_len = _stack(g.r_bg - proj[..., 0], -g.r_bg - proj[..., 0])
+            ok = (ex(g.r_br > g.r_fr)) & (s_len >= ex(g.r_fr)) & (s_len <= ex(g.r_br))
+            fr.append(np.where(ok, s_len, ex(g.r_fr)))
+            fa.append(np.broadcast_to(ex(sgn * g.beta_br), s_len.shape))
+            fok.append(ok)
+            fside.append(np.array([int(sgn), int(sgn)]))
+
+        fr, fa, fok = (np.concatenate(x, -1) for x in (fr, fa, fok))
+        cr, ca, cok = (np.concatenate(x, -1) for x in (cr, ca, cok))
+        vf = np.where(fok, self._flex_points_sd(pl, fr, fa), INF)
+        vc = np.where(cok, self._circ_points_sd(pl, cr, ca), INF)
+        return vf, np.concatenate(fside), vc, np.concatenate(cside)
+
+    def gap(self, psi):
+        """gap(ψ) [mm]: signed distance between the two bodies over their whole outlines. Where the
+        bodies overlap, the deepest point of each outline piece is also searched for (it can lie where
+        the nearest boundary of the other body switches from one piece to another)."""
+        vf, _, vc, _ = self.gap_candidates(psi)
+        val = np.minimum(vf.min(axis=-1), vc.min(axis=-1))
+        psi_b = np.broadcast_to(psi, val.shape)
+        rows, cols = np.nonzero(val < 0.0)
+        if rows.size:
+            sub = self.take(rows)
+            deep = sub.deepest_overlap(psi_b[rows, cols][:, None])[:, 0]
+            val = val.copy()
+            val[rows, cols] = np.minimum(val[rows, cols], deep)
+        return val
+
+    def outline_pieces(self):
+        """Parameter ranges of every piece of both outlines (flexspline tooth 0 out to ± half a pitch;
+        circular spline around spaces −1, 0, +1 out to ± 1.5 pitches), shape (n, 1, pieces), grouped by
+        the way a parameter maps to a point."""
+        g = self.g
+        hp, p = g.hp_r, g.pitch_g
+        groups = {}
+        # flexspline: involute flanks (parameter: roll), arcs and radial lines (angle or radius)
+        groups["flex_inv"] = dict(lo=_stack(g.l_lo / g.r_br, g.l_lo / g.r_br), hi=_stack(g.l_ar / g.r_br, g.l_ar / g.r_br),
+                                  sign=np.array([1.0, -1.0]), offset=np.array([0.0, 0.0]))
+        groups["flex_arc"] = dict(lo=_stack(-g.tau_ar, g.tau_lo, -hp), hi=_stack(g.tau_ar, hp, -g.tau_lo),
+                                  radius=_stack(g.r_ar, g.r_fr, g.r_fr))
+        groups["flex_line"] = dict(lo=_stack(g.r_fr, g.r_fr), hi=_stack(np.maximum(g.r_br, g.r_fr), np.maximum(g.r_br, g.r_fr)),
+                                   angle=_stack(g.beta_br, -g.beta_br))
+        js = np.array([-1.0, -1.0, 0.0, 0.0, 1.0, 1.0])
+        groups["circ_inv"] = dict(lo=np.broadcast_to((g.l_ag / g.r_bg)[..., None], g.l_ag.shape + (6,)),
+                                  hi=np.broadcast_to((g.l_fg / g.r_bg)[..., None], g.l_fg.shape + (6,)),
+                                  sign=np.array([1.0, -1.0] * 3), offset=js * p[..., None])
+        # root arcs of spaces −1, 0, +1; tip lands between them and out to the middle of the teeth
+        # beyond (the circular spline outline runs from −1.5 to +1.5 pitches)
+        jr = np.array([-1.0, 0.0, 1.0])
+        pe, te = p[..., None], g.tau_ag[..., None]
+        groups["circ_arc"] = dict(
+            lo=np.concatenate([jr * pe - g.tau_fg[..., None], -1.5 * pe + 0 * te, -pe + te, te, pe + te], -1),
+            hi=np.concatenate([jr * pe + g.tau_fg[..., None], -pe - te, -te, pe - te, 1.5 * pe + 0 * te], -1),
+            radius=np.concatenate([np.broadcast_to(g.r_fg[..., None], g.r_fg.shape + (3,)),
+                                   np.broadcast_to(g.r_ag[..., None], g.r_ag.shape + (4,))], -1))
+        return groups
+
+    def deepest_overlap(self, psi):
+        """min over every outline piece of the signed distance of its points to the other body, each
+        piece searched by golden section over its whole length (used where the bodies overlap)."""
+        g, pl = self.g, self.placement(psi)
+        ex = self._ex
+        best = np.full(np.broadcast_shapes(np.shape(psi), (self.n, 1)), INF)
+        for name, grp in self.outline_pieces().items():
+            def point(t, grp=grp, name=name):
+                if name.endswith("inv"):
+                    r_b, beta = (ex(g.r_br), ex(g.beta_br)) if name.startswith("flex") else (ex(g.r_bg), ex(g.beta_bg))
+                    r, half = involute_polar(t, r_b, beta)
+                    return r, grp["offset"] + grp["sign"] * half
+                if name.endswith("arc"):
+                    return np.broadcast_to(grp["radius"], t.shape), t
+                return t, np.broadcast_to(grp["angle"], t.shape)
+            sd = self._flex_points_sd if name.startswith("flex") else self._circ_points_sd
+            f = lambda t, sd=sd, point=point: sd(pl, *point(t))
+            lo = np.broadcast_to(grp["lo"], best.shape + (grp["lo"].shape[-1],)).copy()
+            hi = np.broadcast_to(grp["hi"], lo.shape).copy()
+            _, val = golden_section(f, lo, hi, tol=1e-9 * float(np.max(np.abs(hi))) + 1e-12,
+                                    iters=DEEP_ITERATIONS)
+            ends = np.minimum(f(lo), f(hi))
+            best = np.minimum(best, np.minimum(val, ends).min(axis=-1))
+        return best
+
+    def side_gaps(self, psi):
+        """(left, right) gaps [mm] between tooth 0's flank side and space 0's flank side."""
+        vf, sf, vc, sc = self.gap_candidates(psi)
+        out = []
+        for s in (1, -1):
+            out.append(np.minimum(np.where(sf == s, vf, INF).min(-1), np.where(sc == s, vc, INF).min(-1)))
+        return out
+
+    def tip_radius(self, psi, r):
+        """Radius in the circular spline frame of the point on tooth 0's axis at gear-frame radius r."""
+        d, _ = flex_to_circ(np.asarray(r), 0.0, self.placement(psi), self.r_m)
+        return d
+
+    def metric(self, name):
+        return {"h_rg": self.h_rg, "h_gr": self.h_gr, "gap": self.gap}[name]
+
+
+# --------------------------------------------------------------------------- reductions over the cycle
+
+METRICS = ("h_rg", "h_gr", "gap")
+
+
+def sweep_grid(period: float, samples: int) -> np.ndarray:
+    """ψ samples over one engagement, [−P/2, P/2] inclusive."""
+    return np.linspace(-period / 2, period / 2, samples)
+
+
+def golden_section(f, lo, hi, tol=1e-7, iters=None):
+    """Minimise f elementwise over [lo, hi] (arrays) by golden-section search until the bracket is
+    narrower than ``tol`` (or for ``iters`` steps); returns (x*, f(x*))."""
+    width = float(np.max(hi - lo))
+    if iters is None:
+        iters = max(1, int(math.ceil(math.log(max(width, tol) / tol) / math.log(1 / GOLDEN))))
+    a, b = lo.copy(), hi.copy()
+    c = b - GOLDEN * (b - a)
+    d = a + GOLDEN * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(iters):
+        left = fc <= fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        d_new = np.where(left, c, a + GOLDEN * (b - a))
+        c_new = np.where(left, b - GOLDEN * (b - a), d)
+        fnew = f(np.where(left, c_new, d_new))
+        fc, fd = np.where(left, fnew, fd), np.where(left, fc, fnew)
+        c, d = c_new, d_new
+    x = 0.5 * (a + b)
+    return x, f(x)
+
+
+def refine_minimum(f, psi, values, candidates=3, tol=1e-7):
+    """From a sweep ``values`` (n, k) over ``psi`` (k,), refine the best ``candidates`` local minima of
+    each row by golden section over the neighbouring samples; returns (ψ_min, f_min) per row."""
+    n, k = values.shape
+    left = np.roll(values, 1, axis=1)
+    right = np.roll(values, -1, axis=1)
+    local = (values <= left) & (values <= right)
+    masked = np.where(local, values, INF)
+    kk = min(candidates, k)
+    idx = np.argpartition(masked, kk - 1, axis=1)[:, :kk]
+    step = psi[1] - psi[0]
+    centre = psi[idx]
+    lo, hi = centre - step, centre + step
+    x, fx = golden_section(f, lo, hi, tol)
+    sampled = np.take_along_axis(values, idx, axis=1)
+    better = fx <= sampled
+    x = np.where(better, x, centre)
+    fx = np.where(better, fx, sampled)
+    best = np.argmin(fx, axis=1)
+    return x[np.arange(n), best], fx[np.arange(n), best]
+
+
+def engaged_measure(values, psi, threshold):
+    """Measure [rad] of the ψ in the sweep where the linear interpolant of ``values`` is below
+    ``threshold``."""
+    g0, g1 = values[:, :-1], values[:, 1:]
+    dpsi = np.diff(psi)
+    below0, below1 = g0 < threshold, g1 < threshold
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip((threshold - g0) / (g1 - g0), 0.0, 1.0)
+    frac = np.where(below0 & below1, 1.0, np.where(below0, t, np.where(below1, 1.0 - t, 0.0)))
+    return (frac * dpsi).sum(axis=1)
+
+
+@dataclass
+class Options:
+    """Reduction settings. Thresholds and margins in mm."""
+    psi_samples: int = 721
+    engaged_thresholds: tuple = (0.005,)
+    margin_h_rg: float = 0.0
+    margin_h_gr: float = 0.0
+    margin_gap: float = 0.0
+    refine_candidates: int = 3
+    psi_tol: float = 1e-7
+
+
+def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 1 << 17) -> dict:
+    """Every metric of MODEL.md §3 for a design or a batch (arrays of shape (n,)); lengths in mm,
+    angles in rad. Designs are processed in chunks of about ``chunk_points`` design·ψ points."""
+    opts = opts or Options()
+    full = Clearance(design)
+    psi = sweep_grid(full.period, opts.psi_samples)
+    per = max(1, chunk_points // opts.psi_samples)
+    parts = []
+    for start in range(0, full.n, per):
+        parts.append(_evaluate_chunk(full.take(slice(start, start + per)), psi, opts))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _evaluate_chunk(cl: Clearance, psi, opts: Options) -> dict:
+    out = {}
+    grid = np.broadcast_to(psi, (cl.n, psi.size))
+    gap_sweep = None
+    for name in METRICS:
+        f = cl.metric(name)
+        vals = f(grid)
+        if name == "gap":
+            gap_sweep = vals
+        x, fx = refine_minimum(f, psi, vals, opts.refine_candidates, opts.psi_tol)
+        half = cl.period / 2
+        out[f"psi_{name}"] = wrap_angle_period(x, cl.period, half)
+        out[f"min_{name}"] = fx
+    zero = np.zeros((cl.n, 1))
+    left, right = cl.side_gaps(zero)
+    out["backlash"] = (left + right)[:, 0]
+    scale = cl.g.z_r[:, 0] / (2 * math.pi) * (2 * math.pi / cl.period)
+    out["engaged_teeth"] = np.stack([scale * engaged_measure(gap_sweep, psi, t)
+                                     for t in opts.engaged_thresholds], axis=1)
+    minor = np.full((cl.n, 1), math.pi / cl.waves)
+    out["radial_major_tip"] = (cl.g.r_fg - cl.tip_radius(zero, cl.g.r_ar))[:, 0]
+    out["radial_major_root"] = (cl.g.r_ag - cl.tip_radius(zero, cl.g.r_fr))[:, 0]
+    out["radial_minor_tip"] = (cl.g.r_ag - cl.tip_radius(minor, cl.g.r_ar))[:, 0]
+    out["feasible"] = ((out["min_h_rg"] > opts.margin_h_rg) & (out["min_h_gr"] > opts.margin_h_gr)
+                       & (out["min_gap"] > opts.margin_gap))
+    return out
+
+
+def wrap_angle_period(x, period, half):
+    """ψ reduced into [−P/2, P/2)."""
+    return (x + half) % period - half
+
+
+def curves(design: M.Design, psi) -> dict:
+    """h_RG, h_GR and gap [mm] of each design at the ψ values given (shape (k,) or (n, k))."""
+    cl = Clearance(design)
+    grid = np.broadcast_to(np.asarray(psi, dtype=float), (cl.n, np.shape(psi)[-1]))
+    return {name: cl.metric(name)(grid) for name in METRICS}
