@@ -33,7 +33,8 @@ from . import model as M
 TWO_PI = 2.0 * math.pi
 INF = np.inf
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
-DEEP_ITERATIONS = 40   # golden-section steps along an outline piece (bracket shrinks to 4e-9 of it)
+DEEP_ITERATIONS = 28   # golden-section steps along an outline piece (bracket shrinks to 1.4e-6 of it)
+DEEP_STRIDE = 6        # where designs overlap, the deepest overlap is swept on every 6th ψ sample
 
 
 # --------------------------------------------------------------------------- small geometry helpers
@@ -202,6 +203,10 @@ def circ_tip_corners(g):
     return _stack(*rs), _stack(*angs), np.array(side)
 
 
+FLEX_TIP_CANDIDATES = [0, 1]                 # positions of the tip corners among the candidates
+CIRC_TIP_CANDIDATES = [0, 2, 4, 6, 8, 10]
+
+
 def flex_outline_corners(g):
     """Every end of every piece of the flexspline outline: tip corners, feet of the involutes, root
     corners, ends of the root arcs (polar, gear frame) and their sides."""
@@ -238,22 +243,31 @@ def common_tangents(pl, g, r_m):
     return angles, ok[..., None]
 
 
-def flank_points_on_lines(theta_t, r_b, beta_b, l_lo, l_hi, offset):
-    """Points of both flanks of a tooth (or space) centred at half angle ``offset`` whose normal touches
-    the base circle at polar angle ``theta_t``. Returns (r, angle, valid) for left then right flank,
-    stacked on the last axis; side +1 left, −1 right."""
-    roll_l = wrap_angle(beta_b + offset - theta_t)
-    roll_r = wrap_angle(beta_b - offset + theta_t)
-    out_r, out_a, out_ok = [], [], []
-    for roll, sgn in ((roll_l, 1.0), (roll_r, -1.0)):
+def flank_points_on_lines(theta_t, r_b, beta_b, l_lo, l_hi, pitch=None):
+    """Points of the involute flanks whose normal touches the base circle at polar angle ``theta_t``.
+    Without ``pitch``: both flanks of the tooth centred on the axis (flexspline). With ``pitch``: for
+    each flank side, the tooth space (index j, centred at j·pitch) whose flank that normal can meet
+    (circular spline). Returns (r, angle, valid, j) for the left flanks then the right flanks, stacked
+    on the last axis."""
+    lo = l_lo / r_b
+    out = ([], [], [], [])
+    for sgn in (1.0, -1.0):
+        # left flank of space j: roll = β_b + j p − θ_T;  right flank: roll = β_b − j p + θ_T
+        base = wrap_angle(beta_b - sgn * theta_t)
+        if pitch is None:
+            j = np.zeros_like(base)
+        elif sgn > 0:
+            j = np.ceil((lo - base) / pitch)
+        else:
+            j = np.floor((base - lo) / pitch)
+        roll = base + sgn * j * (0.0 if pitch is None else pitch)
         length = r_b * roll
-        ok = (length >= l_lo) & (length <= l_hi)
-        rr, half = involute_polar(np.where(ok, roll, l_lo / r_b), r_b, beta_b)
-        out_r.append(rr)
-        out_a.append(offset + sgn * half)
-        out_ok.append(ok)
-    return (np.concatenate(out_r, axis=-1), np.concatenate(out_a, axis=-1),
-            np.concatenate(out_ok, axis=-1))
+        ok = (length >= l_lo) & (length <= l_hi) & (np.abs(j) <= 1)
+        rr, half = involute_polar(np.where(ok, roll, lo), r_b, beta_b)
+        offset = 0.0 if pitch is None else j * pitch
+        for lst, val in zip(out, (rr, offset + sgn * half, ok, j)):
+            lst.append(val)
+    return tuple(np.concatenate(x, axis=-1) for x in out)
 
 
 def line_of_centres(pl, r_m):
@@ -337,15 +351,14 @@ class Clearance:
 
         # flank against flank: common tangents of the base circles
         nang, nok = common_tangents(pl, g, self.r_m)         # (n, k, 2)
-        r_, a_, ok_ = flank_points_on_lines(nang - ex(pl.psi_t), ex(g.r_br), ex(g.beta_br),
-                                            ex(g.l_lo), ex(g.l_ar), 0.0)
+        r_, a_, ok_, _ = flank_points_on_lines(nang - ex(pl.psi_t), ex(g.r_br), ex(g.beta_br),
+                                               ex(g.l_lo), ex(g.l_ar))
         fr.append(r_); fa.append(a_); fok.append(ok_ & nok)
         fside.append(np.array([1, 1, -1, -1]))
-        for j in (-1, 0, 1):
-            r_, a_, ok_ = flank_points_on_lines(nang, ex(g.r_bg), ex(g.beta_bg), ex(g.l_ag), ex(g.l_fg),
-                                                j * ex(g.pitch_g))
-            cr.append(r_); ca.append(a_); cok.append(ok_ & nok)
-            cside.append(np.array([1, 1, -1, -1]) if j == 0 else np.zeros(4, int))
+        r_, a_, ok_, j_ = flank_points_on_lines(nang, ex(g.r_bg), ex(g.beta_bg), ex(g.l_ag), ex(g.l_fg),
+                                                ex(g.pitch_g))
+        cr.append(r_); ca.append(a_); cok.append(ok_ & nok)
+        cside.append(np.where(j_ == 0, np.array([1, 1, -1, -1]), 0))
 
         # arc against arc: the line of centres, both directions
         th_u, uok = line_of_centres(pl, self.r_m)
@@ -381,22 +394,34 @@ class Clearance:
         cr, ca, cok = (np.concatenate(x, -1) for x in (cr, ca, cok))
         vf = np.where(fok, self._flex_points_sd(pl, fr, fa), INF)
         vc = np.where(cok, self._circ_points_sd(pl, cr, ca), INF)
-        return vf, np.concatenate(fside), vc, np.concatenate(cside)
+        full = lambda parts: np.concatenate([np.broadcast_to(x, shape + (np.shape(x)[-1],)) for x in parts], -1)
+        return vf, full(fside), vc, full(cside)
+
+    def sweep(self, psi):
+        """(h_RG, h_GR, gap_c) [mm] from one evaluation of every candidate point. gap_c is exact where
+        the bodies are apart and negative where they overlap, but there it may understate the depth:
+        :meth:`gap` adds the search for the deepest point."""
+        vf, _, vc, _ = self.gap_candidates(psi)
+        h_rg = vf[..., FLEX_TIP_CANDIDATES].min(axis=-1)
+        h_gr = vc[..., CIRC_TIP_CANDIDATES].min(axis=-1)
+        return h_rg, h_gr, np.minimum(vf.min(axis=-1), vc.min(axis=-1))
+
+    def deepen(self, psi, val):
+        """Where ``val`` (a candidate gap at ``psi``) is negative, lower it to the deepest overlap."""
+        psi_b = np.broadcast_to(psi, val.shape)
+        rows, cols = np.nonzero(val < 0.0)
+        if rows.size:
+            deep = self.take(rows).deepest_overlap(psi_b[rows, cols][:, None])[:, 0]
+            val = val.copy()
+            val[rows, cols] = np.minimum(val[rows, cols], deep)
+        return val
 
     def gap(self, psi):
         """gap(ψ) [mm]: signed distance between the two bodies over their whole outlines. Where the
         bodies overlap, the deepest point of each outline piece is also searched for (it can lie where
         the nearest boundary of the other body switches from one piece to another)."""
         vf, _, vc, _ = self.gap_candidates(psi)
-        val = np.minimum(vf.min(axis=-1), vc.min(axis=-1))
-        psi_b = np.broadcast_to(psi, val.shape)
-        rows, cols = np.nonzero(val < 0.0)
-        if rows.size:
-            sub = self.take(rows)
-            deep = sub.deepest_overlap(psi_b[rows, cols][:, None])[:, 0]
-            val = val.copy()
-            val[rows, cols] = np.minimum(val[rows, cols], deep)
-        return val
+        return self.deepen(psi, np.minimum(vf.min(axis=-1), vc.min(axis=-1)))
 
     def outline_pieces(self):
         """Parameter ranges of every piece of both outlines (flexspline tooth 0 out to ± half a pitch;
@@ -502,9 +527,10 @@ def golden_section(f, lo, hi, tol=1e-7, iters=None):
     return x, f(x)
 
 
-def refine_minimum(f, psi, values, candidates=3, tol=1e-7):
+def refine_minimum(f, psi, values, candidates=3, tol=1e-7, half_width=None):
     """From a sweep ``values`` (n, k) over ``psi`` (k,), refine the best ``candidates`` local minima of
-    each row by golden section over the neighbouring samples; returns (ψ_min, f_min) per row."""
+    each row by golden section over ± ``half_width`` (default one sample step, may be per row (n, 1));
+    returns (ψ_min, f_min) per row."""
     n, k = values.shape
     left = np.roll(values, 1, axis=1)
     right = np.roll(values, -1, axis=1)
@@ -512,7 +538,7 @@ def refine_minimum(f, psi, values, candidates=3, tol=1e-7):
     masked = np.where(local, values, INF)
     kk = min(candidates, k)
     idx = np.argpartition(masked, kk - 1, axis=1)[:, :kk]
-    step = psi[1] - psi[0]
+    step = psi[1] - psi[0] if half_width is None else half_width
     centre = psi[idx]
     lo, hi = centre - step, centre + step
     x, fx = golden_section(f, lo, hi, tol)
@@ -564,21 +590,25 @@ def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 
 def _evaluate_chunk(cl: Clearance, psi, opts: Options) -> dict:
     out = {}
     grid = np.broadcast_to(psi, (cl.n, psi.size))
-    gap_sweep = None
-    for name in METRICS:
-        f = cl.metric(name)
-        vals = f(grid)
-        if name == "gap":
-            gap_sweep = vals
-        x, fx = refine_minimum(f, psi, vals, opts.refine_candidates, opts.psi_tol)
-        half = cl.period / 2
-        out[f"psi_{name}"] = wrap_angle_period(x, cl.period, half)
+    h_rg, h_gr, gap_c = cl.sweep(grid)
+    step = psi[1] - psi[0]
+    # the deepest overlap (slow) only on every DEEP_STRIDE-th sample, and only where bodies overlap
+    gap_s = gap_c.copy()
+    cols = np.arange(0, psi.size, DEEP_STRIDE)
+    gap_s[:, cols] = cl.deepen(grid[:, cols], gap_c[:, cols])
+    overlapping = (gap_c.min(axis=1) < 0.0)[:, None]
+    widths = np.where(overlapping, DEEP_STRIDE * step, step)
+    for name, vals in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s)):
+        x, fx = refine_minimum(cl.metric(name), psi, vals, opts.refine_candidates, opts.psi_tol,
+                               widths if name == "gap" else None)
+        out[f"psi_{name}"] = wrap_angle_period(x, cl.period, cl.period / 2)
         out[f"min_{name}"] = fx
     zero = np.zeros((cl.n, 1))
     left, right = cl.side_gaps(zero)
     out["backlash"] = (left + right)[:, 0]
-    scale = cl.g.z_r[:, 0] / (2 * math.pi) * (2 * math.pi / cl.period)
-    out["engaged_teeth"] = np.stack([scale * engaged_measure(gap_sweep, psi, t)
+    # gap_c < ε ⇔ gap < ε for every ε ≥ 0 (gap_c is exact where ≥ 0 and negative where gap is)
+    scale = cl.g.z_r[:, 0] / cl.period
+    out["engaged_teeth"] = np.stack([scale * engaged_measure(gap_c, psi, t)
                                      for t in opts.engaged_thresholds], axis=1)
     minor = np.full((cl.n, 1), math.pi / cl.waves)
     out["radial_major_tip"] = (cl.g.r_fg - cl.tip_radius(zero, cl.g.r_ar))[:, 0]

@@ -1,0 +1,104 @@
+"""The ``swg`` command line. Exit codes: 0 success, 2 bad input (one line on stderr naming the
+parameter), 1 an unexpected failure (one line, never a traceback)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from kernels.model import InputError
+
+from . import __version__
+from .check import UsageError, design_from_args, format_table, options_from_args, run_check, write_curve
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line and exit code 2."""
+
+    def error(self, message):
+        raise UsageError(self.prog, message)
+
+
+def _add_design_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("gears")
+    g.add_argument("--z-flex", type=int, required=True, help="flexspline teeth Z_R (≥ 20)")
+    g.add_argument("--z-circ", type=int, help="circular spline teeth Z_G (= Z_R + waves; default)")
+    g.add_argument("--module", type=float, required=True, help="module m [mm]")
+    g.add_argument("--pressure-angle", type=float, default=20.0, help="pressure angle α0 [deg] (20)")
+    g.add_argument("--x-flex", type=float, default=0.0, help="flexspline profile shift ξ_R (0)")
+    g.add_argument("--x-circ", type=float, default=0.0,
+                   help="circular spline profile shift ξ_G (0); positive moves its profile away from its centre")
+    g.add_argument("--ha-flex", type=float, default=1.0, help="flexspline addendum coefficient (1.0)")
+    g.add_argument("--ha-circ", type=float, default=1.0, help="circular spline addendum coefficient (1.0)")
+    g.add_argument("--c-flex", type=float, default=0.25, help="flexspline tip-clearance coefficient (0.25)")
+    g.add_argument("--c-circ", type=float, default=0.25, help="circular spline tip-clearance coefficient (0.25)")
+    w = p.add_argument_group("wave generator")
+    w.add_argument("--waves", type=int, default=2, help="number of waves n_w (2)")
+    w.add_argument("--w0", type=float, help="radial deformation w0 [mm], the cosine cam's amplitude "
+                   "(default m·n_w/2)")
+    w.add_argument("--harmonic", action="append", metavar="N:A[:B]",
+                   help="an extra term a_N cos Nψ + b_N sin Nψ of w(ψ) [mm]; repeatable")
+    w.add_argument("--neutral-radius", type=float, help="neutral radius r_m of the rim [mm] (default r_R)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="swg", description="Strain wave gear tooth clearance explorer.")
+    p.add_argument("--version", action="version", version=f"swg {__version__}")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser, required=True)
+    c = sub.add_parser("check", help="every clearance metric of one design",
+                       description="Clearance of one design over one wave-generator cycle.")
+    _add_design_options(c)
+    e = c.add_argument_group("evaluation")
+    e.add_argument("--psi-samples", type=int, default=721, help="ψ samples over one engagement (721)")
+    e.add_argument("--engaged-threshold", type=float, action="append", metavar="UM",
+                   help="gap below which a tooth counts as engaged [µm] (5); repeatable")
+    e.add_argument("--margin", type=float, default=0.0, help="feasibility margin on every minimum [µm] (0)")
+    o = c.add_argument_group("output")
+    o.add_argument("--json", action="store_true", help="print one JSON object")
+    o.add_argument("--curve", metavar="FILE.csv", help="also write ψ, h_RG, h_GR, gap over the cycle")
+    o.add_argument("--overwrite", action="store_true", help="replace an existing --curve file")
+    return p
+
+
+def _option_name(param: str) -> str:
+    return "--" + param.replace("_", "-")
+
+
+def _check(args) -> int:
+    design = design_from_args(args)
+    opts = options_from_args(args)
+    result = run_check(design, opts)
+    if args.curve:
+        write_curve(args.curve, design, opts, args.overwrite)
+        result["curve_file"] = args.curve
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(format_table(result))
+        if args.curve:
+            print(f"\n  curve written to {args.curve}")
+    return 0
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return {"check": _check}[args.command](args)
+    except InputError as e:
+        print(f"swg: error: {_option_name(e.param)}: {e.rule}", file=sys.stderr)
+        return 2
+    except UsageError as e:
+        print(f"swg: error: {e}", file=sys.stderr)
+        return 2
+    except SystemExit as e:   # --help / --version
+        return int(e.code or 0)
+    except KeyboardInterrupt:
+        print("swg: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:    # noqa: BLE001 - the user never sees a traceback
+        print(f"swg: internal error: {type(e).__name__}: {e}".splitlines()[0], file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
