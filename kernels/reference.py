@@ -8,13 +8,12 @@ Clearances are signed Euclidean distances: positive is a gap, negative is interf
 depth of the point below the boundary of the body it is inside).
 
 * ``sd_circ``: signed distance from a point (polar, circular spline frame) to the circular spline's
-  material; ``sd_flex``: from a point (polar, flexspline gear frame) to the outline of flexspline
-  tooth 0 (its flanks, tip land and root arcs out to ± half a pitch; inside is the tooth and the rim
-  below the root circle).
+  material; ``sd_flex``: from a point (polar, flexspline gear frame) to flexspline tooth 0 on its rim
+  (flanks, tip land, root circle; within ± half a pitch this is tooth 0's outline with its root arcs).
 * h_RG(ψ) = min of ``sd_circ`` over the flexspline tooth's two tip corners.
 * h_GR(ψ) = min of ``sd_flex`` over the six tip corners of the circular spline around spaces −1, 0, +1.
-* gap(ψ) = min( min over the flexspline outline of ``sd_circ``, min over the circular spline outline of
-  ``sd_flex`` ): for disjoint bodies the distance between them, for overlapping ones minus the deepest
+* gap(ψ) = min( min over tooth 0's outline (± half a pitch) of ``sd_circ``, min over the circular
+  spline's outline around spaces −1, 0, +1 (± 1.5 pitches) of ``sd_flex`` ): for disjoint bodies the distance between them, for overlapping ones minus the deepest
   penetration of either outline into the other body. It is found exactly (for disjoint bodies) from a
   finite set of candidate points: every end of every piece of both outlines, the points where a common
   normal of two pieces meets them (common tangents of the two base circles for flank against flank;
@@ -96,9 +95,11 @@ def sd_circ(d, theta, g):
 
 def sd_flex(d, phi, g):
     """Signed distance [mm] from the point at polar (d, φ) in the flexspline gear frame (centre at the
-    origin, tooth 0 along +y) to the outline of tooth 0: flanks, tip land, radial lines below the base
-    circle where the base circle lies above the root circle, root arcs out to |φ| = π/Z_R. > 0 outside;
-    inside is the tooth and the rim below the root circle."""
+    origin, tooth 0 along +y) to flexspline tooth 0 on its rim: the body is the tooth (flanks, tip land,
+    radial lines below the base circle where the base circle lies above the root circle) and the disc
+    inside the root circle; > 0 outside. Within ± half a pitch of the tooth axis this is the distance to
+    the outline with root arcs out to ± π/Z_R; beyond, the root circle continues (a sign rule that
+    stays continuous: a point can only change sign by crossing the boundary)."""
     a = np.abs(phi)
     dist, delta = flank_distance(d, a, g.r_br, g.beta_br, g.l_lo, g.l_ar)
     dist = np.minimum(dist, point_distance(d, a, g.r_ar, g.tau_ar))   # tip corner
@@ -110,8 +111,7 @@ def sd_flex(d, phi, g):
     across = np.abs(d * np.sin(a - g.beta_br))
     dist = np.minimum(dist, np.where(has_line & (along >= g.r_fr) & (along <= g.r_br), across, INF))
     dist = np.minimum(dist, point_distance(d, a, g.r_fr, g.tau_lo))   # root corner
-    dist = np.minimum(dist, arc_distance(d, a, g.r_fr, g.tau_lo, g.hp_r))  # root arc
-    dist = np.minimum(dist, point_distance(d, a, g.r_fr, g.hp_r))     # end of the root arc
+    dist = np.minimum(dist, arc_distance(d, a, g.r_fr, g.tau_lo, np.pi))  # root circle (the rim)
     inside = (d < g.r_fr) | ((d <= g.r_ar) & np.where(d > g.r_br, delta <= 0.0, a <= g.beta_br))
     return np.where(inside, -dist, dist)
 

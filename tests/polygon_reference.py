@@ -76,8 +76,9 @@ def gear(des):
 
 
 def flex_outline(des):
-    """Tooth 0 of the flexspline in its gear frame: (outline points from −half pitch to +half pitch,
-    tip corners)."""
+    """Tooth 0 of the flexspline in its gear frame: (outline points from −3 to +3 pitches, the root
+    circle continuing beyond ± half a pitch; tip corners; the slice of the points of tooth 0's own
+    outline, ± half a pitch)."""
     g = gear(des)
     r_lo = max(g["r_fr"], g["r_br"])
     left = _involute_left(g["r_br"], g["b_r"], r_lo, g["r_ar"], N_FLANK)   # foot → tip
@@ -86,6 +87,9 @@ def flex_outline(des):
     pieces = []
     # right side, from −half pitch: root arc, (radial line), flank up
     th_foot = _angle(foot_l)
+    # the root circle runs on beyond ± half a pitch (the rim; 3 pitches each way cover every point of
+    # the circular spline that the clearances look at)
+    pieces.append(_arc(g["r_fr"], -6 * g["hp"], -g["hp"], 6 * N_ARC))
     pieces.append(_arc(g["r_fr"], -g["hp"], -th_foot, N_ARC))
     if g["r_br"] > g["r_fr"]:
         pieces.append(_mirror(np.array([[-g["r_fr"] * math.sin(th_foot), g["r_fr"] * math.cos(th_foot)],
@@ -97,8 +101,10 @@ def flex_outline(des):
     if g["r_br"] > g["r_fr"]:
         pieces.append(np.array([foot_l, [-g["r_fr"] * math.sin(th_foot), g["r_fr"] * math.cos(th_foot)]]))
     pieces.append(_arc(g["r_fr"], th_foot, g["hp"], N_ARC))
+    n_tooth = sum(len(x) for x in pieces) - 6 * N_ARC
+    pieces.append(_arc(g["r_fr"], g["hp"], 6 * g["hp"], 6 * N_ARC))
     pts = np.concatenate(pieces)
-    return pts, np.array([tip_l, _mirror(tip_l[None])[0]])
+    return pts, np.array([tip_l, _mirror(tip_l[None])[0]]), slice(6 * N_ARC, 6 * N_ARC + n_tooth)
 
 
 def circ_outline(des, spaces=range(-2, 3)):
@@ -147,39 +153,71 @@ def place_flex(pts_gear, des, psi):
     return _rot(pts_gear - np.array([0.0, r_m]), rot) + o
 
 
-def clearances(des, psi, corners_only=False):
-    """Brute-force h_RG, h_GR and gap [mm] at one ψ."""
-    f_pts, f_tips = flex_outline(des)
-    c_pts, c_tips = circ_outline(des)
-    g = gear(des)
+def unplace_flex(pts_circ, des, psi):
+    """Circular spline frame points → flexspline gear frame."""
     o, rot, r_m = placement(des, psi)
-    centre = _rot(np.array([[0.0, -r_m]]), rot)[0] + o
-    f_cs = place_flex(f_pts, des, psi)
-    tips_cs = place_flex(f_tips, des, psi)
-    f_line = shapely.LineString(f_cs)
-    # flexspline body: the tooth closed through its centre, plus the rim disc below the root circle
-    f_wedge = shapely.Polygon(np.vstack([f_cs, centre[None]]))
-    f_body = (f_wedge, centre, g["r_fr"])
-    c_line = shapely.LineString(c_pts)
-    th0, th1 = -2.5 * g["p_g"], 2.5 * g["p_g"]
-    outer = _arc(g["r_fg"] + 20 * des["module"], th1, th0, 400)
-    c_body = shapely.Polygon(np.vstack([c_pts, outer]))
+    return _rot(pts_circ - o, -rot) + np.array([0.0, r_m])
 
-    def sd(points, line, body):
-        d = shapely.distance(shapely.points(points), line)
-        if isinstance(body, tuple):
-            wedge, c0, r_root = body
-            inside = shapely.contains_xy(wedge, points[:, 0], points[:, 1]) | (
-                np.hypot(*(points - c0).T) < r_root)
-        else:
-            inside = shapely.contains_xy(body, points[:, 0], points[:, 1])
+
+def _segments(pts):
+    return shapely.linestrings(np.stack([pts[:-1], pts[1:]], axis=1))
+
+
+def _nearest(tree, pts):
+    _, dist = tree.query_nearest(shapely.points(pts), return_distance=True, all_matches=False)
+    return dist
+
+
+class Brute:
+    """The polygons of one design, built once in their own gear frames; clearances at any ψ by moving
+    points only (flexspline points into the circular spline frame and back)."""
+
+    def __init__(self, des):
+        self.des = des
+        g = self.g = gear(des)
+        self.f_pts, self.f_tips, own = flex_outline(des)
+        self.f_own = self.f_pts[own]
+        c_all, self.c_tips = circ_outline(des)
+        self.c_near, _ = circ_outline(des, spaces=range(-1, 2))
+        self.f_line = shapely.LineString(self.f_pts)
+        self.f_wedge = shapely.Polygon(np.vstack([self.f_own, [[0.0, 0.0]]]))
+        self.c_line = shapely.LineString(c_all)
+        outer = _arc(g["r_fg"] + 20 * des["module"], 2.5 * g["p_g"], -2.5 * g["p_g"], 400)
+        self.c_body = shapely.Polygon(np.vstack([c_all, outer]))
+        for geom in (self.f_wedge, self.c_body):
+            shapely.prepare(geom)
+        # exact point-to-polyline distance through a search tree over the polyline's segments
+        self.f_tree = shapely.STRtree(_segments(self.f_pts))
+        self.c_tree = shapely.STRtree(_segments(c_all))
+
+    def sd_circ(self, pts):
+        """Signed distance of circular-spline-frame points to the circular spline's material."""
+        d = _nearest(self.c_tree, pts)
+        return np.where(shapely.contains_xy(self.c_body, pts[:, 0], pts[:, 1]), -d, d)
+
+    def sd_flex(self, pts):
+        """Signed distance of flexspline-gear-frame points to tooth 0's outline (inside: the tooth and
+        the rim disc below the root circle)."""
+        d = _nearest(self.f_tree, pts)
+        inside = shapely.contains_xy(self.f_wedge, pts[:, 0], pts[:, 1]) | (
+            np.hypot(pts[:, 0], pts[:, 1]) < self.g["r_fr"])
         return np.where(inside, -d, d)
 
-    h_rg = sd(tips_cs, c_line, c_body).min()
-    h_gr = sd(c_tips, f_line, f_body).min()
-    if corners_only:
-        return h_rg, h_gr, None
-    # whole outlines; only the part of the circular spline near the tooth can matter
-    c_near, _ = circ_outline(des, spaces=range(-1, 2))
-    gap = min(sd(f_cs, c_line, c_body).min(), sd(c_near, f_line, f_body).min())
-    return h_rg, h_gr, gap
+    def h_rg(self, psi):
+        return self.sd_circ(place_flex(self.f_tips, self.des, psi)).min()
+
+    def h_gr(self, psi):
+        return self.sd_flex(unplace_flex(self.c_tips, self.des, psi)).min()
+
+    def gap(self, psi):
+        return min(self.sd_circ(place_flex(self.f_own, self.des, psi)).min(),
+                   self.sd_flex(unplace_flex(self.c_near, self.des, psi)).min(),
+                   self.h_gr(psi))
+
+    def clearances(self, psi):
+        return self.h_rg(psi), self.h_gr(psi), self.gap(psi)
+
+
+def clearances(des, psi):
+    """Brute-force h_RG, h_GR and gap [mm] at one ψ."""
+    return Brute(des).clearances(psi)

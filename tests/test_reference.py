@@ -1,0 +1,294 @@
+"""The float64 reference against an independent brute-force geometry, hand derivations and identities."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+from kernels import model as M
+from kernels import reference as R
+
+import polygon_reference as P
+
+UM = 1000.0
+TOL = 0.01 / UM          # 0.01 µm
+
+
+def random_designs(seed, count):
+    """Valid random designs (dicts for the brute force, Designs for the product), mostly near the
+    feasible region, some interfering deeply; both wave-generator kinds (cosine cam, with n = 4)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        zr = int(rng.integers(20, 320))
+        m = float(rng.choice([0.1, 0.2, 0.25, 0.5, 1.0]))
+        xr = float(rng.uniform(-0.4, 1.6))
+        des = dict(z_flex=zr, z_circ=zr + 2, module=m, waves=2,
+                   pressure_angle=math.radians(float(rng.choice([20.0, 20.0, 25.0, 30.0]))),
+                   x_flex=xr, x_circ=float(xr + rng.uniform(-0.3, 1.0)),
+                   w0=float(rng.uniform(0.6, 1.5)) * m,
+                   ha_flex=float(rng.uniform(0.8, 1.0)), ha_circ=float(rng.uniform(0.8, 1.0)),
+                   c_flex=float(rng.uniform(0.15, 0.35)), c_circ=float(rng.uniform(0.15, 0.35)))
+        if rng.random() < 0.3:
+            des["harmonics"] = [(4, float(rng.uniform(-0.08, 0.08)) * m, 0.0)]
+        if rng.random() < 0.2:
+            des["neutral_radius"] = m * zr / 2 - float(rng.uniform(0.5, 2.0)) * m
+        d = to_design(des)
+        try:
+            M.validate(d)
+        except M.InputError:
+            continue
+        out.append((des, d))
+    return out
+
+
+def to_design(des):
+    kw = {k: v for k, v in des.items() if k != "harmonics"}
+    return M.Design(**kw, harmonics=tuple(des.get("harmonics", ())))
+
+
+DESIGNS = random_designs(2026, 50)
+
+
+def agree(closed, brute):
+    """0.01 µm, or 0.1 % where the bodies overlap by more than 10 µm (the brute force's vertices then
+    stand for the deepest point of a curve)."""
+    return abs(closed - brute) <= max(TOL, 1e-3 * abs(brute) if brute < -0.01 else 0.0)
+
+
+@pytest.mark.parametrize("k", range(len(DESIGNS)))
+def test_closed_form_matches_polygons_at_random_psi(k):
+    des, d = DESIGNS[k]
+    brute = P.Brute(des)
+    psi = np.random.default_rng(k).uniform(-math.pi / 2, math.pi / 2, 3)
+    c = R.curves(d, psi)
+    for i, p in enumerate(psi):
+        b = brute.clearances(p)
+        for name, bv in zip(R.METRICS, b):
+            assert agree(c[name][0, i], bv), (name, math.degrees(p), c[name][0, i] * UM, bv * UM)
+
+
+MINIMA = DESIGNS[:50]
+
+
+@pytest.fixture(scope="module")
+def minima():
+    out = []
+    for des, d in MINIMA:
+        res = R.evaluate(d, R.Options(psi_samples=721))
+        out.append({k: np.asarray(v)[0] for k, v in res.items()})
+    return out
+
+
+def test_some_designs_interfere_and_some_do_not(minima):
+    """The random set exercises both regimes (otherwise the tests above prove less)."""
+    feasible = sum(bool(r["feasible"]) for r in minima)
+    deep = sum(r["min_gap"] < -0.01 for r in minima)
+    assert 5 <= feasible <= 45 and deep >= 3
+
+
+@pytest.mark.parametrize("k", range(len(MINIMA)))
+def test_refined_corner_minima_match_brute_force_minimisation(k, minima):
+    """min h_RG and min h_GR and their ψ against a dense brute-force sweep of the corners (1001 ψ)
+    followed by a bounded scalar minimisation of the brute-force function."""
+    des, d = MINIMA[k]
+    brute = P.Brute(des)
+    res = minima[k]
+    grid = np.linspace(-math.pi / 2, math.pi / 2, 1001)
+    for name, f in (("h_rg", brute.h_rg), ("h_gr", brute.h_gr)):
+        vals = np.array([f(p) for p in grid])
+        i = int(np.argmin(vals))
+        opt = minimize_scalar(f, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, 1000)]), method="bounded",
+                              options={"xatol": 1e-8})
+        bmin = min(opt.fun, vals[i])
+        assert agree(res[f"min_{name}"], bmin), (name, res[f"min_{name}"] * UM, bmin * UM)
+        # the brute force at the product's ψ gives the product's value
+        assert agree(res[f"min_{name}"], f(res[f"psi_{name}"]))
+        # the location, where the minimum is unique up to the mirror symmetry
+        second = np.min(np.where(np.abs(np.abs(grid) - abs(opt.x)) > math.radians(2), vals, np.inf))
+        if second - bmin > 0.05 / UM:
+            assert abs(abs(res[f"psi_{name}"]) - abs(opt.x)) < math.radians(0.01), name
+
+
+@pytest.mark.parametrize("k", range(0, 50, 5))
+def test_refined_gap_minimum_matches_brute_force(k, minima):
+    """min gap: the brute force at the product's ψ gives its value, nothing in a brute-force sweep of
+    the whole outlines (91 ψ) is lower, and a brute-force minimisation near ψ* agrees."""
+    des, d = MINIMA[k]
+    brute = P.Brute(des)
+    res = minima[k]
+    assert agree(res["min_gap"], brute.gap(res["psi_gap"]))
+    grid = np.linspace(-math.pi / 2, math.pi / 2, 91)
+    assert min(brute.gap(p) for p in grid) >= res["min_gap"] - TOL
+    p0 = res["psi_gap"]
+    opt = minimize_scalar(brute.gap, bounds=(p0 - 1e-3, p0 + 1e-3), method="bounded",
+                          options={"xatol": 1e-8})
+    assert agree(res["min_gap"], opt.fun)
+
+
+def test_article_case_c_interferes_deeply():
+    """MODEL.md §5.4: Z 200/202, m = 0.2, h_a* = 1, w0 = m, ξ_R = 1.0, ξ_G = −0.3 interferes by about
+    0.2 mm; the brute force agrees on the depth within 1 %."""
+    des = dict(z_flex=200, z_circ=202, module=0.2, pressure_angle=math.radians(20), x_flex=1.0,
+               x_circ=-0.3, w0=0.2, waves=2)
+    d = to_design(des)
+    res = {k: np.asarray(v)[0] for k, v in R.evaluate(d).items()}
+    assert not res["feasible"]
+    assert -0.3 < res["min_gap"] < -0.1
+    b = P.Brute(des).gap(res["psi_gap"])
+    assert abs(res["min_gap"] - b) <= 0.01 * abs(b)
+
+
+def test_corner_meets_corner_where_the_normal_line_fails():
+    """MODEL.md §3: at m = 0.2, Z 200/202, ξ_R = 0, ξ_G = 0.5, w0 = 0.2 the minimum comes where tip
+    corner meets tip corner, with a real gap over 10 µm: h_RG = h_GR = gap there, matching the
+    distance between the two corners computed by hand from the placed outlines."""
+    des = dict(z_flex=200, z_circ=202, module=0.2, pressure_angle=math.radians(20), x_flex=0.0,
+               x_circ=0.5, w0=0.2, waves=2)
+    res = {k: np.asarray(v)[0] for k, v in R.evaluate(to_design(des)).items()}
+    assert res["min_gap"] > 0.010
+    assert abs(res["min_h_rg"] - res["min_gap"]) < 1e-9 and abs(res["min_h_gr"] - res["min_gap"]) < 1e-9
+    brute = P.Brute(des)
+    tips_f = P.place_flex(brute.f_tips, des, res["psi_gap"])
+    corner_dist = np.min(np.hypot(*(tips_f[:, None, :] - brute.c_tips[None, :, :]).transpose(2, 0, 1)))
+    assert abs(corner_dist - res["min_gap"]) < TOL
+
+
+# ----------------------------------------------------------------------------- identities
+
+@pytest.mark.parametrize("k", range(0, 50, 7))
+def test_mirror_symmetry_of_the_cycle(k):
+    """With w even in ψ (cosine terms only) the configuration at −ψ is the mirror image of that at ψ."""
+    _, d = DESIGNS[k]
+    psi = np.linspace(0.01, math.pi / 2, 37)
+    a = R.curves(d, psi)
+    b = R.curves(d, -psi)
+    for name in R.METRICS:
+        np.testing.assert_allclose(a[name], b[name], atol=1e-10)
+
+
+def _concentric(zr=200, m=0.2, xr=0.3, xg=0.6, a0=math.radians(20)):
+    """Hand values for rigid concentric gears (w0 → 0): MODEL.md §1 written out."""
+    inv = lambda a: math.tan(a) - a
+    r_r, r_g = m * zr / 2, m * (zr + 2) / 2
+    rbr, rbg = r_r * math.cos(a0), r_g * math.cos(a0)
+    r_ar, r_ag = r_r + m * (xr + 1), r_g + m * (xg - 1)
+    r_fr, r_fg = r_r - m * (1.25 - xr), r_g + m * (xg + 1.25)
+    br = (math.pi + 4 * xr * math.tan(a0)) / (2 * zr) + inv(a0)
+    bg = (math.pi + 4 * xg * math.tan(a0)) / (2 * (zr + 2)) + inv(a0)
+    tau = lambda r, rb, b: b - inv(math.acos(rb / r))
+    return dict(r_r=r_r, rbr=rbr, rbg=rbg, r_ar=r_ar, r_ag=r_ag, r_fr=r_fr, r_fg=r_fg, br=br, bg=bg,
+                tau=tau, zg=zr + 2)
+
+
+def test_rigid_limit_against_concentric_gears_by_hand():
+    """w0 → 0: tooth 0 turns rigidly by Φ = 2ψ/Z_G about the common centre. The flexspline tip corner
+    then lies on the circular spline's normal through it at r_bG (τ_G(r_aR) − τ_R(r_aR) − |Φ|), the
+    circular spline tip corner at r_bR (τ_G(r_aG) − τ_R(r_aG) − |Φ|) from the flexspline flank, and the
+    radial clearances are r_fG − r_aR and r_aG − r_fR."""
+    h = _concentric()
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.6, w0=1e-7)
+    M.validate(d)
+    psi = np.array([0.0, 0.02, -0.05])
+    phi = np.abs(psi) * 2 / h["zg"]
+    c = R.curves(d, psi)
+    rg = h["rbg"] * (h["tau"](h["r_ar"], h["rbg"], h["bg"]) - h["tau"](h["r_ar"], h["rbr"], h["br"]) - phi)
+    gr = h["rbr"] * (h["tau"](h["r_ag"], h["rbg"], h["bg"]) - h["tau"](h["r_ag"], h["rbr"], h["br"]) - phi)
+    np.testing.assert_allclose(c["h_rg"][0], rg, atol=2e-7)
+    np.testing.assert_allclose(c["h_gr"][0], gr, atol=2e-7)
+    res = {k: np.asarray(v)[0] for k, v in R.evaluate(d, R.Options(psi_samples=181)).items()}
+    assert abs(res["radial_major_tip"] - (h["r_fg"] - h["r_ar"])) < 2e-7
+    assert abs(res["radial_major_root"] - (h["r_ag"] - h["r_fr"])) < 2e-7
+    assert abs(res["radial_minor_tip"] - (h["r_ag"] - h["r_ar"])) < 2e-7
+
+
+def test_normal_distance_equals_distance_to_explicit_foot_point():
+    """r_b |θ − τ(d)| is the distance to the involute along its normal: construct the foot point
+    explicitly (tangent from the point to the base circle, then the involute point on that tangent)
+    and check it lies on the involute, that its distance is r_b |δ|, and that no point of a dense
+    involute is nearer."""
+    r_b, beta = 18.79, 0.03
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        d = rng.uniform(19.2, 20.6)
+        a = beta - (math.tan(math.acos(r_b / d)) - math.acos(r_b / d)) + rng.uniform(-0.004, 0.004)
+        dist, delta = R.flank_distance(np.array(d), np.array(a), r_b, beta, 0.0, 10.0)
+        p = np.array([-d * math.sin(a), d * math.cos(a)])
+        # tangent point T on the base circle seen from p, on the side toward smaller polar angle
+        alpha = math.acos(r_b / d)
+        th_t = a - alpha
+        t = r_b * np.array([-math.sin(th_t), math.cos(th_t)])
+        u = np.array([-math.cos(th_t), -math.sin(th_t)])       # CCW tangent at T
+        roll_foot = beta - th_t                                # involute of base angle β through T's tangent
+        foot = t + r_b * roll_foot * u
+        r_foot = float(np.hypot(*foot))
+        th_foot = math.atan2(-foot[0], foot[1])
+        assert abs(th_foot - (beta - (math.tan(math.acos(r_b / r_foot)) - math.acos(r_b / r_foot)))) < 1e-12
+        assert abs(float(np.hypot(*(p - foot))) - float(dist)) < 1e-9
+        # nothing on the involute is nearer
+        rr = np.linspace(r_b, 21.0, 200001)
+        ang = beta - (np.sqrt(1 - (r_b / rr) ** 2) / (r_b / rr) - np.arccos(r_b / rr))
+        pts = np.column_stack([-rr * np.sin(ang), rr * np.cos(ang)])
+        assert np.min(np.hypot(*(pts - p).T)) >= float(dist) - 1e-9
+
+
+def test_signed_distance_signs_on_hand_points():
+    """Points on the axis of space 0: below the tip circle and inside the space are air (+), beyond
+    the root circle is material (−) by exactly the radial distance; the tooth centre beyond the tip
+    circle is material."""
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.6, w0=0.2)
+    g = M.geometry(d)
+    r_fg, r_ag = float(g.r_fg), float(g.r_ag)
+    assert abs(float(R.sd_circ(np.array(r_fg + 0.01), 0.0, g)) + 0.01) < 1e-12
+    assert abs(float(R.sd_circ(np.array(r_fg - 0.01), 0.0, g)) - 0.01) < 1e-12
+    assert float(R.sd_circ(np.array(r_ag + 0.02), float(g.pitch_g) / 2, g)) < 0
+    # the flexspline: tip land from above, rim from below
+    r_ar, r_fr = float(g.r_ar), float(g.r_fr)
+    assert abs(float(R.sd_flex(np.array(r_ar + 0.003), 0.0, g)) - 0.003) < 1e-12
+    assert abs(float(R.sd_flex(np.array(r_fr - 0.5), float(g.hp_r), g)) + 0.5) < 1e-12
+
+
+def test_engaged_teeth_counts_the_measure_below_threshold():
+    """Z_R/(2π) times the measure of ψ in [−π, π) with gap < ε: against a fine direct count."""
+    des, d = next((x for x in DESIGNS if "harmonics" not in x[0]), DESIGNS[0])
+    res = R.evaluate(d, R.Options(psi_samples=721, engaged_thresholds=(0.005, 0.02)))
+    psi = np.linspace(-math.pi / 2, math.pi / 2, 20001)
+    gap = R.curves(d, psi)["gap"][0]
+    for j, eps in enumerate((0.005, 0.02)):
+        frac = np.mean(gap[:-1] < eps)
+        expect = des["z_flex"] * frac   # Z_R/(2π) · 2 · (π · frac)
+        assert abs(res["engaged_teeth"][0, j] - expect) < 0.01 * des["z_flex"] * 0.01 + 0.05
+
+
+def test_backlash_is_sum_of_side_gaps_and_symmetric():
+    """At ψ = 0 the cosine-cam setup is symmetric: both side gaps equal, and each is at least the gap."""
+    _, d = DESIGNS[3]
+    cl = R.Clearance(d)
+    left, right = cl.side_gaps(np.zeros((1, 1)))
+    assert abs(left[0, 0] - right[0, 0]) < 1e-12
+    assert left[0, 0] >= cl.gap(np.zeros((1, 1)))[0, 0] - 1e-12
+    res = R.evaluate(d, R.Options(psi_samples=181))
+    assert abs(res["backlash"][0] - 2 * left[0, 0]) < 1e-12
+
+
+def test_gap_never_exceeds_the_corner_clearances():
+    _, d = DESIGNS[11]
+    psi = np.linspace(-math.pi / 2, math.pi / 2, 361)
+    c = R.curves(d, psi)
+    assert np.all(c["gap"] <= c["h_rg"] + 1e-12)
+    assert np.all(c["gap"] <= c["h_gr"] + 1e-12)
+
+
+def test_batch_equals_one_by_one():
+    """Vectorising over designs changes nothing."""
+    xr = np.array([0.0, 0.4, 0.8])
+    xg = np.array([0.5, 0.9, 1.3])
+    batch = R.evaluate(M.Design(z_flex=160, z_circ=162, module=0.25, x_flex=xr, x_circ=xg, w0=0.25),
+                       R.Options(psi_samples=181))
+    for i in range(3):
+        one = R.evaluate(M.Design(z_flex=160, z_circ=162, module=0.25, x_flex=xr[i], x_circ=xg[i], w0=0.25),
+                         R.Options(psi_samples=181))
+        for k in one:
+            np.testing.assert_array_equal(batch[k][i], one[k][0])
