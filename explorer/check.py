@@ -103,7 +103,11 @@ def write_curve(path: str, design: M.Design, opts: R.Options, overwrite: bool) -
         raise UsageError("--curve", f"{path} exists; pass --overwrite to replace it")
     psi = R.sweep_grid(M.cycle_period(design), opts.psi_samples)
     c = R.curves(design, psi)
-    with open(path, "w", newline="") as fh:
+    try:
+        fh = open(path, "w", newline="")
+    except OSError as e:
+        raise UsageError("--curve", f"cannot write {path}: {e.strerror}") from None
+    with fh:
         w = csv.writer(fh)
         w.writerow(["psi_deg", "h_rg_um", "h_gr_um", "gap_um"])
         for i, p in enumerate(psi):

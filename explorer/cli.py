@@ -60,8 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+_OPTION_OF_PARAM = {"harmonics": "--harmonic"}
+
+
 def _option_name(param: str) -> str:
-    return "--" + param.replace("_", "-")
+    """The command-line option of a model parameter (``z_flex`` → ``--z-flex``)."""
+    return _OPTION_OF_PARAM.get(param, "--" + param.replace("_", "-"))
 
 
 def _check(args) -> int:

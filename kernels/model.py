@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 MODEL_VERSION = "1.0"
+MAX_MODULE = 100.0   # mm; larger values are typing errors, not gears
 
 
 class InputError(ValueError):
@@ -197,8 +198,8 @@ def validate(d: Design) -> list[str]:
         finite(f.name, getattr(d, f.name))
     try:
         nw = int(d.waves)
-    except (TypeError, ValueError):
-        raise InputError("waves", "must be a whole number") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InputError("waves", "must be a whole number ≥ 1") from None
     if nw != d.waves or nw < 1:
         raise InputError("waves", f"must be a whole number ≥ 1 (got {d.waves})")
     zr = np.asarray(d.z_flex, dtype=float)
@@ -216,8 +217,8 @@ def validate(d: Design) -> list[str]:
             f"must equal z_flex + {nw} (the circular spline has {nw} more teeth than the flexspline for "
             f"{nw} waves); got z_flex = {_fmt(_first(zr, bad))}, z_circ = {_fmt(_first(zg, bad))}")
     m = np.asarray(d.module, dtype=float)
-    if _bad(m <= 0):
-        raise InputError("module", "must be > 0 mm")
+    if _bad((m <= 0) | (m > MAX_MODULE)):
+        raise InputError("module", f"must be > 0 mm and ≤ {MAX_MODULE:g} mm")
     a0 = np.asarray(d.pressure_angle, dtype=float)
     if _bad((a0 <= 0) | (a0 >= math.radians(45))):
         raise InputError("pressure_angle", "must lie strictly between 0 and 45 degrees")
@@ -239,12 +240,23 @@ def validate(d: Design) -> list[str]:
             n, a, b = h
         except (TypeError, ValueError):
             raise InputError("harmonics", "each term must be (n, a_n, b_n)") from None
-        if int(n) != n or n < 1:
+        try:
+            whole = int(n) == n
+        except (TypeError, ValueError, OverflowError):
+            whole = False
+        if not whole or n < 1:
             raise InputError("harmonics", f"order n must be a whole number ≥ 1 (got {n})")
         finite("harmonics", a)
         finite("harmonics", b)
 
-    g = geometry(d)
+    with np.errstate(all="ignore"):
+        g = geometry(d)
+    if _bad(g.r_fr <= 0):
+        raise InputError("x_flex", "flexspline root radius must be > 0 (raise x_flex or lower "
+                         "ha_flex + c_flex)")
+    if _bad(g.r_ar <= g.r_br):
+        raise InputError("x_flex", "flexspline tip radius must lie outside its base circle "
+                         "(r_aR > r_bR): raise x_flex or ha_flex")
     if _bad(g.r_ag <= g.r_bg):
         raise InputError("x_circ", "circular spline tip radius must lie outside its base circle "
                          "(r_aG > r_bG): raise x_circ or lower ha_circ")
@@ -259,9 +271,9 @@ def validate(d: Design) -> list[str]:
                          "lower x_circ or ha_circ + c_circ")
     if _bad(g.tau_ag >= g.pitch_g / 2):
         raise InputError("x_circ", "circular spline tooth is pointed (zero tip thickness): "
-                         "raise x_circ or lower ha_circ")
-    if _bad(g.r_fr <= 0):
-        raise InputError("x_flex", "flexspline root radius must be > 0")
+                         "change x_circ or lower ha_circ")
+    if not all(np.all(np.isfinite(f)) for f in g):
+        raise InputError("module", "the gear geometry is out of floating-point range")
 
     if d.neutral_radius is not None:
         rm = finite("neutral_radius", d.neutral_radius)

@@ -1,0 +1,374 @@
+"""The ``swg check`` command: exit codes, one-line errors, table, JSON and CSV curve (explorer.cli).
+
+Most runs go in-process through ``explorer.cli.main``; a few run the real program as a subprocess to
+prove the exit code and that stderr is one line without a traceback. Numbers are checked against each
+other (JSON vs CSV vs table), against the hand formulas of MODEL.md §1, and at one point against the
+independent polygon geometry of tests/polygon_reference.py.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from explorer.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SWG = Path(sys.executable).with_name("swg")
+
+# the article's design with corrected tooth counts: min gap ≈ 16.7 µm (MODEL.md §3)
+BASE = ["check", "--z-flex", "200", "--module", "0.2", "--x-circ", "0.5", "--w0", "0.2"]
+# the article's case C (MODEL.md §5.4): interferes by about 0.2 mm
+CASE_C = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "1.0", "--x-circ", "-0.3", "--w0", "0.2"]
+FAST = ["--psi-samples", "181"]
+
+JSON_KEYS = {"min_h_rg_um", "psi_h_rg_deg", "min_h_gr_um", "psi_h_gr_deg", "min_gap_um", "psi_gap_deg",
+             "backlash_um", "engaged_teeth", "feasible", "warnings", "radii_mm"}
+
+
+# --------------------------------------------------------------------------- helpers
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def run_json(capsys, *argv):
+    rc, out, err = run(capsys, *argv, "--json")
+    assert rc == 0, err
+    assert err == ""
+    obj = json.loads(out)             # the whole of stdout is one JSON document ...
+    assert isinstance(obj, dict)      # ... and it is an object
+    return obj
+
+
+def names_option(line: str, option: str) -> bool:
+    """``option`` appears as a whole option name (not as the prefix of a longer one)."""
+    return re.search(r"(?<![\w-])" + re.escape(option) + r"(?![\w-])", line) is not None
+
+
+def assert_one_line_error(err: str, option: str):
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert err.endswith("\n")
+    assert lines[0].startswith("swg: error:"), lines[0]
+    assert names_option(lines[0], option), lines[0]
+
+
+def subprocess_swg(*argv, module=False):
+    """The real program: the console script when installed beside this interpreter, else -m."""
+    cmd = ([str(SWG)] if SWG.exists() and not module else [sys.executable, "-m", "explorer.cli"])
+    return subprocess.run(cmd + list(argv), cwd=ROOT, capture_output=True, text=True, timeout=120)
+
+
+def read_curve(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], [[float(v) for v in r] for r in rows[1:]]
+
+
+def engaged_from_curve(rows, threshold_um, z_r=200, period_deg=180.0):
+    """Engaged teeth (MODEL.md §3) from the sampled gap: Z_R / period × the measure of ψ where the
+    piecewise-linear gap is below the threshold, written again here."""
+    measure = 0.0
+    for (p0, *_, g0), (p1, *_, g1) in zip(rows[:-1], rows[1:]):
+        step = p1 - p0
+        if g0 < threshold_um and g1 < threshold_um:
+            measure += step
+        elif g0 < threshold_um or g1 < threshold_um:
+            cross = (threshold_um - g0) / (g1 - g0)       # where the segment meets the threshold
+            measure += step * (cross if g0 < threshold_um else 1.0 - cross)
+    return z_r * measure / period_deg
+
+
+# --------------------------------------------------------------------------- valid designs
+
+def test_table_for_a_valid_design(capsys):
+    rc, out, err = run(capsys, *BASE)
+    assert rc == 0 and err == ""
+    assert "min gap" in out and "min h_RG" in out and "min h_GR" in out
+    assert "FEASIBLE" in out
+    # the table shows the JSON numbers
+    r = run_json(capsys, *BASE)
+    assert f"{r['min_gap_um']:.3f} µm" in out
+    assert f"{r['backlash_um']:.3f} µm" in out
+    assert f"{r['radii_mm']['circ_root']:.4f}" in out
+
+
+def test_table_says_interference_for_article_case_c(capsys):
+    rc, out, err = run(capsys, *CASE_C, *FAST)
+    assert rc == 0 and err == ""
+    assert "INTERFERES" in out and "FEASIBLE" not in out
+
+
+def test_json_keys_and_consistency(capsys):
+    xr, xg = 0.3, 0.5
+    r = run_json(capsys, "check", "--z-flex", "200", "--module", "0.2", "--x-flex", str(xr),
+                 "--x-circ", str(xg), "--w0", "0.2", *FAST)
+    assert JSON_KEYS <= set(r)
+    assert isinstance(r["warnings"], list)
+    assert r["min_gap_um"] <= r["min_h_rg_um"] + 1e-6
+    assert r["min_gap_um"] <= r["min_h_gr_um"] + 1e-6
+    for k in ("psi_h_rg_deg", "psi_h_gr_deg", "psi_gap_deg"):
+        assert abs(r[k]) <= 90.0                   # one engagement of two waves: [−90°, 90°]
+    rad = r["radii_mm"]
+    m, a0 = 0.2, math.radians(20.0)
+    assert rad["flex_tip"] == pytest.approx(20 + m * (xr + 1), abs=1e-12)
+    assert rad["flex_root"] == pytest.approx(20 - m * (1.25 - xr), abs=1e-12)
+    assert rad["flex_reference"] == pytest.approx(20.0, abs=1e-12)
+    assert rad["flex_base"] == pytest.approx(20 * math.cos(a0), abs=1e-12)
+    assert rad["circ_reference"] == pytest.approx(20.2, abs=1e-12)
+    assert rad["circ_base"] == pytest.approx(20.2 * math.cos(a0), abs=1e-12)
+    assert rad["circ_tip"] == pytest.approx(20.2 + m * (xg - 1), abs=1e-12)
+    assert rad["circ_root"] == pytest.approx(20.2 + m * (xg + 1.25), abs=1e-12)
+    assert rad["neutral"] == pytest.approx(20.0, abs=1e-12)
+    assert r["feasible"] == (min(r["min_h_rg_um"], r["min_h_gr_um"], r["min_gap_um"]) > 0)
+    assert r["engaged_teeth"] == r["engaged"][0]["teeth"]
+    assert r["engaged"][0]["threshold_um"] == 5.0           # the default threshold
+
+
+def test_json_matches_the_independent_polygon_geometry(capsys):
+    # the brute-force polygons of tests/polygon_reference.py at the ψ the CLI reports
+    sys.path.insert(0, str(Path(__file__).parent))
+    try:
+        import polygon_reference as P
+    finally:
+        sys.path.pop(0)
+    r = run_json(capsys, *BASE)
+    des = dict(z_flex=200, z_circ=202, module=0.2, pressure_angle=math.radians(20.0), x_flex=0.0,
+               x_circ=0.5, ha_flex=1.0, ha_circ=1.0, c_flex=0.25, c_circ=0.25, w0=0.2, waves=2)
+    h_rg, _, _ = P.clearances(des, math.radians(r["psi_h_rg_deg"]))
+    _, h_gr, _ = P.clearances(des, math.radians(r["psi_h_gr_deg"]))
+    _, _, gap = P.clearances(des, math.radians(r["psi_gap_deg"]))
+    assert r["min_h_rg_um"] == pytest.approx(h_rg * 1000, abs=0.05)
+    assert r["min_h_gr_um"] == pytest.approx(h_gr * 1000, abs=0.05)
+    assert r["min_gap_um"] == pytest.approx(gap * 1000, abs=0.05)
+    assert 10.0 < r["min_gap_um"] < 25.0          # MODEL.md §3: "the real gap is over 10 µm"
+
+
+def test_article_case_c_reported_as_interfering(capsys):
+    r = run_json(capsys, *CASE_C, *FAST)
+    assert r["feasible"] is False
+    assert r["min_gap_um"] < -100.0              # about 0.2 mm of interference (MODEL.md §5.4)
+    assert r["min_gap_um"] <= min(r["min_h_rg_um"], r["min_h_gr_um"]) + 1e-6
+
+
+def test_defaults_for_w0_and_z_circ(capsys):
+    # w0 defaults to m·n_w/2 and z_circ to z_flex + waves
+    explicit = run_json(capsys, "check", "--z-flex", "200", "--z-circ", "202", "--module", "0.2",
+                        "--x-circ", "0.5", "--w0", "0.2", *FAST)
+    default = run_json(capsys, "check", "--z-flex", "200", "--module", "0.2", "--x-circ", "0.5", *FAST)
+    assert default == explicit
+    three = run_json(capsys, "check", "--z-flex", "200", "--module", "0.2", "--x-circ", "0.5",
+                     "--waves", "3", *FAST)
+    assert three["radii_mm"]["circ_reference"] == pytest.approx(0.2 * 203 / 2)
+    assert three["psi_range_deg"] == pytest.approx([-60.0, 60.0])
+    for k in ("psi_h_rg_deg", "psi_h_gr_deg", "psi_gap_deg"):
+        assert abs(three[k]) <= 60.0
+
+
+# --------------------------------------------------------------------------- bad input
+
+def test_article_tooth_pair_refused(capsys):
+    rc, out, err = run(capsys, "check", "--z-flex", "200", "--z-circ", "198", "--module", "0.2")
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, "--z-circ")
+
+
+BAD = [
+    (["--module", "0"], "--module"),
+    (["--module", "abc"], "--module"),
+    (["--module", "nan"], "--module"),
+    (["--pressure-angle", "50"], "--pressure-angle"),
+    (["--pressure-angle", "0"], "--pressure-angle"),
+    (["--psi-samples", "3"], "--psi-samples"),
+    (["--psi-samples", "many"], "--psi-samples"),
+    (["--engaged-threshold", "-1"], "--engaged-threshold"),
+    (["--engaged-threshold", "0"], "--engaged-threshold"),
+    (["--engaged-threshold", "5", "--engaged-threshold", "nan"], "--engaged-threshold"),
+    (["--harmonic", "x"], "--harmonic"),
+    (["--harmonic", "4:a"], "--harmonic"),
+    (["--harmonic", "4:0.1:0:1"], "--harmonic"),
+    (["--w0", "0"], "--w0"),
+    (["--w0", "5"], "--w0"),
+    (["--w0", "2"], "--w0"),                       # = 0.1 r_R, the bound itself
+    (["--z-flex", "19"], "--z-flex"),
+    (["--z-flex", "20.5"], "--z-flex"),
+    (["--z-circ", "201"], "--z-circ"),
+    (["--waves", "0"], "--waves"),
+    (["--x-flex", "6"], "--x-flex"),
+    (["--x-circ", "-6"], "--x-circ"),
+    (["--ha-flex", "0"], "--ha-flex"),
+    (["--c-circ", "-0.1"], "--c-circ"),
+    (["--neutral-radius", "5"], "--neutral-radius"),
+    (["--neutral-radius", "20.3"], "--neutral-radius"),
+    (["--margin", "nan"], "--margin"),
+]
+
+
+@pytest.mark.parametrize("extra,option", BAD, ids=[" ".join(e) for e, _ in BAD])
+def test_bad_value_exits_2_with_one_line_naming_the_option(capsys, extra, option):
+    # later options override the base ones (argparse keeps the last value)
+    rc, out, err = run(capsys, *BASE, *FAST, *extra)
+    assert rc == 2, (out, err)
+    assert out == ""
+    assert_one_line_error(err, option)
+
+
+def test_missing_z_flex(capsys):
+    rc, out, err = run(capsys, "check", "--module", "0.2")
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, "--z-flex")
+
+
+@pytest.mark.parametrize("value", ["0:0.1", "2:nan"])
+def test_harmonic_refused_by_the_model_names_the_real_option(capsys, value):
+    rc, out, err = run(capsys, *BASE, *FAST, "--harmonic", value)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, "--harmonic")
+
+
+# --------------------------------------------------------------------------- the real program
+
+def test_subprocess_valid_design():
+    p = subprocess_swg(*BASE, *FAST, "--json")
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == ""
+    r = json.loads(p.stdout)
+    assert JSON_KEYS <= set(r)
+    assert r["feasible"] is True
+
+
+@pytest.mark.parametrize("module", [False, True], ids=["script", "python-m"])
+def test_subprocess_article_pair_exit_2_one_line(module):
+    p = subprocess_swg("check", "--z-flex", "200", "--z-circ", "198", "--module", "0.2", module=module)
+    assert p.returncode == 2
+    assert p.stdout == ""
+    assert_one_line_error(p.stderr, "--z-circ")
+
+
+def test_subprocess_usage_error_exit_2_one_line():
+    p = subprocess_swg("check", "--z-flex", "200", "--module", "abc", module=True)
+    assert p.returncode == 2 and p.stdout == ""
+    assert_one_line_error(p.stderr, "--module")
+
+
+def test_subprocess_far_out_shift_still_one_line():
+    p = subprocess_swg(*BASE, "--x-flex", "-100")
+    assert p.returncode == 2 and p.stdout == ""
+    assert_one_line_error(p.stderr, "--x-flex")
+
+
+def test_subprocess_unwritable_curve_is_one_line(tmp_path):
+    p = subprocess_swg(*BASE, *FAST, "--curve", str(tmp_path / "no-such-dir" / "c.csv"))
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    assert len(p.stderr.splitlines()) == 1
+
+
+# --------------------------------------------------------------------------- curve file
+
+@pytest.mark.parametrize("design", [BASE, CASE_C], ids=["feasible", "case-C"])
+def test_curve_csv(capsys, tmp_path, design):
+    path = tmp_path / "curve.csv"
+    r = run_json(capsys, *design, *FAST, "--curve", str(path))
+    assert r["curve_file"] == str(path)
+    header, rows = read_curve(path)
+    assert header == ["psi_deg", "h_rg_um", "h_gr_um", "gap_um"]
+    assert len(rows) == 181
+    psi = [row[0] for row in rows]
+    assert psi[0] == pytest.approx(-90.0, abs=1e-9) and psi[-1] == pytest.approx(90.0, abs=1e-9)
+    assert all(b - a == pytest.approx(1.0, abs=1e-5) for a, b in zip(psi[:-1], psi[1:]))
+    for _, h_rg, h_gr, gap in rows:
+        assert gap <= min(h_rg, h_gr)          # rounding to 1e-6 µm is monotone, so exact
+    # the refined minima lie below every sample (values written to 1e-6 µm)
+    assert min(row[3] for row in rows) >= r["min_gap_um"] - 1e-6
+    assert min(row[1] for row in rows) >= r["min_h_rg_um"] - 1e-6
+    assert min(row[2] for row in rows) >= r["min_h_gr_um"] - 1e-6
+    # ... and not far below them: the refinement is local (one sample step of 1° around a minimum)
+    assert min(row[3] for row in rows) - r["min_gap_um"] < 20.0
+
+
+def test_refined_minimum_does_not_depend_on_the_sampling(capsys):
+    # MODEL.md §3: sweep, then refine to 1e-6 rad; the minimum found is the same for coarse and
+    # fine sweeps (a plain sweep would differ between them by micrometres)
+    runs = [run_json(capsys, *BASE, "--psi-samples", str(n)) for n in (181, 721, 1001)]
+    for r in runs[1:]:
+        for k in ("min_h_rg_um", "min_h_gr_um", "min_gap_um"):
+            assert r[k] == pytest.approx(runs[0][k], abs=1e-4)
+        for k in ("psi_h_rg_deg", "psi_h_gr_deg", "psi_gap_deg"):
+            assert r[k] == pytest.approx(runs[0][k], abs=1e-3)
+
+
+def test_curve_written_in_table_mode(capsys, tmp_path):
+    path = tmp_path / "t.csv"
+    rc, out, err = run(capsys, *BASE, "--psi-samples", "37", "--curve", str(path))
+    assert rc == 0 and err == ""
+    assert f"curve written to {path}" in out
+    _, rows = read_curve(path)
+    assert len(rows) == 37
+
+
+def test_existing_curve_not_overwritten_without_flag(capsys, tmp_path):
+    path = tmp_path / "curve.csv"
+    path.write_text("keep me\n")
+    rc, out, err = run(capsys, *BASE, *FAST, "--curve", str(path))
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, "--curve")
+    assert path.read_text() == "keep me\n"
+    rc, out, err = run(capsys, *BASE, *FAST, "--curve", str(path), "--overwrite")
+    assert rc == 0 and err == ""
+    header, rows = read_curve(path)
+    assert header == ["psi_deg", "h_rg_um", "h_gr_um", "gap_um"] and len(rows) == 181
+
+
+# --------------------------------------------------------------------------- engaged teeth, margin
+
+def test_engaged_thresholds_in_order_and_growing(capsys, tmp_path):
+    thresholds = [50.0, 5.0, 20.0, 30.0]       # deliberately unsorted
+    path = tmp_path / "e.csv"
+    args = []
+    for t in thresholds:
+        args += ["--engaged-threshold", f"{t:g}"]
+    r = run_json(capsys, *BASE, *FAST, *args, "--curve", str(path))
+    assert [e["threshold_um"] for e in r["engaged"]] == thresholds
+    assert r["engaged_teeth"] == r["engaged"][0]["teeth"]
+    by_threshold = sorted((e["threshold_um"], e["teeth"]) for e in r["engaged"])
+    teeth = [n for _, n in by_threshold]
+    assert all(a <= b for a, b in zip(teeth[:-1], teeth[1:]))
+    # min gap ≈ 16.7 µm: nothing is engaged below it, something is above it
+    assert dict(by_threshold)[5.0] == 0.0
+    assert 0.0 < dict(by_threshold)[20.0] < dict(by_threshold)[50.0] < 200.0
+    # the same counts from the written curve, by a separate implementation of MODEL.md §3
+    _, rows = read_curve(path)
+    for e in r["engaged"]:
+        assert e["teeth"] == pytest.approx(engaged_from_curve(rows, e["threshold_um"]), abs=1e-3)
+
+
+def test_table_lists_every_threshold(capsys):
+    rc, out, _ = run(capsys, *BASE, *FAST, "--engaged-threshold", "5", "--engaged-threshold", "20")
+    assert rc == 0
+    assert "gap < 5 µm" in out and "gap < 20 µm" in out
+
+
+def test_margin_only_turns_feasible_into_infeasible(capsys):
+    results = [run_json(capsys, *BASE, *FAST, "--margin", f"{mg:g}")
+               for mg in (0.0, 10.0, 16.0, 17.0, 30.0)]
+    feasible = [r["feasible"] for r in results]
+    assert feasible == [True, True, True, False, False]        # min gap ≈ 16.695 µm
+    for mg, r in zip((0.0, 10.0, 16.0, 17.0, 30.0), results):
+        assert r["margin_um"] == mg
+        assert r["feasible"] == (min(r["min_h_rg_um"], r["min_h_gr_um"], r["min_gap_um"]) > mg)
+        # the margin changes the verdict only, not the clearances
+        assert r["min_gap_um"] == results[0]["min_gap_um"]
+    # an interfering design stays infeasible under any larger margin
+    assert not any(run_json(capsys, *CASE_C, *FAST, "--margin", m)["feasible"] for m in ("0", "50"))
