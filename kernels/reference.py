@@ -245,28 +245,22 @@ def common_tangents(pl, g, r_m):
 
 def flank_points_on_lines(theta_t, r_b, beta_b, l_lo, l_hi, pitch=None):
     """Points of the involute flanks whose normal touches the base circle at polar angle ``theta_t``.
-    Without ``pitch``: both flanks of the tooth centred on the axis (flexspline). With ``pitch``: for
-    each flank side, the tooth space (index j, centred at j·pitch) whose flank that normal can meet
-    (circular spline). Returns (r, angle, valid, j) for the left flanks then the right flanks, stacked
-    on the last axis."""
-    lo = l_lo / r_b
+    Without ``pitch``: both flanks of the tooth centred on the axis (flexspline). With ``pitch``: the
+    flanks of the tooth spaces j = −1, 0, +1 centred at j·pitch (circular spline; one normal can meet
+    the flanks of several spaces, since a flank's roll range can exceed the angular pitch). Returns
+    (r, angle, valid, j), the left flanks then the right flanks, stacked on the last axis."""
+    spaces = (0.0,) if pitch is None else (-1.0, 0.0, 1.0)
     out = ([], [], [], [])
     for sgn in (1.0, -1.0):
-        # left flank of space j: roll = β_b + j p − θ_T;  right flank: roll = β_b − j p + θ_T
-        base = wrap_angle(beta_b - sgn * theta_t)
-        if pitch is None:
-            j = np.zeros_like(base)
-        elif sgn > 0:
-            j = np.ceil((lo - base) / pitch)
-        else:
-            j = np.floor((base - lo) / pitch)
-        roll = base + sgn * j * (0.0 if pitch is None else pitch)
-        length = r_b * roll
-        ok = (length >= l_lo) & (length <= l_hi) & (np.abs(j) <= 1)
-        rr, half = involute_polar(np.where(ok, roll, lo), r_b, beta_b)
-        offset = 0.0 if pitch is None else j * pitch
-        for lst, val in zip(out, (rr, offset + sgn * half, ok, j)):
-            lst.append(val)
+        for j in spaces:
+            # left flank of space j: roll = β_b + j p − θ_T;  right flank: roll = β_b − j p + θ_T
+            offset = 0.0 if pitch is None else j * pitch
+            roll = wrap_angle(beta_b + sgn * (offset - theta_t))
+            length = r_b * roll
+            ok = (length >= l_lo) & (length <= l_hi)
+            rr, half = involute_polar(np.where(ok, roll, l_lo / r_b), r_b, beta_b)
+            for lst, val in zip(out, (rr, offset + sgn * half, ok, np.full(np.shape(ok), j))):
+                lst.append(val)
     return tuple(np.concatenate(x, axis=-1) for x in out)
 
 
@@ -293,6 +287,8 @@ class Clearance:
                       for k, a, b in M.wave_harmonics(design)]
         self.period = M.cycle_period(design)
         self.waves = int(design.waves)
+        # w even in ψ (no sine terms) makes the cycle mirror-symmetric: gap(−ψ) = gap(ψ)
+        self.symmetric = np.all([np.asarray(b)[:, 0] == 0 for _, _, b in self.terms], axis=0)
 
     def take(self, idx) -> "Clearance":
         """The same functions for a subset of the designs."""
@@ -302,6 +298,7 @@ class Clearance:
         new.r_m = self.r_m[idx]
         new.terms = [(k, a[idx], b[idx]) for k, a, b in self.terms]
         new.period, new.waves = self.period, self.waves
+        new.symmetric = self.symmetric[idx]
         return new
 
     def placement(self, psi):
@@ -358,11 +355,11 @@ class Clearance:
         r_, a_, ok_, j_ = flank_points_on_lines(nang, ex(g.r_bg), ex(g.beta_bg), ex(g.l_ag), ex(g.l_fg),
                                                 ex(g.pitch_g))
         cr.append(r_); ca.append(a_); cok.append(ok_ & nok)
-        cside.append(np.where(j_ == 0, np.array([1, 1, -1, -1]), 0))
+        cside.append(np.where(j_ == 0, np.repeat([1, -1], 6), 0))
 
         # arc against arc: the line of centres, both directions
         th_u, uok = line_of_centres(pl, self.r_m)
-        th_dir = _stack(th_u, th_u + math.pi)                  # circular spline frame
+        th_dir = _stack(th_u, wrap_angle(th_u + math.pi))      # circular spline frame
         ph_dir = wrap_angle(th_dir - ex(pl.psi_t))            # flexspline frame
         aph = np.abs(ph_dir)
         fr += [np.broadcast_to(ex(g.r_ar), ph_dir.shape), np.broadcast_to(ex(g.r_fr), ph_dir.shape)]
@@ -471,8 +468,7 @@ class Clearance:
             f = lambda t, sd=sd, point=point: sd(pl, *point(t))
             lo = np.broadcast_to(grp["lo"], best.shape + (grp["lo"].shape[-1],)).copy()
             hi = np.broadcast_to(grp["hi"], lo.shape).copy()
-            _, val = golden_section(f, lo, hi, tol=1e-9 * float(np.max(np.abs(hi))) + 1e-12,
-                                    iters=DEEP_ITERATIONS)
+            _, val = golden_section(f, lo, hi, iters=DEEP_ITERATIONS)
             ends = np.minimum(f(lo), f(hi))
             best = np.minimum(best, np.minimum(val, ends).min(axis=-1))
         return best
@@ -527,27 +523,34 @@ def golden_section(f, lo, hi, tol=1e-7, iters=None):
     return x, f(x)
 
 
-def refine_minimum(f, psi, values, candidates=3, tol=1e-7, half_width=None):
+def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None):
     """From a sweep ``values`` (n, k) over ``psi`` (k,), refine the best ``candidates`` local minima of
-    each row by golden section over ± ``half_width`` (default one sample step, may be per row (n, 1));
-    returns (ψ_min, f_min) per row."""
+    each row (periodic neighbours) by golden section over ± ``half_width`` (default one sample step;
+    may be per row, (n, 1)) for ``iters`` steps; returns (ψ_min, f_min) per row. A refined value never
+    replaces a lower sample."""
     n, k = values.shape
     left = np.roll(values, 1, axis=1)
     right = np.roll(values, -1, axis=1)
     local = (values <= left) & (values <= right)
     masked = np.where(local, values, INF)
     kk = min(candidates, k)
-    idx = np.argpartition(masked, kk - 1, axis=1)[:, :kk]
+    idx = np.argsort(masked, axis=1, kind="stable")[:, :kk]
     step = psi[1] - psi[0] if half_width is None else half_width
     centre = psi[idx]
-    lo, hi = centre - step, centre + step
-    x, fx = golden_section(f, lo, hi, tol)
-    sampled = np.take_along_axis(values, idx, axis=1)
-    better = fx <= sampled
+    x, fx = golden_section(f, centre - step, centre + step, iters=iters)
+    sampled = np.take_along_axis(masked, idx, axis=1)
+    better = (fx <= sampled) & np.isfinite(sampled)
     x = np.where(better, x, centre)
     fx = np.where(better, fx, sampled)
     best = np.argmin(fx, axis=1)
     return x[np.arange(n), best], fx[np.arange(n), best]
+
+
+def golden_iterations(psi_step: float, tol: float) -> int:
+    """Golden-section steps that shrink the widest refinement bracket (± DEEP_STRIDE samples) below
+    ``tol``; one fixed count for every design, so results do not depend on how designs are batched."""
+    width = 2 * DEEP_STRIDE * psi_step
+    return max(1, int(math.ceil(math.log(width / tol) / math.log(1 / GOLDEN))))
 
 
 def engaged_measure(values, psi, threshold):
@@ -598,10 +601,20 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options) -> dict:
     gap_s[:, cols] = cl.deepen(grid[:, cols], gap_c[:, cols])
     overlapping = (gap_c.min(axis=1) < 0.0)[:, None]
     widths = np.where(overlapping, DEEP_STRIDE * step, step)
+    iters = golden_iterations(step, opts.psi_tol)
     for name, vals in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s)):
-        x, fx = refine_minimum(cl.metric(name), psi, vals, opts.refine_candidates, opts.psi_tol,
-                               widths if name == "gap" else None)
-        out[f"psi_{name}"] = wrap_angle_period(x, cl.period, cl.period / 2)
+        x, fx = refine_minimum(cl.metric(name), psi, vals, opts.refine_candidates,
+                               widths if name == "gap" else None, iters)
+        if name == "gap":
+            # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too
+            for other in ("h_rg", "h_gr"):
+                xo = out[f"psi_{other}"]
+                fo = cl.gap(xo[:, None])[:, 0]
+                lower = fo < fx
+                x, fx = np.where(lower, xo, x), np.where(lower, fo, fx)
+        x = wrap_angle_period(x, cl.period, cl.period / 2)
+        # a mirror-symmetric cycle has each minimum at ±ψ: report +|ψ|
+        out[f"psi_{name}"] = np.where(cl.symmetric, np.abs(x), x)
         out[f"min_{name}"] = fx
     zero = np.zeros((cl.n, 1))
     left, right = cl.side_gaps(zero)

@@ -1,0 +1,176 @@
+"""The Warp kernels (kernels/warp_kernels.py) against the float64 NumPy reference, on device "cpu".
+
+Random valid designs (the generator of tests/test_reference.py: cosine cam, some with an n = 4
+harmonic, some with a neutral radius) are batched into one Design with per-design tooth counts,
+harmonic amplitudes (0 where a design has none) and neutral radii (r_R where a design gives none),
+and swept at random ψ per design. Every design is compared with ``reference.Clearance(design).sweep``
+of the design on its own: float64 to 1e-3 µm on h_RG, h_GR and gap_c; float32 to 0.02 µm where
+r_G ≤ 50 mm and to 0.01 µm + 2.5e-7 r_G everywhere (see test_float32_matches_reference).
+"""
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+wp = pytest.importorskip("warp")
+
+from kernels import model as M  # noqa: E402
+from kernels import reference as R  # noqa: E402
+from kernels import warp_kernels as WK  # noqa: E402
+
+UM = 1000.0
+TOL64 = 1e-3 / UM      # 1e-3 µm
+TOL32 = 0.02 / UM      # 0.02 µm
+N_DESIGNS = 240
+N_PSI = 48
+R32_SMALL = 50.0     # mm: r_G up to which float32 is held to TOL32
+
+
+def random_designs(seed, count):
+    """Copy of tests/test_reference.py::random_designs: valid random designs, mostly near the
+    feasible region, some interfering deeply; cosine cam, some with an n = 4 harmonic."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        zr = int(rng.integers(20, 320))
+        m = float(rng.choice([0.1, 0.2, 0.25, 0.5, 1.0]))
+        xr = float(rng.uniform(-0.4, 1.6))
+        des = dict(z_flex=zr, z_circ=zr + 2, module=m, waves=2,
+                   pressure_angle=math.radians(float(rng.choice([20.0, 20.0, 25.0, 30.0]))),
+                   x_flex=xr, x_circ=float(xr + rng.uniform(-0.3, 1.0)),
+                   w0=float(rng.uniform(0.6, 1.5)) * m,
+                   ha_flex=float(rng.uniform(0.8, 1.0)), ha_circ=float(rng.uniform(0.8, 1.0)),
+                   c_flex=float(rng.uniform(0.15, 0.35)), c_circ=float(rng.uniform(0.15, 0.35)))
+        if rng.random() < 0.3:
+            des["harmonics"] = [(4, float(rng.uniform(-0.08, 0.08)) * m, 0.0)]
+        if rng.random() < 0.2:
+            des["neutral_radius"] = m * zr / 2 - float(rng.uniform(0.5, 2.0)) * m
+        d = to_design(des)
+        try:
+            M.validate(d)
+        except M.InputError:
+            continue
+        out.append((des, d))
+    return out
+
+
+def to_design(des):
+    kw = {k: v for k, v in des.items() if k != "harmonics"}
+    return M.Design(**kw, harmonics=tuple(des.get("harmonics", ())))
+
+
+def batch_design(dicts):
+    """One Design over all the dicts (arrays of shape (n,)); the n = 4 harmonic with a_4 = 0 where a
+    design has none, r_m = r_R (as kernels.model.neutral_radius computes it) where none is given."""
+    col = lambda k: np.array([d[k] for d in dicts], dtype=float)
+    a4 = np.array([d["harmonics"][0][1] if "harmonics" in d else 0.0 for d in dicts])
+    rm = np.array([d.get("neutral_radius", d["module"] * d["z_flex"] / 2) for d in dicts], dtype=float)
+    return M.Design(z_flex=col("z_flex"), z_circ=col("z_circ"), module=col("module"),
+                    pressure_angle=col("pressure_angle"), x_flex=col("x_flex"), x_circ=col("x_circ"),
+                    ha_flex=col("ha_flex"), ha_circ=col("ha_circ"), c_flex=col("c_flex"),
+                    c_circ=col("c_circ"), waves=2, w0=col("w0"),
+                    harmonics=((4, a4, np.zeros_like(a4)),), neutral_radius=rm)
+
+
+@pytest.fixture(scope="module")
+def case():
+    designs = random_designs(4242, N_DESIGNS)
+    batch = batch_design([des for des, _ in designs])
+    M.validate(batch)
+    psi = np.random.default_rng(99).uniform(-math.pi / 2, math.pi / 2, (N_DESIGNS, N_PSI))
+    psi[:, 0] = 0.0                      # the major axis
+    psi[:, 1] = math.pi / 2              # the minor axis
+    ref = [np.concatenate([R.Clearance(d).sweep(psi[i:i + 1])[j] for i, (_, d) in enumerate(designs)])
+           for j in range(3)]
+    return designs, batch, psi, ref
+
+
+def _max_errors(out, ref):
+    return [float(np.max(np.abs(o - r))) for o, r in zip(out, ref)]
+
+
+def test_random_designs_cover_both_regimes(case):
+    """The set holds feasible and interfering designs, harmonics and neutral radii, many Z."""
+    designs, _, _, ref = case
+    gap_min = ref[2].min(axis=1)
+    assert np.sum(gap_min > 0) >= 20 and np.sum(gap_min < -0.01) >= 20
+    assert sum("harmonics" in des for des, _ in designs) >= 30
+    assert sum("neutral_radius" in des for des, _ in designs) >= 20
+    assert len({des["z_flex"] for des, _ in designs}) >= 100
+
+
+def test_float64_matches_reference(case, record_property):
+    _, batch, psi, ref = case
+    out = WK.sweep(batch, psi, device="cpu", precision="float64")
+    assert all(o.shape == (N_DESIGNS, N_PSI) and o.dtype == np.float64 for o in out)
+    errs = _max_errors(out, ref)
+    print(f"\nfloat64 max |error| [mm] h_RG, h_GR, gap_c: {errs}")
+    record_property("float64_max_error_mm", max(errs))
+    for name, e in zip(("h_rg", "h_gr", "gap_c"), errs):
+        assert e <= TOL64, (name, e * UM)
+
+
+def test_float32_matches_reference(case, record_property):
+    """float32 carries absolute radii (r_G up to 158 mm here, where one float32 step is 15 nm), so
+    its error grows with the gear's size: within 0.02 µm for r_G ≤ R32_SMALL, and within
+    0.01 µm + 2.5e-7 r_G (about 4 float32 steps of r_G) for every design."""
+    designs, batch, psi, ref = case
+    out = WK.sweep(batch, psi, device="cpu", precision="float32")
+    err = np.max([np.max(np.abs(o - r), axis=1) for o, r in zip(out, ref)], axis=0)   # per design
+    r_g = np.array([des["module"] * des["z_circ"] / 2 for des, _ in designs])
+    small = r_g <= R32_SMALL
+    assert small.sum() >= 150
+    print(f"\nfloat32 max |error| [µm] h_RG, h_GR, gap_c: {[e * UM for e in _max_errors(out, ref)]}; "
+          f"r_G <= {R32_SMALL} mm: {err[small].max() * UM:.4f} µm ({small.sum()} designs); "
+          f"all: {err.max() * UM:.4f} µm; max error / r_G: {np.max(err / r_g):.3g}")
+    record_property("float32_max_error_um", err.max() * UM)
+    record_property("float32_max_error_um_small", err[small].max() * UM)
+    assert err[small].max() <= TOL32, err[small].max() * UM
+    bound = 0.01 / UM + 2.5e-7 * r_g
+    worst = int(np.argmax(err - bound))
+    assert np.all(err <= bound), (designs[worst][0], err[worst] * UM, bound[worst] * UM)
+
+
+def test_single_design_and_shared_psi():
+    """A scalar Design (the MODEL.md §3 corner-meets-corner design) at a shared ψ of shape (k,), over
+    a full turn, against the reference; gap_c never exceeds either corner clearance."""
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.0, x_circ=0.5, w0=0.2)
+    M.validate(d)
+    psi = np.linspace(-math.pi, math.pi, 241)
+    ref = R.Clearance(d).sweep(psi[None, :])
+    out = WK.sweep(d, psi)
+    assert all(o.shape == (1, psi.size) for o in out)
+    assert max(_max_errors(out, ref)) <= TOL64
+    h_rg, h_gr, gap = out
+    assert np.all(gap <= h_rg) and np.all(gap <= h_gr)
+
+
+def test_eccentric_and_sine_harmonics():
+    """Odd and sine terms of w(ψ) (an n = 1 eccentricity, a b_3 term) over a full turn."""
+    d = M.Design(z_flex=np.array([160.0, 100.0]), z_circ=np.array([162.0, 102.0]), module=0.25,
+                 x_flex=np.array([0.2, 0.5]), x_circ=np.array([0.6, 0.9]), w0=0.25,
+                 harmonics=((1, np.array([0.01, -0.02]), np.array([0.005, 0.0])),
+                            (3, 0.0, np.array([0.004, -0.003]))))
+    M.validate(d)
+    psi = np.linspace(-math.pi, math.pi, 121)
+    ref = R.Clearance(d).sweep(np.broadcast_to(psi, (2, psi.size)))
+    assert max(_max_errors(WK.sweep(d, psi), ref)) <= TOL64
+    assert max(_max_errors(WK.sweep(d, psi, precision="float32"), ref)) <= TOL32
+
+
+def test_bad_arguments():
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.0, x_circ=0.5, w0=0.2)
+    with pytest.raises(ValueError, match="precision"):
+        WK.sweep(d, np.zeros(3), precision="float16")
+    with pytest.raises(ValueError, match="psi"):
+        WK.sweep(d, np.zeros((2, 2, 2)))
+
+
+def test_import_does_not_import_warp():
+    code = "import sys, kernels.warp_kernels; assert 'warp' not in sys.modules, 'warp imported'"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root)
+    assert res.returncode == 0, res.stderr
