@@ -64,10 +64,14 @@ def options_from_args(a) -> R.Options:
                      margin_h_rg=m, margin_h_gr=m, margin_gap=m)
 
 
-def run_check(design: M.Design, opts: R.Options) -> dict:
-    """Validate, evaluate and return the JSON-ready result (µm, degrees, mm for radii)."""
+def run_check(design: M.Design, opts: R.Options, backend=None) -> dict:
+    """Validate, evaluate on ``backend`` (default: the NumPy reference) and return the JSON-ready
+    result (µm, degrees, mm for radii)."""
     warnings = M.validate(design)
-    res = {k: np.asarray(v)[0] for k, v in R.evaluate(design, opts).items()}
+    if backend is None:
+        from kernels.backends import get_backend
+        backend = get_backend("numpy")
+    res = {k: np.asarray(v)[0] for k, v in backend.evaluate(design, opts).items()}
     g = M.geometry(design)
     deg = math.degrees
     out = {
@@ -92,7 +96,8 @@ def run_check(design: M.Design, opts: R.Options) -> dict:
         },
         "psi_range_deg": [-deg(M.cycle_period(design)) / 2, deg(M.cycle_period(design)) / 2],
         "psi_samples": opts.psi_samples,
-        "backend": "numpy", "precision": "float64", "model_version": M.MODEL_VERSION,
+        "backend": backend.name, "device": backend.device, "precision": backend.precision,
+        "model_version": M.MODEL_VERSION,
     }
     return out
 
@@ -141,6 +146,7 @@ def format_table(r: dict) -> str:
         f"  flexspline   {rad['flex_reference']:>12.4f}{rad['flex_base']:>10.4f}{rad['flex_tip']:>10.4f}{rad['flex_root']:>10.4f}",
         f"  circ. spline {rad['circ_reference']:>12.4f}{rad['circ_base']:>10.4f}{rad['circ_tip']:>10.4f}{rad['circ_root']:>10.4f}",
         f"  neutral radius r_m = {rad['neutral']:.4f} mm",
+        f"  computed by {r['backend']} ({r['device']}, {r['precision']})",
     ]
     for w in r["warnings"]:
         lines.append(f"  warning: {w}")

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from kernels import model as M
+from kernels.backends import BackendError, get_backend
 from kernels.model import InputError
 
 from . import __version__
@@ -53,6 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--engaged-threshold", type=float, action="append", metavar="UM",
                    help="gap below which a tooth counts as engaged [µm] (5); repeatable")
     e.add_argument("--margin", type=float, default=0.0, help="feasibility margin on every minimum [µm] (0)")
+    e.add_argument("--backend", default="numpy",
+                   help="numpy (the float64 reference; default), warp[:cuda:N|:cpu], opencl[:P:D] or auto")
+    e.add_argument("--precision", default="float64", choices=["float32", "float64"],
+                   help="kernel precision (float64)")
     o = c.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--curve", metavar="FILE.csv", help="also write ψ, h_RG, h_GR, gap over the cycle")
@@ -71,7 +77,12 @@ def _option_name(param: str) -> str:
 def _check(args) -> int:
     design = design_from_args(args)
     opts = options_from_args(args)
-    result = run_check(design, opts)
+    M.validate(design)                      # bad input is refused before any backend starts
+    try:
+        backend = get_backend(args.backend, args.precision)
+    except BackendError as e:
+        raise UsageError("--backend", str(e)) from None
+    result = run_check(design, opts, backend)
     if args.curve:
         write_curve(args.curve, design, opts, args.overwrite)
         result["curve_file"] = args.curve
@@ -92,6 +103,9 @@ def main(argv=None) -> int:
         print(f"swg: error: {_option_name(e.param)}: {e.rule}", file=sys.stderr)
         return 2
     except UsageError as e:
+        print(f"swg: error: {e}", file=sys.stderr)
+        return 2
+    except BackendError as e:
         print(f"swg: error: {e}", file=sys.stderr)
         return 2
     except SystemExit as e:   # --help / --version

@@ -40,6 +40,7 @@ import tempfile
 import numpy as np
 
 from . import model as M
+from . import reference as R
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
 
@@ -56,12 +57,44 @@ def _warp():
         initialised = _ctx.runtime is not None
     except Exception:  # pragma: no cover - private layout changed
         initialised = False
-    if not initialised and "WARP_CACHE_PATH" not in os.environ and wp.config.kernel_cache_dir is None:
-        path = os.path.join(tempfile.gettempdir(), f"swg-warp-{os.getuid()}")
-        os.makedirs(path, exist_ok=True)
-        wp.config.kernel_cache_dir = path
-    wp.init()
+    if not initialised:
+        if not os.environ.get("SWG_VERBOSE"):              # no banner on stdout (JSON output)
+            wp.config.log_level = wp.LOG_WARNING
+        if "WARP_CACHE_PATH" not in os.environ and wp.config.kernel_cache_dir is None:
+            try:
+                from .backends import cache_dir
+                path = os.path.join(cache_dir(), "warp")
+            except Exception:  # noqa: BLE001 - fall back to the temporary directory
+                path = os.path.join(tempfile.gettempdir(), f"swg-warp-{os.getuid()}")
+            os.makedirs(path, exist_ok=True)
+            wp.config.kernel_cache_dir = path
+        _init_quietly(wp)
     return wp
+
+
+def _init_quietly(wp):
+    """wp.init() with the native library's 'no CUDA driver' notice (printed on a machine without a
+    GPU, straight to file descriptor 2) kept off stderr; anything else it prints passes through."""
+    import sys
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        wp.init()
+        return
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        sys.stderr.flush()
+        saved = os.dup(fd)
+        os.dup2(tmp.fileno(), fd)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+        tmp.seek(0)
+        text = tmp.read().decode(errors="replace")
+    rest = [ln for ln in text.splitlines() if "Could not find or load the NVIDIA CUDA driver" not in ln]
+    if rest:
+        print("\n".join(rest), file=sys.stderr)
 
 
 def build(precision: str = "float64"):
@@ -427,6 +460,315 @@ def _make(wp, real):
                         vf = wp.min(vf, flex_points_sd(pl, s_len, sgn * g.beta_br, g, r_m))
         return f_tip, c_tip, vf, vc
 
+    # ------------------------------------------------------------------ clearances at one ψ
+
+    GOLDEN = real((math.sqrt(5.0) - 1.0) / 2.0)
+    DEEP_ITERATIONS = R.DEEP_ITERATIONS
+    DEEP_STRIDE = R.DEEP_STRIDE
+
+    @wp.func
+    def h_rg(pl: Placement, g: Geometry, r_m: real):
+        """Clearance.h_rg: the flexspline tip corners to the circular spline."""
+        return wp.min(flex_points_sd(pl, g.r_ar, g.tau_ar, g, r_m),
+                      flex_points_sd(pl, g.r_ar, -g.tau_ar, g, r_m))
+
+    @wp.func
+    def h_gr(pl: Placement, g: Geometry, r_m: real):
+        """Clearance.h_gr: the circular spline tip corners of spaces −1, 0, +1 to tooth 0."""
+        v = real(INF)
+        for jj in range(-1, 2):
+            off = real(float(jj)) * g.pitch_g
+            v = wp.min(v, circ_points_sd(pl, g.r_ag, off + g.tau_ag, g, r_m))
+            v = wp.min(v, circ_points_sd(pl, g.r_ag, off - g.tau_ag, g, r_m))
+        return v
+
+    @wp.func
+    def piece_range(p: int, g: Geometry):
+        """Clearance.outline_pieces: parameter range of outline piece p (0–6 flexspline: flanks,
+        tip land, root arcs, radial lines; 7–19 circular spline: flanks of spaces −1, 0, +1, root
+        arcs, tip lands out to ± 1.5 pitches)."""
+        pe = g.pitch_g
+        lo = real(ZERO)
+        hi = real(ZERO)
+        if p < 2:
+            lo = g.l_lo / g.r_br
+            hi = g.l_ar / g.r_br
+        elif p == 2:
+            lo = -g.tau_ar
+            hi = g.tau_ar
+        elif p == 3:
+            lo = g.tau_lo
+            hi = g.hp_r
+        elif p == 4:
+            lo = -g.hp_r
+            hi = -g.tau_lo
+        elif p < 7:
+            lo = g.r_fr
+            hi = wp.max(g.r_br, g.r_fr)
+        elif p < 13:
+            lo = g.l_ag / g.r_bg
+            hi = g.l_fg / g.r_bg
+        elif p < 16:
+            j = real(float(p - 14))
+            lo = j * pe - g.tau_fg
+            hi = j * pe + g.tau_fg
+        elif p == 16:
+            lo = -real(1.5) * pe
+            hi = -pe - g.tau_ag
+        elif p == 17:
+            lo = -pe + g.tau_ag
+            hi = -g.tau_ag
+        elif p == 18:
+            lo = g.tau_ag
+            hi = pe - g.tau_ag
+        else:
+            lo = pe + g.tau_ag
+            hi = real(1.5) * pe
+        return lo, hi
+
+    @wp.func
+    def piece_point(p: int, t: real, g: Geometry):
+        """Polar point of piece p at parameter t (the ``point`` closures of deepest_overlap)."""
+        r = real(ZERO)
+        a = real(ZERO)
+        if p < 2:
+            rr, half = involute_polar(t, g.r_br, g.beta_br)
+            r = rr
+            a = wp.where(p == 0, half, -half)
+        elif p == 2:
+            r = g.r_ar
+            a = t
+        elif p < 5:
+            r = g.r_fr
+            a = t
+        elif p < 7:
+            r = t
+            a = wp.where(p == 5, g.beta_br, -g.beta_br)
+        elif p < 13:
+            q = p - 7
+            j = real(float(q // 2 - 1))
+            rr, half = involute_polar(t, g.r_bg, g.beta_bg)
+            r = rr
+            a = j * g.pitch_g + wp.where(q % 2 == 0, half, -half)
+        elif p < 16:
+            r = g.r_fg
+            a = t
+        else:
+            r = g.r_ag
+            a = t
+        return r, a
+
+    @wp.func
+    def piece_sd(p: int, t: real, pl: Placement, g: Geometry, r_m: real):
+        """Signed distance of the point of piece p at t to the other body."""
+        r, a = piece_point(p, t, g)
+        v = ZERO
+        if p < 7:
+            v = flex_points_sd(pl, r, a, g, r_m)
+        else:
+            v = circ_points_sd(pl, r, a, g, r_m)
+        return v
+
+    @wp.func
+    def deepest_overlap(pl: Placement, g: Geometry, r_m: real):
+        """Clearance.deepest_overlap: each outline piece searched by golden section (DEEP_ITERATIONS
+        steps over its whole length) and at its ends."""
+        best = real(INF)
+        for p in range(20):
+            lo, hi = piece_range(p, g)
+            a = lo
+            b = hi
+            c = b - GOLDEN * (b - a)
+            d = a + GOLDEN * (b - a)
+            fc = piece_sd(p, c, pl, g, r_m)
+            fd = piece_sd(p, d, pl, g, r_m)
+            for it in range(DEEP_ITERATIONS):
+                if fc <= fd:
+                    b = d
+                    d = c
+                    fd = fc
+                    c = b - GOLDEN * (b - a)
+                    fc = piece_sd(p, c, pl, g, r_m)
+                else:
+                    a = c
+                    c = d
+                    fc = fd
+                    d = a + GOLDEN * (b - a)
+                    fd = piece_sd(p, d, pl, g, r_m)
+            val = piece_sd(p, HALF * (a + b), pl, g, r_m)
+            ends = wp.min(piece_sd(p, lo, pl, g, r_m), piece_sd(p, hi, pl, g, r_m))
+            best = wp.min(best, wp.min(val, ends))
+        return best
+
+    @wp.func
+    def gap(pl: Placement, g: Geometry, r_m: real):
+        """Clearance.gap: the candidate gap, deepened where the bodies overlap."""
+        f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
+        v = wp.min(vf, vc)
+        if v < ZERO:
+            v = wp.min(v, deepest_overlap(pl, g, r_m))
+        return v
+
+    @wp.func
+    def side_gap(pl: Placement, g: Geometry, r_m: real, sgn: real):
+        """One of Clearance.side_gaps: the candidates of one side (sgn = +1 left): tooth 0's corners,
+        flank points and radial-line points on that side; space 0's corners and flank points."""
+        v = real(INF)
+        v = wp.min(v, flex_points_sd(pl, g.r_ar, sgn * g.tau_ar, g, r_m))
+        v = wp.min(v, flex_points_sd(pl, g.r_lo, sgn * g.tau_lo, g, r_m))
+        v = wp.min(v, flex_points_sd(pl, g.r_fr, sgn * g.tau_lo, g, r_m))
+        v = wp.min(v, circ_points_sd(pl, g.r_ag, sgn * g.tau_ag, g, r_m))
+        v = wp.min(v, circ_points_sd(pl, g.r_fg, sgn * g.tau_fg, g, r_m))
+        n1, n2, nok = common_tangents(pl, g, r_m)
+        if nok:
+            for t in range(2):
+                nang = wp.where(t == 0, n1, n2)
+                r_, a_, ok_ = flank_points_on_lines(nang - pl.psi_t, sgn, ZERO, g.r_br, g.beta_br,
+                                                    g.l_lo, g.l_ar)
+                if ok_:
+                    v = wp.min(v, flex_points_sd(pl, r_, a_, g, r_m))
+                r_, a_, ok_ = flank_points_on_lines(nang, sgn, ZERO, g.r_bg, g.beta_bg, g.l_ag, g.l_fg)
+                if ok_:
+                    v = wp.min(v, circ_points_sd(pl, r_, a_, g, r_m))
+        if g.r_br > g.r_fr:
+            fx, fy = flex_centre(pl, r_m)
+            ang = sgn * g.beta_br + pl.psi_t
+            proj = -fx * wp.sin(ang) + fy * wp.cos(ang)
+            for t in range(2):
+                s_len = wp.where(t == 0, g.r_bg - proj, -g.r_bg - proj)
+                if (s_len >= g.r_fr) and (s_len <= g.r_br):
+                    v = wp.min(v, flex_points_sd(pl, s_len, sgn * g.beta_br, g, r_m))
+        return v
+
+    @wp.func
+    def metric_at(m: int, psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                  b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
+        """Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap)."""
+        pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g.z_r, g.z_g)
+        v = ZERO
+        if m == 0:
+            v = h_rg(pl, g, r_m)
+        elif m == 1:
+            v = h_gr(pl, g, r_m)
+        else:
+            v = gap(pl, g, r_m)
+        return v
+
+    @wp.func
+    def golden_section(m: int, lo: real, hi: real, iters: int, orders: wp.array(dtype=wp.int32),
+                       a_n: wp.array2d(dtype=real), b_n: wp.array2d(dtype=real), i: int, r_m: real,
+                       g: Geometry):
+        """reference.golden_section of metric m over ψ ∈ [lo, hi] for ``iters`` steps: (ψ*, f(ψ*))."""
+        a = lo
+        b = hi
+        c = b - GOLDEN * (b - a)
+        d = a + GOLDEN * (b - a)
+        fc = metric_at(m, c, orders, a_n, b_n, i, r_m, g)
+        fd = metric_at(m, d, orders, a_n, b_n, i, r_m, g)
+        for it in range(iters):
+            if fc <= fd:
+                b = d
+                d = c
+                fd = fc
+                c = b - GOLDEN * (b - a)
+                fc = metric_at(m, c, orders, a_n, b_n, i, r_m, g)
+            else:
+                a = c
+                c = d
+                fc = fd
+                d = a + GOLDEN * (b - a)
+                fd = metric_at(m, d, orders, a_n, b_n, i, r_m, g)
+        x = HALF * (a + b)
+        return x, metric_at(m, x, orders, a_n, b_n, i, r_m, g)
+
+    @wp.func
+    def insert3(v: real, k: int, v0: real, k0: int, v1: real, k1: int, v2: real, k2: int):
+        """Keep the three smallest (value, index) pairs, earlier index first on ties (the stable
+        argsort of refine_minimum)."""
+        if v < v0:
+            v2 = v1
+            k2 = k1
+            v1 = v0
+            k1 = k0
+            v0 = v
+            k0 = k
+        elif v < v1:
+            v2 = v1
+            k2 = k1
+            v1 = v
+            k1 = k
+        elif v < v2:
+            v2 = v
+            k2 = k
+        return v0, k0, v1, k1, v2, k2
+
+    @wp.func
+    def refine_candidate(m: int, k: int, sampled: real, start: real, step: real, half_width: real,
+                         iters: int, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                         b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
+        """One candidate of refine_minimum: golden section around sample k; a refined value never
+        replaces a lower sample; no candidate (k < 0) is +inf."""
+        x = real(ZERO)
+        fx = real(INF)
+        if k >= 0:
+            centre = start + real(float(k)) * step
+            xr, fr = golden_section(m, centre - half_width, centre + half_width, iters, orders, a_n,
+                                    b_n, i, r_m, g)
+            if fr <= sampled:
+                x = xr
+                fx = fr
+            else:
+                x = centre
+                fx = sampled
+        return x, fx
+
+    @wp.func
+    def refine_best(m: int, k0: int, v0: real, k1: int, v1: real, k2: int, v2: real, candidates: int,
+                    start: real, step: real, half_width: real, iters: int,
+                    orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                    b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
+        """refine_minimum for one metric: the best of its (up to) three refined candidates; the first
+        wins ties (np.argmin)."""
+        bx, bf = refine_candidate(m, k0, v0, start, step, half_width, iters, orders, a_n, b_n, i, r_m, g)
+        if candidates > 1:
+            x, fx = refine_candidate(m, k1, v1, start, step, half_width, iters, orders, a_n, b_n, i, r_m, g)
+            if fx < bf:
+                bx = x
+                bf = fx
+        if candidates > 2:
+            x, fx = refine_candidate(m, k2, v2, start, step, half_width, iters, orders, a_n, b_n, i, r_m, g)
+            if fx < bf:
+                bx = x
+                bf = fx
+        return bx, bf
+
+    @wp.func
+    def wrap_period(x: real, period: real):
+        """wrap_angle_period: ψ reduced into [−P/2, P/2)."""
+        y = x + HALF * period
+        return y - period * wp.floor(y / period) - HALF * period
+
+    @wp.func
+    def report_psi(x: real, period: real, symmetric: bool):
+        """ψ of a minimum as reported: wrapped into [−P/2, P/2), +|ψ| on a mirror-symmetric cycle."""
+        y = wrap_period(x, period)
+        if symmetric:
+            y = wp.abs(y)
+        return y
+
+    @wp.func
+    def sample_values(psi: real, s: int, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                      b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
+        """The sweep at one sample: (h_RG, h_GR, candidate gap, swept gap) where the swept gap is
+        deepened on every DEEP_STRIDE-th sample (as _evaluate_chunk does)."""
+        pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g.z_r, g.z_g)
+        f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
+        gc = wp.min(vf, vc)
+        gs = gc
+        if (s % DEEP_STRIDE == 0) and (gc < ZERO):
+            gs = wp.min(gc, deepest_overlap(pl, g, r_m))
+        return f_tip, c_tip, gc, gs
+
     # ------------------------------------------------------------------ the kernel
 
     @wp.kernel
@@ -444,6 +786,170 @@ def _make(wp, real):
         h_rg[i, k] = f_tip
         h_gr[i, k] = c_tip
         gap_c[i, k] = wp.min(vf, vc)
+
+    @wp.kernel
+    def evaluate_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                        orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                        b_n: wp.array2d(dtype=real), symmetric: wp.array(dtype=wp.int32),
+                        thresholds: wp.array(dtype=real), n_psi: int, period: real, iters: int,
+                        candidates: int, margin_rg: real, margin_gr: real, margin_gap: real,
+                        minor: real, out: wp.array2d(dtype=real), engaged: wp.array2d(dtype=real)):
+        """reference.evaluate for design i, one thread per design: the sweep over ψ (streamed: three
+        best local minima of each metric, engaged-teeth measure, overlap flag), the refinement of
+        each minimum, backlash, radial clearances, feasible. ``out`` columns: min_h_rg, psi_h_rg,
+        min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip, radial_major_root,
+        radial_minor_tip, feasible."""
+        i = wp.tid()
+        g = load_geometry(geo, i)
+        rm = r_m[i]
+        start = -HALF * period
+        step = period / real(float(n_psi - 1))
+        n_thr = thresholds.shape[0]
+        for t in range(n_thr):
+            engaged[i, t] = ZERO
+        # three best local minima (value, sample index) of each metric
+        a0 = real(INF)
+        a1 = real(INF)
+        a2 = real(INF)
+        ka0 = int(-1)
+        ka1 = int(-1)
+        ka2 = int(-1)
+        b0 = real(INF)
+        b1 = real(INF)
+        b2 = real(INF)
+        kb0 = int(-1)
+        kb1 = int(-1)
+        kb2 = int(-1)
+        c0 = real(INF)
+        c1 = real(INF)
+        c2 = real(INF)
+        kc0 = int(-1)
+        kc1 = int(-1)
+        kc2 = int(-1)
+        gmin = real(INF)
+        last = n_psi - 1
+        l_rg, l_gr, l_gc, l_gs = sample_values(start + real(float(last)) * step, last, orders, a_n, b_n, i, rm, g)
+        f_rg, f_gr, f_gc, f_gs = sample_values(start, 0, orders, a_n, b_n, i, rm, g)
+        p_rg = l_rg
+        p_gr = l_gr
+        p_gs = l_gs
+        c_rg = f_rg
+        c_gr = f_gr
+        c_gc = f_gc
+        c_gs = f_gs
+        for s in range(n_psi):
+            n_rg = f_rg
+            n_gr = f_gr
+            n_gc = f_gc
+            n_gs = f_gs
+            if s + 1 == last:
+                n_rg = l_rg
+                n_gr = l_gr
+                n_gc = l_gc
+                n_gs = l_gs
+            elif s + 1 < last:
+                n_rg, n_gr, n_gc, n_gs = sample_values(start + real(float(s + 1)) * step, s + 1, orders,
+                                                       a_n, b_n, i, rm, g)
+            # local minima with periodic neighbours (np.roll)
+            if (c_rg <= p_rg) and (c_rg <= n_rg):
+                a0, ka0, a1, ka1, a2, ka2 = insert3(c_rg, s, a0, ka0, a1, ka1, a2, ka2)
+            if (c_gr <= p_gr) and (c_gr <= n_gr):
+                b0, kb0, b1, kb1, b2, kb2 = insert3(c_gr, s, b0, kb0, b1, kb1, b2, kb2)
+            if (c_gs <= p_gs) and (c_gs <= n_gs):
+                c0, kc0, c1, kc1, c2, kc2 = insert3(c_gs, s, c0, kc0, c1, kc1, c2, kc2)
+            gmin = wp.min(gmin, c_gc)
+            # engaged-teeth measure on the interval [s, s + 1] (engaged_measure)
+            if s < last:
+                for t in range(n_thr):
+                    eps = thresholds[t]
+                    below0 = c_gc < eps
+                    below1 = n_gc < eps
+                    tt = wp.clamp((eps - c_gc) / (n_gc - c_gc), ZERO, ONE)
+                    frac = real(ZERO)
+                    if below0 and below1:
+                        frac = ONE
+                    elif below0:
+                        frac = tt
+                    elif below1:
+                        frac = ONE - tt
+                    engaged[i, t] = engaged[i, t] + frac * step
+            p_rg = c_rg
+            p_gr = c_gr
+            p_gs = c_gs
+            c_rg = n_rg
+            c_gr = n_gr
+            c_gc = n_gc
+            c_gs = n_gs
+        scale = g.z_r / period
+        for t in range(n_thr):
+            engaged[i, t] = engaged[i, t] * scale
+
+        # refinement of each minimum (refine_minimum), candidates in order of their sampled value
+        w_gap = step
+        if gmin < ZERO:
+            w_gap = real(float(DEEP_STRIDE)) * step
+        x0, f0 = refine_best(0, ka0, a0, ka1, a1, ka2, a2, candidates, start, step, step, iters,
+                             orders, a_n, b_n, i, rm, g)
+        x1, f1 = refine_best(1, kb0, b0, kb1, b1, kb2, b2, candidates, start, step, step, iters,
+                             orders, a_n, b_n, i, rm, g)
+        x2, f2 = refine_best(2, kc0, c0, kc1, c1, kc2, c2, candidates, start, step, w_gap, iters,
+                             orders, a_n, b_n, i, rm, g)
+        # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too
+        fo = metric_at(2, x0, orders, a_n, b_n, i, rm, g)
+        if fo < f2:
+            f2 = fo
+            x2 = x0
+        fo = metric_at(2, x1, orders, a_n, b_n, i, rm, g)
+        if fo < f2:
+            f2 = fo
+            x2 = x1
+        sym = symmetric[i] != 0
+        out[i, 0] = f0
+        out[i, 1] = report_psi(x0, period, sym)
+        out[i, 2] = f1
+        out[i, 3] = report_psi(x1, period, sym)
+        out[i, 4] = f2
+        out[i, 5] = report_psi(x2, period, sym)
+        pl0 = tooth_placement(ZERO, orders, a_n, b_n, i, rm, g.z_r, g.z_g)
+        out[i, 6] = side_gap(pl0, g, rm, ONE) + side_gap(pl0, g, rm, -ONE)
+        d_tip, th_tip = flex_to_circ(g.r_ar, ZERO, pl0, rm)
+        d_root, th_root = flex_to_circ(g.r_fr, ZERO, pl0, rm)
+        pl1 = tooth_placement(minor, orders, a_n, b_n, i, rm, g.z_r, g.z_g)
+        d_minor, th_minor = flex_to_circ(g.r_ar, ZERO, pl1, rm)
+        out[i, 7] = g.r_fg - d_tip
+        out[i, 8] = g.r_ag - d_root
+        out[i, 9] = g.r_ag - d_minor
+        feas = (f0 > margin_rg) and (f1 > margin_gr) and (f2 > margin_gap)
+        out[i, 10] = wp.where(feas, ONE, ZERO)
+
+    @wp.kernel
+    def sweep_min_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                         orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                         b_n: wp.array2d(dtype=real), n_psi: int, period: real, with_gap: int,
+                         out: wp.array2d(dtype=real)):
+        """The sweep alone, reduced in the kernel (benchmarks): for design i, the sampled minima of
+        h_RG, h_GR and (with_gap ≠ 0) the candidate gap over n_psi samples; no refinement."""
+        i = wp.tid()
+        g = load_geometry(geo, i)
+        rm = r_m[i]
+        start = -HALF * period
+        step = period / real(float(n_psi - 1))
+        m_rg = real(INF)
+        m_gr = real(INF)
+        m_gap = real(INF)
+        for s in range(n_psi):
+            pl = tooth_placement(start + real(float(s)) * step, orders, a_n, b_n, i, rm, g.z_r, g.z_g)
+            if with_gap != 0:
+                f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
+                m_rg = wp.min(m_rg, f_tip)
+                m_gr = wp.min(m_gr, c_tip)
+                m_gap = wp.min(m_gap, wp.min(vf, vc))
+            else:
+                m_rg = wp.min(m_rg, h_rg(pl, g, rm))
+                m_gr = wp.min(m_gr, h_gr(pl, g, rm))
+        out[i, 0] = m_rg
+        out[i, 1] = m_gr
+        out[i, 2] = m_gap
 
     return types.SimpleNamespace(**{k: v for k, v in locals().items() if not k.startswith("_")})
 
@@ -490,3 +996,65 @@ def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str
                           arr(b), arr(psi)],
                   outputs=outs, device=device)
     return tuple(o.numpy().astype(np.float64) for o in outs)
+
+
+def _launch_inputs(design: M.Design, wp, real, npt, device):
+    geo, rm, orders, a, b = design_arrays(design)
+    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=real, device=device)
+    return geo.shape[0], [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
+
+
+def symmetric_flags(design: M.Design, n: int) -> np.ndarray:
+    """1 where the cycle is mirror-symmetric (no sine terms in w), per design."""
+    flags = np.ones(n, dtype=bool)
+    for _, _, b in M.wave_harmonics(design):
+        flags &= np.broadcast_to(np.asarray(b, dtype=float) == 0, (n,))
+    return flags.astype(np.int32)
+
+
+def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64") -> dict:
+    """reference.evaluate computed by ``evaluate_kernel`` (one thread per design: sweep, refinement,
+    backlash, engaged teeth, radial clearances, feasible). Same keys, units (mm, rad) and shapes."""
+    opts = opts or R.Options()
+    ns = build(precision)
+    wp = _warp()
+    npt = np.float64 if precision == "float64" else np.float32
+    n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
+    period = M.cycle_period(design)
+    k = int(opts.psi_samples)
+    step = period / (k - 1)
+    iters = R.golden_iterations(step, opts.psi_tol)
+    thr = np.asarray(opts.engaged_thresholds, dtype=npt)
+    out = wp.zeros((n, 11), dtype=ns.real, device=device)
+    eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
+    if n:
+        wp.launch(ns.evaluate_kernel, dim=n,
+                  inputs=inputs + [wp.array(symmetric_flags(design, n), dtype=wp.int32, device=device),
+                                   wp.array(thr, dtype=ns.real, device=device), k, ns.real(period), iters,
+                                   int(opts.refine_candidates), ns.real(opts.margin_h_rg),
+                                   ns.real(opts.margin_h_gr), ns.real(opts.margin_gap),
+                                   ns.real(math.pi / int(design.waves))],
+                  outputs=[out, eng], device=device)
+    o = out.numpy().astype(np.float64)
+    names = ["min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
+             "radial_major_tip", "radial_major_root", "radial_minor_tip"]
+    res = {name: o[:, j] for j, name in enumerate(names)}
+    res["engaged_teeth"] = eng.numpy().astype(np.float64)
+    res["feasible"] = o[:, 10] > 0.5
+    return res
+
+
+def sweep_minima(design: M.Design, n_psi: int, device: str = "cpu", precision: str = "float32",
+                 with_gap: bool = True):
+    """Sampled minima (n, 3) of h_RG, h_GR and the candidate gap over ``n_psi`` samples of one
+    engagement, reduced in the kernel (``sweep_min_kernel``); for benchmarks. Returns the Warp
+    array's numpy copy after synchronising."""
+    ns = build(precision)
+    wp = _warp()
+    npt = np.float64 if precision == "float64" else np.float32
+    n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
+    out = wp.zeros((n, 3), dtype=ns.real, device=device)
+    wp.launch(ns.sweep_min_kernel, dim=n,
+              inputs=inputs + [int(n_psi), ns.real(M.cycle_period(design)), int(bool(with_gap))],
+              outputs=[out], device=device)
+    return out.numpy()

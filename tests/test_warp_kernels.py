@@ -174,3 +174,59 @@ def test_import_does_not_import_warp():
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root)
     assert res.returncode == 0, res.stderr
+
+
+# ----------------------------------------------------------------------------- the whole evaluation
+
+EVAL_OPTS = R.Options(psi_samples=181, engaged_thresholds=(0.005, 0.02))
+N_EVAL = 200
+
+
+@pytest.fixture(scope="module")
+def evaluated(case):
+    """reference.evaluate of the first N_EVAL designs, each alone (the reference's own batching)."""
+    designs = case[0][:N_EVAL]
+    refs = [R.evaluate(d, EVAL_OPTS) for _, d in designs]
+    ref = {k: np.concatenate([np.asarray(r[k]) for r in refs]) for k in refs[0]}
+    return designs, batch_design([des for des, _ in designs]), ref
+
+
+def _reference_metric_at(design, name, psi):
+    return float(R.Clearance(design).metric(name)(np.array([[psi]]))[0, 0])
+
+
+def test_evaluate_float64_matches_reference(evaluated):
+    """Every reduction of the kernel (one thread per design: streamed sweep, refinement, backlash,
+    engaged teeth, radial clearances, feasible) against the reference, float64, 200 designs: values
+    to 1e-6 mm, and the reference's metric at the kernel's ψ equals the kernel's minimum (a location
+    check that holds where two minima tie too)."""
+    designs, batch, ref = evaluated
+    out = WK.evaluate(batch, EVAL_OPTS, device="cpu", precision="float64")
+    for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_major_tip", "radial_major_root",
+              "radial_minor_tip", "engaged_teeth"):
+        err = np.max(np.abs(out[k] - ref[k]))
+        assert err <= TOL64, (k, err)
+    np.testing.assert_array_equal(out["feasible"], ref["feasible"])
+    for i in range(0, N_EVAL, 10):
+        _, d = designs[i]
+        for name in ("h_rg", "h_gr", "gap"):
+            at = _reference_metric_at(d, name, out[f"psi_{name}"][i])
+            assert abs(at - out[f"min_{name}"][i]) <= TOL64, (i, name)
+    # where the minimum is unique the two ψ agree
+    close = np.abs(np.abs(out["psi_h_rg"]) - np.abs(ref["psi_h_rg"])) < 1e-4
+    assert close.mean() > 0.95
+
+
+def test_evaluate_float32_within_bound(evaluated):
+    designs, batch, ref = evaluated
+    out = WK.evaluate(batch, EVAL_OPTS, device="cpu", precision="float32")
+    r_g = np.array([des["module"] * des["z_circ"] / 2 for des, _ in designs])
+    bound = 0.03 / UM + 2.5e-7 * r_g
+    worst = 0.0
+    for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash"):
+        err = np.abs(out[k] - ref[k])
+        worst = max(worst, float(np.max(err)))
+        assert np.all(err <= bound), (k, float(np.max(err - bound)) * UM)
+    print(f"\nevaluate float32 max |error| {worst * UM:.4f} µm")
+    clear = np.abs(ref["min_gap"]) > bound
+    np.testing.assert_array_equal(out["feasible"][clear], ref["feasible"][clear])
