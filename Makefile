@@ -7,6 +7,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install -q --upgrade pip
 	$(VENV)/bin/python -m pip install -q -e '.[test]'
+	bash .ci/ensure-opencl $(VENV)
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -18,4 +19,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q tests
 
-.PHONY: setup demo test
+bench: $(STAMP)
+	$(VENV)/bin/python benchmarks/kernels_speed.py
+
+.PHONY: setup demo test bench

@@ -1,6 +1,8 @@
 /* OpenCL C twin of kernels/reference.py (MODEL.md §2, §3): the per-point functions, one for one and
  * under the same names, and one kernel `sweep` that gives (h_RG, h_GR, gap_c) of
- * reference.Clearance.sweep for every (design, ψ) pair of a block.
+ * reference.Clearance.sweep for every (design, ψ) pair of a block. Then, function for function as
+ * kernels/warp_kernels.py translates it, the whole of reference.evaluate: `evaluate_kernel` (one
+ * work-item per design) and `sweep_min_kernel` (sampled minima only).
  *
  * Build with -DSWG_DOUBLE for float64 (needs cl_khr_fp64); without it everything is float32.
  * Lengths in mm, angles in rad. Angles are counter-clockwise from +y: polar (r, θ) is
@@ -422,7 +424,327 @@ void gap_candidates(const Placement *pl, const Geometry *g, real r_m,
     }
 }
 
-/* ------------------------------------------------------------------------ the kernel */
+/* ------------------------------------------------------------------------ clearances at one ψ
+ *
+ * From here on the per-design evaluation of reference.evaluate (_evaluate_chunk), as
+ * kernels/warp_kernels.py has it: the functions below carry the same names as the Warp ones. The
+ * wave generator of one design is passed as (nh, order, wa, wb) with wa, wb already offset to the
+ * design's row. DEEP_STRIDE and DEEP_ITERATIONS are reference.DEEP_STRIDE / DEEP_ITERATIONS, given by
+ * the host as -D defines (the defaults below are the reference's values). */
+
+#ifndef DEEP_STRIDE
+#define DEEP_STRIDE 6
+#endif
+#ifndef DEEP_ITERATIONS
+#define DEEP_ITERATIONS 28
+#endif
+#define SWG_GOLDEN ((real)0.61803398874989484820)   /* (√5 − 1) / 2 */
+#define N_PIECES 20
+
+/* Sides of the candidates of gap_candidates (+1 left, −1 right, 0 neither), as the reference's
+ * side_flex / side_circ: used by side_gap. */
+__constant int FLEX_SIDE[N_FLEX_CANDIDATES] = {1, -1, 1, -1, 1, -1, 0, 0,   1, 1, -1, -1,
+                                               0, 0, 0, 0,   1, 1, -1, -1};
+__constant int CIRC_SIDE[N_CIRC_CANDIDATES] = {0, 0, 0, 0, 1, 1, -1, -1, 0, 0, 0, 0,
+                                               0, 0, 1, 1, 0, 0, 0, 0, -1, -1, 0, 0,
+                                               0, 0, 0, 0};
+
+/* Clearance.h_rg: the flexspline tip corners to the circular spline. */
+real h_rg(const Placement *pl, const Geometry *g, real r_m)
+{
+    return fmin(flex_point_sd(pl, g->r_ar, g->tau_ar, r_m, g),
+                flex_point_sd(pl, g->r_ar, -g->tau_ar, r_m, g));
+}
+
+/* Clearance.h_gr: the circular spline tip corners of spaces −1, 0, +1 to tooth 0. */
+real h_gr(const Placement *pl, const Geometry *g, real r_m)
+{
+    real v = SWG_INF;
+    for (int jj = -1; jj <= 1; ++jj) {
+        real off = (real)jj * g->pitch_g;
+        v = fmin(v, circ_point_sd(pl, g->r_ag, off + g->tau_ag, r_m, g));
+        v = fmin(v, circ_point_sd(pl, g->r_ag, off - g->tau_ag, r_m, g));
+    }
+    return v;
+}
+
+/* Clearance.outline_pieces: parameter range [*lo, *hi] of outline piece p (0–6 flexspline: flanks,
+ * tip land, root arcs, radial lines; 7–19 circular spline: flanks of spaces −1, 0, +1, root arcs,
+ * tip lands out to ± 1.5 pitches). */
+void piece_range(int p, const Geometry *g, real *lo, real *hi)
+{
+    real pe = g->pitch_g;
+    if (p < 2) {
+        *lo = g->l_lo / g->r_br;  *hi = g->l_ar / g->r_br;
+    } else if (p == 2) {
+        *lo = -g->tau_ar;  *hi = g->tau_ar;
+    } else if (p == 3) {
+        *lo = g->tau_lo;  *hi = g->hp_r;
+    } else if (p == 4) {
+        *lo = -g->hp_r;  *hi = -g->tau_lo;
+    } else if (p < 7) {
+        *lo = g->r_fr;  *hi = fmax(g->r_br, g->r_fr);
+    } else if (p < 13) {
+        *lo = g->l_ag / g->r_bg;  *hi = g->l_fg / g->r_bg;
+    } else if (p < 16) {
+        real j = (real)(p - 14);
+        *lo = j * pe - g->tau_fg;  *hi = j * pe + g->tau_fg;
+    } else if (p == 16) {
+        *lo = (real)-1.5 * pe;  *hi = -pe - g->tau_ag;
+    } else if (p == 17) {
+        *lo = -pe + g->tau_ag;  *hi = -g->tau_ag;
+    } else if (p == 18) {
+        *lo = g->tau_ag;  *hi = pe - g->tau_ag;
+    } else {
+        *lo = pe + g->tau_ag;  *hi = (real)1.5 * pe;
+    }
+}
+
+/* Polar point (*r, *a) of piece p at parameter t (the `point` closures of deepest_overlap). */
+void piece_point(int p, real t, const Geometry *g, real *r, real *a)
+{
+    real rr, hf;
+    if (p < 2) {
+        involute_polar(t, g->r_br, g->beta_br, &rr, &hf);
+        *r = rr;
+        *a = p == 0 ? hf : -hf;
+    } else if (p == 2) {
+        *r = g->r_ar;  *a = t;
+    } else if (p < 5) {
+        *r = g->r_fr;  *a = t;
+    } else if (p < 7) {
+        *r = t;  *a = p == 5 ? g->beta_br : -g->beta_br;
+    } else if (p < 13) {
+        int q = p - 7;
+        real j = (real)(q / 2 - 1);
+        involute_polar(t, g->r_bg, g->beta_bg, &rr, &hf);
+        *r = rr;
+        *a = j * g->pitch_g + (q % 2 == 0 ? hf : -hf);
+    } else if (p < 16) {
+        *r = g->r_fg;  *a = t;
+    } else {
+        *r = g->r_ag;  *a = t;
+    }
+}
+
+/* Signed distance of the point of piece p at t to the other body. */
+real piece_sd(int p, real t, const Placement *pl, const Geometry *g, real r_m)
+{
+    real r, a;
+    piece_point(p, t, g, &r, &a);
+    return p < 7 ? flex_point_sd(pl, r, a, r_m, g) : circ_point_sd(pl, r, a, r_m, g);
+}
+
+/* Clearance.deepest_overlap: each outline piece searched by golden section (DEEP_ITERATIONS steps
+ * over its whole length) and at its ends. */
+real deepest_overlap(const Placement *pl, const Geometry *g, real r_m)
+{
+    real best = SWG_INF;
+    for (int p = 0; p < N_PIECES; ++p) {
+        real lo, hi;
+        piece_range(p, g, &lo, &hi);
+        real a = lo, b = hi;
+        real c = b - SWG_GOLDEN * (b - a);
+        real d = a + SWG_GOLDEN * (b - a);
+        real fc = piece_sd(p, c, pl, g, r_m);
+        real fd = piece_sd(p, d, pl, g, r_m);
+        for (int it = 0; it < DEEP_ITERATIONS; ++it) {
+            if (fc <= fd) {
+                b = d;  d = c;  fd = fc;
+                c = b - SWG_GOLDEN * (b - a);
+                fc = piece_sd(p, c, pl, g, r_m);
+            } else {
+                a = c;  c = d;  fc = fd;
+                d = a + SWG_GOLDEN * (b - a);
+                fd = piece_sd(p, d, pl, g, r_m);
+            }
+        }
+        real val = piece_sd(p, (real)0.5 * (a + b), pl, g, r_m);
+        real ends = fmin(piece_sd(p, lo, pl, g, r_m), piece_sd(p, hi, pl, g, r_m));
+        best = fmin(best, fmin(val, ends));
+    }
+    return best;
+}
+
+/* Reductions of gap_candidates: min over the flexspline tip corners (*f_tip), the circular spline
+ * tip corners (*c_tip) and every candidate (*gc, the candidate gap of Clearance.sweep). */
+void candidate_minima(const Placement *pl, const Geometry *g, real r_m, real *f_tip, real *c_tip,
+                      real *gc)
+{
+    real vf[N_FLEX_CANDIDATES], vc[N_CIRC_CANDIDATES];
+    gap_candidates(pl, g, r_m, vf, vc);
+    real hrg = fmin(vf[0], vf[1]);                              /* FLEX_TIP_CANDIDATES */
+    real hgr = vc[0];                                           /* CIRC_TIP_CANDIDATES */
+    for (int q = 2; q < 12; q += 2)
+        hgr = fmin(hgr, vc[q]);
+    real v = SWG_INF;
+    for (int q = 0; q < N_FLEX_CANDIDATES; ++q)
+        v = fmin(v, vf[q]);
+    for (int q = 0; q < N_CIRC_CANDIDATES; ++q)
+        v = fmin(v, vc[q]);
+    *f_tip = hrg;
+    *c_tip = hgr;
+    *gc = v;
+}
+
+/* Clearance.gap: the candidate gap, deepened where the bodies overlap. */
+real gap(const Placement *pl, const Geometry *g, real r_m)
+{
+    real f_tip, c_tip, v;
+    candidate_minima(pl, g, r_m, &f_tip, &c_tip, &v);
+    if (v < (real)0.0)
+        v = fmin(v, deepest_overlap(pl, g, r_m));
+    return v;
+}
+
+/* One of Clearance.side_gaps (sgn = +1 left, −1 right): min over the candidates of that side. */
+real side_gap(const Placement *pl, const Geometry *g, real r_m, int sgn)
+{
+    real vf[N_FLEX_CANDIDATES], vc[N_CIRC_CANDIDATES];
+    gap_candidates(pl, g, r_m, vf, vc);
+    real v = SWG_INF;
+    for (int q = 0; q < N_FLEX_CANDIDATES; ++q)
+        if (FLEX_SIDE[q] == sgn)
+            v = fmin(v, vf[q]);
+    for (int q = 0; q < N_CIRC_CANDIDATES; ++q)
+        if (CIRC_SIDE[q] == sgn)
+            v = fmin(v, vc[q]);
+    return v;
+}
+
+/* Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap). */
+real metric_at(int m, real psi, int nh, __global const int *order, __global const real *wa,
+               __global const real *wb, real r_m, const Geometry *g)
+{
+    const Placement pl = tooth_placement(psi, nh, order, wa, wb, r_m, g->z_r, g->z_g);
+    if (m == 0)
+        return h_rg(&pl, g, r_m);
+    if (m == 1)
+        return h_gr(&pl, g, r_m);
+    return gap(&pl, g, r_m);
+}
+
+/* reference.golden_section of metric m over ψ ∈ [lo, hi] for `iters` steps: returns f(ψ*),
+ * *x = ψ*. */
+real golden_section(int m, real lo, real hi, int iters, int nh, __global const int *order,
+                    __global const real *wa, __global const real *wb, real r_m, const Geometry *g,
+                    real *x)
+{
+    real a = lo, b = hi;
+    real c = b - SWG_GOLDEN * (b - a);
+    real d = a + SWG_GOLDEN * (b - a);
+    real fc = metric_at(m, c, nh, order, wa, wb, r_m, g);
+    real fd = metric_at(m, d, nh, order, wa, wb, r_m, g);
+    for (int it = 0; it < iters; ++it) {
+        if (fc <= fd) {
+            b = d;  d = c;  fd = fc;
+            c = b - SWG_GOLDEN * (b - a);
+            fc = metric_at(m, c, nh, order, wa, wb, r_m, g);
+        } else {
+            a = c;  c = d;  fc = fd;
+            d = a + SWG_GOLDEN * (b - a);
+            fd = metric_at(m, d, nh, order, wa, wb, r_m, g);
+        }
+    }
+    *x = (real)0.5 * (a + b);
+    return metric_at(m, *x, nh, order, wa, wb, r_m, g);
+}
+
+/* Keep the three smallest (value, index) pairs, earlier index first on ties (the stable argsort of
+ * refine_minimum). */
+void insert3(real v, int k, real *v0, int *k0, real *v1, int *k1, real *v2, int *k2)
+{
+    if (v < *v0) {
+        *v2 = *v1;  *k2 = *k1;
+        *v1 = *v0;  *k1 = *k0;
+        *v0 = v;    *k0 = k;
+    } else if (v < *v1) {
+        *v2 = *v1;  *k2 = *k1;
+        *v1 = v;    *k1 = k;
+    } else if (v < *v2) {
+        *v2 = v;    *k2 = k;
+    }
+}
+
+/* One candidate of refine_minimum: golden section around sample k; a refined value never replaces
+ * a lower sample; no candidate (k < 0) is +inf. Returns the value, *x its ψ. */
+real refine_candidate(int m, int k, real sampled, real start, real step, real half_width, int iters,
+                      int nh, __global const int *order, __global const real *wa,
+                      __global const real *wb, real r_m, const Geometry *g, real *x)
+{
+    *x = (real)0.0;
+    if (k < 0)
+        return SWG_INF;
+    real centre = start + (real)k * step;
+    real xr;
+    real fr = golden_section(m, centre - half_width, centre + half_width, iters, nh, order, wa, wb,
+                             r_m, g, &xr);
+    if (fr <= sampled) {
+        *x = xr;
+        return fr;
+    }
+    *x = centre;
+    return sampled;
+}
+
+/* refine_minimum for one metric: the best of its (up to) three refined candidates; the first wins
+ * ties (np.argmin). Returns the value, *x its ψ. */
+real refine_best(int m, int k0, real v0, int k1, real v1, int k2, real v2, int candidates,
+                 real start, real step, real half_width, int iters, int nh,
+                 __global const int *order, __global const real *wa, __global const real *wb,
+                 real r_m, const Geometry *g, real *x)
+{
+    real bx, x_;
+    real bf = refine_candidate(m, k0, v0, start, step, half_width, iters, nh, order, wa, wb, r_m, g,
+                               &bx);
+    if (candidates > 1) {
+        real fx = refine_candidate(m, k1, v1, start, step, half_width, iters, nh, order, wa, wb, r_m,
+                                   g, &x_);
+        if (fx < bf) {
+            bx = x_;
+            bf = fx;
+        }
+    }
+    if (candidates > 2) {
+        real fx = refine_candidate(m, k2, v2, start, step, half_width, iters, nh, order, wa, wb, r_m,
+                                   g, &x_);
+        if (fx < bf) {
+            bx = x_;
+            bf = fx;
+        }
+    }
+    *x = bx;
+    return bf;
+}
+
+/* wrap_angle_period: ψ reduced into [−P/2, P/2) (floor-based like Python's %, not fmod). */
+real wrap_period(real x, real period)
+{
+    real y = x + (real)0.5 * period;
+    return y - period * floor(y / period) - (real)0.5 * period;
+}
+
+/* ψ of a minimum as reported: wrapped into [−P/2, P/2), +|ψ| on a mirror-symmetric cycle. */
+real report_psi(real x, real period, int symmetric)
+{
+    real y = wrap_period(x, period);
+    return symmetric ? fabs(y) : y;
+}
+
+/* The sweep at sample s (ψ = psi): h_RG, h_GR, the candidate gap and the swept gap, deepened on
+ * every DEEP_STRIDE-th sample where negative (as _evaluate_chunk does). */
+void sample_values(real psi, int s, int nh, __global const int *order, __global const real *wa,
+                   __global const real *wb, real r_m, const Geometry *g,
+                   real *f_tip, real *c_tip, real *gc, real *gs)
+{
+    const Placement pl = tooth_placement(psi, nh, order, wa, wb, r_m, g->z_r, g->z_g);
+    candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
+    *gs = *gc;
+    if ((s % DEEP_STRIDE == 0) && (*gc < (real)0.0))
+        *gs = fmin(*gc, deepest_overlap(&pl, g, r_m));
+}
+
+/* ------------------------------------------------------------------------ the kernels */
 
 /* Clearance.sweep for every (design e, ψ sample i): 2-D NDRange, global id 0 = i < k, 1 = e < n.
  * geo: n rows of GEO_STRIDE (Geometry fields, r_m); wave generator: nh terms, order[nh] shared,
@@ -458,4 +780,163 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
     h_rg[o] = hrg;
     h_gr[o] = hgr;
     gap_c[o] = gap;
+}
+
+/* reference.evaluate for design e, one work-item per design (1-D NDRange, global id 0 = e < n):
+ * the sweep over n_psi samples of [−P/2, P/2] (streamed: the three best local minima of each
+ * metric with periodic neighbours, the engaged-teeth measure, the overlap flag), the refinement of
+ * each minimum (iters golden-section steps), the gap at the corner minima's ψ, backlash, radial
+ * clearances, feasible. symmetric[e] ≠ 0: mirror-symmetric cycle (report +|ψ|). thresholds: n_thr
+ * engaged-teeth thresholds [mm]. minor: ψ of the minor axis (π / waves). out (n, EVAL_COLUMNS):
+ * min_h_rg, psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip,
+ * radial_major_root, radial_minor_tip, feasible (1 or 0); engaged (n, n_thr). */
+#define EVAL_COLUMNS 11
+__kernel void evaluate_kernel(const int n, __global const real *geo, const int nh,
+                              __global const int *order, __global const real *wa_all,
+                              __global const real *wb_all, __global const int *symmetric,
+                              const int n_thr, __global const real *thresholds, const int n_psi,
+                              const real period, const int iters, const int candidates,
+                              const real margin_rg, const real margin_gr, const real margin_gap,
+                              const real minor, __global real *out, __global real *engaged)
+{
+    const int e = get_global_id(0);
+    if (e >= n)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    __global real *eng = engaged + (size_t)e * n_thr;
+    const real start = (real)-0.5 * period;
+    const real step = period / (real)(n_psi - 1);
+    for (int t = 0; t < n_thr; ++t)
+        eng[t] = (real)0.0;
+    /* three best local minima (value, sample index) of each metric */
+    real a0 = SWG_INF, a1 = SWG_INF, a2 = SWG_INF;
+    int ka0 = -1, ka1 = -1, ka2 = -1;
+    real b0 = SWG_INF, b1 = SWG_INF, b2 = SWG_INF;
+    int kb0 = -1, kb1 = -1, kb2 = -1;
+    real c0 = SWG_INF, c1 = SWG_INF, c2 = SWG_INF;
+    int kc0 = -1, kc1 = -1, kc2 = -1;
+    real gmin = SWG_INF;
+    const int last = n_psi - 1;
+    real l_rg, l_gr, l_gc, l_gs, f_rg, f_gr, f_gc, f_gs;
+    sample_values(start + (real)last * step, last, nh, order, wa, wb, rm, &g, &l_rg, &l_gr, &l_gc, &l_gs);
+    sample_values(start, 0, nh, order, wa, wb, rm, &g, &f_rg, &f_gr, &f_gc, &f_gs);
+    real p_rg = l_rg, p_gr = l_gr, p_gs = l_gs;            /* previous sample (periodic) */
+    real c_rg = f_rg, c_gr = f_gr, c_gc = f_gc, c_gs = f_gs;   /* current */
+    for (int s = 0; s < n_psi; ++s) {
+        real n_rg = f_rg, n_gr = f_gr, n_gc = f_gc, n_gs = f_gs;   /* next (periodic) */
+        if (s + 1 == last) {
+            n_rg = l_rg;  n_gr = l_gr;  n_gc = l_gc;  n_gs = l_gs;
+        } else if (s + 1 < last) {
+            sample_values(start + (real)(s + 1) * step, s + 1, nh, order, wa, wb, rm, &g,
+                          &n_rg, &n_gr, &n_gc, &n_gs);
+        }
+        /* local minima with periodic neighbours (np.roll) */
+        if (c_rg <= p_rg && c_rg <= n_rg)
+            insert3(c_rg, s, &a0, &ka0, &a1, &ka1, &a2, &ka2);
+        if (c_gr <= p_gr && c_gr <= n_gr)
+            insert3(c_gr, s, &b0, &kb0, &b1, &kb1, &b2, &kb2);
+        if (c_gs <= p_gs && c_gs <= n_gs)
+            insert3(c_gs, s, &c0, &kc0, &c1, &kc1, &c2, &kc2);
+        gmin = fmin(gmin, c_gc);
+        /* engaged-teeth measure on the interval [s, s + 1] (engaged_measure) */
+        if (s < last) {
+            for (int t = 0; t < n_thr; ++t) {
+                real eps = thresholds[t];
+                int below0 = c_gc < eps, below1 = n_gc < eps;
+                real frac = (real)0.0;
+                if (below0 && below1)
+                    frac = (real)1.0;
+                else if (below0)
+                    frac = clamp((eps - c_gc) / (n_gc - c_gc), (real)0.0, (real)1.0);
+                else if (below1)
+                    frac = (real)1.0 - clamp((eps - c_gc) / (n_gc - c_gc), (real)0.0, (real)1.0);
+                eng[t] += frac * step;
+            }
+        }
+        p_rg = c_rg;  p_gr = c_gr;  p_gs = c_gs;
+        c_rg = n_rg;  c_gr = n_gr;  c_gc = n_gc;  c_gs = n_gs;
+    }
+    const real scale = g.z_r / period;
+    for (int t = 0; t < n_thr; ++t)
+        eng[t] *= scale;
+
+    /* refinement of each minimum (refine_minimum), candidates in order of their sampled value */
+    const real w_gap = gmin < (real)0.0 ? (real)DEEP_STRIDE * step : step;
+    real x0, x1, x2;
+    real f0 = refine_best(0, ka0, a0, ka1, a1, ka2, a2, candidates, start, step, step, iters,
+                          nh, order, wa, wb, rm, &g, &x0);
+    real f1 = refine_best(1, kb0, b0, kb1, b1, kb2, b2, candidates, start, step, step, iters,
+                          nh, order, wa, wb, rm, &g, &x1);
+    real f2 = refine_best(2, kc0, c0, kc1, c1, kc2, c2, candidates, start, step, w_gap, iters,
+                          nh, order, wa, wb, rm, &g, &x2);
+    /* gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too */
+    real fo = metric_at(2, x0, nh, order, wa, wb, rm, &g);
+    if (fo < f2) {
+        f2 = fo;
+        x2 = x0;
+    }
+    fo = metric_at(2, x1, nh, order, wa, wb, rm, &g);
+    if (fo < f2) {
+        f2 = fo;
+        x2 = x1;
+    }
+    const int sym = symmetric[e] != 0;
+    __global real *o = out + (size_t)e * EVAL_COLUMNS;
+    o[0] = f0;
+    o[1] = report_psi(x0, period, sym);
+    o[2] = f1;
+    o[3] = report_psi(x1, period, sym);
+    o[4] = f2;
+    o[5] = report_psi(x2, period, sym);
+    const Placement pl0 = tooth_placement((real)0.0, nh, order, wa, wb, rm, g.z_r, g.z_g);
+    o[6] = side_gap(&pl0, &g, rm, 1) + side_gap(&pl0, &g, rm, -1);
+    real d_tip, th_tip, d_root, th_root, d_minor, th_minor;
+    flex_to_circ(g.r_ar, (real)0.0, &pl0, rm, &d_tip, &th_tip);
+    flex_to_circ(g.r_fr, (real)0.0, &pl0, rm, &d_root, &th_root);
+    const Placement pl1 = tooth_placement(minor, nh, order, wa, wb, rm, g.z_r, g.z_g);
+    flex_to_circ(g.r_ar, (real)0.0, &pl1, rm, &d_minor, &th_minor);
+    o[7] = g.r_fg - d_tip;
+    o[8] = g.r_ag - d_root;
+    o[9] = g.r_ag - d_minor;
+    o[10] = (f0 > margin_rg && f1 > margin_gr && f2 > margin_gap) ? (real)1.0 : (real)0.0;
+}
+
+/* The sweep alone, reduced in the kernel (benchmarks): for design e (1-D NDRange), the sampled
+ * minima of h_RG, h_GR and (with_gap ≠ 0) the candidate gap over n_psi samples of [−P/2, P/2]; no
+ * refinement. out (n, 3); column 2 is +inf without the gap. */
+__kernel void sweep_min_kernel(const int n, __global const real *geo, const int nh,
+                               __global const int *order, __global const real *wa_all,
+                               __global const real *wb_all, const int n_psi, const real period,
+                               const int with_gap, __global real *out)
+{
+    const int e = get_global_id(0);
+    if (e >= n)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    const real start = (real)-0.5 * period;
+    const real step = period / (real)(n_psi - 1);
+    real m_rg = SWG_INF, m_gr = SWG_INF, m_gap = SWG_INF;
+    for (int s = 0; s < n_psi; ++s) {
+        const Placement pl = tooth_placement(start + (real)s * step, nh, order, wa, wb, rm, g.z_r, g.z_g);
+        if (with_gap != 0) {
+            real f_tip, c_tip, gc;
+            candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
+            m_rg = fmin(m_rg, f_tip);
+            m_gr = fmin(m_gr, c_tip);
+            m_gap = fmin(m_gap, gc);
+        } else {
+            m_rg = fmin(m_rg, h_rg(&pl, &g, rm));
+            m_gr = fmin(m_gr, h_gr(&pl, &g, rm));
+        }
+    }
+    __global real *o = out + (size_t)e * 3;
+    o[0] = m_rg;
+    o[1] = m_gr;
+    o[2] = m_gap;
 }

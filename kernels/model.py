@@ -310,3 +310,33 @@ def warnings(d: Design, g: Geometry | None = None) -> list[str]:
     add(miss > m, "deformed flexspline pitch circle at the major axis misses r_G by more than m "
         f"({_fmt(float(np.max(miss)))} mm)")
     return out
+
+
+def stack_designs(designs) -> Design:
+    """One batch Design (fields of shape (n,)) from single designs with the same number of waves:
+    harmonics merged by order (a_n = b_n = 0 where a design lacks a term), a missing neutral radius
+    becomes r_R. Every backend gives each design its own values on the batch."""
+    designs = list(designs)
+    if not designs:
+        raise ValueError("no designs")
+    waves = {int(d.waves) for d in designs}
+    if len(waves) != 1:
+        raise ValueError("designs of one batch must have the same number of waves")
+    names = ("z_flex", "z_circ", "module", "pressure_angle", "x_flex", "x_circ", "ha_flex", "ha_circ",
+             "c_flex", "c_circ", "w0")
+    kw = {f: np.array([float(getattr(d, f)) for d in designs]) for f in names}
+    orders = sorted({int(h[0]) for d in designs for h in d.harmonics})
+    harmonics = []
+    for o in orders:
+        a = np.zeros(len(designs))
+        b = np.zeros(len(designs))
+        for i, d in enumerate(designs):
+            for n_, an, bn in d.harmonics:
+                if int(n_) == o:
+                    a[i] += float(an)
+                    b[i] += float(bn)
+        harmonics.append((o, a, b))
+    rm = None
+    if any(d.neutral_radius is not None for d in designs):
+        rm = np.array([float(neutral_radius(d)) for d in designs])
+    return Design(**kw, waves=waves.pop(), harmonics=tuple(harmonics), neutral_radius=rm)

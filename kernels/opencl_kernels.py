@@ -5,6 +5,19 @@
 deepest-overlap search (where the bodies overlap gap_c may understate the depth; ``Clearance.gap``
 adds that search on the host).
 
+``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in one launch, one work-item per design
+(kernel ``evaluate_kernel``: the streamed sweep with the three best local minima of each metric, the
+deepest overlap on every DEEP_STRIDE-th sample where the bodies overlap, refinement by golden
+section, the gap at the corner minima's ψ, backlash, engaged teeth, radial clearances, feasible),
+the same keys, shapes and units. ``sweep_minima(design, n_psi)`` gives the sampled minima only
+(kernel ``sweep_min_kernel``, for benchmarks). Both follow kernels/warp_kernels.py function for
+function. Measured by tests/test_opencl_kernels.py against ``reference.evaluate`` (300 random valid
+designs per precision, 181 ψ, PoCL 3.1 CPU): float64 max |error| 5.3e-14 mm on every length,
+3.4e-11 on engaged teeth, 1.8e-7 rad on the ψ of the minima, feasible equal; float32 ≤ 0.015 µm on
+the minima, ≤ 0.02 µm on backlash and the radial clearances, 0.009 on engaged teeth. Time on PoCL
+(2 CPU cores) for 1000 designs × 721 ψ (Z 200/202, m 0.2): about 12 s in either precision, half the
+NumPy reference's.
+
 The kernel source is ``kernels/clearance.cl``: the reference's per-point functions under the same
 names, written once over a ``real`` type that is double with ``-DSWG_DOUBLE`` and float without.
 The derived gear geometry (``kernels.model.geometry``) and the neutral radius are computed on the host
@@ -30,6 +43,7 @@ Importing this module imports NumPy only; pyopencl is imported by the functions 
 from __future__ import annotations
 
 import getpass
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -37,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from . import model as M
+from . import reference as R
 
 KERNEL_SOURCE = Path(__file__).with_name("clearance.cl")
 GEO_FIELDS = len(M.Geometry._fields)   # 23, in the order of model.Geometry
@@ -107,6 +122,7 @@ def _program(device, precision):
     k = (_key(device), precision)
     if k not in _programs:
         opts = ["-DSWG_DOUBLE"] if precision == "float64" else ["-cl-fp32-correctly-rounded-divide-sqrt"]
+        opts += [f"-DDEEP_STRIDE={int(R.DEEP_STRIDE)}", f"-DDEEP_ITERATIONS={int(R.DEEP_ITERATIONS)}"]
         _programs[k] = cl.Program(ctx, KERNEL_SOURCE.read_text(encoding="utf-8")).build(options=opts)
     return _programs[k]
 
@@ -128,19 +144,24 @@ def kernel_inputs(design: M.Design, dtype=np.float64):
     return geo, order, a, b
 
 
+def _prepare(device, precision):
+    """(device, dtype) after checking the precision and the device's float64 support."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {sorted(PRECISIONS)} (got {precision!r})")
+    device = default_device() if device is None else device
+    if precision == "float64" and not has_fp64(device):
+        raise RuntimeError(f"OpenCL device {device.name.strip()!r} has no float64 support "
+                           "(cl_khr_fp64); use precision='float32'")
+    return device, PRECISIONS[precision]
+
+
 def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "float64"):
     """(h_RG, h_GR, gap_c) [mm] of every design of the batch at the ψ [rad] given, as
     ``reference.Clearance(design).sweep(psi)``: ``psi`` of shape (k,) (the same samples for every
     design), (1, k) or (n, k); results (n, k). ``device``: a pyopencl Device (None: the first one
     found). ``precision``: "float64" (needs cl_khr_fp64) or "float32"."""
     import pyopencl as cl
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {sorted(PRECISIONS)} (got {precision!r})")
-    dtype = PRECISIONS[precision]
-    device = default_device() if device is None else device
-    if precision == "float64" and not has_fp64(device):
-        raise RuntimeError(f"OpenCL device {device.name.strip()!r} has no float64 support "
-                           "(cl_khr_fp64); use precision='float32'")
+    device, dtype = _prepare(device, precision)
     geo, order, a, b = kernel_inputs(design, dtype)
     n = geo.shape[0]
     psi = np.asarray(psi, dtype=float)
@@ -172,31 +193,106 @@ def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "floa
     return tuple(x.astype(np.float64) for x in outs)
 
 
-def stack_designs(designs) -> M.Design:
-    """One batch Design (fields of shape (n,)) from single designs with the same number of waves:
-    harmonics are merged by order (a_n = b_n = 0 where a design lacks a term), a missing neutral radius
-    becomes r_R. The reference and :func:`sweep` give each design's own values on the batch."""
-    designs = list(designs)
-    if not designs:
-        raise ValueError("no designs")
-    waves = {int(d.waves) for d in designs}
-    if len(waves) != 1:
-        raise ValueError("designs of one batch must have the same number of waves")
-    names = ("z_flex", "z_circ", "module", "pressure_angle", "x_flex", "x_circ", "ha_flex", "ha_circ",
-             "c_flex", "c_circ", "w0")
-    kw = {f: np.array([float(getattr(d, f)) for d in designs]) for f in names}
-    orders = sorted({int(h[0]) for d in designs for h in d.harmonics})
-    harmonics = []
-    for o in orders:
-        a = np.zeros(len(designs))
-        b = np.zeros(len(designs))
-        for i, d in enumerate(designs):
-            for n_, an, bn in d.harmonics:
-                if int(n_) == o:
-                    a[i] += float(an)
-                    b[i] += float(bn)
-        harmonics.append((o, a, b))
-    rm = None
-    if any(d.neutral_radius is not None for d in designs):
-        rm = np.array([float(M.neutral_radius(d)) for d in designs])
-    return M.Design(**kw, waves=waves.pop(), harmonics=tuple(harmonics), neutral_radius=rm)
+def _design_local_size(device):
+    """Work-group size of the one-work-item-per-design kernels: 1 on a CPU device (PoCL otherwise
+    packs many designs into a work-group, and their cost differs enough, overlapping against
+    clear, that the threads end unevenly: about 2× slower measured on 2 cores), the driver's choice
+    elsewhere."""
+    import pyopencl as cl
+    return (1,) if device.type & cl.device_type.CPU else None
+
+
+def symmetric_flags(design: M.Design, n: int) -> np.ndarray:
+    """1 where the cycle is mirror-symmetric (no sine terms in w), per design (int32, (n,))."""
+    flags = np.ones(n, dtype=bool)
+    for _, _, b in M.wave_harmonics(design):
+        flags &= np.broadcast_to(np.asarray(b, dtype=float) == 0, (n,))
+    return flags.astype(np.int32)
+
+
+EVAL_COLUMNS = ("min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
+                "radial_major_tip", "radial_major_root", "radial_minor_tip", "feasible")
+
+
+def _wave_buffers(ctx, geo, order, a, b):
+    import pyopencl as cl
+    ro = cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR
+    # an empty array cannot back a buffer: pad to one element (never read when nh = 0)
+    pad = lambda x: x if x.size else np.zeros(1, dtype=x.dtype)
+    return [cl.Buffer(ctx, ro, hostbuf=pad(x)) for x in (geo, order, a, b)]
+
+
+def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64") -> dict:
+    """``kernels.reference.evaluate`` computed by the OpenCL kernel ``evaluate_kernel`` (one
+    work-item per design: the sweep over ``opts.psi_samples`` ψ, the refinement of the three best
+    local minima of each metric, the gap at the corner minima's ψ, backlash, engaged teeth, radial
+    clearances, feasible). Same keys, shapes and units (mm, rad): float64 arrays of shape (n,),
+    ``engaged_teeth`` (n, len(opts.engaged_thresholds)), ``feasible`` bool. ``device``: a pyopencl
+    Device (None: the first one found); ``precision``: "float64" (needs cl_khr_fp64) or "float32"."""
+    import pyopencl as cl
+    opts = opts or R.Options()
+    device, dtype = _prepare(device, precision)
+    geo, order, a, b = kernel_inputs(design, dtype)
+    n = geo.shape[0]
+    k = int(opts.psi_samples)
+    if k < 2:
+        raise ValueError(f"psi_samples must be at least 2 (got {k})")
+    period = float(M.cycle_period(design))
+    iters = R.golden_iterations(period / (k - 1), opts.psi_tol)
+    thr = np.ascontiguousarray(np.asarray(opts.engaged_thresholds, dtype=float).reshape(-1), dtype=dtype)
+    out = np.zeros((n, len(EVAL_COLUMNS)), dtype=dtype)
+    eng = np.zeros((n, thr.size), dtype=dtype)
+    if n:
+        ctx, queue = _queue(device)
+        prg = _program(device, precision)
+        mf = cl.mem_flags
+        ro = mf.READ_ONLY | mf.COPY_HOST_PTR
+        bufs = _wave_buffers(ctx, geo, order, a, b)
+        sym = cl.Buffer(ctx, ro, hostbuf=symmetric_flags(design, n))
+        tbuf = cl.Buffer(ctx, ro, hostbuf=thr if thr.size else np.zeros(1, dtype=dtype))
+        obuf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
+        ebuf = cl.Buffer(ctx, mf.WRITE_ONLY, max(eng.nbytes, 8))
+        knl = cl.Kernel(prg, "evaluate_kernel")
+        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], sym,
+                     np.int32(thr.size), tbuf, np.int32(k), dtype(period), np.int32(iters),
+                     np.int32(opts.refine_candidates), dtype(opts.margin_h_rg), dtype(opts.margin_h_gr),
+                     dtype(opts.margin_gap), dtype(math.pi / int(design.waves)), obuf, ebuf)
+        cl.enqueue_nd_range_kernel(queue, knl, (n,), _design_local_size(device))
+        cl.enqueue_copy(queue, out, obuf)
+        if eng.size:
+            cl.enqueue_copy(queue, eng, ebuf)
+        queue.finish()
+    o = out.astype(np.float64)
+    res = {name: o[:, j] for j, name in enumerate(EVAL_COLUMNS[:-1])}
+    res["engaged_teeth"] = eng.astype(np.float64)
+    res["feasible"] = o[:, -1] > 0.5
+    return res
+
+
+def sweep_minima(design: M.Design, n_psi: int, device=None, precision: str = "float32",
+                 with_gap: bool = True) -> np.ndarray:
+    """Sampled minima (n, 3) [mm] of h_RG, h_GR and (``with_gap``) the candidate gap over ``n_psi``
+    samples of one engagement [−P/2, P/2], reduced in the kernel ``sweep_min_kernel``; no refinement
+    (for benchmarks). Without the gap, column 2 is +inf. float64 array."""
+    import pyopencl as cl
+    device, dtype = _prepare(device, precision)
+    n_psi = int(n_psi)
+    if n_psi < 2:
+        raise ValueError(f"n_psi must be at least 2 (got {n_psi})")
+    geo, order, a, b = kernel_inputs(design, dtype)
+    n = geo.shape[0]
+    out = np.zeros((n, 3), dtype=dtype)
+    if n:
+        ctx, queue = _queue(device)
+        prg = _program(device, precision)
+        bufs = _wave_buffers(ctx, geo, order, a, b)
+        obuf = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
+        knl = cl.Kernel(prg, "sweep_min_kernel")
+        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
+                     np.int32(n_psi), dtype(M.cycle_period(design)), np.int32(bool(with_gap)), obuf)
+        cl.enqueue_nd_range_kernel(queue, knl, (n,), _design_local_size(device))
+        cl.enqueue_copy(queue, out, obuf)
+        queue.finish()
+    return out.astype(np.float64)
+
+

@@ -117,6 +117,10 @@ def build(precision: str = "float64"):
 def _make(wp, real):
     import types
 
+    # Each kernel is a Warp module of its own (module="unique"), forward only (no adjoints, which would
+    # double the generated code): the small sweep kernels then compile without the evaluation kernel,
+    # and a kernel cache built ahead of time (benchmarks/aot_build.py) matches whatever a process builds.
+
     ZERO = real(0.0)
     ONE = real(1.0)
     TWO = real(2.0)
@@ -771,7 +775,7 @@ def _make(wp, real):
 
     # ------------------------------------------------------------------ the kernel
 
-    @wp.kernel
+    @wp.kernel(module="unique", enable_backward=False)
     def sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                      orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                      b_n: wp.array2d(dtype=real), psi: wp.array2d(dtype=real),
@@ -787,7 +791,7 @@ def _make(wp, real):
         h_gr[i, k] = c_tip
         gap_c[i, k] = wp.min(vf, vc)
 
-    @wp.kernel
+    @wp.kernel(module="unique", enable_backward=False)
     def evaluate_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                         orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                         b_n: wp.array2d(dtype=real), symmetric: wp.array(dtype=wp.int32),
@@ -922,7 +926,7 @@ def _make(wp, real):
         feas = (f0 > margin_rg) and (f1 > margin_gr) and (f2 > margin_gap)
         out[i, 10] = wp.where(feas, ONE, ZERO)
 
-    @wp.kernel
+    @wp.kernel(module="unique", enable_backward=False)
     def sweep_min_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                          orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                          b_n: wp.array2d(dtype=real), n_psi: int, period: real, with_gap: int,

@@ -15,6 +15,7 @@ from kernels import reference as R
 cl = pytest.importorskip("pyopencl")
 
 from kernels import opencl_kernels as K  # noqa: E402
+from designs import random_designs, to_design  # noqa: F401  (the seeded generator)
 
 UM = 1000.0
 TOL64 = 1e-3 / UM      # 1e-3 µm
@@ -33,39 +34,6 @@ def _device():
     return found[0]
 
 
-def random_designs(seed, count):
-    """Valid random designs, as tests/test_reference.py::random_designs makes them (copied): mostly near
-    the feasible region, some interfering deeply; a n = 4 harmonic on some, a neutral radius on some."""
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        zr = int(rng.integers(20, 320))
-        m = float(rng.choice([0.1, 0.2, 0.25, 0.5, 1.0]))
-        xr = float(rng.uniform(-0.4, 1.6))
-        des = dict(z_flex=zr, z_circ=zr + 2, module=m, waves=2,
-                   pressure_angle=math.radians(float(rng.choice([20.0, 20.0, 25.0, 30.0]))),
-                   x_flex=xr, x_circ=float(xr + rng.uniform(-0.3, 1.0)),
-                   w0=float(rng.uniform(0.6, 1.5)) * m,
-                   ha_flex=float(rng.uniform(0.8, 1.0)), ha_circ=float(rng.uniform(0.8, 1.0)),
-                   c_flex=float(rng.uniform(0.15, 0.35)), c_circ=float(rng.uniform(0.15, 0.35)))
-        if rng.random() < 0.3:
-            des["harmonics"] = [(4, float(rng.uniform(-0.08, 0.08)) * m, 0.0)]
-        if rng.random() < 0.2:
-            des["neutral_radius"] = m * zr / 2 - float(rng.uniform(0.5, 2.0)) * m
-        d = to_design(des)
-        try:
-            M.validate(d)
-        except M.InputError:
-            continue
-        out.append((des, d))
-    return out
-
-
-def to_design(des):
-    kw = {k: v for k, v in des.items() if k != "harmonics"}
-    return M.Design(**kw, harmonics=tuple(des.get("harmonics", ())))
-
-
 N_DESIGNS = 2000
 N_PSI = 40
 
@@ -74,7 +42,7 @@ N_PSI = 40
 def case():
     device = _device()
     designs = [d for _, d in random_designs(4242, N_DESIGNS)]
-    batch = K.stack_designs(designs)
+    batch = M.stack_designs(designs)
     psi = np.random.default_rng(7).uniform(-math.pi / 2, math.pi / 2, (len(designs), N_PSI))
     psi[:, 0] = 0.0                       # the major axis
     psi[:, 1] = math.pi / 2               # the minor axis
@@ -156,3 +124,163 @@ def test_pocl_cache_dir_is_set():
     d = M.Design(z_flex=100, z_circ=102, module=0.5, w0=0.5)
     K.sweep(d, np.zeros(2), precision="float32")
     assert os.environ.get("POCL_CACHE_DIR")
+
+
+# ---------------------------------------------------------------------- evaluate and sweep_minima
+
+EVAL_OPTS = R.Options(psi_samples=181, engaged_thresholds=(0.005, 0.02))
+EVAL_SEEDS = {"float64": 99, "float32": 123}
+EVAL_DESIGNS = {"float64": 300, "float32": 300}
+LENGTH_KEYS = ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_major_tip",
+               "radial_major_root", "radial_minor_tip")
+METRIC_KEYS = ("h_rg", "h_gr", "gap")
+EVAL_TOL64 = 1e-6            # mm, every length; engaged teeth too (teeth)
+PSI_TOL64 = 1e-4             # rad, where the minimum is unique
+AMBIGUOUS = 0.05 / UM        # two minima within 0.05 µm: either ψ is right
+EVAL_TOL32 = 0.03 / UM       # mm, plus 2.5e-7 r_G
+EVAL_TOL32_PER_R = 2.5e-7
+
+
+@pytest.fixture(scope="module", params=["float64", "float32"])
+def evaluated(request):
+    precision = request.param
+    device = _device()
+    if precision == "float64" and not K.has_fp64(device):
+        pytest.skip("device without cl_khr_fp64")
+    designs = [d for _, d in random_designs(EVAL_SEEDS[precision], EVAL_DESIGNS[precision])]
+    batch = M.stack_designs(designs)
+    ref = R.evaluate(batch, EVAL_OPTS)
+    out = K.evaluate(batch, EVAL_OPTS, device=device, precision=precision)
+    return precision, designs, batch, ref, out
+
+
+def _metric_at(batch, name, psi):
+    """The reference's metric ``name`` of every design at its own ψ (n,)."""
+    return R.Clearance(batch).metric(name)(np.asarray(psi, dtype=float)[:, None])[:, 0]
+
+
+def test_evaluate_has_the_reference_keys_shapes_and_types(evaluated):
+    _, designs, _, ref, out = evaluated
+    assert set(out) == set(ref)
+    for k in ref:
+        assert out[k].shape == ref[k].shape, k
+        assert np.all(np.isfinite(out[k])), k
+    assert out["engaged_teeth"].shape == (len(designs), 2)
+    assert out["feasible"].dtype == bool
+
+
+def test_evaluate_set_covers_feasible_and_overlapping_designs(evaluated):
+    _, _, _, ref, _ = evaluated
+    assert ref["feasible"].any() and not ref["feasible"].all()
+    assert (ref["min_gap"] < 0).sum() > 10         # the deepest-overlap search is exercised
+    assert (ref["min_gap"] > 0).sum() > 10
+
+
+def test_evaluate_matches_reference(evaluated):
+    precision, designs, batch, ref, out = evaluated
+    r_g = np.asarray(batch.module) * np.asarray(batch.z_circ) / 2
+    lines = []
+    if precision == "float64":
+        for k in LENGTH_KEYS + ("engaged_teeth",):
+            err = np.abs(out[k] - ref[k]).max()
+            lines.append(f"{k} {err:.2e}")
+            assert err <= EVAL_TOL64, (k, err)
+        np.testing.assert_array_equal(out["feasible"], ref["feasible"])
+    else:
+        limit = EVAL_TOL32 + EVAL_TOL32_PER_R * r_g
+        for k in ("min_h_rg", "min_h_gr", "min_gap"):
+            err = np.abs(out[k] - ref[k])
+            lines.append(f"{k} {err.max() * UM:.3g} µm")
+            assert not (err > limit).any(), (k, err.max() * UM, int(np.argmax(err - limit)))
+        clear = np.ones(len(designs), bool)
+        for k in ("min_h_rg", "min_h_gr", "min_gap"):
+            clear &= np.abs(ref[k]) > limit
+        np.testing.assert_array_equal(out["feasible"][clear], ref["feasible"][clear])
+        for k in ("backlash", "radial_major_tip", "radial_major_root", "radial_minor_tip"):
+            err = np.abs(out[k] - ref[k])
+            lines.append(f"{k} {err.max() * UM:.3g} µm")
+            assert not (err > limit).any(), (k, err.max() * UM)
+    print(f"\n{precision} evaluate max |kernel − reference| over {len(designs)} designs: "
+          + "; ".join(lines), file=sys.stderr)
+
+
+def test_evaluate_minima_locations(evaluated):
+    """The reference's metric at the kernel's ψ is the kernel's minimum; and where the reference's
+    minimum is not ambiguous (no other ψ within 0.05 µm of it), the ψ agree to 1e-4 rad (float64)."""
+    precision, designs, batch, ref, out = evaluated
+    period = M.cycle_period(batch)
+    r_g = np.asarray(batch.module) * np.asarray(batch.z_circ) / 2
+    tol = EVAL_TOL64 if precision == "float64" else EVAL_TOL32 + EVAL_TOL32_PER_R * r_g
+    far_total = 0
+    for name in METRIC_KEYS:
+        at_kernel = _metric_at(batch, name, out[f"psi_{name}"])
+        err = np.abs(at_kernel - out[f"min_{name}"])
+        assert not (err > tol).any(), (precision, name, err.max() * UM)
+        if precision != "float64":
+            continue
+        d = out[f"psi_{name}"] - ref[f"psi_{name}"]
+        d = np.abs(d - period * np.round(d / period))
+        far = d > PSI_TOL64
+        # a different ψ is only right where the reference's metric there is as low as its minimum
+        assert np.all(np.abs(at_kernel[far] - ref[f"min_{name}"][far]) <= AMBIGUOUS), name
+        far_total += int(far.sum())
+    if precision == "float64":
+        print(f"\nfloat64 evaluate: {far_total} of {3 * len(designs)} minima at another ψ than the "
+              "reference's (ambiguous minima)", file=sys.stderr)
+        assert far_total <= 0.1 * 3 * len(designs)
+
+
+def test_evaluate_single_design_margins_and_thresholds():
+    """A plain Design, margins that change feasible, three thresholds, a sine harmonic (not
+    mirror-symmetric) and another wave count."""
+    device = _device()
+    prec = "float64" if K.has_fp64(device) else "float32"
+    tol = EVAL_TOL64 if prec == "float64" else EVAL_TOL32 + EVAL_TOL32_PER_R * 40.0
+    designs = [M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2),
+               M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2,
+                        harmonics=((4, 0.004, 0.003),)),
+               M.Design(z_flex=150, z_circ=153, module=0.25, x_flex=0.5, x_circ=0.8, w0=0.35, waves=3)]
+    for d in designs:
+        ref0 = R.evaluate(d, R.Options(psi_samples=241))
+        opts = R.Options(psi_samples=241, engaged_thresholds=(0.0, 0.01, 0.05),
+                         margin_gap=float(ref0["min_gap"][0]) + 1e-4)
+        ref = R.evaluate(d, opts)
+        out = K.evaluate(d, opts, device=device, precision=prec)
+        assert not out["feasible"][0] and not ref["feasible"][0]
+        for k in LENGTH_KEYS + ("engaged_teeth",):
+            assert out[k].shape == ref[k].shape
+            np.testing.assert_allclose(out[k], ref[k], rtol=0, atol=tol, err_msg=k)
+        for name in METRIC_KEYS:
+            at = _metric_at(d, name, out[f"psi_{name}"])
+            np.testing.assert_allclose(at, out[f"min_{name}"], rtol=0, atol=tol)
+
+
+def test_evaluate_bad_arguments():
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, w0=0.2)
+    with pytest.raises(ValueError):
+        K.evaluate(d, precision="float16")
+    with pytest.raises(ValueError):
+        K.evaluate(d, R.Options(psi_samples=1))
+    with pytest.raises(ValueError):
+        K.sweep_minima(d, 1)
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_sweep_minima_matches_reference_sampled_minima(precision):
+    device = _device()
+    if precision == "float64" and not K.has_fp64(device):
+        pytest.skip("device without cl_khr_fp64")
+    designs = [d for _, d in random_designs(555, 100)]
+    batch = M.stack_designs(designs)
+    n_psi = 121
+    psi = R.sweep_grid(M.cycle_period(batch), n_psi)
+    ref = np.stack([v.min(axis=1) for v in R.Clearance(batch).sweep(np.broadcast_to(psi, (100, n_psi)))],
+                   axis=1)
+    out = K.sweep_minima(batch, n_psi, device=device, precision=precision)
+    assert out.shape == (100, 3) and out.dtype == np.float64
+    r_g = (np.asarray(batch.module) * np.asarray(batch.z_circ) / 2)[:, None]
+    tol = EVAL_TOL64 if precision == "float64" else EVAL_TOL32 + EVAL_TOL32_PER_R * r_g
+    assert np.all(np.abs(out - ref) <= tol), np.abs(out - ref).max() * UM
+    no_gap = K.sweep_minima(batch, n_psi, device=device, precision=precision, with_gap=False)
+    assert np.all(np.abs(no_gap[:, :2] - ref[:, :2]) <= tol)
+    assert np.all(np.isinf(no_gap[:, 2]))

@@ -11,42 +11,10 @@ from kernels import model as M
 from kernels import reference as R
 
 import polygon_reference as P
+from designs import random_designs, to_design  # noqa: F401
 
 UM = 1000.0
 TOL = 0.01 / UM          # 0.01 µm
-
-
-def random_designs(seed, count):
-    """Valid random designs (dicts for the brute force, Designs for the product), mostly near the
-    feasible region, some interfering deeply; both wave-generator kinds (cosine cam, with n = 4)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        zr = int(rng.integers(20, 320))
-        m = float(rng.choice([0.1, 0.2, 0.25, 0.5, 1.0]))
-        xr = float(rng.uniform(-0.4, 1.6))
-        des = dict(z_flex=zr, z_circ=zr + 2, module=m, waves=2,
-                   pressure_angle=math.radians(float(rng.choice([20.0, 20.0, 25.0, 30.0]))),
-                   x_flex=xr, x_circ=float(xr + rng.uniform(-0.3, 1.0)),
-                   w0=float(rng.uniform(0.6, 1.5)) * m,
-                   ha_flex=float(rng.uniform(0.8, 1.0)), ha_circ=float(rng.uniform(0.8, 1.0)),
-                   c_flex=float(rng.uniform(0.15, 0.35)), c_circ=float(rng.uniform(0.15, 0.35)))
-        if rng.random() < 0.3:
-            des["harmonics"] = [(4, float(rng.uniform(-0.08, 0.08)) * m, 0.0)]
-        if rng.random() < 0.2:
-            des["neutral_radius"] = m * zr / 2 - float(rng.uniform(0.5, 2.0)) * m
-        d = to_design(des)
-        try:
-            M.validate(d)
-        except M.InputError:
-            continue
-        out.append((des, d))
-    return out
-
-
-def to_design(des):
-    kw = {k: v for k, v in des.items() if k != "harmonics"}
-    return M.Design(**kw, harmonics=tuple(des.get("harmonics", ())))
 
 
 DESIGNS = random_designs(2026, 50)

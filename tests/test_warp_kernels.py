@@ -20,6 +20,7 @@ wp = pytest.importorskip("warp")
 from kernels import model as M  # noqa: E402
 from kernels import reference as R  # noqa: E402
 from kernels import warp_kernels as WK  # noqa: E402
+from designs import random_designs, to_design  # noqa: F401  (the seeded generator)
 
 UM = 1000.0
 TOL64 = 1e-3 / UM      # 1e-3 µm
@@ -29,50 +30,9 @@ N_PSI = 48
 R32_SMALL = 50.0     # mm: r_G up to which float32 is held to TOL32
 
 
-def random_designs(seed, count):
-    """Copy of tests/test_reference.py::random_designs: valid random designs, mostly near the
-    feasible region, some interfering deeply; cosine cam, some with an n = 4 harmonic."""
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        zr = int(rng.integers(20, 320))
-        m = float(rng.choice([0.1, 0.2, 0.25, 0.5, 1.0]))
-        xr = float(rng.uniform(-0.4, 1.6))
-        des = dict(z_flex=zr, z_circ=zr + 2, module=m, waves=2,
-                   pressure_angle=math.radians(float(rng.choice([20.0, 20.0, 25.0, 30.0]))),
-                   x_flex=xr, x_circ=float(xr + rng.uniform(-0.3, 1.0)),
-                   w0=float(rng.uniform(0.6, 1.5)) * m,
-                   ha_flex=float(rng.uniform(0.8, 1.0)), ha_circ=float(rng.uniform(0.8, 1.0)),
-                   c_flex=float(rng.uniform(0.15, 0.35)), c_circ=float(rng.uniform(0.15, 0.35)))
-        if rng.random() < 0.3:
-            des["harmonics"] = [(4, float(rng.uniform(-0.08, 0.08)) * m, 0.0)]
-        if rng.random() < 0.2:
-            des["neutral_radius"] = m * zr / 2 - float(rng.uniform(0.5, 2.0)) * m
-        d = to_design(des)
-        try:
-            M.validate(d)
-        except M.InputError:
-            continue
-        out.append((des, d))
-    return out
-
-
-def to_design(des):
-    kw = {k: v for k, v in des.items() if k != "harmonics"}
-    return M.Design(**kw, harmonics=tuple(des.get("harmonics", ())))
-
-
 def batch_design(dicts):
-    """One Design over all the dicts (arrays of shape (n,)); the n = 4 harmonic with a_4 = 0 where a
-    design has none, r_m = r_R (as kernels.model.neutral_radius computes it) where none is given."""
-    col = lambda k: np.array([d[k] for d in dicts], dtype=float)
-    a4 = np.array([d["harmonics"][0][1] if "harmonics" in d else 0.0 for d in dicts])
-    rm = np.array([d.get("neutral_radius", d["module"] * d["z_flex"] / 2) for d in dicts], dtype=float)
-    return M.Design(z_flex=col("z_flex"), z_circ=col("z_circ"), module=col("module"),
-                    pressure_angle=col("pressure_angle"), x_flex=col("x_flex"), x_circ=col("x_circ"),
-                    ha_flex=col("ha_flex"), ha_circ=col("ha_circ"), c_flex=col("c_flex"),
-                    c_circ=col("c_circ"), waves=2, w0=col("w0"),
-                    harmonics=((4, a4, np.zeros_like(a4)),), neutral_radius=rm)
+    """One Design over all the dicts (kernels.model.stack_designs)."""
+    return M.stack_designs([to_design(d) for d in dicts])
 
 
 @pytest.fixture(scope="module")
