@@ -1,0 +1,103 @@
+"""The backend interface: choice, errors, caches, and that every backend gives the reference's
+answers for one design through `swg check`."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from explorer.cli import main
+from kernels import model as M
+from kernels import reference as R
+from kernels.backends import BackendError, cache_dir, get_backend
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DESIGN = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.7",
+          "--w0", "0.2", "--psi-samples", "181", "--json"]
+
+
+def _available(spec, precision="float64"):
+    try:
+        get_backend(spec, precision)
+        return True
+    except BackendError:
+        return False
+
+
+def test_importing_the_packages_imports_no_kernel_framework():
+    code = ("import sys, kernels, kernels.backends, kernels.reference, explorer.cli; "
+            "print(any(m in sys.modules for m in ('warp', 'pyopencl')))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("spec, precision, words", [
+    ("numpy", "float32", ["numpy", "float64"]),
+    ("nope", "float64", ["unknown backend"]),
+    ("warp:cuda:7", "float64", ["warp", "cuda:7"]),
+    ("opencl:9:9", "float64", ["opencl"]),
+    ("numpy", "float16", ["precision"]),
+])
+def test_a_backend_that_cannot_run_is_one_line(spec, precision, words):
+    with pytest.raises(BackendError) as e:
+        get_backend(spec, precision)
+    msg = str(e.value)
+    assert "\n" not in msg and all(w in msg for w in words), msg
+
+
+def test_cache_dir_falls_back_when_home_is_not_writable(monkeypatch):
+    monkeypatch.delenv("SWG_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", "/dev/null/not-a-dir")
+    path = cache_dir()
+    assert not path.startswith("/dev/null") and os.access(path, os.W_OK)
+
+
+def test_auto_gives_a_working_backend():
+    be = get_backend("auto", "float64")
+    assert be.name in ("warp", "opencl", "numpy")
+
+
+@pytest.mark.parametrize("spec", ["warp:cpu", "opencl"])
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_swg_check_agrees_across_backends(capsys, spec, precision):
+    if not _available(spec, precision):
+        pytest.skip(f"{spec} {precision} not available here")
+    assert main(DESIGN) == 0
+    ref = json.loads(capsys.readouterr().out)
+    assert main(DESIGN + ["--backend", spec, "--precision", precision]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["backend"] == spec.split(":")[0] and got["precision"] == precision
+    tol = 1e-6 if precision == "float64" else 0.03      # µm
+    for k in ("min_h_rg_um", "min_h_gr_um", "min_gap_um", "backlash_um", "radial_major_tip_um",
+              "radial_minor_tip_um"):
+        assert abs(got[k] - ref[k]) <= tol, (k, got[k], ref[k])
+    for k in ("psi_h_rg_deg", "psi_h_gr_deg", "psi_gap_deg"):
+        assert abs(got[k] - ref[k]) <= 0.01, k
+    assert got["feasible"] == ref["feasible"]
+    assert abs(got["engaged_teeth"] - ref["engaged_teeth"]) < 0.01
+
+
+def test_swg_check_bad_backend_exit_2_one_line(capsys):
+    assert main(DESIGN + ["--backend", "numpy", "--precision", "float32"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--backend" in err
+
+
+def test_backend_evaluate_equals_reference_on_a_batch():
+    spec = "warp:cpu" if _available("warp:cpu") else "opencl"
+    if not _available(spec):
+        pytest.skip("no kernel backend here")
+    d = M.Design(z_flex=120, z_circ=122, module=0.5, x_flex=np.array([0.0, 0.5, 1.0]),
+                 x_circ=np.array([0.6, 0.9, -0.2]), w0=0.5)
+    opts = R.Options(psi_samples=181)
+    got = get_backend(spec).evaluate(d, opts)
+    ref = R.evaluate(d, opts)
+    for k in ref:   # values to 1e-9 mm; ψ to the refinement's 1e-7 rad
+        tol = 1e-6 if k.startswith("psi_") else 1e-9
+        np.testing.assert_allclose(np.asarray(got[k], float), np.asarray(ref[k], float), rtol=0, atol=tol,
+                                   err_msg=k)
