@@ -159,6 +159,15 @@ def wave_harmonics(d: Design):
     return terms
 
 
+def symmetric_flags(d: Design, n: int) -> np.ndarray:
+    """1 where the cycle is mirror-symmetric (w even in ψ: no sine terms), per design (int32, (n,));
+    each minimum then occurs at ±ψ and is reported at +|ψ|."""
+    flags = np.ones(n, dtype=bool)
+    for _, _, b in wave_harmonics(d):
+        flags &= np.broadcast_to(np.asarray(b, dtype=float) == 0, (n,))
+    return flags.astype(np.int32)
+
+
 def cycle_period(d: Design) -> float:
     """Length of ψ over which tooth 0 passes one engagement and every tooth is represented:
     2π/n_w when every harmonic of w is a multiple of n_w (MODEL.md §2), else the full turn 2π."""

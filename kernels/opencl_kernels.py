@@ -202,12 +202,6 @@ def _design_local_size(device):
     return (1,) if device.type & cl.device_type.CPU else None
 
 
-def symmetric_flags(design: M.Design, n: int) -> np.ndarray:
-    """1 where the cycle is mirror-symmetric (no sine terms in w), per design (int32, (n,))."""
-    flags = np.ones(n, dtype=bool)
-    for _, _, b in M.wave_harmonics(design):
-        flags &= np.broadcast_to(np.asarray(b, dtype=float) == 0, (n,))
-    return flags.astype(np.int32)
 
 
 EVAL_COLUMNS = ("min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
@@ -248,7 +242,7 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         mf = cl.mem_flags
         ro = mf.READ_ONLY | mf.COPY_HOST_PTR
         bufs = _wave_buffers(ctx, geo, order, a, b)
-        sym = cl.Buffer(ctx, ro, hostbuf=symmetric_flags(design, n))
+        sym = cl.Buffer(ctx, ro, hostbuf=M.symmetric_flags(design, n))
         tbuf = cl.Buffer(ctx, ro, hostbuf=thr if thr.size else np.zeros(1, dtype=dtype))
         obuf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
         ebuf = cl.Buffer(ctx, mf.WRITE_ONLY, max(eng.nbytes, 8))

@@ -288,7 +288,7 @@ class Clearance:
         self.period = M.cycle_period(design)
         self.waves = int(design.waves)
         # w even in ψ (no sine terms) makes the cycle mirror-symmetric: gap(−ψ) = gap(ψ)
-        self.symmetric = np.all([np.asarray(b)[:, 0] == 0 for _, _, b in self.terms], axis=0)
+        self.symmetric = M.symmetric_flags(design, n).astype(bool)
 
     def take(self, idx) -> "Clearance":
         """The same functions for a subset of the designs."""

@@ -1008,12 +1008,6 @@ def _launch_inputs(design: M.Design, wp, real, npt, device):
     return geo.shape[0], [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
 
 
-def symmetric_flags(design: M.Design, n: int) -> np.ndarray:
-    """1 where the cycle is mirror-symmetric (no sine terms in w), per design."""
-    flags = np.ones(n, dtype=bool)
-    for _, _, b in M.wave_harmonics(design):
-        flags &= np.broadcast_to(np.asarray(b, dtype=float) == 0, (n,))
-    return flags.astype(np.int32)
 
 
 def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64") -> dict:
@@ -1033,7 +1027,7 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
     if n:
         wp.launch(ns.evaluate_kernel, dim=n,
-                  inputs=inputs + [wp.array(symmetric_flags(design, n), dtype=wp.int32, device=device),
+                  inputs=inputs + [wp.array(M.symmetric_flags(design, n), dtype=wp.int32, device=device),
                                    wp.array(thr, dtype=ns.real, device=device), k, ns.real(period), iters,
                                    int(opts.refine_candidates), ns.real(opts.margin_h_rg),
                                    ns.real(opts.margin_h_gr), ns.real(opts.margin_gap),
