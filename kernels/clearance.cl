@@ -764,18 +764,8 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
     const real ps = psi[(size_t)e * psi_stride + i];
     const Placement pl = tooth_placement(ps, nh, order, wa + (size_t)e * nh, wb + (size_t)e * nh,
                                          r_m, g.z_r, g.z_g);
-    real vf[N_FLEX_CANDIDATES], vc[N_CIRC_CANDIDATES];
-    gap_candidates(&pl, &g, r_m, vf, vc);
-
-    real hrg = fmin(vf[0], vf[1]);                              /* FLEX_TIP_CANDIDATES */
-    real hgr = vc[0];                                           /* CIRC_TIP_CANDIDATES */
-    for (int q = 2; q < 12; q += 2)
-        hgr = fmin(hgr, vc[q]);
-    real gap = SWG_INF;
-    for (int q = 0; q < N_FLEX_CANDIDATES; ++q)
-        gap = fmin(gap, vf[q]);
-    for (int q = 0; q < N_CIRC_CANDIDATES; ++q)
-        gap = fmin(gap, vc[q]);
+    real hrg, hgr, gap;
+    candidate_minima(&pl, &g, r_m, &hrg, &hgr, &gap);
     const size_t o = (size_t)e * k + i;
     h_rg[o] = hrg;
     h_gr[o] = hgr;

@@ -56,14 +56,30 @@ def involute_polar(roll, r_b, beta_b):
     return r_b * np.sqrt(1.0 + roll * roll), beta_b - (roll - np.arctan(roll))
 
 
+def roll_involute(d, r_b):
+    """inv(arccos(r_b / d)) = t − atan t with t = tan α = √((d − r_b)(d + r_b)) / r_b, for d ≥ r_b
+    (0 below): the value of model.inv_arccos(r_b / d), written without its cancellation (float32
+    kernels translate this line for line). With u = tan(α/2) = t / (1 + √(1 + t²)):
+    t − atan t = t³ / (1 + √(1 + t²))² + 2 (u − atan u), and (u − atan u)/u³ is the series
+    1/3 − u²/5 + u⁴/7 − … (terms to u²⁶; u ≤ tan 23.5° where the input rules allow α ≤ 47°, and the
+    first term left out is below 1e-13 of the sum there)."""
+    t = np.sqrt(np.maximum((d - r_b) * (d + r_b), 0.0)) / r_b
+    q = 1.0 + np.sqrt(1.0 + t * t)
+    u = t / q
+    u2 = u * u
+    ser = 1.0 / 29.0
+    for k in range(27, 1, -2):          # Horner: 1/27 − u² (1/29), …, down to 1/3
+        ser = 1.0 / k - u2 * ser
+    return t * t * t / (q * q) + 2.0 * u * u2 * ser
+
+
 def flank_distance(d, a, r_b, beta_b, l_lo, l_hi):
     """Distance from the polar point (d, a ≥ 0) to an involute flank |θ| = τ(r) whose roll lengths run
     over [l_lo, l_hi], along the flank's normal (tangent to the base circle): r_b |a − τ(d)|. Returns
     (distance or +inf where the normal's foot falls off the flank, δ = a − τ(d)); δ > 0 is outside the
-    external-tooth shape."""
-    u = np.minimum(r_b / d, 1.0)
-    delta = a - (beta_b - M.inv_arccos(u))
-    l_d = np.sqrt(np.maximum(d * d - r_b * r_b, 0.0))
+    external-tooth shape. τ(d) = β_b − roll_involute(d, r_b)."""
+    delta = a - (beta_b - roll_involute(d, r_b))
+    l_d = np.sqrt(np.maximum((d - r_b) * (d + r_b), 0.0))
     l_foot = l_d - r_b * delta
     ok = (d > r_b) & (l_foot >= l_lo) & (l_foot <= l_hi)
     return np.where(ok, r_b * np.abs(delta), INF), delta
@@ -137,13 +153,23 @@ def rim_rotation(dw, v, r_m):
 
 @dataclass
 class Placement:
-    """Where the tooth frame of tooth 0 sits in the circular spline frame: origin (ox, oy) and the
-    cosine / sine / angle of the frame rotation ψ_t."""
+    """Where the tooth frame of tooth 0 sits in the circular spline frame: origin (ox, oy) at polar
+    (ρ, θ), frame rotation ψ_t (cosine ct, sine st); and, for transforms without cancellation,
+    rho_off = ρ − r_m, th = θ, dl = ψ_t − θ with its cosine cd and sine sd."""
     ox: np.ndarray
     oy: np.ndarray
     ct: np.ndarray
     st: np.ndarray
     psi_t: np.ndarray
+    rho_off: np.ndarray
+    th: np.ndarray
+    dl: np.ndarray
+    cd: np.ndarray
+    sd: np.ndarray
+
+    def expand(self) -> "Placement":
+        """The same placement with a trailing axis (for candidate points)."""
+        return Placement(*[np.asarray(getattr(self, f))[..., None] for f in self.__dataclass_fields__])
 
 
 def tooth_placement(psi, terms, r_m, z_r, z_g):
@@ -152,33 +178,54 @@ def tooth_placement(psi, terms, r_m, z_r, z_g):
     phi = psi * (z_g - z_r) / z_g
     rad = r_m + w
     rho = np.sqrt(rad * rad + v * v)
-    th = phi + np.arctan2(v, rad)
-    psi_t = phi + rim_rotation(dw, v, r_m)
-    return Placement(-rho * np.sin(th), rho * np.cos(th), np.cos(psi_t), np.sin(psi_t), psi_t)
+    tilt = np.arctan2(v, rad)
+    th = phi + tilt
+    mu = rim_rotation(dw, v, r_m)
+    psi_t = phi + mu
+    dl = mu - tilt                                  # ψ_t − θ
+    return Placement(-rho * np.sin(th), rho * np.cos(th), np.cos(psi_t), np.sin(psi_t), psi_t,
+                     w + v * v / (rho + rad),       # ρ − r_m without cancellation
+                     th, dl, np.cos(dl), np.sin(dl))
 
 
 def flex_to_circ(r, ang, pl, r_m):
-    """Polar (r, ang) in the flexspline gear frame → polar (d, θ) in the circular spline frame."""
+    """Polar (r, ang) in the flexspline gear frame → polar (d, θ) in the circular spline frame:
+    p_G = R(ψ_t) p_R + O, evaluated in the frame turned by θ (where O is (0, ρ) and the tooth frame is
+    turned by ψ_t − θ), with d = r_m + (d − r_m) formed from small terms only."""
     s = np.sin(0.5 * ang)
     xr = -r * np.sin(ang)
     yr = (r - r_m) - 2.0 * r * s * s          # r cos(ang) − r_m without cancellation
-    x = pl.ct * xr - pl.st * yr + pl.ox
-    y = pl.st * xr + pl.ct * yr + pl.oy
-    return np.hypot(x, y), np.arctan2(-x, y)
+    x = pl.cd * xr - pl.sd * yr               # in the frame turned by θ: (x, ρ + y)
+    y = pl.sd * xr + pl.cd * yr
+    rho = r_m + pl.rho_off
+    yy = rho + y
+    d0 = np.hypot(x, yy)
+    d = r_m + (pl.rho_off + (x * x + y * (rho + yy)) / (d0 + rho))   # d − ρ = (x² + y(2ρ + y))/(d + ρ)
+    return d, pl.th + np.arctan2(-x, yy)
 
 
 def circ_to_flex(r, ang, pl, r_m):
-    """Polar (r, ang) in the circular spline frame → polar (d, φ) in the flexspline gear frame."""
-    dx = -r * np.sin(ang) - pl.ox
-    dy = r * np.cos(ang) - pl.oy
-    xr = pl.ct * dx + pl.st * dy
-    yr = -pl.st * dx + pl.ct * dy + r_m
-    return np.hypot(xr, yr), np.arctan2(-xr, yr)
+    """Polar (r, ang) in the circular spline frame → polar (d, φ) in the flexspline gear frame:
+    R(−ψ_t)(p_G − O) + (0, r_m), formed without cancellation (p_G − O in the frame turned by θ)."""
+    bt = ang - pl.th
+    s = np.sin(0.5 * bt)
+    dx = -r * np.sin(bt)
+    dy = ((r - r_m) - pl.rho_off) - 2.0 * r * s * s
+    xr = pl.cd * dx + pl.sd * dy
+    yr = -pl.sd * dx + pl.cd * dy              # tooth frame; gear frame y = r_m + yr
+    yy = r_m + yr
+    d0 = np.hypot(xr, yy)
+    return r_m + (xr * xr + yr * (r_m + yy)) / (d0 + r_m), np.arctan2(-xr, yy)
 
 
 def flex_centre(pl, r_m):
-    """Centre of the flexspline gear frame (the virtual centre of tooth 0) in the circular spline frame."""
-    return pl.ox + r_m * pl.st, pl.oy - r_m * pl.ct
+    """Centre of the flexspline gear frame (the virtual centre of tooth 0) in the circular spline
+    frame: O + r_m (sin ψ_t, −cos ψ_t), formed in the frame turned by θ."""
+    h = np.sin(0.5 * pl.dl)
+    cx = r_m * pl.sd                           # turned frame: (r_m sin δ, ρ − r_m cos δ)
+    cy = pl.rho_off + 2.0 * r_m * h * h
+    c, sn = np.cos(pl.th), np.sin(pl.th)
+    return c * cx - sn * cy, sn * cx + c * cy
 
 
 # --------------------------------------------------------------------------- candidate points
@@ -310,14 +357,12 @@ class Clearance:
 
     def _flex_points_sd(self, pl, r, a):
         """sd_circ of flexspline points given polar in the gear frame; shapes (..., c)."""
-        plx = Placement(*[self._ex(f) for f in (pl.ox, pl.oy, pl.ct, pl.st, pl.psi_t)])
-        d, th = flex_to_circ(r, a, plx, self._ex(self.r_m))
+        d, th = flex_to_circ(r, a, pl.expand(), self._ex(self.r_m))
         return sd_circ(d, th, M.Geometry(*[self._ex(f) for f in self.g]))
 
     def _circ_points_sd(self, pl, r, a):
         """sd_flex of circular spline points given polar in its frame; shapes (..., c)."""
-        plx = Placement(*[self._ex(f) for f in (pl.ox, pl.oy, pl.ct, pl.st, pl.psi_t)])
-        d, ph = circ_to_flex(r, a, plx, self._ex(self.r_m))
+        d, ph = circ_to_flex(r, a, pl.expand(), self._ex(self.r_m))
         return sd_flex(d, ph, M.Geometry(*[self._ex(f) for f in self.g]))
 
     def h_rg(self, psi):

@@ -17,17 +17,16 @@ Precision. The module is built once per scalar type (float32, float64) by a fact
 type (Warp closures; every literal is cast to the scalar type). The float32 build keeps the
 reference's cancellation-free forms (``point_distance``, ``flex_to_circ``'s r − r_m − 2 r sin²) and
 takes the geometry from float64 on the host, but it carries ABSOLUTE polar radii (d, r_aG, ...) in
-float32, so its error grows with the gear's size (one float32 step is 1.9 nm at 20 mm, 15 nm at
-160 mm). Measured against the float64 NumPy reference (tests/test_warp_kernels.py: 240 random valid
+float32, where one step is 1.9 nm at 20 mm and 15 nm at 160 mm. Measured against the float64 NumPy reference (tests/test_warp_kernels.py: 240 random valid
 designs of tests/test_reference.py's generator, m 0.1–1 mm, Z_R 23–319, r_G 2.1–158 mm, 48 random ψ
 each, device "cpu"):
 
-* float64: max |error| 3.2e-14 mm on h_RG, h_GR and gap_c (tolerance 1e-6 mm = 1e-3 µm);
-* float32: max |error| 0.011 µm over the designs with r_G ≤ 50 mm (185 of 240), 0.020 µm up to
-  r_G = 80 mm, 0.031 µm over all (worst: m = 1, Z_R = 285, r_G = 143 mm), i.e. about 5 float32 steps
-  of r_G. Bound tested: 0.02 µm for r_G ≤ 50 mm; 0.01 µm + 2.5e-7 r_G for every design. Holding
-  0.02 µm at r_G ≈ 150 mm would need the radii carried relative to a per-design reference radius
-  (d − R0 through flex_to_circ / circ_to_flex and the sd_* functions, inv(α) as a difference).
+* float64: max |error| 1.4e-14 mm on h_RG, h_GR and gap_c (tolerance 1e-6 mm = 1e-3 µm);
+* float32: max |error| 0.0185 µm over all (0.0049 µm over the designs with r_G ≤ 50 mm), with the
+  transforms and the involute angle written without cancellation (reference.flex_to_circ,
+  circ_to_flex, flex_centre, roll_involute); tested bound 0.02 µm for every design. The whole
+  evaluation (refined minima, backlash) in float32: max 0.024 µm on 200 designs (bound tested:
+  0.03 µm + 2.5e-7 r_G).
 
 Warp is imported lazily (on the first call that needs it): importing this module imports NumPy
 only. If WARP_CACHE_PATH is not set, the kernel cache goes to a per-user temporary directory.
@@ -130,6 +129,22 @@ def _make(wp, real):
     TWO_PI = real(2.0 * math.pi)
     INF = real(math.inf)
     TINY = real(1e-12)
+    # 1/k of the series in roll_involute, made here: a literal inside a Warp function is a float32
+    # constant even in the float64 build (measured: 5.5e-8 mm of error at r_b = 130 mm)
+    INV29 = real(1.0 / 29.0)
+    INV27 = real(1.0 / 27.0)
+    INV25 = real(1.0 / 25.0)
+    INV23 = real(1.0 / 23.0)
+    INV21 = real(1.0 / 21.0)
+    INV19 = real(1.0 / 19.0)
+    INV17 = real(1.0 / 17.0)
+    INV15 = real(1.0 / 15.0)
+    INV13 = real(1.0 / 13.0)
+    INV11 = real(1.0 / 11.0)
+    INV9 = real(1.0 / 9.0)
+    INV7 = real(1.0 / 7.0)
+    INV5 = real(1.0 / 5.0)
+    INV3 = real(1.0 / 3.0)
 
     # ------------------------------------------------------------------ structs
 
@@ -162,12 +177,18 @@ def _make(wp, real):
 
     @wp.struct
     class Placement:
-        """reference.Placement: origin and frame rotation of tooth 0 in the circular spline frame."""
+        """reference.Placement: origin and frame rotation of tooth 0 in the circular spline frame,
+        and ρ − r_m, θ, ψ_t − θ (with its cosine and sine) for the transforms without cancellation."""
         ox: real
         oy: real
         ct: real
         st: real
         psi_t: real
+        rho_off: real
+        th: real
+        dl: real
+        cd: real
+        sd: real
 
     @wp.func
     def load_geometry(geo: wp.array2d(dtype=real), i: int):
@@ -224,11 +245,33 @@ def _make(wp, real):
         return r_b * wp.sqrt(ONE + roll * roll), beta_b - (roll - wp.atan(roll))
 
     @wp.func
+    def roll_involute(d: real, r_b: real):
+        """reference.roll_involute: inv(arccos(r_b/d)) = t − atan t without cancellation."""
+        t = wp.sqrt(wp.max((d - r_b) * (d + r_b), ZERO)) / r_b
+        q = ONE + wp.sqrt(ONE + t * t)
+        u = t / q
+        u2 = u * u
+        ser = INV29
+        ser = INV27 - u2 * ser
+        ser = INV25 - u2 * ser
+        ser = INV23 - u2 * ser
+        ser = INV21 - u2 * ser
+        ser = INV19 - u2 * ser
+        ser = INV17 - u2 * ser
+        ser = INV15 - u2 * ser
+        ser = INV13 - u2 * ser
+        ser = INV11 - u2 * ser
+        ser = INV9 - u2 * ser
+        ser = INV7 - u2 * ser
+        ser = INV5 - u2 * ser
+        ser = INV3 - u2 * ser
+        return t * t * t / (q * q) + TWO * u * u2 * ser
+
+    @wp.func
     def flank_distance(d: real, a: real, r_b: real, beta_b: real, l_lo: real, l_hi: real):
         """(normal distance to the flank or +inf off the flank, δ = a − τ(d))."""
-        u = wp.min(r_b / d, ONE)
-        delta = a - (beta_b - inv_arccos(u))
-        l_d = wp.sqrt(wp.max(d * d - r_b * r_b, ZERO))
+        delta = a - (beta_b - roll_involute(d, r_b))
+        l_d = wp.sqrt(wp.max((d - r_b) * (d + r_b), ZERO))
         l_foot = l_d - r_b * delta
         ok = (d > r_b) and (l_foot >= l_lo) and (l_foot <= l_hi)
         return wp.where(ok, r_b * wp.abs(delta), INF), delta
@@ -305,39 +348,61 @@ def _make(wp, real):
         phi = psi * (z_g - z_r) / z_g
         rad = r_m + w
         rho = wp.sqrt(rad * rad + v * v)
-        th = phi + wp.atan2(v, rad)
-        psi_t = phi + rim_rotation(dw, v, r_m)
+        tilt = wp.atan2(v, rad)
+        th = phi + tilt
+        mu = rim_rotation(dw, v, r_m)
+        psi_t = phi + mu
         pl = Placement()
         pl.ox = -rho * wp.sin(th)
         pl.oy = rho * wp.cos(th)
         pl.ct = wp.cos(psi_t)
         pl.st = wp.sin(psi_t)
         pl.psi_t = psi_t
+        pl.rho_off = w + v * v / (rho + rad)      # ρ − r_m without cancellation
+        pl.th = th
+        pl.dl = mu - tilt                         # ψ_t − θ
+        pl.cd = wp.cos(pl.dl)
+        pl.sd = wp.sin(pl.dl)
         return pl
 
     @wp.func
     def flex_to_circ(r: real, ang: real, pl: Placement, r_m: real):
-        """Polar (r, ang) in the flexspline gear frame → polar (d, θ) in the circular spline frame."""
+        """Polar (r, ang) in the flexspline gear frame → polar (d, θ) in the circular spline frame,
+        in the frame turned by θ, d − r_m formed from small terms only."""
         s = wp.sin(HALF * ang)
         xr = -r * wp.sin(ang)
         yr = (r - r_m) - TWO * r * s * s          # r cos(ang) − r_m without cancellation
-        x = pl.ct * xr - pl.st * yr + pl.ox
-        y = pl.st * xr + pl.ct * yr + pl.oy
-        return wp.sqrt(x * x + y * y), wp.atan2(-x, y)
+        x = pl.cd * xr - pl.sd * yr               # in the frame turned by θ: (x, ρ + y)
+        y = pl.sd * xr + pl.cd * yr
+        rho = r_m + pl.rho_off
+        yy = rho + y
+        d0 = wp.sqrt(x * x + yy * yy)
+        d = r_m + (pl.rho_off + (x * x + y * (rho + yy)) / (d0 + rho))
+        return d, pl.th + wp.atan2(-x, yy)
 
     @wp.func
     def circ_to_flex(r: real, ang: real, pl: Placement, r_m: real):
-        """Polar (r, ang) in the circular spline frame → polar (d, φ) in the flexspline gear frame."""
-        dx = -r * wp.sin(ang) - pl.ox
-        dy = r * wp.cos(ang) - pl.oy
-        xr = pl.ct * dx + pl.st * dy
-        yr = -pl.st * dx + pl.ct * dy + r_m
-        return wp.sqrt(xr * xr + yr * yr), wp.atan2(-xr, yr)
+        """Polar (r, ang) in the circular spline frame → polar (d, φ) in the flexspline gear frame
+        (p_G − O in the frame turned by θ, no cancellation)."""
+        bt = ang - pl.th
+        s = wp.sin(HALF * bt)
+        dx = -r * wp.sin(bt)
+        dy = ((r - r_m) - pl.rho_off) - TWO * r * s * s
+        xr = pl.cd * dx + pl.sd * dy
+        yr = -pl.sd * dx + pl.cd * dy             # tooth frame; gear frame y = r_m + yr
+        yy = r_m + yr
+        d0 = wp.sqrt(xr * xr + yy * yy)
+        return r_m + (xr * xr + yr * (r_m + yy)) / (d0 + r_m), wp.atan2(-xr, yy)
 
     @wp.func
     def flex_centre(pl: Placement, r_m: real):
-        """Centre of the flexspline gear frame in the circular spline frame."""
-        return pl.ox + r_m * pl.st, pl.oy - r_m * pl.ct
+        """Centre of the flexspline gear frame in the circular spline frame (turned frame)."""
+        h = wp.sin(HALF * pl.dl)
+        cx = r_m * pl.sd
+        cy = pl.rho_off + TWO * r_m * h * h
+        c = wp.cos(pl.th)
+        sn = wp.sin(pl.th)
+        return c * cx - sn * cy, sn * cx + c * cy
 
     # ------------------------------------------------------------------ candidate points
 

@@ -74,9 +74,8 @@ def test_float64_matches_reference(case, record_property):
 
 
 def test_float32_matches_reference(case, record_property):
-    """float32 carries absolute radii (r_G up to 158 mm here, where one float32 step is 15 nm), so
-    its error grows with the gear's size: within 0.02 µm for r_G ≤ R32_SMALL, and within
-    0.01 µm + 2.5e-7 r_G (about 4 float32 steps of r_G) for every design."""
+    """float32 within 0.02 µm of the float64 reference on every design (r_G up to 158 mm, where one
+    float32 step is 15 nm), and within 0.01 µm on the designs with r_G ≤ R32_SMALL."""
     designs, batch, psi, ref = case
     out = WK.sweep(batch, psi, device="cpu", precision="float32")
     err = np.max([np.max(np.abs(o - r), axis=1) for o, r in zip(out, ref)], axis=0)   # per design
@@ -88,10 +87,9 @@ def test_float32_matches_reference(case, record_property):
           f"all: {err.max() * UM:.4f} µm; max error / r_G: {np.max(err / r_g):.3g}")
     record_property("float32_max_error_um", err.max() * UM)
     record_property("float32_max_error_um_small", err[small].max() * UM)
-    assert err[small].max() <= TOL32, err[small].max() * UM
-    bound = 0.01 / UM + 2.5e-7 * r_g
-    worst = int(np.argmax(err - bound))
-    assert np.all(err <= bound), (designs[worst][0], err[worst] * UM, bound[worst] * UM)
+    assert err[small].max() <= 0.01 / UM, err[small].max() * UM
+    worst = int(np.argmax(err))
+    assert err.max() <= TOL32, (designs[worst][0], err[worst] * UM)
 
 
 def test_single_design_and_shared_psi():
