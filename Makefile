@@ -12,9 +12,10 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
+# the main job: the quickstart study into studies/quickstart.h5 (replaced on each demo run), its summary
 demo: $(STAMP)
-	$(VENV)/bin/swg check --z-flex 200 --z-circ 202 --module 0.2 --x-flex 0.3 --x-circ 0.7 --w0 0.2 \
-	    --curve demo-clearance-curve.csv --overwrite
+	$(VENV)/bin/swg run studies/quickstart.toml --overwrite
+	$(VENV)/bin/swg info studies/quickstart.h5
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q tests

@@ -11,6 +11,7 @@ from kernels.backends import BackendError, get_backend
 from kernels.model import InputError
 
 from . import __version__
+from .study import StudyError
 from .check import UsageError, design_from_args, format_table, options_from_args, run_check, write_curve
 
 
@@ -63,6 +64,18 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--curve", metavar="FILE.csv", help="also write ψ, h_RG, h_GR, gap over the cycle")
     o.add_argument("--overwrite", action="store_true", help="replace an existing --curve file")
+    r = sub.add_parser("run", help="evaluate a study file's grid into an HDF5 file (resumable)",
+                       description="Evaluate the grid of a study file chunk by chunk into HDF5; an interrupted "
+                       "run of the same study is resumed.")
+    r.add_argument("study", metavar="STUDY.toml", help="the study file")
+    r.add_argument("-o", "--output", metavar="OUT.h5", help="output file (default: the study's output.path)")
+    r.add_argument("--backend", help="override evaluation.backend")
+    r.add_argument("--precision", choices=["float32", "float64"], help="override evaluation.precision")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    i = sub.add_parser("info", help="what a study's HDF5 file holds", description="Axes, metric ranges, "
+                       "feasible count, completion and provenance of a study's HDF5 file.")
+    i.add_argument("file", metavar="OUT.h5")
     return p
 
 
@@ -95,10 +108,38 @@ def _check(args) -> int:
     return 0
 
 
+def _run(args) -> int:
+    from . import runner
+    from .study import load
+    study = runner.with_overrides(load(args.study), args.output, args.backend, args.precision)
+    for w in study.warnings:
+        print(f"swg: warning: {w}", file=sys.stderr)
+    s = runner.run(study, overwrite=args.overwrite, progress=False if args.no_progress else None)
+    verb = "resumed" if s["mode"] == "resume" else "wrote"
+    print(f"{verb} {s['path']}: {s['designs']} designs ({s['computed']} computed now, {s['chunks']} chunks) "
+          f"in {s['elapsed_s']:.1f} s on {s['backend']}; {s['feasible']} feasible")
+    return 0
+
+
+def _info(args) -> int:
+    import os
+    from .info import describe
+    if not os.path.exists(args.file):
+        raise UsageError(args.file, "no such file")
+    try:
+        print(describe(args.file))
+    except (OSError, KeyError) as e:
+        raise UsageError(args.file, f"not a swg study file ({e})".splitlines()[0]) from None
+    return 0
+
+
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        return {"check": _check}[args.command](args)
+        return {"check": _check, "run": _run, "info": _info}[args.command](args)
+    except StudyError as e:
+        print(f"swg: error: {e.key}: {e.rule}".splitlines()[0], file=sys.stderr)
+        return 2
     except InputError as e:
         print(f"swg: error: {_option_name(e.param)}: {e.rule}", file=sys.stderr)
         return 2

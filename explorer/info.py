@@ -1,0 +1,45 @@
+"""``swg info``: what a study store holds: axes, metric ranges, feasible count, completion, provenance."""
+from __future__ import annotations
+
+import numpy as np
+
+from . import store as S
+
+AXIS_NAMES = ("x_flex", "x_circ", "w0", "threshold", "psi")
+
+
+def _s(v):
+    return v.decode() if isinstance(v, bytes) else v
+
+
+def describe(path: str) -> str:
+    with S.open_read(path) as f:
+        a = {k: _s(v) for k, v in f.attrs.items()}
+        lines = [f"{path}"]
+        lines.append("\n  axes")
+        for name in AXIS_NAMES:
+            if name in f:
+                v = f[name][...]
+                lines.append(f"    {name:<10} {v.size:>6}   {v.min():.6g} .. {v.max():.6g}  "
+                             f"{_s(f[name].attrs.get('units', ''))}")
+        lines.append("\n  metrics (over the computed designs)")
+        for name in S.METRICS:
+            v = f[name][...]
+            units = _s(f[name].attrs.get("units", ""))
+            if np.all(np.isnan(v)):
+                lines.append(f"    {name:<18} (not computed)")
+            else:
+                lines.append(f"    {name:<18} {np.nanmin(v):12.4f} .. {np.nanmax(v):12.4f}  {units}")
+        fe = f["feasible"][...]
+        done = f["done"][...]
+        computed = int(np.sum(fe >= 0))
+        lines.append(f"\n  feasible designs: {int(np.sum(fe == 1))} of {computed} computed ({fe.size} in the grid)")
+        lines.append(f"  completion: {int(done.sum())} / {done.size} chunks done"
+                     f"{'' if int(a.get('complete', 0)) else ' (incomplete)'}")
+        lines.append("\n  provenance")
+        for key in ("backend", "device", "precision", "model_version", "explorer_version", "created",
+                    "finished", "compute_s", "study_file", "study_sha256"):
+            if key in a:
+                v = a[key]
+                lines.append(f"    {key:<17} {v:.3f}" if isinstance(v, float) else f"    {key:<17} {v}")
+    return "\n".join(lines)
