@@ -3,6 +3,8 @@ parameter), 1 an unexpected failure (one line, never a traceback)."""
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import json
 import sys
 
@@ -76,7 +78,16 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="what a study's HDF5 file holds", description="Axes, metric ranges, "
                        "feasible count, completion and provenance of a study's HDF5 file.")
     i.add_argument("file", metavar="OUT.h5")
+    for name in COMMAND_MODULES:     # further subcommands, each in a module of its own
+        mod = importlib.import_module(f"explorer.{name}")
+        mod.add_parser(sub)
     return p
+
+
+# modules that each add subcommands: ``add_parser(subparsers)`` registers them with
+# ``set_defaults(handler=...)``; ``handler(args) -> int``. Raise UsageError/StudyError for bad input.
+COMMAND_MODULES = [m for m in ("cmd_query", "cmd_plot")
+                   if importlib.util.find_spec(f"explorer.{m}") is not None]
 
 
 _OPTION_OF_PARAM = {"harmonics": "--harmonic"}
@@ -136,7 +147,10 @@ def _info(args) -> int:
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        return {"check": _check, "run": _run, "info": _info}[args.command](args)
+        builtin = {"check": _check, "run": _run, "info": _info}
+        if args.command in builtin:
+            return builtin[args.command](args)
+        return args.handler(args)
     except StudyError as e:
         print(f"swg: error: {e.key}: {e.rule}".splitlines()[0], file=sys.stderr)
         return 2
