@@ -3,6 +3,7 @@ parameter), 1 an unexpected failure (one line, never a traceback)."""
 from __future__ import annotations
 
 import argparse
+import os
 import importlib
 import importlib.util
 import json
@@ -165,6 +166,12 @@ def main(argv=None) -> int:
         return 2
     except SystemExit as e:   # --help / --version
         return int(e.code or 0)
+    except BrokenPipeError:           # `swg query … | head`: the reader left; say nothing more
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
     except KeyboardInterrupt:
         print("swg: interrupted", file=sys.stderr)
         return 130

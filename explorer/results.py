@@ -1,0 +1,189 @@
+"""Read a study's HDF5 file lazily: ``open(path) -> Results``.
+
+Datasets are read on demand (h5py) and cached once read. Axes: ``x_flex``, ``x_circ`` (1), ``w0`` (mm);
+metrics over (x_flex, x_circ, w0): clearances in µm, ψ in degrees, ``engaged_teeth`` with a fourth
+``threshold`` axis (µm), ``feasible`` int8 (−1 = not computed).
+
+Names for queries (:meth:`Results.resolve`): a metric as stored (``min_gap``) or with its unit suffix
+(``min_gap_um``, ``psi_gap_deg``); an axis (``x_flex``, ``w0``, ``w0_mm``); ``engaged_teeth`` (the first
+threshold) or ``engaged_teeth[T]`` (threshold T µm).
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from . import store as S
+from .study import AXES
+
+SUFFIX = {"um": "_um", "degree": "_deg", "mm": "_mm"}
+EXTRA = ("engaged_teeth", "feasible")
+_INDEXED = re.compile(r"^(\w+)\[\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*\]$")
+
+
+def _s(v):
+    return v.decode() if isinstance(v, bytes) else v
+
+
+class Results:
+    """A lazy view of one study file. Use as a context manager or call :meth:`close`."""
+
+    def __init__(self, path: str):
+        self.path = str(path)
+        self._f = S.open_read(self.path)
+        missing = [n for n in AXES if n not in self._f]
+        if missing:
+            self._f.close()
+            raise KeyError(f"not a swg study file: no {', '.join(missing)} axis")
+        self._cache: dict[str, np.ndarray] = {}
+        self.axes = {n: self._f[n][...] for n in AXES}
+        self.thresholds = self._f["threshold"][...] if "threshold" in self._f else np.array([])
+        self.metrics = tuple(n for n in tuple(S.METRICS) + EXTRA if n in self._f)
+        self.shape = tuple(a.size for a in self.axes.values())
+
+    # --- basics -------------------------------------------------------------------------------
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        if self._f:
+            self._f.close()
+            self._f = None
+
+    @property
+    def attrs(self) -> dict:
+        return {k: _s(v) for k, v in self._f.attrs.items()}
+
+    @property
+    def n_designs(self) -> int:
+        return int(np.prod(self.shape))
+
+    def units(self, name: str) -> str:
+        """The units attribute of a metric or axis as stored (``um``, ``degree``, ``mm``, ``1``)."""
+        if name not in self._f:
+            raise KeyError(name)
+        return _s(self._f[name].attrs.get("units", ""))
+
+    def array(self, name: str) -> np.ndarray:
+        """A metric over the whole grid (x_flex, x_circ, w0[, threshold]) as a NumPy array."""
+        if name not in self.metrics:
+            raise KeyError(f"unknown metric {name!r}; valid: {', '.join(self.metrics)}")
+        if name not in self._cache:
+            self._cache[name] = self._f[name][...]
+        return self._cache[name]
+
+    def flat(self, name: str) -> np.ndarray:
+        """A metric as 1-D over the designs in C order (shape (n,) or (n, thresholds))."""
+        a = self.array(name)
+        return a.reshape((self.n_designs,) + a.shape[3:])
+
+    def grid(self) -> dict[str, np.ndarray]:
+        """Each axis broadcast to the full 3-D grid."""
+        g = np.meshgrid(*self.axes.values(), indexing="ij")
+        return dict(zip(AXES, g))
+
+    # --- names for queries ----------------------------------------------------------------------
+    def names(self) -> list[str]:
+        """Every name :meth:`resolve` accepts (indexed engaged_teeth shown once per threshold)."""
+        out = []
+        for n in AXES:
+            out.append(n)
+            u = self.units(n)
+            if u in SUFFIX:
+                out.append(n + SUFFIX[u])
+        for n in self.metrics:
+            if n == "engaged_teeth":
+                out.append(n)
+                out += [f"engaged_teeth[{t:g}]" for t in self.thresholds]
+                continue
+            out.append(n)
+            u = self.units(n)
+            if u in SUFFIX:
+                out.append(n + SUFFIX[u])
+        return out
+
+    def canonical(self, name: str) -> tuple[str, int | None] | None:
+        """(stored name, threshold index or None) for a query name, or None if unknown."""
+        m = _INDEXED.match(name.strip())
+        if m:
+            base, t = m.group(1), float(m.group(2))
+            if base != "engaged_teeth" or "engaged_teeth" not in self.metrics:
+                return None
+            hit = np.flatnonzero(np.isclose(self.thresholds, t))
+            return ("engaged_teeth", int(hit[0])) if hit.size else None
+        if name in AXES or name in self.metrics:
+            return (name, 0 if name == "engaged_teeth" else None)
+        for n in tuple(AXES) + self.metrics:
+            u = self.units(n)
+            if u in SUFFIX and name == n + SUFFIX[u]:
+                return (n, None)
+        return None
+
+    def resolve(self, name: str) -> np.ndarray:
+        """A query name as a 3-D array over (x_flex, x_circ, w0)."""
+        c = self.canonical(name)
+        if c is None:
+            raise KeyError(name)
+        base, k = c
+        if base in AXES:
+            return self.grid()[base]
+        a = self.array(base)
+        return a[..., k] if k is not None else a
+
+    def label(self, name: str) -> str:
+        """The display name of a query name: stored name with its unit suffix (``min_gap_um``)."""
+        c = self.canonical(name)
+        if c is None:
+            return name
+        base, k = c
+        if base == "engaged_teeth":
+            return f"engaged_teeth[{self.thresholds[k]:g}]"
+        u = self.units(base)
+        return base + SUFFIX.get(u, "")
+
+    # --- tables -------------------------------------------------------------------------------
+    def columns(self) -> list[str]:
+        """Column labels of :meth:`design_table`."""
+        cols = [n + ("_mm" if n == "w0" else "") for n in AXES]
+        for n in self.metrics:
+            if n == "engaged_teeth":
+                cols += [f"engaged_teeth[{t:g}]" for t in self.thresholds]
+            else:
+                cols.append(n + SUFFIX.get(self.units(n), ""))
+        return cols
+
+    def design_table(self, mask=None) -> dict[str, np.ndarray]:
+        """Axis values and every metric of the selected designs (``mask``: boolean over the grid or
+        flat, an index array over the flat designs, or None for all), as columns in C order."""
+        n = self.n_designs
+        if mask is None:
+            idx = np.arange(n)
+        else:
+            m = np.asarray(mask)
+            if m.dtype == bool:
+                if m.size != n:
+                    raise ValueError(f"mask has {m.size} elements, the grid {n}")
+                idx = np.flatnonzero(m.reshape(-1))
+            else:
+                idx = m.reshape(-1).astype(np.int64)
+        ii = np.unravel_index(idx, self.shape)
+        out = {"index": idx}
+        for (n_, ax), i in zip(self.axes.items(), ii):
+            out[n_ + ("_mm" if n_ == "w0" else "")] = ax[i]
+        for name in self.metrics:
+            v = self.flat(name)[idx]
+            if name == "engaged_teeth":
+                for k, t in enumerate(self.thresholds):
+                    out[f"engaged_teeth[{t:g}]"] = v[:, k]
+            else:
+                out[name + SUFFIX.get(self.units(name), "")] = v
+        return out
+
+
+def open(path) -> Results:  # noqa: A001 - the public name asked for
+    """Open a study file lazily."""
+    return Results(path)

@@ -1,0 +1,106 @@
+"""explorer.results: the lazy view of a study file against the h5py datasets read directly.
+
+``tiny_store`` (used by test_query and test_pareto too) runs a copy of studies/quickstart.toml on a
+5 × 4 × 2 grid with 61 ψ samples (NumPy backend) once per test session."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from explorer import results
+from explorer.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+_STORE: dict = {}
+
+
+def make_store(tmp_path_factory) -> Path:
+    if "path" not in _STORE:
+        text = (ROOT / "studies" / "quickstart.toml").read_text()
+        text = text.replace("num = 13", "num = 5").replace("num = 15", "num = 4") \
+            .replace("num = 3", "num = 2").replace("samples = 361", "samples = 61") \
+            .replace('path = "quickstart.h5"', 'path = "tiny.h5"')
+        d = tmp_path_factory.mktemp("store")
+        (d / "tiny.toml").write_text(text)
+        assert main(["run", str(d / "tiny.toml"), "--no-progress"]) == 0
+        _STORE["path"] = d / "tiny.h5"
+    return _STORE["path"]
+
+
+@pytest.fixture(scope="session")
+def tiny_store(tmp_path_factory):
+    return make_store(tmp_path_factory)
+
+
+def test_axes_metrics_units(tiny_store):
+    with results.open(tiny_store) as r, h5py.File(tiny_store, "r") as f:
+        assert list(r.axes) == ["x_flex", "x_circ", "w0"]
+        assert r.shape == (5, 4, 2)
+        for n, v in r.axes.items():
+            assert np.array_equal(v, f[n][...])
+        assert "min_gap" in r.metrics and "engaged_teeth" in r.metrics and "feasible" in r.metrics
+        assert r.units("min_gap") == "um" and r.units("psi_gap") == "degree" and r.units("w0") == "mm"
+        assert np.array_equal(r.thresholds, [5.0, 10.0])
+        for n in r.metrics:
+            assert np.array_equal(r.array(n), f[n][...], equal_nan=True), n
+            assert np.array_equal(r.flat(n), f[n][...].reshape((40,) + f[n].shape[3:]), equal_nan=True), n
+        assert r.array("feasible").dtype == np.int8
+        assert r.array("engaged_teeth").shape == (5, 4, 2, 2)
+        with pytest.raises(KeyError, match="valid"):
+            r.array("nope")
+
+
+def test_lazy_and_close(tiny_store):
+    r = results.open(tiny_store)
+    assert r._cache == {}
+    r.array("backlash")
+    assert list(r._cache) == ["backlash"]
+    r.close()
+    r.close()   # twice is fine
+
+
+def test_aliases(tiny_store):
+    with results.open(tiny_store) as r, h5py.File(tiny_store, "r") as f:
+        assert np.array_equal(r.resolve("min_gap_um"), f["min_gap"][...], equal_nan=True)
+        assert np.array_equal(r.resolve("psi_gap_deg"), f["psi_gap"][...], equal_nan=True)
+        assert np.array_equal(r.resolve("engaged_teeth"), f["engaged_teeth"][..., 0], equal_nan=True)
+        assert np.array_equal(r.resolve("engaged_teeth[10]"), f["engaged_teeth"][..., 1], equal_nan=True)
+        xf = np.broadcast_to(f["x_flex"][...][:, None, None], (5, 4, 2))
+        assert np.array_equal(r.resolve("x_flex"), xf)
+        assert np.array_equal(r.resolve("w0_mm"), np.broadcast_to(f["w0"][...], (5, 4, 2)))
+        assert r.canonical("engaged_teeth[7]") is None
+        assert r.canonical("min_gap_deg") is None
+        assert r.label("min_gap") == "min_gap_um" and r.label("engaged_teeth") == "engaged_teeth[5]"
+
+
+def test_design_table(tiny_store):
+    with results.open(tiny_store) as r, h5py.File(tiny_store, "r") as f:
+        mask = f["min_gap"][...] > 2
+        t = r.design_table(mask)
+        idx = np.flatnonzero(mask.reshape(-1))
+        assert np.array_equal(t["index"], idx)
+        i, j, k = np.nonzero(mask)
+        assert np.array_equal(t["x_flex"], f["x_flex"][...][i])
+        assert np.array_equal(t["x_circ"], f["x_circ"][...][j])
+        assert np.array_equal(t["w0_mm"], f["w0"][...][k])
+        assert np.array_equal(t["min_gap_um"], f["min_gap"][...][mask])
+        assert np.array_equal(t["engaged_teeth[10]"], f["engaged_teeth"][...][mask][:, 1])
+        assert np.array_equal(t["feasible"], f["feasible"][...][mask])
+        assert list(t)[1:] == r.columns()
+        # flat mask and index array give the same
+        assert np.array_equal(r.design_table(mask.reshape(-1))["backlash_um"], t["backlash_um"])
+        assert np.array_equal(r.design_table(idx)["backlash_um"], t["backlash_um"])
+        assert len(r.design_table()["index"]) == 40
+        with pytest.raises(ValueError):
+            r.design_table(np.ones(3, bool))
+
+
+def test_not_a_store(tmp_path):
+    p = tmp_path / "x.h5"
+    with h5py.File(p, "w") as f:
+        f["a"] = 1
+    with pytest.raises(KeyError):
+        results.open(p)
