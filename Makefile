@@ -12,10 +12,13 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# the main job: the quickstart study into studies/quickstart.h5 (replaced on each demo run), its summary
+# the main job: the quickstart study into studies/quickstart.h5, its summary, and its feasibility map
+# (the demo's own outputs are replaced on each run)
 demo: $(STAMP)
 	$(VENV)/bin/swg run studies/quickstart.toml --overwrite
 	$(VENV)/bin/swg info studies/quickstart.h5
+	$(VENV)/bin/swg plot feasibility studies/quickstart.h5 --w0 0.2 --margin 2 --mark 0.3,0.7 \
+	    -o studies/quickstart-feasibility.png --overwrite
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q tests

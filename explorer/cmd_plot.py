@@ -1,0 +1,174 @@
+"""``swg plot``: figures of a study file (``feasibility``) and of one design (``clearance``, ``mesh``).
+
+The format comes from the output file's suffix (.png, .svg, .pdf); an existing file is only replaced
+with ``--overwrite``. Bad input is one line naming the option, exit 2.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+from .check import UsageError
+
+
+def _pair(text: str, option: str, n: int):
+    parts = text.split(",")
+    what = "XR,XG" if n == 2 else "XR,XG,W0"
+    if len(parts) != n:
+        raise UsageError(option, f"must be {what} ({n} numbers separated by commas), got {text!r}")
+    try:
+        vals = tuple(float(p) for p in parts)
+    except ValueError:
+        raise UsageError(option, f"must be {what} (numbers), got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise UsageError(option, f"must be finite numbers, got {text!r}")
+    return vals
+
+
+def _output(args) -> str:
+    path = args.output
+    ext = os.path.splitext(path)[1].lower()
+    from .plots import FORMATS
+    if ext not in FORMATS:
+        raise UsageError("-o", f"the file name must end in {', '.join(FORMATS)} (got {path!r})")
+    if os.path.exists(path) and not args.overwrite:
+        raise UsageError("-o", f"{path} exists; pass --overwrite to replace it")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise UsageError("-o", f"no such directory {parent}")
+    return path
+
+
+def _save(fig, path: str) -> None:
+    from .plots import save
+    try:
+        save(fig, path)
+    except OSError as e:
+        raise UsageError("-o", f"cannot write {path}: {e.strerror or e}") from None
+    print(f"wrote {path}")
+
+
+def _wrap(fn):
+    """PlotInputError → UsageError (one line, exit 2)."""
+    def handler(args):
+        from .plots import PlotInputError
+        try:
+            return fn(args)
+        except PlotInputError as e:
+            raise UsageError(e.param, e.rule) from None
+    return handler
+
+
+def _feasibility(args) -> int:
+    from . import plots
+    out = _output(args)
+    mark = _pair(args.mark, "--mark", 2) if args.mark else None
+    data = plots.load_study(args.file)
+    fig, info = plots.feasibility_figure(data, args.w0, margin=args.margin, mark=mark, grid=args.grid)
+    _save(fig, out)
+    if not args.grid:
+        print(f"  w0 slice used: {info['w0_used'][0]:.6g} mm")
+    return 0
+
+
+def _design(args, cmd: str):
+    """The design of ``clearance``/``mesh``: FILE --at XR,XG,W0 (nearest grid design) or the
+    ``swg check`` options."""
+    from . import plots
+    from .check import design_from_args
+    if args.file is not None:
+        if args.at is None:
+            raise UsageError("--at", f"with a study file, swg plot {cmd} needs --at XR,XG,W0")
+        xr, xg, w0 = _pair(args.at, "--at", 3)
+        data = plots.load_study(args.file)
+        i = plots.nearest_index(data["x_flex"], xr, "--at")
+        j = plots.nearest_index(data["x_circ"], xg, "--at")
+        k = plots.nearest_index(data["w0"], w0, "--at")
+        d = plots.design_from_file(data, i, j, k)
+        return d, " (nearest grid design of the study file)"
+    if args.at is not None:
+        raise UsageError("--at", "needs a study FILE")
+    for opt, v in (("--z-flex", args.z_flex), ("--module", args.module)):
+        if v is None:
+            raise UsageError(opt, "is required without a study FILE")
+    return design_from_args(args), ""
+
+
+def _clearance(args) -> int:
+    from . import plots
+    out = _output(args)
+    if args.psi_samples < 16:
+        raise UsageError("--psi-samples", f"must be at least 16 (got {args.psi_samples})")
+    if not (args.engaged_threshold > 0 and math.isfinite(args.engaged_threshold)):
+        raise UsageError("--engaged-threshold", f"must be > 0 µm (got {args.engaged_threshold:g})")
+    d, extra = _design(args, "clearance")
+    fig, info = plots.clearance_figure(d, args.psi_samples, args.engaged_threshold, extra)
+    _save(fig, out)
+    return 0
+
+
+def _mesh(args) -> int:
+    from . import plots
+    out = _output(args)
+    if not 2 <= args.steps <= 200:
+        raise UsageError("--steps", f"must be between 2 and 200 (got {args.steps})")
+    d, _ = _design(args, "mesh")
+    fig, info = plots.mesh_figure(d, steps=args.steps)
+    _save(fig, out)
+    print(f"  closest approach: gap {info['gap_min_um']:.3f} µm at ψ = {info['psi_min_deg']:.2f}°")
+    return 0
+
+
+def _out_options(p) -> None:
+    o = p.add_argument_group("output")
+    o.add_argument("-o", "--output", required=True, metavar="F.png|.svg|.pdf",
+                   help="the figure file; the format follows the suffix")
+    o.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+
+
+def _single_design_options(p) -> None:
+    from .cli import _add_design_options
+    p.add_argument("file", nargs="?", metavar="FILE.h5", help="a study file (with --at); else the "
+                   "swg check design options")
+    p.add_argument("--at", metavar="XR,XG,W0", help="the grid design of FILE nearest to ξ_R, ξ_G, w0 [mm]")
+    _add_design_options(p)
+    for a in p._actions:            # required only without a study file (checked in _design)
+        if a.dest in ("z_flex", "module"):
+            a.required = False
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("plot", help="figures: feasibility map, clearance curves, mesh",
+                              description="Figures of a study file or of one design (PNG, SVG or PDF).")
+    sub = p.add_subparsers(dest="plot_command", required=True, metavar="{feasibility,clearance,mesh}")
+
+    f = sub.add_parser("feasibility", help="min gap over the profile shifts at one w0",
+                       description="Filled contours of the min gap [µm] over ξ_R × ξ_G for the w0 slice "
+                       "nearest --w0, the no-interference boundary bold, the interfering region hatched.")
+    f.add_argument("file", metavar="FILE.h5", help="a study file (swg run)")
+    f.add_argument("--w0", type=float, required=True, help="wave generator deformation [mm]; the nearest "
+                   "slice is drawn")
+    f.add_argument("--margin", type=float, default=0.0, help="also draw this gap contour dashed [µm] (0)")
+    f.add_argument("--mark", metavar="XR,XG", help="mark a chosen design")
+    f.add_argument("--grid", action="store_true", help="small multiples over every w0 slice")
+    _out_options(f)
+    f.set_defaults(handler=_wrap(_feasibility))
+
+    c = sub.add_parser("clearance", help="h_RG, h_GR and gap of one design over ψ",
+                       description="h_RG, h_GR and gap [µm] against ψ over one engagement, of a design "
+                       "given by the swg check options or by FILE --at XR,XG,W0.")
+    _single_design_options(c)
+    e = c.add_argument_group("evaluation")
+    e.add_argument("--psi-samples", type=int, default=721, help="ψ samples over one engagement (721)")
+    e.add_argument("--engaged-threshold", type=float, default=5.0, metavar="UM",
+                   help="shade the engagement zone where gap is below this [µm] (5)")
+    _out_options(c)
+    c.set_defaults(handler=_wrap(_clearance))
+
+    m = sub.add_parser("mesh", help="flexspline tooth 0 at successive ψ in the circular spline",
+                       description="Outlines of flexspline tooth 0 at successive ψ inside the circular "
+                       "spline around space 0, with the closest approach marked.")
+    _single_design_options(m)
+    m.add_argument("--steps", type=int, default=13, help="number of ψ positions drawn (13)")
+    _out_options(m)
+    m.set_defaults(handler=_wrap(_mesh))

@@ -1,0 +1,398 @@
+"""Figures of a study file and of one design (matplotlib, headless Agg; format from the file suffix).
+
+* :func:`feasibility_figure`: min gap [µm] over (ξ_R, ξ_G) at one w0 slice (or small multiples over all
+  slices), a diverging map centred on 0, the zero contour bold ("no interference boundary"), the
+  interfering region hatched, an optional dashed margin contour and a marked design.
+* :func:`clearance_figure`: h_RG, h_GR and gap [µm] of one design over one engagement.
+* :func:`mesh_figure`: the flexspline tooth 0 at successive ψ inside the circular spline around space 0.
+
+Every function returns (figure, info) where info holds the artists the tests look at.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import TwoSlopeNorm  # noqa: E402
+
+from kernels import model as M  # noqa: E402
+from kernels import reference as R  # noqa: E402
+
+UM = 1000.0
+FORMATS = (".png", ".svg", ".pdf")
+LABEL_XR = "flexspline profile shift ξ_R [–]"
+LABEL_XG = "circular spline profile shift ξ_G [–]"
+ZERO_LABEL = "no interference boundary (gap = 0)"
+
+
+class PlotInputError(ValueError):
+    """Bad input for a plot: ``param`` names the option, ``rule`` what is wrong."""
+
+    def __init__(self, param: str, rule: str):
+        super().__init__(f"{param}: {rule}")
+        self.param, self.rule = param, rule
+
+
+# --------------------------------------------------------------------------- study files
+
+def load_study(path: str) -> dict:
+    """Axes, min_gap [µm] (x_flex, x_circ, w0) and the attributes of a study's HDF5 file."""
+    from .store import open_read
+    if not os.path.exists(path):
+        raise PlotInputError(path, "no such file")
+    try:
+        with open_read(path) as f:
+            out = {k: np.asarray(f[k][...], dtype=float) for k in ("x_flex", "x_circ", "w0", "min_gap")}
+            out["attrs"] = {k: v for k, v in f.attrs.items()}
+    except (OSError, KeyError) as e:
+        raise PlotInputError(path, f"not a swg study file ({e})".splitlines()[0]) from None
+    return out
+
+
+def nearest_index(values, v: float, option: str) -> int:
+    if not math.isfinite(v):
+        raise PlotInputError(option, f"must be a finite number (got {v!r})")
+    values = np.asarray(values, dtype=float)
+    lo, hi = float(values.min()), float(values.max())
+    span = max(hi - lo, abs(hi), 1e-12)
+    if v < lo - 0.5 * span or v > hi + 0.5 * span:
+        raise PlotInputError(option, f"{v:g} is far outside the file's range [{lo:g}, {hi:g}]")
+    return int(np.argmin(np.abs(values - v)))
+
+
+def gear_title(attrs: dict) -> str:
+    return (f"Z_R/Z_G = {int(attrs['gear_z_flex'])}/{int(attrs['gear_z_circ'])}, "
+            f"m = {float(attrs['gear_module_mm']):g} mm")
+
+
+def design_from_file(data: dict, i: int, j: int, k: int) -> M.Design:
+    """The grid design (i, j, k) of a study file, the gear from the file attributes."""
+    a = data["attrs"]
+    harm = np.asarray(a.get("harmonics_mm", np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+    nr = a.get("neutral_radius_mm")
+    return M.Design(
+        z_flex=int(a["gear_z_flex"]), z_circ=int(a["gear_z_circ"]), module=float(a["gear_module_mm"]),
+        pressure_angle=math.radians(float(a["gear_pressure_angle_deg"])),
+        x_flex=float(data["x_flex"][i]), x_circ=float(data["x_circ"][j]),
+        ha_flex=float(a["gear_ha_flex"]), ha_circ=float(a["gear_ha_circ"]),
+        c_flex=float(a["gear_c_flex"]), c_circ=float(a["gear_c_circ"]), waves=int(a["gear_waves"]),
+        w0=float(data["w0"][k]), harmonics=tuple((int(n), float(x), float(y)) for n, x, y in harm),
+        neutral_radius=None if nr is None else float(nr))
+
+
+# --------------------------------------------------------------------------- feasibility map
+
+def _norm(z):
+    finite = z[np.isfinite(z)]
+    lo = float(finite.min()) if finite.size else -1.0
+    hi = float(finite.max()) if finite.size else 1.0
+    lo, hi = min(lo, -1e-3 * max(abs(hi), 1.0)), max(hi, 1e-3 * max(abs(lo), 1.0))
+    return lo, hi
+
+
+def _levels(lo, hi, n=9):
+    """Round contour levels on either side of 0 (each side gets its own fine steps)."""
+    from matplotlib.ticker import MaxNLocator
+    neg = MaxNLocator(n).tick_values(lo, 0.0)
+    pos = MaxNLocator(n).tick_values(0.0, hi)
+    lv = np.unique(np.concatenate([neg[neg <= 0], pos[pos >= 0], [0.0]]))
+    lv = lv[(lv >= lo - 1e-9) | (lv == lv.min())]
+    if lv[0] > lo:
+        lv = np.concatenate([[lo], lv])
+    if lv[-1] < hi:
+        lv = np.concatenate([lv, [hi]])
+    return lv
+
+
+def interpolate(xf, xc, z, x, y) -> float:
+    """Bilinear value of z (len(xf), len(xc)) at (x, y), clamped to the grid."""
+    xf, xc = np.asarray(xf, dtype=float), np.asarray(xc, dtype=float)
+    col = np.array([np.interp(y, xc, z[i]) for i in range(len(xf))])
+    return float(np.interp(x, xf, col))
+
+
+def feasibility_axes(ax, xf, xc, gap2d, lo, hi, margin=0.0, mark=None, label_zero=True):
+    """One map on ``ax``: gap2d [µm] shaped (len(xf), len(xc)). Returns the contour sets."""
+    z = np.ma.masked_invalid(np.asarray(gap2d, dtype=float).T)     # rows: ξ_G, columns: ξ_R
+    norm = TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
+    filled = ax.contourf(xf, xc, z, levels=_levels(lo, hi), cmap="RdBu", norm=norm, extend="neither")
+    info = {"filled": filled, "zero": None, "margin": None, "hatch": None}
+    if np.nanmin(gap2d) < 0:
+        info["hatch"] = ax.contourf(xf, xc, z, levels=[lo - 1.0, 0.0], colors="none", hatches=["///"])
+        for c in getattr(info["hatch"], "collections", [info["hatch"]]):
+            try:
+                c.set_edgecolor((0.35, 0.0, 0.0, 0.55))
+                c.set_linewidth(0.0)
+            except AttributeError:
+                pass
+    if np.nanmin(gap2d) < 0 < np.nanmax(gap2d):
+        info["zero"] = ax.contour(xf, xc, z, levels=[0.0], colors="k", linewidths=2.6)
+        if label_zero:
+            ax.clabel(info["zero"], fmt={0.0: "no interference"}, fontsize=8, inline=True)
+    if margin and margin > 0 and np.nanmin(gap2d) < margin < np.nanmax(gap2d):
+        info["margin"] = ax.contour(xf, xc, z, levels=[margin], colors="k", linewidths=1.4,
+                                    linestyles="--")
+        ax.clabel(info["margin"], fmt={margin: f"margin {margin:g} µm"}, fontsize=7, inline=True)
+    if mark is not None:
+        ax.plot([mark[0]], [mark[1]], marker="*", ms=15, mfc="gold", mec="k", mew=1.2, ls="none",
+                zorder=5)
+        v = interpolate(xf, xc, np.asarray(gap2d, dtype=float), *mark)
+        ax.annotate(f"design ξ_R = {mark[0]:g}, ξ_G = {mark[1]:g}\nmin gap ≈ {v:.1f} µm", mark, xytext=(8, 8), textcoords="offset points",
+                    fontsize=8, bbox=dict(boxstyle="round", fc="white", alpha=0.8))
+    ax.set_xlim(xf[0], xf[-1])
+    ax.set_ylim(xc[0], xc[-1])
+    return info
+
+
+def _legend(fig_or_ax, margin, any_neg, mark):
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    h = [Line2D([], [], color="k", lw=2.6, label=ZERO_LABEL)]
+    if any_neg:
+        h.append(Patch(facecolor="none", edgecolor=(0.35, 0, 0), hatch="///", label="interference (gap < 0)"))
+    if margin and margin > 0:
+        h.append(Line2D([], [], color="k", lw=1.4, ls="--", label=f"margin contour ({margin:g} µm)"))
+    if mark is not None:
+        h.append(Line2D([], [], marker="*", ms=12, mfc="gold", mec="k", ls="none", label="chosen design"))
+    return h
+
+
+def feasibility_figure(data: dict, w0: float, margin: float = 0.0, mark=None, grid: bool = False):
+    """Filled contours of min gap over (ξ_R, ξ_G) at the w0 slice nearest ``w0`` (or all slices)."""
+    xf, xc, ws, gap = data["x_flex"], data["x_circ"], data["w0"], data["min_gap"]
+    if len(xf) < 2 or len(xc) < 2:
+        raise PlotInputError("FILE", "needs at least 2 values of x_flex and of x_circ for a map")
+    if not np.isfinite(gap).any():
+        raise PlotInputError("FILE", "holds no computed designs yet")
+    if margin is None or not math.isfinite(margin) or margin < 0:
+        raise PlotInputError("--margin", f"must be a finite number ≥ 0 µm (got {margin!r})")
+    k0 = nearest_index(ws, w0, "--w0")
+    title = f"Min gap over profile shifts — {gear_title(data['attrs'])}"
+    if not grid:
+        fig, ax = plt.subplots(figsize=(8.0, 6.4), layout="constrained")
+        lo, hi = _norm(gap[:, :, k0])
+        info = feasibility_axes(ax, xf, xc, gap[:, :, k0], lo, hi, margin, mark)
+        req = "" if np.isclose(ws[k0], w0) else f" (nearest grid slice to requested {w0:g} mm)"
+        ax.set_title(f"{title}\nw0 = {ws[k0]:.4g} mm{req}", fontsize=11)
+        ax.set_xlabel(LABEL_XR)
+        ax.set_ylabel(LABEL_XG)
+        cb = fig.colorbar(info["filled"], ax=ax)
+        cb.set_label("min gap [µm]  (< 0: interference)")
+        cb.ax.axhline(0.0, color="k", lw=2.5)
+        ax.legend(handles=_legend(ax, margin, np.nanmin(gap[:, :, k0]) < 0, mark), loc="upper left",
+                  fontsize=8, framealpha=0.85)
+        ax.grid(True, ls=":", lw=0.5, alpha=0.6)
+        info.update(axes=[ax], w0_used=[float(ws[k0])], zeros=[info["zero"]])
+        return fig, info
+    n = len(ws)
+    ncol = int(math.ceil(math.sqrt(n)))
+    nrow = int(math.ceil(n / ncol))
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol + 1.5, 3.2 * nrow + 1.0), squeeze=False,
+                             sharex=True, sharey=True, layout="constrained")
+    lo, hi = _norm(gap)
+    zeros, last = [], None
+    for k in range(nrow * ncol):
+        ax = axes.flat[k]
+        if k >= n:
+            ax.set_visible(False)
+            continue
+        inf = feasibility_axes(ax, xf, xc, gap[:, :, k], lo, hi, margin, mark, label_zero=False)
+        zeros.append(inf["zero"])
+        last = inf
+        ax.set_title(f"w0 = {ws[k]:.4g} mm" + (" ◀" if k == k0 and mark is not None else ""), fontsize=9)
+        if k % ncol == 0:
+            ax.set_ylabel(LABEL_XG, fontsize=8)
+        if k // ncol == nrow - 1 or k + ncol >= n:
+            ax.set_xlabel(LABEL_XR, fontsize=8)
+    cb = fig.colorbar(last["filled"], ax=[a for a in axes.flat if a.get_visible()])
+    cb.set_label("min gap [µm]  (< 0: interference)")
+    cb.ax.axhline(0.0, color="k", lw=2.5)
+    fig.suptitle(f"{title}, all w0 slices", fontsize=11)
+    fig.legend(handles=_legend(fig, margin, np.nanmin(gap) < 0, mark), loc="outside lower center",
+               ncol=4, fontsize=8)
+    return fig, {"axes": list(axes.flat[:n]), "zeros": zeros, "zero": next((z for z in zeros if z), None),
+                 "w0_used": [float(w) for w in ws], "filled": last["filled"]}
+
+
+# --------------------------------------------------------------------------- clearance curves
+
+def _refined_minimum(design, name, psi, v_um):
+    """(ψ [deg], value [µm]) of the least sample, refined by a dense local resampling (1/400 step)."""
+    i = int(np.argmin(v_um))
+    lo, hi = psi[max(i - 1, 0)], psi[min(i + 1, len(psi) - 1)]
+    fine = np.linspace(lo, hi, 801)
+    vf = R.curves(design, fine)[name][0] * UM
+    j = int(np.argmin(vf))
+    if vf[j] < v_um[i]:
+        return float(np.degrees(fine[j])), float(vf[j])
+    return float(np.degrees(psi[i])), float(v_um[i])
+
+
+def clearance_figure(design: M.Design, psi_samples: int = 721, threshold_um: float = 5.0, title_extra=""):
+    """h_RG, h_GR and gap [µm] over one engagement of one design."""
+    M.validate(design)
+    period = M.cycle_period(design)
+    psi = R.sweep_grid(period, psi_samples)
+    c = R.curves(design, psi)
+    deg = np.degrees(psi)
+    fig, ax = plt.subplots(figsize=(9.0, 5.4), layout="constrained")
+    styles = {"h_rg": ("h_RG  flexspline tip → circ. spline", "tab:blue", "-", 1.4),
+              "h_gr": ("h_GR  circ. spline tip → flexspline", "tab:orange", "-", 1.4),
+              "gap": ("gap  whole outlines", "k", "-", 2.2)}
+    info = {"psi_deg": deg, "curves_um": {}, "minima": {}}
+    allv = []
+    for name, (lab, col, ls, lw) in styles.items():
+        v = c[name][0] * UM
+        info["curves_um"][name] = v
+        allv.append(v)
+        ax.plot(deg, v, color=col, ls=ls, lw=lw, label=lab)
+        info["minima"][name] = _refined_minimum(design, name, psi, v)
+    # minima; h_RG and h_GR often coincide with the gap's: one label for those that coincide
+    names = {"h_rg": "h_RG", "h_gr": "h_GR", "gap": "gap"}
+    groups = []
+    for name in ("gap", "h_rg", "h_gr"):
+        p, v = info["minima"][name]
+        for grp in groups:
+            if abs(grp[1] - v) < 5e-3 and abs(abs(grp[0]) - abs(p)) < 0.5:
+                grp[2].append(name)
+                break
+        else:
+            groups.append([p, v, [name]])
+    for n_, (p, v, members) in enumerate(groups):
+        col = styles[members[0]][1]
+        ax.plot([p], [v], "o", ms=8, mfc="white", mec=col, mew=2, zorder=5)
+        lab = " = ".join(f"min {names[m]}" for m in members)
+        ax.annotate(f"{lab} = {v:.2f} µm\nat ψ = {p:.1f}°", (p, v), xytext=(14, 18 + 34 * n_),
+                    textcoords="offset points", fontsize=8, color=col,
+                    arrowprops=dict(arrowstyle="-", color=col, lw=0.8),
+                    bbox=dict(boxstyle="round", fc="white", ec=col, alpha=0.9), zorder=6)
+    info["minimum_labels"] = groups
+    gap = info["curves_um"]["gap"]
+    zone = gap < threshold_um
+    info["zone"] = ax.fill_between(deg, 0, 1, where=zone, transform=ax.get_xaxis_transform(),
+                                   color="tab:green", alpha=0.15, lw=0,
+                                   label=f"engagement zone (gap < {threshold_um:g} µm)")
+    ax.axhline(0.0, color="crimson", lw=1.2, ls="--", label="zero clearance (contact)")
+    hi = float(np.nanmax(np.concatenate(allv)))
+    lo = min(float(np.nanmin(np.concatenate(allv))), 0.0)
+    ax.set_ylim(lo - 0.08 * (hi - lo + 1), hi + 0.15 * (hi - lo + 1))
+    ax.set_xlim(deg[0], deg[-1])
+    ax.set_xlabel("wave generator angle ψ [deg]")
+    ax.set_ylabel("clearance [µm]")
+    g = f"Z_R/Z_G = {int(design.z_flex)}/{int(design.z_circ)}, m = {float(design.module):g} mm"
+    ax.set_title(f"Clearance over one engagement — {g}\nξ_R = {float(design.x_flex):g}, "
+                 f"ξ_G = {float(design.x_circ):g}, w0 = {float(design.w0):.4g} mm{title_extra}", fontsize=11)
+    ax.grid(True, ls=":", lw=0.5)
+    ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
+    return fig, info
+
+
+# --------------------------------------------------------------------------- mesh
+
+def _arc(r, a0, a1, n=40):
+    t = np.linspace(a0, a1, n)
+    return np.column_stack([-r * np.sin(t), r * np.cos(t)])
+
+
+def flex_tooth_outline(g, n=60, pitches=0.5) -> np.ndarray:
+    """Flexspline tooth 0 in its gear frame (x, y) [mm], root circle out to ± ``pitches`` pitches:
+    root arc, radial line below the base circle, involute flank at angle ∓τ(r), tip land."""
+    g = {k: float(np.asarray(v)) for k, v in g._asdict().items()}
+    r = np.linspace(g["r_lo"], g["r_ar"], n)
+    tau = M.half_angle(r, g["r_br"], g["beta_br"])
+    flank_r = np.column_stack([-r * np.sin(-tau), r * np.cos(-tau)])   # right side (θ < 0)
+    pts = [_arc(g["r_fr"], -2 * pitches * g["hp_r"], -g["tau_lo"], 30)]
+    pts.append(flank_r)
+    pts.append(_arc(g["r_ar"], -g["tau_ar"], g["tau_ar"], 20))
+    pts.append(flank_r[::-1] * np.array([-1.0, 1.0]))
+    pts.append(_arc(g["r_fr"], g["tau_lo"], 2 * pitches * g["hp_r"], 30))
+    return np.concatenate(pts)
+
+
+def circ_outline(g, spaces=(-1, 0, 1), n=60) -> np.ndarray:
+    """The circular spline's boundary around the given spaces in its frame (x, y) [mm]: tip lands
+    (r_aG), involute flanks at angle j·p ± τ_G(r), root arcs (r_fG)."""
+    g = {k: float(np.asarray(v)) for k, v in g._asdict().items()}
+    p = g["pitch_g"]
+    r = np.linspace(g["r_ag"], g["r_fg"], n)
+    tau = M.half_angle(r, g["r_bg"], g["beta_bg"])
+    pts = []
+    for j in spaces:
+        o = j * p
+        pts.append(_arc(g["r_ag"], o - p / 2, o - g["tau_ag"], 15))
+        pts.append(np.column_stack([-r * np.sin(o - tau), r * np.cos(o - tau)]))
+        pts.append(_arc(g["r_fg"], o - g["tau_fg"], o + g["tau_fg"], 20))
+        pts.append(np.column_stack([-r * np.sin(o + tau), r * np.cos(o + tau)])[::-1])
+        pts.append(_arc(g["r_ag"], o + g["tau_ag"], o + p / 2, 15))
+    return np.concatenate(pts)
+
+
+def place_flex(pts, design: M.Design, psi: float) -> np.ndarray:
+    """Flexspline gear-frame points → circular spline frame at ψ (kernels.reference.tooth_placement)."""
+    g = M.geometry(design)
+    r_m = float(M.neutral_radius(design))
+    pl = R.tooth_placement(np.asarray(psi, dtype=float), M.wave_harmonics(design), r_m, g.z_r, g.z_g)
+    c, s = float(pl.ct), float(pl.st)
+    x, y = pts[:, 0], pts[:, 1] - r_m
+    return np.column_stack([c * x - s * y + float(pl.ox), s * x + c * y + float(pl.oy)])
+
+
+def mesh_figure(design: M.Design, steps: int = 13, psi_samples: int = 721):
+    """Tooth 0 of the flexspline at ``steps`` positions over one engagement, inside the circular
+    spline around space 0; the position of the least gap drawn bold with its closest approach."""
+    M.validate(design)
+    g = M.geometry(design)
+    period = M.cycle_period(design)
+    psi = R.sweep_grid(period, psi_samples)
+    gap = R.curves(design, psi)["gap"][0] * UM
+    p_deg, gap_min = _refined_minimum(design, "gap", psi, gap)
+    psi_min = math.radians(p_deg)
+    r_g = float(g.r_g)
+    tooth = flex_tooth_outline(g)
+    circ = circ_outline(g)
+    fig, ax = plt.subplots(figsize=(10.0, 5.2), layout="constrained")
+    ax.fill(np.concatenate([circ[:, 0], [circ[-1, 0], circ[0, 0]]]),
+            np.concatenate([circ[:, 1], [r_g + 4 * float(design.module)] * 2]) - r_g,
+            color="0.8", ec="0.25", lw=1.5, label="circular spline (spaces −1, 0, +1)")
+    cmap = plt.get_cmap("viridis")
+    shown = np.linspace(-period / 2, period / 2, steps)
+    for n_, p in enumerate(shown):
+        q = place_flex(tooth, design, p)
+        ax.plot(q[:, 0], q[:, 1] - r_g, color=cmap(n_ / max(steps - 1, 1)), lw=0.9, alpha=0.85)
+    q = place_flex(tooth, design, psi_min)
+    ax.plot(q[:, 0], q[:, 1] - r_g, color="crimson", lw=2.2, label=f"tooth 0 at min gap (ψ = {math.degrees(psi_min):.1f}°)")
+    # closest approach between the dense outlines
+    info = {"psi_min_deg": math.degrees(psi_min), "gap_min_um": gap_min}
+    d = np.hypot(q[:, None, 0] - circ[None, :, 0], q[:, None, 1] - circ[None, :, 1])
+    a, b = np.unravel_index(int(np.argmin(d)), d.shape)
+    ax.plot([q[a, 0], circ[b, 0]], [q[a, 1] - r_g, circ[b, 1] - r_g], "o-", color="crimson", ms=4)
+    ax.annotate(f"closest approach\ngap = {gap_min:.2f} µm", (q[a, 0], q[a, 1] - r_g), xytext=(30, -40),
+                textcoords="offset points", fontsize=9, color="crimson",
+                arrowprops=dict(arrowstyle="->", color="crimson"),
+                bbox=dict(boxstyle="round", fc="white", ec="crimson"))
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(math.degrees(shown[0]), math.degrees(shown[-1])))
+    fig.colorbar(sm, ax=ax, shrink=0.6, label="wave generator angle ψ of the outline [deg]")
+    m = float(design.module)
+    ax.set_xlim(-2.2 * math.pi * m, 2.2 * math.pi * m)
+    w_max = float(sum(abs(np.asarray(a)) + abs(np.asarray(b)) for _, a, b in M.wave_harmonics(design)))
+    ax.set_ylim(float(g.r_fr) - r_g - w_max - 0.3 * m, float(g.r_fg) - r_g + 0.8 * m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("tangential position x [mm] (circular spline frame)")
+    ax.set_ylabel("radial position y − r_G [mm]")
+    ax.set_title(f"Flexspline tooth 0 passing circular spline space 0 — Z_R/Z_G = {int(design.z_flex)}/"
+                 f"{int(design.z_circ)}, m = {m:g} mm\nξ_R = {float(design.x_flex):g}, ξ_G = "
+                 f"{float(design.x_circ):g}, w0 = {float(design.w0):.4g} mm", fontsize=10)
+    ax.legend(loc="lower left", fontsize=8)
+    return fig, info
+
+
+def save(fig, path: str) -> None:
+    """Write the figure (format from the suffix; SVG keeps its text as text) and close it."""
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        fig.savefig(path, dpi=130)
+    plt.close(fig)

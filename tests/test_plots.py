@@ -1,0 +1,242 @@
+"""``swg plot`` (explorer.plots, explorer.cmd_plot), headless: every figure is written and not blank,
+axis labels carry units, the zero contour exists where the min-gap map changes sign, an existing file
+is kept without --overwrite, and bad input is one line with exit 2."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.image as mpimg  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from explorer import plots as P  # noqa: E402
+from explorer.cli import main  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DESIGN = ["--z-flex", "200", "--z-circ", "202", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.7",
+          "--w0", "0.2"]
+
+
+@pytest.fixture(scope="session")
+def study_file(tmp_path_factory):
+    """A 9 × 9 × 2 quickstart study (91 ψ, numpy), computed once per test session."""
+    from explorer import runner
+    from explorer.study import load
+    d = tmp_path_factory.mktemp("plotstudy")
+    text = (ROOT / "studies" / "quickstart.toml").read_text()
+    text = (text.replace("num = 13 }", "num = 9 }").replace("num = 15 }", "num = 9 }")
+            .replace("num = 3 }", "num = 2 }").replace("samples = 361", "samples = 91"))
+    (d / "q.toml").write_text(text)
+    study = load(str(d / "q.toml"))
+    runner.run(study, progress=False, log=open("/dev/null", "w"))
+    return str(d / "quickstart.h5")
+
+
+def not_blank_png(path):
+    img = mpimg.imread(str(path))
+    assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
+    assert float(np.var(img[..., :3])) > 1e-3     # not one flat colour
+    return img
+
+
+def one_line_error(capsys, rc, *words):
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("swg: error:"), err
+    for w in words:
+        assert w in lines[0], err
+    return lines[0]
+
+
+def has_zero_contour(cs):
+    assert cs is not None
+    assert list(cs.levels) == [0.0]
+    paths = cs.get_paths()
+    assert any(len(p.vertices) >= 2 for p in paths)
+
+
+# --------------------------------------------------------------------------- feasibility
+
+def test_feasibility_png(study_file, tmp_path, capsys):
+    out = tmp_path / "f.png"
+    rc = main(["plot", "feasibility", study_file, "--w0", "0.21", "--margin", "10", "--mark", "0.3,0.7",
+               "-o", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    assert "0.22" in capsys.readouterr().out         # the slice used is said
+    not_blank_png(out)
+
+
+def test_feasibility_function_zero_contour_labels_units(study_file):
+    data = P.load_study(study_file)
+    gap = data["min_gap"][:, :, 0]
+    assert np.nanmin(gap) < 0 < np.nanmax(gap)       # the map changes sign: the boundary must show
+    fig, info = P.feasibility_figure(data, 0.18, margin=10.0, mark=(0.3, 0.7))
+    has_zero_contour(info["zero"])
+    assert info["hatch"] is not None                  # the interfering region is hatched
+    assert info["margin"] is not None and list(info["margin"].levels) == [10.0]
+    ax = info["axes"][0]
+    assert "ξ_R" in ax.get_xlabel() and "flexspline" in ax.get_xlabel() and "[" in ax.get_xlabel()
+    assert "ξ_G" in ax.get_ylabel() and "circular spline" in ax.get_ylabel() and "[" in ax.get_ylabel()
+    assert "w0 = 0.18 mm" in ax.get_title() and "200/202" in ax.get_title() and "m = 0.2 mm" in ax.get_title()
+    cbar_labels = [a.get_ylabel() for a in fig.axes if a is not ax]
+    assert any("min gap [µm]" in t for t in cbar_labels)
+    assert info["w0_used"] == [pytest.approx(0.18)]
+    P.save(fig, "/dev/null") if False else matplotlib.pyplot.close(fig)
+
+
+def test_no_zero_contour_when_no_sign_change(study_file):
+    data = P.load_study(study_file)
+    data = dict(data, min_gap=np.abs(data["min_gap"]) + 1.0)
+    fig, info = P.feasibility_figure(data, 0.2)
+    assert info["zero"] is None and info["hatch"] is None
+    matplotlib.pyplot.close(fig)
+
+
+def test_feasibility_grid_svg(study_file, tmp_path, capsys):
+    out = tmp_path / "g.svg"
+    assert main(["plot", "feasibility", study_file, "--w0", "0.2", "--grid", "-o", str(out)]) == 0
+    text = out.read_text()
+    for s in ("flexspline profile shift ξ_R", "circular spline profile shift ξ_G", "min gap [µm]",
+              "w0 = 0.18 mm", "w0 = 0.22 mm", "no interference boundary"):
+        assert s in text, s
+    data = P.load_study(study_file)
+    fig, info = P.feasibility_figure(data, 0.2, grid=True)
+    assert len(info["axes"]) == 2
+    assert len([a for a in fig.axes if a.get_visible()]) == 3     # two maps, one shared colorbar
+    for cs in info["zeros"]:
+        has_zero_contour(cs)
+    matplotlib.pyplot.close(fig)
+
+
+def test_pdf(study_file, tmp_path):
+    out = tmp_path / "f.pdf"
+    assert main(["plot", "feasibility", study_file, "--w0", "0.2", "-o", str(out)]) == 0
+    assert out.read_bytes()[:5] == b"%PDF-"
+
+
+def test_refuses_to_overwrite(study_file, tmp_path, capsys):
+    out = tmp_path / "f.png"
+    out.write_bytes(b"keep me")
+    rc = main(["plot", "feasibility", study_file, "--w0", "0.2", "-o", str(out)])
+    one_line_error(capsys, rc, "--overwrite")
+    assert out.read_bytes() == b"keep me"
+    rc = main(["plot", "clearance", *DESIGN, "-o", str(out)])
+    one_line_error(capsys, rc, "--overwrite")
+    assert out.read_bytes() == b"keep me"
+    assert main(["plot", "feasibility", study_file, "--w0", "0.2", "-o", str(out), "--overwrite"]) == 0
+    not_blank_png(out)
+
+
+@pytest.mark.parametrize("args,words", [
+    (["--w0", "5"], ["--w0", "range"]),
+    (["--w0", "nan"], ["--w0"]),
+    (["--w0", "abc"], ["--w0"]),
+    (["--w0", "0.2", "--mark", "0.3"], ["--mark"]),
+    (["--w0", "0.2", "--margin", "-1"], ["--margin"]),
+])
+def test_feasibility_bad_options(study_file, tmp_path, capsys, args, words):
+    out = tmp_path / "x.png"
+    rc = main(["plot", "feasibility", study_file, *args, "-o", str(out)])
+    one_line_error(capsys, rc, *words)
+    assert not out.exists()
+
+
+def test_bad_files_and_suffix(study_file, tmp_path, capsys):
+    out = tmp_path / "x.png"
+    rc = main(["plot", "feasibility", str(tmp_path / "missing.h5"), "--w0", "0.2", "-o", str(out)])
+    one_line_error(capsys, rc, "no such file")
+    junk = tmp_path / "junk.h5"
+    junk.write_text("not hdf5")
+    rc = main(["plot", "feasibility", str(junk), "--w0", "0.2", "-o", str(out)])
+    one_line_error(capsys, rc, "not a swg study file")
+    rc = main(["plot", "feasibility", study_file, "--w0", "0.2", "-o", str(tmp_path / "x.jpg")])
+    one_line_error(capsys, rc, "-o", ".png")
+    rc = main(["plot", "feasibility", study_file, "--w0", "0.2", "-o", str(tmp_path / "no" / "x.png")])
+    one_line_error(capsys, rc, "-o")
+    assert not out.exists()
+
+
+# --------------------------------------------------------------------------- clearance
+
+def test_clearance_from_options_png(tmp_path, capsys):
+    out = tmp_path / "c.png"
+    assert main(["plot", "clearance", *DESIGN, "--psi-samples", "181", "-o", str(out)]) == 0
+    not_blank_png(out)
+
+
+def test_clearance_function_minima_and_labels():
+    from kernels import model as M
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2)
+    fig, info = P.clearance_figure(d, 361, 5.0)
+    ax = fig.axes[0]
+    assert "ψ [deg]" in ax.get_xlabel() and "[µm]" in ax.get_ylabel()
+    p, v = info["minima"]["gap"]
+    assert abs(abs(p) - 63.7) < 1.0 and abs(v - 3.777) < 0.01      # the README's swg check example
+    texts = " ".join(t.get_text() for t in ax.texts)
+    assert "min gap" in texts and "µm" in texts
+    assert info["zone"] is not None
+    matplotlib.pyplot.close(fig)
+
+
+def test_clearance_from_file_svg(study_file, tmp_path, capsys):
+    out = tmp_path / "c.svg"
+    assert main(["plot", "clearance", study_file, "--at", "0.31,0.69,0.19", "--psi-samples", "91",
+                 "-o", str(out)]) == 0
+    text = out.read_text()
+    for s in ("ψ [deg]", "clearance [µm]", "ξ_R = 0.3", "ξ_G = 0.7", "w0 = 0.18 mm", "nearest grid design"):
+        assert s in text, s
+
+
+@pytest.mark.parametrize("at,words", [
+    ("0.3,0.7", ["--at", "XR,XG,W0"]),
+    ("a,b,c", ["--at"]),
+    ("0.3,0.7,9", ["--at", "range"]),
+    ("0.3,nan,0.2", ["--at"]),
+])
+def test_clearance_bad_at(study_file, tmp_path, capsys, at, words):
+    rc = main(["plot", "clearance", study_file, "--at", at, "-o", str(tmp_path / "c.png")])
+    one_line_error(capsys, rc, *words)
+
+
+def test_clearance_needs_design_or_at(study_file, tmp_path, capsys):
+    rc = main(["plot", "clearance", "-o", str(tmp_path / "c.png")])
+    one_line_error(capsys, rc, "--z-flex")
+    rc = main(["plot", "clearance", study_file, "-o", str(tmp_path / "c.png")])
+    one_line_error(capsys, rc, "--at")
+    rc = main(["plot", "clearance", "--z-flex", "200", "--z-circ", "198", "--module", "0.2",
+               "-o", str(tmp_path / "c.png")])
+    one_line_error(capsys, rc, "--z-circ")
+    assert not (tmp_path / "c.png").exists()
+
+
+# --------------------------------------------------------------------------- mesh
+
+def test_mesh_png(tmp_path, capsys):
+    out = tmp_path / "m.png"
+    assert main(["plot", "mesh", *DESIGN, "--steps", "7", "-o", str(out)]) == 0
+    assert "closest approach" in capsys.readouterr().out
+    not_blank_png(out)
+
+
+def test_mesh_outlines_match_geometry():
+    from kernels import model as M
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2)
+    g = M.geometry(d)
+    t = P.flex_tooth_outline(g)
+    r = np.hypot(t[:, 0], t[:, 1])
+    assert r.max() == pytest.approx(float(g.r_ar)) and r.min() == pytest.approx(float(g.r_fr))
+    c = P.circ_outline(g)
+    rc = np.hypot(c[:, 0], c[:, 1])
+    assert rc.min() == pytest.approx(float(g.r_ag)) and rc.max() == pytest.approx(float(g.r_fg))
+    # at ψ = 0 tooth 0 sits on the major axis in the middle of space 0: its tip centre at x = 0
+    q = P.place_flex(np.array([[0.0, float(g.r_ar)]]), d, 0.0)
+    assert abs(q[0, 0]) < 1e-9 and q[0, 1] == pytest.approx(float(g.r_ar) + 0.2)
+    fig, info = P.mesh_figure(d, steps=5, psi_samples=181)
+    assert "[mm]" in fig.axes[0].get_xlabel() and "[mm]" in fig.axes[0].get_ylabel()
+    assert math.isfinite(info["gap_min_um"])
+    matplotlib.pyplot.close(fig)
