@@ -119,6 +119,36 @@ def _mesh(args) -> int:
     return 0
 
 
+def _pareto(args) -> int:
+    import numpy as np
+    from . import plots
+    from .cmd_query import _open, _where
+    from .pareto import front
+    out = _output(args)
+    objectives = args.objectives or []
+    if not 2 <= len(objectives) <= 3:
+        raise UsageError("--max/--min", f"give two or three objectives (got {len(objectives)})")
+    args.limit, args.csv = 0, None            # what _open checks for swg query
+    with _open(args) as r:
+        for name, mx in objectives:
+            if r.canonical(name) is None:
+                raise UsageError("--max" if mx else "--min",
+                                 f"unknown name {name!r}; valid names: " + ", ".join(r.names()))
+        mask = _where(r, args.where)
+        idx = front(r, objectives, mask)
+        try:
+            gear = plots.gear_title(r.attrs if isinstance(r.attrs, dict) else r.attrs())
+        except (KeyError, TypeError, ValueError):
+            gear = ""
+        extra = f" — {gear}" if gear else ""
+        if args.where:
+            extra += f"\nconstraints: {args.where}"
+        fig, _ = plots.pareto_figure(r, objectives, mask, idx, extra)
+        _save(fig, out)
+        print(f"  {idx.size} designs on the front of {int(np.sum(mask))} satisfying the constraints")
+    return 0
+
+
 def _out_options(p) -> None:
     o = p.add_argument_group("output")
     o.add_argument("-o", "--output", required=True, metavar="F.png|.svg|.pdf",
@@ -172,3 +202,15 @@ def add_parser(subparsers) -> None:
     m.add_argument("--steps", type=int, default=13, help="number of ψ positions drawn (13)")
     _out_options(m)
     m.set_defaults(handler=_wrap(_mesh))
+
+    q = sub.add_parser("pareto", help="the Pareto front over the cloud of designs of a study file",
+                       description="Non-dominated designs over two or three objectives (--max/--min in "
+                       "order: the first two are the axes, a third colours the front), after --where.")
+    q.add_argument("file", metavar="FILE.h5")
+    q.add_argument("--max", dest="objectives", action="append", metavar="NAME", type=lambda t: (t, True),
+                   help="an objective to maximise (repeatable, in order)")
+    q.add_argument("--min", dest="objectives", action="append", metavar="NAME", type=lambda t: (t, False),
+                   help="an objective to minimise (repeatable, in order)")
+    q.add_argument("--where", default=None, help='constraints, e.g. "min_gap_um > 0"')
+    _out_options(q)
+    q.set_defaults(handler=_wrap(_pareto))

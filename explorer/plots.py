@@ -5,6 +5,7 @@
   interfering region hatched, an optional dashed margin contour and a marked design.
 * :func:`clearance_figure`: h_RG, h_GR and gap [µm] of one design over one engagement.
 * :func:`mesh_figure`: the flexspline tooth 0 at successive ψ inside the circular spline around space 0.
+* :func:`pareto_figure`: the Pareto front over the cloud of designs that satisfy the constraints.
 
 Every function returns (figure, info) where info holds the artists the tests look at.
 """
@@ -389,6 +390,33 @@ def mesh_figure(design: M.Design, steps: int = 13, psi_samples: int = 721):
                  f"{float(design.x_circ):g}, w0 = {float(design.w0):.4g} mm", fontsize=10)
     ax.legend(loc="lower left", fontsize=8)
     return fig, info
+
+
+def pareto_figure(results, objectives, candidates, front_idx, title_extra=""):
+    """The Pareto front over the cloud of candidate designs. ``objectives``: [(name, maximise)], two or
+    three; the first two are the axes, a third colours the front. ``candidates``: boolean mask over the
+    designs (the --where constraints); ``front_idx``: flat indices of the non-dominated designs."""
+    if not 2 <= len(objectives) <= 3:
+        raise PlotInputError("--max/--min", f"give two or three objectives (got {len(objectives)})")
+    cols = [results.resolve(n).reshape(-1) for n, _ in objectives]
+    labels = [f"{results.label(n)} ({'max' if mx else 'min'})" for n, mx in objectives]
+    cand = np.flatnonzero(np.asarray(candidates).reshape(-1))
+    fig, ax = plt.subplots(figsize=(8.5, 6.2), constrained_layout=True)
+    ax.scatter(cols[0][cand], cols[1][cand], s=8, c="0.75", label=f"designs satisfying the constraints ({cand.size})")
+    order = np.argsort(cols[0][front_idx])
+    fx, fy = cols[0][front_idx][order], cols[1][front_idx][order]
+    if len(objectives) == 3:
+        sc = ax.scatter(fx, fy, s=36, c=cols[2][front_idx][order], cmap="viridis", edgecolor="k",
+                        linewidth=0.5, zorder=3, label=f"Pareto front ({front_idx.size})")
+        fig.colorbar(sc, ax=ax, label=labels[2])
+    else:
+        ax.plot(fx, fy, "-o", color="tab:red", ms=5, zorder=3, label=f"Pareto front ({front_idx.size})")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.grid(True, ls=":", lw=0.6)
+    ax.legend(loc="best", fontsize=9)
+    ax.set_title(f"Non-dominated designs{title_extra}")
+    return fig, {"ax": ax, "front": (fx, fy)}
 
 
 def save(fig, path: str) -> None:

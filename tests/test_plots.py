@@ -240,3 +240,31 @@ def test_mesh_outlines_match_geometry():
     assert "[mm]" in fig.axes[0].get_xlabel() and "[mm]" in fig.axes[0].get_ylabel()
     assert math.isfinite(info["gap_min_um"])
     matplotlib.pyplot.close(fig)
+
+
+# --------------------------------------------------------------------------- pareto
+
+def test_pareto_png_front_matches_the_pareto_module(study_file, tmp_path, capsys):
+    """The plotted front is the set explorer.pareto.front gives, and the figure is drawn."""
+    from explorer import plots, results
+    from explorer.pareto import front
+    from explorer.query import where
+    out = tmp_path / "p.png"
+    rc = main(["plot", "pareto", study_file, "--max", "min_gap_um", "--min", "backlash_um",
+               "--max", "engaged_teeth[10]", "--where", "min_gap > 0", "-o", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    not_blank_png(out)
+    objs = [("min_gap_um", True), ("backlash_um", False)]
+    with results.open(study_file) as r:
+        mask = where(r, "min_gap > 0")
+        idx = front(r, objs, mask)
+        fig, info = plots.pareto_figure(r, objs, mask, idx)
+        fx, fy = info["front"]
+        assert sorted(fx) == sorted(r.resolve("min_gap_um").reshape(-1)[idx])
+        assert "µm" in info["ax"].get_xlabel() or "_um" in info["ax"].get_xlabel()
+
+
+@pytest.mark.parametrize("objs", [["--max", "min_gap_um"], ["--max", "nope", "--min", "backlash_um"]])
+def test_pareto_bad_objectives(study_file, tmp_path, capsys, objs):
+    rc = main(["plot", "pareto", study_file, *objs, "-o", str(tmp_path / "x.png")])
+    one_line_error(capsys, rc, "--m")
