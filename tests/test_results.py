@@ -104,3 +104,10 @@ def test_not_a_store(tmp_path):
         f["a"] = 1
     with pytest.raises(KeyError):
         results.open(p)
+
+
+def test_package_level_open_is_the_results_object(tmp_path_factory):
+    import explorer
+    path = make_store(tmp_path_factory)
+    with explorer.open(path) as r:
+        assert r.n_designs > 0 and "min_gap" in r.metrics
