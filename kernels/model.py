@@ -349,3 +349,20 @@ def stack_designs(designs) -> Design:
     if any(d.neutral_radius is not None for d in designs):
         rm = np.array([float(neutral_radius(d)) for d in designs])
     return Design(**kw, waves=waves.pop(), harmonics=tuple(harmonics), neutral_radius=rm)
+
+
+def batch_size(d: Design) -> int:
+    """Number of designs in a batch (1 for a single design)."""
+    sizes = [np.size(getattr(d, f.name)) for f in fields(d) if f.name not in ("harmonics", "waves")]
+    sizes += [max(np.size(a), np.size(b)) for _, a, b in d.harmonics]
+    return int(max(sizes))
+
+
+def take_designs(d: Design, idx) -> Design:
+    """The designs ``idx`` (indices into the batch) of a batch Design; scalar fields stay scalar."""
+    n = batch_size(d)
+    pick = lambda v: v if v is None or np.ndim(v) == 0 else np.broadcast_to(np.asarray(v), (n,))[idx]
+    kw = {f.name: pick(getattr(d, f.name)) for f in fields(d)
+          if f.name not in ("harmonics", "waves")}
+    kw["harmonics"] = tuple((k, pick(a), pick(b)) for k, a, b in d.harmonics)
+    return replace(d, **kw)

@@ -1,6 +1,11 @@
 """The ``warp`` backend: kernels/warp_kernels.py on ``cuda:N`` or ``cpu`` (Warp imported on first use)."""
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
 from . import model as M
 from . import reference as R
 from .backends import Backend, BackendError
@@ -40,15 +45,43 @@ class WarpBackend(Backend):
         self.precision = precision
         self.device_name = wp.get_device(device).name
 
+    def _threads(self, n: int) -> int:
+        threads = os.cpu_count() or 1
+        return threads if (self.device == "cpu" and threads > 1 and n >= 4 * threads) else 1
+
+    def _split(self, fn, design: M.Design):
+        """fn(design) on one launch, or — on Warp's CPU device, whose launches run on one thread and
+        release the GIL — on blocks of designs handed out to one Python thread per core. A design's
+        result does not depend on its block, so the answer is the same as one launch."""
+        n = M.batch_size(design)
+        threads = self._threads(n)
+        if threads == 1:
+            return fn(design)
+        blocks = np.array_split(np.arange(n), 8 * threads)
+        fn(M.take_designs(design, blocks[0][:1]))       # build the module once, before the threads
+        with ThreadPoolExecutor(threads) as ex:
+            parts = list(ex.map(lambda idx: fn(M.take_designs(design, idx)), blocks))
+        if isinstance(parts[0], dict):
+            return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        if isinstance(parts[0], tuple):
+            return tuple(np.concatenate([p[j] for p in parts]) for j in range(len(parts[0])))
+        return np.concatenate(parts)
+
     def sweep(self, design: M.Design, psi):
-        return self._W.sweep(design, psi, device=self.device, precision=self.precision)
+        psi = np.asarray(psi, dtype=float)
+        if psi.ndim == 2 and psi.shape[0] > 1:       # per-design ψ rows: one launch
+            return self._W.sweep(design, psi, device=self.device, precision=self.precision)
+        return self._split(lambda d: self._W.sweep(d, psi, device=self.device, precision=self.precision),
+                           design)
 
     def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:
-        return self._W.evaluate(design, opts, device=self.device, precision=self.precision)
+        return self._split(lambda d: self._W.evaluate(d, opts, device=self.device,
+                                                      precision=self.precision), design)
 
     def sweep_minima(self, design: M.Design, n_psi: int, with_gap: bool = True):
-        return self._W.sweep_minima(design, n_psi, device=self.device, precision=self.precision,
-                                    with_gap=with_gap)
+        return self._split(lambda d: self._W.sweep_minima(d, n_psi, device=self.device,
+                                                          precision=self.precision, with_gap=with_gap),
+                           design)
 
     def synchronize(self):
         import warp as wp

@@ -101,3 +101,23 @@ def test_backend_evaluate_equals_reference_on_a_batch():
         tol = 1e-6 if k.startswith("psi_") else 1e-9
         np.testing.assert_allclose(np.asarray(got[k], float), np.asarray(ref[k], float), rtol=0, atol=tol,
                                    err_msg=k)
+
+
+def test_warp_cpu_blocks_on_threads_equal_one_launch():
+    """On Warp's CPU device the backend hands blocks of designs to one thread per core; every value
+    equals the single launch's, bit for bit."""
+    if not _available("warp:cpu"):
+        pytest.skip("warp not available")
+    from kernels import warp_kernels as W
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=np.linspace(0.0, 1.2, 40),
+                 x_circ=np.linspace(1.0, 0.2, 40), w0=0.2)
+    opts = R.Options(psi_samples=121)
+    be = get_backend("warp:cpu", "float64")
+    one = W.evaluate(d, opts, device="cpu", precision="float64")
+    split = be.evaluate(d, opts)
+    for k in one:
+        np.testing.assert_array_equal(split[k], one[k], err_msg=k)
+    np.testing.assert_array_equal(be.sweep_minima(d, 121), W.sweep_minima(d, 121, precision="float64"))
+    psi = np.linspace(-1.0, 1.0, 7)
+    for a, b in zip(be.sweep(d, psi), W.sweep(d, psi, precision="float64")):
+        np.testing.assert_array_equal(a, b)
