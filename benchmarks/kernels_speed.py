@@ -116,12 +116,23 @@ def warp_ceiling(n, n_psi, device, precision):
             out[i] = acc
         _CEIL[key] = ceiling
     k = _CEIL[key]
-    out = wp.zeros(n, dtype=real, device=device)
+    counts = [n_psi] + [SPECIAL[s] for s in ("sin", "cos", "sqrt", "atan2", "acos", "atan")]
+    # on Warp's CPU device the backend runs one launch per core in threads: so does the ceiling
+    threads = (os.cpu_count() or 1) if device == "cpu" else 1
+    sizes = [len(b) for b in np.array_split(np.arange(n), threads)]
+    outs = [wp.zeros(m, dtype=real, device=device) for m in sizes]
+
+    def one(j):
+        wp.launch(k, dim=sizes[j], inputs=counts, outputs=[outs[j]], device=device)
+        wp.synchronize_device(device)
 
     def run():
-        wp.launch(k, dim=n, inputs=[n_psi] + [SPECIAL[s] for s in ("sin", "cos", "sqrt", "atan2", "acos", "atan")],
-                  outputs=[out], device=device)
-        wp.synchronize_device(device)
+        if threads == 1:
+            one(0)
+            return
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(threads) as ex:
+            list(ex.map(one, range(threads)))
     return run
 
 
