@@ -207,10 +207,8 @@ def add_parser(subparsers) -> None:
                        description="Non-dominated designs over two or three objectives (--max/--min in "
                        "order: the first two are the axes, a third colours the front), after --where.")
     q.add_argument("file", metavar="FILE.h5")
-    q.add_argument("--max", dest="objectives", action="append", metavar="NAME", type=lambda t: (t, True),
-                   help="an objective to maximise (repeatable, in order)")
-    q.add_argument("--min", dest="objectives", action="append", metavar="NAME", type=lambda t: (t, False),
-                   help="an objective to minimise (repeatable, in order)")
+    from .cmd_query import add_objective_options
+    add_objective_options(q)
     q.add_argument("--where", default=None, help='constraints, e.g. "min_gap_um > 0"')
     _out_options(q)
     q.set_defaults(handler=_wrap(_pareto))

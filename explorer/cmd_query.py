@@ -27,14 +27,19 @@ def add_parser(subparsers) -> None:
                               "objectives given by --max/--min (in order; engaged_teeth is the first threshold, "
                               "engaged_teeth[T] another).")
     p.add_argument("file", metavar="OUT.h5")
-    p.add_argument("--max", dest="objectives", action="append", metavar="NAME", type=lambda s: (s, True),
-                   help="an objective to maximise; repeatable")
-    p.add_argument("--min", dest="objectives", action="append", metavar="NAME", type=lambda s: (s, False),
-                   help="an objective to minimise; repeatable")
+    add_objective_options(p)
     p.add_argument("--keep-duplicates", action="store_true",
                    help="keep every copy of duplicated front points (default: the first only)")
     _common(p)
     p.set_defaults(handler=_pareto)
+
+
+def add_objective_options(p) -> None:
+    """--max NAME / --min NAME (repeatable, in order) into ``args.objectives`` as (name, maximise)."""
+    p.add_argument("--max", dest="objectives", action="append", metavar="NAME", type=lambda s: (s, True),
+                   help="an objective to maximise; repeatable, in order")
+    p.add_argument("--min", dest="objectives", action="append", metavar="NAME", type=lambda s: (s, False),
+                   help="an objective to minimise; repeatable, in order")
 
 
 def _common(p) -> None:
