@@ -44,6 +44,7 @@ class WarpBackend(Backend):
         self.device = device
         self.precision = precision
         self.device_name = wp.get_device(device).name
+        self._loaded = False
 
     def _threads(self, n: int) -> int:
         threads = os.cpu_count() or 1
@@ -58,7 +59,9 @@ class WarpBackend(Backend):
         if threads == 1:
             return fn(design)
         blocks = np.array_split(np.arange(n), 8 * threads)
-        fn(M.take_designs(design, blocks[0][:1]))       # build the module once, before the threads
+        if not self._loaded:                            # load the module once, before the threads
+            fn(M.take_designs(design, blocks[0][:1]))
+            self._loaded = True
         with ThreadPoolExecutor(threads) as ex:
             parts = list(ex.map(lambda idx: fn(M.take_designs(design, idx)), blocks))
         if isinstance(parts[0], dict):
