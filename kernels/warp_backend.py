@@ -44,13 +44,13 @@ class WarpBackend(Backend):
         self.device = device
         self.precision = precision
         self.device_name = wp.get_device(device).name
-        self._loaded = False
+        self._loaded = set()
 
     def _threads(self, n: int) -> int:
         threads = os.cpu_count() or 1
         return threads if (self.device == "cpu" and threads > 1 and n >= 4 * threads) else 1
 
-    def _split(self, fn, design: M.Design):
+    def _split(self, fn, design: M.Design, kind: str):
         """fn(design) on one launch, or — on Warp's CPU device, whose launches run on one thread and
         release the GIL — on blocks of designs handed out to one Python thread per core. A design's
         result does not depend on its block, so the answer is the same as one launch."""
@@ -59,9 +59,9 @@ class WarpBackend(Backend):
         if threads == 1:
             return fn(design)
         blocks = np.array_split(np.arange(n), 8 * threads)
-        if not self._loaded:                            # load the module once, before the threads
+        if kind not in self._loaded:                    # load each kernel's module once, before threads
             fn(M.take_designs(design, blocks[0][:1]))
-            self._loaded = True
+            self._loaded.add(kind)
         with ThreadPoolExecutor(threads) as ex:
             parts = list(ex.map(lambda idx: fn(M.take_designs(design, idx)), blocks))
         if isinstance(parts[0], dict):
@@ -75,16 +75,16 @@ class WarpBackend(Backend):
         if psi.ndim == 2 and psi.shape[0] > 1:       # per-design ψ rows: one launch
             return self._W.sweep(design, psi, device=self.device, precision=self.precision)
         return self._split(lambda d: self._W.sweep(d, psi, device=self.device, precision=self.precision),
-                           design)
+                           design, "sweep")
 
     def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:
         return self._split(lambda d: self._W.evaluate(d, opts, device=self.device,
-                                                      precision=self.precision), design)
+                                                      precision=self.precision), design, "evaluate")
 
     def sweep_minima(self, design: M.Design, n_psi: int, with_gap: bool = True):
         return self._split(lambda d: self._W.sweep_minima(d, n_psi, device=self.device,
                                                           precision=self.precision, with_gap=with_gap),
-                           design)
+                           design, "sweep_minima")
 
     def synchronize(self):
         import warp as wp
