@@ -24,7 +24,11 @@ fi
 { nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv; python3 --version;
   python3 -c "import numpy, warp; print('numpy', numpy.__version__, 'warp', warp.config.version)";
   python3 -c "import pyopencl as cl; print([(p.name, [d.name for d in p.get_devices()]) for p in cl.get_platforms()])"; } 2>&1 | tee "$OUT/env.txt"
-python3 benchmarks/check_device.py --backend warp:cuda:0 --designs ${CHECK:-200} 2>&1 | tee "$OUT/check.txt"
-python3 benchmarks/check_device.py --backend opencl --designs ${CHECK:-200} 2>&1 | tee -a "$OUT/check.txt"
-python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends ${BACKENDS:-warp:cuda:0,opencl} \
-  --repeat ${REPEAT:-2} --numpy-designs 96 --json-out "$OUT/bench.json" 2>&1 | tee "$OUT/bench.txt"
+# Warp first (its cubins travel ready), then OpenCL on NVIDIA's driver (compiled there); each step is
+# bounded so that a slow build cannot take the figures already made with it
+timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend warp:cuda:0 --designs ${CHECK:-200} 2>&1 | tee "$OUT/check.txt"
+timeout ${T_BENCH:-200} python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends warp:cuda:0 \
+  --repeat ${REPEAT:-2} --numpy-designs 96 --json-out "$OUT/bench_warp.json" 2>&1 | tee "$OUT/bench_warp.txt"
+timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend opencl --designs ${CHECK:-200} 2>&1 | tee -a "$OUT/check.txt"
+timeout ${T_BENCH:-200} python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends opencl \
+  --repeat ${REPEAT:-2} --numpy-designs 96 --json-out "$OUT/bench_opencl.json" 2>&1 | tee "$OUT/bench_opencl.txt"

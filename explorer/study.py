@@ -144,6 +144,7 @@ class Study:
     chunk_designs: int
     output_path: str
     psi_resolved: bool
+    montecarlo: object = None       # explorer.montecarlo.Settings of a [montecarlo] table, or None
     warnings: list = field(default_factory=list)
 
     @property
@@ -201,9 +202,11 @@ def load(path: str) -> Study:
 
 
 def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -> Study:
+    mc_table = data.get("montecarlo")
+    data = {k: t for k, t in data.items() if k != "montecarlo"}
     for table in data:
         if table not in SCHEMA:
-            raise StudyError(table, f"unknown table or key (known: {', '.join(SCHEMA)})")
+            raise StudyError(table, f"unknown table or key (known: {', '.join(SCHEMA)}, montecarlo)")
         if not isinstance(data[table], dict):
             raise StudyError(table, "must be a table [" + table + "]")
     if "gear" not in data:
@@ -282,6 +285,9 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
                   backend=v["evaluation.backend"], precision=v["evaluation.precision"],
                   chunk_designs=v["evaluation.chunk_designs"], output_path=out,
                   psi_resolved=v["output.psi_resolved"])
+    if mc_table is not None:
+        from .montecarlo import parse_settings
+        object.__setattr__(study, "montecarlo", parse_settings(mc_table))
     try:
         with np.errstate(all="ignore"):
             warns = M.validate(study.design())      # the whole grid as one batch

@@ -17,7 +17,7 @@
  *  - flank_distance's roll length uses (d − r_b)(d + r_b) instead of d² − r_b² (same value; it does
  *    not cancel in float32). It only decides whether the normal's foot lies on the flank.
  *
- * Host layout (kernels/opencl_kernels.py): per design one row of GEO_STRIDE reals, the 23 fields of
+ * Host layout (kernels/opencl_kernels.py): per design one row of GEO_STRIDE reals, the 27 fields of
  * kernels.model.Geometry in their order, then the neutral radius r_m. The wave generator is nh terms
  * (order[h], a[e·nh + h], b[e·nh + h]): the cosine cam a_{n_w} = w0 first, then the design's
  * harmonics (kernels.model.wave_harmonics). The geometry is computed on the host in float64.
@@ -33,8 +33,8 @@ typedef float real;
 #define SWG_TWO_PI ((real)6.28318530717958647692)
 #define SWG_INF ((real)INFINITY)
 
-#define GEO_FIELDS 23
-#define GEO_STRIDE 24          /* Geometry fields, then r_m */
+#define GEO_FIELDS 27
+#define GEO_STRIDE 28          /* Geometry fields, then r_m */
 #define N_FLEX_CANDIDATES 20
 #define N_CIRC_CANDIDATES 28
 
@@ -42,6 +42,7 @@ typedef struct {
     real z_r, z_g;
     real r_r, r_br, r_ar, r_fr, beta_br, r_lo, tau_ar, tau_lo, l_ar, l_lo, hp_r;
     real r_g, r_bg, r_ag, r_fg, beta_bg, tau_ag, tau_fg, l_ag, l_fg, pitch_g;
+    real psi_c, turn, sx, sy;  /* where the engagement sits (kernels/teeth.py); zero: tooth 0, space 0 */
 } Geometry;
 
 /* ox, oy, ct, st, psi_t as reference.Placement; the rest are the same placement split so that
@@ -60,6 +61,7 @@ Geometry load_geometry(__global const real *row)
     g.hp_r = row[12];
     g.r_g = row[13]; g.r_bg = row[14]; g.r_ag = row[15]; g.r_fg = row[16]; g.beta_bg = row[17];
     g.tau_ag = row[18]; g.tau_fg = row[19]; g.l_ag = row[20]; g.l_fg = row[21]; g.pitch_g = row[22];
+    g.psi_c = row[23]; g.turn = row[24]; g.sx = row[25]; g.sy = row[26];
     return g;
 }
 
@@ -205,8 +207,8 @@ real rim_rotation(real dw, real v, real r_m)
 }
 
 /* Tooth frame of tooth 0 at cycle position ψ (circular spline fixed). */
-Placement tooth_placement(real psi, int nh, __global const int *order, __global const real *a,
-                          __global const real *b, real r_m, real z_r, real z_g)
+Placement nominal_placement(real psi, int nh, __global const int *order, __global const real *a,
+                            __global const real *b, real r_m, real z_r, real z_g)
 {
     real w, v, dw;
     wave_displacement(psi, nh, order, a, b, &w, &v, &dw);
@@ -228,6 +230,44 @@ Placement tooth_placement(real psi, int nh, __global const int *order, __global 
     pl.dl = mu - tilt;                             /* ψ_t − θ */
     pl.cd = cos(pl.dl);
     pl.sd = sin(pl.dl);
+    return pl;
+}
+
+/* The placement turned by `turn` about the circular spline's centre, then moved by (sx, sy) in the
+ * turned circular spline frame (reference.shift_placement). */
+Placement shift_placement(const Placement *p0, real turn, real sx, real sy, real r_m)
+{
+    real th = p0->th + turn;
+    real psi_t = p0->psi_t + turn;
+    real c = cos(th), s = sin(th);
+    real xt = c * sx + s * sy;                     /* the shift in the frame turned by θ */
+    real yt = c * sy - s * sx;
+    real rho = r_m + p0->rho_off;
+    real yy = rho + yt;
+    real rho2 = hypot(xt, yy);
+    real dth = atan2(-xt, yy);
+    Placement pl;
+    pl.rho_off = p0->rho_off + (xt * xt + yt * (rho + yy)) / (rho2 + rho);
+    pl.th = th + dth;
+    pl.dl = p0->dl - dth;
+    pl.ox = -rho2 * sin(pl.th);
+    pl.oy = rho2 * cos(pl.th);
+    pl.ct = cos(psi_t);
+    pl.st = sin(psi_t);
+    pl.psi_t = psi_t;
+    pl.cd = cos(pl.dl);
+    pl.sd = sin(pl.dl);
+    return pl;
+}
+
+/* reference.Clearance.placement: the tooth frame at ψ_centre + ψ, turned and moved where the
+ * engagement is off its nominal place. */
+Placement tooth_placement(real psi, int nh, __global const int *order, __global const real *a,
+                          __global const real *b, real r_m, const Geometry *g)
+{
+    Placement pl = nominal_placement(psi + g->psi_c, nh, order, a, b, r_m, g->z_r, g->z_g);
+    if (g->turn != (real)0.0 || g->sx != (real)0.0 || g->sy != (real)0.0)
+        pl = shift_placement(&pl, g->turn, g->sx, g->sy, r_m);
     return pl;
 }
 
@@ -616,7 +656,7 @@ real side_gap(const Placement *pl, const Geometry *g, real r_m, int sgn)
 real metric_at(int m, real psi, int nh, __global const int *order, __global const real *wa,
                __global const real *wb, real r_m, const Geometry *g)
 {
-    const Placement pl = tooth_placement(psi, nh, order, wa, wb, r_m, g->z_r, g->z_g);
+    const Placement pl = tooth_placement(psi, nh, order, wa, wb, r_m, g);
     if (m == 0)
         return h_rg(&pl, g, r_m);
     if (m == 1)
@@ -737,7 +777,7 @@ void sample_values(real psi, int s, int nh, __global const int *order, __global 
                    __global const real *wb, real r_m, const Geometry *g,
                    real *f_tip, real *c_tip, real *gc, real *gs)
 {
-    const Placement pl = tooth_placement(psi, nh, order, wa, wb, r_m, g->z_r, g->z_g);
+    const Placement pl = tooth_placement(psi, nh, order, wa, wb, r_m, g);
     candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
     *gs = *gc;
     if ((s % DEEP_STRIDE == 0) && (*gc < (real)0.0))
@@ -763,7 +803,7 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
     const real r_m = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
     const real ps = psi[(size_t)e * psi_stride + i];
     const Placement pl = tooth_placement(ps, nh, order, wa + (size_t)e * nh, wb + (size_t)e * nh,
-                                         r_m, g.z_r, g.z_g);
+                                         r_m, &g);
     real hrg, hgr, gap;
     candidate_minima(&pl, &g, r_m, &hrg, &hgr, &gap);
     const size_t o = (size_t)e * k + i;
@@ -881,12 +921,12 @@ __kernel void evaluate_kernel(const int n, __global const real *geo, const int n
     o[3] = report_psi(x1, period, sym);
     o[4] = f2;
     o[5] = report_psi(x2, period, sym);
-    const Placement pl0 = tooth_placement((real)0.0, nh, order, wa, wb, rm, g.z_r, g.z_g);
+    const Placement pl0 = tooth_placement((real)0.0, nh, order, wa, wb, rm, &g);
     o[6] = side_gap(&pl0, &g, rm, 1) + side_gap(&pl0, &g, rm, -1);
     real d_tip, th_tip, d_root, th_root, d_minor, th_minor;
     flex_to_circ(g.r_ar, (real)0.0, &pl0, rm, &d_tip, &th_tip);
     flex_to_circ(g.r_fr, (real)0.0, &pl0, rm, &d_root, &th_root);
-    const Placement pl1 = tooth_placement(minor, nh, order, wa, wb, rm, g.z_r, g.z_g);
+    const Placement pl1 = tooth_placement(minor, nh, order, wa, wb, rm, &g);
     flex_to_circ(g.r_ar, (real)0.0, &pl1, rm, &d_minor, &th_minor);
     o[7] = g.r_fg - d_tip;
     o[8] = g.r_ag - d_root;
@@ -913,7 +953,7 @@ __kernel void sweep_min_kernel(const int n, __global const real *geo, const int 
     const real step = period / (real)(n_psi - 1);
     real m_rg = SWG_INF, m_gr = SWG_INF, m_gap = SWG_INF;
     for (int s = 0; s < n_psi; ++s) {
-        const Placement pl = tooth_placement(start + (real)s * step, nh, order, wa, wb, rm, g.z_r, g.z_g);
+        const Placement pl = tooth_placement(start + (real)s * step, nh, order, wa, wb, rm, &g);
         if (with_gap != 0) {
             real f_tip, c_tip, gc;
             candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);

@@ -38,6 +38,15 @@ class Design:
     ha_*: addendum coefficients; c_*: tip-clearance coefficients (h_f* = h_a* + c*); waves: n_w;
     w0 [mm]: the cosine-cam amplitude a_{n_w}; harmonics: further terms of w(ψ) as (n, a_n, b_n) with
     a_n, b_n in mm; neutral_radius [mm] or None for r_R.
+
+    The remaining fields place one engagement of a made (not nominal) gear; their defaults give the
+    nominal tooth 0 against space 0 (MODEL.md §2) and change nothing:
+    scale_flex, scale_circ: linear thermal scale factors 1 + α ΔT of the flexspline (with its wave
+    generator: radii, neutral radius and w(ψ)) and of the circular spline; psi_centre [rad]: the sweep
+    runs over ψ_centre + ψ (the engagement under wave-generator lobe l has ψ_centre = 2πl/n_w);
+    cs_turn [rad], cs_shift_x, cs_shift_y [mm]: the tooth frame is turned by cs_turn about the circular
+    spline's centre, then moved by (cs_shift_x, cs_shift_y) in the circular spline frame (the frame of
+    the space the tooth engages: its pitch error and the circular spline's eccentricity).
     """
 
     z_flex: object
@@ -54,6 +63,12 @@ class Design:
     w0: object = 0.0
     harmonics: tuple = field(default_factory=tuple)
     neutral_radius: object = None
+    scale_flex: object = 1.0
+    scale_circ: object = 1.0
+    psi_centre: object = 0.0
+    cs_turn: object = 0.0
+    cs_shift_x: object = 0.0
+    cs_shift_y: object = 0.0
 
     def with_(self, **kw) -> "Design":
         return replace(self, **kw)
@@ -85,6 +100,10 @@ class Geometry(NamedTuple):
     l_ag: np.ndarray
     l_fg: np.ndarray
     pitch_g: np.ndarray  # angular pitch 2π / Z_G
+    psi_c: np.ndarray    # the engagement's ψ_centre [rad] (Design.psi_centre)
+    turn: np.ndarray     # Design.cs_turn [rad]
+    sx: np.ndarray       # Design.cs_shift_x [mm]
+    sy: np.ndarray       # Design.cs_shift_y [mm]
 
 
 def inv(alpha):
@@ -117,10 +136,14 @@ def geometry(d: Design) -> Geometry:
     c_g = np.asarray(d.c_circ, dtype=float)
     ca, ta, inv0 = np.cos(a0), np.tan(a0), inv(a0)
 
-    r_r = m * z_r / 2
+    s_r = np.asarray(d.scale_flex, dtype=float)
+    s_g = np.asarray(d.scale_circ, dtype=float)
+    m_r, m_g = m * s_r, m * s_g            # thermal expansion scales every length of a gear
+
+    r_r = m_r * z_r / 2
     r_br = r_r * ca
-    r_ar = r_r + m * (xr + ha_r)
-    r_fr = r_r - m * (ha_r + c_r - xr)
+    r_ar = r_r + m_r * (xr + ha_r)
+    r_fr = r_r - m_r * (ha_r + c_r - xr)
     beta_br = (np.pi + 4 * xr * ta) / (2 * z_r) + inv0
     r_lo = np.maximum(r_fr, r_br)
     tau_ar = half_angle(r_ar, r_br, beta_br)
@@ -128,10 +151,10 @@ def geometry(d: Design) -> Geometry:
     l_ar = np.sqrt(r_ar**2 - r_br**2)
     l_lo = np.sqrt(np.maximum(r_lo**2 - r_br**2, 0.0))
 
-    r_g = m * z_g / 2
+    r_g = m_g * z_g / 2
     r_bg = r_g * ca
-    r_ag = r_g + m * (xg - ha_g)
-    r_fg = r_g + m * (xg + ha_g + c_g)
+    r_ag = r_g + m_g * (xg - ha_g)
+    r_fg = r_g + m_g * (xg + ha_g + c_g)
     beta_bg = (np.pi + 4 * xg * ta) / (2 * z_g) + inv0
     tau_ag = half_angle(r_ag, r_bg, beta_bg)
     tau_fg = half_angle(r_fg, r_bg, beta_bg)
@@ -140,22 +163,25 @@ def geometry(d: Design) -> Geometry:
 
     arrs = np.broadcast_arrays(z_r, z_g, r_r, r_br, r_ar, r_fr, beta_br, r_lo, tau_ar, tau_lo, l_ar,
                                l_lo, np.pi / z_r, r_g, r_bg, r_ag, r_fg, beta_bg, tau_ag, tau_fg, l_ag,
-                               l_fg, 2 * np.pi / z_g)
+                               l_fg, 2 * np.pi / z_g, d.psi_centre, d.cs_turn, d.cs_shift_x, d.cs_shift_y)
     return Geometry(*[np.array(a, dtype=float) for a in arrs])
 
 
 def neutral_radius(d: Design):
-    """r_m: the given neutral radius, or r_R by default (the article's choice)."""
-    r_r = np.asarray(d.module, dtype=float) * np.asarray(d.z_flex, dtype=float) / 2
-    return r_r if d.neutral_radius is None else np.asarray(d.neutral_radius, dtype=float) + 0 * r_r
+    """r_m: the given neutral radius, or r_R by default (the article's choice); times scale_flex."""
+    s = np.asarray(d.scale_flex, dtype=float)
+    r_r = np.asarray(d.module, dtype=float) * s * np.asarray(d.z_flex, dtype=float) / 2
+    return r_r if d.neutral_radius is None else np.asarray(d.neutral_radius, dtype=float) * s + 0 * r_r
 
 
 def wave_harmonics(d: Design):
     """All terms of w(ψ) as a list of (n, a_n, b_n): the cosine cam a_{n_w} = w0 first, then the
-    extra harmonics of the design. a_n, b_n are in mm (scalars or arrays)."""
-    terms = [(int(d.waves), np.asarray(d.w0, dtype=float), np.asarray(0.0))]
+    extra harmonics of the design. a_n, b_n are in mm (scalars or arrays), times scale_flex (the
+    wave generator expands with the flexspline)."""
+    s = np.asarray(d.scale_flex, dtype=float)
+    terms = [(int(d.waves), np.asarray(d.w0, dtype=float) * s, np.asarray(0.0))]
     for n, a, b in d.harmonics:
-        terms.append((int(n), np.asarray(a, dtype=float), np.asarray(b, dtype=float)))
+        terms.append((int(n), np.asarray(a, dtype=float) * s, np.asarray(b, dtype=float) * s))
     return terms
 
 
@@ -165,6 +191,12 @@ def symmetric_flags(d: Design, n: int) -> np.ndarray:
     flags = np.ones(n, dtype=bool)
     for _, _, b in wave_harmonics(d):
         flags &= np.broadcast_to(np.asarray(b, dtype=float) == 0, (n,))
+    # an engagement turned or moved off the nominal (circular spline errors) has no mirror symmetry;
+    # one centred on another lobe keeps it only if every harmonic repeats from lobe to lobe
+    for f in ("cs_turn", "cs_shift_x", "cs_shift_y"):
+        flags &= np.broadcast_to(np.asarray(getattr(d, f), dtype=float) == 0, (n,))
+    if any(int(k) % int(d.waves) for k, _, _ in d.harmonics):
+        flags &= np.broadcast_to(np.asarray(d.psi_centre, dtype=float) == 0, (n,))
     return flags.astype(np.int32)
 
 
@@ -238,6 +270,11 @@ def validate(d: Design) -> list[str]:
         if _bad(np.asarray(getattr(d, name), dtype=float) < 0):
             raise InputError(name, "must be ≥ 0")
 
+    for name in ("scale_flex", "scale_circ"):
+        if _bad(np.abs(np.asarray(getattr(d, name), dtype=float) - 1.0) > 0.01):
+            raise InputError(name, "thermal scale factor 1 + α ΔT must lie within 1 ± 0.01")
+    if _bad(np.abs(np.asarray(d.cs_turn, dtype=float)) > math.pi):
+        raise InputError("cs_turn", "must lie within ± π rad")
     r_r = m * zr / 2
     w0 = np.asarray(d.w0, dtype=float)
     if _bad(w0 <= 0):
@@ -332,7 +369,8 @@ def stack_designs(designs) -> Design:
     if len(waves) != 1:
         raise ValueError("designs of one batch must have the same number of waves")
     names = ("z_flex", "z_circ", "module", "pressure_angle", "x_flex", "x_circ", "ha_flex", "ha_circ",
-             "c_flex", "c_circ", "w0")
+             "c_flex", "c_circ", "w0", "scale_flex", "scale_circ", "psi_centre", "cs_turn", "cs_shift_x",
+             "cs_shift_y")
     kw = {f: np.array([float(getattr(d, f)) for d in designs]) for f in names}
     orders = sorted({int(h[0]) for d in designs for h in d.harmonics})
     harmonics = []

@@ -54,7 +54,7 @@ from . import model as M
 from . import reference as R
 
 KERNEL_SOURCE = Path(__file__).with_name("clearance.cl")
-GEO_FIELDS = len(M.Geometry._fields)   # 23, in the order of model.Geometry
+GEO_FIELDS = len(M.Geometry._fields)   # 27, in the order of model.Geometry
 GEO_STRIDE = GEO_FIELDS + 1            # then r_m
 PRECISIONS = {"float64": np.float64, "float32": np.float32}
 
@@ -231,7 +231,7 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     k = int(opts.psi_samples)
     if k < 2:
         raise ValueError(f"psi_samples must be at least 2 (got {k})")
-    period = float(M.cycle_period(design))
+    period = float(M.cycle_period(design) if opts.period is None else opts.period)
     iters = R.golden_iterations(period / (k - 1), opts.psi_tol)
     thr = np.ascontiguousarray(np.asarray(opts.engaged_thresholds, dtype=float).reshape(-1), dtype=dtype)
     out = np.zeros((n, len(EVAL_COLUMNS)), dtype=dtype)

@@ -188,6 +188,28 @@ def tooth_placement(psi, terms, r_m, z_r, z_g):
                      th, dl, np.cos(dl), np.sin(dl))
 
 
+def shift_placement(pl, turn, sx, sy, r_m):
+    """The placement turned by ``turn`` [rad] about the circular spline's centre, then moved by
+    (sx, sy) [mm] in the (turned) circular spline frame: the tooth of one engagement seen from the space
+    it engages when that space is off its nominal place (pitch error) and the circular spline's centre is
+    off the wave generator's axis (eccentricity). Formed in the frame turned by θ, where the origin is
+    (0, ρ), without cancellation; zero turn and shift give back the same numbers."""
+    th = pl.th + turn
+    psi_t = pl.psi_t + turn
+    c, s = np.cos(th), np.sin(th)
+    xt = c * sx + s * sy                      # the shift in the frame turned by θ
+    yt = c * sy - s * sx
+    rho = r_m + pl.rho_off
+    yy = rho + yt
+    rho2 = np.hypot(xt, yy)
+    rho_off = pl.rho_off + (xt * xt + yt * (rho + yy)) / (rho2 + rho)
+    dth = np.arctan2(-xt, yy)
+    th2 = th + dth
+    dl = pl.dl - dth
+    return Placement(-rho2 * np.sin(th2), rho2 * np.cos(th2), np.cos(psi_t), np.sin(psi_t), psi_t,
+                     rho_off, th2, dl, np.cos(dl), np.sin(dl))
+
+
 def flex_to_circ(r, ang, pl, r_m):
     """Polar (r, ang) in the flexspline gear frame → polar (d, θ) in the circular spline frame:
     p_G = R(ψ_t) p_R + O, evaluated in the frame turned by θ (where O is (0, ρ) and the tooth frame is
@@ -334,6 +356,8 @@ class Clearance:
                       for k, a, b in M.wave_harmonics(design)]
         self.period = M.cycle_period(design)
         self.waves = int(design.waves)
+        # an engagement off the nominal place (kernels.teeth): its tooth frame is turned and moved
+        self.shifted = bool(np.any(self.g.turn != 0) or np.any(self.g.sx != 0) or np.any(self.g.sy != 0))
         # w even in ψ (no sine terms) makes the cycle mirror-symmetric: gap(−ψ) = gap(ψ)
         self.symmetric = M.symmetric_flags(design, n).astype(bool)
 
@@ -344,12 +368,18 @@ class Clearance:
         new.n = len(new.g.r_r)
         new.r_m = self.r_m[idx]
         new.terms = [(k, a[idx], b[idx]) for k, a, b in self.terms]
-        new.period, new.waves = self.period, self.waves
+        new.period, new.waves, new.shifted = self.period, self.waves, self.shifted
         new.symmetric = self.symmetric[idx]
         return new
 
     def placement(self, psi):
-        return tooth_placement(psi, self.terms, self.r_m, self.g.z_r, self.g.z_g)
+        """Tooth frame at ψ: tooth_placement at ψ_centre + ψ, turned and moved where the design's
+        engagement is off its nominal place (MODEL.md §2; kernels.model.Design)."""
+        g = self.g
+        pl = tooth_placement(psi + g.psi_c, self.terms, self.r_m, g.z_r, g.z_g)
+        if self.shifted:
+            pl = shift_placement(pl, g.turn, g.sx, g.sy, self.r_m)
+        return pl
 
     @staticmethod
     def _ex(x):
@@ -620,6 +650,7 @@ class Options:
     margin_gap: float = 0.0
     refine_candidates: int = 3
     psi_tol: float = 1e-7
+    period: float | None = None     # ψ span of the sweep [rad]; None: kernels.model.cycle_period
 
 
 def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 1 << 17) -> dict:
@@ -627,6 +658,8 @@ def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 
     angles in rad. Designs are processed in chunks of about ``chunk_points`` design·ψ points."""
     opts = opts or Options()
     full = Clearance(design)
+    if opts.period is not None:
+        full.period = float(opts.period)
     psi = sweep_grid(full.period, opts.psi_samples)
     per = max(1, chunk_points // opts.psi_samples)
     parts = []

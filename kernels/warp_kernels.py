@@ -174,6 +174,10 @@ def _make(wp, real):
         l_ag: real
         l_fg: real
         pitch_g: real
+        psi_c: real     # where the engagement sits (kernels/teeth.py); zero: tooth 0, space 0
+        turn: real
+        sx: real
+        sy: real
 
     @wp.struct
     class Placement:
@@ -192,7 +196,7 @@ def _make(wp, real):
 
     @wp.func
     def load_geometry(geo: wp.array2d(dtype=real), i: int):
-        """Row i of the (n, 23) geometry array (columns in kernels.model.Geometry order)."""
+        """Row i of the (n, 27) geometry array (columns in kernels.model.Geometry order)."""
         g = Geometry()
         g.z_r = geo[i, 0]
         g.z_g = geo[i, 1]
@@ -217,6 +221,10 @@ def _make(wp, real):
         g.l_ag = geo[i, 20]
         g.l_fg = geo[i, 21]
         g.pitch_g = geo[i, 22]
+        g.psi_c = geo[i, 23]
+        g.turn = geo[i, 24]
+        g.sx = geo[i, 25]
+        g.sy = geo[i, 26]
         return g
 
     # ------------------------------------------------------------------ model.py helpers
@@ -341,9 +349,9 @@ def _make(wp, real):
         return -wp.atan((dw - v) / r_m)
 
     @wp.func
-    def tooth_placement(psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+    def nominal_placement(psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                         b_n: wp.array2d(dtype=real), i: int, r_m: real, z_r: real, z_g: real):
-        """Tooth frame of tooth 0 at cycle position ψ (circular spline fixed)."""
+        """reference.tooth_placement: tooth frame of tooth 0 at cycle position ψ (circular spline fixed)."""
         w, v, dw = wave_displacement(psi, orders, a_n, b_n, i)
         phi = psi * (z_g - z_r) / z_g
         rad = r_m + w
@@ -363,6 +371,43 @@ def _make(wp, real):
         pl.dl = mu - tilt                         # ψ_t − θ
         pl.cd = wp.cos(pl.dl)
         pl.sd = wp.sin(pl.dl)
+        return pl
+
+    @wp.func
+    def shift_placement(p0: Placement, turn: real, sx: real, sy: real, r_m: real):
+        """reference.shift_placement: turned by ``turn`` about the circular spline's centre, then
+        moved by (sx, sy) in the turned circular spline frame."""
+        th = p0.th + turn
+        psi_t = p0.psi_t + turn
+        c = wp.cos(th)
+        s = wp.sin(th)
+        xt = c * sx + s * sy
+        yt = c * sy - s * sx
+        rho = r_m + p0.rho_off
+        yy = rho + yt
+        rho2 = wp.sqrt(xt * xt + yy * yy)
+        dth = wp.atan2(-xt, yy)
+        pl = Placement()
+        pl.rho_off = p0.rho_off + (xt * xt + yt * (rho + yy)) / (rho2 + rho)
+        pl.th = th + dth
+        pl.dl = p0.dl - dth
+        pl.ox = -rho2 * wp.sin(pl.th)
+        pl.oy = rho2 * wp.cos(pl.th)
+        pl.ct = wp.cos(psi_t)
+        pl.st = wp.sin(psi_t)
+        pl.psi_t = psi_t
+        pl.cd = wp.cos(pl.dl)
+        pl.sd = wp.sin(pl.dl)
+        return pl
+
+    @wp.func
+    def tooth_placement(psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                        b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
+        """reference.Clearance.placement: the tooth frame at ψ_centre + ψ, turned and moved where the
+        engagement is off its nominal place."""
+        pl = nominal_placement(psi + g.psi_c, orders, a_n, b_n, i, r_m, g.z_r, g.z_g)
+        if g.turn != ZERO or g.sx != ZERO or g.sy != ZERO:
+            pl = shift_placement(pl, g.turn, g.sx, g.sy, r_m)
         return pl
 
     @wp.func
@@ -713,7 +758,7 @@ def _make(wp, real):
     def metric_at(m: int, psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                   b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
         """Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap)."""
-        pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g.z_r, g.z_g)
+        pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g)
         v = ZERO
         if m == 0:
             v = h_rg(pl, g, r_m)
@@ -830,7 +875,7 @@ def _make(wp, real):
                       b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
         """The sweep at one sample: (h_RG, h_GR, candidate gap, swept gap) where the swept gap is
         deepened on every DEEP_STRIDE-th sample (as _evaluate_chunk does)."""
-        pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g.z_r, g.z_g)
+        pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g)
         f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
         gc = wp.min(vf, vc)
         gs = gc
@@ -850,7 +895,7 @@ def _make(wp, real):
         i, k = wp.tid()
         g = load_geometry(geo, i)
         rm = r_m[i]
-        pl = tooth_placement(psi[i, k], orders, a_n, b_n, i, rm, g.z_r, g.z_g)
+        pl = tooth_placement(psi[i, k], orders, a_n, b_n, i, rm, g)
         f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
         h_rg[i, k] = f_tip
         h_gr[i, k] = c_tip
@@ -979,11 +1024,11 @@ def _make(wp, real):
         out[i, 3] = report_psi(x1, period, sym)
         out[i, 4] = f2
         out[i, 5] = report_psi(x2, period, sym)
-        pl0 = tooth_placement(ZERO, orders, a_n, b_n, i, rm, g.z_r, g.z_g)
+        pl0 = tooth_placement(ZERO, orders, a_n, b_n, i, rm, g)
         out[i, 6] = side_gap(pl0, g, rm, ONE) + side_gap(pl0, g, rm, -ONE)
         d_tip, th_tip = flex_to_circ(g.r_ar, ZERO, pl0, rm)
         d_root, th_root = flex_to_circ(g.r_fr, ZERO, pl0, rm)
-        pl1 = tooth_placement(minor, orders, a_n, b_n, i, rm, g.z_r, g.z_g)
+        pl1 = tooth_placement(minor, orders, a_n, b_n, i, rm, g)
         d_minor, th_minor = flex_to_circ(g.r_ar, ZERO, pl1, rm)
         out[i, 7] = g.r_fg - d_tip
         out[i, 8] = g.r_ag - d_root
@@ -1007,7 +1052,7 @@ def _make(wp, real):
         m_gr = real(INF)
         m_gap = real(INF)
         for s in range(n_psi):
-            pl = tooth_placement(start + real(float(s)) * step, orders, a_n, b_n, i, rm, g.z_r, g.z_g)
+            pl = tooth_placement(start + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
             if with_gap != 0:
                 f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
                 m_rg = wp.min(m_rg, f_tip)
@@ -1083,7 +1128,7 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     wp = _warp()
     npt = np.float64 if precision == "float64" else np.float32
     n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
-    period = M.cycle_period(design)
+    period = M.cycle_period(design) if opts.period is None else float(opts.period)
     k = int(opts.psi_samples)
     step = period / (k - 1)
     iters = R.golden_iterations(step, opts.psi_tol)

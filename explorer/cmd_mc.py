@@ -1,0 +1,334 @@
+"""``swg mc``: the tolerance Monte Carlo of a study's nominal design, or of every design of a Pareto
+set of a results file, into an HDF5 file and on screen (explorer.montecarlo does the work).
+
+HDF5 layout (lengths in µm, angles in degrees): root attributes (kind = "swg montecarlo", the study
+text and its sha256, the settings as JSON, seed, backend, precision, device, versions, created);
+one group ``design_K`` per nominal design with its attributes (x_flex, x_circ, w0_mm, nominal metrics,
+P(interference) and P(infeasible) with their Wilson bounds, samples, timing), ``inputs`` (samples ×
+raw variables, the column names in attribute ``columns``, units in ``units``), one dataset per
+per-sample metric, ``quantiles`` / ``min_gap_quantiles`` / ``backlash_quantiles`` and, when computed, a
+``sensitivity`` group (names, S1, S1_conf, ST, ST_conf).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import platform
+import sys
+import time
+import tomllib
+
+import numpy as np
+
+from kernels import model as M
+from kernels.backends import BackendError, get_backend
+
+from . import __version__
+from . import montecarlo as MC
+from .check import UsageError
+from .study import UM, StudyError
+
+LENGTHS = ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_major_tip", "radial_major_root",
+           "radial_minor_tip")
+ANGLES = ("psi_h_rg", "psi_h_gr", "psi_gap")
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "mc", help="tolerance Monte Carlo: P(interference) of a design as made",
+        description="Tolerance Monte Carlo of the nominal design of a study file ([montecarlo] table), "
+        "or of every design of a Pareto set of a results file (RESULTS.h5 --pareto --max … --min …): "
+        "every tooth around the whole circumference, P(interference) with a Wilson interval, "
+        "quantiles of min gap and backlash, Sobol' sensitivity of min gap to each tolerance.")
+    p.add_argument("source", metavar="STUDY.toml|RESULTS.h5", help="a study file, or a results file with --pareto")
+    p.add_argument("-o", "--output", metavar="MC.h5", help="output file (default: montecarlo.output, "
+                   "else the study's name with -mc.h5)")
+    p.add_argument("--study", metavar="STUDY.toml", help="with RESULTS.h5: take the [montecarlo] table from "
+                   "this file (default: the results file's own study)")
+    p.add_argument("--pareto", action="store_true", help="with RESULTS.h5: every design of the Pareto set")
+    from .cmd_query import add_objective_options
+    add_objective_options(p)
+    p.add_argument("--where", help="with --pareto: only designs satisfying this expression")
+    p.add_argument("--limit", type=int, default=20, help="with --pareto: at most this many designs (20)")
+    p.add_argument("--samples", type=int, help="override montecarlo.samples")
+    p.add_argument("--seed", type=int, help="override montecarlo.seed")
+    p.add_argument("--backend", help="override evaluation.backend")
+    p.add_argument("--precision", choices=["float32", "float64"], help="override evaluation.precision")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summaries as one JSON object")
+    p.set_defaults(handler=_mc)
+
+
+def _is_hdf5(path: str) -> bool:
+    try:
+        with open(path, "rb") as f:
+            return f.read(8) == b"\x89HDF\r\n\x1a\n"
+    except OSError:
+        return False
+
+
+def _settings_override(settings: MC.Settings, args) -> MC.Settings:
+    kw = {}
+    if args.samples is not None:
+        if args.samples < 1:
+            raise UsageError("--samples", f"must be at least 1 (got {args.samples})")
+        kw.update(samples=args.samples, ci_width=None, max_samples=max(settings.max_samples, args.samples))
+    if args.seed is not None:
+        if args.seed < 0:
+            raise UsageError("--seed", f"must be ≥ 0 (got {args.seed})")
+        kw["seed"] = args.seed
+    return dataclasses.replace(settings, **kw) if kw else settings
+
+
+def _nominal_of_study(study) -> list[dict]:
+    s = study.montecarlo
+    if s.nominal is not None:
+        return [dict(s.nominal)]
+    if study.n_designs != 1:
+        raise StudyError("montecarlo.nominal", f"missing: the grid holds {study.n_designs} designs; give "
+                         "montecarlo.nominal = {x_flex, x_circ, w0_mm} (or swg mc RESULTS.h5 --pareto)")
+    xf, xc, w0 = study.flat_axes(0, 1)
+    return [{"x_flex": float(xf[0]), "x_circ": float(xc[0]), "w0": float(w0[0])}]
+
+
+def _from_results(args):
+    """(study, nominal designs) for RESULTS.h5 --pareto."""
+    from .pareto import front
+    from .results import open as open_results
+    from .study import parse, load
+    if not args.pareto:
+        raise UsageError("--pareto", f"{args.source} is a results file: give --pareto with --max/--min "
+                         "objectives (or pass a study file)")
+    if not args.objectives:
+        raise UsageError("--max/--min", "give at least one objective for --pareto")
+    if args.limit < 1:
+        raise UsageError("--limit", f"must be at least 1 (got {args.limit})")
+    try:
+        r = open_results(args.source)
+    except (OSError, KeyError) as e:
+        raise UsageError(args.source, f"not a swg study file ({e})".splitlines()[0]) from None
+    with r:
+        text = str(r.attrs.get("study_text", ""))
+        if not text:
+            raise UsageError(args.source, "holds no study text (not written by swg run)")
+        study_file = str(r.attrs.get("study_file", args.source))
+        study = parse(tomllib.loads(text), text=text, path=study_file,
+                      sha256=str(r.attrs.get("study_sha256", "")))
+        for name, mx in args.objectives:
+            if r.canonical(name) is None:
+                raise UsageError("--max" if mx else "--min",
+                                 f"unknown name {name!r}; valid names: " + ", ".join(r.names()))
+        from .cmd_query import _where
+        mask = _where(r, args.where)
+        idx = front(r, args.objectives, mask, False)
+        first, mx0 = args.objectives[0]
+        key = r.resolve(first).reshape(-1)[idx]
+        idx = idx[np.argsort(-key if mx0 else key, kind="stable")][:args.limit]
+        table = r.design_table(idx)
+    if args.study:
+        other = load(args.study)
+        if other.montecarlo is None:
+            raise StudyError("montecarlo", f"{args.study} has no [montecarlo] table")
+        study = dataclasses.replace(study, montecarlo=other.montecarlo, path=other.path,
+                                    text=other.text, sha256=other.sha256)
+    elif study.montecarlo is None:
+        raise StudyError("montecarlo", f"the study of {args.source} has no [montecarlo] table; "
+                         "give --study STUDY.toml with one")
+    if not idx.size:
+        raise UsageError("--pareto", "the Pareto set is empty (no design satisfies --where?)")
+    nominals = [{"x_flex": float(table["x_flex"][i]), "x_circ": float(table["x_circ"][i]),
+                 "w0": float(table["w0"][i]) if "w0" in table else float(table["w0_mm"][i])}
+                for i in range(idx.size)]
+    return study, nominals
+
+
+def _output_path(study, args) -> str:
+    if args.output:
+        return os.path.abspath(args.output)
+    base = os.path.dirname(os.path.abspath(study.path))
+    if study.montecarlo.output:
+        return os.path.join(base, os.path.expanduser(study.montecarlo.output))
+    stem = os.path.splitext(os.path.basename(study.path))[0]
+    return os.path.join(base, stem + "-mc.h5")
+
+
+def _nominal_design(study, nom: dict) -> M.Design:
+    d = study.design(0, 1)
+    one = M.take_designs(d, np.array([0]))
+    scalar = lambda v: float(np.asarray(v).reshape(-1)[0]) if v is not None else None
+    kw = {f: scalar(getattr(one, f)) for f in ("module", "pressure_angle", "ha_flex", "ha_circ", "c_flex", "c_circ")}
+    return M.Design(z_flex=int(study.gear["z_flex"]), z_circ=int(study.gear["z_circ"]), waves=int(study.gear["waves"]),
+                    x_flex=nom["x_flex"], x_circ=nom["x_circ"], w0=nom["w0"], harmonics=study.harmonics,
+                    neutral_radius=study.neutral_radius_mm, **kw)
+
+
+def _mc(args) -> int:
+    from .study import load
+    if not os.path.exists(args.source):
+        raise UsageError(args.source, "no such file")
+    if _is_hdf5(args.source):
+        study, nominals = _from_results(args)
+    else:
+        if args.pareto or args.objectives:
+            raise UsageError("--pareto", "works on a results file (RESULTS.h5), not on a study file")
+        study = load(args.source)
+        if study.montecarlo is None:
+            raise StudyError("montecarlo", f"{args.source} has no [montecarlo] table")
+        nominals = _nominal_of_study(study)
+    settings = _settings_override(study.montecarlo, args)
+    out = _output_path(study, args)
+    if os.path.exists(out) and not args.overwrite:
+        raise UsageError("--output", f"{out} exists; use --overwrite to replace it")
+    designs = []
+    for k, nom in enumerate(nominals):
+        d = _nominal_design(study, nom)
+        try:
+            with np.errstate(all="ignore"):
+                M.validate(d)
+        except M.InputError as e:
+            raise StudyError(f"montecarlo.nominal.{e.param}", e.rule) from None
+        designs.append(d)
+    backend_spec = args.backend or study.backend
+    precision = args.precision or study.precision
+    try:
+        backend = get_backend(backend_spec, precision)
+    except BackendError as e:
+        raise StudyError("evaluation.backend", str(e)) from None
+    opts = study.options()
+    # every draw is checked against the model's rules before any evaluation
+    for d in designs:
+        n0 = settings.samples if settings.ci_width is None else min(settings.max_samples, 256)
+        MC.check_samples(d, settings, MC.draw(settings, int(d.z_circ), 0, n0))
+
+    progress = (not args.no_progress) and sys.stderr.isatty()
+    from tqdm import tqdm
+    results = []
+    t0 = time.perf_counter()
+    for k, d in enumerate(designs):
+        total = settings.samples if settings.ci_width is None else None
+        with tqdm(total=total, unit="sample", disable=not progress, file=sys.stderr, dynamic_ncols=True,
+                  desc=f"design {k}" if len(designs) > 1 else None) as bar:
+            res = MC.run_design(d, settings, backend, opts, progress=bar.update)
+        results.append((nominals[k], res))
+    elapsed = time.perf_counter() - t0
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    write(out, study, settings, results, backend, precision, elapsed, overwrite=args.overwrite)
+    if args.json:
+        print(json.dumps({"file": out, "backend": backend.describe(), "designs": [
+            _summary_json(nom, res) for nom, res in results]}, indent=2))
+    else:
+        for k, (nom, res) in enumerate(results):
+            print(format_summary(k, nom, res, settings, backend.describe()))
+        print(f"wrote {out} ({len(results)} design{'s' if len(results) > 1 else ''}, {elapsed:.1f} s)")
+    return 0
+
+
+def _summary_json(nom, res) -> dict:
+    s = res["summary"]
+    out = {"x_flex": nom["x_flex"], "x_circ": nom["x_circ"], "w0_mm": nom["w0"],
+           "nominal_min_gap_um": res["nominal"]["min_gap"] * UM, "samples": s["samples"],
+           "p_interference": s["p_interference"],
+           "p_interference_interval": [s["p_interference_low"], s["p_interference_high"]],
+           "p_infeasible": s["p_infeasible"], "p_infeasible_interval": [s["p_infeasible_low"], s["p_infeasible_high"]],
+           "quantiles": list(map(float, s["quantiles"])),
+           "min_gap_quantiles_um": [float(v) * UM for v in s["min_gap_quantiles"]],
+           "backlash_quantiles_um": [float(v) * UM for v in s["backlash_quantiles"]],
+           "samples_per_s": s["samples"] / res["mc_s"] if res["mc_s"] > 0 else None}
+    sens = res["sensitivity"]
+    if sens is not None:
+        out["sensitivity"] = {n: {"S1": float(sens["S1"][i]), "S1_conf": float(sens["S1_conf"][i]),
+                                  "ST": float(sens["ST"][i]), "ST_conf": float(sens["ST_conf"][i])}
+                              for i, n in enumerate(sens["names"])}
+    return out
+
+
+def format_summary(k: int, nom: dict, res: dict, settings: MC.Settings, backend: str) -> str:
+    s = res["summary"]
+    n = s["samples"]
+    conf = f"{settings.confidence * 100:g} %"
+    lines = [f"design {k}: x_flex {nom['x_flex']:.4g}, x_circ {nom['x_circ']:.4g}, w0 {nom['w0']:.4g} mm; "
+             f"nominal min gap {res['nominal']['min_gap'] * UM:.3f} µm, backlash {res['nominal']['backlash'] * UM:.3f} µm",
+             f"  {n} samples (seed {settings.seed}) on {backend}: {res['mc_s']:.1f} s, "
+             f"{n / max(res['mc_s'], 1e-9):.3g} samples/s (each every tooth over a whole turn)",
+             f"  P(interference) = {s['p_interference']:.4f}  [{s['p_interference_low']:.4f}, "
+             f"{s['p_interference_high']:.4f}]  ({conf} Wilson; {s['interfering']} of {n} samples with min gap < 0)"]
+    if s["margin_gap"] > 0 or s["p_infeasible"] != s["p_interference"]:
+        lines.append(f"  P(infeasible)   = {s['p_infeasible']:.4f}  [{s['p_infeasible_low']:.4f}, "
+                     f"{s['p_infeasible_high']:.4f}]  (a margin of the study not met)")
+    qs = "  ".join(f"{q * 100:>7g}%" for q in s["quantiles"])
+    lines.append(f"  quantile            {qs}")
+    for name, key in (("min gap [µm]", "min_gap_quantiles"), ("backlash [µm]", "backlash_quantiles")):
+        lines.append(f"  {name:<18}" + "  ".join(f"{v * UM:>8.3f}" for v in s[key]))
+    sens = res["sensitivity"]
+    if sens is not None:
+        lines.append(f"  sensitivity of min gap (Sobol' indices, SALib, {settings.sensitivity_samples} base samples, "
+                     f"{sens['evaluations']} evaluations; ± {conf} bootstrap):")
+        lines.append(f"    {'tolerance':<22}{'distribution':<28}{'S1':>14}{'ST':>16}")
+        tol = {t.name: t for t in settings.tolerances}
+        for i, name in enumerate(sens["names"]):
+            lines.append(f"    {name:<22}{tol[name].describe():<28}{sens['S1'][i]:>7.3f} ± {sens['S1_conf'][i]:<5.3f}"
+                         f"{sens['ST'][i]:>9.3f} ± {sens['ST_conf'][i]:<5.3f}")
+    elif len(settings.active()) < 2:
+        lines.append("  sensitivity: not computed (fewer than two tolerances vary)")
+    return "\n".join(lines)
+
+
+def write(path, study, settings, results, backend, precision, elapsed, overwrite=False):
+    """The HDF5 file of a Monte Carlo run (written to a temporary name, then renamed)."""
+    import h5py
+    tmp = path + ".part"
+    if os.path.exists(tmp):
+        os.remove(tmp)
+    settings_json = json.dumps({**{k: v for k, v in dataclasses.asdict(settings).items() if k != "tolerances"},
+                                "tolerances": [dataclasses.asdict(t) for t in settings.tolerances]})
+    with h5py.File(tmp, "w") as f:
+        a = f.attrs
+        a.update(kind="swg montecarlo", study_file=os.path.abspath(study.path), study_text=study.text,
+                 study_sha256=study.sha256, settings=settings_json, seed=settings.seed,
+                 confidence=settings.confidence, backend=backend.describe(), backend_spec=str(backend.name),
+                 device=str(getattr(backend, "device_name", backend.device)), precision=precision,
+                 model_version=M.MODEL_VERSION, explorer_version=__version__, numpy_version=np.__version__,
+                 h5py_version=h5py.__version__, python_version=platform.python_version(),
+                 created=time.strftime("%Y-%m-%dT%H:%M:%S%z"), elapsed_s=elapsed, n_designs=len(results),
+                 units="lengths in um, angles in degree")
+        for k, (nom, res) in enumerate(results):
+            g = f.create_group(f"design_{k}")
+            s = res["summary"]
+            g.attrs.update(x_flex=nom["x_flex"], x_circ=nom["x_circ"], w0_mm=nom["w0"],
+                           samples=s["samples"], interfering=s["interfering"],
+                           p_interference=s["p_interference"], p_interference_low=s["p_interference_low"],
+                           p_interference_high=s["p_interference_high"], infeasible=s["infeasible"],
+                           p_infeasible=s["p_infeasible"], p_infeasible_low=s["p_infeasible_low"],
+                           p_infeasible_high=s["p_infeasible_high"], mc_s=res["mc_s"],
+                           sensitivity_s=res["sensitivity_s"])
+            for key, v in res["nominal"].items():
+                scale = UM if key in LENGTHS else (math.degrees(1.0) if key in ANGLES else 1.0)
+                g.attrs[f"nominal_{key}"] = v * scale
+            cols = MC.columns(settings, int(study.gear["z_circ"]))
+            ds = g.create_dataset("inputs", data=res["X"], compression="gzip")
+            ds.attrs["columns"] = json.dumps([f"{n}.{v}" for n, v in cols])
+            ds.attrs["units"] = json.dumps([("rad" if v == "phase" else MC.TOLERANCES[n][0] or "1") for n, v in cols])
+            for key, v in res["metrics"].items():
+                v = np.asarray(v)
+                if key in LENGTHS:
+                    d = g.create_dataset(key, data=v * UM, compression="gzip"); d.attrs["units"] = "um"
+                elif key in ANGLES:
+                    d = g.create_dataset(key, data=np.degrees(v), compression="gzip"); d.attrs["units"] = "degree"
+                else:
+                    g.create_dataset(key, data=v.astype(np.int32) if v.dtype == bool else v, compression="gzip")
+            g.create_dataset("quantiles", data=s["quantiles"])
+            g.create_dataset("min_gap_quantiles", data=s["min_gap_quantiles"] * UM).attrs["units"] = "um"
+            g.create_dataset("backlash_quantiles", data=s["backlash_quantiles"] * UM).attrs["units"] = "um"
+            sens = res["sensitivity"]
+            if sens is not None:
+                h = g.create_group("sensitivity")
+                h.attrs.update(method="Sobol' (SALib, Saltelli design, tolerances as groups)",
+                               base_samples=settings.sensitivity_samples, evaluations=sens["evaluations"],
+                               variance_um2=sens["variance_um2"])
+                h.create_dataset("names", data=np.array(sens["names"], dtype=h5py.string_dtype()))
+                for key in ("S1", "S1_conf", "ST", "ST_conf"):
+                    h.create_dataset(key, data=sens[key])
+    os.replace(tmp, path)
