@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # On the device machine (an H100/H200 lent by the `device` tool; ../shared/device/README.md says how
 # Warp and PyOpenCL travel in .device/a and .device/b): unpack them, check the kernels against the
-# float64 reference on the GPU, run the benchmark. Logs and JSON under $OUT.
+# float64 reference on the GPU, run the benchmarks (kernels_speed, mc_speed). Logs and JSON under $OUT.
 # Before: here, `bash ../shared/device/warp-carry.sh`, the cp312 pyopencl, pytools, platformdirs and
 # siphash24 wheels into .device/b, and `python benchmarks/aot_build.py` (.device/warpcache, sm_90).
 # Calls: 1) carry [.device/a, .device/warpcache], command `true`; 2) right after, carry [.device/b],
@@ -25,10 +25,13 @@ fi
   python3 -c "import numpy, warp; print('numpy', numpy.__version__, 'warp', warp.config.version)";
   python3 -c "import pyopencl as cl; print([(p.name, [d.name for d in p.get_devices()]) for p in cl.get_platforms()])"; } 2>&1 | tee "$OUT/env.txt"
 # Warp first (its cubins travel ready), then OpenCL on NVIDIA's driver (compiled there); each step is
-# bounded so that a slow build cannot take the figures already made with it
-timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend warp:cuda:0 --designs ${CHECK:-200} 2>&1 | tee "$OUT/check.txt"
-timeout ${T_BENCH:-200} python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends warp:cuda:0 \
-  --repeat ${REPEAT:-2} --numpy-designs 96 --json-out "$OUT/bench_warp.json" 2>&1 | tee "$OUT/bench_warp.txt"
-timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend opencl --designs ${CHECK:-200} 2>&1 | tee -a "$OUT/check.txt"
-timeout ${T_BENCH:-200} python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends opencl \
-  --repeat ${REPEAT:-2} --numpy-designs 96 --json-out "$OUT/bench_opencl.json" 2>&1 | tee "$OUT/bench_opencl.txt"
+# bounded so that a slow build cannot take the figures already made with it. PARTS="warp" or
+# PARTS="opencl" runs one half (one call each keeps a call inside its 600 s).
+for part in ${PARTS:-warp opencl}; do
+  be=$part; [ "$part" = warp ] && be=warp:cuda:0
+  timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend $be --designs ${CHECK:-200} 2>&1 | tee "$OUT/check_$part.txt"
+  timeout ${T_BENCH:-200} python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends $be \
+    --repeat ${REPEAT:-2} --numpy-designs 96 --json-out "$OUT/bench_$part.json" 2>&1 | tee "$OUT/bench_$part.txt"
+  timeout ${T_MC:-150} python3 benchmarks/mc_speed.py --backends $be --samples ${MC_SAMPLES:-2048} --batch 256 \
+    --numpy-samples 1 2>&1 | tee "$OUT/mc_$part.txt"
+done

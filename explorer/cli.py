@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # modules that each add subcommands: ``add_parser(subparsers)`` registers them with
 # ``set_defaults(handler=...)``; ``handler(args) -> int``. Raise UsageError/StudyError for bad input.
-COMMAND_MODULES = [m for m in ("cmd_query", "cmd_plot")
+COMMAND_MODULES = [m for m in ("cmd_query", "cmd_plot", "cmd_mc")
                    if importlib.util.find_spec(f"explorer.{m}") is not None]
 
 

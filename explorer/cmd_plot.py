@@ -167,6 +167,16 @@ def _single_design_options(p) -> None:
             a.required = False
 
 
+def _mc(args) -> int:
+    from .plots import load_mc, mc_figure
+    if not os.path.exists(args.file):
+        raise UsageError(args.file, "no such file")
+    path = _output(args)
+    fig, _ = mc_figure(load_mc(args.file, args.design))
+    _save(fig, path)
+    return 0
+
+
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("plot", help="figures: feasibility map, clearance curves, mesh",
                               description="Figures of a study file or of one design (PNG, SVG or PDF).")
@@ -212,3 +222,11 @@ def add_parser(subparsers) -> None:
     q.add_argument("--where", default=None, help='constraints, e.g. "min_gap_um > 0"')
     _out_options(q)
     q.set_defaults(handler=_wrap(_pareto))
+
+    k = sub.add_parser("mc", help="a tolerance Monte Carlo: min gap histogram and sensitivity bars",
+                       description="The histogram of min gap of a swg mc file with the zero line and "
+                       "P(interference) with its interval, and the Sobol' indices of each tolerance.")
+    k.add_argument("file", metavar="MC.h5", help="a file written by swg mc")
+    k.add_argument("--design", type=int, default=0, help="which design of the file (0)")
+    _out_options(k)
+    k.set_defaults(handler=_wrap(_mc))

@@ -6,6 +6,8 @@
 * :func:`clearance_figure`: h_RG, h_GR and gap [µm] of one design over one engagement.
 * :func:`mesh_figure`: the flexspline tooth 0 at successive ψ inside the circular spline around space 0.
 * :func:`pareto_figure`: the Pareto front over the cloud of designs that satisfy the constraints.
+* :func:`mc_figure`: a tolerance Monte Carlo (``swg mc``): the histogram of min gap with the zero line
+  and P(interference) with its interval, and the Sobol' indices of each tolerance as bars.
 
 Every function returns (figure, info) where info holds the artists the tests look at.
 """
@@ -417,6 +419,77 @@ def pareto_figure(results, objectives, candidates, front_idx, title_extra=""):
     ax.legend(loc="best", fontsize=9)
     ax.set_title(f"Non-dominated designs{title_extra}")
     return fig, {"ax": ax, "front": (fx, fy)}
+
+
+def load_mc(path: str, design: int = 0) -> dict:
+    """One design of a ``swg mc`` file: min gap samples [µm], summary attributes, sensitivity."""
+    import h5py
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise PlotInputError(path, f"not an HDF5 file ({e})".splitlines()[0]) from None
+    with f:
+        if f.attrs.get("kind") != "swg montecarlo":
+            raise PlotInputError(path, "not a swg mc file (written by swg mc)")
+        n = int(f.attrs["n_designs"])
+        if not 0 <= design < n:
+            raise PlotInputError("--design", f"must lie in 0..{n - 1} (the file holds {n} designs)")
+        g = f[f"design_{design}"]
+        out = {"attrs": dict(g.attrs), "min_gap": g["min_gap"][...], "confidence": float(f.attrs["confidence"]),
+               "backend": str(f.attrs["backend"]), "sensitivity": None}
+        if "sensitivity" in g:
+            h = g["sensitivity"]
+            out["sensitivity"] = {"names": [x.decode() if isinstance(x, bytes) else str(x) for x in h["names"][...]],
+                                  **{k: h[k][...] for k in ("S1", "S1_conf", "ST", "ST_conf")},
+                                  "base_samples": int(h.attrs["base_samples"])}
+    return out
+
+
+def mc_figure(data: dict, title_extra: str = ""):
+    """Histogram of min gap over the samples with the zero line and the nominal value, P(interference)
+    with its Wilson interval in the legend; beside it the Sobol' indices S1 and ST of min gap for each
+    tolerance (error bars: their bootstrap confidence half widths)."""
+    a = data["attrs"]
+    gap = np.asarray(data["min_gap"], dtype=float)
+    sens = data["sensitivity"]
+    ncols = 2 if sens is not None else 1
+    fig, axes = plt.subplots(1, ncols, figsize=(7.5 * ncols, 5.4), constrained_layout=True, squeeze=False)
+    ax = axes[0, 0]
+    bins = max(10, min(80, int(np.sqrt(gap.size) * 2)))
+    lo, hi = min(gap.min(), 0.0), max(gap.max(), 0.0)
+    span = hi - lo or 1.0
+    edges = np.linspace(lo - 0.02 * span, hi + 0.02 * span, bins + 1)
+    ax.hist(gap[gap >= 0], bins=edges, color="tab:blue", alpha=0.8, label="samples free of interference")
+    ax.hist(gap[gap < 0], bins=edges, color="tab:red", alpha=0.85, hatch="//", label="samples interfering")
+    conf = f"{data['confidence'] * 100:g} %"
+    p, pl, ph = a["p_interference"], a["p_interference_low"], a["p_interference_high"]
+    ax.axvline(0.0, color="k", lw=2.0, label=f"gap = 0: P(interference) = {p:.4f}\n[{pl:.4f}, {ph:.4f}] ({conf} Wilson)")
+    ax.axvline(float(a["nominal_min_gap"]), color="tab:green", ls="--", lw=1.5,
+               label=f"nominal design: {float(a['nominal_min_gap']):.3f} µm")
+    ax.set_xlabel("min gap over every tooth and the whole turn [µm]")
+    ax.set_ylabel(f"samples (of {gap.size})")
+    ax.grid(True, ls=":", lw=0.6)
+    ax.legend(loc="best", fontsize=8.5)
+    ax.set_title(f"Tolerance Monte Carlo: ξ_R {float(a['x_flex']):.4g}, ξ_G {float(a['x_circ']):.4g}, "
+                 f"w0 {float(a['w0_mm']):.4g} mm{title_extra}", fontsize=10)
+    info = {"ax": ax, "zero_line": 0.0}
+    if sens is not None:
+        bx = axes[0, 1]
+        names = sens["names"]
+        y = np.arange(len(names))
+        bx.barh(y - 0.2, sens["S1"], height=0.38, xerr=sens["S1_conf"], color="tab:orange",
+                label="first order S1", capsize=2)
+        bx.barh(y + 0.2, sens["ST"], height=0.38, xerr=sens["ST_conf"], color="tab:purple",
+                label="total ST", capsize=2)
+        bx.set_yticks(y, names)
+        bx.invert_yaxis()
+        bx.axvline(0.0, color="k", lw=0.8)
+        bx.set_xlabel("Sobol' index of min gap [–] (share of its variance)")
+        bx.grid(True, axis="x", ls=":", lw=0.6)
+        bx.legend(loc="lower right", fontsize=8.5)
+        bx.set_title(f"Sensitivity (SALib, {sens['base_samples']} base samples, ± {conf})", fontsize=10)
+        info["bars"] = bx
+    return fig, info
 
 
 def save(fig, path: str) -> None:

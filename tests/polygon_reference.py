@@ -144,7 +144,13 @@ def placement(des, psi):
     phi = psi * (des["z_circ"] - des["z_flex"]) / des["z_circ"]
     rho = math.hypot(r_m + w, v)
     th = phi + math.atan2(v, r_m + w)
-    return np.array([-rho * math.sin(th), rho * math.cos(th)]), phi + mu, r_m
+    o, rot = np.array([-rho * math.sin(th), rho * math.cos(th)]), phi + mu
+    # an engagement off its nominal place: turned about the circular spline's centre, then moved
+    turn = des.get("cs_turn", 0.0)
+    if turn or des.get("cs_shift", (0.0, 0.0)) != (0.0, 0.0):
+        o = _rot(o[None], turn)[0] + np.asarray(des.get("cs_shift", (0.0, 0.0)), dtype=float)
+        rot = rot + turn
+    return o, rot, r_m
 
 
 def place_flex(pts_gear, des, psi):
@@ -216,6 +222,12 @@ class Brute:
 
     def clearances(self, psi):
         return self.h_rg(psi), self.h_gr(psi), self.gap(psi)
+
+
+def gap_shifted(des, psi, turn, sx, sy):
+    """Brute-force gap [mm] at one ψ with the tooth frame turned by ``turn`` about the circular
+    spline's centre and moved by (sx, sy)."""
+    return Brute({**des, "cs_turn": turn, "cs_shift": (sx, sy)}).gap(psi)
 
 
 def clearances(des, psi):

@@ -1,0 +1,305 @@
+"""explorer/montecarlo.py and ``swg mc`` / ``swg plot mc``.
+
+Checked against: the nominal evaluation (zero tolerances), an analytic probability (one normal
+tolerance with a locally linear effect: P = Φ(−g0 / (|k| σ)) with the slope k from a central finite
+difference of the reference), the closed-form Wilson interval, another backend with the same seed,
+an input with no effect at all (its Sobol' total index is 0), and the files written.
+"""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from explorer import montecarlo as MC
+from explorer.study import StudyError
+from kernels import model as M
+from kernels import reference as R
+from kernels import teeth as T
+
+UM = 1000.0
+OPTS = R.Options(psi_samples=121)
+GEAR = dict(z_flex=40, z_circ=42, module=0.5, w0=0.5)
+ALL = {
+    "x_flex": {"dist": "normal", "sigma": 0.01}, "x_circ": {"dist": "uniform", "half_width": 0.02},
+    "w0_um": {"dist": "normal", "sigma": 3.0}, "wg_eccentricity_um": {"dist": "normal", "sigma": 3.0},
+    "wg_harmonic3_um": {"dist": "uniform", "half_width": 2.0},
+    "wg_harmonic4_um": {"dist": "uniform", "half_width": 2.0},
+    "cs_eccentricity_um": {"dist": "normal", "sigma": 5.0}, "cs_pitch_um": {"dist": "normal", "sigma": 2.0},
+    "temperature_K": {"dist": "uniform", "half_width": 30.0, "mean": 10.0},
+}
+
+
+def nominal(x_flex=0.3, x_circ=0.8):
+    d = M.Design(**GEAR, x_flex=x_flex, x_circ=x_circ)
+    M.validate(d)
+    return d
+
+
+def settings(**kw):
+    return MC.parse_settings({"sensitivity": "none", **kw})
+
+
+def test_zero_tolerances_reproduce_the_nominal():
+    d = nominal()
+    s = settings(samples=5, tolerances={k: {**v, **({"sigma": 0.0} if "sigma" in v else {"half_width": 0.0}),
+                                            "mean": 0.0} for k, v in ALL.items()})
+    res = MC.run_design(d, s, None, OPTS)
+    nom = R.evaluate(d, OPTS)
+    for k in ("min_gap", "min_h_rg", "min_h_gr", "backlash"):
+        assert np.allclose(res["metrics"][k], nom[k][0], atol=1e-9, rtol=0), k
+    assert res["summary"]["p_interference"] == float(nom["min_gap"][0] < 0)
+
+
+def test_draws_depend_on_the_seed_only():
+    s = settings(seed=7, tolerances=ALL)
+    whole = MC.draw(s, 42, 0, 2500)
+    parts = np.concatenate([MC.draw(s, 42, 0, 1000), MC.draw(s, 42, 1000, 1100), MC.draw(s, 42, 1100, 2500)])
+    assert np.array_equal(whole, parts)
+    assert whole.shape == (2500, len(MC.columns(s, 42)))
+    other = MC.draw(settings(seed=8, tolerances=ALL), 42, 0, 2500)
+    assert not np.allclose(whole, other)
+    # the distributions: a normal column's σ and a uniform column's range
+    cols = MC.columns(s, 42)
+    i = cols.index(("x_flex", "value"))
+    assert np.std(whole[:, i]) == pytest.approx(0.01, rel=0.06)
+    j = cols.index(("temperature_K", "value"))
+    assert 10 - 30 <= whole[:, j].min() and whole[:, j].max() <= 10 + 30
+
+
+def test_wilson_interval_closed_form():
+    from scipy.stats import norm
+    for k, n, c in ((0, 50, 0.95), (3, 200, 0.95), (97, 100, 0.99), (40, 80, 0.9)):
+        z = norm.ppf(0.5 + c / 2)
+        p = k / n
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+        lo, hi = MC.wilson(k, n, c)
+        assert lo == pytest.approx(max(0.0, centre - half), abs=1e-12)
+        assert hi == pytest.approx(min(1.0, centre + half), abs=1e-12)
+
+
+def _design_with_gap(target_um):
+    """x_circ (bisection on the reference) where the 40/42-tooth design's min gap is ``target_um``."""
+    lo, hi = 0.3, 1.2
+    f = lambda xc: R.evaluate(nominal(0.3, xc), OPTS)["min_gap"][0] * UM - target_um
+    assert f(lo) < 0 < f(hi)
+    for _ in range(24):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
+    return nominal(0.3, 0.5 * (lo + hi))
+
+
+def test_one_linear_normal_tolerance_gives_the_analytic_probability():
+    from scipy.stats import norm
+    from kernels.backends import get_backend
+    d = _design_with_gap(2.0)
+    g0 = R.evaluate(d, OPTS)["min_gap"][0]
+    h = 2e-4
+    gp = R.evaluate(d.with_(x_flex=d.x_flex + h), OPTS)["min_gap"][0]
+    gm = R.evaluate(d.with_(x_flex=d.x_flex - h), OPTS)["min_gap"][0]
+    k = (gp - gm) / (2 * h)                      # d(min gap)/dξ_R [mm]
+    assert k < 0 and abs(gp - 2 * g0 + gm) < 1e-3 * abs(gp - gm)   # locally linear
+    sigma = g0 / abs(k)                          # P = Φ(−1) ≈ 0.159
+    s = settings(samples=300, seed=11, confidence=0.99, tolerances={"x_flex": {"dist": "normal", "sigma": sigma}})
+    res = MC.run_design(d, s, _fast_backend(), OPTS)
+    p_exact = norm.cdf(-g0 / (abs(k) * sigma))
+    summ = res["summary"]
+    assert summ["p_interference_low"] <= p_exact <= summ["p_interference_high"], (summ, p_exact)
+    # and sample by sample: the interfering ones are those beyond the linear threshold
+    dx = res["X"][:, 0]
+    predicted = g0 + k * dx < 0
+    clear_cut = np.abs(g0 + k * dx) > 0.02 / UM
+    assert np.array_equal((res["metrics"]["min_gap"] < 0)[clear_cut], predicted[clear_cut])
+
+
+def _has(mod):
+    import importlib.util
+    return importlib.util.find_spec(mod) is not None
+
+
+@pytest.mark.parametrize("spec", ["warp:cpu", "opencl"])
+def test_same_seed_same_numbers_on_every_backend(spec):
+    from kernels.backends import BackendError, get_backend
+    d = nominal()
+    s = settings(samples=6, batch=4, seed=5, tolerances=ALL)
+    ref = MC.run_design(d, s, None, OPTS)
+    for prec, tol in (("float64", 1e-3 / UM), ("float32", 0.02 / UM)):
+        try:
+            be = get_backend(spec, prec)
+        except BackendError as e:
+            pytest.skip(str(e))
+        out = MC.run_design(d, s, be, OPTS)
+        assert np.array_equal(out["X"], ref["X"])
+        for k in ("min_gap", "min_h_rg", "min_h_gr", "backlash"):
+            assert np.max(np.abs(out["metrics"][k] - ref["metrics"][k])) < tol, (spec, prec, k)
+
+
+def test_an_input_without_effect_has_no_sobol_index():
+    d = nominal()
+    s = MC.parse_settings({"samples": 4, "sensitivity_samples": 16, "expansion_flex_per_K": 0.0,
+                           "expansion_circ_per_K": 0.0,
+                           "tolerances": {"x_flex": {"dist": "normal", "sigma": 0.01},
+                                          "temperature_K": {"dist": "normal", "sigma": 20.0}}})
+    sens = MC.sensitivity(d, s, _fast_backend(), OPTS)
+    i = sens["names"].index("temperature_K")
+    assert sens["ST"][i] == 0.0 and sens["S1"][i] == 0.0
+    j = sens["names"].index("x_flex")
+    # all the variance is x_flex's (estimates from 16 base samples: within their intervals)
+    assert abs(sens["ST"][j] - 1.0) <= sens["ST_conf"][j] + 0.05
+    assert abs(sens["S1"][j] - 1.0) <= sens["S1_conf"][j] + 0.05
+
+
+@pytest.mark.parametrize("table, key", [
+    ({"tolerances": {"x_flux": {"dist": "normal", "sigma": 1}}}, "montecarlo.tolerances.x_flux"),
+    ({"tolerances": {"x_flex": {"dist": "gauss", "sigma": 1}}}, "montecarlo.tolerances.x_flex.dist"),
+    ({"tolerances": {"x_flex": {"dist": "normal", "sigma": -1}}}, "montecarlo.tolerances.x_flex.sigma"),
+    ({"tolerances": {"x_flex": {"dist": "normal", "half_width": 1}}}, "montecarlo.tolerances.x_flex.half_width"),
+    ({"tolerances": {"x_flex": {"dist": "uniform"}}}, "montecarlo.tolerances.x_flex.half_width"),
+    ({"tolerances": {"cs_eccentricity_um": {"dist": "normal", "sigma": 1, "mean": 2}}},
+     "montecarlo.tolerances.cs_eccentricity_um.mean"),
+    ({"samples": 0}, "montecarlo.samples"),
+    ({"ci_width": 1.5}, "montecarlo.ci_width"),
+    ({"confidence": 1.0}, "montecarlo.confidence"),
+    ({"sensitivity_samples": 12}, "montecarlo.sensitivity_samples"),
+    ({"sensitivity": "morris"}, "montecarlo.sensitivity"),
+    ({"nominal": {"x_flex": 0.1, "x_circ": 0.2}}, "montecarlo.nominal.w0_mm"),
+    ({"seeds": 1}, "montecarlo.seeds"),
+])
+def test_bad_settings_name_the_key(table, key):
+    with pytest.raises(StudyError) as e:
+        MC.parse_settings(table)
+    assert e.value.key == key
+
+
+def test_a_tolerance_that_breaks_the_model_is_refused():
+    s = settings(samples=50, tolerances={"w0_um": {"dist": "normal", "sigma": 400.0}})
+    with pytest.raises(StudyError) as e:
+        MC.check_samples(nominal(), s, MC.draw(s, 42, 0, 50))
+    assert e.value.key == "montecarlo.tolerances.w0_um"
+
+
+def test_ci_width_target_stops_when_reached():
+    d = _design_with_gap(2.0)
+    s = MC.parse_settings({"ci_width": 0.15, "max_samples": 4000, "batch": 64, "sensitivity": "none",
+                           "tolerances": {"x_flex": {"dist": "normal", "sigma": 0.01}}})
+    res = MC.run_design(d, s, _fast_backend(), OPTS)
+    summ = res["summary"]
+    assert summ["p_interference_high"] - summ["p_interference_low"] <= 0.15
+    assert summ["samples"] % 256 == 0 and summ["samples"] < 4000
+    # one block fewer would not have been enough
+    n = summ["samples"] - 256
+    lo, hi = MC.wilson(int(np.sum(res["metrics"]["min_gap"][:n] < 0)), n, s.confidence)
+    assert hi - lo > 0.15
+
+
+def _fast_backend():
+    """Warp's CPU backend in float64 where it is installed (the numbers are the reference's to 1e-3
+    µm), else the reference."""
+    if not _has("warp"):
+        return None
+    from kernels.backends import get_backend
+    return get_backend("warp:cpu", "float64")
+
+
+# --------------------------------------------------------------------------- the command line
+
+STUDY = """
+[gear]
+z_flex = 40
+z_circ = 42
+module = 0.5
+[grid]
+x_flex = {{ values = [0.3] }}
+x_circ = {{ values = [0.8] }}
+w0_mm = {{ values = [0.5] }}
+[psi]
+samples = 121
+[evaluation]
+backend = "numpy"
+[montecarlo]
+samples = {samples}
+seed = 2
+sensitivity_samples = 2
+[montecarlo.tolerances]
+x_flex = {{ dist = "normal", sigma = 0.01 }}
+cs_eccentricity_um = {{ dist = "normal", sigma = 5.0 }}
+"""
+
+
+def swg(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "explorer.cli", *args], capture_output=True, text=True,
+                          cwd=cwd, env={**os.environ, "PYTHONPATH": os.getcwd()})
+
+
+def test_cli_writes_hdf5_and_plot(tmp_path):
+    st = tmp_path / "mc.toml"
+    st.write_text(STUDY.format(samples=8))
+    r = swg("mc", str(st), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    path = out["file"]
+    assert path == str(tmp_path / "mc-mc.h5")
+    d0 = out["designs"][0]
+    with h5py.File(path, "r") as f:
+        assert f.attrs["kind"] == "swg montecarlo" and f.attrs["seed"] == 2
+        g = f["design_0"]
+        assert g["min_gap"].shape == (8,) and g["inputs"].shape == (8, 3)
+        assert json.loads(g["inputs"].attrs["columns"])[0] == "x_flex.value"
+        gap = g["min_gap"][...]
+        assert g.attrs["p_interference"] == pytest.approx(np.mean(gap < 0))
+        assert d0["p_interference"] == g.attrs["p_interference"]
+        assert set(g["sensitivity"]["names"].asstr()[...]) == {"x_flex", "cs_eccentricity_um"}
+        assert f.attrs["study_text"] == st.read_text()
+    # never overwritten without asking
+    r = swg("mc", str(st))
+    assert r.returncode == 2 and "--overwrite" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    png = tmp_path / "mc.png"
+    r = swg("plot", "mc", path, "-o", str(png))
+    assert r.returncode == 0, r.stderr
+    assert png.stat().st_size > 10000
+
+
+def test_cli_text_output_and_errors(tmp_path):
+    st = tmp_path / "mc.toml"
+    st.write_text(STUDY.format(samples=4))
+    r = swg("mc", str(st), "-o", str(tmp_path / "a.h5"))
+    assert r.returncode == 0, r.stderr
+    assert "P(interference) =" in r.stdout and "Wilson" in r.stdout and "Sobol" in r.stdout
+    bad = tmp_path / "bad.toml"
+    bad.write_text(STUDY.format(samples=4).replace('sigma = 5.0', 'sigma = -5.0'))
+    r = swg("mc", str(bad))
+    assert r.returncode == 2 and r.stderr.strip() == \
+        "swg: error: montecarlo.tolerances.cs_eccentricity_um.sigma: must be ≥ 0 (got -5)"
+    none = tmp_path / "none.toml"
+    none.write_text(STUDY.format(samples=4).split("[montecarlo]")[0])
+    r = swg("mc", str(none))
+    assert r.returncode == 2 and "montecarlo" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = swg("plot", "mc", str(none), "-o", str(tmp_path / "x.png"))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_cli_pareto_set_of_a_results_file(tmp_path):
+    st = tmp_path / "grid.toml"
+    st.write_text(STUDY.format(samples=3).replace("x_circ = { values = [0.8] }",
+                                                  "x_circ = { values = [0.7, 0.8, 0.9] }")
+                  .replace("sensitivity_samples = 2", 'sensitivity = "none"'))
+    r = swg("run", str(st), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    res = str(tmp_path / "grid.h5")
+    r = swg("mc", res, "--pareto", "--max", "min_gap", "--min", "backlash", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    from explorer.pareto import nondominated
+    with h5py.File(res, "r") as f:
+        gap, bl = f["min_gap"][...].reshape(-1), f["backlash"][...].reshape(-1)
+    n_front = int(nondominated(np.column_stack([gap, bl]), [True, False]).sum())
+    assert len(out["designs"]) == n_front
+    with h5py.File(out["file"], "r") as f:
+        assert f.attrs["n_designs"] == n_front and "design_0" in f
+    r = swg("mc", res)
+    assert r.returncode == 2 and "--pareto" in r.stderr

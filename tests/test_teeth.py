@@ -1,0 +1,158 @@
+"""kernels/teeth.py: every tooth around the whole circumference.
+
+Checked against: the nominal evaluation (zero errors give the same numbers: an identity of the
+parameterisation), hand calculations (an eccentricity e along a space's axis lowers that space's
+radial clearance at the major axis by exactly e; a pure rotation of the circular spline's spaces moves
+both flanks of a space by r_bG δθ along their normals, so the sum of the side gaps is unchanged; a
+rigid shift of e changes the gap between bodies that are apart by at most e, and by at least
+e cos(π/Z_G) at the space best aligned with it), the brute-force polygon geometry of
+tests/polygon_reference.py at a shifted placement, and the kernels (Warp CPU, PoCL) against the
+reference.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from kernels import model as M
+from kernels import reference as R
+from kernels import teeth as T
+from designs import random_designs
+
+UM = 1000.0
+OPTS = R.Options(psi_samples=121)
+
+
+def small_designs(seed, count, z_max=64):
+    """Random valid designs of the tests' generator with few teeth (Z_G · n_w rows each)."""
+    out = []
+    k = 0
+    while len(out) < count:
+        for _, d in random_designs(seed + k, 8):
+            if int(d.z_flex) <= z_max and len(out) < count:
+                out.append(d)
+        k += 1
+    return out
+
+
+@pytest.mark.parametrize("d", small_designs(11, 6))
+def test_zero_errors_reproduce_the_nominal_evaluation(d):
+    nom = R.evaluate(d, OPTS)
+    per = T.evaluate_teeth(d, None, None, OPTS)
+    for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_major_tip", "radial_minor_tip"):
+        assert per[k][0] == pytest.approx(nom[k][0], abs=1e-9), k
+    assert per["feasible"][0] == nom["feasible"][0]
+    # the minimum's ψ is that of the nominal (± on a mirror-symmetric cycle), on one of the lobes
+    lobe_psi = per["psi_gap"][0] - 2 * math.pi * per["lobe_gap"][0] / int(d.waves)
+    lobe_psi = (lobe_psi + math.pi) % (2 * math.pi) - math.pi
+    assert abs(abs(lobe_psi) - abs(nom["psi_gap"][0])) < 1e-6
+
+
+def test_rows_cover_every_space_and_lobe_once():
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5)
+    rows = T.engagement_rows(d)
+    assert M.batch_size(rows) == 42 * 2
+    turn = np.asarray(rows.cs_turn).reshape(42, 2)
+    centre = np.asarray(rows.psi_centre).reshape(42, 2)
+    p = 2 * math.pi / 42
+    assert np.allclose(turn, -np.array([0.0, p])[None, :])          # lobe l sits at space l of P(ψ)
+    assert np.allclose(centre, np.array([0.0, math.pi])[None, :])
+    # the tooth of lobe l at ψ = 2πl/n_w is in the middle of its space (θ of the placement ≈ 0)
+    cl = R.Clearance(rows)
+    assert np.max(np.abs(cl.placement(np.zeros((84, 1))).th)) < 1e-12
+
+
+def test_eccentricity_lowers_the_radial_clearance_by_e_at_its_space():
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5)
+    nom = R.evaluate(d, OPTS)
+    e, j = 0.004, 7
+    beta = 2 * math.pi * j / 42
+    err = T.CircularSplineErrors(np.array([-e * math.sin(beta)]), np.array([e * math.cos(beta)]))
+    out = T.evaluate_teeth(d, err, None, OPTS)
+    assert out["radial_major_tip"][0] == pytest.approx(nom["radial_major_tip"][0] - e, abs=1e-9)
+    # per engagement: space j (both lobes) loses e, the opposite space gains e
+    rows = R.evaluate(T.engagement_rows(d, err), T.lobe_options(d, OPTS))
+    rad = rows["radial_major_tip"].reshape(42, 2)
+    assert np.allclose(rad[j], nom["radial_major_tip"][0] - e, atol=1e-9)
+    assert np.allclose(rad[(j + 21) % 42], nom["radial_major_tip"][0] + e, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_eccentricity_changes_the_worst_tooth_gap_by_e(seed):
+    """Bodies apart: a rigid shift |e| changes the gap by at most e; the space whose axis is best
+    aligned with the contact normal sees e cos(δ) with δ ≤ π/Z_G."""
+    rng = np.random.default_rng(seed)
+    for d in small_designs(100 + seed, 20):
+        nom = R.evaluate(d, OPTS)
+        if nom["min_gap"][0] > 0.01:          # a clear design (10 µm)
+            break
+    else:
+        pytest.fail("no clear design among the random ones")
+    e = 0.002
+    ang = rng.uniform(0, 2 * math.pi)
+    err = T.CircularSplineErrors(np.array([e * math.cos(ang)]), np.array([e * math.sin(ang)]))
+    out = T.evaluate_teeth(d, err, None, OPTS)
+    change = out["min_gap"][0] - nom["min_gap"][0]
+    z_g = int(d.z_circ)
+    assert -e - 1e-9 <= change <= -e * math.cos(math.pi / z_g) + 2e-7, (change, e)
+
+
+def test_a_common_rotation_of_every_space_keeps_the_backlash():
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5)
+    nom = R.evaluate(d, OPTS)
+    err = T.CircularSplineErrors(np.zeros(1), np.zeros(1), np.full((1, 42), 0.003))
+    out = T.evaluate_teeth(d, err, None, OPTS)
+    assert out["backlash"][0] == pytest.approx(nom["backlash"][0], abs=1e-9)
+    # one side gap grows and the other shrinks by r_bG δθ (involutes move along their normals)
+    g = M.geometry(d)
+    rows = T.engagement_rows(d, err)
+    cl = R.Clearance(M.take_designs(rows, np.array([0])))
+    left, right = cl.side_gaps(np.zeros((1, 1)))
+    l0, r0 = R.Clearance(d).side_gaps(np.zeros((1, 1)))
+    shift = float(g.r_bg) * 0.003 / float(g.r_g)
+    assert abs(left[0, 0] - l0[0, 0]) == pytest.approx(shift, abs=1e-9)
+    assert (left - l0)[0, 0] == pytest.approx(-(right - r0)[0, 0], abs=1e-9)
+
+
+def test_shifted_placement_against_the_brute_force():
+    """The gap at a turned and moved placement against the polygon geometry moved the same way."""
+    shapely = pytest.importorskip("shapely")
+    import polygon_reference as P
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5)
+    des = dict(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5, waves=2,
+               pressure_angle=math.radians(20.0))
+    turn, sx, sy = -0.004, 0.003, -0.002
+    row = d.with_(cs_turn=turn, cs_shift_x=sx, cs_shift_y=sy)
+    for psi in (-0.9, -0.3, 0.0, 0.5, 1.1):
+        ours = R.Clearance(row).gap(np.array([[psi]]))[0, 0]
+        brute = P.gap_shifted(des, psi, turn, sx, sy)
+        assert ours == pytest.approx(brute, abs=2e-7), psi
+
+
+def _perturbed_batch(seed):
+    rng = np.random.default_rng(seed)
+    n = 3
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(n),
+                 x_circ=0.8 + 0.01 * rng.standard_normal(n), w0=0.5 + 0.002 * rng.standard_normal(n),
+                 harmonics=((1, 0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n)),
+                            (3, 0.002 * rng.standard_normal(n), 0.001 * rng.standard_normal(n))),
+                 scale_flex=1 + 2e-4 * rng.standard_normal(n), scale_circ=1 + 2e-4 * rng.standard_normal(n))
+    M.validate(d)
+    err = T.CircularSplineErrors(0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n),
+                                 0.003 * rng.standard_normal((n, 42)))
+    return d, err
+
+
+@pytest.mark.parametrize("spec", ["warp:cpu", "opencl"])
+def test_kernels_match_the_reference_tooth_by_tooth(spec):
+    from kernels.backends import BackendError, get_backend
+    d, err = _perturbed_batch(5)
+    ref = T.evaluate_teeth(d, err, None, OPTS)
+    for prec, tol in (("float64", 1e-3 / UM), ("float32", 0.02 / UM)):
+        try:
+            be = get_backend(spec, prec)
+        except BackendError as e:
+            pytest.skip(str(e))
+        out = T.evaluate_teeth(d, err, be, OPTS)
+        for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_major_tip", "radial_minor_tip"):
+            assert np.max(np.abs(out[k] - ref[k])) < tol, (spec, prec, k)
