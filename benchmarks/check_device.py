@@ -21,6 +21,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--backend", default="warp:cuda:0")
     ap.add_argument("--designs", type=int, default=200)
+    ap.add_argument("--precisions", default="float64,float32")
     a = ap.parse_args()
     from designs import random_designs          # the tests' seeded generator
     designs = random_designs(777, a.designs)
@@ -29,7 +30,7 @@ def main():
     refs = [R.evaluate(d, opts) for _, d in designs]
     ref = {k: np.concatenate([np.asarray(r[k]) for r in refs]) for k in refs[0]}
     r_g = np.array([des["module"] * des["z_circ"] / 2 for des, _ in designs])
-    for prec in ("float64", "float32"):
+    for prec in a.precisions.split(","):
         try:
             be = get_backend(a.backend, prec)
         except BackendError as e:

@@ -29,9 +29,10 @@ fi
 # PARTS="opencl" runs one half (one call each keeps a call inside its 600 s).
 for part in ${PARTS:-warp opencl}; do
   be=$part; [ "$part" = warp ] && be=warp:cuda:0
-  timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend $be --designs ${CHECK:-200} 2>&1 | tee "$OUT/check_$part.txt"
-  timeout ${T_BENCH:-200} python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends $be \
+  prec=${PRECISIONS:-float32,float64}; [ "$part" = opencl ] && prec=${CL_PRECISIONS:-float32,float64}
+  timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend $be --designs ${CHECK:-200} --precisions $prec 2>&1 | tee "$OUT/check_$part.txt"
+  timeout ${T_BENCH:-200} python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends $be --precisions $prec \
     --repeat ${REPEAT:-2} --numpy-designs 96 --json-out "$OUT/bench_$part.json" 2>&1 | tee "$OUT/bench_$part.txt"
-  timeout ${T_MC:-150} python3 benchmarks/mc_speed.py --backends $be --samples ${MC_SAMPLES:-2048} --batch 256 \
+  timeout ${T_MC:-150} python3 benchmarks/mc_speed.py --backends $be --precisions $prec --samples ${MC_SAMPLES:-2048} --batch 256 \
     --numpy-samples 1 2>&1 | tee "$OUT/mc_$part.txt"
 done
