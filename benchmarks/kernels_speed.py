@@ -228,17 +228,27 @@ def main():
             except BackendError as e:
                 print(f"# {spec} {prec}: no full evaluation: {e}")
                 t_full = math.nan
+            # the kernel alone (inputs prepared and on the device once): single-launch devices only
+            t_kernel = math.nan
+            if not (be.name == "warp" and be.device == "cpu"):
+                if be.name == "warp":
+                    from kernels import warp_kernels as WK
+                    launch = WK.sweep_minima_launcher(design, a.psi, be.device, prec, with_gap=False)
+                else:
+                    from kernels import opencl_kernels as CK
+                    launch = CK.sweep_minima_launcher(design, a.psi, be._device, prec, with_gap=False)
+                t_kernel = best_time(launch, a.repeat)
             if be.name == "warp":
                 ceil = warp_ceiling(n, a.psi, be.device, prec)
             else:
                 ceil = opencl_ceiling(n, a.psi, be, prec)
-            print(f"# {spec} {prec}: tip-corner sweep {t_corner:.3f} s, + gap {t_gap:.3f} s, full {t_full:.3f} s",
-                  flush=True)
+            print(f"# {spec} {prec}: tip-corner sweep {t_corner:.3f} s (kernel alone {t_kernel:.3f} s), "
+                  f"+ gap {t_gap:.3f} s, full {t_full:.3f} s", flush=True)
             t_ceil = best_time(ceil, a.repeat)
             rows.append(dict(backend=be.name, device=getattr(be, "device_name", be.device), precision=prec,
                              designs=n, corner_rate=pts / t_corner, gap_rate=pts / t_gap,
                              full_rate=pts / t_full, full_s=t_full, refine_s=t_full - t_gap,
-                             ceiling_rate=pts / t_ceil))
+                             ceiling_rate=pts / t_ceil, kernel_corner_rate=pts / t_kernel))
 
     info = dict(python=platform.python_version(), numpy=np.__version__, machine=platform.machine(),
                 processor=platform.processor() or platform.machine(), cpus=os.cpu_count(),
@@ -260,11 +270,17 @@ def main():
            f"{'ceiling /s':>11} {'of ceil':>8}")
     print(hdr)
     for r in rows:
-        ceil = f"{r['ceiling_rate']:>11.3g} {r['corner_rate'] / r['ceiling_rate']:>8.0%}" if r["ceiling_rate"] else f"{'':>11} {'':>8}"
+        best = r["corner_rate"] if not (r.get("kernel_corner_rate", 0) > 0) else max(r["corner_rate"], r["kernel_corner_rate"])
+        ceil = f"{r['ceiling_rate']:>11.3g} {best / r['ceiling_rate']:>8.0%}" if r["ceiling_rate"] else f"{'':>11} {'':>8}"
         ref_s = f"{r['refine_s']:>9.3f}" if r["refine_s"] is not None else f"{'':>9}"
         print(f"{r['backend']:<8} {str(r['device'])[:34]:<34} {r['precision']:<8} {r['corner_rate']:>20.3g} "
               f"{r['corner_rate'] / ref['corner']:>8.1f} {r['gap_rate']:>14.3g} {r['gap_rate'] / ref['gap']:>8.1f} "
               f"{r['full_rate']:>10.3g} {r['full_rate'] / ref['full']:>8.1f} {ref_s} {ceil}")
+    for r in rows:
+        if r.get("kernel_corner_rate", 0) > 0:
+            print(f"# {r['backend']} {r['precision']}: tip-corner sweep kernel alone (inputs already on the device) "
+                  f"{r['kernel_corner_rate']:.3g} /s = {r['kernel_corner_rate'] / r['ceiling_rate']:.0%} of the ceiling "
+                  "(\"of ceil\" above uses the faster of the two)")
     if a.json_out:
         with open(a.json_out, "w") as fh:
             json.dump(dict(info=info, rows=rows), fh, indent=2)

@@ -290,3 +290,28 @@ def sweep_minima(design: M.Design, n_psi: int, device=None, precision: str = "fl
     return out.astype(np.float64)
 
 
+
+
+def sweep_minima_launcher(design: M.Design, n_psi: int, device=None, precision: str = "float32",
+                          with_gap: bool = True):
+    """For benchmarks: the buffers of :func:`sweep_minima` made once; returns a function that enqueues
+    ``sweep_min_kernel`` and waits for it (the kernel's own time)."""
+    import pyopencl as cl
+    device, dtype = _prepare(device, precision)
+    geo, order, a, b = kernel_inputs(design, dtype)
+    n = geo.shape[0]
+    ctx, queue = _queue(device)
+    prg = _program(device, precision)
+    bufs = _wave_buffers(ctx, geo, order, a, b)
+    obuf = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, n * 3 * np.dtype(dtype).itemsize)
+    knl = cl.Kernel(prg, "sweep_min_kernel")
+    knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
+                 np.int32(int(n_psi)), dtype(M.cycle_period(design)), np.int32(bool(with_gap)), obuf)
+
+    keep = (bufs, obuf)                      # the kernel's arguments live as long as the launcher
+
+    def run():
+        assert keep
+        cl.enqueue_nd_range_kernel(queue, knl, (n,), _design_local_size(device))
+        queue.finish()
+    return run

@@ -1166,3 +1166,20 @@ def sweep_minima(design: M.Design, n_psi: int, device: str = "cpu", precision: s
               inputs=inputs + [int(n_psi), ns.real(M.cycle_period(design)), int(bool(with_gap))],
               outputs=[out], device=device)
     return out.numpy()
+
+
+def sweep_minima_launcher(design: M.Design, n_psi: int, device: str = "cpu", precision: str = "float32",
+                          with_gap: bool = True):
+    """For benchmarks: the inputs of :func:`sweep_minima` prepared and on the device once; returns a
+    function that launches ``sweep_min_kernel`` and waits for it (the kernel's own time)."""
+    ns = build(precision)
+    wp = _warp()
+    npt = np.float64 if precision == "float64" else np.float32
+    n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
+    out = wp.zeros((n, 3), dtype=ns.real, device=device)
+    args = inputs + [int(n_psi), ns.real(M.cycle_period(design)), int(bool(with_gap))]
+
+    def run():
+        wp.launch(ns.sweep_min_kernel, dim=n, inputs=args, outputs=[out], device=device)
+        wp.synchronize_device(device)
+    return run
