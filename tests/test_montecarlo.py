@@ -185,16 +185,16 @@ def test_a_tolerance_that_breaks_the_model_is_refused():
 
 def test_ci_width_target_stops_when_reached():
     d = _design_with_gap(2.0)
-    s = MC.parse_settings({"ci_width": 0.15, "max_samples": 4000, "batch": 64, "sensitivity": "none",
+    s = MC.parse_settings({"ci_width": 0.07, "max_samples": 4000, "batch": 128, "sensitivity": "none",
                            "tolerances": {"x_flex": {"dist": "normal", "sigma": 0.01}}})
     res = MC.run_design(d, s, _fast_backend(), OPTS)
     summ = res["summary"]
-    assert summ["p_interference_high"] - summ["p_interference_low"] <= 0.15
-    assert summ["samples"] % 256 == 0 and summ["samples"] < 4000
+    assert summ["p_interference_high"] - summ["p_interference_low"] <= 0.07
+    assert summ["samples"] % 256 == 0 and 256 < summ["samples"] < 4000
     # one block fewer would not have been enough
     n = summ["samples"] - 256
     lo, hi = MC.wilson(int(np.sum(res["metrics"]["min_gap"][:n] < 0)), n, s.confidence)
-    assert hi - lo > 0.15
+    assert hi - lo > 0.07
 
 
 def _fast_backend():
