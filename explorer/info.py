@@ -12,9 +12,31 @@ def _s(v):
     return v.decode() if isinstance(v, bytes) else v
 
 
+def describe_mc(f, path: str) -> str:
+    """A ``swg mc`` file: per design its nominal values, samples and P(interference) with its interval."""
+    a = {k: _s(v) for k, v in f.attrs.items()}
+    lines = [f"{path}: tolerance Monte Carlo ({a['n_designs']} design{'s' if a['n_designs'] > 1 else ''}, "
+             f"seed {a['seed']}, {a['confidence'] * 100:g} % Wilson intervals)"]
+    for k in range(int(a["n_designs"])):
+        g = f[f"design_{k}"].attrs
+        lines.append(f"  design_{k}: x_flex {g['x_flex']:.4g}, x_circ {g['x_circ']:.4g}, w0 {g['w0_mm']:.4g} mm; "
+                     f"nominal min gap {g['nominal_min_gap']:.3f} µm; {g['samples']} samples: "
+                     f"P(interference) {g['p_interference']:.4f} [{g['p_interference_low']:.4f}, "
+                     f"{g['p_interference_high']:.4f}]")
+    lines.append("\n  provenance")
+    for key in ("backend", "precision", "model_version", "explorer_version", "created", "elapsed_s",
+                "study_file", "study_sha256"):
+        if key in a:
+            v = a[key]
+            lines.append(f"    {key:<17} {v:.3f}" if isinstance(v, float) else f"    {key:<17} {v}")
+    return "\n".join(lines)
+
+
 def describe(path: str) -> str:
     with S.open_read(path) as f:
         a = {k: _s(v) for k, v in f.attrs.items()}
+        if a.get("kind") == "swg montecarlo":
+            return describe_mc(f, path)
         lines = [f"{path}"]
         lines.append("\n  axes")
         for name in AXIS_NAMES:

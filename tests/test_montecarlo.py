@@ -258,6 +258,8 @@ def test_cli_writes_hdf5_and_plot(tmp_path):
     # never overwritten without asking
     r = swg("mc", str(st))
     assert r.returncode == 2 and "--overwrite" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = swg("info", path)
+    assert r.returncode == 0 and f"P(interference) {d0['p_interference']:.4f}" in r.stdout
     png = tmp_path / "mc.png"
     r = swg("plot", "mc", path, "-o", str(png))
     assert r.returncode == 0, r.stderr
