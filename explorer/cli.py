@@ -76,6 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--precision", choices=["float32", "float64"], help="override evaluation.precision")
     r.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    d = r.add_argument_group("on a Dask cluster (the chunks as tasks; this process is the only writer)")
+    dx = d.add_mutually_exclusive_group()
+    dx.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on the Dask scheduler at this address")
+    dx.add_argument("--local-cluster", metavar="N", type=int,
+                    help="start a Dask cluster of N worker processes (one thread each) on this machine")
     i = sub.add_parser("info", help="what a study's HDF5 file holds", description="Axes, metric ranges, "
                        "feasible count, completion and provenance of a study's HDF5 file.")
     i.add_argument("file", metavar="OUT.h5")
@@ -126,11 +131,40 @@ def _run(args) -> int:
     study = runner.with_overrides(load(args.study), args.output, args.backend, args.precision)
     for w in study.warnings:
         print(f"swg: warning: {w}", file=sys.stderr)
-    s = runner.run(study, overwrite=args.overwrite, progress=False if args.no_progress else None)
+    progress = False if args.no_progress else None
+    if args.scheduler is None and args.local_cluster is None:
+        s = runner.run(study, overwrite=args.overwrite, progress=progress)
+    else:
+        s = _run_on_cluster(runner, study, args, progress)
     verb = "resumed" if s["mode"] == "resume" else "wrote"
     print(f"{verb} {s['path']}: {s['designs']} designs ({s['computed']} computed now, {s['chunks']} chunks) "
           f"in {s['elapsed_s']:.1f} s on {s['backend']}; {s['feasible']} feasible")
+    for name, w in sorted(s.get("workers", {}).items()):
+        print(f"  worker {name} ({', '.join(w['addresses'])}): {w['chunks']} chunks, {w['designs']} designs, "
+              f"{w['compute_s']:.1f} s computing")
     return 0
+
+
+def _run_on_cluster(runner, study, args, progress) -> dict:
+    """``swg run --scheduler/--local-cluster``: Dask is imported only here."""
+    opt = "--scheduler" if args.scheduler is not None else "--local-cluster"
+    try:
+        from . import cluster as C
+    except ImportError as e:
+        raise UsageError(opt, f"needs dask and distributed ({e}); pip install 'distributed>=2024.1'") from None
+    try:
+        pool = C.Pool(scheduler=args.scheduler, local_workers=args.local_cluster)   # checks the values
+        runner.plan(study, args.overwrite)      # a study that cannot run is refused before any cluster
+        with pool:
+            return runner.run(study, overwrite=args.overwrite, progress=progress, pool=pool)
+    except C.ClusterError as e:
+        raise UsageError(e.option, e.rule) from None
+    except C.TaskError as e:
+        raise RunFailure(str(e)) from None
+
+
+class RunFailure(RuntimeError):
+    """A run that failed for a reason other than bad input (a task failed on the cluster): exit 1."""
 
 
 def _info(args) -> int:
@@ -164,6 +198,9 @@ def main(argv=None) -> int:
     except BackendError as e:
         print(f"swg: error: {e}", file=sys.stderr)
         return 2
+    except RunFailure as e:
+        print(f"swg: error: {e}".splitlines()[0], file=sys.stderr)
+        return 1
     except SystemExit as e:   # --help / --version
         return int(e.code or 0)
     except BrokenPipeError:           # `swg query … | head`: the reader left; say nothing more

@@ -38,7 +38,8 @@ def describe(path: str) -> str:
                      f"{'' if int(a.get('complete', 0)) else ' (incomplete)'}")
         lines.append("\n  provenance")
         for key in ("backend", "device", "precision", "model_version", "explorer_version", "created",
-                    "finished", "compute_s", "study_file", "study_sha256"):
+                    "finished", "compute_s", "cluster_scheduler", "cluster_workers", "cluster_chunks",
+                    "study_file", "study_sha256"):
             if key in a:
                 v = a[key]
                 lines.append(f"    {key:<17} {v:.3f}" if isinstance(v, float) else f"    {key:<17} {v}")

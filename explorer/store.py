@@ -200,8 +200,10 @@ class Writer:
 
 
 def finish(path: str, session: dict) -> None:
-    """Mark a store complete (and add this session's timing) once every chunk is done."""
+    """Mark a store complete (and add this session's timing) once every chunk is done.
+    ``session["attrs"]``, if given: attributes of this session that replace earlier ones (the cluster)."""
     with h5py.File(path, "r+", libver="latest") as f:
+        f.attrs.update(session.get("attrs") or {})
         prev = float(f.attrs.get("compute_s", 0.0))
         f.attrs["compute_s"] = prev + session["compute_s"]
         f.attrs["elapsed_s"] = float(f.attrs.get("elapsed_s", 0.0)) + session["elapsed_s"]

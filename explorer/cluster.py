@@ -1,0 +1,310 @@
+"""Independent chunks of work on a Dask distributed cluster, for ``swg run`` (and, later, ``swg mc``).
+
+    with Pool(scheduler="tcp://HOST:8786") as pool:          # or Pool(local_workers=2)
+        pool.register(BackendPlugin())                         # once per worker: caches, backends
+        for item, done in pool.imap_unordered(fn, items, args=(payload,), resources=...):
+            ...                                                # done.result, done.worker, done.seconds
+
+``fn(item, *args)`` runs on a worker (a module-level function, importable there); the client gets the
+results as they complete, in any order, with a bounded number of tasks in flight (twice the workers'
+threads by default). Each task has an explicit key unique to this run, so a task whose worker died is
+rerun elsewhere by the scheduler (``distributed.scheduler.allowed-failures`` times, 3 by default) and a
+task that raises is retried ``retries`` times; after that the run stops with :class:`TaskError`.
+
+:class:`BackendPlugin` is the per-worker part: on each worker (also one that joins or is restarted
+later) it points ``SWG_CACHE_DIR`` at a directory of that worker's own and keeps one backend per
+(spec, precision), created on first use, so kernels compile or load once per worker process. Task
+functions get it through :func:`worker_backend`.
+
+This module imports Dask; nothing else in ``explorer`` imports it unless a cluster is asked for.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import re
+import socket
+import threading
+import time
+import uuid
+from collections import Counter
+from dataclasses import dataclass
+
+import distributed
+from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_worker
+
+CONNECT_TIMEOUT_S = 5.0      # an unreachable scheduler is reported after this long
+WAIT_WORKERS_S = 30.0        # a reachable scheduler with no worker is reported after this long
+ADDRESS = re.compile(r"^(tcp|tls|ws|wss|ucx)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
+
+
+class ClusterError(ValueError):
+    """A cluster that cannot be used (bad option value, unreachable scheduler, no workers, workers
+    that cannot run the backend): one line for the user naming the option, exit code 2."""
+
+    def __init__(self, option: str, rule: str):
+        super().__init__(f"{option}: {rule}")
+        self.option = option
+        self.rule = rule
+
+
+class TaskError(RuntimeError):
+    """A task failed on the cluster after its retries, or the cluster went away mid-run (exit 1)."""
+
+
+def check_address(address: str) -> str:
+    """``address`` if it is SCHEME://HOST:PORT, else ClusterError naming --scheduler."""
+    m = ADDRESS.match(address or "")
+    if not m or not 1 <= int(m.group(3)) <= 65535:
+        raise ClusterError("--scheduler", f"expected tcp://HOST:PORT, e.g. tcp://10.0.0.5:8786 (got {address!r})")
+    return address
+
+
+def _why_unreachable(address: str) -> str:
+    """A short reason from a plain TCP connection attempt (refused, unknown host), or ''."""
+    m = ADDRESS.match(address)
+    host, port = m.group(2).strip("[]"), int(m.group(3))
+    try:
+        with socket.create_connection((host, port), timeout=2.0):
+            return ""
+    except OSError as e:
+        return e.strerror or str(e) or type(e).__name__
+
+
+@dataclass
+class Done:
+    """What came back from one task: fn's result, the worker that computed it, its compute time."""
+    result: object
+    worker: str          # the worker's name (its address when it has none)
+    address: str
+    seconds: float
+
+
+def _call(fn, item, *args):
+    """The task: fn(item, *args) on a worker, with who ran it and how long it took."""
+    t0 = time.perf_counter()
+    result = fn(item, *args)
+    seconds = time.perf_counter() - t0
+    try:
+        w = get_worker()
+        name, address = str(w.name), w.address
+    except ValueError:      # not on a worker (never in a cluster run)
+        name = address = "local"
+    return Done(result, name, address, seconds)
+
+
+class Pool:
+    """A client on a cluster: an existing scheduler (``scheduler=ADDRESS``) or a LocalCluster of
+    ``local_workers`` processes of one thread each, started here and closed on exit."""
+
+    def __init__(self, scheduler: str | None = None, local_workers: int | None = None,
+                 connect_timeout: float = CONNECT_TIMEOUT_S, wait_workers: float = WAIT_WORKERS_S):
+        if (scheduler is None) == (local_workers is None):
+            raise ClusterError("--scheduler", "give either --scheduler ADDRESS or --local-cluster N")
+        if scheduler is not None:
+            check_address(scheduler)
+        elif isinstance(local_workers, bool) or not isinstance(local_workers, int) or local_workers < 1:
+            raise ClusterError("--local-cluster", f"must be a whole number ≥ 1 (got {local_workers!r})")
+        self.scheduler = scheduler
+        self.local_workers = local_workers
+        self.connect_timeout = connect_timeout
+        self.wait_workers = wait_workers
+        self.cluster = None
+        self.client = None
+        self.counts = Counter()          # worker name → tasks it completed, over this pool's life
+
+    # ----------------------------------------------------------------- connection
+    def __enter__(self) -> "Pool":
+        try:
+            self._open()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _open(self) -> None:
+        if self.local_workers is not None:
+            self.cluster = LocalCluster(n_workers=self.local_workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = Client(self.cluster, timeout=max(self.connect_timeout, 30.0))
+            return
+        try:
+            self.client = Client(self.scheduler, timeout=self.connect_timeout)
+        except OSError as e:
+            why = _why_unreachable(self.scheduler)
+            msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise ClusterError("--scheduler", f"cannot reach {self.scheduler}: {msg}"
+                               + (f" ({why})" if why else "")) from None
+        try:
+            self.client.wait_for_workers(1, timeout=self.wait_workers)
+        except (TimeoutError, distributed.TimeoutError, OSError):
+            raise ClusterError("--scheduler", f"the scheduler at {self.scheduler} has no worker after "
+                               f"{self.wait_workers:g} s (start one: dask worker {self.scheduler})") from None
+
+    def close(self) -> None:
+        if self.client is not None:
+            try:
+                self.client.close(timeout=10)
+            except Exception:           # noqa: BLE001 - closing a client that lost its scheduler
+                pass
+            self.client = None
+        if self.cluster is not None:
+            try:
+                self.cluster.close(timeout=20)
+            except Exception:           # noqa: BLE001
+                pass
+            self.cluster = None
+
+    @property
+    def address(self) -> str:
+        return self.client.scheduler.address
+
+    def workers(self) -> dict:
+        """address → {name, host, nthreads, resources} of the workers connected now."""
+        info = self.client.scheduler_info(n_workers=-1)["workers"]
+        return {a: {"name": str(w.get("name", a)), "host": w.get("host", ""), "nthreads": w.get("nthreads", 1),
+                    "resources": dict(w.get("resources") or {})} for a, w in info.items()}
+
+    def register(self, plugin: WorkerPlugin) -> None:
+        self.client.register_plugin(plugin)
+
+    def run_on_workers(self, fn, *args) -> dict:
+        """fn(*args, dask_worker=worker) on every worker now (in its event loop: keep it short)."""
+        return self.client.run(fn, *args)
+
+    # ----------------------------------------------------------------- the work
+    def imap_unordered(self, fn, items, args=(), *, in_flight: int | None = None, retries: int = 2,
+                       resources: dict | None = None, prefix: str = "swg"):
+        """Yield (item, Done) for fn(item, *args) over ``items``, as they complete; at most
+        ``in_flight`` tasks submitted at once. Raises TaskError when a task fails for good."""
+        items = list(items)
+        if in_flight is None:
+            threads = sum(w["nthreads"] for w in self.workers().values())
+            in_flight = max(2, 2 * threads)
+        run_id = uuid.uuid4().hex[:10]
+        it = iter(items)
+        item_of = {}
+        ac = as_completed([], loop=self.client.loop)
+
+        def submit_one() -> bool:
+            try:
+                item = next(it)
+            except StopIteration:
+                return False
+            fut = self.client.submit(_call, fn, item, *args, key=f"{prefix}-{run_id}-{item}", pure=False,
+                                     retries=retries, resources=resources)
+            item_of[fut.key] = item
+            ac.add(fut)
+            return True
+
+        for _ in range(in_flight):
+            if not submit_one():
+                break
+        try:
+            for fut in ac:
+                item = item_of.pop(fut.key)
+                if fut.status != "finished":
+                    raise TaskError(self._failure(item, fut))
+                done = fut.result()
+                fut.release()
+                del fut
+                self.counts[done.worker] += 1
+                submit_one()
+                yield item, done
+        finally:
+            left = [f for f in ac.futures]
+            if left:
+                try:
+                    self.client.cancel(left)
+                except Exception:       # noqa: BLE001 - the scheduler may be gone
+                    pass
+
+    def _failure(self, item, fut) -> str:
+        if fut.status == "cancelled":
+            return f"task {item} was cancelled (lost the scheduler at {self.address}?)"
+        try:
+            exc = fut.exception(timeout=10)
+        except Exception as e:          # noqa: BLE001
+            exc = e
+        msg = str(exc).splitlines()[0] if str(exc) else ""
+        return f"task {item} failed on the cluster: {type(exc).__name__}: {msg}".rstrip(": ")
+
+
+# --------------------------------------------------------------------- per-worker setup
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_") or "worker"
+
+
+class BackendPlugin(WorkerPlugin):
+    """On every worker: its own cache directory (``<cache>/workers/<worker name>``, exported as
+    SWG_CACHE_DIR before any backend starts) and one backend per (spec, precision), created on first
+    use and kept for the worker's life, so kernels compile or load once per worker process."""
+
+    name = "swg-backends"
+    idempotent = True            # registering it again (another run) keeps the workers' backends
+
+    def setup(self, worker):
+        from kernels.backends import cache_dir
+        self._lock = threading.Lock()
+        self._backends = {}
+        if not os.environ.get("SWG_WORKER_CACHE_DIR"):
+            try:
+                d = os.path.join(cache_dir(), "workers", _slug(str(worker.name)))
+                os.makedirs(d, exist_ok=True)
+                os.environ["SWG_WORKER_CACHE_DIR"] = os.environ["SWG_CACHE_DIR"] = d
+            except Exception:           # noqa: BLE001 - no writable cache: backends say so on first use
+                pass
+
+    def get(self, spec: str, precision: str):
+        from kernels.backends import get_backend
+        with self._lock:
+            key = (spec, precision)
+            if key not in self._backends:
+                self._backends[key] = get_backend(spec, precision)
+            return self._backends[key]
+
+
+_LOCAL = {}
+_LOCAL_LOCK = threading.Lock()
+
+
+def worker_backend(spec: str, precision: str):
+    """In a task: this worker's backend for (spec, precision), created once per worker; outside a
+    worker, or without the plugin, one per process."""
+    try:
+        plugin = get_worker().plugins.get(BackendPlugin.name)
+    except ValueError:
+        plugin = None
+    if plugin is not None:
+        return plugin.get(spec, precision)
+    from kernels.backends import get_backend
+    with _LOCAL_LOCK:
+        if (spec, precision) not in _LOCAL:
+            _LOCAL[(spec, precision)] = get_backend(spec, precision)
+        return _LOCAL[(spec, precision)]
+
+
+def probe_backend(spec: str, precision: str, dask_worker=None) -> dict:
+    """Run on each worker (Client.run) before the work: what it would run, or why it cannot."""
+    from kernels import model as M
+    from kernels.backends import BackendError
+    from . import __version__
+    out = {"name": str(dask_worker.name) if dask_worker is not None else "local",
+           "host": socket.gethostname(), "pid": os.getpid(),
+           "cuda_visible_devices": os.environ.get("CUDA_VISIBLE_DEVICES"),
+           "explorer_version": __version__, "model_version": M.MODEL_VERSION}
+    try:
+        be = worker_backend(spec, precision)
+    except BackendError as e:
+        out["error"] = str(e)
+        return out
+    out.update(backend=be.name, device=str(be.device), precision=be.precision, describe=be.describe())
+    return out
+
+
+def is_cuda(device: str) -> bool:
+    return str(device).startswith("cuda")
