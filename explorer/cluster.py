@@ -171,9 +171,28 @@ class Pool:
     def register(self, plugin: WorkerPlugin) -> None:
         self.client.register_plugin(plugin)
 
-    def run_on_workers(self, fn, *args) -> dict:
-        """fn(*args, dask_worker=worker) on every worker now (in its event loop: keep it short)."""
-        return self.client.run(fn, *args)
+    def on_each_worker(self, fn, *args, timeout: float = 300.0) -> dict:
+        """address → fn(*args) run once on every worker connected now, as a task pinned to it (in the
+        worker's task thread, where the real tasks run, not in its event loop)."""
+        run_id = uuid.uuid4().hex[:10]
+        futs = {a: self.client.submit(fn, *args, key=f"swg-probe-{run_id}-{i}", workers=[a],
+                                      allow_other_workers=False, pure=False)
+                for i, a in enumerate(sorted(self.workers()))}
+        try:
+            distributed.wait(list(futs.values()), timeout=timeout)
+        except (TimeoutError, distributed.TimeoutError):
+            pass
+        out = {}
+        for a, f in futs.items():
+            if f.status == "finished":
+                out[a] = f.result()
+            elif f.status == "error":
+                exc = f.exception()
+                out[a] = {"error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
+            else:
+                f.cancel()
+                out[a] = {"error": f"did not answer in {timeout:g} s"}
+        return out
 
     # ----------------------------------------------------------------- the work
     def imap_unordered(self, fn, items, args=(), *, in_flight: int | None = None, retries: int = 2,
@@ -288,12 +307,16 @@ def worker_backend(spec: str, precision: str):
         return _LOCAL[(spec, precision)]
 
 
-def probe_backend(spec: str, precision: str, dask_worker=None) -> dict:
-    """Run on each worker (Client.run) before the work: what it would run, or why it cannot."""
+def probe_backend(spec: str, precision: str) -> dict:
+    """Run on each worker (Pool.on_each_worker) before the work: what it would run, or why it cannot."""
     from kernels import model as M
     from kernels.backends import BackendError
     from . import __version__
-    out = {"name": str(dask_worker.name) if dask_worker is not None else "local",
+    try:
+        name = str(get_worker().name)
+    except ValueError:
+        name = "local"
+    out = {"name": name,
            "host": socket.gethostname(), "pid": os.getpid(),
            "cuda_visible_devices": os.environ.get("CUDA_VISIBLE_DEVICES"),
            "explorer_version": __version__, "model_version": M.MODEL_VERSION}

@@ -109,12 +109,13 @@ class _Distributed:
         from . import cluster as C
         self.study, self.pool = study, pool
         pool.register(C.BackendPlugin())
-        probes = pool.run_on_workers(C.probe_backend, study.backend, study.precision)
+        probes = pool.on_each_worker(C.probe_backend, study.backend, study.precision)
         if not probes:
             raise C.ClusterError("--scheduler", f"no worker at {pool.address}")
         for addr, p in sorted(probes.items()):
             if "error" in p:
-                raise StudyError("evaluation.backend", f"worker {p['name']} ({addr}, host {p['host']}): {p['error']}")
+                raise StudyError("evaluation.backend", f"worker {p.get('name', addr)} ({addr}"
+                                 f"{', host ' + p['host'] if 'host' in p else ''}): {p['error']}")
             for key, mine in (("explorer_version", __version__), ("model_version", M.MODEL_VERSION)):
                 if p[key] != mine:
                     raise C.ClusterError("--scheduler", f"worker {p['name']} ({addr}) has {key} {p[key]}, this "

@@ -130,6 +130,17 @@ def test_partial_file_resumed_on_cluster(study, serial, cluster, tmp_path, capsy
     assert_same(serial, out)
 
 
+def test_backend_the_workers_cannot_run_is_one_line(study, cluster, tmp_path, capsys):
+    lc, _ = cluster
+    out = tmp_path / "x.h5"
+    assert main(["run", str(study), "-o", str(out), "--scheduler", lc.scheduler_address,
+                 "--precision", "float32"]) == 2          # the NumPy reference is float64 only
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("swg: error: evaluation.backend: worker ") \
+        and "float64 only" in err, err
+    assert not out.exists()
+
+
 def test_failing_task_is_one_error(cluster):
     import math
     from explorer import cluster as C
