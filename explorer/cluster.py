@@ -164,7 +164,10 @@ class Pool:
 
     def workers(self) -> dict:
         """address → {name, host, nthreads, resources} of the workers connected now."""
-        info = self.client.scheduler_info(n_workers=-1)["workers"]
+        try:
+            info = self.client.scheduler_info(n_workers=-1)["workers"]      # newer: 5 workers unless -1
+        except TypeError:                                                    # older: every worker
+            info = self.client.scheduler_info()["workers"]
         return {a: {"name": str(w.get("name", a)), "host": w.get("host", ""), "nthreads": w.get("nthreads", 1),
                     "resources": dict(w.get("resources") or {})} for a, w in info.items()}
 
