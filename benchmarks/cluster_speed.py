@@ -9,7 +9,9 @@ in one process (no cluster), then on a LocalCluster of each worker count. Each r
 file; every file must equal the single-process one bit for bit (checked). Printed per run: the wall
 time of the whole command (cluster start included), the run time (from the first chunk submitted to
 the file finished: what the cluster speeds up), designs/s over the run time, and the speed-up over
-one worker.
+one worker. A control without Dask follows: two single-process runs of the study at once, whose
+throughput over one alone is what this machine gives two processes (the ceiling of the speed-up;
+below 2 where the cores are shared with other work or are hyperthreads of one core).
 """
 from __future__ import annotations
 
@@ -61,6 +63,18 @@ def run(study: Path, out: Path, extra: list[str]) -> tuple[float, float, int]:
         return wall, float(f.attrs["elapsed_s"]), int(f.attrs["n_designs"])
 
 
+def pair(study: Path, tmp: Path) -> float:
+    """Wall time of two single-process runs started together (no Dask)."""
+    t0 = time.perf_counter()
+    ps = [subprocess.Popen([sys.executable, "-m", "explorer.cli", "run", str(study), "-o", str(tmp / f"pair{i}.h5"),
+                            "--overwrite", "--no-progress"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True) for i in range(2)]
+    for p in ps:
+        if p.wait() != 0:
+            sys.exit(f"failed: {p.stderr.read()}")
+    return time.perf_counter() - t0
+
+
 def same(a: Path, b: Path) -> bool:
     with h5py.File(a, "r") as fa, h5py.File(b, "r") as fb:
         names = [k for k in fa if isinstance(fa[k], h5py.Dataset)]
@@ -108,7 +122,11 @@ def main() -> None:
         for name, (wall, elapsed, n) in results.items():
             ratio = f"{base[1] / elapsed:.2f}" if base and name.startswith("--local") else ""
             print(f"| {name} | {wall:.1f} | {elapsed:.1f} | {n / elapsed:.1f} | {ratio} |")
-        print(f"\nload average {os.getloadavg()[0]:.2f} at the end; every cluster file equals the "
+        alone = results["single process"][0]
+        both = min(pair(study, tmp) for _ in range(args.repeat))
+        print(f"\ncontrol without Dask: two single-process runs at once: {both:.1f} s wall for 2 x {n} designs "
+              f"({2 * n / both:.1f} designs/s), {2 * alone / both:.2f} x one alone ({alone:.1f} s wall)")
+        print(f"load average {os.getloadavg()[0]:.2f} at the end; every cluster file equals the "
               "single-process file bit for bit")
 
 
