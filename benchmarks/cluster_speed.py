@@ -117,7 +117,7 @@ def main() -> None:
                 if name != "single process":
                     assert same(tmp / "single_process.h5", out), f"{name}: file differs from the serial run"
             results[name] = best
-        print(f"\n| run | wall s | run s | designs/s | × 1 worker |\n|---|---|---|---|---|")
+        print("\n| run | wall s | run s | designs/s | × 1 worker |\n|---|---|---|---|---|")
         base = results.get(f"--local-cluster {args.workers[0]}")
         for name, (wall, elapsed, n) in results.items():
             ratio = f"{base[1] / elapsed:.2f}" if base and name.startswith("--local") else ""

@@ -13,7 +13,6 @@ import sys
 import time
 
 import h5py
-import numpy as np
 import pytest
 
 distributed = pytest.importorskip("distributed")
