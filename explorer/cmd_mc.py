@@ -59,6 +59,11 @@ def add_parser(subparsers) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summaries as one JSON object")
+    d = p.add_argument_group("on a Dask cluster (batches of samples as tasks; this process is the only writer)")
+    dx = d.add_mutually_exclusive_group()
+    dx.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on the Dask scheduler at this address")
+    dx.add_argument("--local-cluster", metavar="N", type=int,
+                    help="start a Dask cluster of N worker processes (one thread each) on this machine")
     p.set_defaults(handler=_mc)
 
 
@@ -193,8 +198,10 @@ def _mc(args) -> int:
         designs.append(d)
     backend_spec = args.backend or study.backend
     precision = args.precision or study.precision
+    on_cluster = args.scheduler is not None or args.local_cluster is not None
     try:
-        backend = get_backend(backend_spec, precision)
+        # on a cluster the workers evaluate; this process only draws, checks and writes
+        backend = get_backend("numpy" if on_cluster else backend_spec, "float64" if on_cluster else precision)
     except BackendError as e:
         raise StudyError("evaluation.backend", str(e)) from None
     opts = study.options()
@@ -204,26 +211,59 @@ def _mc(args) -> int:
         MC.check_samples(d, settings, MC.draw(settings, int(d.z_circ), 0, n0))
 
     progress = (not args.no_progress) and sys.stderr.isatty()
+    t0 = time.perf_counter()
+    if on_cluster:
+        results, described, workers = _on_cluster(args, study, settings, designs, opts, backend_spec, precision, progress)
+    else:
+        results = _run_designs(settings, designs, opts, backend, progress, None)
+        described, workers = backend.describe(), {}
+    results = [(nominals[k], res) for k, res in enumerate(results)]
+    elapsed = time.perf_counter() - t0
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    write(out, study, settings, results, backend, precision, elapsed, overwrite=args.overwrite,
+          described=described, workers=workers)
+    if args.json:
+        print(json.dumps({"file": out, "backend": described, "workers": workers, "designs": [
+            _summary_json(nom, res) for nom, res in results]}, indent=2))
+    else:
+        for k, (nom, res) in enumerate(results):
+            print(format_summary(k, nom, res, settings, described))
+        print(f"wrote {out} ({len(results)} design{'s' if len(results) > 1 else ''}, {elapsed:.1f} s)")
+        for name, n in sorted(workers.items()):
+            print(f"  worker {name}: {n} tasks")
+    return 0
+
+
+def _run_designs(settings, designs, opts, backend, progress, cluster):
     from tqdm import tqdm
     results = []
-    t0 = time.perf_counter()
     for k, d in enumerate(designs):
         total = settings.samples if settings.ci_width is None else None
         with tqdm(total=total, unit="sample", disable=not progress, file=sys.stderr, dynamic_ncols=True,
                   desc=f"design {k}" if len(designs) > 1 else None) as bar:
-            res = MC.run_design(d, settings, backend, opts, progress=bar.update)
-        results.append((nominals[k], res))
-    elapsed = time.perf_counter() - t0
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-    write(out, study, settings, results, backend, precision, elapsed, overwrite=args.overwrite)
-    if args.json:
-        print(json.dumps({"file": out, "backend": backend.describe(), "designs": [
-            _summary_json(nom, res) for nom, res in results]}, indent=2))
-    else:
-        for k, (nom, res) in enumerate(results):
-            print(format_summary(k, nom, res, settings, backend.describe()))
-        print(f"wrote {out} ({len(results)} design{'s' if len(results) > 1 else ''}, {elapsed:.1f} s)")
-    return 0
+            results.append(MC.run_design(d, settings, backend, opts, progress=bar.update, cluster=cluster))
+    return results
+
+
+def _on_cluster(args, study, settings, designs, opts, spec, precision, progress):
+    """``swg mc --scheduler/--local-cluster``: batches of samples as tasks (explorer.cluster); the
+    batches and so the numbers are those of a run here. Dask is imported only here."""
+    opt = "--scheduler" if args.scheduler is not None else "--local-cluster"
+    try:
+        from . import cluster as C
+        from .runner import _Distributed
+    except ImportError as e:
+        raise UsageError(opt, f"needs dask and distributed ({e}); pip install 'distributed>=2024.1'") from None
+    from .cli import RunFailure
+    try:
+        with C.Pool(scheduler=args.scheduler, local_workers=args.local_cluster) as pool:
+            ev = _Distributed(dataclasses.replace(study, backend=spec, precision=precision), pool, sys.stderr)
+            results = _run_designs(settings, designs, opts, None, progress, (pool, spec, precision, ev.resources))
+            return results, f"{ev.describe} via {ev.meta['cluster_scheduler']}", dict(pool.counts)
+    except C.ClusterError as e:
+        raise UsageError(e.option, e.rule) from None
+    except C.TaskError as e:
+        raise RunFailure(str(e)) from None
 
 
 def _summary_json(nom, res) -> dict:
@@ -276,7 +316,8 @@ def format_summary(k: int, nom: dict, res: dict, settings: MC.Settings, backend:
     return "\n".join(lines)
 
 
-def write(path, study, settings, results, backend, precision, elapsed, overwrite=False):
+def write(path, study, settings, results, backend, precision, elapsed, overwrite=False, described=None,
+          workers=None):
     """The HDF5 file of a Monte Carlo run (written to a temporary name, then renamed)."""
     import h5py
     tmp = path + ".part"
@@ -288,8 +329,10 @@ def write(path, study, settings, results, backend, precision, elapsed, overwrite
         a = f.attrs
         a.update(kind="swg montecarlo", study_file=os.path.abspath(study.path), study_text=study.text,
                  study_sha256=study.sha256, settings=settings_json, seed=settings.seed,
-                 confidence=settings.confidence, backend=backend.describe(), backend_spec=str(backend.name),
-                 device=str(getattr(backend, "device_name", backend.device)), precision=precision,
+                 confidence=settings.confidence, backend=described or backend.describe(),
+                 backend_spec=str(backend.name) if not workers else "cluster",
+                 device=str(getattr(backend, "device_name", backend.device)) if not workers else described,
+                 precision=precision, cluster_tasks=json.dumps(workers or {}),
                  model_version=M.MODEL_VERSION, explorer_version=__version__, numpy_version=np.__version__,
                  h5py_version=h5py.__version__, python_version=platform.python_version(),
                  created=time.strftime("%Y-%m-%dT%H:%M:%S%z"), elapsed_s=elapsed, n_designs=len(results),

@@ -324,9 +324,80 @@ def summary(metrics: dict, margin_gap: float, confidence: float) -> dict:
 
 # --------------------------------------------------------------------------- the runs
 
+def rows(kind: str, settings: Settings, z_circ: int, start: int, stop: int) -> np.ndarray:
+    """Raw variables of rows start..stop: of the plain Monte Carlo (kind "mc", :func:`draw`) or of the
+    Saltelli design of the sensitivity (kind "sobol"); both depend on the seed only, so a cluster
+    worker makes the same rows as this process."""
+    if kind == "mc":
+        return draw(settings, z_circ, start, stop)
+    return saltelli(settings, z_circ)[start:stop]
+
+
+_SALTELLI: dict = {}
+
+
+def saltelli(settings: Settings, z_circ: int) -> np.ndarray:
+    """SALib's Saltelli design (sensitivity_samples base samples, no second order), kept per process."""
+    key = (settings, z_circ)
+    if key not in _SALTELLI:
+        import warnings
+        from SALib.sample import sobol as sobol_sample
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _SALTELLI.clear()
+            _SALTELLI[key] = sobol_sample.sample(sobol_problem(settings, z_circ), settings.sensitivity_samples,
+                                                 calc_second_order=False, seed=settings.seed)
+    return _SALTELLI[key]
+
+
+def evaluate_batch(kind: str, nominal: M.Design, settings: Settings, start: int, stop: int, backend,
+                   opts: R.Options) -> dict:
+    """Per-sample metrics (kernels.teeth.reduce_rows keys) of rows start..stop, in one backend call."""
+    design, errors = gears(nominal, settings, rows(kind, settings, int(nominal.z_circ), start, stop))
+    return T.evaluate_teeth(design, errors, backend, opts)
+
+
+def batch_task(start: int, job: dict) -> dict:
+    """One batch on a Dask worker (explorer.cluster), with that worker's backend."""
+    from .cluster import worker_backend
+    backend = worker_backend(job["backend"], job["precision"])
+    stop = min(start + job["settings"].batch, job["stop"])
+    return evaluate_batch(job["kind"], job["nominal"], job["settings"], start, stop, backend, job["opts"])
+
+
+def nominal_task(_, job: dict) -> dict:
+    """The nominal design, every tooth, on a Dask worker with that worker's backend."""
+    from .cluster import worker_backend
+    return T.evaluate_teeth(job["nominal"], None, worker_backend(job["backend"], job["precision"]), job["opts"])
+
+
+def evaluate_rows(kind: str, nominal: M.Design, settings: Settings, start: int, stop: int, backend,
+                  opts: R.Options, on_batch=None, cluster=None) -> dict:
+    """Per-sample metrics of rows start..stop in batches of ``settings.batch``: here, or as tasks on a
+    cluster (``cluster``: (explorer.cluster.Pool, backend spec, precision, resources)); the batches are
+    the same either way, so are the numbers."""
+    starts = list(range(start, stop, settings.batch))
+    parts = {}
+    if cluster is None:
+        for a in starts:
+            parts[a] = evaluate_batch(kind, nominal, settings, a, min(a + settings.batch, stop), backend, opts)
+            if on_batch:
+                on_batch(min(settings.batch, stop - a))
+    else:
+        pool, spec, precision, resources = cluster
+        job = {"kind": kind, "nominal": nominal, "settings": settings, "stop": stop, "opts": opts,
+               "backend": spec, "precision": precision}
+        for a, done in pool.imap_unordered(batch_task, starts, args=(job,), resources=resources,
+                                           prefix=f"swg-mc-{kind}"):
+            parts[a] = done.result
+            if on_batch:
+                on_batch(min(settings.batch, stop - a))
+    return {k: np.concatenate([parts[a][k] for a in starts]) for k in parts[starts[0]]}
+
+
 def evaluate_samples(nominal: M.Design, settings: Settings, X: np.ndarray, backend, opts: R.Options,
                      on_batch=None) -> dict:
-    """Per-sample metrics (kernels.teeth.reduce_rows keys) of the gears of X, in batches."""
+    """Per-sample metrics (kernels.teeth.reduce_rows keys) of the gears of raw variables X, in batches."""
     parts = []
     for a in range(0, X.shape[0], settings.batch):
         design, errors = gears(nominal, settings, X[a:a + settings.batch])
@@ -364,23 +435,20 @@ def sobol_problem(settings: Settings, z_circ: int) -> dict:
     return {"num_vars": len(names), "names": names, "bounds": bounds, "dists": dists, "groups": groups}
 
 
-def sensitivity(nominal: M.Design, settings: Settings, backend, opts: R.Options, on_batch=None) -> dict | None:
+def sensitivity(nominal: M.Design, settings: Settings, backend, opts: R.Options, on_batch=None,
+                cluster=None) -> dict | None:
     """Sobol' indices (S1, ST and their confidence half widths) of min gap for each active tolerance,
     from SALib's Saltelli design with ``sensitivity_samples`` base samples; None when fewer than two
     tolerances vary or sensitivity = "none"."""
     act = settings.active()
     if settings.sensitivity == "none" or len(act) < 2:
         return None
-    from SALib.analyze import sobol as sobol_analyze
-    from SALib.sample import sobol as sobol_sample
-    problem = sobol_problem(settings, int(nominal.z_circ))
     import warnings
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        X = sobol_sample.sample(problem, settings.sensitivity_samples, calc_second_order=False,
-                                seed=settings.seed)
+    from SALib.analyze import sobol as sobol_analyze
+    problem = sobol_problem(settings, int(nominal.z_circ))
+    X = saltelli(settings, int(nominal.z_circ))
     check_samples(nominal, settings, X)
-    y = evaluate_samples(nominal, settings, X, backend, opts, on_batch)["min_gap"] * UM
+    y = evaluate_rows("sobol", nominal, settings, 0, X.shape[0], backend, opts, on_batch, cluster)["min_gap"] * UM
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         si = sobol_analyze.analyze(problem, y, calc_second_order=False, seed=settings.seed,
@@ -391,9 +459,11 @@ def sensitivity(nominal: M.Design, settings: Settings, backend, opts: R.Options,
             "evaluations": int(X.shape[0]), "variance_um2": float(np.var(y))}
 
 
-def run_design(nominal: M.Design, settings: Settings, backend, opts: R.Options, progress=None) -> dict:
+def run_design(nominal: M.Design, settings: Settings, backend, opts: R.Options, progress=None,
+               cluster=None) -> dict:
     """The Monte Carlo of one nominal design: samples (raw variables X, per-sample metrics), their
-    summary and the sensitivity. ``progress(n)`` is called after each batch."""
+    summary and the sensitivity. ``progress(n)`` is called after each batch; ``cluster``: see
+    :func:`evaluate_rows` (the same numbers as here)."""
     z_g = int(nominal.z_circ)
     t0 = time.perf_counter()
     parts_x, parts_m = [], []
@@ -403,7 +473,7 @@ def run_design(nominal: M.Design, settings: Settings, backend, opts: R.Options, 
         stop = min(n + step, settings.samples if settings.ci_width is None else settings.max_samples)
         X = draw(settings, z_g, n, stop)
         check_samples(nominal, settings, X)
-        m = evaluate_samples(nominal, settings, X, backend, opts, progress)
+        m = evaluate_rows("mc", nominal, settings, n, stop, backend, opts, progress, cluster)
         parts_x.append(X)
         parts_m.append(m)
         n = stop
@@ -416,8 +486,14 @@ def run_design(nominal: M.Design, settings: Settings, backend, opts: R.Options, 
     out = {"X": X, "metrics": metrics, "summary": summary(metrics, opts.margin_gap, settings.confidence),
            "mc_s": t_mc}
     t1 = time.perf_counter()
-    out["sensitivity"] = sensitivity(nominal, settings, backend, opts, progress)
+    out["sensitivity"] = sensitivity(nominal, settings, backend, opts, progress, cluster)
     out["sensitivity_s"] = time.perf_counter() - t1
-    nom = T.evaluate_teeth(nominal, None, backend, opts)
+    if cluster is None:
+        nom = T.evaluate_teeth(nominal, None, backend, opts)
+    else:
+        pool, spec, precision, resources = cluster
+        job = {"nominal": nominal, "opts": opts, "backend": spec, "precision": precision}
+        nom = next(iter(pool.imap_unordered(nominal_task, [0], args=(job,), resources=resources,
+                                            prefix="swg-mc-nominal")))[1].result
     out["nominal"] = {key: float(np.asarray(v).reshape(-1)[0]) for key, v in nom.items()}
     return out

@@ -305,3 +305,27 @@ def test_cli_pareto_set_of_a_results_file(tmp_path):
         assert f.attrs["n_designs"] == n_front and "design_0" in f
     r = swg("mc", res)
     assert r.returncode == 2 and "--pareto" in r.stderr
+
+
+def test_cli_on_a_local_cluster_equals_the_run_here(tmp_path):
+    """Batches of samples as tasks on two worker processes: the same file, dataset for dataset."""
+    pytest.importorskip("distributed")
+    st = tmp_path / "mc.toml"
+    st.write_text(STUDY.format(samples=6).replace("[montecarlo]\n", "[montecarlo]\nbatch = 2\n"))
+    here, there = str(tmp_path / "here.h5"), str(tmp_path / "there.h5")
+    r = swg("mc", str(st), "-o", here)
+    assert r.returncode == 0, r.stderr
+    r = swg("mc", str(st), "-o", there, "--local-cluster", "2")
+    assert r.returncode == 0, r.stderr
+    assert "worker" in r.stdout
+    with h5py.File(here, "r") as a, h5py.File(there, "r") as b:
+        names = []
+        a.visit(lambda n: names.append(n) if isinstance(a[n], h5py.Dataset) else None)
+        assert len(names) > 10
+        for n in names:
+            x, y = a[n][...], b[n][...]
+            assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), n
+        assert json.loads(b.attrs["cluster_tasks"])
+    r = swg("mc", str(st), "-o", str(tmp_path / "x.h5"), "--scheduler", "tcp://127.0.0.1:9")
+    assert r.returncode == 2 and r.stderr.startswith("swg: error: --scheduler: cannot reach")
+    assert len(r.stderr.strip().splitlines()) == 1
