@@ -47,6 +47,15 @@ def _add_design_options(p: argparse.ArgumentParser) -> None:
     w.add_argument("--neutral-radius", type=float, help="neutral radius r_m of the rim [mm] (default r_R)")
 
 
+def add_cluster_options(p: argparse.ArgumentParser, tasks: str) -> None:
+    """--scheduler / --local-cluster (explorer.cluster) for a command whose ``tasks`` run on Dask."""
+    d = p.add_argument_group(f"on a Dask cluster ({tasks} as tasks; this process is the only writer)")
+    dx = d.add_mutually_exclusive_group()
+    dx.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on the Dask scheduler at this address")
+    dx.add_argument("--local-cluster", metavar="N", type=int,
+                    help="start a Dask cluster of N worker processes (one thread each) on this machine")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="swg", description="Strain wave gear tooth clearance explorer.")
     p.add_argument("--version", action="version", version=f"swg {__version__}")
@@ -76,11 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--precision", choices=["float32", "float64"], help="override evaluation.precision")
     r.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
-    d = r.add_argument_group("on a Dask cluster (the chunks as tasks; this process is the only writer)")
-    dx = d.add_mutually_exclusive_group()
-    dx.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on the Dask scheduler at this address")
-    dx.add_argument("--local-cluster", metavar="N", type=int,
-                    help="start a Dask cluster of N worker processes (one thread each) on this machine")
+    add_cluster_options(r, "the chunks")
     i = sub.add_parser("info", help="what a study's HDF5 file holds", description="Axes, metric ranges, "
                        "feasible count, completion and provenance of a study's HDF5 file.")
     i.add_argument("file", metavar="OUT.h5")

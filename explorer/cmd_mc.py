@@ -59,11 +59,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summaries as one JSON object")
-    d = p.add_argument_group("on a Dask cluster (batches of samples as tasks; this process is the only writer)")
-    dx = d.add_mutually_exclusive_group()
-    dx.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on the Dask scheduler at this address")
-    dx.add_argument("--local-cluster", metavar="N", type=int,
-                    help="start a Dask cluster of N worker processes (one thread each) on this machine")
+    from .cli import add_cluster_options
+    add_cluster_options(p, "batches of samples")
     p.set_defaults(handler=_mc)
 
 
