@@ -35,6 +35,13 @@ from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_wo
 
 CONNECT_TIMEOUT_S = 5.0      # an unreachable scheduler is reported after this long
 WAIT_WORKERS_S = 30.0        # a reachable scheduler with no worker is reported after this long
+# --local-cluster workers (no dashboard to show them): without Dask's statistical profiler (a thread
+# sampling the task's stack every 10 ms) and without its MALLOC_TRIM_THRESHOLD_=65536 (glibc then
+# returns NumPy's large temporaries to the system after every use, at a cost in system time). With
+# both, NumPy-reference chunks took 20-45 % longer in a worker than in a plain process on the 2-core
+# development machine; without them, 0-20 % (measurements there vary by about 15 % run to run).
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                       "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 ADDRESS = re.compile(r"^(tcp|tls|ws|wss|ucx)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
 
 
@@ -127,8 +134,10 @@ class Pool:
 
     def _open(self) -> None:
         if self.local_workers is not None:
-            self.cluster = LocalCluster(n_workers=self.local_workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR)
+            import dask
+            with dask.config.set(LOCAL_WORKER_CONFIG):      # read by each nanny, also for restarts
+                self.cluster = LocalCluster(n_workers=self.local_workers, threads_per_worker=1, processes=True,
+                                            dashboard_address=None, silence_logs=logging.ERROR)
             self.client = Client(self.cluster, timeout=max(self.connect_timeout, 30.0))
             return
         try:
