@@ -35,12 +35,15 @@ from distributed import Client, LocalCluster, WorkerPlugin, as_completed, get_wo
 
 CONNECT_TIMEOUT_S = 5.0      # an unreachable scheduler is reported after this long
 WAIT_WORKERS_S = 30.0        # a reachable scheduler with no worker is reported after this long
-# --local-cluster workers (no dashboard to show them): without Dask's statistical profiler (a thread
-# sampling the task's stack every 10 ms) and without its MALLOC_TRIM_THRESHOLD_=65536 (glibc then
-# returns NumPy's large temporaries to the system after every use, at a cost in system time). With
-# both, NumPy-reference chunks took 20-45 % longer in a worker than in a plain process on the 2-core
-# development machine; without them, 0-20 % (measurements there vary by about 15 % run to run).
+# --local-cluster workers (no dashboard to show them): no statistical profiler (a thread sampling the
+# task's stack every 10 ms), the event loop's tick and the memory monitor every second instead of every
+# 20 ms and 100 ms (each wake-up takes the GIL from the task's thread), and no MALLOC_TRIM_THRESHOLD_
+# (glibc then returns NumPy's large temporaries to the system after every use). With Dask's defaults a
+# NumPy-reference run on one local worker took 40-55 % longer than in a plain process on the 2-core
+# development machine, with these 12-15 % (README: the same for `dask worker`).
 LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                       "distributed.admin.tick.interval": "1s",
+                       "distributed.worker.memory.monitor-interval": "1s",
                        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 ADDRESS = re.compile(r"^(tcp|tls|ws|wss|ucx)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
 
