@@ -47,12 +47,11 @@ def main():
     settings = MC.parse_settings({"samples": a.samples, "batch": a.batch, "tolerances": TOLERANCES,
                                   "sensitivity": "none"})
     opts = R.Options(psi_samples=a.psi)
-    X = MC.draw(settings, 202, 0, max(a.samples, a.numpy_samples))
     points = 202 * 2 * a.psi
     print(f"# {platform.node()} {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"NumPy {np.__version__}; {points} engagement·ψ points per sample ({a.psi} ψ per lobe), batch {a.batch}")
     t = time.perf_counter()
-    ref = MC.evaluate_samples(nominal, settings, X[:a.numpy_samples], None, opts)
+    ref = MC.evaluate_rows("mc", nominal, settings, 0, a.numpy_samples, None, opts)
     t_np = (time.perf_counter() - t) / a.numpy_samples
     print(f"{'backend':<34}{'samples/s':>12}{'points/s':>12}{'×NumPy':>9}{'max |Δ min gap| µm':>20}")
     print(f"{'numpy (reference), float64':<34}{1 / t_np:>12.3g}{points / t_np:>12.3g}{1.0:>9.1f}{'':>20}")
@@ -63,9 +62,9 @@ def main():
             except BackendError as e:
                 print(f"{spec} {prec}: skipped: {e}")
                 continue
-            MC.evaluate_samples(nominal, settings, X[:min(a.batch, a.samples)], be, opts)   # warm-up
+            MC.evaluate_rows("mc", nominal, settings, 0, min(a.batch, a.samples), be, opts)   # warm-up
             t = time.perf_counter()
-            out = MC.evaluate_samples(nominal, settings, X[:a.samples], be, opts)
+            out = MC.evaluate_rows("mc", nominal, settings, 0, a.samples, be, opts)
             dt = (time.perf_counter() - t) / a.samples
             err = float(np.max(np.abs(out["min_gap"][:a.numpy_samples] - ref["min_gap"]))) * 1000
             print(f"{be.describe():<34}{1 / dt:>12.3g}{points / dt:>12.3g}{t_np / dt:>9.1f}{err:>20.2e}",

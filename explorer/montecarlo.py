@@ -395,18 +395,6 @@ def evaluate_rows(kind: str, nominal: M.Design, settings: Settings, start: int, 
     return {k: np.concatenate([parts[a][k] for a in starts]) for k in parts[starts[0]]}
 
 
-def evaluate_samples(nominal: M.Design, settings: Settings, X: np.ndarray, backend, opts: R.Options,
-                     on_batch=None) -> dict:
-    """Per-sample metrics (kernels.teeth.reduce_rows keys) of the gears of raw variables X, in batches."""
-    parts = []
-    for a in range(0, X.shape[0], settings.batch):
-        design, errors = gears(nominal, settings, X[a:a + settings.batch])
-        parts.append(T.evaluate_teeth(design, errors, backend, opts))
-        if on_batch:
-            on_batch(min(settings.batch, X.shape[0] - a))
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-
-
 def sample_count_done(settings: Settings, n: int, k: int) -> bool:
     """Whether n samples with k interfering are enough: the fixed count, or the target interval width
     (at most max_samples)."""
