@@ -469,7 +469,7 @@ void gap_candidates(const Placement *pl, const Geometry *g, real r_m,
  * From here on the per-design evaluation of reference.evaluate (_evaluate_chunk), as
  * kernels/warp_kernels.py has it: the functions below carry the same names as the Warp ones. The
  * wave generator of one design is passed as (nh, order, wa, wb) with wa, wb already offset to the
- * design's row. DEEP_STRIDE and DEEP_ITERATIONS are reference.DEEP_STRIDE / DEEP_ITERATIONS, given by
+ * design's row. DEEP_STRIDE, DEEP_ITERATIONS and PRUNE_MARGIN are reference's, given by
  * the host as -D defines (the defaults below are the reference's values). */
 
 #ifndef DEEP_STRIDE
@@ -478,7 +478,11 @@ void gap_candidates(const Placement *pl, const Geometry *g, real r_m,
 #ifndef DEEP_ITERATIONS
 #define DEEP_ITERATIONS 28
 #endif
+#ifndef PRUNE_MARGIN
+#define PRUNE_MARGIN 1e-4
+#endif
 #define SWG_GOLDEN ((real)0.61803398874989484820)   /* (√5 − 1) / 2 */
+#define SWG_PRUNE_MARGIN ((real)PRUNE_MARGIN)
 #define N_PIECES 20
 
 /* Sides of the candidates of gap_candidates (+1 left, −1 right, 0 neither), as the reference's
@@ -575,33 +579,100 @@ real piece_sd(int p, real t, const Placement *pl, const Geometry *g, real r_m)
     return p < 7 ? flex_point_sd(pl, r, a, r_m, g) : circ_point_sd(pl, r, a, r_m, g);
 }
 
-/* Clearance.deepest_overlap: each outline piece searched by golden section (DEEP_ITERATIONS steps
- * over its whole length) and at its ends. */
-real deepest_overlap(const Placement *pl, const Geometry *g, real r_m)
+/* Clearance.piece_metric: (*scale, *slope) of piece p; the arc length between parameters x < y is
+ * (y − x)(scale + slope (x + y)). */
+void piece_metric(int p, const Geometry *g, real *scale, real *slope)
 {
-    real best = SWG_INF;
+    *scale = (real)0.0;
+    *slope = (real)0.0;
+    if (p < 2)
+        *slope = (real)0.5 * g->r_br;
+    else if (p == 2)
+        *scale = g->r_ar;
+    else if (p < 5)
+        *scale = g->r_fr;
+    else if (p < 7)
+        *scale = (real)1.0;
+    else if (p < 13)
+        *slope = (real)0.5 * g->r_bg;
+    else if (p < 16)
+        *scale = g->r_fg;
+    else
+        *scale = g->r_ag;
+}
+
+/* reference.lipschitz_bound: no point of the piece between x and y is below this. */
+real lipschitz_bound(real x, real y, real f_x, real f_y, real scale, real slope)
+{
+    return (real)0.5 * (f_x + f_y - (y - x) * (scale + slope * (x + y)));
+}
+
+/* Clearance.deepest_overlap: min(best, each outline piece's minimum), each piece searched by golden
+ * section (DEEP_ITERATIONS steps over its whole length) and at its ends; a piece or a search whose
+ * Lipschitz bound is not below best + PRUNE_MARGIN stops (pruned_golden). One loop over the
+ * evaluations of a piece (e = 0: lo, 1: hi, 2: c, 3: d, the golden steps, the middle of the last
+ * bracket), so that piece_sd has one call site: GPU compilers inline every call. */
+real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best)
+{
+    const int last = DEEP_ITERATIONS + 4;
+#pragma unroll 1
     for (int p = 0; p < N_PIECES; ++p) {
-        real lo, hi;
+        real lo, hi, scale, slope;
         piece_range(p, g, &lo, &hi);
+        piece_metric(p, g, &scale, &slope);
         real a = lo, b = hi;
         real c = b - SWG_GOLDEN * (b - a);
         real d = a + SWG_GOLDEN * (b - a);
-        real fc = piece_sd(p, c, pl, g, r_m);
-        real fd = piece_sd(p, d, pl, g, r_m);
-        for (int it = 0; it < DEEP_ITERATIONS; ++it) {
-            if (fc <= fd) {
-                b = d;  d = c;  fd = fc;
-                c = b - SWG_GOLDEN * (b - a);
-                fc = piece_sd(p, c, pl, g, r_m);
+        real fa = SWG_INF, fb = SWG_INF, fc = SWG_INF, fd = SWG_INF;
+        int left = 0, alive = 1;
+#pragma unroll 1
+        for (int e = 0; alive; ++e) {
+            real x = lo;
+            if (e == 1) {
+                x = hi;
+            } else if (e == 2) {
+                x = c;
+            } else if (e == 3) {
+                x = d;
+            } else if (e < last) {
+                left = fc <= fd;
+                if (left) {
+                    b = d;  fb = fd;  d = c;  fd = fc;
+                    c = b - SWG_GOLDEN * (b - a);
+                    x = c;
+                } else {
+                    a = c;  fa = fc;  c = d;  fc = fd;
+                    d = a + SWG_GOLDEN * (b - a);
+                    x = d;
+                }
             } else {
-                a = c;  c = d;  fc = fd;
-                d = a + SWG_GOLDEN * (b - a);
-                fd = piece_sd(p, d, pl, g, r_m);
+                x = (real)0.5 * (a + b);
+            }
+            const real fx = piece_sd(p, x, pl, g, r_m);
+            if (e == 0) {
+                fa = fx;
+            } else if (e == 1) {
+                fb = fx;
+                best = fmin(best, fmin(fa, fb));
+                alive = lipschitz_bound(a, b, fa, fb, scale, slope) < best + SWG_PRUNE_MARGIN;
+            } else if (e == 2) {
+                fc = fx;
+            } else if (e < last) {
+                if (e == 3)
+                    fd = fx;
+                else if (left)
+                    fc = fx;
+                else
+                    fd = fx;
+                real low = fmin(fmin(lipschitz_bound(a, c, fa, fc, scale, slope),
+                                     lipschitz_bound(c, d, fc, fd, scale, slope)),
+                                lipschitz_bound(d, b, fd, fb, scale, slope));
+                alive = low < best + SWG_PRUNE_MARGIN;
+            } else {
+                best = fmin(best, fx);
+                alive = 0;
             }
         }
-        real val = piece_sd(p, (real)0.5 * (a + b), pl, g, r_m);
-        real ends = fmin(piece_sd(p, lo, pl, g, r_m), piece_sd(p, hi, pl, g, r_m));
-        best = fmin(best, fmin(val, ends));
     }
     return best;
 }
@@ -633,7 +704,7 @@ real gap(const Placement *pl, const Geometry *g, real r_m)
     real f_tip, c_tip, v;
     candidate_minima(pl, g, r_m, &f_tip, &c_tip, &v);
     if (v < (real)0.0)
-        v = fmin(v, deepest_overlap(pl, g, r_m));
+        v = deepest_overlap(pl, g, r_m, v);
     return v;
 }
 
@@ -665,7 +736,8 @@ real metric_at(int m, real psi, int nh, __global const int *order, __global cons
 }
 
 /* reference.golden_section of metric m over ψ ∈ [lo, hi] for `iters` steps: returns f(ψ*),
- * *x = ψ*. */
+ * *x = ψ*. One loop over its iters + 3 evaluations (c, d, the steps, the middle of the last
+ * bracket), so that metric_at has one call site. */
 real golden_section(int m, real lo, real hi, int iters, int nh, __global const int *order,
                     __global const real *wa, __global const real *wb, real r_m, const Geometry *g,
                     real *x)
@@ -673,21 +745,40 @@ real golden_section(int m, real lo, real hi, int iters, int nh, __global const i
     real a = lo, b = hi;
     real c = b - SWG_GOLDEN * (b - a);
     real d = a + SWG_GOLDEN * (b - a);
-    real fc = metric_at(m, c, nh, order, wa, wb, r_m, g);
-    real fd = metric_at(m, d, nh, order, wa, wb, r_m, g);
-    for (int it = 0; it < iters; ++it) {
-        if (fc <= fd) {
-            b = d;  d = c;  fd = fc;
-            c = b - SWG_GOLDEN * (b - a);
-            fc = metric_at(m, c, nh, order, wa, wb, r_m, g);
-        } else {
-            a = c;  c = d;  fc = fd;
-            d = a + SWG_GOLDEN * (b - a);
-            fd = metric_at(m, d, nh, order, wa, wb, r_m, g);
+    real fc = (real)0.0, fd = (real)0.0, fx = (real)0.0, xe = c;
+    int left = 0;
+#pragma unroll 1
+    for (int e = 0; e < iters + 3; ++e) {
+        if (e == 1) {
+            xe = d;
+        } else if (e > 1 && e < iters + 2) {
+            left = fc <= fd;
+            if (left) {
+                b = d;  d = c;  fd = fc;
+                c = b - SWG_GOLDEN * (b - a);
+                xe = c;
+            } else {
+                a = c;  c = d;  fc = fd;
+                d = a + SWG_GOLDEN * (b - a);
+                xe = d;
+            }
+        } else if (e == iters + 2) {
+            xe = (real)0.5 * (a + b);
+        }
+        fx = metric_at(m, xe, nh, order, wa, wb, r_m, g);
+        if (e == 0)
+            fc = fx;
+        else if (e == 1)
+            fd = fx;
+        else if (e < iters + 2) {
+            if (left)
+                fc = fx;
+            else
+                fd = fx;
         }
     }
-    *x = (real)0.5 * (a + b);
-    return metric_at(m, *x, nh, order, wa, wb, r_m, g);
+    *x = xe;
+    return fx;
 }
 
 /* Keep the three smallest (value, index) pairs, earlier index first on ties (the stable argsort of
@@ -704,57 +795,6 @@ void insert3(real v, int k, real *v0, int *k0, real *v1, int *k1, real *v2, int 
     } else if (v < *v2) {
         *v2 = v;    *k2 = k;
     }
-}
-
-/* One candidate of refine_minimum: golden section around sample k; a refined value never replaces
- * a lower sample; no candidate (k < 0) is +inf. Returns the value, *x its ψ. */
-real refine_candidate(int m, int k, real sampled, real start, real step, real half_width, int iters,
-                      int nh, __global const int *order, __global const real *wa,
-                      __global const real *wb, real r_m, const Geometry *g, real *x)
-{
-    *x = (real)0.0;
-    if (k < 0)
-        return SWG_INF;
-    real centre = start + (real)k * step;
-    real xr;
-    real fr = golden_section(m, centre - half_width, centre + half_width, iters, nh, order, wa, wb,
-                             r_m, g, &xr);
-    if (fr <= sampled) {
-        *x = xr;
-        return fr;
-    }
-    *x = centre;
-    return sampled;
-}
-
-/* refine_minimum for one metric: the best of its (up to) three refined candidates; the first wins
- * ties (np.argmin). Returns the value, *x its ψ. */
-real refine_best(int m, int k0, real v0, int k1, real v1, int k2, real v2, int candidates,
-                 real start, real step, real half_width, int iters, int nh,
-                 __global const int *order, __global const real *wa, __global const real *wb,
-                 real r_m, const Geometry *g, real *x)
-{
-    real bx, x_;
-    real bf = refine_candidate(m, k0, v0, start, step, half_width, iters, nh, order, wa, wb, r_m, g,
-                               &bx);
-    if (candidates > 1) {
-        real fx = refine_candidate(m, k1, v1, start, step, half_width, iters, nh, order, wa, wb, r_m,
-                                   g, &x_);
-        if (fx < bf) {
-            bx = x_;
-            bf = fx;
-        }
-    }
-    if (candidates > 2) {
-        real fx = refine_candidate(m, k2, v2, start, step, half_width, iters, nh, order, wa, wb, r_m,
-                                   g, &x_);
-        if (fx < bf) {
-            bx = x_;
-            bf = fx;
-        }
-    }
-    *x = bx;
-    return bf;
 }
 
 /* wrap_angle_period: ψ reduced into [−P/2, P/2) (floor-based like Python's %, not fmod). */
@@ -781,7 +821,7 @@ void sample_values(real psi, int s, int nh, __global const int *order, __global 
     candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
     *gs = *gc;
     if ((s % DEEP_STRIDE == 0) && (*gc < (real)0.0))
-        *gs = fmin(*gc, deepest_overlap(&pl, g, r_m));
+        *gs = deepest_overlap(&pl, g, r_m, *gc);
 }
 
 /* ------------------------------------------------------------------------ the kernels */
@@ -850,19 +890,34 @@ __kernel void evaluate_kernel(const int n, __global const real *geo, const int n
     int kc0 = -1, kc1 = -1, kc2 = -1;
     real gmin = SWG_INF;
     const int last = n_psi - 1;
-    real l_rg, l_gr, l_gc, l_gs, f_rg, f_gr, f_gc, f_gs;
-    sample_values(start + (real)last * step, last, nh, order, wa, wb, rm, &g, &l_rg, &l_gr, &l_gc, &l_gs);
-    sample_values(start, 0, nh, order, wa, wb, rm, &g, &f_rg, &f_gr, &f_gc, &f_gs);
-    real p_rg = l_rg, p_gr = l_gr, p_gs = l_gs;            /* previous sample (periodic) */
-    real c_rg = f_rg, c_gr = f_gr, c_gc = f_gc, c_gs = f_gs;   /* current */
-    for (int s = 0; s < n_psi; ++s) {
-        real n_rg = f_rg, n_gr = f_gr, n_gc = f_gc, n_gs = f_gs;   /* next (periodic) */
-        if (s + 1 == last) {
-            n_rg = l_rg;  n_gr = l_gr;  n_gc = l_gc;  n_gs = l_gs;
-        } else if (s + 1 < last) {
-            sample_values(start + (real)(s + 1) * step, s + 1, nh, order, wa, wb, rm, &g,
-                          &n_rg, &n_gr, &n_gc, &n_gs);
+    /* one sample_values call site: samples in the order last, 0, 1, …, last − 1, then the stored
+     * last and first again; sample s is taken with its periodic neighbours at q = s + 2 */
+    real l_rg = SWG_INF, l_gr = SWG_INF, l_gc = SWG_INF, l_gs = SWG_INF;
+    real f_rg = SWG_INF, f_gr = SWG_INF, f_gc = SWG_INF, f_gs = SWG_INF;
+    real p_rg = SWG_INF, p_gr = SWG_INF, p_gs = SWG_INF;                   /* previous (periodic) */
+    real c_rg = SWG_INF, c_gr = SWG_INF, c_gc = SWG_INF, c_gs = SWG_INF;   /* current */
+    real n_rg = SWG_INF, n_gr = SWG_INF, n_gc = SWG_INF, n_gs = SWG_INF;   /* next (periodic) */
+#pragma unroll 1
+    for (int q = 0; q < n_psi + 2; ++q) {
+        real v_rg = l_rg, v_gr = l_gr, v_gc = l_gc, v_gs = l_gs;
+        if (q == n_psi + 1) {
+            v_rg = f_rg;  v_gr = f_gr;  v_gc = f_gc;  v_gs = f_gs;
+        } else if (q < n_psi) {
+            const int si = q == 0 ? last : q - 1;
+            sample_values(start + (real)si * step, si, nh, order, wa, wb, rm, &g,
+                          &v_rg, &v_gr, &v_gc, &v_gs);
+            if (q == 0) {
+                l_rg = v_rg;  l_gr = v_gr;  l_gc = v_gc;  l_gs = v_gs;
+            } else if (q == 1) {
+                f_rg = v_rg;  f_gr = v_gr;  f_gc = v_gc;  f_gs = v_gs;
+            }
         }
+        p_rg = c_rg;  p_gr = c_gr;  p_gs = c_gs;
+        c_rg = n_rg;  c_gr = n_gr;  c_gc = n_gc;  c_gs = n_gs;
+        n_rg = v_rg;  n_gr = v_gr;  n_gc = v_gc;  n_gs = v_gs;
+        if (q < 2)
+            continue;
+        const int s = q - 2;
         /* local minima with periodic neighbours (np.roll) */
         if (c_rg <= p_rg && c_rg <= n_rg)
             insert3(c_rg, s, &a0, &ka0, &a1, &ka1, &a2, &ka2);
@@ -886,32 +941,74 @@ __kernel void evaluate_kernel(const int n, __global const real *geo, const int n
                 eng[t] += frac * step;
             }
         }
-        p_rg = c_rg;  p_gr = c_gr;  p_gs = c_gs;
-        c_rg = n_rg;  c_gr = n_gr;  c_gc = n_gc;  c_gs = n_gs;
     }
     const real scale = g.z_r / period;
     for (int t = 0; t < n_thr; ++t)
         eng[t] *= scale;
 
-    /* refinement of each minimum (refine_minimum), candidates in order of their sampled value */
+    /* refinement of each minimum (refine_minimum): tasks q < 3·candidates are candidate
+     * q % candidates of metric q / candidates (in order of their sampled value; the first wins ties,
+     * as np.argmin); then the gap at the corner minima's ψ (gap ≤ h_RG and ≤ h_GR everywhere), as a
+     * golden section over [ψ, ψ] with no steps. One golden_section call site. */
     const real w_gap = gmin < (real)0.0 ? (real)DEEP_STRIDE * step : step;
-    real x0, x1, x2;
-    real f0 = refine_best(0, ka0, a0, ka1, a1, ka2, a2, candidates, start, step, step, iters,
-                          nh, order, wa, wb, rm, &g, &x0);
-    real f1 = refine_best(1, kb0, b0, kb1, b1, kb2, b2, candidates, start, step, step, iters,
-                          nh, order, wa, wb, rm, &g, &x1);
-    real f2 = refine_best(2, kc0, c0, kc1, c1, kc2, c2, candidates, start, step, w_gap, iters,
-                          nh, order, wa, wb, rm, &g, &x2);
-    /* gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too */
-    real fo = metric_at(2, x0, nh, order, wa, wb, rm, &g);
-    if (fo < f2) {
-        f2 = fo;
-        x2 = x0;
-    }
-    fo = metric_at(2, x1, nh, order, wa, wb, rm, &g);
-    if (fo < f2) {
-        f2 = fo;
-        x2 = x1;
+    real x0 = (real)0.0, f0 = SWG_INF, x1 = (real)0.0, f1 = SWG_INF, x2 = (real)0.0, f2 = SWG_INF;
+    const int n_ref = 3 * candidates;
+#pragma unroll 1
+    for (int q = 0; q < n_ref + 2; ++q) {
+        int m = 2, cq = 0, k = 0, n_it = 0;
+        real sampled = SWG_INF, lo, hi, centre = (real)0.0;
+        if (q >= n_ref) {
+            lo = hi = q > n_ref ? x1 : x0;
+        } else {
+            m = q < candidates ? 0 : (q < 2 * candidates ? 1 : 2);
+            cq = q - m * candidates;
+            if (m == 0) {
+                k = cq == 0 ? ka0 : (cq == 1 ? ka1 : ka2);
+                sampled = cq == 0 ? a0 : (cq == 1 ? a1 : a2);
+            } else if (m == 1) {
+                k = cq == 0 ? kb0 : (cq == 1 ? kb1 : kb2);
+                sampled = cq == 0 ? b0 : (cq == 1 ? b1 : b2);
+            } else {
+                k = cq == 0 ? kc0 : (cq == 1 ? kc1 : kc2);
+                sampled = cq == 0 ? c0 : (cq == 1 ? c1 : c2);
+            }
+            const real hw = m == 2 ? w_gap : step;
+            centre = start + (real)k * step;
+            lo = centre - hw;
+            hi = centre + hw;
+            n_it = iters;
+        }
+        real x = (real)0.0, fx = SWG_INF;
+        if (k >= 0) {
+            real xr;
+            const real fr = golden_section(m, lo, hi, n_it, nh, order, wa, wb, rm, &g, &xr);
+            if (q >= n_ref || fr <= sampled) {
+                x = xr;
+                fx = fr;
+            } else {
+                x = centre;
+                fx = sampled;
+            }
+        }
+        if (q >= n_ref) {
+            if (fx < f2) {
+                f2 = fx;
+                x2 = x;
+            }
+        } else if (m == 0) {
+            if (cq == 0 || fx < f0) {
+                f0 = fx;
+                x0 = x;
+            }
+        } else if (m == 1) {
+            if (cq == 0 || fx < f1) {
+                f1 = fx;
+                x1 = x;
+            }
+        } else if (cq == 0 || fx < f2) {
+            f2 = fx;
+            x2 = x;
+        }
     }
     const int sym = symmetric[e] != 0;
     __global real *o = out + (size_t)e * EVAL_COLUMNS;
@@ -922,7 +1019,11 @@ __kernel void evaluate_kernel(const int n, __global const real *geo, const int n
     o[4] = f2;
     o[5] = report_psi(x2, period, sym);
     const Placement pl0 = tooth_placement((real)0.0, nh, order, wa, wb, rm, &g);
-    o[6] = side_gap(&pl0, &g, rm, 1) + side_gap(&pl0, &g, rm, -1);
+    real backlash = (real)0.0;
+#pragma unroll 1
+    for (int q = 0; q < 2; ++q)                     /* a loop (not unrolled): one call site */
+        backlash += side_gap(&pl0, &g, rm, 1 - 2 * q);
+    o[6] = backlash;
     real d_tip, th_tip, d_root, th_root, d_minor, th_minor;
     flex_to_circ(g.r_ar, (real)0.0, &pl0, rm, &d_tip, &th_tip);
     flex_to_circ(g.r_fr, (real)0.0, &pl0, rm, &d_root, &th_root);

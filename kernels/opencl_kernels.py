@@ -122,7 +122,8 @@ def _program(device, precision):
     k = (_key(device), precision)
     if k not in _programs:
         opts = ["-DSWG_DOUBLE"] if precision == "float64" else ["-cl-fp32-correctly-rounded-divide-sqrt"]
-        opts += [f"-DDEEP_STRIDE={int(R.DEEP_STRIDE)}", f"-DDEEP_ITERATIONS={int(R.DEEP_ITERATIONS)}"]
+        opts += [f"-DDEEP_STRIDE={int(R.DEEP_STRIDE)}", f"-DDEEP_ITERATIONS={int(R.DEEP_ITERATIONS)}",
+                 f"-DPRUNE_MARGIN={float(R.PRUNE_MARGIN)!r}"]
         _programs[k] = cl.Program(ctx, KERNEL_SOURCE.read_text(encoding="utf-8")).build(options=opts)
     return _programs[k]
 

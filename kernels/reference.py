@@ -34,6 +34,8 @@ INF = np.inf
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 DEEP_ITERATIONS = 28   # golden-section steps along an outline piece (bracket shrinks to 1.4e-6 of it)
 DEEP_STRIDE = 6        # where designs overlap, the deepest overlap is swept on every 6th ψ sample
+PRUNE_MARGIN = 1e-4    # mm: a piece is searched unless its Lipschitz bound is this far above the best
+HALF_ = 0.5
 
 
 # --------------------------------------------------------------------------- small geometry helpers
@@ -483,9 +485,9 @@ class Clearance:
         psi_b = np.broadcast_to(psi, val.shape)
         rows, cols = np.nonzero(val < 0.0)
         if rows.size:
-            deep = self.take(rows).deepest_overlap(psi_b[rows, cols][:, None])[:, 0]
+            deep = self.take(rows).deepest_overlap(psi_b[rows, cols][:, None], val[rows, cols][:, None])
             val = val.copy()
-            val[rows, cols] = np.minimum(val[rows, cols], deep)
+            val[rows, cols] = deep[:, 0]
         return val
 
     def gap(self, psi):
@@ -524,29 +526,69 @@ class Clearance:
                                    np.broadcast_to(g.r_ag[..., None], g.r_ag.shape + (4,))], -1))
         return groups
 
-    def deepest_overlap(self, psi):
-        """min over every outline piece of the signed distance of its points to the other body, each
-        piece searched by golden section over its whole length (used where the bodies overlap)."""
-        g, pl = self.g, self.placement(psi)
-        ex = self._ex
-        best = np.full(np.broadcast_shapes(np.shape(psi), (self.n, 1)), INF)
+    def piece_metric(self, grp, name):
+        """(scale, slope) of one group of :meth:`outline_pieces`: the arc length [mm] between the
+        parameters x < y of a piece is (y − x)(scale + slope (x + y)). An involute of roll t is
+        r_b t²/2 long from its base point (scale 0, slope r_b/2); an arc r (y − x) (scale r); a
+        radial line y − x (scale 1)."""
+        g, ex = self.g, self._ex
+        zero = np.zeros_like(grp["lo"])
+        if name.endswith("inv"):
+            r_b = ex(g.r_br) if name.startswith("flex") else ex(g.r_bg)
+            return zero, zero + HALF_ * r_b
+        if name.endswith("arc"):
+            return zero + grp["radius"], zero
+        return zero + 1.0, zero
+
+    def deepest_overlap(self, psi, best=None):
+        """min(``best``, min over every outline piece of the signed distance of its points to the
+        other body), each piece searched by golden section over its whole length (used where the
+        bodies overlap); ``best`` (default +inf) is a value already reached at ψ (the candidate gap).
+
+        A signed distance is 1-Lipschitz along a piece's arc length, so between two points of a piece
+        s apart with values f_x, f_y no point is below (f_x + f_y − s)/2 (:func:`lipschitz_bound`).
+        A piece whose bound over its whole length, and a search whose bound over its current bracket,
+        is not below ``best`` + PRUNE_MARGIN (which covers rounding) cannot lower the result and
+        stops (:func:`pruned_golden`): the result equals that of searching every piece to the end."""
+        pl = self.placement(psi)
+        shape = np.broadcast_shapes(np.shape(psi), (self.n, 1))
+        best = np.full(shape, INF) if best is None else np.broadcast_to(best, shape).astype(float)
         for name, grp in self.outline_pieces().items():
-            def point(t, grp=grp, name=name):
-                if name.endswith("inv"):
-                    r_b, beta = (ex(g.r_br), ex(g.beta_br)) if name.startswith("flex") else (ex(g.r_bg), ex(g.beta_bg))
-                    r, half = involute_polar(t, r_b, beta)
-                    return r, grp["offset"] + grp["sign"] * half
-                if name.endswith("arc"):
-                    return np.broadcast_to(grp["radius"], t.shape), t
-                return t, np.broadcast_to(grp["angle"], t.shape)
             sd = self._flex_points_sd if name.startswith("flex") else self._circ_points_sd
-            f = lambda t, sd=sd, point=point: sd(pl, *point(t))
-            lo = np.broadcast_to(grp["lo"], best.shape + (grp["lo"].shape[-1],)).copy()
+            lo = np.broadcast_to(grp["lo"], shape + (grp["lo"].shape[-1],)).copy()
             hi = np.broadcast_to(grp["hi"], lo.shape).copy()
-            _, val = golden_section(f, lo, hi, iters=DEEP_ITERATIONS)
-            ends = np.minimum(f(lo), f(hi))
-            best = np.minimum(best, np.minimum(val, ends).min(axis=-1))
+            f_lo = sd(pl, *self._piece_point(name, grp, lo))
+            f_hi = sd(pl, *self._piece_point(name, grp, hi))
+            best = np.minimum(best, np.minimum(f_lo, f_hi).min(axis=-1))
+            scale, slope = self.piece_metric(grp, name)
+            search = lipschitz_bound(lo, hi, f_lo, f_hi, scale, slope) < best[..., None] + PRUNE_MARGIN
+            rows, cols = np.nonzero(search.any(axis=-1))
+            if rows.size == 0:
+                continue
+            # the rows with a piece of this group to search (the others of the group are searched
+            # too, and stop at their first bound)
+            sub = self.take(rows)
+            sub_pl = sub.placement(np.broadcast_to(psi, shape)[rows, cols][:, None])
+            sub_grp = sub.outline_pieces()[name]
+            sub_sd = sub._flex_points_sd if name.startswith("flex") else sub._circ_points_sd
+            f = lambda t: sub_sd(sub_pl, *sub._piece_point(name, sub_grp, t))
+            sc, sl = sub.piece_metric(sub_grp, name)
+            val = pruned_golden(f, lo[rows, cols][:, None], hi[rows, cols][:, None],
+                                f_lo[rows, cols][:, None], f_hi[rows, cols][:, None],
+                                best[rows, cols][:, None, None], sc, sl, DEEP_ITERATIONS)
+            best[rows, cols] = np.minimum(best[rows, cols], val.min(axis=-1)[:, 0])
         return best
+
+    def _piece_point(self, name, grp, t):
+        """Polar point (radius, angle) of the pieces of group ``name`` at parameters t, shape (..., c)."""
+        g, ex = self.g, self._ex
+        if name.endswith("inv"):
+            r_b, beta = (ex(g.r_br), ex(g.beta_br)) if name.startswith("flex") else (ex(g.r_bg), ex(g.beta_bg))
+            r, half = involute_polar(t, r_b, beta)
+            return r, grp["offset"] + grp["sign"] * half
+        if name.endswith("arc"):
+            return np.broadcast_to(grp["radius"], t.shape), t
+        return t, np.broadcast_to(grp["angle"], t.shape)
 
     def side_gaps(self, psi):
         """(left, right) gaps [mm] between tooth 0's flank side and space 0's flank side."""
@@ -596,6 +638,49 @@ def golden_section(f, lo, hi, tol=1e-7, iters=None):
         c, d = c_new, d_new
     x = 0.5 * (a + b)
     return x, f(x)
+
+
+def lipschitz_bound(x, y, f_x, f_y, scale, slope):
+    """Lower bound of a 1-Lipschitz function (in arc length) between parameters x < y of an outline
+    piece, from its values there: (f_x + f_y − s)/2 with s = (y − x)(scale + slope (x + y))."""
+    return HALF_ * (f_x + f_y - (y - x) * (scale + slope * (x + y)))
+
+
+def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
+    """Golden-section search of f over [lo, hi] (elementwise, ``iters`` steps, the steps of
+    :func:`golden_section`), given f at the ends; an element whose Lipschitz bound over its bracket
+    [a, c, d, b] is not below ``best`` + PRUNE_MARGIN stops there. Returns f at the middle of the last
+    bracket for the elements that ran every step, +inf for those that stopped (their minimum is
+    above ``best``)."""
+    a, b, fa, fb = lo.copy(), hi.copy(), f_lo.copy(), f_hi.copy()
+    c = b - GOLDEN * (b - a)
+    d = a + GOLDEN * (b - a)
+    fc, fd = f(c), f(d)
+
+    def alive_now():
+        low = np.minimum(np.minimum(lipschitz_bound(a, c, fa, fc, scale, slope),
+                                    lipschitz_bound(c, d, fc, fd, scale, slope)),
+                         lipschitz_bound(d, b, fd, fb, scale, slope))
+        return low < best + PRUNE_MARGIN
+
+    alive = (lipschitz_bound(lo, hi, f_lo, f_hi, scale, slope) < best + PRUNE_MARGIN) & alive_now()
+    for _ in range(iters):
+        if not alive.any():
+            break
+        left = fc <= fd
+        b_new = np.where(left, d, b)
+        a_new = np.where(left, a, c)
+        fb = np.where(alive & left, fd, fb)
+        fa = np.where(alive & ~left, fc, fa)
+        d_new = np.where(left, c, a_new + GOLDEN * (b_new - a_new))
+        c_new = np.where(left, b_new - GOLDEN * (b_new - a_new), d)
+        fnew = f(np.where(left, c_new, d_new))
+        fc_new, fd_new = np.where(left, fnew, fd), np.where(left, fc, fnew)
+        a, b = np.where(alive, a_new, a), np.where(alive, b_new, b)
+        c, d = np.where(alive, c_new, c), np.where(alive, d_new, d)
+        fc, fd = np.where(alive, fc_new, fc), np.where(alive, fd_new, fd)
+        alive = alive & alive_now()
+    return np.where(alive, f(0.5 * (a + b)), INF)
 
 
 def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None):

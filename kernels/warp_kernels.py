@@ -579,6 +579,7 @@ def _make(wp, real):
     GOLDEN = real((math.sqrt(5.0) - 1.0) / 2.0)
     DEEP_ITERATIONS = R.DEEP_ITERATIONS
     DEEP_STRIDE = R.DEEP_STRIDE
+    PRUNE_MARGIN = real(R.PRUNE_MARGIN)
 
     @wp.func
     def h_rg(pl: Placement, g: Geometry, r_m: real):
@@ -684,34 +685,112 @@ def _make(wp, real):
         return v
 
     @wp.func
-    def deepest_overlap(pl: Placement, g: Geometry, r_m: real):
-        """Clearance.deepest_overlap: each outline piece searched by golden section (DEEP_ITERATIONS
-        steps over its whole length) and at its ends."""
-        best = real(INF)
+    def piece_metric(p: int, g: Geometry):
+        """Clearance.piece_metric: (scale, slope) of piece p; arc length between parameters x < y is
+        (y − x)(scale + slope (x + y))."""
+        scale = real(ZERO)
+        slope = real(ZERO)
+        if p < 2:
+            slope = HALF * g.r_br
+        elif p == 2:
+            scale = g.r_ar
+        elif p < 5:
+            scale = g.r_fr
+        elif p < 7:
+            scale = ONE
+        elif p < 13:
+            slope = HALF * g.r_bg
+        elif p < 16:
+            scale = g.r_fg
+        else:
+            scale = g.r_ag
+        return scale, slope
+
+    @wp.func
+    def lipschitz_bound(x: real, y: real, f_x: real, f_y: real, scale: real, slope: real):
+        """reference.lipschitz_bound: no point of the piece between x and y is below this."""
+        return HALF * (f_x + f_y - (y - x) * (scale + slope * (x + y)))
+
+    @wp.func
+    def deepest_overlap(pl: Placement, g: Geometry, r_m: real, start: real):
+        """Clearance.deepest_overlap: min(start, each outline piece's minimum), each piece searched by
+        golden section (DEEP_ITERATIONS steps over its whole length) and at its ends; a piece or a
+        search whose Lipschitz bound is not below best + PRUNE_MARGIN stops (pruned_golden).
+
+        Written as one loop over the evaluations of a piece (e = 0: lo, 1: hi, 2: c, 3: d, then the
+        golden steps, then the middle of the last bracket), so that piece_sd has one call site: the
+        GPU compilers inline every call, and seven sites made the kernels seven times larger."""
+        # Warp caches a constant such as real(INF) in one variable and binds the first name given it
+        # to that variable; a loop that then changes the name writes the cached constant (warp-lang
+        # 1.19). Binding each constant first to a name that never changes keeps the others copies.
+        inf_ = real(INF)
+        zero_ = real(ZERO)
+        best = start
+        last = DEEP_ITERATIONS + 4
         for p in range(20):
             lo, hi = piece_range(p, g)
+            scale, slope = piece_metric(p, g)
             a = lo
             b = hi
             c = b - GOLDEN * (b - a)
             d = a + GOLDEN * (b - a)
-            fc = piece_sd(p, c, pl, g, r_m)
-            fd = piece_sd(p, d, pl, g, r_m)
-            for it in range(DEEP_ITERATIONS):
-                if fc <= fd:
-                    b = d
-                    d = c
-                    fd = fc
-                    c = b - GOLDEN * (b - a)
-                    fc = piece_sd(p, c, pl, g, r_m)
+            fa = real(INF)
+            fb = real(INF)
+            fc = real(INF)
+            fd = real(INF)
+            left = bool(False)
+            alive = bool(True)
+            e = int(0)
+            while alive:
+                x = lo
+                if e == 1:
+                    x = hi
+                elif e == 2:
+                    x = c
+                elif e == 3:
+                    x = d
+                elif e < last:
+                    left = fc <= fd
+                    if left:
+                        b = d
+                        fb = fd
+                        d = c
+                        fd = fc
+                        c = b - GOLDEN * (b - a)
+                        x = c
+                    else:
+                        a = c
+                        fa = fc
+                        c = d
+                        fc = fd
+                        d = a + GOLDEN * (b - a)
+                        x = d
+                elif e == last:
+                    x = HALF * (a + b)
+                fx = piece_sd(p, x, pl, g, r_m)
+                if e == 0:
+                    fa = fx
+                elif e == 1:
+                    fb = fx
+                    best = wp.min(best, wp.min(fa, fb))
+                    alive = lipschitz_bound(a, b, fa, fb, scale, slope) < best + PRUNE_MARGIN
+                elif e == 2:
+                    fc = fx
+                elif e < last:
+                    if e == 3:
+                        fd = fx
+                    elif left:
+                        fc = fx
+                    else:
+                        fd = fx
+                    low = wp.min(wp.min(lipschitz_bound(a, c, fa, fc, scale, slope),
+                                        lipschitz_bound(c, d, fc, fd, scale, slope)),
+                                 lipschitz_bound(d, b, fd, fb, scale, slope))
+                    alive = low < best + PRUNE_MARGIN
                 else:
-                    a = c
-                    c = d
-                    fc = fd
-                    d = a + GOLDEN * (b - a)
-                    fd = piece_sd(p, d, pl, g, r_m)
-            val = piece_sd(p, HALF * (a + b), pl, g, r_m)
-            ends = wp.min(piece_sd(p, lo, pl, g, r_m), piece_sd(p, hi, pl, g, r_m))
-            best = wp.min(best, wp.min(val, ends))
+                    best = wp.min(best, fx)
+                    alive = False
+                e = e + 1
         return best
 
     @wp.func
@@ -720,7 +799,7 @@ def _make(wp, real):
         f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
         v = wp.min(vf, vc)
         if v < ZERO:
-            v = wp.min(v, deepest_overlap(pl, g, r_m))
+            v = deepest_overlap(pl, g, r_m, v)
         return v
 
     @wp.func
@@ -772,28 +851,53 @@ def _make(wp, real):
     def golden_section(m: int, lo: real, hi: real, iters: int, orders: wp.array(dtype=wp.int32),
                        a_n: wp.array2d(dtype=real), b_n: wp.array2d(dtype=real), i: int, r_m: real,
                        g: Geometry):
-        """reference.golden_section of metric m over ψ ∈ [lo, hi] for ``iters`` steps: (ψ*, f(ψ*))."""
+        """reference.golden_section of metric m over ψ ∈ [lo, hi] for ``iters`` steps: (ψ*, f(ψ*)).
+        One loop over its iters + 3 evaluations (c, d, the steps, the middle of the last bracket), so
+        that metric_at has one call site."""
+        # Warp caches a constant such as real(INF) in one variable and binds the first name given it
+        # to that variable; a loop that then changes the name writes the cached constant (warp-lang
+        # 1.19). Binding each constant first to a name that never changes keeps the others copies.
+        inf_ = real(INF)
+        zero_ = real(ZERO)
         a = lo
         b = hi
         c = b - GOLDEN * (b - a)
         d = a + GOLDEN * (b - a)
-        fc = metric_at(m, c, orders, a_n, b_n, i, r_m, g)
-        fd = metric_at(m, d, orders, a_n, b_n, i, r_m, g)
-        for it in range(iters):
-            if fc <= fd:
-                b = d
-                d = c
-                fd = fc
-                c = b - GOLDEN * (b - a)
-                fc = metric_at(m, c, orders, a_n, b_n, i, r_m, g)
-            else:
-                a = c
-                c = d
-                fc = fd
-                d = a + GOLDEN * (b - a)
-                fd = metric_at(m, d, orders, a_n, b_n, i, r_m, g)
-        x = HALF * (a + b)
-        return x, metric_at(m, x, orders, a_n, b_n, i, r_m, g)
+        fc = real(ZERO)
+        fd = real(ZERO)
+        x = c
+        fx = real(ZERO)
+        left = bool(False)
+        for e in range(iters + 3):
+            if e == 1:
+                x = d
+            elif (e > 1) and (e < iters + 2):
+                left = fc <= fd
+                if left:
+                    b = d
+                    d = c
+                    fd = fc
+                    c = b - GOLDEN * (b - a)
+                    x = c
+                else:
+                    a = c
+                    c = d
+                    fc = fd
+                    d = a + GOLDEN * (b - a)
+                    x = d
+            elif e == iters + 2:
+                x = HALF * (a + b)
+            fx = metric_at(m, x, orders, a_n, b_n, i, r_m, g)
+            if e == 0:
+                fc = fx
+            elif e == 1:
+                fd = fx
+            elif e < iters + 2:
+                if left:
+                    fc = fx
+                else:
+                    fd = fx
+        return x, fx
 
     @wp.func
     def insert3(v: real, k: int, v0: real, k0: int, v1: real, k1: int, v2: real, k2: int):
@@ -815,46 +919,6 @@ def _make(wp, real):
             v2 = v
             k2 = k
         return v0, k0, v1, k1, v2, k2
-
-    @wp.func
-    def refine_candidate(m: int, k: int, sampled: real, start: real, step: real, half_width: real,
-                         iters: int, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                         b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
-        """One candidate of refine_minimum: golden section around sample k; a refined value never
-        replaces a lower sample; no candidate (k < 0) is +inf."""
-        x = real(ZERO)
-        fx = real(INF)
-        if k >= 0:
-            centre = start + real(float(k)) * step
-            xr, fr = golden_section(m, centre - half_width, centre + half_width, iters, orders, a_n,
-                                    b_n, i, r_m, g)
-            if fr <= sampled:
-                x = xr
-                fx = fr
-            else:
-                x = centre
-                fx = sampled
-        return x, fx
-
-    @wp.func
-    def refine_best(m: int, k0: int, v0: real, k1: int, v1: real, k2: int, v2: real, candidates: int,
-                    start: real, step: real, half_width: real, iters: int,
-                    orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                    b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
-        """refine_minimum for one metric: the best of its (up to) three refined candidates; the first
-        wins ties (np.argmin)."""
-        bx, bf = refine_candidate(m, k0, v0, start, step, half_width, iters, orders, a_n, b_n, i, r_m, g)
-        if candidates > 1:
-            x, fx = refine_candidate(m, k1, v1, start, step, half_width, iters, orders, a_n, b_n, i, r_m, g)
-            if fx < bf:
-                bx = x
-                bf = fx
-        if candidates > 2:
-            x, fx = refine_candidate(m, k2, v2, start, step, half_width, iters, orders, a_n, b_n, i, r_m, g)
-            if fx < bf:
-                bx = x
-                bf = fx
-        return bx, bf
 
     @wp.func
     def wrap_period(x: real, period: real):
@@ -880,7 +944,7 @@ def _make(wp, real):
         gc = wp.min(vf, vc)
         gs = gc
         if (s % DEEP_STRIDE == 0) and (gc < ZERO):
-            gs = wp.min(gc, deepest_overlap(pl, g, r_m))
+            gs = deepest_overlap(pl, g, r_m, gc)
         return f_tip, c_tip, gc, gs
 
     # ------------------------------------------------------------------ the kernel
@@ -913,6 +977,11 @@ def _make(wp, real):
         each minimum, backlash, radial clearances, feasible. ``out`` columns: min_h_rg, psi_h_rg,
         min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip, radial_major_root,
         radial_minor_tip, feasible."""
+        # Warp caches a constant such as real(INF) in one variable and binds the first name given it
+        # to that variable; a loop that then changes the name writes the cached constant (warp-lang
+        # 1.19). Binding each constant first to a name that never changes keeps the others copies.
+        inf_ = real(INF)
+        zero_ = real(ZERO)
         i = wp.tid()
         g = load_geometry(geo, i)
         rm = r_m[i]
@@ -942,51 +1011,53 @@ def _make(wp, real):
         kc2 = int(-1)
         gmin = real(INF)
         last = n_psi - 1
-        l_rg, l_gr, l_gc, l_gs = sample_values(start + real(float(last)) * step, last, orders, a_n, b_n, i, rm, g)
-        f_rg, f_gr, f_gc, f_gs = sample_values(start, 0, orders, a_n, b_n, i, rm, g)
-        p_rg = l_rg
-        p_gr = l_gr
-        p_gs = l_gs
-        c_rg = f_rg
-        c_gr = f_gr
-        c_gc = f_gc
-        c_gs = f_gs
-        for s in range(n_psi):
-            n_rg = f_rg
-            n_gr = f_gr
-            n_gc = f_gc
-            n_gs = f_gs
-            if s + 1 == last:
-                n_rg = l_rg
-                n_gr = l_gr
-                n_gc = l_gc
-                n_gs = l_gs
-            elif s + 1 < last:
-                n_rg, n_gr, n_gc, n_gs = sample_values(start + real(float(s + 1)) * step, s + 1, orders,
+        # one sample_values call site: samples in the order last, 0, 1, …, last − 1, then the stored
+        # last and first again; sample s is taken with its periodic neighbours at q = s + 2
+        l_rg = real(INF)
+        l_gr = real(INF)
+        l_gc = real(INF)
+        l_gs = real(INF)
+        f_rg = real(INF)
+        f_gr = real(INF)
+        f_gc = real(INF)
+        f_gs = real(INF)
+        p_rg = real(INF)
+        p_gr = real(INF)
+        p_gs = real(INF)
+        c_rg = real(INF)
+        c_gr = real(INF)
+        c_gc = real(INF)
+        c_gs = real(INF)
+        n_rg = real(INF)
+        n_gr = real(INF)
+        n_gc = real(INF)
+        n_gs = real(INF)
+        for q in range(n_psi + 2):
+            v_rg = l_rg
+            v_gr = l_gr
+            v_gc = l_gc
+            v_gs = l_gs
+            if q == n_psi + 1:
+                v_rg = f_rg
+                v_gr = f_gr
+                v_gc = f_gc
+                v_gs = f_gs
+            elif q < n_psi:
+                si = q - 1
+                if q == 0:
+                    si = last
+                v_rg, v_gr, v_gc, v_gs = sample_values(start + real(float(si)) * step, si, orders,
                                                        a_n, b_n, i, rm, g)
-            # local minima with periodic neighbours (np.roll)
-            if (c_rg <= p_rg) and (c_rg <= n_rg):
-                a0, ka0, a1, ka1, a2, ka2 = insert3(c_rg, s, a0, ka0, a1, ka1, a2, ka2)
-            if (c_gr <= p_gr) and (c_gr <= n_gr):
-                b0, kb0, b1, kb1, b2, kb2 = insert3(c_gr, s, b0, kb0, b1, kb1, b2, kb2)
-            if (c_gs <= p_gs) and (c_gs <= n_gs):
-                c0, kc0, c1, kc1, c2, kc2 = insert3(c_gs, s, c0, kc0, c1, kc1, c2, kc2)
-            gmin = wp.min(gmin, c_gc)
-            # engaged-teeth measure on the interval [s, s + 1] (engaged_measure)
-            if s < last:
-                for t in range(n_thr):
-                    eps = thresholds[t]
-                    below0 = c_gc < eps
-                    below1 = n_gc < eps
-                    tt = wp.clamp((eps - c_gc) / (n_gc - c_gc), ZERO, ONE)
-                    frac = real(ZERO)
-                    if below0 and below1:
-                        frac = ONE
-                    elif below0:
-                        frac = tt
-                    elif below1:
-                        frac = ONE - tt
-                    engaged[i, t] = engaged[i, t] + frac * step
+                if q == 0:
+                    l_rg = v_rg
+                    l_gr = v_gr
+                    l_gc = v_gc
+                    l_gs = v_gs
+                elif q == 1:
+                    f_rg = v_rg
+                    f_gr = v_gr
+                    f_gc = v_gc
+                    f_gs = v_gs
             p_rg = c_rg
             p_gr = c_gr
             p_gs = c_gs
@@ -994,29 +1065,115 @@ def _make(wp, real):
             c_gr = n_gr
             c_gc = n_gc
             c_gs = n_gs
+            n_rg = v_rg
+            n_gr = v_gr
+            n_gc = v_gc
+            n_gs = v_gs
+            if q >= 2:
+                s = q - 2
+                # local minima with periodic neighbours (np.roll)
+                if (c_rg <= p_rg) and (c_rg <= n_rg):
+                    a0, ka0, a1, ka1, a2, ka2 = insert3(c_rg, s, a0, ka0, a1, ka1, a2, ka2)
+                if (c_gr <= p_gr) and (c_gr <= n_gr):
+                    b0, kb0, b1, kb1, b2, kb2 = insert3(c_gr, s, b0, kb0, b1, kb1, b2, kb2)
+                if (c_gs <= p_gs) and (c_gs <= n_gs):
+                    c0, kc0, c1, kc1, c2, kc2 = insert3(c_gs, s, c0, kc0, c1, kc1, c2, kc2)
+                gmin = wp.min(gmin, c_gc)
+                # engaged-teeth measure on the interval [s, s + 1] (engaged_measure)
+                if s < last:
+                    for t in range(n_thr):
+                        eps = thresholds[t]
+                        below0 = c_gc < eps
+                        below1 = n_gc < eps
+                        tt = wp.clamp((eps - c_gc) / (n_gc - c_gc), ZERO, ONE)
+                        frac = real(ZERO)
+                        if below0 and below1:
+                            frac = ONE
+                        elif below0:
+                            frac = tt
+                        elif below1:
+                            frac = ONE - tt
+                        engaged[i, t] = engaged[i, t] + frac * step
         scale = g.z_r / period
         for t in range(n_thr):
             engaged[i, t] = engaged[i, t] * scale
 
-        # refinement of each minimum (refine_minimum), candidates in order of their sampled value
+        # refinement of each minimum (refine_minimum): tasks q < 3·candidates are candidate q % candidates
+        # of metric q // candidates (in order of their sampled value; the first wins ties, as
+        # np.argmin); then the gap at the corner minima's ψ (gap ≤ h_RG and ≤ h_GR everywhere), as a
+        # golden section over [ψ, ψ] with no steps. One golden_section call site.
         w_gap = step
         if gmin < ZERO:
             w_gap = real(float(DEEP_STRIDE)) * step
-        x0, f0 = refine_best(0, ka0, a0, ka1, a1, ka2, a2, candidates, start, step, step, iters,
-                             orders, a_n, b_n, i, rm, g)
-        x1, f1 = refine_best(1, kb0, b0, kb1, b1, kb2, b2, candidates, start, step, step, iters,
-                             orders, a_n, b_n, i, rm, g)
-        x2, f2 = refine_best(2, kc0, c0, kc1, c1, kc2, c2, candidates, start, step, w_gap, iters,
-                             orders, a_n, b_n, i, rm, g)
-        # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too
-        fo = metric_at(2, x0, orders, a_n, b_n, i, rm, g)
-        if fo < f2:
-            f2 = fo
-            x2 = x0
-        fo = metric_at(2, x1, orders, a_n, b_n, i, rm, g)
-        if fo < f2:
-            f2 = fo
-            x2 = x1
+        x0 = real(ZERO)
+        f0 = real(INF)
+        x1 = real(ZERO)
+        f1 = real(INF)
+        x2 = real(ZERO)
+        f2 = real(INF)
+        n_ref = 3 * candidates
+        for q in range(n_ref + 2):
+            m = int(2)
+            cq = int(0)
+            k = int(0)
+            sampled = real(INF)
+            lo = real(ZERO)
+            hi = real(ZERO)
+            n_it = int(0)
+            centre = real(ZERO)
+            if q >= n_ref:
+                lo = x0
+                if q > n_ref:
+                    lo = x1
+                hi = lo
+            else:
+                if q < candidates:
+                    m = 0
+                elif q < 2 * candidates:
+                    m = 1
+                cq = q - m * candidates
+                if m == 0:
+                    k = wp.where(cq == 0, ka0, wp.where(cq == 1, ka1, ka2))
+                    sampled = wp.where(cq == 0, a0, wp.where(cq == 1, a1, a2))
+                elif m == 1:
+                    k = wp.where(cq == 0, kb0, wp.where(cq == 1, kb1, kb2))
+                    sampled = wp.where(cq == 0, b0, wp.where(cq == 1, b1, b2))
+                else:
+                    k = wp.where(cq == 0, kc0, wp.where(cq == 1, kc1, kc2))
+                    sampled = wp.where(cq == 0, c0, wp.where(cq == 1, c1, c2))
+                hw = step
+                if m == 2:
+                    hw = w_gap
+                centre = start + real(float(k)) * step
+                lo = centre - hw
+                hi = centre + hw
+                n_it = iters
+            x = real(ZERO)
+            fx = real(INF)
+            if k >= 0:
+                xr, fr = golden_section(m, lo, hi, n_it, orders, a_n, b_n, i, rm, g)
+                if (q >= n_ref) or (fr <= sampled):
+                    x = xr
+                    fx = fr
+                else:
+                    x = centre
+                    fx = sampled
+            if q >= n_ref:
+                if fx < f2:
+                    f2 = fx
+                    x2 = x
+            elif m == 0:
+                if (cq == 0) or (fx < f0):
+                    f0 = fx
+                    x0 = x
+            elif m == 1:
+                if (cq == 0) or (fx < f1):
+                    f1 = fx
+                    x1 = x
+            else:
+                if (cq == 0) or (fx < f2):
+                    f2 = fx
+                    x2 = x
         sym = symmetric[i] != 0
         out[i, 0] = f0
         out[i, 1] = report_psi(x0, period, sym)
@@ -1025,7 +1182,10 @@ def _make(wp, real):
         out[i, 4] = f2
         out[i, 5] = report_psi(x2, period, sym)
         pl0 = tooth_placement(ZERO, orders, a_n, b_n, i, rm, g)
-        out[i, 6] = side_gap(pl0, g, rm, ONE) + side_gap(pl0, g, rm, -ONE)
+        backlash = real(ZERO)
+        for q in range(candidates - candidates + 2):       # a loop (not unrolled): one call site
+            backlash = backlash + side_gap(pl0, g, rm, ONE - TWO * real(float(q)))
+        out[i, 6] = backlash
         d_tip, th_tip = flex_to_circ(g.r_ar, ZERO, pl0, rm)
         d_root, th_root = flex_to_circ(g.r_fr, ZERO, pl0, rm)
         pl1 = tooth_placement(minor, orders, a_n, b_n, i, rm, g)

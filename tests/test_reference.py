@@ -260,3 +260,60 @@ def test_batch_equals_one_by_one():
                          R.Options(psi_samples=181))
         for k in one:
             np.testing.assert_array_equal(batch[k][i], one[k][0])
+
+
+def _overlapping_states(count, seed=11):
+    """(Clearance of one design, ψ (1, 1), candidate gap) at states where the bodies overlap."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for des, d in DESIGNS:
+        cl = R.Clearance(d)
+        for p in rng.uniform(-cl.period / 2, cl.period / 2, 6):
+            psi = np.array([[p]])
+            _, _, gc = cl.sweep(psi)
+            if gc[0, 0] < 0.0:
+                out.append((cl, psi, gc))
+        if len(out) >= count:
+            break
+    return out[:count]
+
+
+def test_signed_distance_is_1_lipschitz_along_every_outline_piece():
+    """The pruning of deepest_overlap rests on it: between two points of a piece its signed distance
+    to the other body changes by at most the arc length between them (dense samples, the arc length
+    summed from the polar points themselves, not from piece_metric's closed form)."""
+    for cl, psi, _ in _overlapping_states(40):
+        pl = cl.placement(psi)
+        for name, grp in cl.outline_pieces().items():
+            t = np.linspace(0.0, 1.0, 801)
+            lo, hi = grp["lo"][0, 0], grp["hi"][0, 0]
+            ts = lo[None, :] + t[:, None] * (hi - lo)[None, :]          # (801, pieces)
+            r, a = cl._piece_point(name, grp, ts[None, :, :])
+            sd = cl._flex_points_sd if name.startswith("flex") else cl._circ_points_sd
+            f = sd(pl, r, a)[0]
+            x, y = -r[0] * np.sin(a[0]), r[0] * np.cos(a[0])
+            step = np.hypot(np.diff(x, axis=0), np.diff(y, axis=0))
+            assert np.all(np.abs(np.diff(f, axis=0)) <= step * (1 + 1e-9) + 1e-12), name
+            # and piece_metric gives the same lengths (to the chords' error)
+            scale, slope = cl.piece_metric(grp, name)
+            length = (hi - lo) * (scale[0, 0] + slope[0, 0] * (hi + lo))
+            np.testing.assert_allclose(step.sum(axis=0), length, rtol=1e-5, atol=1e-12)
+
+
+def test_pruned_deepest_overlap_equals_searching_every_piece():
+    """deepest_overlap with its Lipschitz pruning gives the value of a golden-section search of every
+    piece over its whole length with its ends (the search before pruning, written here again)."""
+    deeper = 0
+    for cl, psi, gc in _overlapping_states(60):
+        pl = cl.placement(psi)
+        full = gc.copy()
+        for name, grp in cl.outline_pieces().items():
+            sd = cl._flex_points_sd if name.startswith("flex") else cl._circ_points_sd
+            f = lambda t, grp=grp, name=name, sd=sd: sd(pl, *cl._piece_point(name, grp, t))
+            lo, hi = grp["lo"].copy(), grp["hi"].copy()
+            _, val = R.golden_section(f, lo, hi, iters=R.DEEP_ITERATIONS)
+            full = np.minimum(full, np.minimum(val, np.minimum(f(lo), f(hi))).min(axis=-1))
+        pruned = cl.deepest_overlap(psi, gc)
+        assert pruned[0, 0] == full[0, 0], (pruned, full)
+        deeper += full[0, 0] < gc[0, 0]
+    assert deeper >= 5            # the searches do find points deeper than the candidates
