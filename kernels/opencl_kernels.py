@@ -133,15 +133,17 @@ def kernel_inputs(design: M.Design, dtype=np.float64):
     a, b (n, nh) in mm."""
     g = M.geometry(design)
     n = max(int(np.size(f)) for f in g)
-    cols = [np.broadcast_to(np.asarray(f, dtype=float), (n,)) for f in g]
-    cols.append(np.broadcast_to(np.asarray(M.neutral_radius(design), dtype=float), (n,)))
-    geo = np.ascontiguousarray(np.stack(cols, axis=1), dtype=dtype)
+    geo = np.empty((n, len(g) + 1), dtype=dtype)        # columns written in place (no float64 copy)
+    for j, f in enumerate(g):
+        geo[:, j] = f
+    geo[:, len(g)] = M.neutral_radius(design)
     terms = M.wave_harmonics(design)
     order = np.array([t[0] for t in terms], dtype=np.int32)
-    a = np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(t[1], dtype=float), (n,)) for t in terms], 1),
-                             dtype=dtype)
-    b = np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(t[2], dtype=float), (n,)) for t in terms], 1),
-                             dtype=dtype)
+    a = np.empty((n, len(terms)), dtype=dtype)
+    b = np.empty((n, len(terms)), dtype=dtype)
+    for j, t in enumerate(terms):
+        a[:, j] = t[1]
+        b[:, j] = t[2]
     return geo, order, a, b
 
 

@@ -1230,17 +1230,26 @@ def _make(wp, real):
 
 # ---------------------------------------------------------------------- host side
 
-def design_arrays(design: M.Design):
-    """Per-design float64 inputs of the kernel: geometry (n, 23), r_m (n,), orders (t,), a, b (n, t)."""
+def design_arrays(design: M.Design, dtype=np.float64):
+    """Per-design inputs of the kernel in ``dtype`` (computed in float64, converted once): geometry
+    (n, 27), r_m (n,), orders (t,), a, b (n, t). Columns are written into one array of ``dtype``
+    (no float64 (n, 27) intermediate: for half a million designs that copy cost more than the
+    geometry itself)."""
     g = M.geometry(design)
     terms = M.wave_harmonics(design)
     r_m = M.neutral_radius(design)
     n = max([np.size(f) for f in g] + [np.size(r_m)] + [max(np.size(a), np.size(b)) for _, a, b in terms])
-    geo = np.stack([np.broadcast_to(np.asarray(f, dtype=float), (n,)) for f in g], axis=1)
-    rm = np.broadcast_to(np.asarray(r_m, dtype=float), (n,)).copy()
+    geo = np.empty((n, len(g)), dtype=dtype)
+    for j, f in enumerate(g):
+        geo[:, j] = f
+    rm = np.empty(n, dtype=dtype)
+    rm[:] = r_m
     orders = np.array([int(k) for k, _, _ in terms], dtype=np.int32)
-    a = np.stack([np.broadcast_to(np.asarray(x, dtype=float), (n,)) for _, x, _ in terms], axis=1)
-    b = np.stack([np.broadcast_to(np.asarray(x, dtype=float), (n,)) for _, _, x in terms], axis=1)
+    a = np.empty((n, len(terms)), dtype=dtype)
+    b = np.empty((n, len(terms)), dtype=dtype)
+    for j, (_, x, y) in enumerate(terms):
+        a[:, j] = x
+        b[:, j] = y
     return geo, rm, orders, a, b
 
 
@@ -1252,7 +1261,7 @@ def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str
     ns = build(precision)
     wp = _warp()
     npt = np.float64 if precision == "float64" else np.float32
-    geo, rm, orders, a, b = design_arrays(design)
+    geo, rm, orders, a, b = design_arrays(design, npt)
     n = geo.shape[0]
     psi = np.asarray(psi, dtype=float)
     if psi.ndim == 1:
@@ -1273,7 +1282,7 @@ def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str
 
 
 def _launch_inputs(design: M.Design, wp, real, npt, device):
-    geo, rm, orders, a, b = design_arrays(design)
+    geo, rm, orders, a, b = design_arrays(design, npt)
     arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=real, device=device)
     return geo.shape[0], [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
 
