@@ -8,6 +8,7 @@
 # command `bash benchmarks/device_run.sh`. (A cold CUDA build of the evaluation kernel costs minutes
 # of ptxas: the first try of 2026-12-13 ran out its 600 s before a figure came back.)
 #   bash benchmarks/device_run.sh            (GRID=201x201x13 PSI=721 by default)
+#   PARTS=none THEN="python3 benchmarks/full_split.py" bash benchmarks/device_run.sh   (one experiment)
 set -u
 [ -d /tmp/wp/warp ] || { mkdir -p /tmp/wp && cat .device/a/warp.tar.xz.00 .device/b/warp.tar.xz.01 | xz -d | tar x -C /tmp/wp; }
 [ -d /tmp/wp/pyopencl ] || python3 -m pip install -q --no-deps --target /tmp/wp .device/b/*.whl 2>/dev/null
@@ -28,6 +29,7 @@ fi
 # bounded so that a slow build cannot take the figures already made with it. PARTS="warp" or
 # PARTS="opencl" runs one half (one call each keeps a call inside its 600 s).
 for part in ${PARTS:-warp opencl}; do
+  [ "$part" = none ] && continue
   be=$part; [ "$part" = warp ] && be=warp:cuda:0
   prec=${PRECISIONS:-float32,float64}; [ "$part" = opencl ] && prec=${CL_PRECISIONS:-float32,float64}
   timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend $be --designs ${CHECK:-200} --precisions $prec 2>&1 | tee "$OUT/check_$part.txt"
@@ -36,3 +38,5 @@ for part in ${PARTS:-warp opencl}; do
   timeout ${T_MC:-150} python3 benchmarks/mc_speed.py --backends $be --precisions $prec --samples ${MC_SAMPLES:-2048} --batch 256 \
     --numpy-samples 1 2>&1 | tee "$OUT/mc_$part.txt"
 done
+# THEN="python3 benchmarks/full_split.py ..." runs one more command in the same environment
+if [ -n "${THEN:-}" ]; then eval "$THEN" 2>&1 | tee "$OUT/then.txt"; fi
