@@ -113,6 +113,11 @@ def build(precision: str = "float64"):
     return ns
 
 
+# Register cap of the CUDA evaluation kernel (None: the compiler's choice, 255 on sm_90). An experiment
+# knob for benchmarks (SWG_WARP_MAX_REGISTERS=128): fewer registers, more threads per SM, more spills.
+EVAL_MAX_REGISTERS = int(os.environ["SWG_WARP_MAX_REGISTERS"]) if os.environ.get("SWG_WARP_MAX_REGISTERS") else None
+
+
 def _make(wp, real):
     import types
 
@@ -965,7 +970,7 @@ def _make(wp, real):
         h_gr[i, k] = c_tip
         gap_c[i, k] = wp.min(vf, vc)
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
     def evaluate_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                         orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                         b_n: wp.array2d(dtype=real), symmetric: wp.array(dtype=wp.int32),
