@@ -137,10 +137,13 @@ def _run(args) -> int:
     for w in study.warnings:
         print(f"swg: warning: {w}", file=sys.stderr)
     progress = False if args.no_progress else None
-    if args.scheduler is None and args.local_cluster is None:
-        s = runner.run(study, overwrite=args.overwrite, progress=progress)
-    else:
-        s = _run_on_cluster(runner, study, args, progress)
+    try:
+        if args.scheduler is None and args.local_cluster is None:
+            s = runner.run(study, overwrite=args.overwrite, progress=progress)
+        else:
+            s = _run_on_cluster(runner, study, args, progress)
+    except runner.S.StoreLocked as e:        # a reader kept the output file locked: one line, exit 1
+        raise RunFailure(str(e)) from None
     verb = "resumed" if s["mode"] == "resume" else "wrote"
     print(f"{verb} {s['path']}: {s['designs']} designs ({s['computed']} computed now, {s['chunks']} chunks) "
           f"in {s['elapsed_s']:.1f} s on {s['backend']}; {s['feasible']} feasible")

@@ -77,6 +77,30 @@ def study_attrs(study: Study) -> dict:
     return a
 
 
+LOCK_WAIT_S = 10.0     # how long a writer waits for a reader's HDF5 file lock to go
+
+
+class StoreLocked(OSError):
+    """The store stays locked by another process (a reader holding it open) past LOCK_WAIT_S."""
+
+
+def open_write(path: str, mode: str = "r+") -> h5py.File:
+    """h5py.File(path, mode, libver="latest"), waiting up to LOCK_WAIT_S while another process holds
+    the file's HDF5 lock (a reader such as `swg info` or a progress poller opening it at that
+    moment); then StoreLocked, one line naming the file."""
+    deadline = time.monotonic() + LOCK_WAIT_S
+    while True:
+        try:
+            return h5py.File(path, mode, libver="latest")
+        except OSError as e:
+            if "unable to lock file" not in str(e):
+                raise
+            if time.monotonic() > deadline:
+                raise StoreLocked(f"{path}: held open by another program (HDF5 file lock) for "
+                                  f"{LOCK_WAIT_S:.0f} s; close it and run again") from None
+            time.sleep(0.05)
+
+
 def open_read(path: str) -> h5py.File:
     """Open a store for reading, also one whose writer was killed."""
     try:
@@ -91,7 +115,7 @@ def create(path: str, study: Study, meta: dict) -> None:
     """A new store, every dataset NaN-filled, no chunk done. ``meta``: provenance attributes."""
     dtype = np.float64 if study.precision == "float64" else np.float32
     shape = study.shape
-    with h5py.File(path, "w", libver="latest") as f:
+    with open_write(path, "w") as f:
         coords = {}
         for name in AXES:
             c = f.create_dataset(name, data=study.axes[name])
@@ -146,7 +170,7 @@ def recover(path: str, study: Study) -> None:
     with open_read(path) as src:
         meta = {k: v for k, v in src.attrs.items()}
         create(tmp, study, meta)
-        with h5py.File(tmp, "r+") as dst:
+        with open_write(tmp) as dst:
             dst.attrs.update(meta)
             names = list(DATASETS) + (list(CURVES) if study.psi_resolved else [])
             for name in names:
@@ -162,12 +186,14 @@ class Writer:
     def __init__(self, path: str, study: Study):
         self.study = study
         try:
-            self.f = h5py.File(path, "r+", libver="latest")
+            self.f = open_write(path)
+        except StoreLocked:
+            raise
         except OSError as e:
             if "already open for write" not in str(e):
                 raise
             recover(path, study)
-            self.f = h5py.File(path, "r+", libver="latest")
+            self.f = open_write(path)
         self.f.swmr_mode = True
         self.done = self.f["done"]
 
@@ -202,7 +228,7 @@ class Writer:
 def finish(path: str, session: dict) -> None:
     """Mark a store complete (and add this session's timing) once every chunk is done.
     ``session["attrs"]``, if given: attributes of this session that replace earlier ones (the cluster)."""
-    with h5py.File(path, "r+", libver="latest") as f:
+    with open_write(path) as f:
         f.attrs.update(session.get("attrs") or {})
         prev = float(f.attrs.get("compute_s", 0.0))
         f.attrs["compute_s"] = prev + session["compute_s"]

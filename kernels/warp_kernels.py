@@ -970,18 +970,22 @@ def _make(wp, real):
         h_gr[i, k] = c_tip
         gap_c[i, k] = wp.min(vf, vc)
 
+    # The evaluation is three kernels, so that no one kernel holds the live state of all three phases
+    # (one kernel of all three ran at the register cap with 1.6 KB of spilled stack per thread):
+    # evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel (one thread per
+    # (refinement task, design)), evaluate_finish_kernel (one thread per design).
+
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
-    def evaluate_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                        orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                        b_n: wp.array2d(dtype=real), symmetric: wp.array(dtype=wp.int32),
-                        thresholds: wp.array(dtype=real), n_psi: int, period: real, iters: int,
-                        candidates: int, margin_rg: real, margin_gr: real, margin_gap: real,
-                        minor: real, out: wp.array2d(dtype=real), engaged: wp.array2d(dtype=real)):
-        """reference.evaluate for design i, one thread per design: the sweep over ψ (streamed: three
-        best local minima of each metric, engaged-teeth measure, overlap flag), the refinement of
-        each minimum, backlash, radial clearances, feasible. ``out`` columns: min_h_rg, psi_h_rg,
-        min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip, radial_major_root,
-        radial_minor_tip, feasible."""
+    def evaluate_sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                              orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                              b_n: wp.array2d(dtype=real), thresholds: wp.array(dtype=real), n_psi: int,
+                              period: real, cand_k: wp.array2d(dtype=wp.int32),
+                              cand_v: wp.array2d(dtype=real), gmin_out: wp.array(dtype=real),
+                              engaged: wp.array2d(dtype=real)):
+        """The sweep of reference._evaluate_chunk for design i: streamed over ψ, the three best local
+        minima (sample index, value) of h_RG, h_GR and the swept gap (cand_k, cand_v columns 0–2,
+        3–5, 6–8; index −1 where fewer), the smallest candidate gap (gmin_out) and the engaged-teeth
+        measure."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -1102,83 +1106,115 @@ def _make(wp, real):
         scale = g.z_r / period
         for t in range(n_thr):
             engaged[i, t] = engaged[i, t] * scale
+        cand_k[i, 0] = ka0
+        cand_k[i, 1] = ka1
+        cand_k[i, 2] = ka2
+        cand_k[i, 3] = kb0
+        cand_k[i, 4] = kb1
+        cand_k[i, 5] = kb2
+        cand_k[i, 6] = kc0
+        cand_k[i, 7] = kc1
+        cand_k[i, 8] = kc2
+        cand_v[i, 0] = a0
+        cand_v[i, 1] = a1
+        cand_v[i, 2] = a2
+        cand_v[i, 3] = b0
+        cand_v[i, 4] = b1
+        cand_v[i, 5] = b2
+        cand_v[i, 6] = c0
+        cand_v[i, 7] = c1
+        cand_v[i, 8] = c2
+        gmin_out[i] = gmin
 
-        # refinement of each minimum (refine_minimum): tasks q < 3·candidates are candidate q % candidates
-        # of metric q // candidates (in order of their sampled value; the first wins ties, as
-        # np.argmin); then the gap at the corner minima's ψ (gap ≤ h_RG and ≤ h_GR everywhere), as a
-        # golden section over [ψ, ψ] with no steps. One golden_section call site.
-        w_gap = step
-        if gmin < ZERO:
-            w_gap = real(float(DEEP_STRIDE)) * step
-        x0 = real(ZERO)
-        f0 = real(INF)
-        x1 = real(ZERO)
-        f1 = real(INF)
-        x2 = real(ZERO)
-        f2 = real(INF)
-        n_ref = 3 * candidates
-        for q in range(n_ref + 2):
-            m = int(2)
-            cq = int(0)
-            k = int(0)
-            sampled = real(INF)
-            lo = real(ZERO)
-            hi = real(ZERO)
-            n_it = int(0)
-            centre = real(ZERO)
-            if q >= n_ref:
-                lo = x0
-                if q > n_ref:
-                    lo = x1
-                hi = lo
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
+    def evaluate_refine_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                               b_n: wp.array2d(dtype=real), cand_k: wp.array2d(dtype=wp.int32),
+                               cand_v: wp.array2d(dtype=real), gmin: wp.array(dtype=real), n_psi: int,
+                               period: real, iters: int, candidates: int,
+                               ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real)):
+        """One candidate of refine_minimum per thread, launched over (3 · candidates, designs):
+        task q is candidate q % candidates of metric q // candidates (designs vary fastest, so a
+        GPU warp holds one metric); golden section around its sample (± one step, ± DEEP_STRIDE
+        steps for the gap of a design whose bodies overlap); a refined value never replaces a lower
+        sample; no candidate is (0, +inf). Writes column 3 · metric + candidate of ref_x, ref_f."""
+        # Warp caches a constant such as real(INF) in one variable and binds the first name given it
+        # to that variable; a loop that then changes the name writes the cached constant (warp-lang
+        # 1.19). Binding each constant first to a name that never changes keeps the others copies.
+        inf_ = real(INF)
+        zero_ = real(ZERO)
+        q, i = wp.tid()
+        g = load_geometry(geo, i)
+        rm = r_m[i]
+        start = -HALF * period
+        step = period / real(float(n_psi - 1))
+        m = int(2)
+        if q < candidates:
+            m = 0
+        elif q < 2 * candidates:
+            m = 1
+        col = 3 * m + (q - m * candidates)
+        k = cand_k[i, col]
+        sampled = cand_v[i, col]
+        hw = step
+        if (m == 2) and (gmin[i] < ZERO):
+            hw = real(float(DEEP_STRIDE)) * step
+        x = real(ZERO)
+        fx = real(INF)
+        if k >= 0:
+            centre = start + real(float(k)) * step
+            xr, fr = golden_section(m, centre - hw, centre + hw, iters, orders, a_n, b_n, i, rm, g)
+            if fr <= sampled:
+                x = xr
+                fx = fr
             else:
-                if q < candidates:
-                    m = 0
-                elif q < 2 * candidates:
-                    m = 1
-                cq = q - m * candidates
-                if m == 0:
-                    k = wp.where(cq == 0, ka0, wp.where(cq == 1, ka1, ka2))
-                    sampled = wp.where(cq == 0, a0, wp.where(cq == 1, a1, a2))
-                elif m == 1:
-                    k = wp.where(cq == 0, kb0, wp.where(cq == 1, kb1, kb2))
-                    sampled = wp.where(cq == 0, b0, wp.where(cq == 1, b1, b2))
-                else:
-                    k = wp.where(cq == 0, kc0, wp.where(cq == 1, kc1, kc2))
-                    sampled = wp.where(cq == 0, c0, wp.where(cq == 1, c1, c2))
-                hw = step
-                if m == 2:
-                    hw = w_gap
-                centre = start + real(float(k)) * step
-                lo = centre - hw
-                hi = centre + hw
-                n_it = iters
-            x = real(ZERO)
-            fx = real(INF)
-            if k >= 0:
-                xr, fr = golden_section(m, lo, hi, n_it, orders, a_n, b_n, i, rm, g)
-                if (q >= n_ref) or (fr <= sampled):
-                    x = xr
-                    fx = fr
-                else:
-                    x = centre
-                    fx = sampled
-            if q >= n_ref:
-                if fx < f2:
-                    f2 = fx
-                    x2 = x
-            elif m == 0:
-                if (cq == 0) or (fx < f0):
-                    f0 = fx
-                    x0 = x
-            elif m == 1:
-                if (cq == 0) or (fx < f1):
-                    f1 = fx
-                    x1 = x
-            else:
-                if (cq == 0) or (fx < f2):
-                    f2 = fx
-                    x2 = x
+                x = centre
+                fx = sampled
+        ref_x[i, col] = x
+        ref_f[i, col] = fx
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
+    def evaluate_finish_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                               b_n: wp.array2d(dtype=real), symmetric: wp.array(dtype=wp.int32),
+                               ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real),
+                               period: real, candidates: int, margin_rg: real, margin_gr: real,
+                               margin_gap: real, minor: real, out: wp.array2d(dtype=real)):
+        """The rest of reference._evaluate_chunk for design i: the best refined candidate of each
+        metric (the first wins ties, as np.argmin), the gap at the corner minima's ψ (gap ≤ h_RG and
+        ≤ h_GR everywhere), backlash, radial clearances, feasible. ``out`` columns: min_h_rg,
+        psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip,
+        radial_major_root, radial_minor_tip, feasible."""
+        # Warp caches a constant such as real(INF) in one variable and binds the first name given it
+        # to that variable; a loop that then changes the name writes the cached constant (warp-lang
+        # 1.19). Binding each constant first to a name that never changes keeps the others copies.
+        inf_ = real(INF)
+        zero_ = real(ZERO)
+        i = wp.tid()
+        g = load_geometry(geo, i)
+        rm = r_m[i]
+        x0 = ref_x[i, 0]
+        f0 = ref_f[i, 0]
+        x1 = ref_x[i, 3]
+        f1 = ref_f[i, 3]
+        x2 = ref_x[i, 6]
+        f2 = ref_f[i, 6]
+        for cq in range(1, candidates):
+            if ref_f[i, cq] < f0:
+                f0 = ref_f[i, cq]
+                x0 = ref_x[i, cq]
+            if ref_f[i, 3 + cq] < f1:
+                f1 = ref_f[i, 3 + cq]
+                x1 = ref_x[i, 3 + cq]
+            if ref_f[i, 6 + cq] < f2:
+                f2 = ref_f[i, 6 + cq]
+                x2 = ref_x[i, 6 + cq]
+        for e in range(candidates - candidates + 2):     # a loop (not unrolled): one call site
+            xe = wp.where(e == 0, x0, x1)
+            fo = metric_at(2, xe, orders, a_n, b_n, i, rm, g)
+            if fo < f2:
+                f2 = fo
+                x2 = xe
         sym = symmetric[i] != 0
         out[i, 0] = f0
         out[i, 1] = report_psi(x0, period, sym)
@@ -1295,8 +1331,10 @@ def _launch_inputs(design: M.Design, wp, real, npt, device):
 
 
 def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64") -> dict:
-    """reference.evaluate computed by ``evaluate_kernel`` (one thread per design: sweep, refinement,
-    backlash, engaged teeth, radial clearances, feasible). Same keys, units (mm, rad) and shapes."""
+    """reference.evaluate computed by three kernels: ``evaluate_sweep_kernel`` (one thread per design:
+    the sweep, its candidates, engaged teeth), ``evaluate_refine_kernel`` (one thread per refinement
+    task and design) and ``evaluate_finish_kernel`` (best candidates, backlash, radial clearances,
+    feasible). Same keys, units (mm, rad) and shapes."""
     opts = opts or R.Options()
     ns = build(precision)
     wp = _warp()
@@ -1307,16 +1345,27 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     step = period / (k - 1)
     iters = R.golden_iterations(step, opts.psi_tol)
     thr = np.asarray(opts.engaged_thresholds, dtype=npt)
+    cand = int(opts.refine_candidates)
     out = wp.zeros((n, 11), dtype=ns.real, device=device)
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
     if n:
-        wp.launch(ns.evaluate_kernel, dim=n,
+        cand_k = wp.zeros((n, 9), dtype=wp.int32, device=device)
+        cand_v = wp.zeros((n, 9), dtype=ns.real, device=device)
+        gmin = wp.zeros(n, dtype=ns.real, device=device)
+        ref_x = wp.zeros((n, 9), dtype=ns.real, device=device)
+        ref_f = wp.zeros((n, 9), dtype=ns.real, device=device)
+        wp.launch(ns.evaluate_sweep_kernel, dim=n,
+                  inputs=inputs + [wp.array(thr, dtype=ns.real, device=device), k, ns.real(period)],
+                  outputs=[cand_k, cand_v, gmin, eng], device=device)
+        wp.launch(ns.evaluate_refine_kernel, dim=(3 * cand, n),
+                  inputs=inputs + [cand_k, cand_v, gmin, k, ns.real(period), iters, cand],
+                  outputs=[ref_x, ref_f], device=device)
+        wp.launch(ns.evaluate_finish_kernel, dim=n,
                   inputs=inputs + [wp.array(M.symmetric_flags(design, n), dtype=wp.int32, device=device),
-                                   wp.array(thr, dtype=ns.real, device=device), k, ns.real(period), iters,
-                                   int(opts.refine_candidates), ns.real(opts.margin_h_rg),
+                                   ref_x, ref_f, ns.real(period), cand, ns.real(opts.margin_h_rg),
                                    ns.real(opts.margin_h_gr), ns.real(opts.margin_gap),
                                    ns.real(math.pi / int(design.waves))],
-                  outputs=[out, eng], device=device)
+                  outputs=[out], device=device)
     o = out.numpy().astype(np.float64)
     names = ["min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
              "radial_major_tip", "radial_major_root", "radial_minor_tip"]

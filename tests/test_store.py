@@ -3,6 +3,7 @@ and the xarray round trip."""
 from __future__ import annotations
 
 import itertools
+import time
 
 import numpy as np
 import pytest
@@ -70,3 +71,39 @@ def test_new_file_is_nan_filled(tmp_path):
         assert np.isnan(f["min_gap"][...]).all() and (f["feasible"][...] == -1).all()
         assert f["done"][...].sum() == 0 and f.attrs["complete"] == 0
         assert f["min_gap"].compression == "gzip" and f["min_gap"].chunks is not None
+
+
+def test_writer_waits_for_a_reader_holding_the_file_lock(tmp_path, monkeypatch):
+    """A reader in another process that holds the HDF5 lock while a run opens its store (a poller,
+    `swg info`) delays the writer instead of failing it; one that keeps it past LOCK_WAIT_S gives
+    StoreLocked (one line naming the file)."""
+    import subprocess
+    import sys
+    import h5py
+    from explorer import store as S
+    path = str(tmp_path / "locked.h5")
+    with h5py.File(path, "w") as f:
+        f.attrs["x"] = 1
+
+    def hold(seconds):
+        p = subprocess.Popen([sys.executable, "-c", "import h5py, sys, time; f = h5py.File(sys.argv[1], 'r'); "
+                              "print('open', flush=True); time.sleep(float(sys.argv[2]))", path, str(seconds)],
+                             stdout=subprocess.PIPE, text=True)
+        assert p.stdout.readline().strip() == "open"
+        return p
+
+    p = hold(1.0)
+    t0 = time.monotonic()
+    with S.open_write(path) as f:                 # waits for the reader to go, then opens
+        f.attrs["x"] = 2
+    waited = time.monotonic() - t0
+    p.wait()
+    assert 0.3 < waited < S.LOCK_WAIT_S, waited
+    with h5py.File(path, "r") as f:
+        assert f.attrs["x"] == 2
+    monkeypatch.setattr(S, "LOCK_WAIT_S", 0.3)
+    p = hold(3.0)
+    with pytest.raises(S.StoreLocked, match="held open by another program"):
+        S.open_write(path)
+    p.kill()
+    p.wait()
