@@ -852,22 +852,24 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
     gap_c[o] = gap;
 }
 
-/* reference.evaluate for design e, one work-item per design (1-D NDRange, global id 0 = e < n):
- * the sweep over n_psi samples of [−P/2, P/2] (streamed: the three best local minima of each
- * metric with periodic neighbours, the engaged-teeth measure, the overlap flag), the refinement of
- * each minimum (iters golden-section steps), the gap at the corner minima's ψ, backlash, radial
- * clearances, feasible. symmetric[e] ≠ 0: mirror-symmetric cycle (report +|ψ|). thresholds: n_thr
- * engaged-teeth thresholds [mm]. minor: ψ of the minor axis (π / waves). out (n, EVAL_COLUMNS):
- * min_h_rg, psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip,
- * radial_major_root, radial_minor_tip, feasible (1 or 0); engaged (n, n_thr). */
+/* reference.evaluate in three kernels, so that no one kernel holds the live state of all three
+ * phases (as in kernels/warp_kernels.py): evaluate_sweep_kernel (one work-item per design),
+ * evaluate_refine_kernel (one work-item per (refinement task, design)), evaluate_finish_kernel (one
+ * work-item per design). Candidates: cand_k / cand_v (n, 9), columns 3·metric + candidate (metrics
+ * h_RG, h_GR, swept gap), sample index −1 where fewer; refined: ref_x / ref_f (n, 9). */
 #define EVAL_COLUMNS 11
-__kernel void evaluate_kernel(const int n, __global const real *geo, const int nh,
-                              __global const int *order, __global const real *wa_all,
-                              __global const real *wb_all, __global const int *symmetric,
-                              const int n_thr, __global const real *thresholds, const int n_psi,
-                              const real period, const int iters, const int candidates,
-                              const real margin_rg, const real margin_gr, const real margin_gap,
-                              const real minor, __global real *out, __global real *engaged)
+#define N_CAND 9
+
+/* The sweep of reference._evaluate_chunk for design e (1-D NDRange, global id 0 = e < n): streamed
+ * over n_psi samples of [−P/2, P/2], the three best local minima of each metric with periodic
+ * neighbours, the smallest candidate gap (gmin_out) and the engaged-teeth measure (engaged (n,
+ * n_thr), thresholds [mm]). */
+__kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
+                                    __global const int *order, __global const real *wa_all,
+                                    __global const real *wb_all, const int n_thr,
+                                    __global const real *thresholds, const int n_psi,
+                                    const real period, __global int *cand_k, __global real *cand_v,
+                                    __global real *gmin_out, __global real *engaged)
 {
     const int e = get_global_id(0);
     if (e >= n)
@@ -946,68 +948,106 @@ __kernel void evaluate_kernel(const int n, __global const real *geo, const int n
     for (int t = 0; t < n_thr; ++t)
         eng[t] *= scale;
 
-    /* refinement of each minimum (refine_minimum): tasks q < 3·candidates are candidate
-     * q % candidates of metric q / candidates (in order of their sampled value; the first wins ties,
-     * as np.argmin); then the gap at the corner minima's ψ (gap ≤ h_RG and ≤ h_GR everywhere), as a
-     * golden section over [ψ, ψ] with no steps. One golden_section call site. */
-    const real w_gap = gmin < (real)0.0 ? (real)DEEP_STRIDE * step : step;
-    real x0 = (real)0.0, f0 = SWG_INF, x1 = (real)0.0, f1 = SWG_INF, x2 = (real)0.0, f2 = SWG_INF;
-    const int n_ref = 3 * candidates;
-#pragma unroll 1
-    for (int q = 0; q < n_ref + 2; ++q) {
-        int m = 2, cq = 0, k = 0, n_it = 0;
-        real sampled = SWG_INF, lo, hi, centre = (real)0.0;
-        if (q >= n_ref) {
-            lo = hi = q > n_ref ? x1 : x0;
+    __global int *ck = cand_k + (size_t)e * N_CAND;
+    __global real *cv = cand_v + (size_t)e * N_CAND;
+    ck[0] = ka0;  ck[1] = ka1;  ck[2] = ka2;  ck[3] = kb0;  ck[4] = kb1;  ck[5] = kb2;
+    ck[6] = kc0;  ck[7] = kc1;  ck[8] = kc2;
+    cv[0] = a0;  cv[1] = a1;  cv[2] = a2;  cv[3] = b0;  cv[4] = b1;  cv[5] = b2;
+    cv[6] = c0;  cv[7] = c1;  cv[8] = c2;
+    gmin_out[e] = gmin;
+}
+
+/* One candidate of refine_minimum per work-item, 2-D NDRange (global id 0 = design e < n, id 1 = task
+ * q < 3·candidates, designs vary fastest so that a warp holds one metric): task q is candidate
+ * q % candidates of metric q / candidates; golden section (iters steps) around its sample (± one
+ * step, ± DEEP_STRIDE steps for the gap of a design whose bodies overlap); a refined value never
+ * replaces a lower sample; no candidate is (0, +inf). */
+__kernel void evaluate_refine_kernel(const int n, __global const real *geo, const int nh,
+                                     __global const int *order, __global const real *wa_all,
+                                     __global const real *wb_all, __global const int *cand_k,
+                                     __global const real *cand_v, __global const real *gmin,
+                                     const int n_psi, const real period, const int iters,
+                                     const int candidates, __global real *ref_x,
+                                     __global real *ref_f)
+{
+    const int e = get_global_id(0);
+    const int q = get_global_id(1);
+    if (e >= n || q >= 3 * candidates)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    const real start = (real)-0.5 * period;
+    const real step = period / (real)(n_psi - 1);
+    const int m = q < candidates ? 0 : (q < 2 * candidates ? 1 : 2);
+    const int col = 3 * m + (q - m * candidates);
+    const int k = cand_k[(size_t)e * N_CAND + col];
+    const real sampled = cand_v[(size_t)e * N_CAND + col];
+    const real hw = (m == 2 && gmin[e] < (real)0.0) ? (real)DEEP_STRIDE * step : step;
+    real x = (real)0.0, fx = SWG_INF;
+    if (k >= 0) {
+        const real centre = start + (real)k * step;
+        real xr;
+        const real fr = golden_section(m, centre - hw, centre + hw, iters, nh, order, wa, wb, rm, &g,
+                                       &xr);
+        if (fr <= sampled) {
+            x = xr;
+            fx = fr;
         } else {
-            m = q < candidates ? 0 : (q < 2 * candidates ? 1 : 2);
-            cq = q - m * candidates;
-            if (m == 0) {
-                k = cq == 0 ? ka0 : (cq == 1 ? ka1 : ka2);
-                sampled = cq == 0 ? a0 : (cq == 1 ? a1 : a2);
-            } else if (m == 1) {
-                k = cq == 0 ? kb0 : (cq == 1 ? kb1 : kb2);
-                sampled = cq == 0 ? b0 : (cq == 1 ? b1 : b2);
-            } else {
-                k = cq == 0 ? kc0 : (cq == 1 ? kc1 : kc2);
-                sampled = cq == 0 ? c0 : (cq == 1 ? c1 : c2);
-            }
-            const real hw = m == 2 ? w_gap : step;
-            centre = start + (real)k * step;
-            lo = centre - hw;
-            hi = centre + hw;
-            n_it = iters;
+            x = centre;
+            fx = sampled;
         }
-        real x = (real)0.0, fx = SWG_INF;
-        if (k >= 0) {
-            real xr;
-            const real fr = golden_section(m, lo, hi, n_it, nh, order, wa, wb, rm, &g, &xr);
-            if (q >= n_ref || fr <= sampled) {
-                x = xr;
-                fx = fr;
-            } else {
-                x = centre;
-                fx = sampled;
-            }
+    }
+    ref_x[(size_t)e * N_CAND + col] = x;
+    ref_f[(size_t)e * N_CAND + col] = fx;
+}
+
+/* The rest of reference._evaluate_chunk for design e (1-D NDRange): the best refined candidate of
+ * each metric (the first wins ties, as np.argmin), the gap at the corner minima's ψ (gap ≤ h_RG and
+ * ≤ h_GR everywhere), backlash, radial clearances, feasible. symmetric[e] ≠ 0: mirror-symmetric
+ * cycle (report +|ψ|). minor: ψ of the minor axis (π / waves). out (n, EVAL_COLUMNS): min_h_rg,
+ * psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip, radial_major_root,
+ * radial_minor_tip, feasible (1 or 0). */
+__kernel void evaluate_finish_kernel(const int n, __global const real *geo, const int nh,
+                                     __global const int *order, __global const real *wa_all,
+                                     __global const real *wb_all, __global const int *symmetric,
+                                     __global const real *ref_x, __global const real *ref_f,
+                                     const real period, const int candidates, const real margin_rg,
+                                     const real margin_gr, const real margin_gap, const real minor,
+                                     __global real *out)
+{
+    const int e = get_global_id(0);
+    if (e >= n)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    __global const real *rx = ref_x + (size_t)e * N_CAND;
+    __global const real *rf = ref_f + (size_t)e * N_CAND;
+    real x0 = rx[0], f0 = rf[0], x1 = rx[3], f1 = rf[3], x2 = rx[6], f2 = rf[6];
+    for (int cq = 1; cq < candidates; ++cq) {
+        if (rf[cq] < f0) {
+            f0 = rf[cq];
+            x0 = rx[cq];
         }
-        if (q >= n_ref) {
-            if (fx < f2) {
-                f2 = fx;
-                x2 = x;
-            }
-        } else if (m == 0) {
-            if (cq == 0 || fx < f0) {
-                f0 = fx;
-                x0 = x;
-            }
-        } else if (m == 1) {
-            if (cq == 0 || fx < f1) {
-                f1 = fx;
-                x1 = x;
-            }
-        } else if (cq == 0 || fx < f2) {
-            f2 = fx;
-            x2 = x;
+        if (rf[3 + cq] < f1) {
+            f1 = rf[3 + cq];
+            x1 = rx[3 + cq];
+        }
+        if (rf[6 + cq] < f2) {
+            f2 = rf[6 + cq];
+            x2 = rx[6 + cq];
+        }
+    }
+#pragma unroll 1
+    for (int q = 0; q < 2; ++q) {                   /* a loop (not unrolled): one call site */
+        const real xe = q == 0 ? x0 : x1;
+        const real fo = metric_at(2, xe, nh, order, wa, wb, rm, &g);
+        if (fo < f2) {
+            f2 = fo;
+            x2 = xe;
         }
     }
     const int sym = symmetric[e] != 0;

@@ -5,10 +5,13 @@
 deepest-overlap search (where the bodies overlap gap_c may understate the depth; ``Clearance.gap``
 adds that search on the host).
 
-``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in one launch, one work-item per design
-(kernel ``evaluate_kernel``: the streamed sweep with the three best local minima of each metric, the
-deepest overlap on every DEEP_STRIDE-th sample where the bodies overlap, refinement by golden
-section, the gap at the corner minima's ψ, backlash, engaged teeth, radial clearances, feasible),
+``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in three launches (kernels
+``evaluate_sweep_kernel``, one work-item per design: the streamed sweep with the three best local
+minima of each metric, the engaged teeth and the deepest overlap on every DEEP_STRIDE-th sample
+where the bodies overlap;
+``evaluate_refine_kernel``, one work-item per (refinement task, design): golden section;
+``evaluate_finish_kernel``, one per design: the gap at the corner minima's ψ, backlash, radial
+clearances, feasible),
 the same keys, shapes and units. ``sweep_minima(design, n_psi)`` gives the sampled minima only
 (kernel ``sweep_min_kernel``, for benchmarks). Both follow kernels/warp_kernels.py function for
 function. Measured by tests/test_opencl_kernels.py against ``reference.evaluate`` (300 random valid
@@ -220,10 +223,11 @@ def _wave_buffers(ctx, geo, order, a, b):
 
 
 def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64") -> dict:
-    """``kernels.reference.evaluate`` computed by the OpenCL kernel ``evaluate_kernel`` (one
-    work-item per design: the sweep over ``opts.psi_samples`` ψ, the refinement of the three best
-    local minima of each metric, the gap at the corner minima's ψ, backlash, engaged teeth, radial
-    clearances, feasible). Same keys, shapes and units (mm, rad): float64 arrays of shape (n,),
+    """``kernels.reference.evaluate`` computed by three OpenCL kernels: ``evaluate_sweep_kernel`` (one
+    work-item per design: the sweep over ``opts.psi_samples`` ψ, its three best local minima of each
+    metric, engaged teeth), ``evaluate_refine_kernel`` (one work-item per refinement task and design)
+    and ``evaluate_finish_kernel`` (the best candidates, the gap at the corner minima's ψ, backlash,
+    radial clearances, feasible). Same keys, shapes and units (mm, rad): float64 arrays of shape (n,),
     ``engaged_teeth`` (n, len(opts.engaged_thresholds)), ``feasible`` bool. ``device``: a pyopencl
     Device (None: the first one found); ``precision``: "float64" (needs cl_khr_fp64) or "float32"."""
     import pyopencl as cl
@@ -249,12 +253,26 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         tbuf = cl.Buffer(ctx, ro, hostbuf=thr if thr.size else np.zeros(1, dtype=dtype))
         obuf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
         ebuf = cl.Buffer(ctx, mf.WRITE_ONLY, max(eng.nbytes, 8))
-        knl = cl.Kernel(prg, "evaluate_kernel")
-        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], sym,
-                     np.int32(thr.size), tbuf, np.int32(k), dtype(period), np.int32(iters),
-                     np.int32(opts.refine_candidates), dtype(opts.margin_h_rg), dtype(opts.margin_h_gr),
-                     dtype(opts.margin_gap), dtype(math.pi / int(design.waves)), obuf, ebuf)
-        cl.enqueue_nd_range_kernel(queue, knl, (n,), _design_local_size(device))
+        cand = int(opts.refine_candidates)
+        ck = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * 4)
+        cv = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
+        gm = cl.Buffer(ctx, mf.READ_WRITE, n * np.dtype(dtype).itemsize)
+        rx = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
+        rf = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
+        local = _design_local_size(device)
+        knl = cl.Kernel(prg, "evaluate_sweep_kernel")
+        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
+                     np.int32(thr.size), tbuf, np.int32(k), dtype(period), ck, cv, gm, ebuf)
+        cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
+        knl = cl.Kernel(prg, "evaluate_refine_kernel")
+        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], ck, cv, gm,
+                     np.int32(k), dtype(period), np.int32(iters), np.int32(cand), rx, rf)
+        cl.enqueue_nd_range_kernel(queue, knl, (n, 3 * cand), None if local is None else (1, 1))
+        knl = cl.Kernel(prg, "evaluate_finish_kernel")
+        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], sym, rx, rf,
+                     dtype(period), np.int32(cand), dtype(opts.margin_h_rg), dtype(opts.margin_h_gr),
+                     dtype(opts.margin_gap), dtype(math.pi / int(design.waves)), obuf)
+        cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         cl.enqueue_copy(queue, out, obuf)
         if eng.size:
             cl.enqueue_copy(queue, eng, ebuf)
