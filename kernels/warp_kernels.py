@@ -4,11 +4,14 @@ reference function and with the same names, so that the two files read side by s
 One kernel, ``sweep_kernel``, evaluates for every (design, ψ) pair of a block the three values of
 ``reference.Clearance.sweep``: h_RG, h_GR and gap_c (the candidate-point gap, the minimum over every
 candidate point of ``Clearance.gap_candidates``; the deepest-overlap search of ``Clearance.gap`` is not
-part of it). :func:`sweep` is the host entry point.
+part of it). :func:`sweep` is the host entry point. :func:`evaluate` is ``reference.evaluate`` in
+three kernels: ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its candidates,
+the engaged teeth), ``evaluate_refine_kernel`` (one thread per (refinement task, design)) and
+``evaluate_finish_kernel`` (one per design: best candidates, backlash, radial clearances, feasible).
 
-Inputs of the kernel. The derived geometry (``kernels.model.Geometry``, 23 fields, tooth counts
+Inputs of the kernel. The derived geometry (``kernels.model.Geometry``, 27 fields, tooth counts
 included as ``z_r``/``z_g``) is computed on the host in float64 by ``kernels.model.geometry`` and passed
-as one (n_designs, 23) array in the kernel's precision; the kernel copies a row into a ``Geometry``
+as one (n_designs, 27) array in the kernel's precision; the kernel copies a row into a ``Geometry``
 struct. So the tooth counts are per design. Also per design: the neutral radius r_m (n,), the
 wave-generator harmonics as orders (n_terms,) int32 and a, b (n, n_terms); and ψ (n, k) (a shared
 ψ of shape (k,) is broadcast by the host). Outputs: three (n, k) arrays.
