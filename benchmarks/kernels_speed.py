@@ -39,8 +39,10 @@ from kernels import reference as R  # noqa: E402
 from kernels.backends import BackendError, get_backend  # noqa: E402
 
 # special functions of one tip-corner evaluation (h_RG + h_GR at one ψ), counted from the code; the
-# ceiling runs them as four independent chains (the counts rounded down to multiples of 4)
-SPECIAL = dict(sin=41, cos=15, sqrt=47, atan2=9, acos=8, atan=1)
+# ceiling runs them as four independent chains (the counts rounded down to multiples of 4). sd_flex
+# takes the cosine and sine of its radial line only where r_bR > r_fR, which no design of this grid
+# has (Z 200, m 0.2: r_bR 18.79 mm, r_fR ≥ 19.71 mm): 6 sin and 6 cos fewer than before that branch.
+SPECIAL = dict(sin=35, cos=9, sqrt=47, atan2=9, acos=8, atan=1)
 
 
 def grid_design(nx, ny, nw):

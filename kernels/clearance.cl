@@ -171,10 +171,11 @@ real sd_flex(real d, real phi, const Geometry *g)
     dist = fmin(dist, point_distance(d, a, g->r_lo, g->tau_lo));       /* foot of the involute */
     dist = fmin(dist, arc_distance(d, a, g->r_ar, (real)0.0, g->tau_ar));  /* tip land */
     /* radial line at angle β_bR from r_fR up to r_bR (only where r_bR > r_fR) */
-    int has_line = g->r_br > g->r_fr;
-    real along = d * cos(a - g->beta_br);
-    real across = fabs(d * sin(a - g->beta_br));
-    dist = fmin(dist, (has_line && along >= g->r_fr && along <= g->r_br) ? across : SWG_INF);
+    if (g->r_br > g->r_fr) {        /* (its cosine and sine only where there is a line) */
+        real along = d * cos(a - g->beta_br);
+        real across = fabs(d * sin(a - g->beta_br));
+        dist = fmin(dist, (along >= g->r_fr && along <= g->r_br) ? across : SWG_INF);
+    }
     dist = fmin(dist, point_distance(d, a, g->r_fr, g->tau_lo));       /* root corner */
     dist = fmin(dist, arc_distance(d, a, g->r_fr, g->tau_lo, SWG_PI)); /* root circle (the rim) */
     int inside = (d < g->r_fr)

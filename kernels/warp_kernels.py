@@ -321,10 +321,11 @@ def _make(wp, real):
         dist = wp.min(dist, point_distance(d, a, g.r_lo, g.tau_lo))   # foot of the involute
         dist = wp.min(dist, arc_distance(d, a, g.r_ar, ZERO, g.tau_ar))   # tip land
         # radial line at angle β_bR from r_fR up to r_bR (only where r_bR > r_fR)
-        has_line = g.r_br > g.r_fr
-        along = d * wp.cos(a - g.beta_br)
-        across = wp.abs(d * wp.sin(a - g.beta_br))
-        dist = wp.min(dist, wp.where(has_line and (along >= g.r_fr) and (along <= g.r_br), across, INF))
+        # (its cosine and sine only where there is a line: most strain wave gears have none)
+        if g.r_br > g.r_fr:
+            along = d * wp.cos(a - g.beta_br)
+            across = wp.abs(d * wp.sin(a - g.beta_br))
+            dist = wp.min(dist, wp.where((along >= g.r_fr) and (along <= g.r_br), across, INF))
         dist = wp.min(dist, point_distance(d, a, g.r_fr, g.tau_lo))   # root corner
         dist = wp.min(dist, arc_distance(d, a, g.r_fr, g.tau_lo, PI))     # root circle (the rim)
         inside = (d < g.r_fr) or ((d <= g.r_ar) and wp.where(d > g.r_br, delta <= ZERO, a <= g.beta_br))
