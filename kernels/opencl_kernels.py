@@ -254,6 +254,8 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         obuf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
         ebuf = cl.Buffer(ctx, mf.WRITE_ONLY, max(eng.nbytes, 8))
         cand = int(opts.refine_candidates)
+        if not 1 <= cand <= 3:                # the kernels keep the three best local minima of each metric
+            raise ValueError(f"refine_candidates must be 1, 2 or 3 for the kernels (got {cand})")
         ck = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * 4)
         cv = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
         gm = cl.Buffer(ctx, mf.READ_WRITE, n * np.dtype(dtype).itemsize)

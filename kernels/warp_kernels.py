@@ -1350,6 +1350,8 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     iters = R.golden_iterations(step, opts.psi_tol)
     thr = np.asarray(opts.engaged_thresholds, dtype=npt)
     cand = int(opts.refine_candidates)
+    if not 1 <= cand <= 3:                # the kernels keep the three best local minima of each metric
+        raise ValueError(f"refine_candidates must be 1, 2 or 3 for the kernels (got {cand})")
     out = wp.zeros((n, 11), dtype=ns.real, device=device)
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
     if n:

@@ -284,3 +284,12 @@ def test_sweep_minima_matches_reference_sampled_minima(precision):
     no_gap = K.sweep_minima(batch, n_psi, device=device, precision=precision, with_gap=False)
     assert np.all(np.abs(no_gap[:, :2] - ref[:, :2]) <= tol)
     assert np.all(np.isinf(no_gap[:, 2]))
+
+
+def test_refine_candidates_beyond_three_is_refused():
+    """The kernels keep the three best local minima of each metric: more candidates is an error, not a
+    silently wrong refinement."""
+    device = _device()
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
+    with pytest.raises(ValueError, match="refine_candidates"):
+        K.evaluate(d, R.Options(psi_samples=31, refine_candidates=4), device=device, precision="float32")

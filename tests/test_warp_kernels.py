@@ -188,3 +188,11 @@ def test_evaluate_float32_within_bound(evaluated):
     print(f"\nevaluate float32 max |error| {worst * UM:.4f} µm")
     clear = np.abs(ref["min_gap"]) > bound
     np.testing.assert_array_equal(out["feasible"][clear], ref["feasible"][clear])
+
+
+def test_refine_candidates_beyond_three_is_refused():
+    """The kernels keep the three best local minima of each metric: more candidates is an error, not a
+    silently wrong refinement."""
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
+    with pytest.raises(ValueError, match="refine_candidates"):
+        WK.evaluate(d, R.Options(psi_samples=31, refine_candidates=4), device="cpu", precision="float32")
