@@ -132,6 +132,7 @@ def _check(args) -> int:
 
 def _run(args) -> int:
     from . import runner
+    from .store import StoreLocked
     from .study import load
     study = runner.with_overrides(load(args.study), args.output, args.backend, args.precision)
     for w in study.warnings:
@@ -142,7 +143,7 @@ def _run(args) -> int:
             s = runner.run(study, overwrite=args.overwrite, progress=progress)
         else:
             s = _run_on_cluster(runner, study, args, progress)
-    except runner.S.StoreLocked as e:        # a reader kept the output file locked: one line, exit 1
+    except StoreLocked as e:                 # a reader kept the output file locked: one line, exit 1
         raise RunFailure(str(e)) from None
     verb = "resumed" if s["mode"] == "resume" else "wrote"
     print(f"{verb} {s['path']}: {s['designs']} designs ({s['computed']} computed now, {s['chunks']} chunks) "

@@ -187,8 +187,6 @@ class Writer:
         self.study = study
         try:
             self.f = open_write(path)
-        except StoreLocked:
-            raise
         except OSError as e:
             if "already open for write" not in str(e):
                 raise

@@ -569,7 +569,7 @@ class Clearance:
             # too, and stop at their first bound)
             sub = self.take(rows)
             sub_pl = sub.placement(np.broadcast_to(psi, shape)[rows, cols][:, None])
-            sub_grp = sub.outline_pieces()[name]
+            sub_grp = {k: (v[rows] if np.ndim(v) == 3 else v) for k, v in grp.items()}
             sub_sd = sub._flex_points_sd if name.startswith("flex") else sub._circ_points_sd
             f = lambda t: sub_sd(sub_pl, *sub._piece_point(name, sub_grp, t))
             sc, sl = sub.piece_metric(sub_grp, name)
