@@ -1,8 +1,9 @@
 /* OpenCL C twin of kernels/reference.py (MODEL.md §2, §3): the per-point functions, one for one and
  * under the same names, and one kernel `sweep` that gives (h_RG, h_GR, gap_c) of
  * reference.Clearance.sweep for every (design, ψ) pair of a block. Then, function for function as
- * kernels/warp_kernels.py translates it, the whole of reference.evaluate: `evaluate_kernel` (one
- * work-item per design) and `sweep_min_kernel` (sampled minima only).
+ * kernels/warp_kernels.py translates it, the whole of reference.evaluate in three kernels
+ * (`evaluate_sweep_kernel`, `evaluate_refine_kernel`, `evaluate_finish_kernel`), and
+ * `sweep_min_kernel` / `sweep_tips_kernel` (sampled minima only, for benchmarks).
  *
  * Build with -DSWG_DOUBLE for float64 (needs cl_khr_fp64); without it everything is float32.
  * Lengths in mm, angles in rad. Angles are counter-clockwise from +y: polar (r, θ) is
@@ -1077,12 +1078,12 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
 }
 
 /* The sweep alone, reduced in the kernel (benchmarks): for design e (1-D NDRange), the sampled
- * minima of h_RG, h_GR and (with_gap ≠ 0) the candidate gap over n_psi samples of [−P/2, P/2]; no
- * refinement. out (n, 3); column 2 is +inf without the gap. */
+ * minima of h_RG, h_GR and the candidate gap over n_psi samples of [−P/2, P/2]; no refinement.
+ * out (n, 3). */
 __kernel void sweep_min_kernel(const int n, __global const real *geo, const int nh,
                                __global const int *order, __global const real *wa_all,
                                __global const real *wb_all, const int n_psi, const real period,
-                               const int with_gap, __global real *out)
+                               __global real *out)
 {
     const int e = get_global_id(0);
     if (e >= n)
@@ -1096,19 +1097,42 @@ __kernel void sweep_min_kernel(const int n, __global const real *geo, const int 
     real m_rg = SWG_INF, m_gr = SWG_INF, m_gap = SWG_INF;
     for (int s = 0; s < n_psi; ++s) {
         const Placement pl = tooth_placement(start + (real)s * step, nh, order, wa, wb, rm, &g);
-        if (with_gap != 0) {
-            real f_tip, c_tip, gc;
-            candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
-            m_rg = fmin(m_rg, f_tip);
-            m_gr = fmin(m_gr, c_tip);
-            m_gap = fmin(m_gap, gc);
-        } else {
-            m_rg = fmin(m_rg, h_rg(&pl, &g, rm));
-            m_gr = fmin(m_gr, h_gr(&pl, &g, rm));
-        }
+        real f_tip, c_tip, gc;
+        candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
+        m_rg = fmin(m_rg, f_tip);
+        m_gr = fmin(m_gr, c_tip);
+        m_gap = fmin(m_gap, gc);
     }
     __global real *o = out + (size_t)e * 3;
     o[0] = m_rg;
     o[1] = m_gr;
     o[2] = m_gap;
+}
+
+/* sweep_min_kernel without the gap, a kernel of its own (registers sized for the tip corners):
+ * the sampled minima of h_RG and h_GR; column 2 is +inf. */
+__kernel void sweep_tips_kernel(const int n, __global const real *geo, const int nh,
+                                __global const int *order, __global const real *wa_all,
+                                __global const real *wb_all, const int n_psi, const real period,
+                                __global real *out)
+{
+    const int e = get_global_id(0);
+    if (e >= n)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    const real start = (real)-0.5 * period;
+    const real step = period / (real)(n_psi - 1);
+    real m_rg = SWG_INF, m_gr = SWG_INF;
+    for (int s = 0; s < n_psi; ++s) {
+        const Placement pl = tooth_placement(start + (real)s * step, nh, order, wa, wb, rm, &g);
+        m_rg = fmin(m_rg, h_rg(&pl, &g, rm));
+        m_gr = fmin(m_gr, h_gr(&pl, &g, rm));
+    }
+    __global real *o = out + (size_t)e * 3;
+    o[0] = m_rg;
+    o[1] = m_gr;
+    o[2] = SWG_INF;
 }

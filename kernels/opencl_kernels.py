@@ -13,7 +13,7 @@ where the bodies overlap;
 ``evaluate_finish_kernel``, one per design: the gap at the corner minima's ψ, backlash, radial
 clearances, feasible),
 the same keys, shapes and units. ``sweep_minima(design, n_psi)`` gives the sampled minima only
-(kernel ``sweep_min_kernel``, for benchmarks). Both follow kernels/warp_kernels.py function for
+(kernels ``sweep_min_kernel`` and ``sweep_tips_kernel``, for benchmarks). Both follow kernels/warp_kernels.py function for
 function. Measured by tests/test_opencl_kernels.py against ``reference.evaluate`` (300 random valid
 designs per precision, 181 ψ, PoCL 3.1 CPU): float64 max |error| 5.3e-14 mm on every length,
 3.4e-11 on engaged teeth, 1.8e-7 rad on the ψ of the minima, feasible equal; float32 ≤ 0.015 µm on
@@ -289,7 +289,8 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
 def sweep_minima(design: M.Design, n_psi: int, device=None, precision: str = "float32",
                  with_gap: bool = True) -> np.ndarray:
     """Sampled minima (n, 3) [mm] of h_RG, h_GR and (``with_gap``) the candidate gap over ``n_psi``
-    samples of one engagement [−P/2, P/2], reduced in the kernel ``sweep_min_kernel``; no refinement
+    samples of one engagement [−P/2, P/2], reduced in the kernel ``sweep_min_kernel``
+    (``sweep_tips_kernel`` without the gap); no refinement
     (for benchmarks). Without the gap, column 2 is +inf. float64 array."""
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
@@ -304,9 +305,9 @@ def sweep_minima(design: M.Design, n_psi: int, device=None, precision: str = "fl
         prg = _program(device, precision)
         bufs = _wave_buffers(ctx, geo, order, a, b)
         obuf = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-        knl = cl.Kernel(prg, "sweep_min_kernel")
+        knl = cl.Kernel(prg, "sweep_min_kernel" if with_gap else "sweep_tips_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
-                     np.int32(n_psi), dtype(M.cycle_period(design)), np.int32(bool(with_gap)), obuf)
+                     np.int32(n_psi), dtype(M.cycle_period(design)), obuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), _design_local_size(device))
         cl.enqueue_copy(queue, out, obuf)
         queue.finish()
@@ -318,7 +319,7 @@ def sweep_minima(design: M.Design, n_psi: int, device=None, precision: str = "fl
 def sweep_minima_launcher(design: M.Design, n_psi: int, device=None, precision: str = "float32",
                           with_gap: bool = True):
     """For benchmarks: the buffers of :func:`sweep_minima` made once; returns a function that enqueues
-    ``sweep_min_kernel`` and waits for it (the kernel's own time)."""
+    ``sweep_min_kernel`` (``sweep_tips_kernel`` without the gap) and waits for it (the kernel's own time)."""
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
     geo, order, a, b = kernel_inputs(design, dtype)
@@ -327,9 +328,9 @@ def sweep_minima_launcher(design: M.Design, n_psi: int, device=None, precision: 
     prg = _program(device, precision)
     bufs = _wave_buffers(ctx, geo, order, a, b)
     obuf = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, n * 3 * np.dtype(dtype).itemsize)
-    knl = cl.Kernel(prg, "sweep_min_kernel")
+    knl = cl.Kernel(prg, "sweep_min_kernel" if with_gap else "sweep_tips_kernel")
     knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
-                 np.int32(int(n_psi)), dtype(M.cycle_period(design)), np.int32(bool(with_gap)), obuf)
+                 np.int32(int(n_psi)), dtype(M.cycle_period(design)), obuf)
 
     keep = (bufs, obuf)                      # the kernel's arguments live as long as the launcher
 

@@ -1244,31 +1244,51 @@ def _make(wp, real):
     @wp.kernel(module="unique", enable_backward=False)
     def sweep_min_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                          orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                         b_n: wp.array2d(dtype=real), n_psi: int, period: real, with_gap: int,
+                         b_n: wp.array2d(dtype=real), n_psi: int, period: real,
                          out: wp.array2d(dtype=real)):
         """The sweep alone, reduced in the kernel (benchmarks): for design i, the sampled minima of
-        h_RG, h_GR and (with_gap ≠ 0) the candidate gap over n_psi samples; no refinement."""
+        h_RG, h_GR and the candidate gap over n_psi samples; no refinement."""
         i = wp.tid()
         g = load_geometry(geo, i)
         rm = r_m[i]
         start = -HALF * period
         step = period / real(float(n_psi - 1))
-        m_rg = real(INF)
-        m_gr = real(INF)
-        m_gap = real(INF)
+        inf_ = real(INF)            # bound first: see the note on Warp's cached constants above
+        m_rg = inf_
+        m_gr = inf_
+        m_gap = inf_
         for s in range(n_psi):
             pl = tooth_placement(start + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
-            if with_gap != 0:
-                f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
-                m_rg = wp.min(m_rg, f_tip)
-                m_gr = wp.min(m_gr, c_tip)
-                m_gap = wp.min(m_gap, wp.min(vf, vc))
-            else:
-                m_rg = wp.min(m_rg, h_rg(pl, g, rm))
-                m_gr = wp.min(m_gr, h_gr(pl, g, rm))
+            f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
+            m_rg = wp.min(m_rg, f_tip)
+            m_gr = wp.min(m_gr, c_tip)
+            m_gap = wp.min(m_gap, wp.min(vf, vc))
         out[i, 0] = m_rg
         out[i, 1] = m_gr
         out[i, 2] = m_gap
+
+    # the tip corners alone in a kernel of their own: registers sized for them, not for the gap
+    @wp.kernel(module="unique", enable_backward=False)
+    def sweep_tips_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                          orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                          b_n: wp.array2d(dtype=real), n_psi: int, period: real,
+                          out: wp.array2d(dtype=real)):
+        """sweep_min_kernel without the gap: the sampled minima of h_RG and h_GR (column 2 +inf)."""
+        i = wp.tid()
+        g = load_geometry(geo, i)
+        rm = r_m[i]
+        start = -HALF * period
+        step = period / real(float(n_psi - 1))
+        inf_ = real(INF)            # bound first: see the note on Warp's cached constants above
+        m_rg = inf_
+        m_gr = inf_
+        for s in range(n_psi):
+            pl = tooth_placement(start + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
+            m_rg = wp.min(m_rg, h_rg(pl, g, rm))
+            m_gr = wp.min(m_gr, h_gr(pl, g, rm))
+        out[i, 0] = m_rg
+        out[i, 1] = m_gr
+        out[i, 2] = inf_
 
     return types.SimpleNamespace(**{k: v for k, v in locals().items() if not k.startswith("_")})
 
@@ -1384,15 +1404,16 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
 def sweep_minima(design: M.Design, n_psi: int, device: str = "cpu", precision: str = "float32",
                  with_gap: bool = True):
     """Sampled minima (n, 3) of h_RG, h_GR and the candidate gap over ``n_psi`` samples of one
-    engagement, reduced in the kernel (``sweep_min_kernel``); for benchmarks. Returns the Warp
+    engagement, reduced in the kernel (``sweep_min_kernel``; ``sweep_tips_kernel`` without the gap,
+    column 2 +inf); for benchmarks. Returns the Warp
     array's numpy copy after synchronising."""
     ns = build(precision)
     wp = _warp()
     npt = np.float64 if precision == "float64" else np.float32
     n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
     out = wp.zeros((n, 3), dtype=ns.real, device=device)
-    wp.launch(ns.sweep_min_kernel, dim=n,
-              inputs=inputs + [int(n_psi), ns.real(M.cycle_period(design)), int(bool(with_gap))],
+    wp.launch(ns.sweep_min_kernel if with_gap else ns.sweep_tips_kernel, dim=n,
+              inputs=inputs + [int(n_psi), ns.real(M.cycle_period(design))],
               outputs=[out], device=device)
     return out.numpy()
 
@@ -1400,15 +1421,16 @@ def sweep_minima(design: M.Design, n_psi: int, device: str = "cpu", precision: s
 def sweep_minima_launcher(design: M.Design, n_psi: int, device: str = "cpu", precision: str = "float32",
                           with_gap: bool = True):
     """For benchmarks: the inputs of :func:`sweep_minima` prepared and on the device once; returns a
-    function that launches ``sweep_min_kernel`` and waits for it (the kernel's own time)."""
+    function that launches ``sweep_min_kernel`` (or ``sweep_tips_kernel``) and waits for it (the kernel's own time)."""
     ns = build(precision)
     wp = _warp()
     npt = np.float64 if precision == "float64" else np.float32
     n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
     out = wp.zeros((n, 3), dtype=ns.real, device=device)
-    args = inputs + [int(n_psi), ns.real(M.cycle_period(design)), int(bool(with_gap))]
+    args = inputs + [int(n_psi), ns.real(M.cycle_period(design))]
+    kernel = ns.sweep_min_kernel if with_gap else ns.sweep_tips_kernel
 
     def run():
-        wp.launch(ns.sweep_min_kernel, dim=n, inputs=args, outputs=[out], device=device)
+        wp.launch(kernel, dim=n, inputs=args, outputs=[out], device=device)
         wp.synchronize_device(device)
     return run

@@ -196,3 +196,22 @@ def test_refine_candidates_beyond_three_is_refused():
     d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
     with pytest.raises(ValueError, match="refine_candidates"):
         WK.evaluate(d, R.Options(psi_samples=31, refine_candidates=4), device="cpu", precision="float32")
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_sweep_minima_matches_reference_sampled_minima(case, precision):
+    """sweep_min_kernel (with the gap) and sweep_tips_kernel (tip corners alone) against the minima of
+    the reference's sweep over the same samples."""
+    designs, batch, _, _ = case
+    n_psi = 61
+    psi = R.sweep_grid(M.cycle_period(batch), n_psi)
+    ref = np.stack([v.min(axis=1) for v in R.Clearance(batch).sweep(np.broadcast_to(psi, (N_DESIGNS, n_psi)))],
+                   axis=1)
+    r_g = np.array([des["module"] * des["z_circ"] / 2 for des, _ in designs])[:, None]
+    tol = TOL64 if precision == "float64" else 0.03 / UM + 2.5e-7 * r_g
+    out = WK.sweep_minima(batch, n_psi, device="cpu", precision=precision)
+    assert out.shape == (N_DESIGNS, 3)
+    assert np.all(np.abs(out - ref) <= tol), np.abs(out - ref).max() * UM
+    tips = WK.sweep_minima(batch, n_psi, device="cpu", precision=precision, with_gap=False)
+    assert np.all(np.abs(tips[:, :2] - ref[:, :2]) <= tol)
+    assert np.all(np.isinf(tips[:, 2]))
