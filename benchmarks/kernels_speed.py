@@ -12,7 +12,10 @@ The grid: Z 200/202, m = 0.2 mm, α0 = 20°, ξ_R ∈ [−0.2, 1.2] × ξ_G ∈ 
 * sweep, + gap: the same with every candidate point of the whole-body gap (with_gap = 1);
 * full: ``evaluate`` (sweep with streamed local minima, deepest overlap on every 6th sample where
   bodies overlap, golden-section refinement of each minimum, backlash, engaged teeth, radial
-  clearances); "refinement" is full − (sweep + gap), reported as a time;
+  clearances); "refinement" is full − (sweep + gap), reported as a time. Every design of the grid
+  has a mirror-symmetric cycle, which ``evaluate`` sweeps over its half ψ ≥ 0 (``Options.mirror``):
+  the rate counts the grid's design·ψ points (the map made per second), of which it evaluates about
+  half; the time of the whole sweep (mirror off) is printed beside it;
 * ceiling: a kernel that runs, per design·ψ, the same special functions as one tip-corner
   evaluation (41 sin, 15 cos, 47 sqrt, 9 atan2, 8 acos, 1 atan, counted from the code; four independent
   chains, counts rounded down to multiples of four) on registers,
@@ -192,12 +195,15 @@ def main():
     ap.add_argument("--numpy-designs", type=int, default=96, help="designs for the NumPy reference")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json-out", help="also write the figures as JSON")
+    ap.add_argument("--no-whole", dest="whole", action="store_false",
+                    help="skip the full evaluation with the whole sweep (Options.mirror off)")
     a = ap.parse_args()
     nx, ny, nw = (int(v) for v in a.grid.lower().split("x"))
     design = grid_design(nx, ny, nw)
     n = nx * ny * nw
     pts = n * a.psi
     opts = R.Options(psi_samples=a.psi)
+    whole = R.Options(psi_samples=a.psi, mirror=False)
     rows = []
 
     # the NumPy reference, same process, a subset of the same grid
@@ -227,9 +233,11 @@ def main():
             t_gap = best_time(lambda: (be.sweep_minima(design, a.psi, with_gap=True), sync()), a.repeat)
             try:
                 t_full = best_time(lambda: (be.evaluate(design, opts), sync()), a.repeat)
+                # the same with the whole sweep of every cycle (no use of the mirror symmetry)
+                t_whole = best_time(lambda: (be.evaluate(design, whole), sync()), 1) if a.whole else math.nan
             except BackendError as e:
                 print(f"# {spec} {prec}: no full evaluation: {e}")
-                t_full = math.nan
+                t_full = t_whole = math.nan
             # the kernel alone (inputs prepared and on the device once): single-launch devices only
             t_kernel = math.nan
             if not (be.name == "warp" and be.device == "cpu"):
@@ -245,11 +253,13 @@ def main():
             else:
                 ceil = opencl_ceiling(n, a.psi, be, prec)
             print(f"# {spec} {prec}: tip-corner sweep {t_corner:.3f} s (kernel alone {t_kernel:.3f} s), "
-                  f"+ gap {t_gap:.3f} s, full {t_full:.3f} s", flush=True)
+                  f"+ gap {t_gap:.3f} s, full {t_full:.3f} s (whole sweep, mirror off: {t_whole:.3f} s)",
+                  flush=True)
             t_ceil = best_time(ceil, a.repeat)
             rows.append(dict(backend=be.name, device=getattr(be, "device_name", be.device), precision=prec,
                              designs=n, corner_rate=pts / t_corner, gap_rate=pts / t_gap,
                              full_rate=pts / t_full, full_s=t_full, refine_s=t_full - t_gap,
+                             full_whole_s=t_whole,
                              ceiling_rate=pts / t_ceil, kernel_corner_rate=pts / t_kernel))
 
     info = dict(python=platform.python_version(), numpy=np.__version__, machine=platform.machine(),

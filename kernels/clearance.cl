@@ -868,9 +868,10 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
  * n_thr), thresholds [mm]). */
 __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
                                     __global const int *order, __global const real *wa_all,
-                                    __global const real *wb_all, const int n_thr,
-                                    __global const real *thresholds, const int n_psi,
-                                    const real period, __global int *cand_k, __global real *cand_v,
+                                    __global const real *wb_all, __global const int *mirrored,
+                                    const int n_thr, __global const real *thresholds,
+                                    const int n_psi, const real period, __global int *cand_k,
+                                    __global real *cand_v,
                                     __global real *gmin_out, __global real *engaged)
 {
     const int e = get_global_id(0);
@@ -894,20 +895,30 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
     int kc0 = -1, kc1 = -1, kc2 = -1;
     real gmin = SWG_INF;
     const int last = n_psi - 1;
-    /* one sample_values call site: samples in the order last, 0, 1, …, last − 1, then the stored
-     * last and first again; sample s is taken with its periodic neighbours at q = s + 2 */
+    /* one sample_values call site. The whole sweep: samples in the order last, 0, 1, …, last − 1,
+     * then the stored last and first again. The half (mirror_half): the mirror image of the first's
+     * left neighbour, first, …, last, then last again (its own mirror on the right). Sample s is
+     * taken with its neighbours at q = s − first + 2. */
+    const int halved = mirrored[e] != 0;
+    const int first = halved ? n_psi / 2 : 0;
+    const int left = halved ? first + n_psi % 2 : last;
+    const real wt = halved ? (real)2.0 : (real)1.0;        /* weight of an interval of the sweep */
+    const int h = n_psi - first;
     real l_rg = SWG_INF, l_gr = SWG_INF, l_gc = SWG_INF, l_gs = SWG_INF;
     real f_rg = SWG_INF, f_gr = SWG_INF, f_gc = SWG_INF, f_gs = SWG_INF;
     real p_rg = SWG_INF, p_gr = SWG_INF, p_gs = SWG_INF;                   /* previous (periodic) */
     real c_rg = SWG_INF, c_gr = SWG_INF, c_gc = SWG_INF, c_gs = SWG_INF;   /* current */
     real n_rg = SWG_INF, n_gr = SWG_INF, n_gc = SWG_INF, n_gs = SWG_INF;   /* next (periodic) */
 #pragma unroll 1
-    for (int q = 0; q < n_psi + 2; ++q) {
+    for (int q = 0; q < h + 2; ++q) {
         real v_rg = l_rg, v_gr = l_gr, v_gc = l_gc, v_gs = l_gs;
-        if (q == n_psi + 1) {
+        if (q == h + 1) {
             v_rg = f_rg;  v_gr = f_gr;  v_gc = f_gc;  v_gs = f_gs;
-        } else if (q < n_psi) {
-            const int si = q == 0 ? last : q - 1;
+            if (halved) {
+                v_rg = n_rg;  v_gr = n_gr;  v_gc = n_gc;  v_gs = n_gs;
+            }
+        } else if (q < h || halved) {
+            const int si = q == 0 ? left : first + q - 1;
             sample_values(start + (real)si * step, si, nh, order, wa, wb, rm, &g,
                           &v_rg, &v_gr, &v_gc, &v_gs);
             if (q == 0) {
@@ -921,8 +932,8 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
         n_rg = v_rg;  n_gr = v_gr;  n_gc = v_gc;  n_gs = v_gs;
         if (q < 2)
             continue;
-        const int s = q - 2;
-        /* local minima with periodic neighbours (np.roll) */
+        const int s = first + q - 2;
+        /* local minima with periodic (or mirrored) neighbours */
         if (c_rg <= p_rg && c_rg <= n_rg)
             insert3(c_rg, s, &a0, &ka0, &a1, &ka1, &a2, &ka2);
         if (c_gr <= p_gr && c_gr <= n_gr)
@@ -930,7 +941,13 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
         if (c_gs <= p_gs && c_gs <= n_gs)
             insert3(c_gs, s, &c0, &kc0, &c1, &kc1, &c2, &kc2);
         gmin = fmin(gmin, c_gc);
-        /* engaged-teeth measure on the interval [s, s + 1] (engaged_measure) */
+        /* engaged-teeth measure on the interval [s, s + 1] (engaged_measure), twice on a half sweep,
+         * and there for an even count the interval across ψ = 0 (its ends mirrored) */
+        if (halved && s == first && n_psi % 2 == 0) {
+            for (int t = 0; t < n_thr; ++t)
+                if (c_gc < thresholds[t])
+                    eng[t] += step;
+        }
         if (s < last) {
             for (int t = 0; t < n_thr; ++t) {
                 real eps = thresholds[t];
@@ -942,7 +959,7 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
                     frac = clamp((eps - c_gc) / (n_gc - c_gc), (real)0.0, (real)1.0);
                 else if (below1)
                     frac = (real)1.0 - clamp((eps - c_gc) / (n_gc - c_gc), (real)0.0, (real)1.0);
-                eng[t] += frac * step;
+                eng[t] += wt * frac * step;
             }
         }
     }

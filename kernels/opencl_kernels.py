@@ -249,7 +249,10 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         mf = cl.mem_flags
         ro = mf.READ_ONLY | mf.COPY_HOST_PTR
         bufs = _wave_buffers(ctx, geo, order, a, b)
-        sym = cl.Buffer(ctx, ro, hostbuf=M.symmetric_flags(design, n))
+        flags = M.symmetric_flags(design, n)
+        sym = cl.Buffer(ctx, ro, hostbuf=flags)
+        # a mirror-symmetric cycle swept over its half ψ ≥ 0 (reference.mirror_half)
+        half = cl.Buffer(ctx, ro, hostbuf=np.ascontiguousarray(flags * np.int32(bool(opts.mirror))))
         tbuf = cl.Buffer(ctx, ro, hostbuf=thr if thr.size else np.zeros(1, dtype=dtype))
         obuf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
         ebuf = cl.Buffer(ctx, mf.WRITE_ONLY, max(eng.nbytes, 8))
@@ -263,7 +266,7 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         rf = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
         local = _design_local_size(device)
         knl = cl.Kernel(prg, "evaluate_sweep_kernel")
-        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
+        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half,
                      np.int32(thr.size), tbuf, np.int32(k), dtype(period), ck, cv, gm, ebuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         knl = cl.Kernel(prg, "evaluate_refine_kernel")

@@ -683,14 +683,20 @@ def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
     return np.where(alive, f(0.5 * (a + b)), INF)
 
 
-def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None):
+def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None, mirror=None):
     """From a sweep ``values`` (n, k) over ``psi`` (k,), refine the best ``candidates`` local minima of
     each row (periodic neighbours) by golden section over ± ``half_width`` (default one sample step;
     may be per row, (n, 1)) for ``iters`` steps; returns (ψ_min, f_min) per row. A refined value never
-    replaces a lower sample."""
+    replaces a lower sample. ``mirror`` (a column index; None: periodic): the sweep is the half ψ ≥ 0
+    of a mirror-symmetric one (:func:`mirror_half`), whose neighbours beyond its ends are their mirror
+    images: column ``mirror`` left of the first, the last itself right of the last."""
     n, k = values.shape
-    left = np.roll(values, 1, axis=1)
-    right = np.roll(values, -1, axis=1)
+    if mirror is None:
+        left = np.roll(values, 1, axis=1)
+        right = np.roll(values, -1, axis=1)
+    else:
+        left = np.concatenate([values[:, mirror:mirror + 1], values[:, :-1]], axis=1)
+        right = np.concatenate([values[:, 1:], values[:, -1:]], axis=1)
     local = (values <= left) & (values <= right)
     masked = np.where(local, values, INF)
     kk = min(candidates, k)
@@ -706,6 +712,15 @@ def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None):
     return x[np.arange(n), best], fx[np.arange(n), best]
 
 
+def mirror_half(samples: int) -> tuple[int, int]:
+    """The half sweep ψ ≥ 0 of a mirror-symmetric cycle whose sweep has ``samples`` samples over
+    [−P/2, P/2] (sample j the mirror image of sample samples − 1 − j): (index of its first sample,
+    column of the half whose value the sample left of that first one has). Odd ``samples``: the first
+    is ψ = 0 and its left neighbour mirrors column 1; even: the first is the first ψ > 0 and its left
+    neighbour is its own mirror image (column 0). The half holds every value of the sweep."""
+    return samples // 2, samples % 2
+
+
 def golden_iterations(psi_step: float, tol: float) -> int:
     """Golden-section steps that shrink the widest refinement bracket (± DEEP_STRIDE samples) below
     ``tol``; one fixed count for every design, so results do not depend on how designs are batched."""
@@ -713,16 +728,23 @@ def golden_iterations(psi_step: float, tol: float) -> int:
     return max(1, int(math.ceil(math.log(width / tol) / math.log(1 / GOLDEN))))
 
 
-def engaged_measure(values, psi, threshold):
+def engaged_measure(values, psi, threshold, mirror=False):
     """Measure [rad] of the ψ in the sweep where the linear interpolant of ``values`` is below
-    ``threshold``."""
+    ``threshold``. ``mirror``: the sweep is the half ψ ≥ 0 (:func:`mirror_half`) of a mirror-symmetric
+    one, whose measure is twice the half's, plus, for an even count, the interval across ψ = 0 (its
+    ends are mirror images: both below or neither)."""
     g0, g1 = values[:, :-1], values[:, 1:]
     dpsi = np.diff(psi)
     below0, below1 = g0 < threshold, g1 < threshold
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.clip((threshold - g0) / (g1 - g0), 0.0, 1.0)
     frac = np.where(below0 & below1, 1.0, np.where(below0, t, np.where(below1, 1.0 - t, 0.0)))
-    return (frac * dpsi).sum(axis=1)
+    total = (frac * dpsi).sum(axis=1)
+    if mirror:
+        # the interval (−ψ₀, ψ₀) of an even count (ψ₀ = half a step; an odd count starts at ψ = 0)
+        across = 2.0 * psi[0] if psi[0] > 0.25 * (psi[1] - psi[0]) else 0.0
+        total = 2.0 * total + np.where(values[:, 0] < threshold, across, 0.0)
+    return total
 
 
 @dataclass
@@ -736,38 +758,54 @@ class Options:
     refine_candidates: int = 3
     psi_tol: float = 1e-7
     period: float | None = None     # ψ span of the sweep [rad]; None: kernels.model.cycle_period
+    mirror: bool = True             # sweep a mirror-symmetric cycle over its half ψ ≥ 0 only
 
 
 def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 1 << 17) -> dict:
     """Every metric of MODEL.md §3 for a design or a batch (arrays of shape (n,)); lengths in mm,
-    angles in rad. Designs are processed in chunks of about ``chunk_points`` design·ψ points."""
+    angles in rad. Designs are processed in chunks of about ``chunk_points`` design·ψ points. A
+    mirror-symmetric cycle (``Clearance.symmetric``) is swept over its half ψ ≥ 0 only
+    (``opts.mirror``): the other half holds the same values at −ψ."""
     opts = opts or Options()
     full = Clearance(design)
     if opts.period is not None:
         full.period = float(opts.period)
     psi = sweep_grid(full.period, opts.psi_samples)
     per = max(1, chunk_points // opts.psi_samples)
-    parts = []
-    for start in range(0, full.n, per):
-        parts.append(_evaluate_chunk(full.take(slice(start, start + per)), psi, opts))
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    half = full.symmetric & bool(opts.mirror)
+    out = None
+    for rows in (np.flatnonzero(half), np.flatnonzero(~half)):
+        parts = [_evaluate_chunk(full.take(rows[start:start + per]), psi, opts, bool(half[rows[0]]))
+                 for start in range(0, rows.size, per)]
+        if not parts:
+            continue
+        res = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        if out is None:
+            out = {k: np.zeros((full.n,) + v.shape[1:], dtype=v.dtype) for k, v in res.items()}
+        for k, v in res.items():
+            out[k][rows] = v
+    return out
 
 
-def _evaluate_chunk(cl: Clearance, psi, opts: Options) -> dict:
+def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> dict:
+    """evaluate for designs of one kind: ``half`` (mirror-symmetric cycles swept over ψ ≥ 0,
+    mirror_half) or not (the whole sweep, periodic neighbours)."""
     out = {}
-    grid = np.broadcast_to(psi, (cl.n, psi.size))
-    h_rg, h_gr, gap_c = cl.sweep(grid)
     step = psi[1] - psi[0]
+    first, left = mirror_half(psi.size) if half else (0, None)
+    cols = np.arange(first, psi.size)
+    grid = np.broadcast_to(psi[cols], (cl.n, cols.size))
+    h_rg, h_gr, gap_c = cl.sweep(grid)
     # the deepest overlap (slow) only on every DEEP_STRIDE-th sample, and only where bodies overlap
     gap_s = gap_c.copy()
-    cols = np.arange(0, psi.size, DEEP_STRIDE)
-    gap_s[:, cols] = cl.deepen(grid[:, cols], gap_c[:, cols])
+    deep = np.flatnonzero(cols % DEEP_STRIDE == 0)
+    gap_s[:, deep] = cl.deepen(grid[:, deep], gap_c[:, deep])
     overlapping = (gap_c.min(axis=1) < 0.0)[:, None]
     widths = np.where(overlapping, DEEP_STRIDE * step, step)
     iters = golden_iterations(step, opts.psi_tol)
     for name, vals in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s)):
-        x, fx = refine_minimum(cl.metric(name), psi, vals, opts.refine_candidates,
-                               widths if name == "gap" else None, iters)
+        x, fx = refine_minimum(cl.metric(name), psi[cols], vals, opts.refine_candidates,
+                               widths if name == "gap" else step, iters, left)
         if name == "gap":
             # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too
             for other in ("h_rg", "h_gr"):
@@ -780,11 +818,11 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options) -> dict:
         out[f"psi_{name}"] = np.where(cl.symmetric, np.abs(x), x)
         out[f"min_{name}"] = fx
     zero = np.zeros((cl.n, 1))
-    left, right = cl.side_gaps(zero)
-    out["backlash"] = (left + right)[:, 0]
+    left_gap, right_gap = cl.side_gaps(zero)
+    out["backlash"] = (left_gap + right_gap)[:, 0]
     # gap_c < ε ⇔ gap < ε for every ε ≥ 0 (gap_c is exact where ≥ 0 and negative where gap is)
     scale = cl.g.z_r[:, 0] / cl.period
-    out["engaged_teeth"] = np.stack([scale * engaged_measure(gap_c, psi, t)
+    out["engaged_teeth"] = np.stack([scale * engaged_measure(gap_c, psi[cols], t, half)
                                      for t in opts.engaged_thresholds], axis=1)
     minor = np.full((cl.n, 1), math.pi / cl.waves)
     out["radial_major_tip"] = (cl.g.r_fg - cl.tip_radius(zero, cl.g.r_ar))[:, 0]

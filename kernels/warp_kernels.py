@@ -982,14 +982,17 @@ def _make(wp, real):
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
     def evaluate_sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                              b_n: wp.array2d(dtype=real), thresholds: wp.array(dtype=real), n_psi: int,
+                              b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
+                              thresholds: wp.array(dtype=real), n_psi: int,
                               period: real, cand_k: wp.array2d(dtype=wp.int32),
                               cand_v: wp.array2d(dtype=real), gmin_out: wp.array(dtype=real),
                               engaged: wp.array2d(dtype=real)):
         """The sweep of reference._evaluate_chunk for design i: streamed over ψ, the three best local
         minima (sample index, value) of h_RG, h_GR and the swept gap (cand_k, cand_v columns 0–2,
         3–5, 6–8; index −1 where fewer), the smallest candidate gap (gmin_out) and the engaged-teeth
-        measure."""
+        measure. mirrored[i] ≠ 0: a mirror-symmetric cycle swept over its half ψ ≥ 0 only
+        (reference.mirror_half: from sample n_psi // 2, mirrored neighbours beyond its ends, the
+        measure twice the half's)."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -1024,8 +1027,15 @@ def _make(wp, real):
         kc2 = int(-1)
         gmin = real(INF)
         last = n_psi - 1
-        # one sample_values call site: samples in the order last, 0, 1, …, last − 1, then the stored
-        # last and first again; sample s is taken with its periodic neighbours at q = s + 2
+        # one sample_values call site. The whole sweep: samples in the order last, 0, 1, …, last − 1,
+        # then the stored last and first again. The half (mirror_half): the mirror image of the
+        # first's left neighbour, first, …, last, then last again (its own mirror on the right).
+        # Sample s is taken with its neighbours at q = s − first + 2.
+        halved = mirrored[i] != 0
+        first = wp.where(halved, n_psi // 2, 0)
+        left = wp.where(halved, first + n_psi % 2, last)
+        wt = wp.where(halved, TWO, ONE)           # weight of an interval of the sweep
+        h = n_psi - first
         l_rg = real(INF)
         l_gr = real(INF)
         l_gc = real(INF)
@@ -1045,20 +1055,25 @@ def _make(wp, real):
         n_gr = real(INF)
         n_gc = real(INF)
         n_gs = real(INF)
-        for q in range(n_psi + 2):
+        for q in range(h + 2):
             v_rg = l_rg
             v_gr = l_gr
             v_gc = l_gc
             v_gs = l_gs
-            if q == n_psi + 1:
+            if q == h + 1:
                 v_rg = f_rg
                 v_gr = f_gr
                 v_gc = f_gc
                 v_gs = f_gs
-            elif q < n_psi:
-                si = q - 1
+                if halved:
+                    v_rg = n_rg
+                    v_gr = n_gr
+                    v_gc = n_gc
+                    v_gs = n_gs
+            elif (q < h) or halved:
+                si = first + q - 1
                 if q == 0:
-                    si = last
+                    si = left
                 v_rg, v_gr, v_gc, v_gs = sample_values(start + real(float(si)) * step, si, orders,
                                                        a_n, b_n, i, rm, g)
                 if q == 0:
@@ -1083,8 +1098,8 @@ def _make(wp, real):
             n_gc = v_gc
             n_gs = v_gs
             if q >= 2:
-                s = q - 2
-                # local minima with periodic neighbours (np.roll)
+                s = first + q - 2
+                # local minima with periodic (or mirrored) neighbours
                 if (c_rg <= p_rg) and (c_rg <= n_rg):
                     a0, ka0, a1, ka1, a2, ka2 = insert3(c_rg, s, a0, ka0, a1, ka1, a2, ka2)
                 if (c_gr <= p_gr) and (c_gr <= n_gr):
@@ -1092,7 +1107,12 @@ def _make(wp, real):
                 if (c_gs <= p_gs) and (c_gs <= n_gs):
                     c0, kc0, c1, kc1, c2, kc2 = insert3(c_gs, s, c0, kc0, c1, kc1, c2, kc2)
                 gmin = wp.min(gmin, c_gc)
-                # engaged-teeth measure on the interval [s, s + 1] (engaged_measure)
+                # engaged-teeth measure on the interval [s, s + 1] (engaged_measure), twice on a half
+                # sweep, and there for an even count the interval across ψ = 0 (ends mirrored)
+                if halved and (s == first) and (n_psi % 2 == 0):
+                    for t in range(n_thr):
+                        if c_gc < thresholds[t]:
+                            engaged[i, t] = engaged[i, t] + step
                 if s < last:
                     for t in range(n_thr):
                         eps = thresholds[t]
@@ -1106,7 +1126,7 @@ def _make(wp, real):
                             frac = tt
                         elif below1:
                             frac = ONE - tt
-                        engaged[i, t] = engaged[i, t] + frac * step
+                        engaged[i, t] = engaged[i, t] + wt * frac * step
         scale = g.z_r / period
         for t in range(n_thr):
             engaged[i, t] = engaged[i, t] * scale
@@ -1380,14 +1400,17 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
         gmin = wp.zeros(n, dtype=ns.real, device=device)
         ref_x = wp.zeros((n, 9), dtype=ns.real, device=device)
         ref_f = wp.zeros((n, 9), dtype=ns.real, device=device)
+        sym = M.symmetric_flags(design, n)
+        half = sym * np.int32(bool(opts.mirror))
         wp.launch(ns.evaluate_sweep_kernel, dim=n,
-                  inputs=inputs + [wp.array(thr, dtype=ns.real, device=device), k, ns.real(period)],
+                  inputs=inputs + [wp.array(half, dtype=wp.int32, device=device),
+                                   wp.array(thr, dtype=ns.real, device=device), k, ns.real(period)],
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
         wp.launch(ns.evaluate_refine_kernel, dim=(3 * cand, n),
                   inputs=inputs + [cand_k, cand_v, gmin, k, ns.real(period), iters, cand],
                   outputs=[ref_x, ref_f], device=device)
         wp.launch(ns.evaluate_finish_kernel, dim=n,
-                  inputs=inputs + [wp.array(M.symmetric_flags(design, n), dtype=wp.int32, device=device),
+                  inputs=inputs + [wp.array(sym, dtype=wp.int32, device=device),
                                    ref_x, ref_f, ns.real(period), cand, ns.real(opts.margin_h_rg),
                                    ns.real(opts.margin_h_gr), ns.real(opts.margin_gap),
                                    ns.real(math.pi / int(design.waves))],

@@ -293,3 +293,22 @@ def test_refine_candidates_beyond_three_is_refused():
     d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
     with pytest.raises(ValueError, match="refine_candidates"):
         K.evaluate(d, R.Options(psi_samples=31, refine_candidates=4), device=device, precision="float32")
+
+
+def test_whole_sweep_and_asymmetric_cycles_match_reference():
+    """The whole sweep (opts.mirror off, and designs whose cycle has no mirror symmetry: sine terms)
+    against the reference, float64 where the device has it: the default runs above take the half
+    sweep of every design of the seeded set, which is all mirror-symmetric."""
+    device = _device()
+    precision = "float64" if K.has_fp64(device) else "float32"
+    tol = EVAL_TOL64 if precision == "float64" else 0.05 / UM
+    designs = [d for _, d in random_designs(77, 30)]
+    designs += [d.with_(harmonics=tuple(d.harmonics) + ((2, 0.0, 0.02 * float(d.module)),)) for d in designs[:10]]
+    batch = M.stack_designs(designs)
+    assert M.symmetric_flags(batch, len(designs)).sum() == 30
+    for mirror in (False, True):
+        opts = R.Options(psi_samples=121, engaged_thresholds=(0.005,), mirror=mirror)
+        ref = R.evaluate(batch, opts)
+        out = K.evaluate(batch, opts, device=device, precision=precision)
+        for k in LENGTH_KEYS + ("engaged_teeth",):
+            assert np.abs(out[k] - ref[k]).max() <= tol, (mirror, k, np.abs(out[k] - ref[k]).max() * UM)

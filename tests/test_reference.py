@@ -137,6 +137,43 @@ def test_mirror_symmetry_of_the_cycle(k):
         np.testing.assert_allclose(a[name], b[name], atol=1e-10)
 
 
+@pytest.mark.parametrize("samples", [181, 180])
+def test_half_sweep_of_a_mirror_symmetric_cycle_equals_the_whole_sweep(samples):
+    """opts.mirror sweeps a mirror-symmetric cycle over ψ ≥ 0 only (mirror_half): every reduction
+    equals that of the whole sweep (mirror=False) on the 50 seeded designs, odd and even counts (the
+    ψ of a minimum within the golden tolerance scale, where flat minima move it most)."""
+    batch = M.stack_designs([d for _, d in DESIGNS])
+    assert M.symmetric_flags(batch, len(DESIGNS)).all()
+    opts = dict(psi_samples=samples, engaged_thresholds=(0.005, 0.02))
+    half = R.evaluate(batch, R.Options(**opts))
+    whole = R.evaluate(batch, R.Options(**opts, mirror=False))
+    for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "engaged_teeth", "radial_minor_tip"):
+        np.testing.assert_allclose(half[k], whole[k], rtol=0, atol=1e-12, err_msg=k)
+    np.testing.assert_array_equal(half["feasible"], whole["feasible"])
+    for k in ("psi_h_rg", "psi_h_gr", "psi_gap"):
+        assert np.max(np.abs(half[k] - whole[k])) < 1e-5, k
+
+
+def test_mixed_batch_of_symmetric_and_asymmetric_cycles():
+    """A batch with sine terms (no mirror symmetry) next to cosine-only designs: the asymmetric ones
+    take the whole sweep (mirror makes no difference to them), and the batch equals each design alone."""
+    base = dict(z_flex=160, z_circ=162, module=0.25, x_flex=0.4, x_circ=0.9, w0=0.25)
+    designs = [M.Design(**base), M.Design(**base, harmonics=((2, 0.0, 0.01),)),
+               M.Design(**{**base, "x_circ": 1.2}), M.Design(**base, harmonics=((4, 0.01, 0.004),))]
+    flags = [int(M.symmetric_flags(d, 1)[0]) for d in designs]
+    assert flags == [1, 0, 1, 0]
+    opts = R.Options(psi_samples=181)
+    batch = R.evaluate(M.stack_designs(designs), opts)
+    for i, d in enumerate(designs):
+        one = R.evaluate(d, opts)
+        for k in one:
+            np.testing.assert_array_equal(batch[k][i], one[k][0], err_msg=k)
+        if not flags[i]:
+            whole = R.evaluate(d, R.Options(psi_samples=181, mirror=False))
+            for k in one:
+                np.testing.assert_array_equal(whole[k], one[k], err_msg=k)
+
+
 def _concentric(zr=200, m=0.2, xr=0.3, xg=0.6, a0=math.radians(20)):
     """Hand values for rigid concentric gears (w0 → 0): MODEL.md §1 written out."""
     inv = lambda a: math.tan(a) - a

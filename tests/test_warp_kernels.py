@@ -215,3 +215,19 @@ def test_sweep_minima_matches_reference_sampled_minima(case, precision):
     tips = WK.sweep_minima(batch, n_psi, device="cpu", precision=precision, with_gap=False)
     assert np.all(np.abs(tips[:, :2] - ref[:, :2]) <= tol)
     assert np.all(np.isinf(tips[:, 2]))
+
+
+def test_whole_sweep_and_asymmetric_cycles_match_reference():
+    """The whole sweep (opts.mirror off, and designs whose cycle has no mirror symmetry: sine terms)
+    against the reference, float64: the default runs above take the half sweep of every design of
+    the seeded set, which is all mirror-symmetric."""
+    designs = [to_design(des) for des, _ in random_designs(77, 30)]
+    designs += [d.with_(harmonics=tuple(d.harmonics) + ((2, 0.0, 0.02 * float(d.module)),)) for d in designs[:10]]
+    batch = M.stack_designs(designs)
+    assert M.symmetric_flags(batch, len(designs)).sum() == 30
+    for mirror in (False, True):
+        opts = R.Options(psi_samples=121, engaged_thresholds=(0.005,), mirror=mirror)
+        ref = R.evaluate(batch, opts)
+        out = WK.evaluate(batch, opts, device="cpu", precision="float64")
+        for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_minor_tip", "engaged_teeth"):
+            assert np.abs(out[k] - ref[k]).max() <= TOL64, (mirror, k, np.abs(out[k] - ref[k]).max() * UM)
