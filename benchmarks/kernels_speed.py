@@ -8,8 +8,8 @@ The grid: Z 200/202, m = 0.2 mm, α0 = 20°, ξ_R ∈ [−0.2, 1.2] × ξ_G ∈ 
 ψ over one engagement. Rows:
 
 * sweep, tip corners: h_RG and h_GR at every sample, reduced to their minima inside the kernel
-  (``sweep_min_kernel`` with_gap = 0);
-* sweep, + gap: the same with every candidate point of the whole-body gap (with_gap = 1);
+  (``sweep_tips_kernel``);
+* sweep, + gap: the same with every candidate point of the whole-body gap (``sweep_min_kernel``);
 * full: ``evaluate`` (sweep with streamed local minima, deepest overlap on every 6th sample where
   bodies overlap, golden-section refinement of each minimum, backlash, engaged teeth, radial
   clearances); "refinement" is full − (sweep + gap), reported as a time. Every design of the grid
@@ -17,8 +17,8 @@ The grid: Z 200/202, m = 0.2 mm, α0 = 20°, ξ_R ∈ [−0.2, 1.2] × ξ_G ∈ 
   the rate counts the grid's design·ψ points (the map made per second), of which it evaluates about
   half; the time of the whole sweep (mirror off) is printed beside it;
 * ceiling: a kernel that runs, per design·ψ, the same special functions as one tip-corner
-  evaluation (41 sin, 15 cos, 47 sqrt, 9 atan2, 8 acos, 1 atan, counted from the code; four independent
-  chains, counts rounded down to multiples of four) on registers,
+  evaluation (``SPECIAL``: 35 sin, 9 cos, 47 sqrt, 9 atan2, 8 acos, 1 atan, counted from the code; four
+  independent chains, counts rounded down to multiples of four) on registers,
   with no memory traffic; "of ceiling" is the tip-corner sweep's rate over the ceiling's.
 
 NumPy runs the reference on a subset of the designs (rates are per point). Each timing is the best
