@@ -1,8 +1,9 @@
 /* OpenCL C twin of kernels/reference.py (MODEL.md §2, §3): the per-point functions, one for one and
  * under the same names, and one kernel `sweep` that gives (h_RG, h_GR, gap_c) of
  * reference.Clearance.sweep for every (design, ψ) pair of a block. Then, function for function as
- * kernels/warp_kernels.py translates it, the whole of reference.evaluate in three kernels
- * (`evaluate_sweep_kernel`, `evaluate_refine_kernel`, `evaluate_finish_kernel`), and
+ * kernels/warp_kernels.py translates it, the whole of reference.evaluate in four kernels
+ * (`evaluate_deep_kernel`, `evaluate_sweep_kernel`, `evaluate_refine_kernel`,
+ * `evaluate_finish_kernel`), and
  * `sweep_min_kernel` / `sweep_tips_kernel` (sampled minima only, for benchmarks).
  *
  * Build with -DSWG_DOUBLE for float64 (needs cl_khr_fp64); without it everything is float32.
@@ -816,14 +817,14 @@ real report_psi(real x, real period, int symmetric)
 /* The sweep at sample s (ψ = psi): h_RG, h_GR, the candidate gap and the swept gap, deepened on
  * every DEEP_STRIDE-th sample where negative (as _evaluate_chunk does). */
 void sample_values(real psi, int s, int nh, __global const int *order, __global const real *wa,
-                   __global const real *wb, real r_m, const Geometry *g,
+                   __global const real *wb, real r_m, const Geometry *g, __global const real *deep,
                    real *f_tip, real *c_tip, real *gc, real *gs)
 {
     const Placement pl = tooth_placement(psi, nh, order, wa, wb, r_m, g);
     candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
     *gs = *gc;
-    if ((s % DEEP_STRIDE == 0) && (*gc < (real)0.0))
-        *gs = deepest_overlap(&pl, g, r_m, *gc);
+    if (s % DEEP_STRIDE == 0)                 /* deepened by evaluate_deep_kernel */
+        *gs = deep[s / DEEP_STRIDE];
 }
 
 /* ------------------------------------------------------------------------ the kernels */
@@ -854,13 +855,46 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
     gap_c[o] = gap;
 }
 
-/* reference.evaluate in three kernels, so that no one kernel holds the live state of all three
- * phases (as in kernels/warp_kernels.py): evaluate_sweep_kernel (one work-item per design),
+/* reference.evaluate in four kernels, so that no one kernel holds the live state of every phase (as
+ * in kernels/warp_kernels.py): evaluate_deep_kernel (one work-item per (design, DEEP_STRIDE-th
+ * sample): Clearance.deepen), evaluate_sweep_kernel (one work-item per design),
  * evaluate_refine_kernel (one work-item per (refinement task, design)), evaluate_finish_kernel (one
  * work-item per design). Candidates: cand_k / cand_v (n, 9), columns 3·metric + candidate (metrics
  * h_RG, h_GR, swept gap), sample index −1 where fewer; refined: ref_x / ref_f (n, 9). */
 #define EVAL_COLUMNS 11
 #define N_CAND 9
+
+/* Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one work-item per (design e, column
+ * j: sample DEEP_STRIDE·j): 2-D NDRange, global id 0 = j < cols (the columns of one design side by
+ * side), 1 = e < n. deep (n, cols): the candidate gap, lowered to the deepest overlap where it is
+ * negative; columns before the first sample of a half sweep (mirrored[e] ≠ 0) are not written. */
+__kernel void evaluate_deep_kernel(const int n, __global const real *geo, const int nh,
+                                   __global const int *order, __global const real *wa_all,
+                                   __global const real *wb_all, __global const int *mirrored,
+                                   const int n_psi, const real period, const int cols,
+                                   __global real *deep)
+{
+    const int j = get_global_id(0);
+    const int e = get_global_id(1);
+    if (j >= cols || e >= n)
+        return;
+    const int s = DEEP_STRIDE * j;
+    const int first = mirrored[e] != 0 ? n_psi / 2 : 0;
+    if (s < first)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    const real step = period / (real)(n_psi - 1);
+    const Placement pl = tooth_placement((real)-0.5 * period + (real)s * step, nh, order, wa, wb, rm, &g);
+    real f_tip, c_tip, gc;
+    candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
+    real gs = gc;
+    if (gc < (real)0.0)
+        gs = deepest_overlap(&pl, &g, rm, gc);
+    deep[(size_t)e * cols + j] = gs;
+}
 
 /* The sweep of reference._evaluate_chunk for design e (1-D NDRange, global id 0 = e < n): streamed
  * over n_psi samples of [−P/2, P/2], the three best local minima of each metric with periodic
@@ -869,6 +903,7 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
 __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
                                     __global const int *order, __global const real *wa_all,
                                     __global const real *wb_all, __global const int *mirrored,
+                                    __global const real *deep_all, const int cols,
                                     const int n_thr, __global const real *thresholds,
                                     const int n_psi, const real period, __global int *cand_k,
                                     __global real *cand_v,
@@ -881,6 +916,7 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
     __global const real *wa = wa_all + (size_t)e * nh;
     __global const real *wb = wb_all + (size_t)e * nh;
+    __global const real *deep = deep_all + (size_t)e * cols;
     __global real *eng = engaged + (size_t)e * n_thr;
     const real start = (real)-0.5 * period;
     const real step = period / (real)(n_psi - 1);
@@ -919,7 +955,7 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
             }
         } else if (q < h || halved) {
             const int si = q == 0 ? left : first + q - 1;
-            sample_values(start + (real)si * step, si, nh, order, wa, wb, rm, &g,
+            sample_values(start + (real)si * step, si, nh, order, wa, wb, rm, &g, deep,
                           &v_rg, &v_gr, &v_gc, &v_gs);
             if (q == 0) {
                 l_rg = v_rg;  l_gr = v_gr;  l_gc = v_gc;  l_gs = v_gs;

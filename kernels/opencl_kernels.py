@@ -5,10 +5,11 @@
 deepest-overlap search (where the bodies overlap gap_c may understate the depth; ``Clearance.gap``
 adds that search on the host).
 
-``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in three launches (kernels
+``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in four launches (kernels
+``evaluate_deep_kernel``, one work-item per (design, DEEP_STRIDE-th sample): the candidate gap there,
+deepened where the bodies overlap (``Clearance.deepen``);
 ``evaluate_sweep_kernel``, one work-item per design: the streamed sweep with the three best local
-minima of each metric, the engaged teeth and the deepest overlap on every DEEP_STRIDE-th sample
-where the bodies overlap;
+minima of each metric and the engaged teeth;
 ``evaluate_refine_kernel``, one work-item per (refinement task, design): golden section;
 ``evaluate_finish_kernel``, one per design: the gap at the corner minima's ψ, backlash, radial
 clearances, feasible),
@@ -265,9 +266,16 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         rx = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
         rf = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
         local = _design_local_size(device)
-        knl = cl.Kernel(prg, "evaluate_sweep_kernel")
+        # the deepest-overlap search on every DEEP_STRIDE-th sample, its own launch (Clearance.deepen)
+        cols = (k - 1) // R.DEEP_STRIDE + 1
+        deep = cl.Buffer(ctx, mf.READ_WRITE, n * cols * np.dtype(dtype).itemsize)
+        knl = cl.Kernel(prg, "evaluate_deep_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half,
-                     np.int32(thr.size), tbuf, np.int32(k), dtype(period), ck, cv, gm, ebuf)
+                     np.int32(k), dtype(period), np.int32(cols), deep)
+        cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
+        knl = cl.Kernel(prg, "evaluate_sweep_kernel")
+        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half, deep,
+                     np.int32(cols), np.int32(thr.size), tbuf, np.int32(k), dtype(period), ck, cv, gm, ebuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         knl = cl.Kernel(prg, "evaluate_refine_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], ck, cv, gm,

@@ -5,7 +5,8 @@ One kernel, ``sweep_kernel``, evaluates for every (design, ψ) pair of a block t
 ``reference.Clearance.sweep``: h_RG, h_GR and gap_c (the candidate-point gap, the minimum over every
 candidate point of ``Clearance.gap_candidates``; the deepest-overlap search of ``Clearance.gap`` is not
 part of it). :func:`sweep` is the host entry point. :func:`evaluate` is ``reference.evaluate`` in
-three kernels: ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its candidates,
+four kernels: ``evaluate_deep_kernel`` (one thread per (design, DEEP_STRIDE-th sample): the deepest
+overlap there), ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its candidates,
 the engaged teeth), ``evaluate_refine_kernel`` (one thread per (refinement task, design)) and
 ``evaluate_finish_kernel`` (one per design: best candidates, backlash, radial clearances, feasible).
 
@@ -945,18 +946,20 @@ def _make(wp, real):
 
     @wp.func
     def sample_values(psi: real, s: int, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                      b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
-        """The sweep at one sample: (h_RG, h_GR, candidate gap, swept gap) where the swept gap is
-        deepened on every DEEP_STRIDE-th sample (as _evaluate_chunk does)."""
+                      b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry,
+                      deep: wp.array2d(dtype=real)):
+        """The sweep at one sample: (h_RG, h_GR, candidate gap, swept gap) where the swept gap on
+        every DEEP_STRIDE-th sample is the deepened one of evaluate_deep_kernel (as _evaluate_chunk
+        does)."""
         pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g)
         f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
         gc = wp.min(vf, vc)
         gs = gc
-        if (s % DEEP_STRIDE == 0) and (gc < ZERO):
-            gs = deepest_overlap(pl, g, r_m, gc)
+        if s % DEEP_STRIDE == 0:
+            gs = deep[i, s // DEEP_STRIDE]
         return f_tip, c_tip, gc, gs
 
-    # ------------------------------------------------------------------ the kernel
+    # ------------------------------------------------------------------ the kernels
 
     @wp.kernel(module="unique", enable_backward=False)
     def sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
@@ -974,16 +977,42 @@ def _make(wp, real):
         h_gr[i, k] = c_tip
         gap_c[i, k] = wp.min(vf, vc)
 
-    # The evaluation is three kernels, so that no one kernel holds the live state of all three phases
-    # (one kernel of all three ran at the register cap with 1.6 KB of spilled stack per thread):
+    # The evaluation is four kernels, so that no one kernel holds the live state of every phase
+    # (one kernel of all ran at the register cap with 1.6 KB of spilled stack per thread):
+    # evaluate_deep_kernel (one thread per (design, DEEP_STRIDE-th sample): the deepest-overlap
+    # search, whose threads of one GPU warp are neighbouring ψ of one design, so overlap together),
     # evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel (one thread per
     # (refinement task, design)), evaluate_finish_kernel (one thread per design).
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
+    def evaluate_deep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                             orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                             b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
+                             n_psi: int, period: real, deep: wp.array2d(dtype=real)):
+        """Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one thread per (design i,
+        column j: sample DEEP_STRIDE · j; the columns of one design side by side): deep[i, j] is the
+        candidate gap, lowered to the deepest overlap where it is negative. Columns before the first
+        sample of a half sweep (mirrored[i] ≠ 0) are not written (the sweep does not read them)."""
+        i, j = wp.tid()
+        s = DEEP_STRIDE * j
+        first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
+        if s >= first:
+            g = load_geometry(geo, i)
+            rm = r_m[i]
+            step = period / real(float(n_psi - 1))
+            pl = tooth_placement(-HALF * period + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
+            f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
+            gc = wp.min(vf, vc)
+            gs = gc
+            if gc < ZERO:
+                gs = deepest_overlap(pl, g, rm, gc)
+            deep[i, j] = gs
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
     def evaluate_sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                               b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
-                              thresholds: wp.array(dtype=real), n_psi: int,
+                              deep: wp.array2d(dtype=real), thresholds: wp.array(dtype=real), n_psi: int,
                               period: real, cand_k: wp.array2d(dtype=wp.int32),
                               cand_v: wp.array2d(dtype=real), gmin_out: wp.array(dtype=real),
                               engaged: wp.array2d(dtype=real)):
@@ -1075,7 +1104,7 @@ def _make(wp, real):
                 if q == 0:
                     si = left
                 v_rg, v_gr, v_gc, v_gs = sample_values(start + real(float(si)) * step, si, orders,
-                                                       a_n, b_n, i, rm, g)
+                                                       a_n, b_n, i, rm, g, deep)
                 if q == 0:
                     l_rg = v_rg
                     l_gr = v_gr
@@ -1375,7 +1404,8 @@ def _launch_inputs(design: M.Design, wp, real, npt, device):
 
 
 def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64") -> dict:
-    """reference.evaluate computed by three kernels: ``evaluate_sweep_kernel`` (one thread per design:
+    """reference.evaluate computed by four kernels: ``evaluate_deep_kernel`` (one thread per (design,
+    DEEP_STRIDE-th sample): Clearance.deepen), ``evaluate_sweep_kernel`` (one thread per design:
     the sweep, its candidates, engaged teeth), ``evaluate_refine_kernel`` (one thread per refinement
     task and design) and ``evaluate_finish_kernel`` (best candidates, backlash, radial clearances,
     feasible). Same keys, units (mm, rad) and shapes."""
@@ -1402,9 +1432,14 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
         ref_f = wp.zeros((n, 9), dtype=ns.real, device=device)
         sym = M.symmetric_flags(design, n)
         half = sym * np.int32(bool(opts.mirror))
+        half_w = wp.array(half, dtype=wp.int32, device=device)
+        cols = (k - 1) // R.DEEP_STRIDE + 1
+        deep = wp.empty((n, cols), dtype=ns.real, device=device)
+        wp.launch(ns.evaluate_deep_kernel, dim=(n, cols),
+                  inputs=inputs + [half_w, k, ns.real(period)], outputs=[deep], device=device)
         wp.launch(ns.evaluate_sweep_kernel, dim=n,
-                  inputs=inputs + [wp.array(half, dtype=wp.int32, device=device),
-                                   wp.array(thr, dtype=ns.real, device=device), k, ns.real(period)],
+                  inputs=inputs + [half_w, deep, wp.array(thr, dtype=ns.real, device=device), k,
+                                   ns.real(period)],
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
         wp.launch(ns.evaluate_refine_kernel, dim=(3 * cand, n),
                   inputs=inputs + [cand_k, cand_v, gmin, k, ns.real(period), iters, cand],
