@@ -17,7 +17,7 @@ The grid: Z 200/202, m = 0.2 mm, α0 = 20°, ξ_R ∈ [−0.2, 1.2] × ξ_G ∈ 
   the rate counts the grid's design·ψ points (the map made per second), of which it evaluates about
   half; the time of the whole sweep (mirror off) is printed beside it;
 * ceiling: a kernel that runs, per design·ψ, the same special functions as one tip-corner
-  evaluation (``SPECIAL``: 35 sin, 9 cos, 47 sqrt, 9 atan2, 8 acos, 1 atan, counted from the code; four
+  evaluation (``SPECIAL``: 38 sin, 4 cos, 55 sqrt, 9 atan2, 1 atan, counted from the code; four
   independent chains, counts rounded down to multiples of four) on registers,
   with no memory traffic; "of ceiling" is the tip-corner sweep's rate over the ceiling's.
 
@@ -41,11 +41,21 @@ from kernels import model as M  # noqa: E402
 from kernels import reference as R  # noqa: E402
 from kernels.backends import BackendError, get_backend  # noqa: E402
 
-# special functions of one tip-corner evaluation (h_RG + h_GR at one ψ), counted from the code; the
-# ceiling runs them as four independent chains (the counts rounded down to multiples of 4). sd_flex
-# takes the cosine and sine of its radial line only where r_bR > r_fR, which no design of this grid
-# has (Z 200, m 0.2: r_bR 18.79 mm, r_fR ≥ 19.71 mm): 6 sin and 6 cos fewer than before that branch.
-SPECIAL = dict(sin=35, cos=9, sqrt=47, atan2=9, acos=8, atan=1)
+# special functions of one tip-corner evaluation (h_RG + h_GR at one ψ, a cosine-cam design on its
+# nominal place), counted from the kernels' code (recounted 2026-12-14; the counts before, sin 35,
+# cos 9, sqrt 47, acos 8, were stale: no acos is left on this path since the involute angle became
+# roll_involute's series):
+#   placement: cos nψ, sin nψ, sqrt ρ, atan2 (tilt), atan (μ), sin/cos of θ, ψ_t, ψ_t − θ
+#              → sin 4, cos 4, sqrt 1, atan2 1, atan 1;
+#   2 flexspline tip corners: flex_to_circ (sqrt, atan2; its sin(ang/2), sin(ang) are per-design
+#              constants, not counted), sd_circ (roll_involute 2 sqrt, flank 1 sqrt, 2 point
+#              distances: sin + sqrt each) → sin 4, sqrt 12, atan2 2;
+#   6 circular spline tip corners: circ_to_flex (2 sin, sqrt, atan2), sd_flex (3 sqrt of the flank,
+#              3 point distances: sin + sqrt each) → sin 30, sqrt 42, atan2 6.
+# sd_flex takes the cosine and sine of its radial line only where r_bR > r_fR, which no design of this
+# grid has (Z 200, m 0.2: r_bR 18.79 mm, r_fR ≥ 19.71 mm). The ceiling runs them as four independent
+# chains (the counts rounded down to multiples of 4).
+SPECIAL = dict(sin=38, cos=4, sqrt=55, atan2=9, acos=0, atan=1)
 
 
 def grid_design(nx, ny, nw):
@@ -88,6 +98,8 @@ def warp_ceiling(n, n_psi, device, precision):
             x2 = x0 + real(0.02)
             x3 = x0 + real(0.03)
             acc = real(0.0)
+            # every chain keeps its argument near 1 (a chain that shrank towards 0, as atan2(x, 1.3)
+            # alone did until 2026-12-14, runs into subnormal numbers, slow on CPUs)
             for s in range(n_psi):
                 # four independent chains per function, as the real kernel has independent corners
                 for j in range(n_sin // 4):
@@ -106,10 +118,10 @@ def warp_ceiling(n, n_psi, device, precision):
                     x2 = wp.sqrt(x2 + real(0.5))
                     x3 = wp.sqrt(x3 + real(0.5))
                 for j in range(n_atan2 // 4):
-                    x0 = wp.atan2(x0, real(1.3))
-                    x1 = wp.atan2(x1, real(1.3))
-                    x2 = wp.atan2(x2, real(1.3))
-                    x3 = wp.atan2(x3, real(1.3))
+                    x0 = wp.atan2(x0, real(1.3)) + real(0.5)
+                    x1 = wp.atan2(x1, real(1.3)) + real(0.5)
+                    x2 = wp.atan2(x2, real(1.3)) + real(0.5)
+                    x3 = wp.atan2(x3, real(1.3)) + real(0.5)
                 for j in range(n_acos // 4):
                     x0 = wp.acos(x0 * real(0.9))
                     x1 = wp.acos(x1 * real(0.9))
@@ -159,7 +171,7 @@ __kernel void ceiling(int n_psi, int n_sin, int n_cos, int n_sqrt, int n_atan2, 
         for (int j = 0; j < n_sin / 4; ++j) { x0 = sin(x0) + (real)0.7; x1 = sin(x1) + (real)0.7; x2 = sin(x2) + (real)0.7; x3 = sin(x3) + (real)0.7; }
         for (int j = 0; j < n_cos / 4; ++j) { x0 = cos(x0) + (real)0.1; x1 = cos(x1) + (real)0.1; x2 = cos(x2) + (real)0.1; x3 = cos(x3) + (real)0.1; }
         for (int j = 0; j < n_sqrt / 4; ++j) { x0 = sqrt(x0 + (real)0.5); x1 = sqrt(x1 + (real)0.5); x2 = sqrt(x2 + (real)0.5); x3 = sqrt(x3 + (real)0.5); }
-        for (int j = 0; j < n_atan2 / 4; ++j) { x0 = atan2(x0, (real)1.3); x1 = atan2(x1, (real)1.3); x2 = atan2(x2, (real)1.3); x3 = atan2(x3, (real)1.3); }
+        for (int j = 0; j < n_atan2 / 4; ++j) { x0 = atan2(x0, (real)1.3) + (real)0.5; x1 = atan2(x1, (real)1.3) + (real)0.5; x2 = atan2(x2, (real)1.3) + (real)0.5; x3 = atan2(x3, (real)1.3) + (real)0.5; }
         for (int j = 0; j < n_acos / 4; ++j) { x0 = acos(x0 * (real)0.9); x1 = acos(x1 * (real)0.9); x2 = acos(x2 * (real)0.9); x3 = acos(x3 * (real)0.9); }
         for (int j = 0; j < n_atan; ++j) x0 = atan(x0 + (real)0.2);
         acc += x0 + x1 + x2 + x3;
