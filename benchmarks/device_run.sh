@@ -9,6 +9,8 @@
 # of ptxas: the first try of 2026-12-13 ran out its 600 s before a figure came back.)
 #   bash benchmarks/device_run.sh            (GRID=201x201x13 PSI=721 by default)
 #   PARTS=none THEN="python3 benchmarks/full_split.py" bash benchmarks/device_run.sh   (one experiment)
+#   PARTS=none THEN="python3 benchmarks/device_ab.py OTHER_CHECKOUT" bash benchmarks/device_run.sh
+#     (a lean run for a short lease: tip-corner kernel and ceiling, the full grid of two checkouts)
 set -u
 [ -d /tmp/wp/warp ] || { mkdir -p /tmp/wp && cat .device/a/warp.tar.xz.00 .device/b/warp.tar.xz.01 | xz -d | tar x -C /tmp/wp; }
 [ -d /tmp/wp/pyopencl ] || python3 -m pip install -q --no-deps --target /tmp/wp .device/b/*.whl 2>/dev/null

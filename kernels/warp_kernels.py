@@ -117,13 +117,25 @@ def build(precision: str = "float64"):
     return ns
 
 
-# Register cap of the CUDA evaluation kernel (None: the compiler's choice, 255 on sm_90). An experiment
-# knob for benchmarks (SWG_WARP_MAX_REGISTERS=128): fewer registers, more threads per SM, more spills.
-EVAL_MAX_REGISTERS = int(os.environ["SWG_WARP_MAX_REGISTERS"]) if os.environ.get("SWG_WARP_MAX_REGISTERS") else None
+# Register cap of the CUDA evaluation kernels, per precision (None: the compiler's choice, 255 on
+# sm_90; CPU builds ignore it). float32: 128, measured on an H100 on 2026-12-14 (BENCHMARKS.md): the
+# 201 x 201 x 13 grid in 1.20 s against 1.44 s uncapped, the same results; fewer registers let more
+# threads share an SM than the few spills cost. float64: uncapped (not measured with a cap).
+# SWG_WARP_MAX_REGISTERS=N overrides both (0: no cap), a knob for benchmarks.
+EVAL_MAX_REGISTERS = {"float32": 128, "float64": None}
+
+
+def _eval_max_registers(precision: str):
+    env = os.environ.get("SWG_WARP_MAX_REGISTERS")
+    if env:
+        return int(env) or None
+    return EVAL_MAX_REGISTERS[precision]
 
 
 def _make(wp, real):
     import types
+
+    EVAL_REGISTERS = _eval_max_registers("float32" if real is wp.float32 else "float64")
 
     # Each kernel is a Warp module of its own (module="unique"), forward only (no adjoints, which would
     # double the generated code): the small sweep kernels then compile without the evaluation kernel,
@@ -984,7 +996,7 @@ def _make(wp, real):
     # evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel (one thread per
     # (refinement task, design)), evaluate_finish_kernel (one thread per design).
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_deep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                              orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                              b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
@@ -1008,7 +1020,7 @@ def _make(wp, real):
                 gs = deepest_overlap(pl, g, rm, gc)
             deep[i, j] = gs
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                               b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
@@ -1179,7 +1191,7 @@ def _make(wp, real):
         cand_v[i, 8] = c2
         gmin_out[i] = gmin
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_refine_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                                orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                                b_n: wp.array2d(dtype=real), cand_k: wp.array2d(dtype=wp.int32),
@@ -1226,7 +1238,7 @@ def _make(wp, real):
         ref_x[i, col] = x
         ref_f[i, col] = fx
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_MAX_REGISTERS)
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_finish_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                                orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                                b_n: wp.array2d(dtype=real), symmetric: wp.array(dtype=wp.int32),
