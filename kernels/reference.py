@@ -741,8 +741,9 @@ def engaged_measure(values, psi, threshold, mirror=False):
     frac = np.where(below0 & below1, 1.0, np.where(below0, t, np.where(below1, 1.0 - t, 0.0)))
     total = (frac * dpsi).sum(axis=1)
     if mirror:
-        # the interval (−ψ₀, ψ₀) of an even count (ψ₀ = half a step; an odd count starts at ψ = 0)
-        across = 2.0 * psi[0] if psi[0] > 0.25 * (psi[1] - psi[0]) else 0.0
+        # the interval (−ψ₀, ψ₀) of an even count (ψ₀ = half a step; an odd count starts at ψ = 0, to
+        # rounding)
+        across = 2.0 * psi[0] if psi[0] > 1e-9 * abs(psi[-1]) else 0.0
         total = 2.0 * total + np.where(values[:, 0] < threshold, across, 0.0)
     return total
 

@@ -154,6 +154,19 @@ def test_half_sweep_of_a_mirror_symmetric_cycle_equals_the_whole_sweep(samples):
         assert np.max(np.abs(half[k] - whole[k])) < 1e-5, k
 
 
+@pytest.mark.parametrize("samples", [2, 3, 4, 5])
+def test_half_sweep_with_the_fewest_samples(samples):
+    """The half sweep's ends with two to five samples (the half then holds one to three): the same
+    reductions as the whole sweep, the engaged measure too (a threshold that most of the cycle is
+    below)."""
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2)
+    opts = dict(psi_samples=samples, engaged_thresholds=(0.03,))
+    half = R.evaluate(d, R.Options(**opts))
+    whole = R.evaluate(d, R.Options(**opts, mirror=False))
+    for k in ("min_h_rg", "min_h_gr", "min_gap", "engaged_teeth"):
+        np.testing.assert_allclose(half[k], whole[k], rtol=0, atol=1e-12, err_msg=k)
+
+
 def test_mixed_batch_of_symmetric_and_asymmetric_cycles():
     """A batch with sine terms (no mirror symmetry) next to cosine-only designs: the asymmetric ones
     take the whole sweep (mirror makes no difference to them), and the batch equals each design alone."""
