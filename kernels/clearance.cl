@@ -1130,17 +1130,14 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
     o[10] = (f0 > margin_rg && f1 > margin_gr && f2 > margin_gap) ? (real)1.0 : (real)0.0;
 }
 
-/* The sweep alone, reduced in the kernel (benchmarks): for design e (1-D NDRange), the sampled
- * minima of h_RG, h_GR and the candidate gap over n_psi samples of [−P/2, P/2]; no refinement.
- * out (n, 3). */
-__kernel void sweep_min_kernel(const int n, __global const real *geo, const int nh,
-                               __global const int *order, __global const real *wa_all,
-                               __global const real *wb_all, const int n_psi, const real period,
-                               __global real *out)
+/* The sweep alone, reduced (benchmarks): for design e, the sampled minima of h_RG, h_GR and
+ * (with_gap ≠ 0) the candidate gap over n_psi samples of [−P/2, P/2] into out row e (n, 3; column 2
+ * +inf without the gap); no refinement. Each kernel below passes with_gap as a literal, so that the
+ * compiler drops the other branch and sizes the kernel's registers for its own. */
+void sweep_minima_row(const int e, __global const real *geo, const int nh, __global const int *order,
+                      __global const real *wa_all, __global const real *wb_all, const int n_psi,
+                      const real period, const int with_gap, __global real *out)
 {
-    const int e = get_global_id(0);
-    if (e >= n)
-        return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
     __global const real *wa = wa_all + (size_t)e * nh;
@@ -1150,11 +1147,16 @@ __kernel void sweep_min_kernel(const int n, __global const real *geo, const int 
     real m_rg = SWG_INF, m_gr = SWG_INF, m_gap = SWG_INF;
     for (int s = 0; s < n_psi; ++s) {
         const Placement pl = tooth_placement(start + (real)s * step, nh, order, wa, wb, rm, &g);
-        real f_tip, c_tip, gc;
-        candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
-        m_rg = fmin(m_rg, f_tip);
-        m_gr = fmin(m_gr, c_tip);
-        m_gap = fmin(m_gap, gc);
+        if (with_gap != 0) {
+            real f_tip, c_tip, gc;
+            candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
+            m_rg = fmin(m_rg, f_tip);
+            m_gr = fmin(m_gr, c_tip);
+            m_gap = fmin(m_gap, gc);
+        } else {
+            m_rg = fmin(m_rg, h_rg(&pl, &g, rm));
+            m_gr = fmin(m_gr, h_gr(&pl, &g, rm));
+        }
     }
     __global real *o = out + (size_t)e * 3;
     o[0] = m_rg;
@@ -1162,30 +1164,25 @@ __kernel void sweep_min_kernel(const int n, __global const real *geo, const int 
     o[2] = m_gap;
 }
 
-/* sweep_min_kernel without the gap, a kernel of its own (registers sized for the tip corners):
- * the sampled minima of h_RG and h_GR; column 2 is +inf. */
+/* sweep_minima_row with the gap, one work-item per design (1-D NDRange). */
+__kernel void sweep_min_kernel(const int n, __global const real *geo, const int nh,
+                               __global const int *order, __global const real *wa_all,
+                               __global const real *wb_all, const int n_psi, const real period,
+                               __global real *out)
+{
+    const int e = get_global_id(0);
+    if (e < n)
+        sweep_minima_row(e, geo, nh, order, wa_all, wb_all, n_psi, period, 1, out);
+}
+
+/* sweep_minima_row without the gap (column 2 +inf), a kernel of its own: registers sized for the tip
+ * corners. */
 __kernel void sweep_tips_kernel(const int n, __global const real *geo, const int nh,
                                 __global const int *order, __global const real *wa_all,
                                 __global const real *wb_all, const int n_psi, const real period,
                                 __global real *out)
 {
     const int e = get_global_id(0);
-    if (e >= n)
-        return;
-    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
-    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    __global const real *wa = wa_all + (size_t)e * nh;
-    __global const real *wb = wb_all + (size_t)e * nh;
-    const real start = (real)-0.5 * period;
-    const real step = period / (real)(n_psi - 1);
-    real m_rg = SWG_INF, m_gr = SWG_INF;
-    for (int s = 0; s < n_psi; ++s) {
-        const Placement pl = tooth_placement(start + (real)s * step, nh, order, wa, wb, rm, &g);
-        m_rg = fmin(m_rg, h_rg(&pl, &g, rm));
-        m_gr = fmin(m_gr, h_gr(&pl, &g, rm));
-    }
-    __global real *o = out + (size_t)e * 3;
-    o[0] = m_rg;
-    o[1] = m_gr;
-    o[2] = SWG_INF;
+    if (e < n)
+        sweep_minima_row(e, geo, nh, order, wa_all, wb_all, n_psi, period, 0, out);
 }

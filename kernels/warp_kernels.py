@@ -1302,14 +1302,15 @@ def _make(wp, real):
         feas = (f0 > margin_rg) and (f1 > margin_gr) and (f2 > margin_gap)
         out[i, 10] = wp.where(feas, ONE, ZERO)
 
-    @wp.kernel(module="unique", enable_backward=False)
-    def sweep_min_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+    @wp.func
+    def sweep_minima_row(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                          orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                         b_n: wp.array2d(dtype=real), n_psi: int, period: real,
-                         out: wp.array2d(dtype=real)):
-        """The sweep alone, reduced in the kernel (benchmarks): for design i, the sampled minima of
-        h_RG, h_GR and the candidate gap over n_psi samples; no refinement."""
-        i = wp.tid()
+                         b_n: wp.array2d(dtype=real), n_psi: int, period: real, with_gap: int,
+                         out: wp.array2d(dtype=real), i: int):
+        """The sweep alone, reduced (benchmarks): for design i, the sampled minima of h_RG, h_GR and
+        (with_gap ≠ 0) the candidate gap over n_psi samples into out[i] (column 2 +inf without the
+        gap); no refinement. Each kernel below passes with_gap as a literal, so that the compiler drops
+        the other branch and sizes the kernel's registers for its own."""
         g = load_geometry(geo, i)
         rm = r_m[i]
         start = -HALF * period
@@ -1320,13 +1321,25 @@ def _make(wp, real):
         m_gap = inf_
         for s in range(n_psi):
             pl = tooth_placement(start + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
-            f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
-            m_rg = wp.min(m_rg, f_tip)
-            m_gr = wp.min(m_gr, c_tip)
-            m_gap = wp.min(m_gap, wp.min(vf, vc))
+            if with_gap != 0:
+                f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
+                m_rg = wp.min(m_rg, f_tip)
+                m_gr = wp.min(m_gr, c_tip)
+                m_gap = wp.min(m_gap, wp.min(vf, vc))
+            else:
+                m_rg = wp.min(m_rg, h_rg(pl, g, rm))
+                m_gr = wp.min(m_gr, h_gr(pl, g, rm))
         out[i, 0] = m_rg
         out[i, 1] = m_gr
         out[i, 2] = m_gap
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def sweep_min_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                         orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                         b_n: wp.array2d(dtype=real), n_psi: int, period: real,
+                         out: wp.array2d(dtype=real)):
+        """sweep_minima_row with the gap, one thread per design."""
+        sweep_minima_row(geo, r_m, orders, a_n, b_n, n_psi, period, 1, out, wp.tid())
 
     # the tip corners alone in a kernel of their own: registers sized for them, not for the gap
     @wp.kernel(module="unique", enable_backward=False)
@@ -1334,22 +1347,8 @@ def _make(wp, real):
                           orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                           b_n: wp.array2d(dtype=real), n_psi: int, period: real,
                           out: wp.array2d(dtype=real)):
-        """sweep_min_kernel without the gap: the sampled minima of h_RG and h_GR (column 2 +inf)."""
-        i = wp.tid()
-        g = load_geometry(geo, i)
-        rm = r_m[i]
-        start = -HALF * period
-        step = period / real(float(n_psi - 1))
-        inf_ = real(INF)            # bound first: see the note on Warp's cached constants above
-        m_rg = inf_
-        m_gr = inf_
-        for s in range(n_psi):
-            pl = tooth_placement(start + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
-            m_rg = wp.min(m_rg, h_rg(pl, g, rm))
-            m_gr = wp.min(m_gr, h_gr(pl, g, rm))
-        out[i, 0] = m_rg
-        out[i, 1] = m_gr
-        out[i, 2] = inf_
+        """sweep_minima_row without the gap (column 2 +inf), one thread per design."""
+        sweep_minima_row(geo, r_m, orders, a_n, b_n, n_psi, period, 0, out, wp.tid())
 
     return types.SimpleNamespace(**{k: v for k, v in locals().items() if not k.startswith("_")})
 

@@ -36,6 +36,18 @@ def random_designs(seed, count):
     return out
 
 
+def mixed_symmetry_batch(seed=77, count=30, asymmetric=10):
+    """One batch of ``count`` seeded designs (all mirror-symmetric: cosine terms only) and, after them,
+    the first ``asymmetric`` of them again with a sine term (no mirror symmetry); for the tests of the
+    half sweep against the whole."""
+    designs = [d for _, d in random_designs(seed, count)]
+    designs += [d.with_(harmonics=tuple(d.harmonics) + ((2, 0.0, 0.02 * float(d.module)),))
+                for d in designs[:asymmetric]]
+    batch = M.stack_designs(designs)
+    assert M.symmetric_flags(batch, len(designs)).sum() == count
+    return batch
+
+
 def to_design(des):
     kw = {k: v for k, v in des.items() if k != "harmonics"}
     return M.Design(**kw, harmonics=tuple(des.get("harmonics", ())))

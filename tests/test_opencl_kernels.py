@@ -15,7 +15,7 @@ from kernels import reference as R
 cl = pytest.importorskip("pyopencl")
 
 from kernels import opencl_kernels as K  # noqa: E402
-from designs import random_designs, to_design  # noqa: F401  (the seeded generator)
+from designs import mixed_symmetry_batch, random_designs, to_design  # noqa: F401  (the seeded generator)
 
 UM = 1000.0
 TOL64 = 1e-3 / UM      # 1e-3 µm
@@ -302,10 +302,7 @@ def test_whole_sweep_and_asymmetric_cycles_match_reference():
     device = _device()
     precision = "float64" if K.has_fp64(device) else "float32"
     tol = EVAL_TOL64 if precision == "float64" else 0.05 / UM
-    designs = [d for _, d in random_designs(77, 30)]
-    designs += [d.with_(harmonics=tuple(d.harmonics) + ((2, 0.0, 0.02 * float(d.module)),)) for d in designs[:10]]
-    batch = M.stack_designs(designs)
-    assert M.symmetric_flags(batch, len(designs)).sum() == 30
+    batch = mixed_symmetry_batch()
     for mirror in (False, True):
         opts = R.Options(psi_samples=121, engaged_thresholds=(0.005,), mirror=mirror)
         ref = R.evaluate(batch, opts)

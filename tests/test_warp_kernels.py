@@ -20,7 +20,7 @@ wp = pytest.importorskip("warp")
 from kernels import model as M  # noqa: E402
 from kernels import reference as R  # noqa: E402
 from kernels import warp_kernels as WK  # noqa: E402
-from designs import random_designs, to_design  # noqa: F401  (the seeded generator)
+from designs import mixed_symmetry_batch, random_designs, to_design  # noqa: F401  (the seeded generator)
 
 UM = 1000.0
 TOL64 = 1e-3 / UM      # 1e-3 µm
@@ -221,10 +221,7 @@ def test_whole_sweep_and_asymmetric_cycles_match_reference():
     """The whole sweep (opts.mirror off, and designs whose cycle has no mirror symmetry: sine terms)
     against the reference, float64: the default runs above take the half sweep of every design of
     the seeded set, which is all mirror-symmetric."""
-    designs = [to_design(des) for des, _ in random_designs(77, 30)]
-    designs += [d.with_(harmonics=tuple(d.harmonics) + ((2, 0.0, 0.02 * float(d.module)),)) for d in designs[:10]]
-    batch = M.stack_designs(designs)
-    assert M.symmetric_flags(batch, len(designs)).sum() == 30
+    batch = mixed_symmetry_batch()
     for mirror in (False, True):
         opts = R.Options(psi_samples=121, engaged_thresholds=(0.005,), mirror=mirror)
         ref = R.evaluate(batch, opts)
