@@ -1,9 +1,10 @@
 """Where the full evaluation's time goes on one device (an experiment, not a figure of the table):
-the full grid as the benchmark runs it, then with fewer refinement steps or candidates, then the
-interfering and the clear designs apart and sorted, so that divergence between designs of one GPU
-warp shows.
+the full grid as the benchmark runs it, stage by stage (kernels.stages), the refinement's time by
+metric (Warp only), then with fewer refinement steps or candidates, then the interfering and the
+clear designs apart and sorted, so that divergence between designs of one GPU warp shows.
 
     python benchmarks/full_split.py [--grid 201x201x13] [--backend warp:cuda:0] [--precision float32]
+        [--quick]    (stages, the refinement by metric and the pipeline's block sizes only)
 """
 import argparse
 import os
@@ -26,27 +27,108 @@ def timed(fn):
     return time.perf_counter() - t, out
 
 
+def stage_line(be, d, opts):
+    """The stages of one warm evaluation, as one line."""
+    st = {}
+    if be.name == "warp":
+        from kernels import warp_kernels as WK
+        WK.evaluate(d, opts, be.device, be.precision, stages=st)
+    else:
+        from kernels import opencl_kernels as CK
+        CK.evaluate(d, opts, be._device, be.precision, stages=st)
+    return f"{sum(st.values()):.3f} s = " + ", ".join(f"{k} {v:.3f}" for k, v in st.items())
+
+
+def refine_by_metric(be, d, opts):
+    """Seconds of evaluate_refine_kernel with the candidates of one metric only (the others' tasks
+    given no candidate), after the evaluation's own deep and sweep launches (Warp)."""
+    from kernels import model as M
+    from kernels import warp_kernels as WK
+    wp = WK._warp()
+    ns = WK.build(be.precision)
+    npt = np.float64 if be.precision == "float64" else np.float32
+    dev = be.device
+    n, inputs = WK._launch_inputs(d, wp, ns.real, npt, dev)
+    period = M.cycle_period(d)
+    k = opts.psi_samples
+    iters = R.golden_iterations(period / (k - 1), opts.psi_tol)
+    cand_k = wp.zeros((n, 9), dtype=wp.int32, device=dev)
+    cand_v = wp.zeros((n, 9), dtype=ns.real, device=dev)
+    gmin = wp.zeros(n, dtype=ns.real, device=dev)
+    thr = np.asarray(opts.engaged_thresholds, dtype=npt)
+    eng = wp.zeros((n, thr.size), dtype=ns.real, device=dev)
+    half = wp.array(M.symmetric_flags(d, n) * np.int32(bool(opts.mirror)), dtype=wp.int32, device=dev)
+    cols = (k - 1) // R.DEEP_STRIDE + 1
+    deep = wp.empty((n, cols), dtype=ns.real, device=dev)
+    wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half, k, ns.real(period)],
+              outputs=[deep], device=dev)
+    wp.launch(ns.evaluate_sweep_kernel, dim=n,
+              inputs=inputs + [half, deep, wp.array(thr, dtype=ns.real, device=dev), k, ns.real(period)],
+              outputs=[cand_k, cand_v, gmin, eng], device=dev)
+    ck = cand_k.numpy()
+    ref_x = wp.zeros((n, 9), dtype=ns.real, device=dev)
+    ref_f = wp.zeros((n, 9), dtype=ns.real, device=dev)
+    out = []
+    for name, cols_ in (("all", range(9)), ("h_rg", range(0, 3)), ("h_gr", range(3, 6)), ("gap", range(6, 9))):
+        c2 = np.full_like(ck, -1)
+        c2[:, list(cols_)] = ck[:, list(cols_)]
+        cw = wp.array(c2, dtype=wp.int32, device=dev)
+
+        def run():
+            wp.launch(ns.evaluate_refine_kernel, dim=(9, n),
+                      inputs=inputs + [cw, cand_v, gmin, k, ns.real(period), iters, 3],
+                      outputs=[ref_x, ref_f], device=dev)
+            wp.synchronize_device(dev)
+        out.append(f"{name} {timed(run)[0]:.3f}")
+    return ", ".join(out)
+
+
+def pipeline_configs(be, d, opts):
+    """The full evaluation's time with the batch in one block, and in blocks of 2^16 to 2^18
+    designs on one or two CUDA streams (warp_kernels.evaluate's block and streams)."""
+    from kernels import warp_kernels as WK
+    n = d.x_flex.size
+    out = []
+    for block, streams in ((n, 1), (1 << 17, 1), (1 << 16, 2), (1 << 17, 2), (1 << 18, 2), (1 << 17, 3)):
+        run = lambda: (WK.evaluate(d, opts, be.device, be.precision, block=block, streams=streams),
+                       be.synchronize())
+        t = min(timed(run)[0] for _ in range(2))
+        out.append(f"({block}, {streams}) {t:.3f}")
+    return ", ".join(out)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--grid", default="201x201x13")
     ap.add_argument("--backend", default="warp:cuda:0")
     ap.add_argument("--precision", default="float32")
+    ap.add_argument("--psi", type=int, default=721)
+    ap.add_argument("--quick", action="store_true")
     a = ap.parse_args()
     nx, ny, nw = (int(v) for v in a.grid.split("x"))
     d = grid_design(nx, ny, nw)
     be = B.get_backend(a.backend, a.precision)
-    run = lambda des, opts=None: be.evaluate(des, opts or R.Options())
+    opts = R.Options(psi_samples=a.psi)
+    print(f"grid {a.grid}, {a.psi} ψ, {a.backend} {a.precision}", flush=True)
+    print(f"stages, half sweep:  {stage_line(be, d, opts)}", flush=True)
+    print(f"stages, whole sweep: {stage_line(be, d, R.Options(psi_samples=a.psi, mirror=False))}", flush=True)
+    if be.name == "warp":
+        print(f"refinement kernel by metric [s]: {refine_by_metric(be, d, opts)}", flush=True)
+        print(f"pipeline (designs per block, streams) [s]: {pipeline_configs(be, d, opts)}", flush=True)
+    if a.quick:
+        return
+    run = lambda des, o=None: be.evaluate(des, o or opts)
     t0, res = timed(lambda: run(d))
     n = res["min_gap"].size
     inter = np.nonzero(res["min_gap"] < 0)[0]
     clear = np.nonzero(res["min_gap"] >= 0)[0]
     print(f"grid {a.grid}: {n} designs, {inter.size} interfering; {a.backend} {a.precision}")
     print(f"full, default options            {t0:7.3f} s")
-    t, _ = timed(lambda: run(d, R.Options(refine_candidates=1)))
+    t, _ = timed(lambda: run(d, R.Options(psi_samples=a.psi, refine_candidates=1)))
     print(f"full, 1 refinement candidate     {t:7.3f} s")
-    t, _ = timed(lambda: run(d, R.Options(psi_tol=1.0)))
+    t, _ = timed(lambda: run(d, R.Options(psi_samples=a.psi, psi_tol=1.0)))
     print(f"full, 1 golden step              {t:7.3f} s")
-    t, _ = timed(lambda: run(d, R.Options(psi_tol=1.0, refine_candidates=1)))
+    t, _ = timed(lambda: run(d, R.Options(psi_samples=a.psi, psi_tol=1.0, refine_candidates=1)))
     print(f"full, 1 candidate, 1 step        {t:7.3f} s")
     ti, _ = timed(lambda: run(subset(d, inter)))
     tc, _ = timed(lambda: run(subset(d, clear)))

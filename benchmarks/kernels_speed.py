@@ -15,7 +15,9 @@ The grid: Z 200/202, m = 0.2 mm, α0 = 20°, ξ_R ∈ [−0.2, 1.2] × ξ_G ∈ 
   clearances); "refinement" is full − (sweep + gap), reported as a time. Every design of the grid
   has a mirror-symmetric cycle, which ``evaluate`` sweeps over its half ψ ≥ 0 (``Options.mirror``):
   the rate counts the grid's design·ψ points (the map made per second), of which it evaluates about
-  half; the time of the whole sweep (mirror off) is printed beside it;
+  half; the time of the whole sweep (mirror off) is printed beside it, and on single-launch devices
+  (not Warp's CPU, whose blocks run on threads) the seconds of each stage of one evaluation
+  (host inputs and transfer, deepest overlap, sweep, refinement, finish, read back; kernels.stages);
 * ceiling: a kernel that runs, per design·ψ, the same special functions as one tip-corner
   evaluation (``SPECIAL``: 38 sin, 4 cos, 55 sqrt, 9 atan2, 1 atan, counted from the code; four
   independent chains, counts rounded down to multiples of four) on registers,
@@ -260,6 +262,15 @@ def main():
                     from kernels import opencl_kernels as CK
                     launch = CK.sweep_minima_launcher(design, a.psi, be._device, prec, with_gap=False)
                 t_kernel = best_time(launch, a.repeat)
+            # the full evaluation's stages, the device synchronised between them (one run, warm)
+            stages = {}
+            if not (be.name == "warp" and be.device == "cpu") and math.isfinite(t_full):
+                if be.name == "warp":
+                    from kernels import warp_kernels as WK
+                    WK.evaluate(design, opts, be.device, prec, stages=stages)
+                else:
+                    from kernels import opencl_kernels as CK
+                    CK.evaluate(design, opts, be._device, prec, stages=stages)
             if be.name == "warp":
                 ceil = warp_ceiling(n, a.psi, be.device, prec)
             else:
@@ -267,12 +278,16 @@ def main():
             print(f"# {spec} {prec}: tip-corner sweep {t_corner:.3f} s (kernel alone {t_kernel:.3f} s), "
                   f"+ gap {t_gap:.3f} s, full {t_full:.3f} s (whole sweep, mirror off: {t_whole:.3f} s)",
                   flush=True)
+            if stages:
+                print(f"# {spec} {prec}: full evaluation by stage (synchronised; {sum(stages.values()):.3f} s): " +
+                      ", ".join(f"{k} {v:.3f} s" for k, v in stages.items()), flush=True)
             t_ceil = best_time(ceil, a.repeat)
             rows.append(dict(backend=be.name, device=getattr(be, "device_name", be.device), precision=prec,
                              designs=n, corner_rate=pts / t_corner, gap_rate=pts / t_gap,
                              full_rate=pts / t_full, full_s=t_full, refine_s=t_full - t_gap,
                              full_whole_s=t_whole,
-                             ceiling_rate=pts / t_ceil, kernel_corner_rate=pts / t_kernel))
+                             ceiling_rate=pts / t_ceil, kernel_corner_rate=pts / t_kernel,
+                             stages_s=stages))
 
     info = dict(python=platform.python_version(), numpy=np.__version__, machine=platform.machine(),
                 processor=platform.processor() or platform.machine(), cpus=os.cpu_count(),

@@ -613,11 +613,12 @@ real lipschitz_bound(real x, real y, real f_x, real f_y, real scale, real slope)
 /* Clearance.deepest_overlap: min(best, each outline piece's minimum), each piece searched by golden
  * section (DEEP_ITERATIONS steps over its whole length) and at its ends; a piece or a search whose
  * Lipschitz bound is not below best + PRUNE_MARGIN stops (pruned_golden). One loop over the
- * evaluations of a piece (e = 0: lo, 1: hi, 2: c, 3: d, the golden steps, the middle of the last
- * bracket), so that piece_sd has one call site: GPU compilers inline every call. */
+ * evaluations of a piece (e = 0: lo, 1: hi, 2: c, 3: d, the golden steps, the last of which only
+ * narrows the bracket, the middle of the last bracket), so that piece_sd has one call site: GPU
+ * compilers inline every call. */
 real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best)
 {
-    const int last = DEEP_ITERATIONS + 4;
+    const int last = DEEP_ITERATIONS + 3;   /* the last step's bracket, whose middle ends the piece */
 #pragma unroll 1
     for (int p = 0; p < N_PIECES; ++p) {
         real lo, hi, scale, slope;
@@ -637,7 +638,7 @@ real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best
                 x = c;
             } else if (e == 3) {
                 x = d;
-            } else if (e < last) {
+            } else {
                 left = fc <= fd;
                 if (left) {
                     b = d;  fb = fd;  d = c;  fd = fc;
@@ -648,8 +649,8 @@ real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best
                     d = a + SWG_GOLDEN * (b - a);
                     x = d;
                 }
-            } else {
-                x = (real)0.5 * (a + b);
+                if (e == last)
+                    x = (real)0.5 * (a + b);
             }
             const real fx = piece_sd(p, x, pl, g, r_m);
             if (e == 0) {
@@ -739,8 +740,8 @@ real metric_at(int m, real psi, int nh, __global const int *order, __global cons
 }
 
 /* reference.golden_section of metric m over ψ ∈ [lo, hi] for `iters` steps: returns f(ψ*),
- * *x = ψ*. One loop over its iters + 3 evaluations (c, d, the steps, the middle of the last
- * bracket), so that metric_at has one call site. */
+ * *x = ψ*. One loop over its iters + 2 evaluations (c, d, the steps but the last, whose point
+ * nothing reads, then the middle of the last bracket), so that metric_at has one call site. */
 real golden_section(int m, real lo, real hi, int iters, int nh, __global const int *order,
                     __global const real *wa, __global const real *wb, real r_m, const Geometry *g,
                     real *x)
@@ -751,10 +752,10 @@ real golden_section(int m, real lo, real hi, int iters, int nh, __global const i
     real fc = (real)0.0, fd = (real)0.0, fx = (real)0.0, xe = c;
     int left = 0;
 #pragma unroll 1
-    for (int e = 0; e < iters + 3; ++e) {
+    for (int e = 0; e < iters + 2; ++e) {
         if (e == 1) {
             xe = d;
-        } else if (e > 1 && e < iters + 2) {
+        } else if (e > 1) {
             left = fc <= fd;
             if (left) {
                 b = d;  d = c;  fd = fc;
@@ -765,20 +766,18 @@ real golden_section(int m, real lo, real hi, int iters, int nh, __global const i
                 d = a + SWG_GOLDEN * (b - a);
                 xe = d;
             }
-        } else if (e == iters + 2) {
-            xe = (real)0.5 * (a + b);
+            if (e == iters + 1)
+                xe = (real)0.5 * (a + b);
         }
         fx = metric_at(m, xe, nh, order, wa, wb, r_m, g);
         if (e == 0)
             fc = fx;
         else if (e == 1)
             fd = fx;
-        else if (e < iters + 2) {
-            if (left)
-                fc = fx;
-            else
-                fd = fx;
-        }
+        else if (left)
+            fc = fx;
+        else
+            fd = fx;
     }
     *x = xe;
     return fx;
@@ -898,8 +897,9 @@ __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const 
 
 /* The sweep of reference._evaluate_chunk for design e (1-D NDRange, global id 0 = e < n): streamed
  * over n_psi samples of [−P/2, P/2], the three best local minima of each metric with periodic
- * neighbours, the smallest candidate gap (gmin_out) and the engaged-teeth measure (engaged (n,
- * n_thr), thresholds [mm]). */
+ * neighbours (the gap's, where the bodies overlap, those of the deepened coarse sequence:
+ * reference.refine_gap), the smallest candidate gap (gmin_out) and the engaged-teeth measure
+ * (engaged (n, n_thr), thresholds [mm]). */
 __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
                                     __global const int *order, __global const real *wa_all,
                                     __global const real *wb_all, __global const int *mirrored,
@@ -1002,6 +1002,30 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
     const real scale = g.z_r / period;
     for (int t = 0; t < n_thr; ++t)
         eng[t] *= scale;
+    /* reference.refine_gap: where the bodies overlap, the gap's candidates are the local minima of
+     * the deepened coarse sequence deep[j0 …] (periodic neighbours; on a half sweep each end its own
+     * neighbour), when the sweep holds a deep sample */
+    const int j0 = (first + DEEP_STRIDE - 1) / DEEP_STRIDE;
+    if (gmin < (real)0.0 && j0 < cols) {
+        c0 = SWG_INF;  c1 = SWG_INF;  c2 = SWG_INF;
+        kc0 = -1;  kc1 = -1;  kc2 = -1;
+#pragma unroll 1
+        for (int j = j0; j < cols; ++j) {
+            int jl = j - 1, jr = j + 1;
+            if (halved) {
+                jl = max(jl, j0);
+                jr = min(jr, cols - 1);
+            } else {
+                if (jl < 0)
+                    jl = cols - 1;
+                if (jr >= cols)
+                    jr = 0;
+            }
+            const real v = deep[j];
+            if (v <= deep[jl] && v <= deep[jr])
+                insert3(v, DEEP_STRIDE * j, &c0, &kc0, &c1, &kc1, &c2, &kc2);
+        }
+    }
 
     __global int *ck = cand_k + (size_t)e * N_CAND;
     __global real *cv = cand_v + (size_t)e * N_CAND;

@@ -56,6 +56,8 @@ import numpy as np
 
 from . import model as M
 from . import reference as R
+from . import inputs
+from .stages import StageClock
 
 KERNEL_SOURCE = Path(__file__).with_name("clearance.cl")
 GEO_FIELDS = len(M.Geometry._fields)   # 27, in the order of model.Geometry
@@ -134,20 +136,8 @@ def _program(device, precision):
 
 def kernel_inputs(design: M.Design, dtype=np.float64):
     """Host arrays of one batch: geo (n, GEO_STRIDE) = Geometry fields then r_m; order (nh,) int32;
-    a, b (n, nh) in mm."""
-    g = M.geometry(design)
-    n = max(int(np.size(f)) for f in g)
-    geo = np.empty((n, len(g) + 1), dtype=dtype)        # columns written in place (no float64 copy)
-    for j, f in enumerate(g):
-        geo[:, j] = f
-    geo[:, len(g)] = M.neutral_radius(design)
-    terms = M.wave_harmonics(design)
-    order = np.array([t[0] for t in terms], dtype=np.int32)
-    a = np.empty((n, len(terms)), dtype=dtype)
-    b = np.empty((n, len(terms)), dtype=dtype)
-    for j, t in enumerate(terms):
-        a[:, j] = t[1]
-        b[:, j] = t[2]
+    a, b (n, nh) in mm (kernels.inputs.kernel_inputs)."""
+    geo, _, order, a, b = inputs.kernel_inputs(design, dtype, rm_column=True)
     return geo, order, a, b
 
 
@@ -223,19 +213,52 @@ def _wave_buffers(ctx, geo, order, a, b):
     return [cl.Buffer(ctx, ro, hostbuf=pad(x)) for x in (geo, order, a, b)]
 
 
-def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64") -> dict:
-    """``kernels.reference.evaluate`` computed by three OpenCL kernels: ``evaluate_sweep_kernel`` (one
+PIPELINE_DESIGNS = 1 << 17     # designs per block of a pipelined evaluation on a GPU
+
+
+def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64",
+             stages: dict | None = None, block: int | None = None) -> dict:
+    """``kernels.reference.evaluate`` computed by four OpenCL kernels: ``evaluate_deep_kernel`` (one
+    work-item per (design, DEEP_STRIDE-th sample): Clearance.deepen), ``evaluate_sweep_kernel`` (one
     work-item per design: the sweep over ``opts.psi_samples`` ψ, its three best local minima of each
     metric, engaged teeth), ``evaluate_refine_kernel`` (one work-item per refinement task and design)
     and ``evaluate_finish_kernel`` (the best candidates, the gap at the corner minima's ψ, backlash,
     radial clearances, feasible). Same keys, shapes and units (mm, rad): float64 arrays of shape (n,),
     ``engaged_teeth`` (n, len(opts.engaged_thresholds)), ``feasible`` bool. ``device``: a pyopencl
-    Device (None: the first one found); ``precision``: "float64" (needs cl_khr_fp64) or "float32"."""
+    Device (None: the first one found); ``precision``: "float64" (needs cl_khr_fp64) or "float32".
+
+    On a GPU a batch larger than ``block`` designs (default PIPELINE_DESIGNS) is evaluated in blocks
+    queued one after the other, so that the host builds a block's inputs while the device runs the
+    one before; a design's result does not depend on its block. ``stages``: a dict to receive the
+    seconds of each stage of a one-block evaluation (kernels.stages; the queue is then finished
+    between them)."""
     import pyopencl as cl
     opts = opts or R.Options()
     device, dtype = _prepare(device, precision)
+    n = M.batch_size(design)
+    if block is None:
+        gpu = not (device.type & cl.device_type.CPU)
+        block = PIPELINE_DESIGNS if (gpu and stages is None) else n
+    block = max(1, int(block))
+    if n <= block:
+        return evaluate_collect(evaluate_launch(design, opts, device, precision, stages))
+    pending = [evaluate_launch(M.take_designs(design, slice(j, min(n, j + block))), opts, device, precision)
+               for j in range(0, n, block)]
+    parts = [evaluate_collect(h) for h in pending]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None):
+    """One block's inputs built and its buffers made, its four kernels and the reads of its results
+    queued without waiting (see :func:`evaluate`); returns the handle that :func:`evaluate_collect`
+    finishes."""
+    import pyopencl as cl
+    device, dtype = _prepare(device, precision)
+    clock = StageClock(stages, lambda: _queue(device)[1].finish())
     geo, order, a, b = kernel_inputs(design, dtype)
     n = geo.shape[0]
+    flags = M.symmetric_flags(design, n) if n else np.zeros(0, dtype=np.int32)
+    clock("inputs")
     k = int(opts.psi_samples)
     if k < 2:
         raise ValueError(f"psi_samples must be at least 2 (got {k})")
@@ -244,13 +267,13 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     thr = np.ascontiguousarray(np.asarray(opts.engaged_thresholds, dtype=float).reshape(-1), dtype=dtype)
     out = np.zeros((n, len(EVAL_COLUMNS)), dtype=dtype)
     eng = np.zeros((n, thr.size), dtype=dtype)
+    events, keep = [], []
     if n:
         ctx, queue = _queue(device)
         prg = _program(device, precision)
         mf = cl.mem_flags
         ro = mf.READ_ONLY | mf.COPY_HOST_PTR
         bufs = _wave_buffers(ctx, geo, order, a, b)
-        flags = M.symmetric_flags(design, n)
         sym = cl.Buffer(ctx, ro, hostbuf=flags)
         # a mirror-symmetric cycle swept over its half ψ ≥ 0 (reference.mirror_half)
         half = cl.Buffer(ctx, ro, hostbuf=np.ascontiguousarray(flags * np.int32(bool(opts.mirror))))
@@ -269,31 +292,45 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         # the deepest-overlap search on every DEEP_STRIDE-th sample, its own launch (Clearance.deepen)
         cols = (k - 1) // R.DEEP_STRIDE + 1
         deep = cl.Buffer(ctx, mf.READ_WRITE, n * cols * np.dtype(dtype).itemsize)
+        clock("upload")
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half,
                      np.int32(k), dtype(period), np.int32(cols), deep)
         cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
+        clock("deep")
         knl = cl.Kernel(prg, "evaluate_sweep_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half, deep,
                      np.int32(cols), np.int32(thr.size), tbuf, np.int32(k), dtype(period), ck, cv, gm, ebuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
+        clock("sweep")
         knl = cl.Kernel(prg, "evaluate_refine_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], ck, cv, gm,
                      np.int32(k), dtype(period), np.int32(iters), np.int32(cand), rx, rf)
         cl.enqueue_nd_range_kernel(queue, knl, (n, 3 * cand), None if local is None else (1, 1))
+        clock("refine")
         knl = cl.Kernel(prg, "evaluate_finish_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], sym, rx, rf,
                      dtype(period), np.int32(cand), dtype(opts.margin_h_rg), dtype(opts.margin_h_gr),
                      dtype(opts.margin_gap), dtype(math.pi / int(design.waves)), obuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
-        cl.enqueue_copy(queue, out, obuf)
+        clock("finish")
+        events.append(cl.enqueue_copy(queue, out, obuf, is_blocking=False))
         if eng.size:
-            cl.enqueue_copy(queue, eng, ebuf)
-        queue.finish()
+            events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
+        keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep]   # alive until read
+    return out, eng, events, clock, keep
+
+
+def evaluate_collect(handle) -> dict:
+    """The results of an :func:`evaluate_launch` (waits for its reads)."""
+    out, eng, events, clock, _ = handle
+    for ev in events:
+        ev.wait()
     o = out.astype(np.float64)
     res = {name: o[:, j] for j, name in enumerate(EVAL_COLUMNS[:-1])}
     res["engaged_teeth"] = eng.astype(np.float64)
     res["feasible"] = o[:, -1] > 0.5
+    clock("read")
     return res
 
 

@@ -627,10 +627,12 @@ def golden_section(f, lo, hi, tol=1e-7, iters=None):
     c = b - GOLDEN * (b - a)
     d = a + GOLDEN * (b - a)
     fc, fd = f(c), f(d)
-    for _ in range(iters):
+    for step in range(iters):
         left = fc <= fd
         b = np.where(left, d, b)
         a = np.where(left, a, c)
+        if step == iters - 1:          # the last step's new point: nothing reads its value
+            break
         d_new = np.where(left, c, a + GOLDEN * (b - a))
         c_new = np.where(left, b - GOLDEN * (b - a), d)
         fnew = f(np.where(left, c_new, d_new))
@@ -651,7 +653,7 @@ def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
     :func:`golden_section`), given f at the ends; an element whose Lipschitz bound over its bracket
     [a, c, d, b] is not below ``best`` + PRUNE_MARGIN stops there. Returns f at the middle of the last
     bracket for the elements that ran every step, +inf for those that stopped (their minimum is
-    above ``best``)."""
+    above ``best``). The last step narrows the bracket without evaluating its new point."""
     a, b, fa, fb = lo.copy(), hi.copy(), f_lo.copy(), f_hi.copy()
     c = b - GOLDEN * (b - a)
     d = a + GOLDEN * (b - a)
@@ -664,12 +666,17 @@ def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
         return low < best + PRUNE_MARGIN
 
     alive = (lipschitz_bound(lo, hi, f_lo, f_hi, scale, slope) < best + PRUNE_MARGIN) & alive_now()
-    for _ in range(iters):
+    for step in range(iters):
         if not alive.any():
             break
         left = fc <= fd
         b_new = np.where(left, d, b)
         a_new = np.where(left, a, c)
+        if step == iters - 1:
+            # the last step only narrows the bracket: its new point would feed one more bound check,
+            # and an element that check stops has f at the middle above best + PRUNE_MARGIN
+            a, b = np.where(alive, a_new, a), np.where(alive, b_new, b)
+            break
         fb = np.where(alive & left, fd, fb)
         fa = np.where(alive & ~left, fc, fa)
         d_new = np.where(left, c, a_new + GOLDEN * (b_new - a_new))
@@ -710,6 +717,37 @@ def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None, mi
     fx = np.where(better, fx, sampled)
     best = np.argmin(fx, axis=1)
     return x[np.arange(n), best], fx[np.arange(n), best]
+
+
+def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters, step, mirror=None):
+    """refine_minimum of the swept gap ``gap_s`` (n, k) over ``psi`` (k,), samples ``step`` apart:
+    (ψ_min, gap_min) per row.
+
+    A design whose bodies never overlap has its exact gap at every sample: the local minima of the
+    whole sweep are refined over ± one step. A design whose bodies overlap (``overlapping``) has the
+    deepened gap only at the columns ``deep`` (every DEEP_STRIDE-th sample; the others understate
+    the depth): its candidates are the local minima of that coarse sequence, neighbour to neighbour,
+    refined over ± DEEP_STRIDE steps. (The fine sequence there is a comb, low at every deep sample,
+    and its best three local minima were neighbouring deep samples of one valley, refined three
+    times to one minimum; a coarse local minimum's bracket holds the bottom of its valley.) On a half
+    sweep (``mirror`` not None) the coarse sequence's first sample is its own left neighbour (the
+    mirror image of the one before it is no deep sample for an even count; for an odd count the
+    test is the same), its last its own right neighbour. A sweep with no deep sample (2 to 5
+    samples) refines every row's fine sequence, overlapping rows over ± DEEP_STRIDE steps."""
+    n = gap_s.shape[0]
+    if np.size(deep) == 0:
+        width = np.where(overlapping, DEEP_STRIDE, 1)[:, None] * step
+        return refine_minimum(cl.metric("gap"), psi, gap_s, candidates, width, iters, mirror)
+    x = np.zeros(n)
+    fx = np.full(n, INF)
+    for rows, width, p, vals, col in (
+            (np.flatnonzero(~overlapping), step, psi, gap_s, mirror),
+            (np.flatnonzero(overlapping), DEEP_STRIDE * step, psi[deep], gap_s[:, deep],
+             None if mirror is None else 0)):
+        if rows.size:
+            x[rows], fx[rows] = refine_minimum(cl.take(rows).metric("gap"), p, vals[rows], candidates,
+                                               width, iters, col)
+    return x, fx
 
 
 def mirror_half(samples: int) -> tuple[int, int]:
@@ -801,12 +839,15 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
     gap_s = gap_c.copy()
     deep = np.flatnonzero(cols % DEEP_STRIDE == 0)
     gap_s[:, deep] = cl.deepen(grid[:, deep], gap_c[:, deep])
-    overlapping = (gap_c.min(axis=1) < 0.0)[:, None]
-    widths = np.where(overlapping, DEEP_STRIDE * step, step)
+    overlapping = gap_c.min(axis=1) < 0.0
     iters = golden_iterations(step, opts.psi_tol)
     for name, vals in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s)):
-        x, fx = refine_minimum(cl.metric(name), psi[cols], vals, opts.refine_candidates,
-                               widths if name == "gap" else step, iters, left)
+        if name == "gap":
+            x, fx = refine_gap(cl, psi[cols], gap_s, deep, overlapping, opts.refine_candidates, iters,
+                               step, left)
+        else:
+            x, fx = refine_minimum(cl.metric(name), psi[cols], vals, opts.refine_candidates, step, iters,
+                                   left)
         if name == "gap":
             # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too
             for other in ("h_rg", "h_gr"):

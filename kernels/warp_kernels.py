@@ -44,6 +44,8 @@ import numpy as np
 
 from . import model as M
 from . import reference as R
+from .inputs import kernel_inputs
+from .stages import StageClock
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
 
@@ -740,15 +742,18 @@ def _make(wp, real):
         search whose Lipschitz bound is not below best + PRUNE_MARGIN stops (pruned_golden).
 
         Written as one loop over the evaluations of a piece (e = 0: lo, 1: hi, 2: c, 3: d, then the
-        golden steps, then the middle of the last bracket), so that piece_sd has one call site: the
-        GPU compilers inline every call, and seven sites made the kernels seven times larger."""
+        golden steps, the last of which only narrows the bracket, then the middle of the last
+        bracket), so that piece_sd has one call site: the GPU compilers inline every call, and seven
+        sites made the kernels seven times larger. (The last step's new point would only feed one
+        more bound check, and a piece that check stops has its middle above best + PRUNE_MARGIN:
+        the result is the same.)"""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
         inf_ = real(INF)
         zero_ = real(ZERO)
         best = start
-        last = DEEP_ITERATIONS + 4
+        last = DEEP_ITERATIONS + 3      # the last step's bracket, whose middle ends the piece
         for p in range(20):
             lo, hi = piece_range(p, g)
             scale, slope = piece_metric(p, g)
@@ -771,7 +776,7 @@ def _make(wp, real):
                     x = c
                 elif e == 3:
                     x = d
-                elif e < last:
+                else:
                     left = fc <= fd
                     if left:
                         b = d
@@ -787,8 +792,8 @@ def _make(wp, real):
                         fc = fd
                         d = a + GOLDEN * (b - a)
                         x = d
-                elif e == last:
-                    x = HALF * (a + b)
+                    if e == last:
+                        x = HALF * (a + b)
                 fx = piece_sd(p, x, pl, g, r_m)
                 if e == 0:
                     fa = fx
@@ -874,8 +879,8 @@ def _make(wp, real):
                        a_n: wp.array2d(dtype=real), b_n: wp.array2d(dtype=real), i: int, r_m: real,
                        g: Geometry):
         """reference.golden_section of metric m over ψ ∈ [lo, hi] for ``iters`` steps: (ψ*, f(ψ*)).
-        One loop over its iters + 3 evaluations (c, d, the steps, the middle of the last bracket), so
-        that metric_at has one call site."""
+        One loop over its iters + 2 evaluations (c, d, the steps but the last, whose point nothing
+        reads, then the middle of the last bracket), so that metric_at has one call site."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -890,10 +895,10 @@ def _make(wp, real):
         x = c
         fx = real(ZERO)
         left = bool(False)
-        for e in range(iters + 3):
+        for e in range(iters + 2):
             if e == 1:
                 x = d
-            elif (e > 1) and (e < iters + 2):
+            elif e > 1:
                 left = fc <= fd
                 if left:
                     b = d
@@ -907,18 +912,17 @@ def _make(wp, real):
                     fc = fd
                     d = a + GOLDEN * (b - a)
                     x = d
-            elif e == iters + 2:
-                x = HALF * (a + b)
+                if e == iters + 1:
+                    x = HALF * (a + b)
             fx = metric_at(m, x, orders, a_n, b_n, i, r_m, g)
             if e == 0:
                 fc = fx
             elif e == 1:
                 fd = fx
-            elif e < iters + 2:
-                if left:
-                    fc = fx
-                else:
-                    fd = fx
+            elif left:
+                fc = fx
+            else:
+                fd = fx
         return x, fx
 
     @wp.func
@@ -1030,8 +1034,9 @@ def _make(wp, real):
                               engaged: wp.array2d(dtype=real)):
         """The sweep of reference._evaluate_chunk for design i: streamed over ψ, the three best local
         minima (sample index, value) of h_RG, h_GR and the swept gap (cand_k, cand_v columns 0–2,
-        3–5, 6–8; index −1 where fewer), the smallest candidate gap (gmin_out) and the engaged-teeth
-        measure. mirrored[i] ≠ 0: a mirror-symmetric cycle swept over its half ψ ≥ 0 only
+        3–5, 6–8; index −1 where fewer; the gap's, where the bodies overlap, those of the deepened
+        coarse sequence, reference.refine_gap), the smallest candidate gap (gmin_out) and the
+        engaged-teeth measure. mirrored[i] ≠ 0: a mirror-symmetric cycle swept over its half ψ ≥ 0 only
         (reference.mirror_half: from sample n_psi // 2, mirrored neighbours beyond its ends, the
         measure twice the half's)."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
@@ -1171,6 +1176,32 @@ def _make(wp, real):
         scale = g.z_r / period
         for t in range(n_thr):
             engaged[i, t] = engaged[i, t] * scale
+        # reference.refine_gap: where the bodies overlap, the gap's candidates are the local minima
+        # of the deepened coarse sequence deep[i, j0 …] (periodic neighbours; on a half sweep each
+        # end its own neighbour), when the sweep holds a deep sample
+        cols = (n_psi - 1) // DEEP_STRIDE + 1
+        j0 = (first + DEEP_STRIDE - 1) // DEEP_STRIDE
+        if (gmin < ZERO) and (j0 < cols):
+            c0 = inf_
+            c1 = inf_
+            c2 = inf_
+            kc0 = int(-1)
+            kc1 = int(-1)
+            kc2 = int(-1)
+            for j in range(j0, cols):
+                jl = j - 1
+                jr = j + 1
+                if halved:
+                    jl = wp.max(jl, j0)
+                    jr = wp.min(jr, cols - 1)
+                else:
+                    if jl < 0:
+                        jl = cols - 1
+                    if jr >= cols:
+                        jr = 0
+                v = deep[i, j]
+                if (v <= deep[i, jl]) and (v <= deep[i, jr]):
+                    c0, kc0, c1, kc1, c2, kc2 = insert3(v, DEEP_STRIDE * j, c0, kc0, c1, kc1, c2, kc2)
         cand_k[i, 0] = ka0
         cand_k[i, 1] = ka1
         cand_k[i, 2] = ka2
@@ -1356,26 +1387,9 @@ def _make(wp, real):
 # ---------------------------------------------------------------------- host side
 
 def design_arrays(design: M.Design, dtype=np.float64):
-    """Per-design inputs of the kernel in ``dtype`` (computed in float64, converted once): geometry
-    (n, 27), r_m (n,), orders (t,), a, b (n, t). Columns are written into one array of ``dtype``
-    (no float64 (n, 27) intermediate: for half a million designs that copy cost more than the
-    geometry itself)."""
-    g = M.geometry(design)
-    terms = M.wave_harmonics(design)
-    r_m = M.neutral_radius(design)
-    n = max([np.size(f) for f in g] + [np.size(r_m)] + [max(np.size(a), np.size(b)) for _, a, b in terms])
-    geo = np.empty((n, len(g)), dtype=dtype)
-    for j, f in enumerate(g):
-        geo[:, j] = f
-    rm = np.empty(n, dtype=dtype)
-    rm[:] = r_m
-    orders = np.array([int(k) for k, _, _ in terms], dtype=np.int32)
-    a = np.empty((n, len(terms)), dtype=dtype)
-    b = np.empty((n, len(terms)), dtype=dtype)
-    for j, (_, x, y) in enumerate(terms):
-        a[:, j] = x
-        b[:, j] = y
-    return geo, rm, orders, a, b
+    """Per-design inputs of the kernels in ``dtype``: geometry (n, 27), r_m (n,), orders (t,), a, b
+    (n, t) (kernels.inputs.kernel_inputs)."""
+    return kernel_inputs(design, dtype)
 
 
 def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str = "float64"):
@@ -1412,19 +1426,78 @@ def _launch_inputs(design: M.Design, wp, real, npt, device):
     return geo.shape[0], [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
 
 
+EVAL_NAMES = ("min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
+              "radial_major_tip", "radial_major_root", "radial_minor_tip")
+PIPELINE_DESIGNS = 1 << 17     # designs per block of a pipelined evaluation on a GPU
+PIPELINE_STREAMS = 2           # CUDA streams the blocks take turns on
+_streams: dict = {}
 
 
-def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64") -> dict:
+def _pipeline_streams(wp, device: str, count: int):
+    """``count`` CUDA streams of ``device``: its current stream, then streams made once per process."""
+    extra = _streams.setdefault(device, [])
+    while len(extra) < count - 1:
+        extra.append(wp.Stream(device))
+    return [wp.get_stream(device)] + extra[:count - 1]
+
+
+def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64",
+             stages: dict | None = None, block: int | None = None, streams: int | None = None) -> dict:
     """reference.evaluate computed by four kernels: ``evaluate_deep_kernel`` (one thread per (design,
     DEEP_STRIDE-th sample): Clearance.deepen), ``evaluate_sweep_kernel`` (one thread per design:
     the sweep, its candidates, engaged teeth), ``evaluate_refine_kernel`` (one thread per refinement
     task and design) and ``evaluate_finish_kernel`` (best candidates, backlash, radial clearances,
-    feasible). Same keys, units (mm, rad) and shapes."""
+    feasible). Same keys, units (mm, rad) and shapes.
+
+    On a GPU a batch larger than ``block`` designs (default PIPELINE_DESIGNS) is evaluated in blocks
+    queued on ``streams`` CUDA streams in turn (default PIPELINE_STREAMS): the host builds a block's
+    inputs while the GPU runs the blocks before, and one block's kernels fill the SMs that another's
+    last threads leave idle. A design's result does not depend on its block. ``stages``: a dict to
+    receive the seconds of each stage of a one-block evaluation (kernels.stages; the device is then
+    synchronised between them)."""
     opts = opts or R.Options()
+    n = M.batch_size(design)
+    cuda = str(device).startswith("cuda")
+    if block is None:
+        block = PIPELINE_DESIGNS if (cuda and stages is None) else n
+    block = max(1, int(block))
+    if n <= block:
+        return evaluate_collect(evaluate_launch(design, opts, device, precision, stages))
+    wp = _warp()
+    queues = _pipeline_streams(wp, device, PIPELINE_STREAMS if streams is None else max(1, int(streams))) \
+        if cuda else [None]
+    pending = []
+    for q, j in enumerate(range(0, n, block)):
+        part = M.take_designs(design, slice(j, min(n, j + block)))
+        stream = queues[q % len(queues)]
+        if stream is None:
+            pending.append((None, evaluate_launch(part, opts, device, precision)))
+        else:
+            with wp.ScopedStream(stream, sync_enter=False):
+                pending.append((stream, evaluate_launch(part, opts, device, precision)))
+    parts = []
+    for stream, h in pending:
+        if stream is None:
+            parts.append(evaluate_collect(h))
+        else:
+            with wp.ScopedStream(stream, sync_enter=False):
+                parts.append(evaluate_collect(h))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None):
+    """The inputs of one block built and uploaded and its four kernels queued (see :func:`evaluate`);
+    returns the handle that :func:`evaluate_collect` reads back."""
     ns = build(precision)
     wp = _warp()
+    clock = StageClock(stages, lambda: wp.synchronize_device(device))
     npt = np.float64 if precision == "float64" else np.float32
-    n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
+    geo, rm, orders, a, b = design_arrays(design, npt)
+    n = geo.shape[0]
+    sym = M.symmetric_flags(design, n)
+    clock("inputs")
+    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=ns.real, device=device)
+    inputs = [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
     period = M.cycle_period(design) if opts.period is None else float(opts.period)
     k = int(opts.psi_samples)
     step = period / (k - 1)
@@ -1436,37 +1509,51 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     out = wp.zeros((n, 11), dtype=ns.real, device=device)
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
     if n:
-        cand_k = wp.zeros((n, 9), dtype=wp.int32, device=device)
-        cand_v = wp.zeros((n, 9), dtype=ns.real, device=device)
-        gmin = wp.zeros(n, dtype=ns.real, device=device)
-        ref_x = wp.zeros((n, 9), dtype=ns.real, device=device)
-        ref_f = wp.zeros((n, 9), dtype=ns.real, device=device)
-        sym = M.symmetric_flags(design, n)
+        cand_k = wp.empty((n, 9), dtype=wp.int32, device=device)
+        cand_v = wp.empty((n, 9), dtype=ns.real, device=device)
+        gmin = wp.empty(n, dtype=ns.real, device=device)
+        ref_x = wp.empty((n, 9), dtype=ns.real, device=device)
+        ref_f = wp.empty((n, 9), dtype=ns.real, device=device)
         half = sym * np.int32(bool(opts.mirror))
         half_w = wp.array(half, dtype=wp.int32, device=device)
         cols = (k - 1) // R.DEEP_STRIDE + 1
         deep = wp.empty((n, cols), dtype=ns.real, device=device)
+        thr_w = wp.array(thr, dtype=ns.real, device=device)
+        sym_w = wp.array(sym, dtype=wp.int32, device=device)
+        clock("upload")
         wp.launch(ns.evaluate_deep_kernel, dim=(n, cols),
                   inputs=inputs + [half_w, k, ns.real(period)], outputs=[deep], device=device)
+        clock("deep")
         wp.launch(ns.evaluate_sweep_kernel, dim=n,
-                  inputs=inputs + [half_w, deep, wp.array(thr, dtype=ns.real, device=device), k,
-                                   ns.real(period)],
+                  inputs=inputs + [half_w, deep, thr_w, k, ns.real(period)],
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
+        clock("sweep")
         wp.launch(ns.evaluate_refine_kernel, dim=(3 * cand, n),
                   inputs=inputs + [cand_k, cand_v, gmin, k, ns.real(period), iters, cand],
                   outputs=[ref_x, ref_f], device=device)
+        clock("refine")
         wp.launch(ns.evaluate_finish_kernel, dim=n,
-                  inputs=inputs + [wp.array(sym, dtype=wp.int32, device=device),
-                                   ref_x, ref_f, ns.real(period), cand, ns.real(opts.margin_h_rg),
+                  inputs=inputs + [sym_w, ref_x, ref_f, ns.real(period), cand, ns.real(opts.margin_h_rg),
                                    ns.real(opts.margin_h_gr), ns.real(opts.margin_gap),
                                    ns.real(math.pi / int(design.waves))],
                   outputs=[out], device=device)
+        clock("finish")
+        # every array lives until the results are read: Warp frees device memory on the null
+        # stream, which is not ordered after kernels queued on another stream
+        keep = [inputs, cand_k, cand_v, gmin, ref_x, ref_f, half_w, deep, thr_w, sym_w]
+    else:
+        keep = [inputs]
+    return out, eng, clock, keep
+
+
+def evaluate_collect(handle) -> dict:
+    """The results of an :func:`evaluate_launch` (waits for its kernels, on the current stream)."""
+    out, eng, clock, _ = handle
     o = out.numpy().astype(np.float64)
-    names = ["min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
-             "radial_major_tip", "radial_major_root", "radial_minor_tip"]
-    res = {name: o[:, j] for j, name in enumerate(names)}
+    res = {name: o[:, j] for j, name in enumerate(EVAL_NAMES)}
     res["engaged_teeth"] = eng.numpy().astype(np.float64)
     res["feasible"] = o[:, 10] > 0.5
+    clock("read")
     return res
 
 

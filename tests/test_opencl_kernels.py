@@ -309,3 +309,22 @@ def test_whole_sweep_and_asymmetric_cycles_match_reference():
         out = K.evaluate(batch, opts, device=device, precision=precision)
         for k in LENGTH_KEYS + ("engaged_teeth",):
             assert np.abs(out[k] - ref[k]).max() <= tol, (mirror, k, np.abs(out[k] - ref[k]).max() * UM)
+
+
+def test_evaluate_in_pipelined_blocks_equals_one_launch():
+    """A batch evaluated in blocks queued one after the other, their reads not waited for until
+    the end (as on a GPU), gives every design the result of one launch, bit for bit; the stages of
+    a one-block evaluation are timed (kernels.stages) without changing it."""
+    device = _device()
+    designs = [d for _, d in random_designs(4242, 23)]
+    batch = M.stack_designs(designs)
+    opts = R.Options(psi_samples=121, engaged_thresholds=(0.005, 0.02))
+    one = K.evaluate(batch, opts, device=device, precision="float32")
+    blocks = K.evaluate(batch, opts, device=device, precision="float32", block=5)
+    stages = {}
+    timed = K.evaluate(batch, opts, device=device, precision="float32", stages=stages)
+    for k in one:
+        np.testing.assert_array_equal(blocks[k], one[k], err_msg=k)
+        np.testing.assert_array_equal(timed[k], one[k], err_msg=k)
+    assert list(stages) == ["inputs", "upload", "deep", "sweep", "refine", "finish", "read"]
+    assert all(v >= 0 for v in stages.values())

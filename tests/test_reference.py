@@ -141,17 +141,50 @@ def test_mirror_symmetry_of_the_cycle(k):
 def test_half_sweep_of_a_mirror_symmetric_cycle_equals_the_whole_sweep(samples):
     """opts.mirror sweeps a mirror-symmetric cycle over ψ ≥ 0 only (mirror_half): every reduction
     equals that of the whole sweep (mirror=False) on the 50 seeded designs, odd and even counts (the
-    ψ of a minimum within the golden tolerance scale, where flat minima move it most)."""
+    ψ of a minimum within the golden tolerance scale, where flat minima move it most).
+
+    One exception, min gap of an overlapping design with an even count: its candidates are the
+    local minima of the deep samples (reference.refine_gap), every DEEP_STRIDE-th from ψ = −P/2,
+    which for an even count are not mirror images of each other; the whole sweep's candidate in the
+    valley at −ψ* then sits elsewhere than the half's at +ψ*, and the two golden sections end
+    within their tolerance of one minimum (3.5e-10 mm measured): 1e-9 mm there."""
     batch = M.stack_designs([d for _, d in DESIGNS])
     assert M.symmetric_flags(batch, len(DESIGNS)).all()
     opts = dict(psi_samples=samples, engaged_thresholds=(0.005, 0.02))
     half = R.evaluate(batch, R.Options(**opts))
     whole = R.evaluate(batch, R.Options(**opts, mirror=False))
     for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "engaged_teeth", "radial_minor_tip"):
-        np.testing.assert_allclose(half[k], whole[k], rtol=0, atol=1e-12, err_msg=k)
+        tol = 1e-9 if (k == "min_gap" and samples % 2 == 0) else 1e-12
+        np.testing.assert_allclose(half[k], whole[k], rtol=0, atol=tol, err_msg=k)
     np.testing.assert_array_equal(half["feasible"], whole["feasible"])
     for k in ("psi_h_rg", "psi_h_gr", "psi_gap"):
         assert np.max(np.abs(half[k] - whole[k])) < 1e-5, k
+
+
+def test_gap_candidates_of_an_overlap_come_from_its_deep_samples():
+    """refine_gap takes an overlapping design's gap candidates from the local minima of its deep
+    samples; the rule it replaced, the best three local minima of the fine sequence (a comb there,
+    low at every deep sample) each refined over ± DEEP_STRIDE steps, ends at the same minimum (within
+    what ψ_tol = 1e-7 rad allows at a kinked minimum: 1.0e-8 mm measured with 181 samples, whose
+    brackets are ± 0.1 rad wide), and no sample of the sweep is lower than the result."""
+    batch = M.stack_designs([d for _, d in DESIGNS])
+    cl = R.Clearance(batch)
+    psi = R.sweep_grid(cl.period, 181)
+    grid = np.broadcast_to(psi, (cl.n, psi.size))
+    _, _, gap_c = cl.sweep(grid)
+    deep = np.flatnonzero(np.arange(psi.size) % R.DEEP_STRIDE == 0)
+    gap_s = gap_c.copy()
+    gap_s[:, deep] = cl.deepen(grid[:, deep], gap_c[:, deep])
+    over = gap_c.min(axis=1) < 0
+    assert 5 <= over.sum() < cl.n
+    step = psi[1] - psi[0]
+    iters = R.golden_iterations(step, 1e-7)
+    x, fx = R.refine_gap(cl, psi, gap_s, deep, over, 3, iters, step)
+    widths = np.where(over, R.DEEP_STRIDE, 1)[:, None] * step
+    x_old, f_old = R.refine_minimum(cl.metric("gap"), psi, gap_s, 3, widths, iters)
+    np.testing.assert_allclose(fx, f_old, rtol=0, atol=5e-8)
+    assert np.all(fx <= gap_s.min(axis=1))
+    np.testing.assert_allclose(cl.gap(x[:, None])[:, 0], fx, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("samples", [2, 3, 4, 5])

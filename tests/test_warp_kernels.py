@@ -228,3 +228,21 @@ def test_whole_sweep_and_asymmetric_cycles_match_reference():
         out = WK.evaluate(batch, opts, device="cpu", precision="float64")
         for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_minor_tip", "engaged_teeth"):
             assert np.abs(out[k] - ref[k]).max() <= TOL64, (mirror, k, np.abs(out[k] - ref[k]).max() * UM)
+
+
+def test_evaluate_in_pipelined_blocks_equals_one_launch():
+    """A batch evaluated in blocks whose launches are queued one after the other (as on a GPU) gives
+    every design the result of one launch, bit for bit; the stages of a one-block evaluation are
+    timed (kernels.stages) without changing it."""
+    designs = [d for _, d in random_designs(4242, 23)]
+    batch = M.stack_designs(designs)
+    opts = R.Options(psi_samples=121, engaged_thresholds=(0.005, 0.02))
+    one = WK.evaluate(batch, opts, device="cpu", precision="float32")
+    blocks = WK.evaluate(batch, opts, device="cpu", precision="float32", block=5)
+    stages = {}
+    timed = WK.evaluate(batch, opts, device="cpu", precision="float32", stages=stages)
+    for k in one:
+        np.testing.assert_array_equal(blocks[k], one[k], err_msg=k)
+        np.testing.assert_array_equal(timed[k], one[k], err_msg=k)
+    assert list(stages) == ["inputs", "upload", "deep", "sweep", "refine", "finish", "read"]
+    assert all(v >= 0 for v in stages.values())

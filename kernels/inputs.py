@@ -1,0 +1,80 @@
+"""Host-side inputs of the Warp and OpenCL kernels, built once for both dialects.
+
+    geo, rm, orders, a, b = kernel_inputs(design, np.float32, rm_column=False)
+
+* ``geo`` (n, 27) — kernels.model.Geometry's fields in their order (mm, rad; tooth counts as reals),
+  with a 28th column r_m when ``rm_column`` (the OpenCL kernels read r_m from there);
+* ``rm`` (n,) — the neutral radius r_m [mm];
+* ``orders`` (t,) int32 — the orders n of the wave-generator terms, the cam a_{n_w} = w0 first;
+* ``a``, ``b`` (n, t) — their cosine and sine amplitudes [mm].
+
+Everything is computed in float64 (kernels.model) and written once into arrays of ``dtype``, one
+column at a time, with no float64 (n, 27) intermediate. A large batch is built in blocks of
+BLOCK_DESIGNS, handed to a pool of threads (NumPy's ufuncs release the GIL): for the 525 213 designs
+of a 201 × 201 × 13 grid on this project's 2-core machine, 0.07 s in blocks against 0.32–0.57 s in
+one piece (the block's temporaries stay in cache). A block's rows are those of the whole batch
+computed at once, so the result does not depend on the block size or the number of threads.
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from . import model as M
+
+BLOCK_DESIGNS = 1 << 14     # designs per block (3.5 MB of float64 geometry: the block stays in cache)
+
+
+def host_threads() -> int:
+    """Threads for building inputs: $SWG_HOST_THREADS, else the CPUs this process may use (at most 16)."""
+    env = os.environ.get("SWG_HOST_THREADS")
+    if env:
+        return max(1, int(env))
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:          # pragma: no cover - not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(16, n))
+
+
+def _fill(design: M.Design, geo, rm, a, b, rm_column: bool):
+    g = M.geometry(design)
+    for j, f in enumerate(g):
+        geo[:, j] = f
+    rm[:] = M.neutral_radius(design)
+    if rm_column:
+        geo[:, len(g)] = rm
+    for j, (_, x, y) in enumerate(M.wave_harmonics(design)):
+        a[:, j] = x
+        b[:, j] = y
+
+
+def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, threads: int | None = None):
+    """(geo, rm, orders, a, b) of the batch ``design`` in ``dtype`` (see the module docstring)."""
+    n = M.batch_size(design)
+    terms = M.wave_harmonics(design)
+    ncol = len(M.Geometry._fields) + int(rm_column)
+    geo = np.empty((n, ncol), dtype=dtype)
+    rm = np.empty(n, dtype=dtype)
+    orders = np.array([int(k) for k, _, _ in terms], dtype=np.int32)
+    a = np.empty((n, len(terms)), dtype=dtype)
+    b = np.empty((n, len(terms)), dtype=dtype)
+    threads = host_threads() if threads is None else max(1, int(threads))
+    blocks = -(-n // BLOCK_DESIGNS)
+    if blocks <= 1:
+        _fill(design, geo, rm, a, b, rm_column)
+        return geo, rm, orders, a, b
+
+    def one(j):
+        s = slice(j * BLOCK_DESIGNS, min(n, (j + 1) * BLOCK_DESIGNS))
+        _fill(M.take_designs(design, s), geo[s], rm[s], a[s], b[s], rm_column)
+
+    if threads == 1:
+        for j in range(blocks):
+            one(j)
+    else:
+        with ThreadPoolExecutor(min(threads, blocks)) as ex:
+            list(ex.map(one, range(blocks)))
+    return geo, rm, orders, a, b
