@@ -8,7 +8,9 @@ part of it). :func:`sweep` is the host entry point. :func:`evaluate` is ``refere
 four kernels: ``evaluate_deep_kernel`` (one thread per (design, DEEP_STRIDE-th sample): the deepest
 overlap there), ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its candidates,
 the engaged teeth), ``evaluate_refine_kernel`` (one thread per (refinement task, design)) and
-``evaluate_finish_kernel`` (one per design: best candidates, backlash, radial clearances, feasible).
+``evaluate_finish_kernel`` (one per design: best candidates, backlash, radial clearances, feasible);
+on a GPU a large batch in blocks queued on CUDA streams in turn (``evaluate_launch`` /
+``evaluate_collect``), the host building one block's inputs while the GPU runs the others.
 
 Inputs of the kernel. The derived geometry (``kernels.model.Geometry``, 27 fields, tooth counts
 included as ``z_r``/``z_g``) is computed on the host in float64 by ``kernels.model.geometry`` and passed

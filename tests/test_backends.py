@@ -121,3 +121,64 @@ def test_warp_cpu_blocks_on_threads_equal_one_launch():
     psi = np.linspace(-1.0, 1.0, 7)
     for a, b in zip(be.sweep(d, psi), W.sweep(d, psi, precision="float64")):
         np.testing.assert_array_equal(a, b)
+
+
+# ------------------------------------------------------------------ every backend against the polygons
+
+HELD_OUT = None
+
+
+def _held_out():
+    """Seeded random designs that no other test uses, with their brute-force (dense polygon)
+    minima: min h_RG and min h_GR from a 721-ψ sweep of the corners then a bounded minimisation
+    of the brute-force function around the best sample, min gap as the brute force at a ψ."""
+    global HELD_OUT
+    if HELD_OUT is None:
+        from scipy.optimize import minimize_scalar
+        import polygon_reference as P
+        from designs import random_designs
+        import math
+        out = []
+        for des, d in random_designs(90210, 6):
+            brute = P.Brute(des)
+            grid = np.linspace(-math.pi / 2, math.pi / 2, 721)
+            mins = {}
+            for name, f in (("h_rg", brute.h_rg), ("h_gr", brute.h_gr)):
+                vals = np.array([f(p) for p in grid])
+                i = int(np.argmin(vals))
+                opt = minimize_scalar(f, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, 720)]),
+                                      method="bounded", options={"xatol": 1e-9})
+                mins[name] = min(opt.fun, vals[i])
+            out.append((des, d, brute, mins))
+        HELD_OUT = out
+    return HELD_OUT
+
+
+BACKENDS = [("numpy", "float64"), ("warp:cpu", "float64"), ("warp:cpu", "float32"),
+            ("opencl", "float64"), ("opencl", "float32")]
+
+
+@pytest.mark.parametrize("spec, precision", BACKENDS)
+def test_every_backend_agrees_with_the_polygons(spec, precision):
+    """On designs held back from every other test, each backend and precision against an
+    independent dense-polygon computation: min h_RG and min h_GR against the brute force's own
+    minimisation, min gap against the brute force at the ψ the backend reports (and no lower
+    than the brute force's corners allow). 0.01 µm in float64, 0.05 µm in float32 (the issue's
+    bound for float32 against polygons), or 0.1 % where the bodies overlap by more than 10 µm (the
+    polygons' vertices then stand for the deepest point of a curve)."""
+    if not _available(spec, precision):
+        pytest.skip(f"{spec} {precision} not available here")
+    be = get_backend(spec, precision)
+    cases = _held_out()
+    batch = M.stack_designs([d for _, d, _, _ in cases])
+    res = be.evaluate(batch, R.Options(psi_samples=721))
+    assert 0 < int(np.sum(res["min_gap"] < -0.01)) < len(cases)   # deep overlaps and clear designs
+    tol = (0.01 if precision == "float64" else 0.05) / 1000.0
+    agree = lambda v, b: abs(v - b) <= max(tol, 1e-3 * abs(b) if b < -0.01 else 0.0)
+    for i, (des, d, brute, mins) in enumerate(cases):
+        for name in ("h_rg", "h_gr"):
+            got = float(res[f"min_{name}"][i])
+            assert agree(got, mins[name]), (i, name, got * 1000, mins[name] * 1000)
+        g = float(res["min_gap"][i])
+        assert agree(g, brute.gap(float(res["psi_gap"][i]))), (i, "gap", g * 1000)
+        assert g <= min(mins["h_rg"], mins["h_gr"]) + tol
