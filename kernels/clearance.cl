@@ -929,7 +929,8 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
     int kb0 = -1, kb1 = -1, kb2 = -1;
     real c0 = SWG_INF, c1 = SWG_INF, c2 = SWG_INF;
     int kc0 = -1, kc1 = -1, kc2 = -1;
-    real gmin = SWG_INF;
+    real gmin = SWG_INF, low_gs = SWG_INF;
+    int low_k = -1;
     const int last = n_psi - 1;
     /* one sample_values call site. The whole sweep: samples in the order last, 0, 1, …, last − 1,
      * then the stored last and first again. The half (mirror_half): the mirror image of the first's
@@ -976,6 +977,10 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
             insert3(c_gr, s, &b0, &kb0, &b1, &kb1, &b2, &kb2);
         if (c_gs <= p_gs && c_gs <= n_gs)
             insert3(c_gs, s, &c0, &kc0, &c1, &kc1, &c2, &kc2);
+        if (c_gs < low_gs) {                    /* the first lowest swept gap (np.argmin) */
+            low_gs = c_gs;
+            low_k = s;
+        }
         gmin = fmin(gmin, c_gc);
         /* engaged-teeth measure on the interval [s, s + 1] (engaged_measure), twice on a half sweep,
          * and there for an even count the interval across ψ = 0 (its ends mirrored) */
@@ -1004,11 +1009,13 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
         eng[t] *= scale;
     /* reference.refine_gap: where the bodies overlap, the gap's candidates are the local minima of
      * the deepened coarse sequence deep[j0 …] (periodic neighbours; on a half sweep each end its own
-     * neighbour), when the sweep holds a deep sample */
+     * neighbour) and the first lowest swept sample if it is below all of them, when the sweep holds
+     * a deep sample */
     const int j0 = (first + DEEP_STRIDE - 1) / DEEP_STRIDE;
     if (gmin < (real)0.0 && j0 < cols) {
         c0 = SWG_INF;  c1 = SWG_INF;  c2 = SWG_INF;
         kc0 = -1;  kc1 = -1;  kc2 = -1;
+        real low_deep = SWG_INF;
 #pragma unroll 1
         for (int j = j0; j < cols; ++j) {
             int jl = j - 1, jr = j + 1;
@@ -1022,9 +1029,13 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
                     jr = 0;
             }
             const real v = deep[j];
+            low_deep = fmin(low_deep, v);
             if (v <= deep[jl] && v <= deep[jr])
                 insert3(v, DEEP_STRIDE * j, &c0, &kc0, &c1, &kc1, &c2, &kc2);
         }
+        /* a sample between the deep ones below all of them (a short overlap): a candidate too */
+        if (low_gs < low_deep)
+            insert3(low_gs, low_k, &c0, &kc0, &c1, &kc1, &c2, &kc2);
     }
 
     __global int *ck = cand_k + (size_t)e * N_CAND;

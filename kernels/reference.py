@@ -697,20 +697,32 @@ def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None, mi
     replaces a lower sample. ``mirror`` (a column index; None: periodic): the sweep is the half ψ ≥ 0
     of a mirror-symmetric one (:func:`mirror_half`), whose neighbours beyond its ends are their mirror
     images: column ``mirror`` left of the first, the last itself right of the last."""
-    n, k = values.shape
+    step = psi[1] - psi[0] if half_width is None else half_width
+    masked = local_minima(values, mirror)
+    return refine_candidates(f, np.broadcast_to(psi, values.shape), masked, candidates, step, iters)
+
+
+def local_minima(values, mirror=None):
+    """``values`` (n, k) where a sample is a local minimum of its row (≤ both neighbours: periodic,
+    or as :func:`refine_minimum`'s ``mirror``), +inf elsewhere."""
     if mirror is None:
         left = np.roll(values, 1, axis=1)
         right = np.roll(values, -1, axis=1)
     else:
         left = np.concatenate([values[:, mirror:mirror + 1], values[:, :-1]], axis=1)
         right = np.concatenate([values[:, 1:], values[:, -1:]], axis=1)
-    local = (values <= left) & (values <= right)
-    masked = np.where(local, values, INF)
-    kk = min(candidates, k)
+    return np.where((values <= left) & (values <= right), values, INF)
+
+
+def refine_candidates(f, psi, masked, candidates, half_width, iters):
+    """The best ``candidates`` finite entries of each row of ``masked`` (n, c) (earlier column first on
+    ties), at ψ ``psi`` (n, c), refined by golden section over ± ``half_width``; a refined value never
+    replaces a lower sample. (ψ_min, f_min) per row."""
+    n = masked.shape[0]
+    kk = min(candidates, masked.shape[1])
     idx = np.argsort(masked, axis=1, kind="stable")[:, :kk]
-    step = psi[1] - psi[0] if half_width is None else half_width
-    centre = psi[idx]
-    x, fx = golden_section(f, centre - step, centre + step, iters=iters)
+    centre = np.take_along_axis(psi, idx, axis=1)
+    x, fx = golden_section(f, centre - half_width, centre + half_width, iters=iters)
     sampled = np.take_along_axis(masked, idx, axis=1)
     better = (fx <= sampled) & np.isfinite(sampled)
     x = np.where(better, x, centre)
@@ -729,24 +741,35 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
     the depth): its candidates are the local minima of that coarse sequence, neighbour to neighbour,
     refined over ± DEEP_STRIDE steps. (The fine sequence there is a comb, low at every deep sample,
     and its best three local minima were neighbouring deep samples of one valley, refined three
-    times to one minimum; a coarse local minimum's bracket holds the bottom of its valley.) On a half
-    sweep (``mirror`` not None) the coarse sequence's first sample is its own left neighbour (the
-    mirror image of the one before it is no deep sample for an even count; for an odd count the
-    test is the same), its last its own right neighbour. A sweep with no deep sample (2 to 5
-    samples) refines every row's fine sequence, overlapping rows over ± DEEP_STRIDE steps."""
+    times to one minimum; a coarse local minimum's bracket holds the bottom of its valley.) Where a
+    sample between the deep ones is below all of them (an overlap too short for a deep sample to
+    fall in it), the first such lowest sample is a candidate too, after the coarse ones on ties.
+    On a half sweep (``mirror`` not None) the coarse sequence's first sample is its own left
+    neighbour (the mirror image of the one before it is no deep sample for an even count; for an odd
+    count the test is the same), its last its own right neighbour. A sweep with no deep sample (2 to
+    5 samples) refines every row's fine sequence, overlapping rows over ± DEEP_STRIDE steps."""
     n = gap_s.shape[0]
     if np.size(deep) == 0:
         width = np.where(overlapping, DEEP_STRIDE, 1)[:, None] * step
         return refine_minimum(cl.metric("gap"), psi, gap_s, candidates, width, iters, mirror)
     x = np.zeros(n)
     fx = np.full(n, INF)
-    for rows, width, p, vals, col in (
-            (np.flatnonzero(~overlapping), step, psi, gap_s, mirror),
-            (np.flatnonzero(overlapping), DEEP_STRIDE * step, psi[deep], gap_s[:, deep],
-             None if mirror is None else 0)):
-        if rows.size:
-            x[rows], fx[rows] = refine_minimum(cl.take(rows).metric("gap"), p, vals[rows], candidates,
-                                               width, iters, col)
+    rows = np.flatnonzero(~overlapping)
+    if rows.size:
+        x[rows], fx[rows] = refine_minimum(cl.take(rows).metric("gap"), psi, gap_s[rows], candidates,
+                                           step, iters, mirror)
+    rows = np.flatnonzero(overlapping)
+    if rows.size:
+        vals = gap_s[rows]
+        coarse = vals[:, deep]
+        masked = local_minima(coarse, None if mirror is None else 0)
+        lowest = np.argmin(vals, axis=1)
+        low = vals[np.arange(rows.size), lowest]
+        extra = np.where(low < coarse.min(axis=1), low, INF)
+        masked = np.concatenate([masked, extra[:, None]], axis=1)
+        at = np.concatenate([np.broadcast_to(psi[deep], coarse.shape), psi[lowest][:, None]], axis=1)
+        x[rows], fx[rows] = refine_candidates(cl.take(rows).metric("gap"), at, masked, candidates,
+                                              DEEP_STRIDE * step, iters)
     return x, fx
 
 

@@ -1074,6 +1074,8 @@ def _make(wp, real):
         kc1 = int(-1)
         kc2 = int(-1)
         gmin = real(INF)
+        low_gs = real(INF)
+        low_k = int(-1)
         last = n_psi - 1
         # one sample_values call site. The whole sweep: samples in the order last, 0, 1, …, last − 1,
         # then the stored last and first again. The half (mirror_half): the mirror image of the
@@ -1154,6 +1156,9 @@ def _make(wp, real):
                     b0, kb0, b1, kb1, b2, kb2 = insert3(c_gr, s, b0, kb0, b1, kb1, b2, kb2)
                 if (c_gs <= p_gs) and (c_gs <= n_gs):
                     c0, kc0, c1, kc1, c2, kc2 = insert3(c_gs, s, c0, kc0, c1, kc1, c2, kc2)
+                if c_gs < low_gs:                   # the first lowest swept gap (np.argmin)
+                    low_gs = c_gs
+                    low_k = s
                 gmin = wp.min(gmin, c_gc)
                 # engaged-teeth measure on the interval [s, s + 1] (engaged_measure), twice on a half
                 # sweep, and there for an even count the interval across ψ = 0 (ends mirrored)
@@ -1180,7 +1185,8 @@ def _make(wp, real):
             engaged[i, t] = engaged[i, t] * scale
         # reference.refine_gap: where the bodies overlap, the gap's candidates are the local minima
         # of the deepened coarse sequence deep[i, j0 …] (periodic neighbours; on a half sweep each
-        # end its own neighbour), when the sweep holds a deep sample
+        # end its own neighbour) and the first lowest swept sample if it is below all of them, when
+        # the sweep holds a deep sample
         cols = (n_psi - 1) // DEEP_STRIDE + 1
         j0 = (first + DEEP_STRIDE - 1) // DEEP_STRIDE
         if (gmin < ZERO) and (j0 < cols):
@@ -1190,6 +1196,7 @@ def _make(wp, real):
             kc0 = int(-1)
             kc1 = int(-1)
             kc2 = int(-1)
+            low_deep = inf_
             for j in range(j0, cols):
                 jl = j - 1
                 jr = j + 1
@@ -1202,8 +1209,12 @@ def _make(wp, real):
                     if jr >= cols:
                         jr = 0
                 v = deep[i, j]
+                low_deep = wp.min(low_deep, v)
                 if (v <= deep[i, jl]) and (v <= deep[i, jr]):
                     c0, kc0, c1, kc1, c2, kc2 = insert3(v, DEEP_STRIDE * j, c0, kc0, c1, kc1, c2, kc2)
+            # a sample between the deep ones below all of them (a short overlap): a candidate too
+            if low_gs < low_deep:
+                c0, kc0, c1, kc1, c2, kc2 = insert3(low_gs, low_k, c0, kc0, c1, kc1, c2, kc2)
         cand_k[i, 0] = ka0
         cand_k[i, 1] = ka1
         cand_k[i, 2] = ka2

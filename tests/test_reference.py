@@ -187,6 +187,39 @@ def test_gap_candidates_of_an_overlap_come_from_its_deep_samples():
     np.testing.assert_allclose(cl.gap(x[:, None])[:, 0], fx, rtol=0, atol=1e-12)
 
 
+def test_an_overlap_between_deep_samples_is_a_gap_candidate():
+    """A short overlap that no deep sample falls in: the gap is positive at every deep sample and
+    negative at one sample between them (by construction: a V-shaped dip of slope 3 and depth
+    0.01 mm at ψ = 1/6, sample 35, on a parabola with its minimum 0.05 mm at ψ = 0). refine_gap makes
+    that sample a candidate (it is below every deep sample), and the result is the dip's −0.01 mm at
+    ψ = 1/6; the deep samples' own local minimum alone (ψ = 0, bracket ± 0.2 rad) ends on the
+    parabola, +0.05 mm: the overlap would be missed and the design called free of interference."""
+    psi0 = 1.0 / 6.0
+
+    def gap(x):
+        return np.minimum(0.05 + 0.1 * x * x, -0.01 + 3.0 * np.abs(x - psi0))
+
+    class Fake:
+        def take(self, rows):
+            return self
+
+        def metric(self, name):
+            return gap
+
+    psi = np.linspace(-1.0, 1.0, 61)                    # step 1/30: sample 35 is ψ = 1/6
+    step = psi[1] - psi[0]
+    deep = np.flatnonzero(np.arange(psi.size) % R.DEEP_STRIDE == 0)
+    vals = gap(psi)[None, :]
+    assert vals[0, deep].min() > 0 > vals.min() and int(np.argmin(vals)) == 35
+    iters = R.golden_iterations(step, 1e-9)
+    x, fx = R.refine_gap(Fake(), psi, vals, deep, np.array([True]), 3, iters, step)
+    assert abs(x[0] - psi0) < 1e-8 and abs(fx[0] + 0.01) < 1e-8
+    masked = R.local_minima(vals[:, deep])
+    _, f0 = R.refine_candidates(gap, np.broadcast_to(psi[deep], masked.shape), masked, 3,
+                                R.DEEP_STRIDE * step, iters)
+    assert f0[0] > 0.049
+
+
 @pytest.mark.parametrize("samples", [2, 3, 4, 5])
 def test_half_sweep_with_the_fewest_samples(samples):
     """The half sweep's ends with two to five samples (the half then holds one to three): the same
