@@ -9,6 +9,8 @@
 # of ptxas: the first try of 2026-12-13 ran out its 600 s before a figure came back.)
 #   bash benchmarks/device_run.sh            (GRID=201x201x13 PSI=721 by default)
 #   PARTS=none THEN="python3 benchmarks/full_split.py" bash benchmarks/device_run.sh   (one experiment)
+#   PARTS=none THEN="python3 benchmarks/full_split.py --quick" bash benchmarks/device_run.sh
+#     (the full evaluation by stage, the refinement by metric, the pipeline's block sizes and streams)
 #   PARTS=none THEN="python3 benchmarks/device_ab.py OTHER_CHECKOUT" bash benchmarks/device_run.sh
 #     (a lean run for a short lease: tip-corner kernel and ceiling, the full grid of two checkouts)
 set -u
