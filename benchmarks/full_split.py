@@ -59,7 +59,7 @@ def refine_by_metric(be, d, opts):
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=dev)
     half = wp.array(M.symmetric_flags(d, n) * np.int32(bool(opts.mirror)), dtype=wp.int32, device=dev)
     cols = (k - 1) // R.DEEP_STRIDE + 1
-    deep = wp.empty((n, cols), dtype=ns.real, device=dev)
+    deep = wp.empty((n, cols, 4), dtype=ns.real, device=dev)
     wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half, k, ns.real(period)],
               outputs=[deep], device=dev)
     wp.launch(ns.evaluate_sweep_kernel, dim=n,

@@ -814,16 +814,23 @@ real report_psi(real x, real period, int symmetric)
 }
 
 /* The sweep at sample s (ψ = psi): h_RG, h_GR, the candidate gap and the swept gap, deepened on
- * every DEEP_STRIDE-th sample where negative (as _evaluate_chunk does). */
+ * every DEEP_STRIDE-th sample where negative (as _evaluate_chunk does); there all four come from
+ * evaluate_deep_kernel, which computed them at that ψ (deep: this design's (cols, 4) row). */
 void sample_values(real psi, int s, int nh, __global const int *order, __global const real *wa,
                    __global const real *wb, real r_m, const Geometry *g, __global const real *deep,
                    real *f_tip, real *c_tip, real *gc, real *gs)
 {
+    if (s % DEEP_STRIDE == 0) {
+        __global const real *d = deep + (size_t)4 * (s / DEEP_STRIDE);
+        *gs = d[0];
+        *f_tip = d[1];
+        *c_tip = d[2];
+        *gc = d[3];
+        return;
+    }
     const Placement pl = tooth_placement(psi, nh, order, wa, wb, r_m, g);
     candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
     *gs = *gc;
-    if (s % DEEP_STRIDE == 0)                 /* deepened by evaluate_deep_kernel */
-        *gs = deep[s / DEEP_STRIDE];
 }
 
 /* ------------------------------------------------------------------------ the kernels */
@@ -865,8 +872,10 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
 
 /* Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one work-item per (design e, column
  * j: sample DEEP_STRIDE·j): 2-D NDRange, global id 0 = j < cols (the columns of one design side by
- * side), 1 = e < n. deep (n, cols): the candidate gap, lowered to the deepest overlap where it is
- * negative; columns before the first sample of a half sweep (mirrored[e] ≠ 0) are not written. */
+ * side), 1 = e < n. deep (n, cols, 4): the candidate gap, lowered to the deepest overlap where it
+ * is negative, then h_RG, h_GR and the candidate gap there (the sweep reads them instead of
+ * computing them again); columns before the first sample of a half sweep (mirrored[e] ≠ 0) are not
+ * written. */
 __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const int nh,
                                    __global const int *order, __global const real *wa_all,
                                    __global const real *wb_all, __global const int *mirrored,
@@ -892,7 +901,11 @@ __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const 
     real gs = gc;
     if (gc < (real)0.0)
         gs = deepest_overlap(&pl, &g, rm, gc);
-    deep[(size_t)e * cols + j] = gs;
+    __global real *d = deep + ((size_t)e * cols + j) * 4;
+    d[0] = gs;
+    d[1] = f_tip;
+    d[2] = c_tip;
+    d[3] = gc;
 }
 
 /* The sweep of reference._evaluate_chunk for design e (1-D NDRange, global id 0 = e < n): streamed
@@ -916,7 +929,7 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
     __global const real *wa = wa_all + (size_t)e * nh;
     __global const real *wb = wb_all + (size_t)e * nh;
-    __global const real *deep = deep_all + (size_t)e * cols;
+    __global const real *deep = deep_all + (size_t)e * cols * 4;
     __global real *eng = engaged + (size_t)e * n_thr;
     const real start = (real)-0.5 * period;
     const real step = period / (real)(n_psi - 1);
@@ -1028,9 +1041,9 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
                 if (jr >= cols)
                     jr = 0;
             }
-            const real v = deep[j];
+            const real v = deep[4 * j];
             low_deep = fmin(low_deep, v);
-            if (v <= deep[jl] && v <= deep[jr])
+            if (v <= deep[4 * jl] && v <= deep[4 * jr])
                 insert3(v, DEEP_STRIDE * j, &c0, &kc0, &c1, &kc1, &c2, &kc2);
         }
         /* a sample between the deep ones below all of them (a short overlap): a candidate too */

@@ -291,7 +291,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         local = _design_local_size(device)
         # the deepest-overlap search on every DEEP_STRIDE-th sample, its own launch (Clearance.deepen)
         cols = (k - 1) // R.DEEP_STRIDE + 1
-        deep = cl.Buffer(ctx, mf.READ_WRITE, n * cols * np.dtype(dtype).itemsize)
+        deep = cl.Buffer(ctx, mf.READ_WRITE, n * cols * 4 * np.dtype(dtype).itemsize)   # (n, cols, 4)
         clock("upload")
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half,

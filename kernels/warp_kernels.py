@@ -965,16 +965,25 @@ def _make(wp, real):
     @wp.func
     def sample_values(psi: real, s: int, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                       b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry,
-                      deep: wp.array2d(dtype=real)):
+                      deep: wp.array3d(dtype=real)):
         """The sweep at one sample: (h_RG, h_GR, candidate gap, swept gap) where the swept gap on
         every DEEP_STRIDE-th sample is the deepened one of evaluate_deep_kernel (as _evaluate_chunk
-        does)."""
-        pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g)
-        f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
-        gc = wp.min(vf, vc)
-        gs = gc
+        does); there all four come from evaluate_deep_kernel, which computed them at that ψ."""
+        f_tip = real(ZERO)
+        c_tip = real(ZERO)
+        gc = real(ZERO)
+        gs = real(ZERO)
         if s % DEEP_STRIDE == 0:
-            gs = deep[i, s // DEEP_STRIDE]
+            j = s // DEEP_STRIDE
+            gs = deep[i, j, 0]
+            f_tip = deep[i, j, 1]
+            c_tip = deep[i, j, 2]
+            gc = deep[i, j, 3]
+        else:
+            pl = tooth_placement(psi, orders, a_n, b_n, i, r_m, g)
+            f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
+            gc = wp.min(vf, vc)
+            gs = gc
         return f_tip, c_tip, gc, gs
 
     # ------------------------------------------------------------------ the kernels
@@ -1006,11 +1015,13 @@ def _make(wp, real):
     def evaluate_deep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                              orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                              b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
-                             n_psi: int, period: real, deep: wp.array2d(dtype=real)):
+                             n_psi: int, period: real, deep: wp.array3d(dtype=real)):
         """Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one thread per (design i,
-        column j: sample DEEP_STRIDE · j; the columns of one design side by side): deep[i, j] is the
-        candidate gap, lowered to the deepest overlap where it is negative. Columns before the first
-        sample of a half sweep (mirrored[i] ≠ 0) are not written (the sweep does not read them)."""
+        column j: sample DEEP_STRIDE · j; the columns of one design side by side): deep[i, j, 0] is
+        the candidate gap, lowered to the deepest overlap where it is negative; deep[i, j, 1–3] are
+        h_RG, h_GR and the candidate gap there, which the sweep reads instead of computing them
+        again. Columns before the first sample of a half sweep (mirrored[i] ≠ 0) are not written
+        (the sweep does not read them)."""
         i, j = wp.tid()
         s = DEEP_STRIDE * j
         first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
@@ -1024,13 +1035,16 @@ def _make(wp, real):
             gs = gc
             if gc < ZERO:
                 gs = deepest_overlap(pl, g, rm, gc)
-            deep[i, j] = gs
+            deep[i, j, 0] = gs
+            deep[i, j, 1] = f_tip
+            deep[i, j, 2] = c_tip
+            deep[i, j, 3] = gc
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                               b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
-                              deep: wp.array2d(dtype=real), thresholds: wp.array(dtype=real), n_psi: int,
+                              deep: wp.array3d(dtype=real), thresholds: wp.array(dtype=real), n_psi: int,
                               period: real, cand_k: wp.array2d(dtype=wp.int32),
                               cand_v: wp.array2d(dtype=real), gmin_out: wp.array(dtype=real),
                               engaged: wp.array2d(dtype=real)):
@@ -1208,9 +1222,9 @@ def _make(wp, real):
                         jl = cols - 1
                     if jr >= cols:
                         jr = 0
-                v = deep[i, j]
+                v = deep[i, j, 0]
                 low_deep = wp.min(low_deep, v)
-                if (v <= deep[i, jl]) and (v <= deep[i, jr]):
+                if (v <= deep[i, jl, 0]) and (v <= deep[i, jr, 0]):
                     c0, kc0, c1, kc1, c2, kc2 = insert3(v, DEEP_STRIDE * j, c0, kc0, c1, kc1, c2, kc2)
             # a sample between the deep ones below all of them (a short overlap): a candidate too
             if low_gs < low_deep:
@@ -1530,7 +1544,7 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         half = sym * np.int32(bool(opts.mirror))
         half_w = wp.array(half, dtype=wp.int32, device=device)
         cols = (k - 1) // R.DEEP_STRIDE + 1
-        deep = wp.empty((n, cols), dtype=ns.real, device=device)
+        deep = wp.empty((n, cols, 4), dtype=ns.real, device=device)
         thr_w = wp.array(thr, dtype=ns.real, device=device)
         sym_w = wp.array(sym, dtype=wp.int32, device=device)
         clock("upload")
