@@ -8,6 +8,9 @@
 * ``orders`` (t,) int32 — the orders n of the wave-generator terms, the cam a_{n_w} = w0 first;
 * ``a``, ``b`` (n, t) — their cosine and sine amplitudes [mm].
 
+``design_blocks`` and ``concat_results`` cut a batch into the blocks of a pipelined GPU evaluation
+and join their results.
+
 Everything is computed in float64 (kernels.model) and written once into arrays of ``dtype``, one
 column at a time, with no float64 (n, 27) intermediate. A large batch is built in blocks of
 BLOCK_DESIGNS, handed to a pool of threads (NumPy's ufuncs release the GIL): for the 525 213 designs
@@ -78,3 +81,16 @@ def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, t
         with ThreadPoolExecutor(min(threads, blocks)) as ex:
             list(ex.map(one, range(blocks)))
     return geo, rm, orders, a, b
+
+
+def design_blocks(design: M.Design, block: int):
+    """The batch ``design`` as consecutive sub-batches of at most ``block`` designs (a pipelined
+    evaluation's blocks, in order)."""
+    n = M.batch_size(design)
+    for j in range(0, n, block):
+        yield M.take_designs(design, slice(j, min(n, j + block)))
+
+
+def concat_results(parts: list[dict]) -> dict:
+    """The result dicts of consecutive blocks as the result of the whole batch."""
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

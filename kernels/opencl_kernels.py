@@ -242,10 +242,8 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     block = max(1, int(block))
     if n <= block:
         return evaluate_collect(evaluate_launch(design, opts, device, precision, stages))
-    pending = [evaluate_launch(M.take_designs(design, slice(j, min(n, j + block))), opts, device, precision)
-               for j in range(0, n, block)]
-    parts = [evaluate_collect(h) for h in pending]
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    pending = [evaluate_launch(part, opts, device, precision) for part in inputs.design_blocks(design, block)]
+    return inputs.concat_results([evaluate_collect(h) for h in pending])
 
 
 def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None):

@@ -2,7 +2,7 @@
 
     stages = {}
     warp_kernels.evaluate(design, opts, device, precision, stages=stages)
-    # stages == {"prepare": s, "deep": s, "sweep": s, "refine": s, "finish": s, "read": s}
+    # stages == {"inputs": s, "upload": s, "deep": s, "sweep": s, "refine": s, "finish": s, "read": s}
 
 With ``into`` None (the default everywhere) a :class:`StageClock` does nothing and the launches stay
 asynchronous; with a dict, each mark waits for the device (``sync``) and adds the seconds since the

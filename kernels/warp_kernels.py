@@ -46,7 +46,7 @@ import numpy as np
 
 from . import model as M
 from . import reference as R
-from .inputs import kernel_inputs
+from .inputs import concat_results, design_blocks, kernel_inputs
 from .stages import StageClock
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
@@ -1447,10 +1447,16 @@ def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str
     return tuple(o.numpy().astype(np.float64) for o in outs)
 
 
-def _launch_inputs(design: M.Design, wp, real, npt, device):
-    geo, rm, orders, a, b = design_arrays(design, npt)
+def _upload(host, wp, real, npt, device):
+    """The host arrays (geo, rm, orders, a, b) of design_arrays as the kernels' first five inputs."""
+    geo, rm, orders, a, b = host
     arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=real, device=device)
-    return geo.shape[0], [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
+    return [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
+
+
+def _launch_inputs(design: M.Design, wp, real, npt, device):
+    host = design_arrays(design, npt)
+    return host[0].shape[0], _upload(host, wp, real, npt, device)
 
 
 EVAL_NAMES = ("min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
@@ -1494,8 +1500,7 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     queues = _pipeline_streams(wp, device, PIPELINE_STREAMS if streams is None else max(1, int(streams))) \
         if cuda else [None]
     pending = []
-    for q, j in enumerate(range(0, n, block)):
-        part = M.take_designs(design, slice(j, min(n, j + block)))
+    for q, part in enumerate(design_blocks(design, block)):
         stream = queues[q % len(queues)]
         if stream is None:
             pending.append((None, evaluate_launch(part, opts, device, precision)))
@@ -1509,7 +1514,7 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
         else:
             with wp.ScopedStream(stream, sync_enter=False):
                 parts.append(evaluate_collect(h))
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    return concat_results(parts)
 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None):
@@ -1519,12 +1524,11 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
     wp = _warp()
     clock = StageClock(stages, lambda: wp.synchronize_device(device))
     npt = np.float64 if precision == "float64" else np.float32
-    geo, rm, orders, a, b = design_arrays(design, npt)
-    n = geo.shape[0]
+    host = design_arrays(design, npt)
+    n = host[0].shape[0]
     sym = M.symmetric_flags(design, n)
     clock("inputs")
-    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=ns.real, device=device)
-    inputs = [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
+    inputs = _upload(host, wp, ns.real, npt, device)
     period = M.cycle_period(design) if opts.period is None else float(opts.period)
     k = int(opts.psi_samples)
     step = period / (k - 1)
