@@ -18,6 +18,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from kernels import backends as B          # noqa: E402
 from kernels import reference as R         # noqa: E402
 from benchmarks.kernels_speed import grid_design, subset   # noqa: E402
+from kernels.inputs import deep_samples    # noqa: E402
 
 
 def timed(fn):
@@ -41,7 +42,7 @@ def stage_line(be, d, opts):
 
 def refine_by_metric(be, d, opts):
     """Seconds of evaluate_refine_kernel with the candidates of one metric only (the others' tasks
-    given no candidate), after the evaluation's own deep and sweep launches (Warp)."""
+    given no candidate), after the evaluation's own deep, overlap and sweep launches (Warp)."""
     from kernels import model as M
     from kernels import warp_kernels as WK
     wp = WK._warp()
@@ -60,7 +61,12 @@ def refine_by_metric(be, d, opts):
     half = wp.array(M.symmetric_flags(d, n) * np.int32(bool(opts.mirror)), dtype=wp.int32, device=dev)
     cols = (k - 1) // R.DEEP_STRIDE + 1
     deep = wp.empty((n, cols, 4), dtype=ns.real, device=dev)
+    active = deep_samples(half.numpy(), k)
+    counts = wp.zeros(1, dtype=wp.int32, device=dev)
+    listed = wp.empty(max(1, active), dtype=wp.int32, device=dev)
     wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half, k, ns.real(period)],
+              outputs=[deep, counts, listed], device=dev)
+    wp.launch(ns.evaluate_overlap_kernel, dim=active, inputs=inputs + [k, ns.real(period), counts, listed],
               outputs=[deep], device=dev)
     wp.launch(ns.evaluate_sweep_kernel, dim=n,
               inputs=inputs + [half, deep, wp.array(thr, dtype=ns.real, device=dev), k, ns.real(period)],
@@ -112,6 +118,9 @@ def main():
     print(f"grid {a.grid}, {a.psi} ψ, {a.backend} {a.precision}", flush=True)
     print(f"stages, half sweep:  {stage_line(be, d, opts)}", flush=True)
     print(f"stages, whole sweep: {stage_line(be, d, R.Options(psi_samples=a.psi, mirror=False))}", flush=True)
+    tight = R.Options(psi_samples=a.psi, psi_tol=1e-7)
+    print(f"stages, psi_tol 1e-7 (the default before 2026-12-14, 5 more golden steps): "
+          f"{stage_line(be, d, tight)}", flush=True)
     if be.name == "warp":
         print(f"refinement kernel by metric [s]: {refine_by_metric(be, d, opts)}", flush=True)
         print(f"pipeline (designs per block, streams) [s]: {pipeline_configs(be, d, opts)}", flush=True)

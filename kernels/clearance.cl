@@ -1,9 +1,9 @@
 /* OpenCL C twin of kernels/reference.py (MODEL.md §2, §3): the per-point functions, one for one and
  * under the same names, and one kernel `sweep` that gives (h_RG, h_GR, gap_c) of
  * reference.Clearance.sweep for every (design, ψ) pair of a block. Then, function for function as
- * kernels/warp_kernels.py translates it, the whole of reference.evaluate in four kernels
- * (`evaluate_deep_kernel`, `evaluate_sweep_kernel`, `evaluate_refine_kernel`,
- * `evaluate_finish_kernel`), and
+ * kernels/warp_kernels.py translates it, the whole of reference.evaluate in five kernels
+ * (`evaluate_deep_kernel`, `evaluate_overlap_kernel`, `evaluate_sweep_kernel`,
+ * `evaluate_refine_kernel`, `evaluate_finish_kernel`), and
  * `sweep_min_kernel` / `sweep_tips_kernel` (sampled minima only, for benchmarks).
  *
  * Build with -DSWG_DOUBLE for float64 (needs cl_khr_fp64); without it everything is float32.
@@ -861,26 +861,31 @@ __kernel void sweep(const int n, const int k, __global const real *geo,
     gap_c[o] = gap;
 }
 
-/* reference.evaluate in four kernels, so that no one kernel holds the live state of every phase (as
- * in kernels/warp_kernels.py): evaluate_deep_kernel (one work-item per (design, DEEP_STRIDE-th
- * sample): Clearance.deepen), evaluate_sweep_kernel (one work-item per design),
- * evaluate_refine_kernel (one work-item per (refinement task, design)), evaluate_finish_kernel (one
- * work-item per design). Candidates: cand_k / cand_v (n, 9), columns 3·metric + candidate (metrics
- * h_RG, h_GR, swept gap), sample index −1 where fewer; refined: ref_x / ref_f (n, 9). */
+/* reference.evaluate in five kernels, so that no one kernel holds the live state of every phase, and
+ * so that the deepest-overlap searches at the deep samples run on work-items of their own (as in
+ * kernels/warp_kernels.py, which says what it measured): evaluate_deep_kernel (one work-item per
+ * (design, DEEP_STRIDE-th sample): the candidates there, the overlapping samples listed),
+ * evaluate_overlap_kernel (one per listed sample: its deepest-overlap search), evaluate_sweep_kernel
+ * (one per design), evaluate_refine_kernel (one per (refinement task, design)),
+ * evaluate_finish_kernel (one per design). Where the list puts a sample changes no result (each
+ * writes its own cell). Candidates: cand_k / cand_v (n, 9), columns 3·metric + candidate (metrics
+ * h_RG, h_GR, swept gap), sample index −1 where fewer; refined: ref_x / ref_f (n, 9). counts[0]: the
+ * overlapping deep samples listed. */
 #define EVAL_COLUMNS 11
 #define N_CAND 9
 
-/* Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one work-item per (design e, column
- * j: sample DEEP_STRIDE·j): 2-D NDRange, global id 0 = j < cols (the columns of one design side by
- * side), 1 = e < n. deep (n, cols, 4): the candidate gap, lowered to the deepest overlap where it
- * is negative, then h_RG, h_GR and the candidate gap there (the sweep reads them instead of
- * computing them again); columns before the first sample of a half sweep (mirrored[e] ≠ 0) are not
- * written. */
+/* The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one work-item per
+ * (design e, column j: sample DEEP_STRIDE·j): 2-D NDRange, global id 0 = j < cols (the columns of
+ * one design side by side), 1 = e < n. deep (n, cols, 4): the candidate gap (which
+ * evaluate_overlap_kernel lowers to the deepest overlap where it is negative: such a sample's
+ * e·cols + j is appended to `listed`, counts[0] of them), then h_RG, h_GR and the candidate gap there
+ * (the sweep reads them instead of computing them again); columns before the first sample of a half
+ * sweep (mirrored[e] ≠ 0) are not written. */
 __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const int nh,
                                    __global const int *order, __global const real *wa_all,
                                    __global const real *wb_all, __global const int *mirrored,
                                    const int n_psi, const real period, const int cols,
-                                   __global real *deep)
+                                   __global real *deep, __global int *counts, __global int *listed)
 {
     const int j = get_global_id(0);
     const int e = get_global_id(1);
@@ -898,14 +903,39 @@ __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const 
     const Placement pl = tooth_placement((real)-0.5 * period + (real)s * step, nh, order, wa, wb, rm, &g);
     real f_tip, c_tip, gc;
     candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
-    real gs = gc;
-    if (gc < (real)0.0)
-        gs = deepest_overlap(&pl, &g, rm, gc);
     __global real *d = deep + ((size_t)e * cols + j) * 4;
-    d[0] = gs;
+    d[0] = gc;
     d[1] = f_tip;
     d[2] = c_tip;
     d[3] = gc;
+    if (gc < (real)0.0)
+        listed[atomic_inc(&counts[0])] = e * cols + j;
+}
+
+/* Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one work-item
+ * per entry t < counts[0] (1-D NDRange over an upper bound of the count, the host not waiting for
+ * it): deep[e, j, 0] = the deepest overlap, searched from the candidate gap. */
+__kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
+                                      __global const int *order, __global const real *wa_all,
+                                      __global const real *wb_all, const int n_psi, const real period,
+                                      const int cols, __global const int *counts,
+                                      __global const int *listed, __global real *deep)
+{
+    const int t = get_global_id(0);
+    if (t >= counts[0])
+        return;
+    const int idx = listed[t];
+    const int e = idx / cols;
+    const int j = idx - e * cols;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    const real step = period / (real)(n_psi - 1);
+    const Placement pl = tooth_placement((real)-0.5 * period + (real)(DEEP_STRIDE * j) * step, nh, order,
+                                         wa, wb, rm, &g);
+    __global real *d = deep + ((size_t)e * cols + j) * 4;
+    d[0] = deepest_overlap(&pl, &g, rm, d[3]);
 }
 
 /* The sweep of reference._evaluate_chunk for design e (1-D NDRange, global id 0 = e < n): streamed

@@ -9,7 +9,7 @@
 * ``a``, ``b`` (n, t) — their cosine and sine amplitudes [mm].
 
 ``design_blocks`` and ``concat_results`` cut a batch into the blocks of a pipelined GPU evaluation
-and join their results.
+and join their results; ``deep_samples`` bounds the overlapping deep samples a block can list.
 
 Everything is computed in float64 (kernels.model) and written once into arrays of ``dtype``, one
 column at a time, with no float64 (n, 27) intermediate. A large batch is built in blocks of
@@ -26,6 +26,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from . import model as M
+from . import reference as R
 
 BLOCK_DESIGNS = 1 << 14     # designs per block (3.5 MB of float64 geometry: the block stays in cache)
 
@@ -94,3 +95,19 @@ def design_blocks(design: M.Design, block: int):
 def concat_results(parts: list[dict]) -> dict:
     """The result dicts of consecutive blocks as the result of the whole batch."""
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def deep_samples(half, n_psi: int) -> int:
+    """Deep samples (every reference.DEEP_STRIDE-th of ``n_psi``) that the kernels evaluate for
+    designs whose flags ``half`` (n,) say which are swept over their half ψ ≥ 0 (from sample
+    n_psi // 2): the size of the list of overlapping ones, and of the launch that searches them.
+    One int32 index per sample: a block must hold fewer than 2^31 (ValueError otherwise)."""
+    cols = (int(n_psi) - 1) // R.DEEP_STRIDE + 1
+    j0 = (int(n_psi) // 2 + R.DEEP_STRIDE - 1) // R.DEEP_STRIDE     # a half sweep's first column
+    half = np.asarray(half)
+    n_half = int(np.count_nonzero(half))
+    total = (half.size - n_half) * cols + n_half * max(0, cols - j0)
+    if half.size * cols >= 1 << 31:
+        raise ValueError(f"a block of {half.size} designs x {cols} deep samples is too large for int32 "
+                         "indices; evaluate it in smaller blocks")
+    return total

@@ -5,9 +5,10 @@
 deepest-overlap search (where the bodies overlap gap_c may understate the depth; ``Clearance.gap``
 adds that search on the host).
 
-``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in four launches (kernels
+``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in five launches (kernels
 ``evaluate_deep_kernel``, one work-item per (design, DEEP_STRIDE-th sample): the candidate gap there,
-deepened where the bodies overlap (``Clearance.deepen``);
+the overlapping samples listed; ``evaluate_overlap_kernel``, one per listed sample: the deepest
+overlap there (``Clearance.deepen``);
 ``evaluate_sweep_kernel``, one work-item per design: the streamed sweep with the three best local
 minima of each metric and the engaged teeth;
 ``evaluate_refine_kernel``, one work-item per (refinement task, design): golden section;
@@ -218,11 +219,13 @@ PIPELINE_DESIGNS = 1 << 17     # designs per block of a pipelined evaluation on 
 
 def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64",
              stages: dict | None = None, block: int | None = None) -> dict:
-    """``kernels.reference.evaluate`` computed by four OpenCL kernels: ``evaluate_deep_kernel`` (one
-    work-item per (design, DEEP_STRIDE-th sample): Clearance.deepen), ``evaluate_sweep_kernel`` (one
-    work-item per design: the sweep over ``opts.psi_samples`` ψ, its three best local minima of each
-    metric, engaged teeth), ``evaluate_refine_kernel`` (one work-item per refinement task and design)
-    and ``evaluate_finish_kernel`` (the best candidates, the gap at the corner minima's ψ, backlash,
+    """``kernels.reference.evaluate`` computed by five OpenCL kernels: ``evaluate_deep_kernel`` (one
+    work-item per (design, DEEP_STRIDE-th sample): the candidates there, the overlapping ones listed),
+    ``evaluate_overlap_kernel`` (one per listed sample: Clearance.deepen), ``evaluate_sweep_kernel``
+    (one work-item per design: the sweep over ``opts.psi_samples`` ψ, its three best local minima of
+    each metric, engaged teeth), ``evaluate_refine_kernel`` (one work-item per refinement task and
+    design) and ``evaluate_finish_kernel`` (the best candidates, the gap at the corner minima's ψ,
+    backlash,
     radial clearances, feasible). Same keys, shapes and units (mm, rad): float64 arrays of shape (n,),
     ``engaged_teeth`` (n, len(opts.engaged_thresholds)), ``feasible`` bool. ``device``: a pyopencl
     Device (None: the first one found); ``precision``: "float64" (needs cl_khr_fp64) or "float32".
@@ -247,7 +250,7 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
 
 
 def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None):
-    """One block's inputs built and its buffers made, its four kernels and the reads of its results
+    """One block's inputs built and its buffers made, its five kernels and the reads of its results
     queued without waiting (see :func:`evaluate`); returns the handle that :func:`evaluate_collect`
     finishes."""
     import pyopencl as cl
@@ -290,11 +293,20 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         # the deepest-overlap search on every DEEP_STRIDE-th sample, its own launch (Clearance.deepen)
         cols = (k - 1) // R.DEEP_STRIDE + 1
         deep = cl.Buffer(ctx, mf.READ_WRITE, n * cols * 4 * np.dtype(dtype).itemsize)   # (n, cols, 4)
+        # the overlapping deep samples listed (their count, their indices)
+        counts = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.zeros(1, dtype=np.int32))
+        active = inputs.deep_samples(flags * np.int32(bool(opts.mirror)), k)
+        listed = cl.Buffer(ctx, mf.READ_WRITE, max(1, active) * 4)
         clock("upload")
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half,
-                     np.int32(k), dtype(period), np.int32(cols), deep)
+                     np.int32(k), dtype(period), np.int32(cols), deep, counts, listed)
         cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
+        if active:
+            knl = cl.Kernel(prg, "evaluate_overlap_kernel")
+            knl.set_args(bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], np.int32(k), dtype(period),
+                         np.int32(cols), counts, listed, deep)
+            cl.enqueue_nd_range_kernel(queue, knl, (active,), None)
         clock("deep")
         knl = cl.Kernel(prg, "evaluate_sweep_kernel")
         knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half, deep,
@@ -315,7 +327,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         events.append(cl.enqueue_copy(queue, out, obuf, is_blocking=False))
         if eng.size:
             events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
-        keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep]   # alive until read
+        keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed]   # alive until read
     return out, eng, events, clock, keep
 
 

@@ -818,7 +818,7 @@ class Options:
     margin_h_gr: float = 0.0
     margin_gap: float = 0.0
     refine_candidates: int = 3
-    psi_tol: float = 1e-7
+    psi_tol: float = 1e-6           # [rad] the refinement's bracket (MODEL.md §3: ψ found to 1e-6 rad)
     period: float | None = None     # ψ span of the sweep [rad]; None: kernels.model.cycle_period
     mirror: bool = True             # sweep a mirror-symmetric cycle over its half ψ ≥ 0 only
 

@@ -5,9 +5,10 @@ One kernel, ``sweep_kernel``, evaluates for every (design, ψ) pair of a block t
 ``reference.Clearance.sweep``: h_RG, h_GR and gap_c (the candidate-point gap, the minimum over every
 candidate point of ``Clearance.gap_candidates``; the deepest-overlap search of ``Clearance.gap`` is not
 part of it). :func:`sweep` is the host entry point. :func:`evaluate` is ``reference.evaluate`` in
-four kernels: ``evaluate_deep_kernel`` (one thread per (design, DEEP_STRIDE-th sample): the deepest
-overlap there), ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its candidates,
-the engaged teeth), ``evaluate_refine_kernel`` (one thread per (refinement task, design)) and
+five kernels: ``evaluate_deep_kernel`` (one thread per (design, DEEP_STRIDE-th sample): the candidates
+there, the overlapping samples listed), ``evaluate_overlap_kernel`` (one thread per listed sample: the
+deepest overlap there), ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its
+candidates, the engaged teeth), ``evaluate_refine_kernel`` (one thread per (refinement task, design)) and
 ``evaluate_finish_kernel`` (one per design: best candidates, backlash, radial clearances, feasible);
 on a GPU a large batch in blocks queued on CUDA streams in turn (``evaluate_launch`` /
 ``evaluate_collect``), the host building one block's inputs while the GPU runs the others.
@@ -46,7 +47,7 @@ import numpy as np
 
 from . import model as M
 from . import reference as R
-from .inputs import concat_results, design_blocks, kernel_inputs
+from .inputs import concat_results, deep_samples, design_blocks, kernel_inputs
 from .stages import StageClock
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
@@ -1004,24 +1005,33 @@ def _make(wp, real):
         h_gr[i, k] = c_tip
         gap_c[i, k] = wp.min(vf, vc)
 
-    # The evaluation is four kernels, so that no one kernel holds the live state of every phase
-    # (one kernel of all ran at the register cap with 1.6 KB of spilled stack per thread):
-    # evaluate_deep_kernel (one thread per (design, DEEP_STRIDE-th sample): the deepest-overlap
-    # search, whose threads of one GPU warp are neighbouring ψ of one design, so overlap together),
-    # evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel (one thread per
-    # (refinement task, design)), evaluate_finish_kernel (one thread per design).
+    # The evaluation is five kernels, so that no one kernel holds the live state of every phase
+    # (one kernel of all ran at the register cap with 1.6 KB of spilled stack per thread), and so
+    # that the deepest-overlap searches at the deep samples run on threads of their own:
+    # evaluate_deep_kernel (one thread per (design, DEEP_STRIDE-th sample): the candidates there,
+    # the overlapping samples listed), evaluate_overlap_kernel (one thread per listed sample: its
+    # deepest-overlap search), evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel
+    # (one thread per (refinement task, design)), evaluate_finish_kernel (one thread per design).
+    # A GPU warp runs as long as its slowest thread: on the 201 x 201 x 13 grid 22 % of the deep
+    # samples overlap, and 54 % of the warps of neighbouring samples held one; listed, the searches
+    # fill warps of their own (H100: deep stage 0.249 -> 0.204 s). Where the list puts a sample
+    # changes no result: each writes its own cell. (The refinement tasks of overlapping designs,
+    # listed the same way, ran slower: 0.471 -> 0.538 s; a warp of neighbouring designs' tasks of one
+    # candidate rank holds searches of like cost, a list in atomic order does not.)
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_deep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                              orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
                              b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
-                             n_psi: int, period: real, deep: wp.array3d(dtype=real)):
-        """Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one thread per (design i,
-        column j: sample DEEP_STRIDE · j; the columns of one design side by side): deep[i, j, 0] is
-        the candidate gap, lowered to the deepest overlap where it is negative; deep[i, j, 1–3] are
-        h_RG, h_GR and the candidate gap there, which the sweep reads instead of computing them
-        again. Columns before the first sample of a half sweep (mirrored[i] ≠ 0) are not written
-        (the sweep does not read them)."""
+                             n_psi: int, period: real, deep: wp.array3d(dtype=real),
+                             counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32)):
+        """The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one thread
+        per (design i, column j: sample DEEP_STRIDE · j; the columns of one design side by side):
+        deep[i, j, 1–3] are h_RG, h_GR and the candidate gap there, which the sweep reads instead of
+        computing them again, deep[i, j, 0] the candidate gap, which evaluate_overlap_kernel lowers
+        to the deepest overlap where it is negative: such a sample's i · cols + j is appended to
+        ``listed`` (counts[0] of them). Columns before the first sample of a half sweep
+        (mirrored[i] ≠ 0) are not written (the sweep does not read them)."""
         i, j = wp.tid()
         s = DEEP_STRIDE * j
         first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
@@ -1032,13 +1042,34 @@ def _make(wp, real):
             pl = tooth_placement(-HALF * period + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
             f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
             gc = wp.min(vf, vc)
-            gs = gc
-            if gc < ZERO:
-                gs = deepest_overlap(pl, g, rm, gc)
-            deep[i, j, 0] = gs
+            deep[i, j, 0] = gc
             deep[i, j, 1] = f_tip
             deep[i, j, 2] = c_tip
             deep[i, j, 3] = gc
+            if gc < ZERO:
+                slot = wp.atomic_add(counts, 0, 1)
+                listed[slot] = i * deep.shape[1] + j
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
+    def evaluate_overlap_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                                orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                                b_n: wp.array2d(dtype=real), n_psi: int, period: real,
+                                counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32),
+                                deep: wp.array3d(dtype=real)):
+        """Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one
+        thread per entry t < counts[0] (launched over an upper bound of the count, the host not
+        waiting for it): deep[i, j, 0] = the deepest overlap, searched from the candidate gap."""
+        t = wp.tid()
+        if t < counts[0]:
+            e = listed[t]
+            i = e // deep.shape[1]
+            j = e - i * deep.shape[1]
+            g = load_geometry(geo, i)
+            rm = r_m[i]
+            step = period / real(float(n_psi - 1))
+            pl = tooth_placement(-HALF * period + real(float(DEEP_STRIDE * j)) * step, orders, a_n, b_n,
+                                 i, rm, g)
+            deep[i, j, 0] = deepest_overlap(pl, g, rm, deep[i, j, 3])
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
@@ -1476,11 +1507,12 @@ def _pipeline_streams(wp, device: str, count: int):
 
 def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64",
              stages: dict | None = None, block: int | None = None, streams: int | None = None) -> dict:
-    """reference.evaluate computed by four kernels: ``evaluate_deep_kernel`` (one thread per (design,
-    DEEP_STRIDE-th sample): Clearance.deepen), ``evaluate_sweep_kernel`` (one thread per design:
-    the sweep, its candidates, engaged teeth), ``evaluate_refine_kernel`` (one thread per refinement
-    task and design) and ``evaluate_finish_kernel`` (best candidates, backlash, radial clearances,
-    feasible). Same keys, units (mm, rad) and shapes.
+    """reference.evaluate computed by five kernels: ``evaluate_deep_kernel`` (one thread per (design,
+    DEEP_STRIDE-th sample): the candidates there, the overlapping ones listed),
+    ``evaluate_overlap_kernel`` (one thread per listed sample: Clearance.deepen, so that a GPU warp
+    holds searches only), ``evaluate_sweep_kernel`` (one thread per design: the sweep, its candidates,
+    engaged teeth), ``evaluate_refine_kernel`` (one thread per refinement task and design) and
+    ``evaluate_finish_kernel`` (best candidates, backlash, radial clearances, feasible). Same keys, units (mm, rad) and shapes.
 
     On a GPU a batch larger than ``block`` designs (default PIPELINE_DESIGNS) is evaluated in blocks
     queued on ``streams`` CUDA streams in turn (default PIPELINE_STREAMS): the host builds a block's
@@ -1518,7 +1550,7 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None):
-    """The inputs of one block built and uploaded and its four kernels queued (see :func:`evaluate`);
+    """The inputs of one block built and uploaded and its five kernels queued (see :func:`evaluate`);
     returns the handle that :func:`evaluate_collect` reads back."""
     ns = build(precision)
     wp = _warp()
@@ -1551,9 +1583,14 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         deep = wp.empty((n, cols, 4), dtype=ns.real, device=device)
         thr_w = wp.array(thr, dtype=ns.real, device=device)
         sym_w = wp.array(sym, dtype=wp.int32, device=device)
+        counts = wp.zeros(1, dtype=wp.int32, device=device)    # overlapping deep samples listed
+        active = deep_samples(half, k)
+        listed = wp.empty(max(1, active), dtype=wp.int32, device=device)
         clock("upload")
-        wp.launch(ns.evaluate_deep_kernel, dim=(n, cols),
-                  inputs=inputs + [half_w, k, ns.real(period)], outputs=[deep], device=device)
+        wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half_w, k, ns.real(period)],
+                  outputs=[deep, counts, listed], device=device)
+        wp.launch(ns.evaluate_overlap_kernel, dim=active,
+                  inputs=inputs + [k, ns.real(period), counts, listed], outputs=[deep], device=device)
         clock("deep")
         wp.launch(ns.evaluate_sweep_kernel, dim=n,
                   inputs=inputs + [half_w, deep, thr_w, k, ns.real(period)],
@@ -1571,7 +1608,7 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         clock("finish")
         # every array lives until the results are read: Warp frees device memory on the null
         # stream, which is not ordered after kernels queued on another stream
-        keep = [inputs, cand_k, cand_v, gmin, ref_x, ref_f, half_w, deep, thr_w, sym_w]
+        keep = [inputs, cand_k, cand_v, gmin, ref_x, ref_f, half_w, deep, thr_w, sym_w, counts, listed]
     else:
         keep = [inputs]
     return out, eng, clock, keep

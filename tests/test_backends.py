@@ -97,7 +97,7 @@ def test_backend_evaluate_equals_reference_on_a_batch():
     opts = R.Options(psi_samples=181)
     got = get_backend(spec).evaluate(d, opts)
     ref = R.evaluate(d, opts)
-    for k in ref:   # values to 1e-9 mm; ψ to the refinement's 1e-7 rad
+    for k in ref:   # values to 1e-9 mm; ψ to 1e-6 rad (the refinement's bracket)
         tol = 1e-6 if k.startswith("psi_") else 1e-9
         np.testing.assert_allclose(np.asarray(got[k], float), np.asarray(ref[k], float), rtol=0, atol=tol,
                                    err_msg=k)

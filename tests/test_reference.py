@@ -147,10 +147,12 @@ def test_half_sweep_of_a_mirror_symmetric_cycle_equals_the_whole_sweep(samples):
     local minima of the deep samples (reference.refine_gap), every DEEP_STRIDE-th from ψ = −P/2,
     which for an even count are not mirror images of each other; the whole sweep's candidate in the
     valley at −ψ* then sits elsewhere than the half's at +ψ*, and the two golden sections end
-    within their tolerance of one minimum (3.5e-10 mm measured): 1e-9 mm there."""
+    within their tolerance of one minimum (3.5e-10 mm measured): 1e-9 mm there. That figure scales
+    with the golden tolerance (1.4e-8 mm with the default 1e-6 rad), so this test fixes ψ_tol at
+    1e-7 rad."""
     batch = M.stack_designs([d for _, d in DESIGNS])
     assert M.symmetric_flags(batch, len(DESIGNS)).all()
-    opts = dict(psi_samples=samples, engaged_thresholds=(0.005, 0.02))
+    opts = dict(psi_samples=samples, engaged_thresholds=(0.005, 0.02), psi_tol=1e-7)
     half = R.evaluate(batch, R.Options(**opts))
     whole = R.evaluate(batch, R.Options(**opts, mirror=False))
     for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "engaged_teeth", "radial_minor_tip"):
