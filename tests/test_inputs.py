@@ -46,3 +46,21 @@ def test_host_threads_from_the_environment(monkeypatch):
     assert I.host_threads() == 3
     monkeypatch.delenv("SWG_HOST_THREADS")
     assert 1 <= I.host_threads() <= 16
+
+
+@pytest.mark.parametrize("n_psi", [721, 720, 181, 7, 6, 2])
+def test_deep_samples_counts_the_deep_columns_each_design_evaluates(n_psi):
+    """deep_samples is the number of (design, column j) with sample DEEP_STRIDE · j inside the
+    design's sweep: all columns for a whole sweep, those from sample n_psi // 2 for a half sweep
+    (counted one by one here, as the deep kernel tests them)."""
+    from kernels import reference as R
+    half = np.random.default_rng(5).integers(0, 2, 37).astype(np.int32)
+    cols = (n_psi - 1) // R.DEEP_STRIDE + 1
+    want = sum(1 for h in half for j in range(cols) if R.DEEP_STRIDE * j >= (n_psi // 2 if h else 0))
+    assert I.deep_samples(half, n_psi) == want
+    assert I.deep_samples(np.zeros(0, np.int32), n_psi) == 0
+
+
+def test_deep_samples_refuses_a_block_beyond_int32_indices():
+    with pytest.raises(ValueError, match="too large for int32"):
+        I.deep_samples(np.zeros((1 << 31) // 121 + 1, np.int8), 721)
