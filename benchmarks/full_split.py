@@ -18,7 +18,6 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from kernels import backends as B          # noqa: E402
 from kernels import reference as R         # noqa: E402
 from benchmarks.kernels_speed import grid_design, subset   # noqa: E402
-from kernels.inputs import deep_samples    # noqa: E402
 
 
 def timed(fn):
@@ -42,38 +41,14 @@ def stage_line(be, d, opts):
 
 def refine_by_metric(be, d, opts):
     """Seconds of evaluate_refine_kernel with the candidates of one metric only (the others' tasks
-    given no candidate), after the evaluation's own deep, overlap and sweep launches (Warp)."""
-    from kernels import model as M
+    given no candidate), relaunched on the arrays of one evaluation (Warp)."""
     from kernels import warp_kernels as WK
     wp = WK._warp()
     ns = WK.build(be.precision)
-    npt = np.float64 if be.precision == "float64" else np.float32
     dev = be.device
-    n, inputs = WK._launch_inputs(d, wp, ns.real, npt, dev)
-    period = M.cycle_period(d)
-    k = opts.psi_samples
-    iters = R.golden_iterations(period / (k - 1), opts.psi_tol)
-    cand_k = wp.zeros((n, 9), dtype=wp.int32, device=dev)
-    cand_v = wp.zeros((n, 9), dtype=ns.real, device=dev)
-    gmin = wp.zeros(n, dtype=ns.real, device=dev)
-    thr = np.asarray(opts.engaged_thresholds, dtype=npt)
-    eng = wp.zeros((n, thr.size), dtype=ns.real, device=dev)
-    half = wp.array(M.symmetric_flags(d, n) * np.int32(bool(opts.mirror)), dtype=wp.int32, device=dev)
-    cols = (k - 1) // R.DEEP_STRIDE + 1
-    deep = wp.empty((n, cols, 4), dtype=ns.real, device=dev)
-    active = deep_samples(half.numpy(), k)
-    counts = wp.zeros(1, dtype=wp.int32, device=dev)
-    listed = wp.empty(max(1, active), dtype=wp.int32, device=dev)
-    wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half, k, ns.real(period)],
-              outputs=[deep, counts, listed], device=dev)
-    wp.launch(ns.evaluate_overlap_kernel, dim=active, inputs=inputs + [k, ns.real(period), counts, listed],
-              outputs=[deep], device=dev)
-    wp.launch(ns.evaluate_sweep_kernel, dim=n,
-              inputs=inputs + [half, deep, wp.array(thr, dtype=ns.real, device=dev), k, ns.real(period)],
-              outputs=[cand_k, cand_v, gmin, eng], device=dev)
-    ck = cand_k.numpy()
-    ref_x = wp.zeros((n, 9), dtype=ns.real, device=dev)
-    ref_f = wp.zeros((n, 9), dtype=ns.real, device=dev)
+    _, _, _, h = WK.evaluate_launch(d, opts, dev, be.precision)
+    n = h["gmin"].shape[0]
+    ck = h["cand_k"].numpy()
     out = []
     for name, cols_ in (("all", range(9)), ("h_rg", range(0, 3)), ("h_gr", range(3, 6)), ("gap", range(6, 9))):
         c2 = np.full_like(ck, -1)
@@ -82,8 +57,9 @@ def refine_by_metric(be, d, opts):
 
         def run():
             wp.launch(ns.evaluate_refine_kernel, dim=(9, n),
-                      inputs=inputs + [cw, cand_v, gmin, k, ns.real(period), iters, 3],
-                      outputs=[ref_x, ref_f], device=dev)
+                      inputs=h["inputs"] + [cw, h["cand_v"], h["gmin"], h["n_psi"], ns.real(h["period"]),
+                                            h["iters"], 3],
+                      outputs=[h["ref_x"], h["ref_f"]], device=dev)
             wp.synchronize_device(dev)
         out.append(f"{name} {timed(run)[0]:.3f}")
     return ", ".join(out)

@@ -865,13 +865,12 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
     overlapping = gap_c.min(axis=1) < 0.0
     iters = golden_iterations(step, opts.psi_tol)
     for name, vals in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s)):
-        if name == "gap":
-            x, fx = refine_gap(cl, psi[cols], gap_s, deep, overlapping, opts.refine_candidates, iters,
-                               step, left)
-        else:
+        if name != "gap":
             x, fx = refine_minimum(cl.metric(name), psi[cols], vals, opts.refine_candidates, step, iters,
                                    left)
-        if name == "gap":
+        else:
+            x, fx = refine_gap(cl, psi[cols], gap_s, deep, overlapping, opts.refine_candidates, iters,
+                               step, left)
             # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too
             for other in ("h_rg", "h_gr"):
                 xo = out[f"psi_{other}"]

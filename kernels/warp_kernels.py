@@ -1512,7 +1512,8 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     ``evaluate_overlap_kernel`` (one thread per listed sample: Clearance.deepen, so that a GPU warp
     holds searches only), ``evaluate_sweep_kernel`` (one thread per design: the sweep, its candidates,
     engaged teeth), ``evaluate_refine_kernel`` (one thread per refinement task and design) and
-    ``evaluate_finish_kernel`` (best candidates, backlash, radial clearances, feasible). Same keys, units (mm, rad) and shapes.
+    ``evaluate_finish_kernel`` (best candidates, backlash, radial clearances, feasible). Same keys,
+    units (mm, rad) and shapes.
 
     On a GPU a batch larger than ``block`` designs (default PIPELINE_DESIGNS) is evaluated in blocks
     queued on ``streams`` CUDA streams in turn (default PIPELINE_STREAMS): the host builds a block's
@@ -1551,7 +1552,9 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None):
     """The inputs of one block built and uploaded and its five kernels queued (see :func:`evaluate`);
-    returns the handle that :func:`evaluate_collect` reads back."""
+    returns the handle (out, eng, clock, keep) that :func:`evaluate_collect` reads back. ``keep``
+    names every device array of the block (alive until it is read; benchmarks relaunch a kernel on
+    them) and the launch parameters n_psi, period, iters."""
     ns = build(precision)
     wp = _warp()
     clock = StageClock(stages, lambda: wp.synchronize_device(device))
@@ -1608,9 +1611,11 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         clock("finish")
         # every array lives until the results are read: Warp frees device memory on the null
         # stream, which is not ordered after kernels queued on another stream
-        keep = [inputs, cand_k, cand_v, gmin, ref_x, ref_f, half_w, deep, thr_w, sym_w, counts, listed]
+        keep = dict(inputs=inputs, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
+                    half=half_w, deep=deep, thresholds=thr_w, symmetric=sym_w, counts=counts, listed=listed,
+                    n_psi=k, period=period, iters=iters)
     else:
-        keep = [inputs]
+        keep = dict(inputs=inputs)
     return out, eng, clock, keep
 
 
