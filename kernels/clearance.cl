@@ -488,14 +488,6 @@ void gap_candidates(const Placement *pl, const Geometry *g, real r_m,
 #define SWG_PRUNE_MARGIN ((real)PRUNE_MARGIN)
 #define N_PIECES 20
 
-/* Sides of the candidates of gap_candidates (+1 left, −1 right, 0 neither), as the reference's
- * side_flex / side_circ: used by side_gap. */
-__constant int FLEX_SIDE[N_FLEX_CANDIDATES] = {1, -1, 1, -1, 1, -1, 0, 0,   1, 1, -1, -1,
-                                               0, 0, 0, 0,   1, 1, -1, -1};
-__constant int CIRC_SIDE[N_CIRC_CANDIDATES] = {0, 0, 0, 0, 1, 1, -1, -1, 0, 0, 0, 0,
-                                               0, 0, 1, 1, 0, 0, 0, 0, -1, -1, 0, 0,
-                                               0, 0, 0, 0};
-
 /* Clearance.h_rg: the flexspline tip corners to the circular spline. */
 real h_rg(const Placement *pl, const Geometry *g, real r_m)
 {
@@ -712,19 +704,72 @@ real gap(const Placement *pl, const Geometry *g, real r_m)
     return v;
 }
 
-/* One of Clearance.side_gaps (sgn = +1 left, −1 right): min over the candidates of that side. */
+/* reference.common_normal_gap: the separation of the two infinite involutes of side s (+1 left, −1
+ * right) along their common normal, where it exists with both feet on the flanks; +inf elsewhere. */
+real common_normal_gap(const Placement *pl, const Geometry *g, real r_m, real s)
+{
+    real nang[2];
+    real best = SWG_INF;
+    if (!common_tangents(pl, g, r_m, nang))
+        return best;
+    real fx, fy;
+    flex_centre(pl, r_m, &fx, &fy);
+    for (int k = 0; k < 2; ++k) {
+        const real n = nang[k];
+        const real l_g = g->r_bg * wrap_angle(g->beta_bg - s * n);
+        const real l_r = g->r_br * wrap_angle(g->beta_br - s * (n - pl->psi_t));
+        if (l_g >= g->l_ag && l_g <= g->l_fg && l_r >= g->l_lo && l_r <= g->l_ar)
+            best = fmin(best, l_g - l_r + s * (fx * cos(n) + fy * sin(n)));
+    }
+    return best;
+}
+
+/* reference.end_to_flank: (*counted, *signed_) distance of a flank end point, polar (d, a) in the
+ * other gear's frame (a = s θ), to that gear's flank piece. */
+void end_to_flank(real d, real a, real r_b, real beta_b, real l_lo, real l_hi, real r_lo, real t_lo,
+                  real r_hi, real t_hi, real outward, real *counted, real *signed_)
+{
+    const real delta = a - (beta_b - roll_involute(d, r_b));
+    const real normal = outward * r_b * delta;
+    const real l_d = sqrt(fmax((d - r_b) * (d + r_b), (real)0.0));
+    const real l_foot = l_d - r_b * delta;
+    const int on = d > r_b && l_foot >= l_lo && l_foot <= l_hi;
+    const int low = l_foot < l_lo;
+    const real end = point_distance(d, a, low ? r_lo : r_hi, low ? t_lo : t_hi);
+    const int air = normal >= (real)0.0;
+    *counted = on ? normal : (air ? end : SWG_INF);
+    *signed_ = on ? normal : (air ? end : -end);
+}
+
+/* reference.flank_side_gap (s = +1 left, −1 right): the signed distance between tooth 0's involute
+ * flank on that side (r_lo to r_aR) and space 0's (r_aG to r_fG), tip lands, root arcs and radial
+ * lines excluded: the smallest of (1) the separation along the common normal, where it exists with
+ * both feet on the flanks; (2) for each of the four flank end points, the signed normal distance
+ * r_b (|θ| − τ(d)) to the OTHER gear's flank where the normal's foot lies on that flank; (3) for an
+ * end point on the air side of the other infinite involute whose foot lies off the flank, its
+ * distance to that flank's nearer end. If none of these exists, the smallest end point distance
+ * signed by the side of the infinite involute. */
 real side_gap(const Placement *pl, const Geometry *g, real r_m, int sgn)
 {
-    real vf[N_FLEX_CANDIDATES], vc[N_CIRC_CANDIDATES];
-    gap_candidates(pl, g, r_m, vf, vc);
-    real v = SWG_INF;
-    for (int q = 0; q < N_FLEX_CANDIDATES; ++q)
-        if (FLEX_SIDE[q] == sgn)
-            v = fmin(v, vf[q]);
-    for (int q = 0; q < N_CIRC_CANDIDATES; ++q)
-        if (CIRC_SIDE[q] == sgn)
-            v = fmin(v, vc[q]);
-    return v;
+    const real s = (real)sgn;
+    real counted = common_normal_gap(pl, g, r_m, s);
+    real signed_ = SWG_INF;
+    real c, e, d, th;
+    for (int q = 0; q < 2; ++q) {          /* flexspline ends (tip corner, flank foot) → circular flank */
+        flex_to_circ(q == 0 ? g->r_ar : g->r_lo, s * (q == 0 ? g->tau_ar : g->tau_lo), pl, r_m, &d, &th);
+        end_to_flank(d, s * th, g->r_bg, g->beta_bg, g->l_ag, g->l_fg, g->r_ag, g->tau_ag, g->r_fg,
+                     g->tau_fg, (real)-1.0, &c, &e);
+        counted = fmin(counted, c);
+        signed_ = fmin(signed_, e);
+    }
+    for (int q = 0; q < 2; ++q) {          /* circular ends (tip, root corner) → flexspline flank */
+        circ_to_flex(q == 0 ? g->r_ag : g->r_fg, s * (q == 0 ? g->tau_ag : g->tau_fg), pl, r_m, &d, &th);
+        end_to_flank(d, s * th, g->r_br, g->beta_br, g->l_lo, g->l_ar, g->r_lo, g->tau_lo, g->r_ar,
+                     g->tau_ar, (real)1.0, &c, &e);
+        counted = fmin(counted, c);
+        signed_ = fmin(signed_, e);
+    }
+    return counted < SWG_INF ? counted : signed_;
 }
 
 /* Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap). */

@@ -19,7 +19,9 @@ the same keys, shapes and units. ``sweep_minima(design, n_psi)`` gives the sampl
 function. Measured by tests/test_opencl_kernels.py against ``reference.evaluate`` (300 random valid
 designs per precision, 181 ψ, PoCL 3.1 CPU): float64 max |error| 5.3e-14 mm on every length,
 3.4e-11 on engaged teeth, 1.8e-7 rad on the ψ of the minima, feasible equal; float32 ≤ 0.015 µm on
-the minima, ≤ 0.02 µm on backlash and the radial clearances, 0.009 on engaged teeth. Time on PoCL
+the minima, ≤ 0.02 µm on backlash and the radial clearances, 0.009 on engaged teeth. The flank-only
+backlash (``side_gap``, model 1.1) in float32: max 0.0095 µm on 200 random designs (0.0037 µm for
+r_G ≤ 50 mm), case C −177.8495 µm against −177.8505 µm (float64, and 2 m (ξ_G − ξ_R) sin α0). Time on PoCL
 (2 CPU cores) for 1000 designs × 721 ψ (Z 200/202, m 0.2): about 12 s in either precision, half the
 NumPy reference's.
 

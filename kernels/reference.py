@@ -19,6 +19,9 @@ depth of the point below the boundary of the body it is inside).
   normal of two pieces meets them (common tangents of the two base circles for flank against flank;
   the line of centres for arc against arc; a radial line below the base circle against a flank). No
   other pair of pieces can have a common normal (MODEL.md §3 and the README's note on the model).
+* backlash = left + right flank gap at ψ = 0 (``flank_side_gap``): each the signed distance between
+  the two involute flank pieces of that side only (common normal, flank end points), so that a tip
+  embedded radially in the other rim is not counted again (MODEL.md §3).
 """
 from __future__ import annotations
 
@@ -342,6 +345,79 @@ def line_of_centres(pl, r_m):
     return np.arctan2(-fx, fy), np.hypot(fx, fy) > 1e-12
 
 
+# --------------------------------------------------------------------------- flank gaps (backlash)
+
+def common_normal_gap(pl, g, r_m, s):
+    """Signed separation [mm] of the two INFINITE involutes of side s (+1 left, −1 right; tooth 0's
+    flank against space 0's) along their common normal, a common tangent of the two base circles
+    (:func:`common_tangents`), where that tangent exists and its involute points lie within BOTH
+    flanks' ranges; +inf elsewhere. With normal angle n (circular spline frame), rolls
+    t_G = β_bG − s n and t_R = β_bR − s (n − ψ_t), and the flexspline centre F:
+    r_bG t_G − r_bR t_R + s (F_x cos n + F_y sin n), the same for every point of the line (the
+    difference of the two points' positions along it); negative where the flanks overlap."""
+    nang, nok = common_tangents(pl, g, r_m)
+    fx, fy = flex_centre(pl, r_m)
+    best = np.full(np.shape(nang)[:-1], INF)
+    for k in range(2):
+        n = nang[..., k]
+        t_g = wrap_angle(g.beta_bg - s * n)
+        t_r = wrap_angle(g.beta_br - s * (n - pl.psi_t))
+        l_g, l_r = g.r_bg * t_g, g.r_br * t_r
+        ok = nok[..., 0] & (l_g >= g.l_ag) & (l_g <= g.l_fg) & (l_r >= g.l_lo) & (l_r <= g.l_ar)
+        sep = l_g - l_r + s * (fx * np.cos(n) + fy * np.sin(n))
+        best = np.minimum(best, np.where(ok, sep, INF))
+    return best
+
+
+def end_to_flank(d, a, r_b, beta_b, l_lo, l_hi, r_lo, t_lo, r_hi, t_hi, outward):
+    """Signed distance [mm] from a flank end point, polar (d, a) in the other gear's frame with a its
+    half angle on the flank's side (a = s θ), to that gear's flank piece |θ| = τ(r) with roll lengths
+    [l_lo, l_hi] and ends (r_lo, t_lo), (r_hi, t_hi). ``outward`` = +1 where δ = a − τ(d) > 0 is air
+    (flexspline tooth), −1 where it is material (circular spline space). Returns (counted, signed):
+    where the normal's foot lies on the piece, both are the closed form outward·r_b·δ; elsewhere
+    ``signed`` is the distance to the piece's nearer end, signed by the side of the infinite involute,
+    and ``counted`` is that distance where the point is on the air side, +inf where it is not."""
+    delta = a - (beta_b - roll_involute(d, r_b))
+    normal = outward * r_b * delta
+    l_d = np.sqrt(np.maximum((d - r_b) * (d + r_b), 0.0))
+    l_foot = l_d - r_b * delta
+    on = (d > r_b) & (l_foot >= l_lo) & (l_foot <= l_hi)
+    low = l_foot < l_lo
+    end = point_distance(d, a, np.where(low, r_lo, r_hi), np.where(low, t_lo, t_hi))
+    air = normal >= 0.0
+    return np.where(on, normal, np.where(air, end, INF)), np.where(on, normal, np.where(air, end, -end))
+
+
+def flank_side_gap(pl, g, r_m, s):
+    """The flank gap [mm] of side s (+1 left, −1 right) at placement ``pl``: the signed distance
+    between tooth 0's involute flank on that side (r_lo = max(r_fR, r_bR) to r_aR) and space 0's
+    (r_aG to r_fG), tip lands, root arcs and radial lines excluded. It is the smallest of
+    (1) the separation along the common normal (:func:`common_normal_gap`), where it exists with both
+    feet on the flanks; (2) for each of the four flank end points (the flexspline's tip corner and
+    flank foot, the circular spline's tip and root corners), the signed normal distance
+    r_b (|θ| − τ(d)) to the OTHER gear's flank where the normal's foot lies on that flank;
+    (3) for an end point on the air side of the other infinite involute whose foot lies off the
+    flank, its distance to that flank's nearer end. If none of these exists (the flanks do not face
+    each other), the smallest end point distance of (2)/(3) signed by the side of the infinite
+    involute. For flanks apart this is the Euclidean distance between the two pieces; for overlapping
+    flanks it is minus the normal overlap of the parts that face each other (the common normal's at
+    w0 = m: 2 m (ξ_G − ξ_R) sin α0 for both sides together), so a tip embedded radially in the other
+    rim is not counted (it is in the radial clearances and the gap). Continuous in every parameter."""
+    counted = common_normal_gap(pl, g, r_m, s)
+    signed = np.full(np.shape(counted), INF)
+    for r, t in ((g.r_ar, g.tau_ar), (g.r_lo, g.tau_lo)):         # flexspline ends → circular flank
+        d, th = flex_to_circ(r, s * t, pl, r_m)
+        c, e = end_to_flank(d, s * th, g.r_bg, g.beta_bg, g.l_ag, g.l_fg, g.r_ag, g.tau_ag, g.r_fg,
+                            g.tau_fg, -1.0)
+        counted, signed = np.minimum(counted, c), np.minimum(signed, e)
+    for r, t in ((g.r_ag, g.tau_ag), (g.r_fg, g.tau_fg)):         # circular ends → flexspline flank
+        d, ph = circ_to_flex(r, s * t, pl, r_m)
+        c, e = end_to_flank(d, s * ph, g.r_br, g.beta_br, g.l_lo, g.l_ar, g.r_lo, g.tau_lo, g.r_ar,
+                            g.tau_ar, 1.0)
+        counted, signed = np.minimum(counted, c), np.minimum(signed, e)
+    return np.where(counted < INF, counted, signed)
+
+
 # --------------------------------------------------------------------------- clearances over ψ
 
 class Clearance:
@@ -591,12 +667,12 @@ class Clearance:
         return t, np.broadcast_to(grp["angle"], t.shape)
 
     def side_gaps(self, psi):
-        """(left, right) gaps [mm] between tooth 0's flank side and space 0's flank side."""
-        vf, sf, vc, sc = self.gap_candidates(psi)
-        out = []
-        for s in (1, -1):
-            out.append(np.minimum(np.where(sf == s, vf, INF).min(-1), np.where(sc == s, vc, INF).min(-1)))
-        return out
+        """(left, right) flank gaps [mm] of tooth 0 against space 0 (MODEL.md §3, backlash): each the
+        signed distance between the two involute flank pieces of that side only (flexspline flank from
+        r_lo = max(r_fR, r_bR) to r_aR, circular spline flank from r_aG to r_fG); tip lands, root arcs
+        and radial lines never count. See :func:`flank_side_gap`."""
+        g, pl = self.g, self.placement(psi)
+        return [flank_side_gap(pl, g, self.r_m, s) for s in (1.0, -1.0)]
 
     def tip_radius(self, psi, r):
         """Radius in the circular spline frame of the point on tooth 0's axis at gear-frame radius r."""

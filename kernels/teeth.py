@@ -97,8 +97,8 @@ REDUCED = ("min_h_rg", "min_h_gr", "min_gap")
 def reduce_rows(res: dict, n: int, z_g: int, waves: int) -> dict:
     """Per gear, from the per-engagement results of :func:`engagement_rows`: each minimum over every
     engagement with its space, lobe and ψ (absolute: 2πl/n_w + ψ in the lobe window, wrapped into
-    [−π, π)); backlash = the smallest sum of the two side gaps at a lobe's centre (the nominal
-    definition, tooth by tooth); the radial clearances' minima; feasible = every engagement feasible."""
+    [−π, π)); backlash = the smallest sum of the two flank gaps at a lobe's centre (the nominal
+    definition of MODEL.md §3, flanks only: reference.flank_side_gap, tooth by tooth); the radial clearances' minima; feasible = every engagement feasible."""
     shape = (n, z_g * waves)
     out = {}
     for name in REDUCED:

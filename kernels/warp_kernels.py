@@ -33,7 +33,8 @@ each, device "cpu"):
   transforms and the involute angle written without cancellation (reference.flex_to_circ,
   circ_to_flex, flex_centre, roll_involute); tested bound 0.02 µm for every design. The whole
   evaluation (refined minima, backlash) in float32: max 0.024 µm on 200 designs (bound tested:
-  0.03 µm + 2.5e-7 r_G).
+  0.03 µm + 2.5e-7 r_G). The flank-only backlash (``side_gap``, model 1.1) in float32: max 0.0095 µm
+  on 200 random designs (0.0034 µm for r_G ≤ 50 mm); case C −177.8495 µm against −177.8505 µm.
 
 Warp is imported lazily (on the first call that needs it): importing this module imports NumPy
 only. If WARP_CACHE_PATH is not set, the kernel cache goes to a per-user temporary directory.
@@ -833,35 +834,66 @@ def _make(wp, real):
         return v
 
     @wp.func
-    def side_gap(pl: Placement, g: Geometry, r_m: real, sgn: real):
-        """One of Clearance.side_gaps: the candidates of one side (sgn = +1 left): tooth 0's corners,
-        flank points and radial-line points on that side; space 0's corners and flank points."""
-        v = real(INF)
-        v = wp.min(v, flex_points_sd(pl, g.r_ar, sgn * g.tau_ar, g, r_m))
-        v = wp.min(v, flex_points_sd(pl, g.r_lo, sgn * g.tau_lo, g, r_m))
-        v = wp.min(v, flex_points_sd(pl, g.r_fr, sgn * g.tau_lo, g, r_m))
-        v = wp.min(v, circ_points_sd(pl, g.r_ag, sgn * g.tau_ag, g, r_m))
-        v = wp.min(v, circ_points_sd(pl, g.r_fg, sgn * g.tau_fg, g, r_m))
+    def common_normal_gap(pl: Placement, g: Geometry, r_m: real, s: real):
+        """reference.common_normal_gap: the separation of the two infinite involutes of side s along
+        their common normal, where it exists with both feet on the flanks; +inf elsewhere."""
+        best = real(INF)
         n1, n2, nok = common_tangents(pl, g, r_m)
         if nok:
-            for t in range(2):
-                nang = wp.where(t == 0, n1, n2)
-                r_, a_, ok_ = flank_points_on_lines(nang - pl.psi_t, sgn, ZERO, g.r_br, g.beta_br,
-                                                    g.l_lo, g.l_ar)
-                if ok_:
-                    v = wp.min(v, flex_points_sd(pl, r_, a_, g, r_m))
-                r_, a_, ok_ = flank_points_on_lines(nang, sgn, ZERO, g.r_bg, g.beta_bg, g.l_ag, g.l_fg)
-                if ok_:
-                    v = wp.min(v, circ_points_sd(pl, r_, a_, g, r_m))
-        if g.r_br > g.r_fr:
             fx, fy = flex_centre(pl, r_m)
-            ang = sgn * g.beta_br + pl.psi_t
-            proj = -fx * wp.sin(ang) + fy * wp.cos(ang)
-            for t in range(2):
-                s_len = wp.where(t == 0, g.r_bg - proj, -g.r_bg - proj)
-                if (s_len >= g.r_fr) and (s_len <= g.r_br):
-                    v = wp.min(v, flex_points_sd(pl, s_len, sgn * g.beta_br, g, r_m))
-        return v
+            for k in range(2):
+                n = wp.where(k == 0, n1, n2)
+                l_g = g.r_bg * wrap_angle(g.beta_bg - s * n)
+                l_r = g.r_br * wrap_angle(g.beta_br - s * (n - pl.psi_t))
+                if (l_g >= g.l_ag) and (l_g <= g.l_fg) and (l_r >= g.l_lo) and (l_r <= g.l_ar):
+                    best = wp.min(best, l_g - l_r + s * (fx * wp.cos(n) + fy * wp.sin(n)))
+        return best
+
+    @wp.func
+    def end_to_flank(d: real, a: real, r_b: real, beta_b: real, l_lo: real, l_hi: real, r_lo: real,
+                     t_lo: real, r_hi: real, t_hi: real, outward: real):
+        """reference.end_to_flank: (counted, signed) distance of a flank end point to the other
+        gear's flank piece."""
+        delta = a - (beta_b - roll_involute(d, r_b))
+        normal = outward * r_b * delta
+        l_d = wp.sqrt(wp.max((d - r_b) * (d + r_b), ZERO))
+        l_foot = l_d - r_b * delta
+        on = (d > r_b) and (l_foot >= l_lo) and (l_foot <= l_hi)
+        low = l_foot < l_lo
+        end = point_distance(d, a, wp.where(low, r_lo, r_hi), wp.where(low, t_lo, t_hi))
+        air = normal >= ZERO
+        return wp.where(on, normal, wp.where(air, end, INF)), wp.where(on, normal, wp.where(air, end, -end))
+
+    @wp.func
+    def side_gap(pl: Placement, g: Geometry, r_m: real, s: real):
+        """reference.flank_side_gap (s = +1 left, −1 right): the signed distance between tooth 0's
+        involute flank on that side (r_lo to r_aR) and space 0's (r_aG to r_fG), tip lands, root arcs
+        and radial lines excluded: the smallest of (1) the separation along the common normal, where
+        it exists with both feet on the flanks; (2) for each of the four flank end points, the signed
+        normal distance r_b (|θ| − τ(d)) to the OTHER gear's flank where the normal's foot lies on that
+        flank; (3) for an end point on the air side of the other infinite involute whose foot lies off
+        the flank, its distance to that flank's nearer end. If none of these exists, the smallest end
+        point distance signed by the side of the infinite involute."""
+        inf_ = real(INF)            # bound first to a name that never changes (evaluate_finish_kernel)
+        counted = common_normal_gap(pl, g, r_m, s)
+        signed = real(INF)
+        for q in range(2):                 # flexspline ends (tip corner, flank foot) → circular flank
+            r = wp.where(q == 0, g.r_ar, g.r_lo)
+            t = wp.where(q == 0, g.tau_ar, g.tau_lo)
+            d, th = flex_to_circ(r, s * t, pl, r_m)
+            c, e = end_to_flank(d, s * th, g.r_bg, g.beta_bg, g.l_ag, g.l_fg, g.r_ag, g.tau_ag,
+                                g.r_fg, g.tau_fg, -ONE)
+            counted = wp.min(counted, c)
+            signed = wp.min(signed, e)
+        for q in range(2):                 # circular ends (tip, root corner) → flexspline flank
+            r = wp.where(q == 0, g.r_ag, g.r_fg)
+            t = wp.where(q == 0, g.tau_ag, g.tau_fg)
+            d, ph = circ_to_flex(r, s * t, pl, r_m)
+            c, e = end_to_flank(d, s * ph, g.r_br, g.beta_br, g.l_lo, g.l_ar, g.r_lo, g.tau_lo,
+                                g.r_ar, g.tau_ar, ONE)
+            counted = wp.min(counted, c)
+            signed = wp.min(signed, e)
+        return wp.where(counted < inf_, counted, signed)
 
     @wp.func
     def metric_at(m: int, psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),

@@ -233,3 +233,69 @@ def gap_shifted(des, psi, turn, sx, sy):
 def clearances(des, psi):
     """Brute-force h_RG, h_GR and gap [mm] at one ψ."""
     return Brute(des).clearances(psi)
+
+
+# ----------------------------------------------------------------------------- flank gaps (backlash)
+
+N_FLANK_GAP = 4000   # vertices per flank for the flank-to-flank distance
+
+
+def flank_lines(des, psi=0.0, n=N_FLANK_GAP):
+    """The involute flank pieces of each side, (left, right), as pairs of dense polylines in the
+    circular spline frame: flexspline tooth 0's flank from max(r_fR, r_bR) to r_aR (placed at ψ) and
+    space 0's flank from r_aG to r_fG. Tip lands, root arcs and radial lines are left out."""
+    g = gear(des)
+    flex = _involute_left(g["r_br"], g["b_r"], max(g["r_fr"], g["r_br"]), g["r_ar"], n)
+    circ = _involute_left(g["r_bg"], g["b_g"], g["r_ag"], g["r_fg"], n)
+    return [(place_flex(flex, des, psi), circ),
+            (place_flex(_mirror(flex), des, psi), _mirror(circ))]
+
+
+def flank_gaps(des, psi=0.0):
+    """(left, right) Euclidean distances [mm] between the two flank polylines of each side
+    (:func:`flank_lines`), and whether the polylines of any side cross (then the distance is 0 and
+    says nothing of the overlap)."""
+    out, cross = [], False
+    for f, c in flank_lines(des, psi):
+        a, b = shapely.LineString(f), shapely.LineString(c)
+        cross |= bool(a.intersects(b))
+        out.append(float(a.distance(b)))
+    return out, cross
+
+
+def backlash_hand(des):
+    """Flank backlash [mm] at ψ = 0 for a wave generator symmetric about its major axis: there the
+    flexspline is a rigid gear whose centre lies w0 from the circular spline's on the tooth axis.
+    Along the common normal of each side (a common tangent of the base circles, at γ from the tooth
+    axis, cos γ = (r_bG − r_bR) / w0) the flanks lie r_bG β_bG − r_bR β_bR − (r_bG − r_bR) inv γ
+    apart: the gear pair's normal backlash; twice that for both sides (2 m (ξ_G − ξ_R) sin α0 at
+    w0 = m with Z_G − Z_R = 2). None where that line does not meet both flanks within their radial
+    ranges (the line touches the base circles at rolls β_b + γ of each flank)."""
+    g = gear(des)
+    k = g["r_bg"] - g["r_br"]
+    if k >= des["w0"]:
+        return None
+    gam = math.acos(k / des["w0"])
+    roll_len = lambda r, r_b: math.sqrt(max(r * r - r_b * r_b, 0.0))
+    l_g, l_r = g["r_bg"] * (g["b_g"] + gam), g["r_br"] * (g["b_r"] + gam)
+    if not (roll_len(g["r_ag"], g["r_bg"]) <= l_g <= roll_len(g["r_fg"], g["r_bg"])
+            and roll_len(max(g["r_fr"], g["r_br"]), g["r_br"]) <= l_r <= roll_len(g["r_ar"], g["r_br"])):
+        return None
+    return 2.0 * (g["r_bg"] * g["b_g"] - g["r_br"] * g["b_r"] - k * _inv(gam))
+
+
+# (ξ_R, ξ_G, α0 [deg], Z_R): both signs of ξ_G − ξ_R, the article's case C first
+HAND_PAIRS = [(1.0, -0.3, 20, 200), (0.3, 0.7, 20, 200), (0.5, 0.2, 20, 200), (0.0, 0.5, 20, 100),
+              (0.8, 0.1, 20, 100), (1.0, -0.3, 30, 200), (0.3, 0.7, 30, 200), (0.8, 0.1, 30, 100)]
+
+
+def hand_pairs(m=0.2):
+    """The HAND_PAIRS as designs at w0 = m (dicts), each with 2 m (ξ_G − ξ_R) sin α0 [mm]: the flank
+    backlash of MODEL.md §3 there (the normal backlash of the equivalent rigid gear pair at its
+    standard centre distance; :func:`backlash_hand` with γ = α0)."""
+    out = []
+    for xr, xg, a0, z in HAND_PAIRS:
+        des = dict(z_flex=z, z_circ=z + 2, module=m, pressure_angle=math.radians(a0), x_flex=xr,
+                   x_circ=xg, w0=m, waves=2)
+        out.append((des, 2 * m * (xg - xr) * math.sin(math.radians(a0))))
+    return out

@@ -182,3 +182,21 @@ def test_every_backend_agrees_with_the_polygons(spec, precision):
         g = float(res["min_gap"][i])
         assert agree(g, brute.gap(float(res["psi_gap"][i]))), (i, "gap", g * 1000)
         assert g <= min(mins["h_rg"], mins["h_gr"]) + tol
+
+
+CASE_C = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "1.0", "--x-circ", "-0.3",
+          "--w0", "0.2", "--psi-samples", "61", "--json"]
+
+
+@pytest.mark.parametrize("spec, precision", [("numpy", "float64"), ("warp:cpu", "float64"),
+                                             ("warp:cpu", "float32"), ("opencl", "float64"),
+                                             ("opencl", "float32")])
+def test_case_c_backlash_is_from_the_flanks_only(capsys, spec, precision):
+    """Issue 15 item 8: `swg check` of the article's case C gives the flank backlash
+    2 m (ξ_G − ξ_R) sin α0 = −177.85 µm (MODEL.md §3) on every backend, not twice the tip depth."""
+    if not _available(spec, precision):
+        pytest.skip(f"{spec} {precision} not available here")
+    assert main(CASE_C + ["--backend", spec, "--precision", precision]) == 0
+    got = json.loads(capsys.readouterr().out)
+    hand = 2 * 0.2 * (-0.3 - 1.0) * np.sin(np.radians(20.0)) * 1000.0
+    assert abs(got["backlash_um"] - hand) <= 0.01, got["backlash_um"]

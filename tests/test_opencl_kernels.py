@@ -328,3 +328,17 @@ def test_evaluate_in_pipelined_blocks_equals_one_launch():
         np.testing.assert_array_equal(timed[k], one[k], err_msg=k)
     assert list(stages) == ["inputs", "upload", "deep", "sweep", "refine", "finish", "read"]
     assert all(v >= 0 for v in stages.values())
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_flank_backlash_by_hand(precision):
+    """Backlash from the flanks only (MODEL.md §3): 2 m (ξ_G − ξ_R) sin α0 at w0 = m, case C
+    (−177.85 µm) and the other pairs of polygon_reference.hand_pairs, both precisions, to 0.01 µm."""
+    import polygon_reference as P
+    device = _device()
+    if precision == "float64" and not K.has_fp64(device):
+        pytest.skip("device without cl_khr_fp64")
+    pairs = P.hand_pairs()
+    batch = M.stack_designs([to_design(des) for des, _ in pairs])
+    out = K.evaluate(batch, R.Options(psi_samples=31), device=device, precision=precision)
+    np.testing.assert_allclose(out["backlash"], [h for _, h in pairs], rtol=0, atol=0.01 / UM)

@@ -435,3 +435,104 @@ def test_pruned_deepest_overlap_equals_searching_every_piece():
         assert pruned[0, 0] == full[0, 0], (pruned, full)
         deeper += full[0, 0] < gc[0, 0]
     assert deeper >= 5            # the searches do find points deeper than the candidates
+
+
+# ----------------------------------------------------------------------------- backlash (flanks only)
+
+def hand_pair_designs():
+    """polygon_reference.hand_pairs as one batch Design, with the hand values [mm]."""
+    pairs = P.hand_pairs()
+    return M.stack_designs([to_design(des) for des, _ in pairs]), np.array([h for _, h in pairs])
+
+
+def test_flank_backlash_at_w0_equal_m_by_hand():
+    """Case C (Z 200/202, m 0.2, ξ 1.0/−0.3, w0 = m): −177.85 µm = 2 m (ξ_G − ξ_R) sin α0, not twice
+    the tip-corner depth (−422.4 µm, the radially embedded tip counted again); the same formula for
+    the other pairs, both signs, α0 20° and 30°, to 0.01 µm."""
+    batch, hand = hand_pair_designs()
+    res = R.evaluate(batch, R.Options(psi_samples=31))
+    assert abs(hand[0] * UM - (-177.85)) < 0.005
+    np.testing.assert_allclose(res["backlash"], hand, rtol=0, atol=TOL)
+    assert res["radial_major_tip"][0] < -0.2        # case C's tip is embedded radially, not counted
+
+
+@pytest.mark.parametrize("xr, xg", [(1.0, -0.3), (0.3, 0.7)])
+def test_flank_backlash_along_the_common_normal_by_hand(xr, xg):
+    """Away from w0 = m: r_bG β_bG − r_bR β_bR − (r_bG − r_bR) inv γ per side, cos γ = (r_bG − r_bR)/w0
+    (polygon_reference.backlash_hand), wherever the common normal meets both flanks (a band of w0
+    about 3 µm wide around m: the tangent turns fast as w0 nears r_bG − r_bR)."""
+    w0s = np.linspace(0.19, 0.21, 201)
+    des = [dict(z_flex=200, z_circ=202, module=0.2, pressure_angle=math.radians(20), x_flex=xr,
+                x_circ=xg, w0=float(w), waves=2) for w in w0s]
+    hand = [P.backlash_hand(x) for x in des]
+    on = np.array([h is not None for h in hand])
+    assert on.sum() >= 20 and not on.all()
+    res = R.evaluate(M.stack_designs([to_design(x) for x in des]), R.Options(psi_samples=31))
+    np.testing.assert_allclose(res["backlash"][on], np.array([h for h in hand if h is not None]),
+                               rtol=0, atol=TOL)
+
+
+def _clear_flank_designs():
+    """Random designs whose flank polylines at ψ = 0 neither cross nor lie on the wrong side, with
+    and without an asymmetric wave generator (a sine term) and a turned and moved placement."""
+    out = []
+    rng = np.random.default_rng(5)
+    for des, d in random_designs(5, 40):
+        if rng.random() < 0.4:
+            des = {**des, "harmonics": list(des.get("harmonics", ())) + [(3, 0.0, 0.02 * des["module"])]}
+        if rng.random() < 0.4:
+            des = {**des, "cs_turn": float(rng.uniform(-2e-3, 2e-3)),
+                   "cs_shift": (float(rng.uniform(-0.01, 0.01)), float(rng.uniform(-0.01, 0.01)))}
+        out.append(des)
+    return out
+
+
+def _design_of(des):
+    kw = {k: v for k, v in des.items() if k not in ("cs_turn", "cs_shift")}
+    sx, sy = des.get("cs_shift", (0.0, 0.0))
+    return to_design(kw).with_(cs_turn=des.get("cs_turn", 0.0), cs_shift_x=sx, cs_shift_y=sy)
+
+
+def test_flank_gaps_of_clear_flanks_match_dense_polylines():
+    """Where the two flanks of a side are apart (on the air side of each other), each side gap is the
+    Euclidean distance between the two flank pieces: against the distance between dense polylines
+    of the flanks alone (polygon_reference.flank_gaps), to 1e-5 mm."""
+    checked = 0
+    for des in _clear_flank_designs():
+        cl = R.Clearance(_design_of(des))
+        sides = [float(v[0, 0]) for v in cl.side_gaps(np.zeros((1, 1)))]
+        brute, cross = P.flank_gaps(des)
+        if cross or min(sides) <= 0.0:
+            continue
+        checked += 1
+        np.testing.assert_allclose(sides, brute, rtol=0, atol=1e-5, err_msg=str(des))
+    assert checked >= 15
+
+
+def _scan(base, key, values):
+    """Backlash and whether both common normals meet both flanks, over one parameter."""
+    batch = M.stack_designs([base.with_(**{key: float(v)}) for v in values])
+    M.validate(batch)
+    cl = R.Clearance(batch)
+    pl = cl.placement(np.zeros((cl.n, 1)))
+    cn = np.isfinite(R.common_normal_gap(pl, cl.g, cl.r_m, 1.0)[:, 0])
+    left, right = cl.side_gaps(np.zeros((cl.n, 1)))
+    return (left + right)[:, 0], cn
+
+
+@pytest.mark.parametrize("key, lo, hi, w0", [("w0", 0.16, 0.24, 0.2), ("x_circ", -0.5, 0.9, 0.2015),
+                                           ("x_flex", -0.2, 1.2, 0.2015)])
+@pytest.mark.parametrize("xr, xg", [(1.0, -0.3), (0.3, 0.7)])
+def test_flank_backlash_is_continuous_across_the_common_normal_switch(key, lo, hi, w0, xr, xg):
+    """Scans across the designs where the common normal stops meeting both flanks (the value then
+    comes from the flank end points): no step larger than 3 times its neighbours' (a jump; the old
+    definition jumped by 247 µm on case C's w0 scan)."""
+    base = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr, x_circ=xg, w0=w0)
+    values = np.linspace(lo, hi, 1601)
+    if key == "x_flex":
+        values = values[values < 1.0 + 0.9 * (xg + 0.3)]     # keep the flexspline tooth valid
+    bl, cn = _scan(base, key, values)
+    assert cn.any() and not cn.all()                          # the scan crosses the switch
+    step = np.abs(np.diff(bl))
+    neighbour = np.maximum(np.r_[step[1:], 0.0], np.r_[0.0, step[:-1]])
+    assert np.all(step <= 3.0 * neighbour + 1e-7), (step.max() * UM, values[np.argmax(step - 3 * neighbour)])

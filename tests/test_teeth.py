@@ -156,3 +156,17 @@ def test_kernels_match_the_reference_tooth_by_tooth(spec):
         out = T.evaluate_teeth(d, err, be, OPTS)
         for k in ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_major_tip", "radial_minor_tip"):
             assert np.max(np.abs(out[k] - ref[k])) < tol, (spec, prec, k)
+
+
+@pytest.mark.parametrize("xr, xg", [(1.0, -0.3), (0.3, 0.7)])
+def test_every_engagement_has_the_flank_backlash_by_hand(xr, xg):
+    """Zero errors: every engagement (space j, lobe l: a turned placement at ψ_centre = 2πl/n_w) has
+    the flank backlash 2 m (ξ_G − ξ_R) sin α0 of w0 = m (MODEL.md §3), and so has the gear."""
+    m = 0.5
+    d = M.Design(z_flex=40, z_circ=42, module=m, x_flex=xr, x_circ=xg, w0=m)
+    hand = 2 * m * (xg - xr) * math.sin(math.radians(20.0))
+    rows = T.engagement_rows(d)
+    cl = R.Clearance(rows)
+    left, right = cl.side_gaps(np.zeros((cl.n, 1)))
+    np.testing.assert_allclose((left + right)[:, 0], hand, rtol=0, atol=1e-8)
+    assert T.evaluate_teeth(d, None, None, R.Options(psi_samples=31))["backlash"][0] == pytest.approx(hand, abs=1e-8)
