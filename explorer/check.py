@@ -40,6 +40,7 @@ def parse_harmonic(text: str):
 
 def design_from_args(a) -> M.Design:
     """The design described by the ``swg check`` options (degrees → radians; w0 defaults to m·n_w/2)."""
+    M.whole_number("waves", a.waves, 1, M.MAX_ORDER)     # before m·n_w/2 (a huge int overflows)
     w0 = a.w0 if a.w0 is not None else a.module * a.waves / 2
     return M.Design(
         z_flex=a.z_flex, z_circ=a.z_circ if a.z_circ is not None else a.z_flex + a.waves,
@@ -51,17 +52,56 @@ def design_from_args(a) -> M.Design:
 
 
 def options_from_args(a) -> R.Options:
+    """The evaluation options of ``swg check`` (µm → mm); refuses a sweep that would not fit in
+    memory (kernels.model.check_resources) before any work."""
     if a.psi_samples < 16:
         raise UsageError("--psi-samples", f"must be at least 16 (got {a.psi_samples})")
+    M.check_resources(a.psi_samples)
     th = a.engaged_threshold or [5.0]
     for t in th:
         if not (t > 0 and math.isfinite(t)):
             raise UsageError("--engaged-threshold", f"must be > 0 µm (got {t:g})")
     if not math.isfinite(a.margin):
         raise UsageError("--margin", "must be a finite number of µm")
+    if a.margin < 0:
+        raise UsageError("--margin", f"must be ≥ 0 µm (got {a.margin:g}); a margin cannot allow interference")
     m = a.margin / UM
     return R.Options(psi_samples=a.psi_samples, engaged_thresholds=tuple(t / UM for t in th),
                      margin_h_rg=m, margin_h_gr=m, margin_gap=m)
+
+
+class NonFiniteResult(RuntimeError):
+    """A metric came out NaN or infinite for a design the input rules accepted: an internal error
+    (a rule is missing), never printed as a number."""
+
+
+def echo(x: float) -> float:
+    """An input echoed back in the JSON (a margin, a threshold): rounded to 12 significant digits, so
+    that 0.9 µm read as 0.0009 mm comes back as 0.9, not 0.8999999999999999. Computed values keep
+    full precision."""
+    return float(f"{x:.12g}")
+
+
+def verdict(mins_um: dict, feasible: bool) -> str:
+    """``interferes`` (some minimum < 0), ``clear`` (the backend's ``feasible``: every minimum above its
+    margin, strictly, as in every kernel) or ``within_margin`` (no interference, but some minimum not
+    above its margin); mins keyed h_rg, h_gr, gap [µm]."""
+    if any(v < 0 for v in mins_um.values()):
+        return "interferes"
+    return "clear" if feasible else "within_margin"
+
+
+def _finite_or_fail(obj, path=""):
+    """Raise NonFiniteResult naming the first metric of ``obj`` (nested dicts/lists) that is NaN or ±inf."""
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _finite_or_fail(v, f"{path}.{k}" if path else k)
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            _finite_or_fail(v, f"{path}[{i}]")
+    elif isinstance(obj, float) and not math.isfinite(obj):
+        raise NonFiniteResult(f"the model computed {path} = {obj} for a design its input rules accept; "
+                              "please report this design")
 
 
 def run_check(design: M.Design, opts: R.Options, backend=None) -> dict:
@@ -74,19 +114,26 @@ def run_check(design: M.Design, opts: R.Options, backend=None) -> dict:
     res = {k: np.asarray(v)[0] for k, v in backend.evaluate(design, opts).items()}
     g = M.geometry(design)
     deg = math.degrees
+    mins = {k: float(res[f"min_{k}"] * UM) for k in ("h_rg", "h_gr", "gap")}
+    margins = {"h_rg": opts.margin_h_rg * UM, "h_gr": opts.margin_h_gr * UM, "gap": opts.margin_gap * UM}
+    v = verdict(mins, bool(res["feasible"]))
     out = {
         "min_h_rg_um": float(res["min_h_rg"] * UM), "psi_h_rg_deg": deg(res["psi_h_rg"]),
         "min_h_gr_um": float(res["min_h_gr"] * UM), "psi_h_gr_deg": deg(res["psi_h_gr"]),
         "min_gap_um": float(res["min_gap"] * UM), "psi_gap_deg": deg(res["psi_gap"]),
         "backlash_um": float(res["backlash"] * UM),
+        # MODEL.md §3: backlash / r_bR radians of flexspline (output) rotation, in arcmin
+        "backlash_arcmin": deg(float(res["backlash"]) / float(g.r_br)) * 60.0,
         "engaged_teeth": float(res["engaged_teeth"][0]),
-        "engaged": [{"threshold_um": t * UM, "teeth": float(v)}
-                    for t, v in zip(opts.engaged_thresholds, res["engaged_teeth"])],
+        "engaged": [{"threshold_um": echo(t * UM), "teeth": float(n)}
+                    for t, n in zip(opts.engaged_thresholds, res["engaged_teeth"])],
         "radial_major_tip_um": float(res["radial_major_tip"] * UM),
         "radial_major_root_um": float(res["radial_major_root"] * UM),
         "radial_minor_tip_um": float(res["radial_minor_tip"] * UM),
+        "verdict": v,
         "feasible": bool(res["feasible"]),
-        "margin_um": opts.margin_gap * UM,
+        "margin_um": echo(margins["gap"]),
+        "margins_um": {k: echo(x) for k, x in margins.items()},
         "warnings": warnings,
         "radii_mm": {
             "flex_reference": float(g.r_r), "flex_base": float(g.r_br), "flex_tip": float(g.r_ar),
@@ -99,6 +146,7 @@ def run_check(design: M.Design, opts: R.Options, backend=None) -> dict:
         "backend": backend.name, "device": backend.device, "precision": backend.precision,
         "model_version": M.MODEL_VERSION,
     }
+    _finite_or_fail(out)             # a NaN is an internal error naming the metric, never a number
     return out
 
 
@@ -119,28 +167,58 @@ def write_curve(path: str, design: M.Design, opts: R.Options, overwrite: bool) -
             w.writerow([f"{math.degrees(p):.6f}"] + [f"{c[k][0, i] * UM:.6f}" for k in R.METRICS])
 
 
+def num(x: float, digits: int, width: int = 0) -> str:
+    """``x`` to ``digits`` decimals, right-aligned in ``width``; a value that rounds to zero prints
+    as 0.000, never -0.000."""
+    text = f"{x:.{digits}f}"
+    if float(text) == 0.0:
+        text = text.lstrip("-")
+    return text.rjust(width)
+
+
+_METRIC_NAMES = {"h_rg": "min h_RG", "h_gr": "min h_GR", "gap": "min gap"}
+
+
+def verdict_line(r: dict) -> str:
+    """The table's verdict: INTERFERES / CLEAR BUT WITHIN THE MARGIN / FEASIBLE, with the reason."""
+    mins = {k: r[f"min_{k}_um"] for k in _METRIC_NAMES}
+    margins = r["margins_um"]
+    if r["verdict"] == "interferes":
+        k = min(mins, key=mins.get)
+        return f"INTERFERES ({_METRIC_NAMES[k]} {num(mins[k], 3)} µm < 0)"
+    if r["verdict"] == "within_margin":
+        below = [f"{_METRIC_NAMES[k]} {num(mins[k], 3)} µm < {margins[k]:g} µm"
+                 for k in _METRIC_NAMES if mins[k] < margins[k]]
+        return "CLEAR BUT WITHIN THE MARGIN (no interference; " + ", ".join(below) + ")"
+    margin = max(margins.values())
+    return "FEASIBLE (no interference" + (f", every minimum ≥ the {margin:g} µm margin" if margin else "") + ")"
+
+
 def format_table(r: dict) -> str:
     """The readable report of ``swg check``."""
     rad = r["radii_mm"]
+    um = lambda k: num(r[k], 3, 9) + " µm"
+    deg = lambda k: num(r[k], 3, 9) + "°"
     lines = [
         "Clearance over one engagement (ψ from {:.1f}° to {:.1f}°, {} samples, refined to 1e-6 rad)".format(
             *r["psi_range_deg"], r["psi_samples"]),
         "",
         f"  {'metric':<40} {'value':>12}  {'at ψ':>10}",
-        f"  {'min h_RG  flexspline tip → circ. spline':<40} {r['min_h_rg_um']:>9.3f} µm  {r['psi_h_rg_deg']:>9.3f}°",
-        f"  {'min h_GR  circ. spline tip → flexspline':<40} {r['min_h_gr_um']:>9.3f} µm  {r['psi_h_gr_deg']:>9.3f}°",
-        f"  {'min gap   whole outlines':<40} {r['min_gap_um']:>9.3f} µm  {r['psi_gap_deg']:>9.3f}°",
-        f"  {'backlash at ψ = 0 (left + right flank)':<40} {r['backlash_um']:>9.3f} µm",
+        f"  {'min h_RG  flexspline tip → circ. spline':<40} {um('min_h_rg_um')}  {deg('psi_h_rg_deg')}",
+        f"  {'min h_GR  circ. spline tip → flexspline':<40} {um('min_h_gr_um')}  {deg('psi_h_gr_deg')}",
+        f"  {'min gap   whole outlines':<40} {um('min_gap_um')}  {deg('psi_gap_deg')}",
+        f"  {'backlash at ψ = 0 (left + right flank)':<40} {um('backlash_um')}",
+        f"  {'  as output rotation':<40} {num(r['backlash_arcmin'], 3, 9)} arcmin",
     ]
     for e in r["engaged"]:
-        lines.append(f"  {'engaged teeth (gap < ' + format(e['threshold_um'], 'g') + ' µm)':<40} {e['teeth']:>12.2f}")
+        lines.append(f"  {'engaged teeth (gap < ' + format(e['threshold_um'], 'g') + ' µm)':<40} "
+                     f"{num(e['teeth'], 2, 12)}")
     lines += [
-        f"  {'radial clearance, major axis, tip':<40} {r['radial_major_tip_um']:>9.3f} µm",
-        f"  {'radial clearance, major axis, root':<40} {r['radial_major_root_um']:>9.3f} µm",
-        f"  {'radial clearance, minor axis, tip':<40} {r['radial_minor_tip_um']:>9.3f} µm",
+        f"  {'radial clearance, major axis, tip':<40} {um('radial_major_tip_um')}",
+        f"  {'radial clearance, major axis, root':<40} {um('radial_major_root_um')}",
+        f"  {'radial clearance, minor axis, tip':<40} {um('radial_minor_tip_um')}",
         "",
-        "  verdict: " + ("FEASIBLE (no interference" + (f", margin {r['margin_um']:g} µm" if r['margin_um'] else "") + ")"
-                         if r["feasible"] else "INTERFERES" + (f" (or within the {r['margin_um']:g} µm margin)" if r['margin_um'] else "")),
+        "  verdict: " + verdict_line(r),
         "",
         "  radii [mm]      reference      base       tip      root",
         f"  flexspline   {rad['flex_reference']:>12.4f}{rad['flex_base']:>10.4f}{rad['flex_tip']:>10.4f}{rad['flex_root']:>10.4f}",

@@ -7,6 +7,8 @@ import os
 import importlib
 import importlib.util
 import json
+import math
+import re
 import sys
 
 from kernels import model as M
@@ -19,32 +21,49 @@ from .check import UsageError, design_from_args, format_table, options_from_args
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line and exit code 2."""
+    """argparse, but a usage error is one line and exit code 2, and a value that reads as a negative
+    number (-5, -1e300, -.5, -inf, -nan) is a value, not an option (argparse knows only -5 and -.5)."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)(e[+-]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
     def error(self, message):
         raise UsageError(self.prog, message)
+
+
+def _number(text: str) -> float:
+    """A float option's value: any number, refused by argparse (naming the option) if not finite."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number (got {text!r})") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be a finite number (got {text!r})")
+    return x
 
 
 def _add_design_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("gears")
     g.add_argument("--z-flex", type=int, required=True, help="flexspline teeth Z_R (≥ 20)")
     g.add_argument("--z-circ", type=int, help="circular spline teeth Z_G (= Z_R + waves; default)")
-    g.add_argument("--module", type=float, required=True, help="module m [mm]")
-    g.add_argument("--pressure-angle", type=float, default=20.0, help="pressure angle α0 [deg] (20)")
-    g.add_argument("--x-flex", type=float, default=0.0, help="flexspline profile shift ξ_R (0)")
-    g.add_argument("--x-circ", type=float, default=0.0,
+    g.add_argument("--module", type=_number, required=True, help="module m [mm]")
+    g.add_argument("--pressure-angle", type=_number, default=20.0, help="pressure angle α0 [deg] (20)")
+    g.add_argument("--x-flex", type=_number, default=0.0, help="flexspline profile shift ξ_R (0)")
+    g.add_argument("--x-circ", type=_number, default=0.0,
                    help="circular spline profile shift ξ_G (0); positive moves its profile away from its centre")
-    g.add_argument("--ha-flex", type=float, default=1.0, help="flexspline addendum coefficient (1.0)")
-    g.add_argument("--ha-circ", type=float, default=1.0, help="circular spline addendum coefficient (1.0)")
-    g.add_argument("--c-flex", type=float, default=0.25, help="flexspline tip-clearance coefficient (0.25)")
-    g.add_argument("--c-circ", type=float, default=0.25, help="circular spline tip-clearance coefficient (0.25)")
+    g.add_argument("--ha-flex", type=_number, default=1.0, help="flexspline addendum coefficient (1.0)")
+    g.add_argument("--ha-circ", type=_number, default=1.0, help="circular spline addendum coefficient (1.0)")
+    g.add_argument("--c-flex", type=_number, default=0.25, help="flexspline tip-clearance coefficient (0.25)")
+    g.add_argument("--c-circ", type=_number, default=0.25, help="circular spline tip-clearance coefficient (0.25)")
     w = p.add_argument_group("wave generator")
     w.add_argument("--waves", type=int, default=2, help="number of waves n_w (2)")
-    w.add_argument("--w0", type=float, help="radial deformation w0 [mm], the cosine cam's amplitude "
+    w.add_argument("--w0", type=_number, help="radial deformation w0 [mm], the cosine cam's amplitude "
                    "(default m·n_w/2)")
     w.add_argument("--harmonic", action="append", metavar="N:A[:B]",
                    help="an extra term a_N cos Nψ + b_N sin Nψ of w(ψ) [mm]; repeatable")
-    w.add_argument("--neutral-radius", type=float, help="neutral radius r_m of the rim [mm] (default r_R)")
+    w.add_argument("--neutral-radius", type=_number, help="neutral radius r_m of the rim [mm] (default r_R)")
 
 
 def add_cluster_options(p: argparse.ArgumentParser, tasks: str) -> None:
@@ -65,9 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_design_options(c)
     e = c.add_argument_group("evaluation")
     e.add_argument("--psi-samples", type=int, default=721, help="ψ samples over one engagement (721)")
-    e.add_argument("--engaged-threshold", type=float, action="append", metavar="UM",
+    e.add_argument("--engaged-threshold", type=_number, action="append", metavar="UM",
                    help="gap below which a tooth counts as engaged [µm] (5); repeatable")
-    e.add_argument("--margin", type=float, default=0.0, help="feasibility margin on every minimum [µm] (0)")
+    e.add_argument("--margin", type=_number, default=0.0,
+                   help="margin [µm] (≥ 0, default 0): a design whose minima are all ≥ 0 but one is below "
+                   "the margin is reported as clear but within the margin, not feasible")
     e.add_argument("--backend", default="numpy",
                    help="numpy (the float64 reference; default), warp[:cuda:N|:cpu], opencl[:P:D] or auto")
     e.add_argument("--precision", default="float64", choices=["float32", "float64"],
@@ -130,9 +151,14 @@ def _check(args) -> int:
     return 0
 
 
+def _n(count: int, word: str) -> str:
+    """``1 design``, ``2 designs``."""
+    return f"{count} {word}{'' if count == 1 else 's'}"
+
+
 def _run(args) -> int:
     from . import runner
-    from .store import StoreLocked
+    from .store import NoSpace, StoreFailure
     from .study import load
     study = runner.with_overrides(load(args.study), args.output, args.backend, args.precision)
     for w in study.warnings:
@@ -143,14 +169,20 @@ def _run(args) -> int:
             s = runner.run(study, overwrite=args.overwrite, progress=progress)
         else:
             s = _run_on_cluster(runner, study, args, progress)
-    except StoreLocked as e:                 # a reader kept the output file locked: one line, exit 1
+    except NoSpace as e:
+        if e.abandoned:     # HDF5 failed mid-write: end as a kill would, without closing the file
+            print(f"swg: error: {e}", file=sys.stderr, flush=True)
+            sys.stdout.flush()
+            os._exit(1)
+        raise RunFailure(str(e)) from None
+    except StoreFailure as e:    # the output busy (another run, a reader's lock): one line, exit 1
         raise RunFailure(str(e)) from None
     verb = "resumed" if s["mode"] == "resume" else "wrote"
-    print(f"{verb} {s['path']}: {s['designs']} designs ({s['computed']} computed now, {s['chunks']} chunks) "
-          f"in {s['elapsed_s']:.1f} s on {s['backend']}; {s['feasible']} feasible")
+    print(f"{verb} {s['path']}: {_n(s['designs'], 'design')} ({s['computed']} computed now, "
+          f"{_n(s['chunks'], 'chunk')}) in {s['elapsed_s']:.1f} s on {s['backend']}; {s['feasible']} feasible")
     for name, w in sorted(s.get("workers", {}).items()):
-        print(f"  worker {name} ({', '.join(w['addresses'])}): {w['chunks']} chunks, {w['designs']} designs, "
-              f"{w['compute_s']:.1f} s computing")
+        print(f"  worker {name} ({', '.join(w['addresses'])}): {_n(w['chunks'], 'chunk')}, "
+              f"{_n(w['designs'], 'design')}, {w['compute_s']:.1f} s computing")
     return 0
 
 
@@ -182,9 +214,10 @@ def _info(args) -> int:
     if not os.path.exists(args.file):
         raise UsageError(args.file, "no such file")
     try:
-        print(describe(args.file))
+        text = describe(args.file)
     except (OSError, KeyError) as e:
         raise UsageError(args.file, f"not a swg study file ({e})".splitlines()[0]) from None
+    print(text)                       # outside the try: a closed pipe is not a bad file
     return 0
 
 
@@ -213,13 +246,15 @@ def main(argv=None) -> int:
     except SystemExit as e:   # --help / --version
         return int(e.code or 0)
     except BrokenPipeError:           # `swg query … | head`: the reader left; say nothing more
-        try:
-            sys.stdout = open(os.devnull, "w")
-        except OSError:
+        try:                          # what is still buffered goes to /dev/null at exit, unreported
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
+        except (OSError, ValueError, AttributeError):
             pass
         return 0
-    except KeyboardInterrupt:
-        print("swg: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:     # Ctrl-C (a run stops between chunks: runner.Interrupted says so)
+        print(f"swg: {e}" if str(e) else "swg: interrupted", file=sys.stderr)
         return 130
     except Exception as e:    # noqa: BLE001 - the user never sees a traceback
         print(f"swg: internal error: {type(e).__name__}: {e}".splitlines()[0], file=sys.stderr)

@@ -24,6 +24,7 @@ import logging
 import os
 import re
 import socket
+import sys
 import threading
 import time
 import uuid
@@ -45,6 +46,7 @@ LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
                        "distributed.admin.tick.interval": "1s",
                        "distributed.worker.memory.monitor-interval": "1s",
                        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+MAX_LOCAL_WORKERS_PER_CPU = 4   # --local-cluster N above this many per CPU is refused; above 1 per CPU, a warning
 ADDRESS = re.compile(r"^(tcp|tls|ws|wss|ucx)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
 
 
@@ -60,6 +62,14 @@ class ClusterError(ValueError):
 
 class TaskError(RuntimeError):
     """A task failed on the cluster after its retries, or the cluster went away mid-run (exit 1)."""
+
+
+def cpus() -> int:
+    """The CPUs this process may run on (its affinity mask; os.cpu_count() where there is none)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:          # pragma: no cover - not Linux
+        return os.cpu_count() or 1
 
 
 def check_address(address: str) -> str:
@@ -115,6 +125,10 @@ class Pool:
             check_address(scheduler)
         elif isinstance(local_workers, bool) or not isinstance(local_workers, int) or local_workers < 1:
             raise ClusterError("--local-cluster", f"must be a whole number ≥ 1 (got {local_workers!r})")
+        elif local_workers > MAX_LOCAL_WORKERS_PER_CPU * cpus():
+            raise ClusterError("--local-cluster", f"{local_workers} worker processes on {cpus()} CPUs: at most "
+                               f"{MAX_LOCAL_WORKERS_PER_CPU * cpus()} ({MAX_LOCAL_WORKERS_PER_CPU} per CPU); more "
+                               f"than {cpus()} gains no speed")
         self.scheduler = scheduler
         self.local_workers = local_workers
         self.connect_timeout = connect_timeout
@@ -137,6 +151,9 @@ class Pool:
 
     def _open(self) -> None:
         if self.local_workers is not None:
+            if self.local_workers > cpus():
+                print(f"swg: warning: --local-cluster: {self.local_workers} workers on {cpus()} CPU{'s' if cpus() != 1 else ''}; they take "
+                      f"turns, so more than {cpus()} gains nothing", file=sys.stderr)
             import dask
             with dask.config.set(LOCAL_WORKER_CONFIG):      # read by each nanny, also for restarts
                 self.cluster = LocalCluster(n_workers=self.local_workers, threads_per_worker=1, processes=True,

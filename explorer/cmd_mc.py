@@ -7,7 +7,14 @@ one group ``design_K`` per nominal design with its attributes (x_flex, x_circ, w
 P(interference) and P(infeasible) with their Wilson bounds, samples, timing), ``inputs`` (samples ×
 raw variables, the column names in attribute ``columns``, units in ``units``), one dataset per
 per-sample metric, ``quantiles`` / ``min_gap_quantiles`` / ``backlash_quantiles`` and, when computed, a
-``sensitivity`` group (names, S1, S1_conf, ST, ST_conf).
+``sensitivity`` group (names, S1, S1_conf, ST, ST_conf). The ``quantiles`` dataset's attribute
+``min_samples`` is the sample count that resolves each quantile; the root attribute ``warnings`` (JSON)
+holds the warnings of the run (statistics the samples do not support), as printed on stderr.
+
+The nominal design is ``[montecarlo.nominal]``, else the study's grid when its [grid] table gives every
+axis and they make one design (an axis left to its default, ξ = 0, is refused), else (RESULTS.h5
+--pareto) every design of a Pareto set. The output is written to OUT.part and renamed over OUT once
+complete; an existing OUT is replaced only with --overwrite and only when it is itself a swg mc file.
 """
 from __future__ import annotations
 
@@ -56,7 +63,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--seed", type=int, help="override montecarlo.seed")
     p.add_argument("--backend", help="override evaluation.backend")
     p.add_argument("--precision", choices=["float32", "float64"], help="override evaluation.precision")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output file (only a swg mc file; "
+                   "kept until the new one is complete)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summaries as one JSON object")
     from .cli import add_cluster_options
@@ -86,12 +94,19 @@ def _settings_override(settings: MC.Settings, args) -> MC.Settings:
 
 
 def _nominal_of_study(study) -> list[dict]:
+    """The nominal design of a study file: [montecarlo.nominal], else its grid when the [grid] table
+    gives every axis (x_flex, x_circ, w0_mm) and they make one design; an axis left to its default
+    (ξ = 0) is never taken for a nominal design."""
     s = study.montecarlo
     if s.nominal is not None:
-        return [dict(s.nominal)]
-    if study.n_designs != 1:
-        raise StudyError("montecarlo.nominal", f"missing: the grid holds {study.n_designs} designs; give "
-                         "montecarlo.nominal = {x_flex, x_circ, w0_mm} (or swg mc RESULTS.h5 --pareto)")
+        return [s.nominal.as_dict()]
+    grid = tomllib.loads(study.text).get("grid", {}) if study.text else {}
+    unset = [k for k in ("x_flex", "x_circ", "w0_mm") if k not in grid]
+    if unset or study.n_designs != 1:
+        why = (f"[grid] leaves {', '.join(unset)} to {'its' if len(unset) == 1 else 'their'} default"
+               if unset else f"the grid holds {study.n_designs} designs")
+        raise StudyError("montecarlo.nominal", f"missing ({why}); give the nominal design x_flex, x_circ, "
+                         "w0_mm, or run on a RESULTS.h5 with --pareto")
     xf, xc, w0 = study.flat_axes(0, 1)
     return [{"x_flex": float(xf[0]), "x_circ": float(xc[0]), "w0": float(w0[0])}]
 
@@ -134,8 +149,11 @@ def _from_results(args):
         other = load(args.study)
         if other.montecarlo is None:
             raise StudyError("montecarlo", f"{args.study} has no [montecarlo] table")
+        # the designs and their gear are the results file's; the [montecarlo] table and the
+        # [evaluation] backend and precision are X's (--backend / --precision still override them)
         study = dataclasses.replace(study, montecarlo=other.montecarlo, path=other.path,
-                                    text=other.text, sha256=other.sha256)
+                                    text=other.text, sha256=other.sha256, backend=other.backend,
+                                    precision=other.precision)
     elif study.montecarlo is None:
         raise StudyError("montecarlo", f"the study of {args.source} has no [montecarlo] table; "
                          "give --study STUDY.toml with one")
@@ -145,6 +163,45 @@ def _from_results(args):
                  "w0": float(table["w0"][i]) if "w0" in table else float(table["w0_mm"][i])}
                 for i in range(idx.size)]
     return study, nominals
+
+
+def _is_mc_file(path: str) -> bool:
+    """Whether ``path`` is a file written by swg mc (HDF5 with kind = "swg montecarlo")."""
+    if not _is_hdf5(path):
+        return False
+    import h5py
+    try:
+        with h5py.File(path, "r") as f:
+            kind = f.attrs.get("kind", "")
+            return (kind.decode() if isinstance(kind, bytes) else str(kind)) == "swg montecarlo"
+    except OSError:
+        return False
+
+
+def _check_output(out: str, args, inputs) -> None:
+    """Before any work: the output is not an input, an existing one is replaced only with --overwrite
+    and only when it is a swg mc file, and its folder exists and takes a file (probed with OUT.part)."""
+    for src in inputs:
+        if src and os.path.exists(src) and os.path.realpath(src) == os.path.realpath(out):
+            raise UsageError("--output", f"{out} is the input file {src}; give another output")
+    if os.path.lexists(out):
+        if not os.path.exists(out):
+            raise UsageError("--output", f"{out} is a symbolic link to a missing file; give another output")
+        if not args.overwrite:
+            raise UsageError("--output", f"{out} exists; use --overwrite to replace it")
+        if not _is_mc_file(out):
+            raise UsageError("--output", f"{out} exists and is not a swg mc file; refusing to replace it "
+                             "(give another output)")
+    folder = os.path.dirname(out) or "."
+    if not os.path.isdir(folder):
+        raise UsageError("--output", f"folder {folder} does not exist")
+    tmp = out + ".part"
+    try:
+        with open(tmp, "wb"):
+            pass
+        os.remove(tmp)
+    except OSError as e:
+        raise UsageError("--output", f"cannot write {tmp} ({e.strerror or e})") from None
 
 
 def _output_path(study, args) -> str:
@@ -182,8 +239,7 @@ def _mc(args) -> int:
         nominals = _nominal_of_study(study)
     settings = _settings_override(study.montecarlo, args)
     out = _output_path(study, args)
-    if os.path.exists(out) and not args.overwrite:
-        raise UsageError("--output", f"{out} exists; use --overwrite to replace it")
+    _check_output(out, args, (args.source, args.study))
     designs = []
     for k, nom in enumerate(nominals):
         d = _nominal_design(study, nom)
@@ -216,19 +272,48 @@ def _mc(args) -> int:
         described, workers = backend.describe(), {}
     results = [(nominals[k], res) for k, res in enumerate(results)]
     elapsed = time.perf_counter() - t0
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-    write(out, study, settings, results, backend, precision, elapsed, overwrite=args.overwrite,
-          described=described, workers=workers)
+    warnings = support_warnings(results, settings)
+    try:
+        write(out, study, settings, results, backend, precision, elapsed, overwrite=args.overwrite,
+              described=described, workers=workers, warnings=warnings)
+    except OSError as e:
+        from .cli import RunFailure
+        raise RunFailure(f"{out}: cannot write ({e}); an existing file there is kept") from None
     if args.json:
-        print(json.dumps({"file": out, "backend": described, "workers": workers, "designs": [
-            _summary_json(nom, res) for nom, res in results]}, indent=2))
+        print(json.dumps({"file": out, "backend": described, "workers": workers, "warnings": warnings,
+                          "designs": [_summary_json(nom, res) for nom, res in results]}, indent=2))
     else:
         for k, (nom, res) in enumerate(results):
             print(format_summary(k, nom, res, settings, described))
-        print(f"wrote {out} ({len(results)} design{'s' if len(results) > 1 else ''}, {elapsed:.1f} s)")
-        for name, n in sorted(workers.items()):
-            print(f"  worker {name}: {n} tasks")
+        print(f"wrote {out} ({len(results)} design{'s' if len(results) != 1 else ''}, {elapsed:.1f} s)")
+        for line in worker_lines(workers):
+            print(line)
+    sys.stdout.flush()                      # the warnings follow the summaries they refer to
+    for w in warnings:
+        print(f"swg: warning: {w}", file=sys.stderr)
     return 0
+
+
+def worker_lines(workers: dict) -> list[str]:
+    """"  worker NAME: N tasks" per cluster worker, by name ("1 task")."""
+    return [f"  worker {name}: {n} task{'s' if n != 1 else ''}" for name, n in sorted(workers.items())]
+
+
+def support_warnings(results, settings: MC.Settings) -> list[str]:
+    """One line per design and statistic that its samples do not support (montecarlo.quantile_warning,
+    montecarlo.sobol_warning), prefixed with the design when there are several."""
+    out = []
+    for k, (_, res) in enumerate(results):
+        pre = f"design {k}: " if len(results) > 1 else ""
+        s = res["summary"]
+        w = MC.quantile_warning(s["samples"], s["quantiles"])
+        if w:
+            out.append(pre + w)
+        if res["sensitivity"] is not None:
+            w = MC.sobol_warning(res["sensitivity"], settings.sensitivity_samples)
+            if w:
+                out.append(pre + w)
+    return out
 
 
 def _run_designs(settings, designs, opts, backend, progress, cluster):
@@ -273,13 +358,27 @@ def _summary_json(nom, res) -> dict:
            "quantiles": list(map(float, s["quantiles"])),
            "min_gap_quantiles_um": [float(v) * UM for v in s["min_gap_quantiles"]],
            "backlash_quantiles_um": [float(v) * UM for v in s["backlash_quantiles"]],
+           "quantiles_resolved": [bool(s["samples"] >= m) for m in s["quantile_min_samples"]],
            "samples_per_s": s["samples"] / res["mc_s"] if res["mc_s"] > 0 else None}
     sens = res["sensitivity"]
     if sens is not None:
-        out["sensitivity"] = {n: {"S1": float(sens["S1"][i]), "S1_conf": float(sens["S1_conf"][i]),
-                                  "ST": float(sens["ST"][i]), "ST_conf": float(sens["ST_conf"][i])}
+        fin = lambda v: float(v) if math.isfinite(v) else None
+        out["sensitivity"] = {n: {k: fin(sens[k][i]) for k in ("S1", "S1_conf", "ST", "ST_conf")}
                               for i, n in enumerate(sens["names"])}
     return out
+
+
+def _f3(v: float) -> str:
+    """v to 3 decimals, a zero without its sign (never "-0.000"), "n/a" when not finite."""
+    if not math.isfinite(v):
+        return "n/a"
+    t = f"{v:.3f}"
+    return t[1:] if t.startswith("-") and float(t) == 0.0 else t
+
+
+def _um(v: float) -> str:
+    """A length [mm] in µm (:func:`_f3`)."""
+    return _f3(v * UM)
 
 
 def format_summary(k: int, nom: dict, res: dict, settings: MC.Settings, backend: str) -> str:
@@ -287,7 +386,7 @@ def format_summary(k: int, nom: dict, res: dict, settings: MC.Settings, backend:
     n = s["samples"]
     conf = f"{settings.confidence * 100:g} %"
     lines = [f"design {k}: x_flex {nom['x_flex']:.4g}, x_circ {nom['x_circ']:.4g}, w0 {nom['w0']:.4g} mm; "
-             f"nominal min gap {res['nominal']['min_gap'] * UM:.3f} µm, backlash {res['nominal']['backlash'] * UM:.3f} µm",
+             f"nominal min gap {_um(res['nominal']['min_gap'])} µm, backlash {_um(res['nominal']['backlash'])} µm",
              f"  {n} samples (seed {settings.seed}) on {backend}: {res['mc_s']:.1f} s, "
              f"{n / max(res['mc_s'], 1e-9):.3g} samples/s (each every tooth over a whole turn)",
              f"  P(interference) = {s['p_interference']:.4f}  [{s['p_interference_low']:.4f}, "
@@ -295,10 +394,15 @@ def format_summary(k: int, nom: dict, res: dict, settings: MC.Settings, backend:
     if s["margin_gap"] > 0 or s["p_infeasible"] != s["p_interference"]:
         lines.append(f"  P(infeasible)   = {s['p_infeasible']:.4f}  [{s['p_infeasible_low']:.4f}, "
                      f"{s['p_infeasible_high']:.4f}]  (a margin of the study not met)")
-    qs = "  ".join(f"{q * 100:>7g}%" for q in s["quantiles"])
-    lines.append(f"  quantile            {qs}")
+    # a quantile that fewer than MC.BEYOND samples lie beyond is shown in parentheses
+    resolved = [n >= m for m in s["quantile_min_samples"]]
+    qs = "".join(f"{q * 100:>9g}%" for q in s["quantiles"])
+    lines.append(f"  quantile          {qs}")
     for name, key in (("min gap [µm]", "min_gap_quantiles"), ("backlash [µm]", "backlash_quantiles")):
-        lines.append(f"  {name:<18}" + "  ".join(f"{v * UM:>8.3f}" for v in s[key]))
+        lines.append(f"  {name:<18}" + "".join(f"{(_um(v) if ok else f'({_um(v)})'):>10}"
+                                              for v, ok in zip(s[key], resolved)))
+    if not all(resolved):
+        lines.append(f"  (…): fewer than {MC.BEYOND} of the {n} samples beyond the quantile: not resolved")
     sens = res["sensitivity"]
     if sens is not None:
         lines.append(f"  sensitivity of min gap (Sobol' indices, SALib, {settings.sensitivity_samples} base samples, "
@@ -306,20 +410,68 @@ def format_summary(k: int, nom: dict, res: dict, settings: MC.Settings, backend:
         lines.append(f"    {'tolerance':<22}{'distribution':<28}{'S1':>14}{'ST':>16}")
         tol = {t.name: t for t in settings.tolerances}
         for i, name in enumerate(sens["names"]):
-            lines.append(f"    {name:<22}{tol[name].describe():<28}{sens['S1'][i]:>7.3f} ± {sens['S1_conf'][i]:<5.3f}"
-                         f"{sens['ST'][i]:>9.3f} ± {sens['ST_conf'][i]:<5.3f}")
+            lines.append(f"    {name:<22}{tol[name].describe():<28}{_f3(sens['S1'][i]):>7} ± {_f3(sens['S1_conf'][i]):<5}"
+                         f"{_f3(sens['ST'][i]):>9} ± {_f3(sens['ST_conf'][i]):<5}")
     elif len(settings.active()) < 2:
         lines.append("  sensitivity: not computed (fewer than two tolerances vary)")
     return "\n".join(lines)
 
 
-def write(path, study, settings, results, backend, precision, elapsed, overwrite=False, described=None,
-          workers=None):
-    """The HDF5 file of a Monte Carlo run (written to a temporary name, then renamed)."""
+ROOT_ATTRS = ("n_designs", "seed", "confidence", "backend")
+DESIGN_ATTRS = ("x_flex", "x_circ", "w0_mm", "samples", "p_interference", "p_interference_low",
+                "p_interference_high", "nominal_min_gap")
+DESIGN_DATA = ("min_gap",)
+
+
+def file_problem(f) -> str | None:
+    """What an open file of kind "swg montecarlo" lacks of the layout that the readers (swg plot mc,
+    swg info) use, in words ("design_0: missing group"), or None when it is all there."""
     import h5py
+    number = lambda v: isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) \
+        and math.isfinite(float(v))
+    for key in ROOT_ATTRS:
+        if key not in f.attrs:
+            return f"missing root attribute {key}"
+    if not number(f.attrs["confidence"]) or not 0 < f.attrs["confidence"] < 1:
+        return f"root attribute confidence must be a number in (0, 1) (got {f.attrs['confidence']!r})"
+    n = f.attrs["n_designs"]
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        return f"root attribute n_designs must be a whole number ≥ 1 (got {n!r})"
+    for k in range(int(n)):
+        name = f"design_{k}"
+        g = f.get(name)
+        if not isinstance(g, h5py.Group):
+            return f"{name}: missing group (n_designs = {int(n)}; a truncated file?)"
+        for key in DESIGN_ATTRS:
+            if key not in g.attrs:
+                return f"{name}: missing attribute {key}"
+            if not number(g.attrs[key]):
+                return f"{name}: attribute {key} must be a finite number (got {g.attrs[key]!r})"
+        for key in DESIGN_DATA:
+            d = g.get(key)
+            if not isinstance(d, h5py.Dataset) or d.ndim != 1 or d.size < 1 or d.dtype.kind not in "fiu":
+                return f"{name}: missing dataset {key} (numbers, one per sample)"
+    return None
+
+
+def write(path, study, settings, results, backend, precision, elapsed, overwrite=False, described=None,
+          workers=None, warnings=()):
+    """The HDF5 file of a Monte Carlo run, written to PATH.part and renamed over PATH only once
+    complete: a failure removes the .part and leaves an existing PATH as it was."""
     tmp = path + ".part"
-    if os.path.exists(tmp):
+    if os.path.lexists(tmp):
         os.remove(tmp)
+    try:
+        _write(tmp, study, settings, results, backend, precision, elapsed, described, workers, warnings)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.lexists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def _write(tmp, study, settings, results, backend, precision, elapsed, described, workers, warnings):
+    import h5py
     settings_json = json.dumps({**{k: v for k, v in dataclasses.asdict(settings).items() if k != "tolerances"},
                                 "tolerances": [dataclasses.asdict(t) for t in settings.tolerances]})
     with h5py.File(tmp, "w") as f:
@@ -333,7 +485,7 @@ def write(path, study, settings, results, backend, precision, elapsed, overwrite
                  model_version=M.MODEL_VERSION, explorer_version=__version__, numpy_version=np.__version__,
                  h5py_version=h5py.__version__, python_version=platform.python_version(),
                  created=time.strftime("%Y-%m-%dT%H:%M:%S%z"), elapsed_s=elapsed, n_designs=len(results),
-                 units="lengths in um, angles in degree")
+                 units="lengths in um, angles in degree", warnings=json.dumps(list(warnings)))
         for k, (nom, res) in enumerate(results):
             g = f.create_group(f"design_{k}")
             s = res["summary"]
@@ -359,7 +511,8 @@ def write(path, study, settings, results, backend, precision, elapsed, overwrite
                     d = g.create_dataset(key, data=np.degrees(v), compression="gzip"); d.attrs["units"] = "degree"
                 else:
                     g.create_dataset(key, data=v.astype(np.int32) if v.dtype == bool else v, compression="gzip")
-            g.create_dataset("quantiles", data=s["quantiles"])
+            q = g.create_dataset("quantiles", data=s["quantiles"])
+            q.attrs["min_samples"] = s["quantile_min_samples"]     # resolved when samples ≥ this
             g.create_dataset("min_gap_quantiles", data=s["min_gap_quantiles"] * UM).attrs["units"] = "um"
             g.create_dataset("backlash_quantiles", data=s["backlash_quantiles"] * UM).attrs["units"] = "um"
             sens = res["sensitivity"]
@@ -371,4 +524,3 @@ def write(path, study, settings, results, backend, precision, elapsed, overwrite
                 h.create_dataset("names", data=np.array(sens["names"], dtype=h5py.string_dtype()))
                 for key in ("S1", "S1_conf", "ST", "ST_conf"):
                     h.create_dataset(key, data=sens[key])
-    os.replace(tmp, path)

@@ -5,6 +5,7 @@ with ``--overwrite``. Bad input is one line naming the option, exit 2.
 """
 from __future__ import annotations
 
+import argparse
 import math
 import os
 
@@ -26,25 +27,28 @@ def _pair(text: str, option: str, n: int):
 
 
 def _output(args) -> str:
+    """-o checked before any work: a known suffix, and a file that may be written (explorer.cmd_query
+    .check_new_file: not existing without --overwrite, not the input file, in a writable folder)."""
+    from .cmd_query import check_new_file
     path = args.output
     ext = os.path.splitext(path)[1].lower()
     from .plots import FORMATS
     if ext not in FORMATS:
         raise UsageError("-o", f"the file name must end in {', '.join(FORMATS)} (got {path!r})")
-    if os.path.exists(path) and not args.overwrite:
-        raise UsageError("-o", f"{path} exists; pass --overwrite to replace it")
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(parent):
-        raise UsageError("-o", f"no such directory {parent}")
-    return path
+    inputs = (args.file,) if getattr(args, "file", None) else ()
+    return check_new_file(path, "-o", args.overwrite, inputs)
 
 
-def _save(fig, path: str) -> None:
-    from .plots import save
+def _save(fig, path: str, overwrite: bool) -> None:
+    """Write the figure: a new file created exclusively, or (--overwrite) written beside the old one
+    and renamed over it; one line naming -o if that fails."""
+    from .cmd_query import write_new_file
+    from .plots import close, save
+    fmt = os.path.splitext(path)[1].lower()[1:]
     try:
-        save(fig, path)
-    except OSError as e:
-        raise UsageError("-o", f"cannot write {path}: {e.strerror or e}") from None
+        write_new_file(path, "-o", overwrite, lambda fh: save(fig, fh, fmt), binary=True)
+    finally:
+        close(fig)
     print(f"wrote {path}")
 
 
@@ -65,18 +69,23 @@ def _feasibility(args) -> int:
     mark = _pair(args.mark, "--mark", 2) if args.mark else None
     data = plots.load_study(args.file)
     fig, info = plots.feasibility_figure(data, args.w0, margin=args.margin, mark=mark, grid=args.grid)
-    _save(fig, out)
+    _save(fig, out, args.overwrite)
     if not args.grid:
         print(f"  w0 slice used: {info['w0_used'][0]:.6g} mm")
     return 0
 
 
 def _design(args, cmd: str):
-    """The design of ``clearance``/``mesh``: FILE --at XR,XG,W0 (nearest grid design) or the
-    ``swg check`` options."""
+    """The design of ``clearance``/``mesh``: FILE --at XR,XG,W0 (the nearest grid design, with the
+    file's gear) or the ``swg check`` options; a gear option given with FILE is refused."""
     from . import plots
     from .check import design_from_args
+    given = [opt for dest, (opt, _) in _DESIGN_DEFAULTS.items() if hasattr(args, dest)]
     if args.file is not None:
+        if given:
+            raise UsageError(given[0], f"cannot be combined with a study FILE: swg plot {cmd} FILE --at "
+                             "takes the gear and the design from the file (drop FILE --at to give the "
+                             "design by the gear options)")
         if args.at is None:
             raise UsageError("--at", f"with a study file, swg plot {cmd} needs --at XR,XG,W0")
         xr, xg, w0 = _pair(args.at, "--at", 3)
@@ -88,6 +97,9 @@ def _design(args, cmd: str):
         return d, " (nearest grid design of the study file)"
     if args.at is not None:
         raise UsageError("--at", "needs a study FILE")
+    for dest, (opt, default) in _DESIGN_DEFAULTS.items():
+        if not hasattr(args, dest):
+            setattr(args, dest, default)
     for opt, v in (("--z-flex", args.z_flex), ("--module", args.module)):
         if v is None:
             raise UsageError(opt, "is required without a study FILE")
@@ -103,7 +115,7 @@ def _clearance(args) -> int:
         raise UsageError("--engaged-threshold", f"must be > 0 µm (got {args.engaged_threshold:g})")
     d, extra = _design(args, "clearance")
     fig, info = plots.clearance_figure(d, args.psi_samples, args.engaged_threshold, extra)
-    _save(fig, out)
+    _save(fig, out, args.overwrite)
     return 0
 
 
@@ -114,7 +126,7 @@ def _mesh(args) -> int:
         raise UsageError("--steps", f"must be between 2 and 200 (got {args.steps})")
     d, _ = _design(args, "mesh")
     fig, info = plots.mesh_figure(d, steps=args.steps)
-    _save(fig, out)
+    _save(fig, out, args.overwrite)
     print(f"  closest approach: gap {info['gap_min_um']:.3f} µm at ψ = {info['psi_min_deg']:.2f}°")
     return 0
 
@@ -122,7 +134,7 @@ def _mesh(args) -> int:
 def _pareto(args) -> int:
     import numpy as np
     from . import plots
-    from .cmd_query import _open, _where
+    from .cmd_query import _open, _where, echo, plural
     from .pareto import front
     out = _output(args)
     objectives = args.objectives or []
@@ -134,18 +146,27 @@ def _pareto(args) -> int:
             if r.canonical(name) is None:
                 raise UsageError("--max" if mx else "--min",
                                  f"unknown name {name!r}; valid names: " + ", ".join(r.names()))
+        if r.n_computed == 0:
+            raise UsageError(args.file, "holds no computed designs yet")
         mask = _where(r, args.where)
+        n = int(np.count_nonzero(mask))
+        if n < 2:
+            what = "no design" if n == 0 else "only 1 design"
+            if args.where:
+                raise UsageError("--where", f"selects {what} of the {plural(r.n_computed, 'computed design')}; "
+                                 "a Pareto plot needs at least 2")
+            raise UsageError(args.file, f"holds {what} computed; a Pareto plot needs at least 2")
         idx = front(r, objectives, mask)
         try:
-            gear = plots.gear_title(r.attrs if isinstance(r.attrs, dict) else r.attrs())
+            gear = plots.gear_title(r.attrs)
         except (KeyError, TypeError, ValueError):
             gear = ""
         extra = f" — {gear}" if gear else ""
         if args.where:
-            extra += f"\nconstraints: {args.where}"
+            extra += f"\nconstraints: {echo(args.where, 120)}"
         fig, _ = plots.pareto_figure(r, objectives, mask, idx, extra)
-        _save(fig, out)
-        print(f"  {idx.size} designs on the front of {int(np.sum(mask))} satisfying the constraints")
+        _save(fig, out, args.overwrite)
+        print(f"  {plural(int(idx.size), 'design')} on the front of {n} satisfying the constraints")
     return 0
 
 
@@ -156,15 +177,29 @@ def _out_options(p) -> None:
     o.add_argument("--overwrite", action="store_true", help="replace an existing output file")
 
 
+# the design options of clearance/mesh (from explorer.cli._add_design_options): dest → (option,
+# default). Their parser default is SUPPRESS, so that _design sees which were given.
+_DESIGN_DEFAULTS: dict = {}
+
+SINGLE_DESIGN_RULE = ("The design is either FILE --at XR,XG,W0 (the study file's grid design nearest to "
+                      "the point, with the file's gear) or the gear and wave generator options of swg check, "
+                      "not both: a gear option given with FILE is refused (the file's results hold for the "
+                      "file's gear only).")
+
+
 def _single_design_options(p) -> None:
     from .cli import _add_design_options
     p.add_argument("file", nargs="?", metavar="FILE.h5", help="a study file (with --at); else the "
                    "swg check design options")
     p.add_argument("--at", metavar="XR,XG,W0", help="the grid design of FILE nearest to ξ_R, ξ_G, w0 [mm]")
+    before = set(map(id, p._actions))
     _add_design_options(p)
-    for a in p._actions:            # required only without a study file (checked in _design)
-        if a.dest in ("z_flex", "module"):
-            a.required = False
+    for a in p._actions:
+        if id(a) in before:
+            continue
+        _DESIGN_DEFAULTS[a.dest] = (a.option_strings[0], a.default)
+        a.default = argparse.SUPPRESS
+        a.required = False          # --z-flex/--module: required only without a study FILE (_design)
 
 
 def _mc(args) -> int:
@@ -173,14 +208,16 @@ def _mc(args) -> int:
         raise UsageError(args.file, "no such file")
     path = _output(args)
     fig, _ = mc_figure(load_mc(args.file, args.design))
-    _save(fig, path)
+    _save(fig, path, args.overwrite)
     return 0
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("plot", help="figures: feasibility map, clearance curves, mesh",
-                              description="Figures of a study file or of one design (PNG, SVG or PDF).")
-    sub = p.add_subparsers(dest="plot_command", required=True, metavar="{feasibility,clearance,mesh}")
+    p = subparsers.add_parser("plot", help="figures: feasibility map, clearance curves, mesh, Pareto front, "
+                              "Monte Carlo", description="Figures of a study file, of one design or of a "
+                              "swg mc file (PNG, SVG or PDF). KIND is one of: feasibility, clearance, mesh, "
+                              "pareto, mc.")
+    sub = p.add_subparsers(dest="plot_command", required=True, metavar="KIND")
 
     f = sub.add_parser("feasibility", help="min gap over the profile shifts at one w0",
                        description="Filled contours of the min gap [µm] over ξ_R × ξ_G for the w0 slice "
@@ -195,8 +232,8 @@ def add_parser(subparsers) -> None:
     f.set_defaults(handler=_wrap(_feasibility))
 
     c = sub.add_parser("clearance", help="h_RG, h_GR and gap of one design over ψ",
-                       description="h_RG, h_GR and gap [µm] against ψ over one engagement, of a design "
-                       "given by the swg check options or by FILE --at XR,XG,W0.")
+                       description="h_RG, h_GR and gap [µm] against ψ over one engagement of one design. "
+                       + SINGLE_DESIGN_RULE)
     _single_design_options(c)
     e = c.add_argument_group("evaluation")
     e.add_argument("--psi-samples", type=int, default=721, help="ψ samples over one engagement (721)")
@@ -207,7 +244,7 @@ def add_parser(subparsers) -> None:
 
     m = sub.add_parser("mesh", help="flexspline tooth 0 at successive ψ in the circular spline",
                        description="Outlines of flexspline tooth 0 at successive ψ inside the circular "
-                       "spline around space 0, with the closest approach marked.")
+                       "spline around space 0, with the closest approach marked. " + SINGLE_DESIGN_RULE)
     _single_design_options(m)
     m.add_argument("--steps", type=int, default=13, help="number of ψ positions drawn (13)")
     _out_options(m)
@@ -215,7 +252,9 @@ def add_parser(subparsers) -> None:
 
     q = sub.add_parser("pareto", help="the Pareto front over the cloud of designs of a study file",
                        description="Non-dominated designs over two or three objectives (--max/--min in "
-                       "order: the first two are the axes, a third colours the front), after --where.")
+                       "order: the first two are the axes, a third colours the front), after --where. It needs at least "
+                       "2 computed designs satisfying --where, and refuses an objective that is constant over "
+                       "them.")
     q.add_argument("file", metavar="FILE.h5")
     from .cmd_query import add_objective_options
     add_objective_options(q)

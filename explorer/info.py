@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import store as S
+from .cmd_query import unsigned_zero
 
 AXIS_NAMES = ("x_flex", "x_circ", "w0", "threshold", "psi")
 
@@ -14,6 +15,11 @@ def _s(v):
 
 def describe_mc(f, path: str) -> str:
     """A ``swg mc`` file: per design its nominal values, samples and P(interference) with its interval."""
+    from .check import UsageError
+    from .cmd_mc import file_problem
+    problem = file_problem(f)
+    if problem:
+        raise UsageError(path, f"incomplete swg mc file: {problem}")
     a = {k: _s(v) for k, v in f.attrs.items()}
     lines = [f"{path}: tolerance Monte Carlo ({a['n_designs']} design{'s' if a['n_designs'] > 1 else ''}, "
              f"seed {a['seed']}, {a['confidence'] * 100:g} % Wilson intervals)"]
@@ -32,32 +38,118 @@ def describe_mc(f, path: str) -> str:
     return "\n".join(lines)
 
 
+def _unit(ds) -> str:
+    """A dataset's units attribute as stored (um, degree, mm), but CF's "1" (dimensionless; kept so
+    in the file) shown as "–"."""
+    u = _s(ds.attrs.get("units", ""))
+    return "–" if u == "1" else u
+
+
+def _num(v, spec: str = "g") -> str:
+    """A number formatted by ``spec`` without the sign of a zero; anything else as repr."""
+    try:
+        return unsigned_zero(format(float(v), spec))
+    except (TypeError, ValueError):
+        return repr(v)
+
+
+def _attr(a: dict, key: str, spec: str = "g", unit: str = "") -> str:
+    if key not in a:
+        return "(not recorded)"
+    v = a[key]
+    try:
+        return _num(float(v), spec) + (f" {unit}" if unit else "")
+    except (TypeError, ValueError):
+        return f"{v!r} (malformed)"
+
+
+def gear_lines(a: dict) -> list[str]:
+    """The gear, wave generator and evaluation settings of a study store's attributes."""
+    def pair(k1, k2, unit=""):
+        return f"{_attr(a, k1)} / {_attr(a, k2)}" + (f" {unit}" if unit else "")
+    lines = ["\n  gear (flexspline R / circular spline G)",
+             f"    {'teeth Z_R / Z_G':<26} {pair('gear_z_flex', 'gear_z_circ')}",
+             f"    {'module m':<26} {_attr(a, 'gear_module_mm', unit='mm')}",
+             f"    {'pressure angle α0':<26} {_attr(a, 'gear_pressure_angle_deg', unit='deg')}",
+             f"    {'addendum h_a* R / G':<26} {pair('gear_ha_flex', 'gear_ha_circ')}",
+             f"    {'tip clearance c* R / G':<26} {pair('gear_c_flex', 'gear_c_circ')}",
+             "\n  wave generator",
+             f"    {'waves n_w':<26} {_attr(a, 'gear_waves')}"]
+    try:
+        h = np.asarray(a.get("harmonics_mm", np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+        harm = "; ".join(f"n = {int(n)}: a {_num(x)} mm, b {_num(y)} mm" for n, x, y in h) or "none"
+    except (TypeError, ValueError):
+        harm = f"{a.get('harmonics_mm')!r} (malformed)"
+    lines.append(f"    {'extra harmonics':<26} {harm}")
+    if "neutral_radius_mm" in a:
+        nr = _attr(a, "neutral_radius_mm", unit="mm")
+    else:
+        try:
+            nr = f"r_R = {_num(float(a['gear_module_mm']) * float(a['gear_z_flex']) / 2)} mm (default)"
+        except (KeyError, TypeError, ValueError):
+            nr = "r_R (default)"
+    lines.append(f"    {'neutral radius r_m':<26} {nr}")
+    th = a.get("engaged_thresholds_um")
+    try:
+        ths = ", ".join(_num(t) for t in np.atleast_1d(np.asarray(th, dtype=float))) + " µm"
+    except (TypeError, ValueError):
+        ths = f"{th!r} (malformed)"
+    lines += ["\n  evaluation",
+              f"    {'ψ samples':<26} {_attr(a, 'psi_samples')}",
+              f"    {'engaged thresholds':<26} {ths}",
+              f"    {'margins h_RG / h_GR / gap':<26} {_attr(a, 'margin_h_rg_um')} / {_attr(a, 'margin_h_gr_um')} "
+              f"/ {_attr(a, 'margin_gap_um')} µm"]
+    return lines
+
+
 def describe(path: str) -> str:
+    """The text of ``swg info`` for a study store or a swg mc file. OSError/KeyError for a file that
+    is neither."""
     with S.open_read(path) as f:
         a = {k: _s(v) for k, v in f.attrs.items()}
         if a.get("kind") == "swg montecarlo":
             return describe_mc(f, path)
+        missing = [n for n in ("x_flex", "x_circ", "w0", "feasible", "done") if n not in f]
+        if missing:
+            raise KeyError(f"no {', '.join(missing)} dataset")
         lines = [f"{path}"]
+        lines += gear_lines(a)
         lines.append("\n  axes")
         for name in AXIS_NAMES:
             if name in f:
-                v = f[name][...]
-                lines.append(f"    {name:<10} {v.size:>6}   {v.min():.6g} .. {v.max():.6g}  "
-                             f"{_s(f[name].attrs.get('units', ''))}")
+                v = S.read(f, name)
+                lines.append(f"    {name:<10} {v.size:>6}   {_num(v.min(), '.6g')} .. {_num(v.max(), '.6g')}  "
+                             f"{_unit(f[name])}".rstrip())
         lines.append("\n  metrics (over the computed designs)")
-        for name in S.METRICS:
-            v = f[name][...]
-            units = _s(f[name].attrs.get("units", ""))
+        names = [n for n in S.METRICS if n in f]
+        for name in names:
+            v = S.read(f, name)
             if np.all(np.isnan(v)):
                 lines.append(f"    {name:<18} (not computed)")
             else:
-                lines.append(f"    {name:<18} {np.nanmin(v):12.4f} .. {np.nanmax(v):12.4f}  {units}")
-        fe = f["feasible"][...]
-        done = f["done"][...]
+                lines.append(f"    {name:<18} {_num(np.nanmin(v), '12.4f')} .. {_num(np.nanmax(v), '12.4f')}  "
+                             f"{_unit(f[name])}".rstrip())
+        if "engaged_teeth" in f and "threshold" in f:
+            et, th = S.read(f, "engaged_teeth"), S.read(f, "threshold")
+            for k, t in enumerate(th):
+                v = et[..., k]
+                label = f"engaged_teeth[{_num(t)}]"
+                if np.all(np.isnan(v)):
+                    lines.append(f"    {label:<18} (not computed)")
+                else:
+                    lines.append(f"    {label:<18} {_num(np.nanmin(v), '12.4f')} .. "
+                                 f"{_num(np.nanmax(v), '12.4f')}  {_unit(f['engaged_teeth'])}".rstrip())
+        fe = S.read(f, "feasible")
+        done = S.read(f, "done")
         computed = int(np.sum(fe >= 0))
-        lines.append(f"\n  feasible designs: {int(np.sum(fe == 1))} of {computed} computed ({fe.size} in the grid)")
-        lines.append(f"  completion: {int(done.sum())} / {done.size} chunks done"
-                     f"{'' if int(a.get('complete', 0)) else ' (incomplete)'}")
+        lines.append(f"\n  feasible designs: {int(np.sum(fe == 1))} of {computed} computed "
+                     f"({fe.size} in the grid)")
+        try:
+            complete = int(a.get("complete", 0)) == 1
+            note = "" if complete else " (incomplete)"
+        except (TypeError, ValueError):
+            note = f" (attribute complete = {a.get('complete')!r} is malformed)"
+        lines.append(f"  completion: {int(done.sum())} / {done.size} chunks done{note}")
         lines.append("\n  provenance")
         for key in ("backend", "device", "precision", "model_version", "explorer_version", "created",
                     "finished", "compute_s", "cluster_scheduler", "cluster_workers", "cluster_chunks",

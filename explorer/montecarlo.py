@@ -28,6 +28,12 @@ Outputs per nominal design: P(interference) = P(min gap < 0) and P(infeasible) (
 not met) with Wilson score intervals (scipy), quantiles of min gap and backlash, and the sensitivity of
 min gap to each tolerance as Sobol' indices (first order S1 and total ST, per tolerance as a group)
 estimated by SALib from a Saltelli design of its own (``sensitivity_samples`` base samples).
+
+What the samples support (:func:`quantile_warning`, :func:`sobol_warning`): the q quantile counts as
+resolved when about BEYOND = 10 samples lie beyond it, n ≥ 10 / min(q, 1 − q) (0.1 %: 10000, 1 %: 1000,
+5 %: 200, the median: 20); an unresolved one is still computed but shown in parentheses and warned
+about. Sobol' indices are warned about when an S1 lies below 0 or above its ST by more than their
+bootstrap uncertainty, or a bootstrap half width exceeds 0.1, with a sensitivity_samples that would do.
 """
 from __future__ import annotations
 
@@ -89,8 +95,19 @@ class Tolerance:
 
 
 @dataclass(frozen=True)
+class Nominal:
+    """The nominal design of ``[montecarlo.nominal]``: profile shifts (dimensionless), w0 [mm]."""
+    x_flex: float
+    x_circ: float
+    w0: float
+
+    def as_dict(self) -> dict:
+        return {"x_flex": self.x_flex, "x_circ": self.x_circ, "w0": self.w0}
+
+
+@dataclass(frozen=True)
 class Settings:
-    """The ``[montecarlo]`` table, validated."""
+    """The ``[montecarlo]`` table, validated; frozen and hashable by value (every field is)."""
     samples: int
     ci_width: float | None
     max_samples: int
@@ -102,7 +119,7 @@ class Settings:
     expansion_flex: float
     expansion_circ: float
     output: str | None
-    nominal: dict | None                     # x_flex, x_circ, w0 [mm] or None
+    nominal: Nominal | None
     tolerances: tuple = field(default_factory=tuple)
 
     def active(self) -> tuple:
@@ -164,6 +181,7 @@ def parse_settings(table) -> Settings:
             if k not in v["nominal"]:
                 raise StudyError(f"montecarlo.nominal.{k}", "missing (the nominal design needs x_flex, x_circ, w0_mm)")
             nominal[k.replace("_mm", "")] = _typed(f"montecarlo.nominal.{k}", "float", v["nominal"][k])
+        nominal = Nominal(**nominal)
 
     tols = []
     for name, spec in v["tolerances"].items():
@@ -305,7 +323,8 @@ def wilson(k: int, n: int, confidence: float) -> tuple[float, float]:
 
 
 def summary(metrics: dict, margin_gap: float, confidence: float) -> dict:
-    """P(interference), P(infeasible) with Wilson intervals; quantiles of min gap and backlash [mm]."""
+    """P(interference), P(infeasible) with Wilson intervals; quantiles of min gap and backlash [mm]
+    and the sample count that resolves each quantile (:func:`quantile_min_samples`)."""
     gap = np.asarray(metrics["min_gap"])
     n = gap.size
     k = int(np.sum(gap < 0.0))
@@ -316,10 +335,62 @@ def summary(metrics: dict, margin_gap: float, confidence: float) -> dict:
     lo2, hi2 = wilson(k2, n, confidence)
     out.update(infeasible=k2, p_infeasible=k2 / n, p_infeasible_low=lo2, p_infeasible_high=hi2)
     out["quantiles"] = np.array(QUANTILES)
+    out["quantile_min_samples"] = np.array([quantile_min_samples(q) for q in QUANTILES])   # resolved if n ≥
     out["min_gap_quantiles"] = np.quantile(gap, QUANTILES)
     out["backlash_quantiles"] = np.quantile(np.asarray(metrics["backlash"]), QUANTILES)
     out["margin_gap"] = margin_gap
     return out
+
+
+# --------------------------------------------------------------------------- what the samples support
+
+BEYOND = 10                     # samples wanted beyond a quantile for it to count as resolved
+SOBOL_CONF_MAX = 0.1            # largest bootstrap half width (± as printed) of a resolved Sobol' index
+
+
+def quantile_min_samples(q: float) -> int:
+    """The sample count that resolves the q quantile: about BEYOND samples beyond it,
+    n ≥ BEYOND / min(q, 1 − q) (q = 0.001 → 10000, 0.01 → 1000, 0.05 → 200, 0.5 → 20)."""
+    return math.ceil(round(BEYOND / min(q, 1.0 - q), 6))
+
+
+def quantile_warning(n: int, quantiles) -> str | None:
+    """One line naming the quantiles that n samples do not resolve and the n that would; None if all are."""
+    short = [q for q in quantiles if n < quantile_min_samples(q)]
+    if not short:
+        return None
+    need = max(quantile_min_samples(q) for q in short)
+    return (f"quantiles {', '.join(f'{q * 100:g} %' for q in short)} rest on fewer than {BEYOND} of the "
+            f"{n} samples beyond them (shown in parentheses); samples ≥ {need} resolve them "
+            f"(n ≥ {BEYOND}/min(q, 1 − q))")
+
+
+def sobol_warning(sens: dict, base_samples: int) -> str | None:
+    """One line when the Sobol' estimates are not resolved by ``base_samples`` base samples: an S1
+    below 0 or above ST by more than its uncertainty (−S1_conf, hypot(S1_conf, ST_conf)), a bootstrap
+    half width above SOBOL_CONF_MAX, or a value that is not finite; it suggests a sensitivity_samples
+    (a power of 2) that shrinks the half widths below SOBOL_CONF_MAX (they go as 1/√N), at least 4 × N
+    when the estimates contradict each other. None if none of these."""
+    s1, c1, st, ct = (np.asarray(sens[k], float) for k in ("S1", "S1_conf", "ST", "ST_conf"))
+    names = sens["names"]
+    bad = []
+    if not np.all(np.isfinite(np.concatenate([s1, c1, st, ct]))):
+        bad.append("indices not finite")
+    for i, name in enumerate(names):
+        if s1[i] < -c1[i]:
+            bad.append(f"{name}: S1 {s1[i]:.3f} < 0")
+        elif s1[i] - st[i] > math.hypot(c1[i], ct[i]):
+            bad.append(f"{name}: S1 {s1[i]:.3f} > ST {st[i]:.3f}")
+    worst = float(np.nanmax(np.concatenate([c1, ct]))) if np.any(np.isfinite(c1)) else math.inf
+    factor = 4.0 if bad else 1.0
+    if worst > SOBOL_CONF_MAX:
+        bad.append(f"± up to {worst:.3g} > {SOBOL_CONF_MAX:g}")
+        factor = max(factor, (worst / SOBOL_CONF_MAX) ** 2 if math.isfinite(worst) else 64.0)
+    if not bad:
+        return None
+    suggest = 2 ** math.ceil(math.log2(base_samples * max(factor, 2.0)))
+    return (f"Sobol' indices from {base_samples} base samples are not resolved ({'; '.join(bad)}); "
+            f"use sensitivity_samples = {suggest} or more")
 
 
 # --------------------------------------------------------------------------- the runs
@@ -337,8 +408,9 @@ _SALTELLI: dict = {}
 
 
 def saltelli(settings: Settings, z_circ: int) -> np.ndarray:
-    """SALib's Saltelli design (sensitivity_samples base samples, no second order), kept per process."""
-    key = (settings, z_circ)
+    """SALib's Saltelli design (sensitivity_samples base samples, no second order), kept per process
+    under what it depends on: the active tolerances, the base samples, the seed and Z_G."""
+    key = (settings.active(), settings.sensitivity_samples, settings.seed, z_circ)
     if key not in _SALTELLI:
         import warnings
         from SALib.sample import sobol as sobol_sample

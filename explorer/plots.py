@@ -50,11 +50,26 @@ def load_study(path: str) -> dict:
         raise PlotInputError(path, "no such file")
     try:
         with open_read(path) as f:
-            out = {k: np.asarray(f[k][...], dtype=float) for k in ("x_flex", "x_circ", "w0", "min_gap")}
+            if _attr_text(f.attrs.get("kind")) == "swg montecarlo":
+                raise PlotInputError(path, "is a swg mc file, not a study file (swg plot mc draws it)")
+            missing = [k for k in STUDY_DATASETS if k not in f]
+            if missing:
+                raise PlotInputError(path, f"not a swg study file (no {', '.join(missing)} dataset)")
+            out = {k: np.asarray(f[k][...], dtype=float) for k in STUDY_DATASETS}
             out["attrs"] = {k: v for k, v in f.attrs.items()}
-    except (OSError, KeyError) as e:
+    except (OSError, KeyError, ValueError, TypeError) as e:
+        if isinstance(e, PlotInputError):
+            raise
         raise PlotInputError(path, f"not a swg study file ({e})".splitlines()[0]) from None
+    out["path"] = str(path)
     return out
+
+
+STUDY_DATASETS = ("x_flex", "x_circ", "w0", "min_gap")
+
+
+def _attr_text(v):
+    return v.decode() if isinstance(v, bytes) else v
 
 
 def nearest_index(values, v: float, option: str) -> int:
@@ -74,7 +89,18 @@ def gear_title(attrs: dict) -> str:
 
 
 def design_from_file(data: dict, i: int, j: int, k: int) -> M.Design:
-    """The grid design (i, j, k) of a study file, the gear from the file attributes."""
+    """The grid design (i, j, k) of a study file, the gear from the file attributes (a missing or
+    malformed gear attribute: PlotInputError naming the file)."""
+    try:
+        return _design_from_attrs(data, i, j, k)
+    except KeyError as e:
+        raise PlotInputError(data.get("path", "FILE"), f"lacks the gear attribute {e}") from None
+    except (TypeError, ValueError) as e:
+        raise PlotInputError(data.get("path", "FILE"), f"has a malformed gear attribute ({e})"
+                             .splitlines()[0]) from None
+
+
+def _design_from_attrs(data, i, j, k):
     a = data["attrs"]
     harm = np.asarray(a.get("harmonics_mm", np.zeros((0, 3))), dtype=float).reshape(-1, 3)
     nr = a.get("neutral_radius_mm")
@@ -168,14 +194,19 @@ def _legend(fig_or_ax, margin, any_neg, mark):
 def feasibility_figure(data: dict, w0: float, margin: float = 0.0, mark=None, grid: bool = False):
     """Filled contours of min gap over (ξ_R, ξ_G) at the w0 slice nearest ``w0`` (or all slices)."""
     xf, xc, ws, gap = data["x_flex"], data["x_circ"], data["w0"], data["min_gap"]
+    path = data.get("path", "FILE")
     if len(xf) < 2 or len(xc) < 2:
-        raise PlotInputError("FILE", "needs at least 2 values of x_flex and of x_circ for a map")
+        raise PlotInputError(path, f"has {len(xf)} x_flex × {len(xc)} x_circ values; a map needs at "
+                             "least 2 of each")
     if not np.isfinite(gap).any():
-        raise PlotInputError("FILE", "holds no computed designs yet")
+        raise PlotInputError(path, "holds no computed designs yet")
     if margin is None or not math.isfinite(margin) or margin < 0:
         raise PlotInputError("--margin", f"must be a finite number ≥ 0 µm (got {margin!r})")
     k0 = nearest_index(ws, w0, "--w0")
-    title = f"Min gap over profile shifts — {gear_title(data['attrs'])}"
+    try:
+        title = f"Min gap over profile shifts — {gear_title(data['attrs'])}"
+    except (KeyError, TypeError, ValueError):          # the map needs no gear: drawn without it
+        title = "Min gap over profile shifts"
     if not grid:
         fig, ax = plt.subplots(figsize=(8.0, 6.4), layout="constrained")
         lo, hi = _norm(gap[:, :, k0])
@@ -402,7 +433,18 @@ def pareto_figure(results, objectives, candidates, front_idx, title_extra=""):
         raise PlotInputError("--max/--min", f"give two or three objectives (got {len(objectives)})")
     cols = [results.resolve(n).reshape(-1) for n, _ in objectives]
     labels = [f"{results.label(n)} ({'max' if mx else 'min'})" for n, mx in objectives]
-    cand = np.flatnonzero(np.asarray(candidates).reshape(-1))
+    ok = np.asarray(candidates).reshape(-1) & np.all([np.isfinite(c) for c in cols], axis=0)
+    cand = np.flatnonzero(ok)
+    if cand.size < 2:
+        raise PlotInputError("--where", f"{'no design' if cand.size == 0 else 'only 1 design'} with "
+                             "computed objectives satisfies the constraints; a Pareto plot needs at least 2")
+    for (name, mx), c in zip(objectives, cols):
+        v = c[cand]
+        if np.all(v == v[0]):
+            raise PlotInputError("--max" if mx else "--min",
+                                 f"{results.label(name)} is {float(v[0]):g} for all {cand.size} designs "
+                                 "satisfying the constraints: a constant objective decides nothing and "
+                                 "cannot be an axis (drop it or widen --where)")
     fig, ax = plt.subplots(figsize=(8.5, 6.2), constrained_layout=True)
     ax.scatter(cols[0][cand], cols[1][cand], s=8, c="0.75", label=f"designs satisfying the constraints ({cand.size})")
     order = np.argsort(cols[0][front_idx])
@@ -431,6 +473,10 @@ def load_mc(path: str, design: int = 0) -> dict:
     with f:
         if f.attrs.get("kind") != "swg montecarlo":
             raise PlotInputError(path, "not a swg mc file (written by swg mc)")
+        from .cmd_mc import file_problem
+        problem = file_problem(f)
+        if problem:
+            raise PlotInputError(path, f"incomplete swg mc file: {problem}")
         n = int(f.attrs["n_designs"])
         if not 0 <= design < n:
             raise PlotInputError("--design", f"must lie in 0..{n - 1} (the file holds {n} designs)")
@@ -492,8 +538,14 @@ def mc_figure(data: dict, title_extra: str = ""):
     return fig, info
 
 
-def save(fig, path: str) -> None:
-    """Write the figure (format from the suffix; SVG keeps its text as text) and close it."""
+def save(fig, target, fmt: str | None = None) -> None:
+    """Write the figure to a path (format from the suffix) or a binary file object (``fmt``: png,
+    svg or pdf); SVG keeps its text as text. A path: the figure is closed after."""
     with matplotlib.rc_context({"svg.fonttype": "none"}):
-        fig.savefig(path, dpi=130)
+        fig.savefig(target, dpi=130, format=fmt)
+    if isinstance(target, (str, os.PathLike)):
+        plt.close(fig)
+
+
+def close(fig) -> None:
     plt.close(fig)

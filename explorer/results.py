@@ -34,11 +34,14 @@ class Results:
         self._f = S.open_read(self.path)
         missing = [n for n in AXES if n not in self._f]
         if missing:
+            kind = _s(self._f.attrs.get("kind"))
             self._f.close()
+            if kind == "swg montecarlo":
+                raise KeyError("is a swg mc file, not a study file (swg info and swg plot mc read it)")
             raise KeyError(f"not a swg study file: no {', '.join(missing)} axis")
         self._cache: dict[str, np.ndarray] = {}
-        self.axes = {n: self._f[n][...] for n in AXES}
-        self.thresholds = self._f["threshold"][...] if "threshold" in self._f else np.array([])
+        self.axes = {n: S.read(self._f, n) for n in AXES}
+        self.thresholds = S.read(self._f, "threshold") if "threshold" in self._f else np.array([])
         self.metrics = tuple(n for n in tuple(S.METRICS) + EXTRA if n in self._f)
         self.shape = tuple(a.size for a in self.axes.values())
 
@@ -73,13 +76,24 @@ class Results:
         if name not in self.metrics:
             raise KeyError(f"unknown metric {name!r}; valid: {', '.join(self.metrics)}")
         if name not in self._cache:
-            self._cache[name] = self._f[name][...]
+            self._cache[name] = S.read(self._f, name)     # a damaged chunk: DamagedData naming it
         return self._cache[name]
 
     def flat(self, name: str) -> np.ndarray:
         """A metric as 1-D over the designs in C order (shape (n,) or (n, thresholds))."""
         a = self.array(name)
         return a.reshape((self.n_designs,) + a.shape[3:])
+
+    def computed(self) -> np.ndarray:
+        """Boolean mask over (x_flex, x_circ, w0) of the designs computed so far (``feasible`` ≥ 0;
+        every design of a file without the flag)."""
+        if "feasible" not in self.metrics:
+            return np.ones(self.shape, dtype=bool)
+        return self.array("feasible") >= 0
+
+    @property
+    def n_computed(self) -> int:
+        return int(np.count_nonzero(self.computed()))
 
     def grid(self) -> dict[str, np.ndarray]:
         """Each axis broadcast to the full 3-D grid."""

@@ -10,7 +10,9 @@ import dataclasses
 import json
 import os
 import platform
+import signal
 import sys
+import threading
 import time
 
 import h5py
@@ -22,12 +24,12 @@ from kernels.backends import BackendError, get_backend
 
 from . import __version__
 from . import store as S
-from .study import StudyError, Study
+from .study import StudyError, Study, check_output_space
 
 
 def _existing(path: str):
-    """attrs of an existing store, or None when there is no file; raises StudyError if unreadable."""
-    if not os.path.exists(path):
+    """attrs of an existing store, None when there is no file, {} when it is no readable HDF5 file."""
+    if not os.path.lexists(path):
         return None
     try:
         with S.open_read(path) as f:
@@ -37,27 +39,107 @@ def _existing(path: str):
 
 
 def plan(study: Study, overwrite: bool) -> str:
-    """'new', 'overwrite' or 'resume' for the study's output file; refuses (StudyError) what must not happen."""
-    path = study.output_path
+    """'new', 'overwrite' or 'resume' for the study's output file; refuses (StudyError) what must not
+    happen: an output that cannot be a file (S.check_output), a file swg did not write (never
+    replaced, even with --overwrite), a complete file without --overwrite, a file begun from another
+    study or precision. The backend is compared once it is known (:func:`check_backend`)."""
+    path = S.check_output(study.output_path, study.path)
+    check_output_space(study, path, "output.path")       # again: -o may have moved the output
     attrs = _existing(path)
     if attrs is None:
         return "new"
+    ours = "study_sha256" in attrs or S.is_ours(path)
+    if not ours:
+        raise StudyError("output.path", f"{path} exists and is not a file swg wrote; swg does not replace it "
+                         "(not even with --overwrite): remove it yourself or choose another output")
     if overwrite:
         return "overwrite"
     if "study_sha256" not in attrs:
-        raise StudyError("output.path", f"{path} exists and is not a swg study file; use --overwrite to replace it")
-    if int(attrs.get("complete", 0)) == 1:
+        raise StudyError("output.path", f"{path} is a swg file of another kind, not a study store; "
+                         "use --overwrite to replace it")
+    if S.attr(attrs, "complete", int, path, 0) == 1:
         raise StudyError("output.path", f"{path} is complete; use --overwrite to compute it again")
-    old = str(attrs["study_sha256"])
+    old = S.attr(attrs, "study_sha256", str, path)
     if old != study.sha256:
         raise StudyError("output.path", f"{path} was begun from a different study file (sha256 {old[:12]}… "
                          f"≠ {study.sha256[:12]}…); cannot resume, use --overwrite to start over")
-    for key in ("backend_spec", "precision"):
-        if str(attrs.get(key)) != str(getattr(study, key.replace("_spec", ""))):
-            raise StudyError("--" + key.replace("_spec", ""),
-                             f"{path} was begun with {key.replace('_spec', '')} {attrs.get(key)}, not "
-                             f"{getattr(study, key.replace('_spec', ''))}; resume with the same one or use --overwrite")
+    begun = S.attr(attrs, "precision", str, path)
+    if begun != study.precision:
+        raise StudyError("--precision", f"{path} was begun in precision {begun}, not {study.precision}; "
+                         f"resume with --precision {begun} or use --overwrite to start over")
     return "resume"
+
+
+def _spec_for(backend: str, device: str, fallback: str) -> str:
+    """A --backend value that selects the resolved ``backend`` on ``device`` (a file's attributes)."""
+    if backend == "numpy":
+        return "numpy"
+    if backend == "warp" and device and ";" not in device:
+        return f"warp:{device}"
+    if backend == "opencl" and device and ";" not in device:
+        return "opencl:" + device.split()[0]
+    return fallback
+
+
+def check_backend(attrs: dict, study: Study, meta: dict, path: str) -> None:
+    """Refuse (StudyError) to resume ``path`` with a backend other than the one its finished chunks
+    were computed with: what is compared is the backend that ran (name and device, stored as the
+    ``backend`` and ``device`` attributes), not the --backend text, so a file begun with ``auto`` is
+    resumed by ``auto`` or by the backend auto chose. Other backends agree with it only within the
+    stated tolerances, and a resumed file is to equal an uninterrupted run bit for bit."""
+    was = (S.attr(attrs, "backend", str, path, ""), S.attr(attrs, "device", str, path, ""))
+    now = (str(meta["backend"]), str(meta["device"]))
+    if was == now:
+        return
+    spec = S.attr(attrs, "backend_spec", str, path, "?")
+    use = _spec_for(*was, fallback=spec)
+    raise StudyError("--backend", f"{path} was begun with backend {spec} ({was[0]} on {was[1]}); this run's "
+                     f"is {study.backend} ({now[0]} on {now[1]}); resume with --backend {use} (the same "
+                     "numbers) or use --overwrite to start over")
+
+
+def _resumable(path: str, study: Study, meta: dict) -> bool:
+    """Whether ``path`` (an --overwrite run's sidecar) holds an unfinished run of this very study,
+    precision and backend."""
+    attrs = _existing(path)
+    if not attrs:
+        return False
+    try:
+        return (S.attr(attrs, "study_sha256", str, path) == study.sha256
+                and S.attr(attrs, "precision", str, path) == study.precision
+                and check_backend(attrs, study, meta, path) is None)
+    except StudyError:
+        return False
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run stopped at the user's Ctrl-C, between two chunks; the file is resumable."""
+
+
+class _StopOnSigint:
+    """While a run lasts (in the main thread): the first SIGINT (Ctrl-C) asks it to stop once the
+    chunk being computed is written (``requested``); a second one ends the process at once, as a kill
+    would (the file stays resumable). No KeyboardInterrupt is raised at a random point, where Python
+    may swallow it (inside a weakref callback or __del__)."""
+
+    def __enter__(self):
+        self.requested = False
+        self.prev = None
+        if threading.current_thread() is threading.main_thread():
+            self.prev = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        self.requested = True
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        try:
+            os.write(2, b"\nswg: stopping after the chunk being computed (Ctrl-C again: at once)\n")
+        except OSError:
+            pass
+
+    def __exit__(self, *exc):
+        if self.prev is not None:
+            signal.signal(signal.SIGINT, self.prev)
 
 
 def chunk_bounds(study: Study, k: int) -> tuple[int, int]:
@@ -145,64 +227,100 @@ class _Distributed:
             yield k, res, curves, done, done.seconds
 
 
-def run(study: Study, overwrite: bool = False, progress: bool | None = None, log=sys.stderr,
+def run(study: Study, overwrite: bool = False, progress: bool | None = None, log=None,
         pool=None) -> dict:
     """Evaluate every pending chunk of ``study`` into ``study.output_path``; returns a summary.
-    ``pool``: an open explorer.cluster.Pool to run the chunks on (else they run here, in order)."""
+    ``pool``: an open explorer.cluster.Pool to run the chunks on (else they run here, in order).
+
+    The output's lock (store.RunLock) is held throughout: a second run on it is refused. With
+    ``overwrite`` the new run goes to the ``.overwrite`` sidecar, which replaces the output only once
+    complete; the same call resumes that sidecar when it holds this study's unfinished run. Ctrl-C
+    stops between chunks (Interrupted); a full disk raises store.NoSpace. ``log``: where warnings and
+    the progress bar go (sys.stderr as it is at the call, by default)."""
+    log = sys.stderr if log is None else log
     t_start = time.perf_counter()
-    mode = plan(study, overwrite)
-    ev = _Serial(study) if pool is None else _Distributed(study, pool, log)
-    path = study.output_path
-    if mode == "overwrite":
-        os.remove(path)
-        mode = "new"
-    if mode == "new":
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        S.create(path, study, {
-            **ev.meta,
-            "model_version": M.MODEL_VERSION, "explorer_version": __version__,
-            "numpy_version": np.__version__, "h5py_version": h5py.__version__,
-            "hdf5_version": h5py.version.hdf5_version, "python_version": platform.python_version(),
-            "curves_backend": "numpy (kernels.reference.curves)" if study.psi_resolved else None,
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        })
-    w = S.Writer(path, study)
-    pending = w.pending()
-    done_designs = study.n_designs - sum(b - a for a, b in (chunk_bounds(study, k) for k in pending))
-    if progress is None:
-        progress = log.isatty() if hasattr(log, "isatty") else False
-    from tqdm import tqdm
-    bar = tqdm(total=study.n_designs, initial=done_designs, unit="design", unit_scale=True,
-               disable=not progress, file=log, dynamic_ncols=True, smoothing=0.1)
-    compute = 0.0
-    workers = {}
-    try:
-        for k, res, curves, done, seconds in ev.chunks(pending):
-            w.write(k, res, curves)
-            a, b = chunk_bounds(study, k)
-            bar.update(b - a)
-            compute += seconds
-            if done is not None:
-                s = workers.setdefault(done.worker, {"chunks": 0, "designs": 0, "compute_s": 0.0,
-                                                     "addresses": []})
-                s["chunks"] += 1
-                s["designs"] += b - a
-                s["compute_s"] += seconds
-                if done.address not in s["addresses"]:
-                    s["addresses"].append(done.address)
-    finally:
-        bar.close()
-        w.close()
-    elapsed = time.perf_counter() - t_start
-    session = {"compute_s": compute, "elapsed_s": elapsed}
-    if pool is not None:
-        session["attrs"] = {"cluster_scheduler": ev.meta["cluster_scheduler"],
-                            "cluster_workers": ev.meta["cluster_workers"],
-                            "cluster_chunks": json.dumps(
-                                {name: s["chunks"] for name, s in sorted(workers.items())})}
-    S.finish(path, session)
-    with h5py.File(path, "r") as f:
-        feasible = int(np.sum(f["feasible"][...] == 1))
+    path = S.check_output(study.output_path, study.path)
+    with S.RunLock(path), _StopOnSigint() as stop:
+        S.remove_stale(path)
+        mode = plan(study, overwrite)
+        ev = _Serial(study) if pool is None else _Distributed(study, pool, log)
+        target = path
+        if mode == "resume":
+            check_backend(_existing(path), study, ev.meta, path)
+        elif mode == "overwrite":
+            target = S.sidecar(path, ".overwrite")
+            if _resumable(target, study, ev.meta):
+                mode = "resume"
+            else:
+                if os.path.lexists(target):
+                    os.remove(target)
+                mode = "new"
+        elif os.path.lexists(S.sidecar(path, ".overwrite")):
+            print(f"swg: warning: {S.sidecar(path, '.overwrite')} holds an unfinished --overwrite run; "
+                  "the same command with --overwrite resumes it", file=log)
+        if mode == "new":
+            S.create(target, study, {
+                **ev.meta,
+                "model_version": M.MODEL_VERSION, "explorer_version": __version__,
+                "numpy_version": np.__version__, "h5py_version": h5py.__version__,
+                "hdf5_version": h5py.version.hdf5_version, "python_version": platform.python_version(),
+                "curves_backend": "numpy (kernels.reference.curves)" if study.psi_resolved else None,
+                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            })
+        w = S.Writer(target, study)
+        pending = w.pending()
+        done_designs = study.n_designs - sum(b - a for a, b in (chunk_bounds(study, k) for k in pending))
+        if progress is None:
+            progress = log.isatty() if hasattr(log, "isatty") else False
+        from tqdm import tqdm
+        bar = tqdm(total=study.n_designs, initial=done_designs, unit="design", unit_scale=True,
+                   disable=not progress, file=log, dynamic_ncols=True, smoothing=0.1)
+        compute = 0.0
+        workers = {}
+        written = 0
+
+        def interrupted():
+            left = len(pending) - written
+            return Interrupted(f"interrupted; {left} of {study.n_chunks} chunk{'s' if study.n_chunks != 1 else ''} "
+                               f"of {target} left to compute: run the same command to resume")
+        try:
+            if stop.requested:
+                raise interrupted()
+            for k, res, curves, done, seconds in ev.chunks(pending):
+                w.write(k, res, curves)
+                written += 1
+                a, b = chunk_bounds(study, k)
+                bar.update(b - a)
+                compute += seconds
+                if done is not None:
+                    s = workers.setdefault(done.worker, {"chunks": 0, "designs": 0, "compute_s": 0.0,
+                                                         "addresses": []})
+                    s["chunks"] += 1
+                    s["designs"] += b - a
+                    s["compute_s"] += seconds
+                    if done.address not in s["addresses"]:
+                        s["addresses"].append(done.address)
+                if stop.requested and written < len(pending):
+                    raise interrupted()
+        except Exception:
+            if stop.requested:          # a Ctrl-C also reached the cluster's workers: say why
+                raise interrupted() from None
+            raise
+        finally:
+            bar.close()
+            w.close()
+        elapsed = time.perf_counter() - t_start
+        session = {"compute_s": compute, "elapsed_s": elapsed}
+        if pool is not None:
+            session["attrs"] = {"cluster_scheduler": ev.meta["cluster_scheduler"],
+                                "cluster_workers": ev.meta["cluster_workers"],
+                                "cluster_chunks": json.dumps(
+                                    {name: s["chunks"] for name, s in sorted(workers.items())})}
+        S.finish(target, session, name=path)
+        if target != path:
+            os.replace(target, path)
+        with S.open_read(path) as f:
+            feasible = int(np.sum(S.read(f, "feasible") == 1))
     return {"path": path, "mode": mode, "chunks": len(pending), "designs": study.n_designs,
             "computed": study.n_designs - done_designs, "elapsed_s": elapsed, "feasible": feasible,
             "backend": ev.describe, "workers": workers}

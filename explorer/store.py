@@ -5,17 +5,33 @@ per-chunk ``done`` mask for resuming.
 Clearances are stored in µm, ψ in degrees, the axes in mm (x_* dimensionless), thresholds in µm.
 While a run writes, the file is in SWMR mode so that a killed writer leaves a readable file; a file
 whose writer was killed is rebuilt (copied) on resume, since HDF5 refuses to reopen it for writing.
+Every dataset carries a Fletcher-32 checksum, so a damaged chunk is named on reading (:func:`read`).
+
+Files beside the output ``OUT.h5`` (sidecars, :func:`sidecar`):
+
+* ``OUT.h5.lock`` — held (``fcntl.flock``) by the one run writing OUT.h5, for the whole run; a second
+  run on the same output is refused (:class:`OutputBusy`). Removed when the run ends.
+* ``OUT.h5.creating`` — a new store while it is created; renamed to its name only once complete, so
+  a partial file never carries the output's name. One left by a killed run is removed by the next.
+* ``OUT.h5.overwrite`` — the new run of ``swg run --overwrite``; it replaces OUT.h5 only once complete
+  (the old file stays until then). The same ``--overwrite`` command resumes it; one begun from another
+  study, backend or precision is started over.
+* ``OUT.h5.recover`` — the copy made by :func:`recover`, renamed over OUT.h5 when complete.
 """
 from __future__ import annotations
 
+import errno
+import fcntl
+import hashlib
 import math
 import os
+import resource
 import time
 
 import h5py
 import numpy as np
 
-from .study import AXES, UM, Study
+from .study import AXES, UM, Study, StudyError
 
 # metric → (unit in the file, long name, factor from the kernels' units)
 METRICS = {
@@ -78,10 +94,220 @@ def study_attrs(study: Study) -> dict:
 
 
 LOCK_WAIT_S = 10.0     # how long a writer waits for a reader's HDF5 file lock to go
+METADATA_ROOM = 16384  # bytes a chunk's write may add to the file besides its data chunks (index, flushes)
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 
-class StoreLocked(OSError):
+class StoreFailure(OSError):
+    """A run that cannot go on for a reason outside the input (exit code 1, one line naming the file)."""
+
+
+class StoreLocked(StoreFailure):
     """The store stays locked by another process (a reader holding it open) past LOCK_WAIT_S."""
+
+
+class OutputBusy(StoreFailure):
+    """Another run holds the output's lock file: it is writing this file."""
+
+
+class NoSpace(StoreFailure):
+    """A write failed for want of room (full disk, quota, file size limit). ``abandoned``: the HDF5
+    file failed mid-write and must not be closed (HDF5 would retry its writes); the process should end
+    without closing it, which leaves it as a kill would: every chunk marked done is kept."""
+
+    def __init__(self, message: str, abandoned: bool = False):
+        super().__init__(message)
+        self.abandoned = abandoned
+
+
+class DamagedData(StudyError):
+    """A dataset of a store that fails its checksum (or another HDF5 filter) on reading."""
+
+
+def _room_errno(e: BaseException) -> int | None:
+    """ENOSPC, EFBIG or EDQUOT when ``e`` (an OSError, or an h5py error quoting the C library's
+    errno) says a write found no room; else None."""
+    codes = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+    if isinstance(e, OSError) and e.errno in codes:
+        return e.errno
+    text = str(e)
+    for c in codes:
+        if f"errno = {c}," in text:
+            return c
+    return None
+
+
+def no_space(path: str, e: BaseException, abandoned: bool = False, doing: str = "writing") -> NoSpace | None:
+    """The NoSpace error of a write of ``path`` that failed with ``e``, or None for another failure."""
+    code = _room_errno(e)
+    if code is None:
+        return None
+    why = {errno.ENOSPC: "no space left on device", errno.EDQUOT: "disk quota exceeded",
+           errno.EFBIG: "file size limit reached (ulimit -f)"}[code]
+    tail = ("; the chunks written so far are kept: make room and run the same command to resume"
+            if doing == "writing" else "; make room and run again")
+    return NoSpace(f"{why} {doing} {path}{tail}", abandoned)
+
+
+def sidecar(path: str, suffix: str) -> str:
+    """``path + suffix`` in the same folder, or, when that name is longer than the folder allows,
+    a shorter one made from a hash of the output's name (``.swg-<sha1>`` + suffix)."""
+    folder, base = os.path.split(os.path.abspath(path))
+    name = base + suffix
+    try:
+        limit = os.pathconf(folder or "/", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(os.fsencode(name)) > limit:
+        name = ".swg-" + hashlib.sha1(os.fsencode(base)).hexdigest()[:20] + suffix
+    return os.path.join(folder, name)
+
+
+SIDECARS = (".lock", ".creating", ".overwrite", ".recover")
+
+
+def remove_stale(path: str) -> None:
+    """Remove what killed runs left beside ``path`` (``.creating``, ``.recover``); call with the lock
+    held, when no run can be writing them."""
+    for suffix in (".creating", ".recover"):
+        try:
+            os.remove(sidecar(path, suffix))
+        except FileNotFoundError:
+            pass
+
+
+class RunLock:
+    """The lock of one run on an output: ``fcntl.flock`` (exclusive, not waiting) on ``OUT.h5.lock``
+    for as long as the run lasts; the kernel drops it when the process ends, even by SIGKILL, so a
+    stale lock file is simply locked again. A second run meets :class:`OutputBusy`."""
+
+    def __init__(self, path: str):
+        self.path = path
+        self.lock_path = sidecar(path, ".lock")
+        self.fd = None
+
+    def __enter__(self) -> "RunLock":
+        while True:
+            try:
+                fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as e:
+                raise StudyError("output.path", f"{self.path}: cannot create files in "
+                                 f"{os.path.dirname(self.lock_path)} ({e.strerror or e})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                try:
+                    pid = os.read(fd, 32).decode(errors="replace").strip()
+                except OSError:
+                    pid = ""
+                os.close(fd)
+                raise OutputBusy(f"{self.path}: a run is writing this file{f' (pid {pid})' if pid else ''}; "
+                                 "wait for it to end, or write to another output") from None
+            # the file may have been removed by the run that held it just before: lock the one in place
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.lock_path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            try:
+                os.remove(self.lock_path)       # still locked: no other run holds this file now
+            except OSError:
+                pass
+            os.close(self.fd)
+            self.fd = None
+
+
+def is_ours(path: str) -> bool:
+    """Whether ``path`` is an HDF5 file written by swg (a study store or a Monte Carlo file): what
+    ``--overwrite`` may replace."""
+    try:
+        with open(path, "rb") as fh:
+            if fh.read(8) != HDF5_SIGNATURE:
+                return False
+        with open_read(path) as f:
+            a = f.attrs
+            return "study_sha256" in a or "explorer_version" in a or str(a.get("kind", "")) == "swg montecarlo"
+    except (OSError, KeyError, ValueError):
+        return False
+
+
+def check_output(path: str, study_path: str | None = None) -> str:
+    """The real path of a run's output ``path`` (a symbolic link to a file is followed), after the
+    checks that need no writing: its folder exists and is a folder, its name fits the file system, it
+    is not a folder, a dangling link or the study file itself. StudyError (output.path) otherwise."""
+    key = "output.path"
+    if os.path.islink(path) and not os.path.exists(path):
+        raise StudyError(key, f"{path} is a symbolic link to {os.readlink(path)}, which does not exist; "
+                         "remove the link or choose another output")
+    real = os.path.realpath(path)
+    folder, base = os.path.split(real)
+    if not base:
+        raise StudyError(key, f"{path} names a folder, not a file")
+    if not os.path.isdir(folder):
+        what = "is not a folder" if os.path.exists(folder) else "does not exist"
+        raise StudyError(key, f"the folder {folder} {what} (swg creates the file, not its folder)")
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(os.fsencode(base)) > limit:
+        raise StudyError(key, f"the file name is {len(os.fsencode(base))} bytes long; this file system "
+                         f"allows at most {limit}")
+    if len(os.fsencode(real)) >= 4096:
+        raise StudyError(key, f"the path is {len(os.fsencode(real))} bytes long; at most 4095")
+    if os.path.isdir(real):
+        raise StudyError(key, f"{path} is a folder")
+    if study_path and os.path.exists(real) and os.path.exists(study_path) and os.path.samefile(real, study_path):
+        raise StudyError(key, f"{path} is the study file itself; choose another output")
+    return real
+
+
+def read(f: h5py.File, name: str, sel=Ellipsis) -> np.ndarray:
+    """``f[name][sel]``, naming the dataset (DamagedData, one line) when HDF5 cannot read it: a
+    Fletcher-32 checksum that fails, or another filter (gzip) that fails on a damaged chunk."""
+    try:
+        return f[name][sel]
+    except OSError as e:
+        text = str(e)
+        if any(w in text.lower() for w in ("filter returned failure", "checksum", "can't read data",
+                                           "can't synchronously read data", "read failed")):
+            raise DamagedData(f.filename, f"dataset {name} is damaged (HDF5: "
+                              f"{text.splitlines()[0][:120]}); compute the file again with "
+                              "swg run --overwrite") from None
+        raise
+
+
+def attr(attrs, name: str, kind, path: str, default=None):
+    """Attribute ``name`` as ``kind`` (int, float or str), or ``default`` when absent; StudyError
+    (output.path) when another program wrote it as something else (``complete = "yes"``)."""
+    if name not in attrs:
+        return default
+    v = attrs[name]
+    if isinstance(v, bytes):
+        v = v.decode(errors="replace")
+    try:
+        if kind is str:
+            if not isinstance(v, str):
+                raise TypeError
+            return v
+        if isinstance(v, (str, bool)) or np.ndim(v) != 0:
+            raise TypeError
+        out = kind(v)
+        if kind is int and out != v:
+            raise TypeError
+        return out
+    except (TypeError, ValueError):
+        raise StudyError("output.path", f"{path}: attribute {name} is {v!r}, not {kind.__name__} "
+                         "(changed by another program?); use --overwrite to compute the file again") from None
 
 
 def open_write(path: str, mode: str = "r+") -> h5py.File:
@@ -111,80 +337,130 @@ def open_read(path: str) -> h5py.File:
         return h5py.File(path, "r", swmr=True)
 
 
+_ABANDONED = []    # HDF5 files whose writes failed: kept referenced so that nothing closes them
+
+
+def _abandon(f: h5py.File) -> None:
+    _ABANDONED.append(f)
+
+
 def create(path: str, study: Study, meta: dict) -> None:
-    """A new store, every dataset NaN-filled, no chunk done. ``meta``: provenance attributes."""
+    """A new store, every dataset NaN-filled, no chunk done. ``meta``: provenance attributes.
+    Written as ``path.creating`` and renamed to ``path`` once complete (atomic: a kill leaves either
+    no ``path`` or the whole new store); NoSpace when the disk is full."""
+    tmp = sidecar(path, ".creating")
+    try:
+        os.remove(tmp)
+    except FileNotFoundError:
+        pass
+    try:
+        f = open_write(tmp, "w")
+    except OSError as e:
+        raise no_space(path, e, doing="creating") or e
+    try:
+        _build(f, study, meta)
+        f.close()
+    except BaseException as e:
+        err = no_space(path, e, abandoned=True, doing="creating")
+        if err is None:
+            f.close()
+            raise
+        _abandon(f)
+        try:
+            os.remove(tmp)
+        except OSError:
+            pass
+        raise err from None
+    os.replace(tmp, path)
+
+
+def _build(f: h5py.File, study: Study, meta: dict) -> None:
     dtype = np.float64 if study.precision == "float64" else np.float32
     shape = study.shape
-    with open_write(path, "w") as f:
-        coords = {}
-        for name in AXES:
-            c = f.create_dataset(name, data=study.axes[name])
-            c.attrs["units"] = "mm" if name == "w0" else "1"
-            c.attrs["long_name"] = {"x_flex": "flexspline profile shift coefficient",
-                                    "x_circ": "circular spline profile shift coefficient",
-                                    "w0": "wave generator radial deformation"}[name]
-            c.make_scale(name)
-            coords[name] = c
-        t = f.create_dataset("threshold", data=np.array(study.engaged_thresholds_um))
-        t.attrs.update(units="um", long_name="engaged-teeth gap threshold")
-        t.make_scale("threshold")
-        ch = f.create_dataset("chunk", data=np.arange(study.n_chunks, dtype=np.int64))
-        ch.attrs.update(long_name="chunk of the flattened (x_flex, x_circ, w0) grid, C order")
-        ch.make_scale("chunk")
+    coords = {}
+    for name in AXES:
+        c = f.create_dataset(name, data=study.axes[name])
+        c.attrs["units"] = "mm" if name == "w0" else "1"
+        c.attrs["long_name"] = {"x_flex": "flexspline profile shift coefficient",
+                                "x_circ": "circular spline profile shift coefficient",
+                                "w0": "wave generator radial deformation"}[name]
+        c.make_scale(name)
+        coords[name] = c
+    t = f.create_dataset("threshold", data=np.array(study.engaged_thresholds_um))
+    t.attrs.update(units="um", long_name="engaged-teeth gap threshold")
+    t.make_scale("threshold")
+    ch = f.create_dataset("chunk", data=np.arange(study.n_chunks, dtype=np.int64))
+    ch.attrs.update(long_name="chunk of the flattened (x_flex, x_circ, w0) grid, C order")
+    ch.make_scale("chunk")
 
-        def make(name, extra_shape=(), extra_dims=(), dt=dtype, fill=np.nan):
-            d = f.create_dataset(name, shape=shape + extra_shape, dtype=dt, chunks=True,
-                                 compression="gzip", fillvalue=fill)
-            for i, ax in enumerate(AXES):
-                d.dims[i].attach_scale(coords[ax])
-            for j, sc in enumerate(extra_dims):
-                d.dims[3 + j].attach_scale(sc)
-            return d
+    def make(name, extra_shape=(), extra_dims=(), dt=dtype, fill=np.nan):
+        d = f.create_dataset(name, shape=shape + extra_shape, dtype=dt, chunks=True,
+                             compression="gzip", fletcher32=True, fillvalue=fill)
+        for i, ax in enumerate(AXES):
+            d.dims[i].attach_scale(coords[ax])
+        for j, sc in enumerate(extra_dims):
+            d.dims[3 + j].attach_scale(sc)
+        return d
 
-        for name, (units, long_name, _) in METRICS.items():
-            make(name).attrs.update(units=units, long_name=long_name)
-        make("engaged_teeth", (len(study.engaged_thresholds_um),), (t,)).attrs.update(
-            units="1", long_name="number of teeth with gap below the threshold (mean over the cycle)")
-        make("feasible", dt=np.int8, fill=-1).attrs.update(
-            units="1", long_name="feasible (no interference, every minimum above its margin)",
-            flag_values=np.array([-1, 0, 1], dtype=np.int8),
-            flag_meanings="not_computed infeasible feasible")
-        if study.psi_resolved:
-            psi = f.create_dataset("psi", data=np.degrees(study.psi_grid()))
-            psi.attrs.update(units="degree", long_name="wave generator angle")
-            psi.make_scale("psi")
-            for name, long_name in CURVES.items():
-                make(name, (study.psi_samples,), (psi,)).attrs.update(units="um", long_name=long_name)
-        done = f.create_dataset("done", shape=(study.n_chunks,), dtype=np.uint8, fillvalue=0)
-        done.dims[0].attach_scale(ch)
-        done.attrs["long_name"] = "1 where the chunk's designs are written"
-        f.attrs.update(study_attrs(study))
-        f.attrs.update({k: v for k, v in meta.items() if v is not None})
-        f.attrs["complete"] = 0
+    for name, (units, long_name, _) in METRICS.items():
+        make(name).attrs.update(units=units, long_name=long_name)
+    make("engaged_teeth", (len(study.engaged_thresholds_um),), (t,)).attrs.update(
+        units="1", long_name="number of teeth with gap below the threshold (mean over the cycle)")
+    make("feasible", dt=np.int8, fill=-1).attrs.update(
+        units="1", long_name="feasible (no interference, every minimum above its margin)",
+        flag_values=np.array([-1, 0, 1], dtype=np.int8),
+        flag_meanings="not_computed infeasible feasible")
+    if study.psi_resolved:
+        psi = f.create_dataset("psi", data=np.degrees(study.psi_grid()))
+        psi.attrs.update(units="degree", long_name="wave generator angle")
+        psi.make_scale("psi")
+        for name, long_name in CURVES.items():
+            make(name, (study.psi_samples,), (psi,)).attrs.update(units="um", long_name=long_name)
+    done = f.create_dataset("done", shape=(study.n_chunks,), dtype=np.uint8, fillvalue=0,
+                            chunks=True, fletcher32=True)
+    done.dims[0].attach_scale(ch)
+    done.attrs["long_name"] = "1 where the chunk's designs are written"
+    f.attrs.update(study_attrs(study))
+    f.attrs.update({k: v for k, v in meta.items() if v is not None})
+    f.attrs["complete"] = 0
 
 
 def recover(path: str, study: Study) -> None:
     """Rebuild a store whose writer was killed (HDF5 will not reopen it for writing): a fresh file
-    with the same attributes and every dataset copied, then renamed over the old one."""
-    tmp = path + ".recover"
+    with the same attributes and every dataset copied, then renamed over the old one. Call it with
+    the output's RunLock held (no writer alive)."""
+    tmp = sidecar(path, ".recover")
     with open_read(path) as src:
         meta = {k: v for k, v in src.attrs.items()}
         create(tmp, study, meta)
-        with open_write(tmp) as dst:
+        dst = open_write(tmp)
+        try:
             dst.attrs.update(meta)
             names = list(DATASETS) + (list(CURVES) if study.psi_resolved else [])
             for name in names:
                 for i in range(study.shape[0]):
-                    dst[name][i] = src[name][i]
-            dst["done"][...] = src["done"][...]
+                    dst[name][i] = read(src, name, i)
+            dst["done"][...] = read(src, "done")
+            dst.close()
+        except BaseException as e:
+            err = no_space(path, e, abandoned=True, doing="recovering")
+            if err is None:
+                dst.close()
+                raise
+            _abandon(dst)
+            raise err from None
     os.replace(tmp, path)
 
 
 class Writer:
-    """Writes chunks into an existing store (SWMR mode while open)."""
+    """Writes chunks into an existing store (SWMR mode while open). A write that finds no room
+    raises NoSpace(abandoned=True) and leaves the file as a kill would (the process must then end
+    without closing it: HDF5 would retry the failed writes on closing)."""
 
     def __init__(self, path: str, study: Study):
         self.study = study
+        self.path = path
+        self.abandoned = False
         try:
             self.f = open_write(path)
         except OSError as e:
@@ -194,9 +470,49 @@ class Writer:
             self.f = open_write(path)
         self.f.swmr_mode = True
         self.done = self.f["done"]
+        # opened once and kept: a dataset closed after a failed write would retry it (and print)
+        self.ds = {name: self.f[name] for name in DATASETS + (tuple(CURVES) if study.psi_resolved else ())}
+
+    def room_needed(self, k: int) -> int:
+        """An upper bound [bytes] of what writing chunk k can add to the file: every HDF5 chunk it
+        touches, raw (a rewritten chunk moves to the end of the file; gzip never grows it by more than
+        the allowance), and METADATA_ROOM for the index and the flushes."""
+        s = self.study
+        a = k * s.chunk_designs
+        b = min(a + s.chunk_designs, s.n_designs)
+        total = METADATA_ROOM
+        for ds in self.ds.values():
+            c = ds.chunks
+            per_chunk = int(np.prod(c)) * ds.dtype.itemsize
+            for sl in slabs(s.shape, a, b):
+                n = 1
+                for x, ci in zip(sl, c):
+                    n *= -(-x.stop // ci) - x.start // ci
+                total += n * (per_chunk + per_chunk // 100 + 64)
+        return total
+
+    def ensure_room(self, k: int) -> None:
+        """NoSpace (the file left as it is, closed normally) when writing chunk k might not fit: the
+        free space of the file system or the process's file size limit (ulimit -f). A write that
+        then fails anyway (another program filled the disk) gives NoSpace(abandoned=True)."""
+        need = self.room_needed(k)
+        try:
+            size = os.path.getsize(self.path)
+            st = os.statvfs(os.path.dirname(os.path.abspath(self.path)))
+            free = st.f_bavail * st.f_frsize
+        except OSError:
+            return
+        soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        code = None
+        if soft != resource.RLIM_INFINITY and size + need > soft:
+            code = errno.EFBIG
+        elif need > free:
+            code = errno.ENOSPC
+        if code is not None:
+            raise no_space(self.path, OSError(code, os.strerror(code)))
 
     def pending(self) -> list[int]:
-        return [int(k) for k in np.flatnonzero(self.done[...] == 0)]
+        return [int(k) for k in np.flatnonzero(read(self.f, "done") == 0)]
 
     def write(self, k: int, res: dict, curves: dict | None = None) -> None:
         """Chunk k's results (kernel units: mm, rad), then flush, then mark it done, flush."""
@@ -208,31 +524,52 @@ class Writer:
         arrays["feasible"] = np.asarray(res["feasible"]).astype(np.int8)
         if curves:
             arrays.update({name: np.asarray(v, dtype=float) * UM for name, v in curves.items()})
-        for sl in slabs(s.shape, a, b):
-            lo = int(np.ravel_multi_index(tuple(x.start for x in sl), s.shape)) - a
-            n = int(np.prod([x.stop - x.start for x in sl]))
-            blk = tuple(x.stop - x.start for x in sl)
-            for name, v in arrays.items():
-                ds = self.f[name]
-                ds[sl] = v[lo:lo + n].reshape(blk + v.shape[1:]).astype(ds.dtype)
-        self.f.flush()
-        self.done[k] = 1
-        self.f.flush()
+        self.ensure_room(k)
+        try:
+            for sl in slabs(s.shape, a, b):
+                lo = int(np.ravel_multi_index(tuple(x.start for x in sl), s.shape)) - a
+                n = int(np.prod([x.stop - x.start for x in sl]))
+                blk = tuple(x.stop - x.start for x in sl)
+                for name, v in arrays.items():
+                    ds = self.ds[name]
+                    ds[sl] = v[lo:lo + n].reshape(blk + v.shape[1:]).astype(ds.dtype)
+            self.f.flush()
+            self.done[k] = 1
+            self.f.flush()
+        except (OSError, RuntimeError) as e:
+            err = no_space(self.path, e, abandoned=True)
+            if err is None:
+                raise
+            self.abandoned = True
+            _abandon(self)
+            raise err from None
 
     def close(self) -> None:
-        self.f.close()
+        if not self.abandoned:
+            self.f.close()
 
 
-def finish(path: str, session: dict) -> None:
+def finish(path: str, session: dict, name: str | None = None) -> None:
     """Mark a store complete (and add this session's timing) once every chunk is done.
-    ``session["attrs"]``, if given: attributes of this session that replace earlier ones (the cluster)."""
-    with open_write(path) as f:
-        f.attrs.update(session.get("attrs") or {})
-        prev = float(f.attrs.get("compute_s", 0.0))
-        f.attrs["compute_s"] = prev + session["compute_s"]
-        f.attrs["elapsed_s"] = float(f.attrs.get("elapsed_s", 0.0)) + session["elapsed_s"]
-        f.attrs["sessions"] = int(f.attrs.get("sessions", 0)) + 1
-        f.attrs["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-        total = float(f.attrs["compute_s"])
-        f.attrs["designs_per_s"] = f.attrs["n_designs"] / total if total > 0 else 0.0
-        f.attrs["complete"] = int(bool(np.all(f["done"][...] == 1)))
+    ``session["attrs"]``, if given: attributes of this session that replace earlier ones (the cluster).
+    ``name``: the output's name in messages (``path`` may be its ``.overwrite`` sidecar)."""
+    name = name or path
+    f = open_write(path)
+    try:
+        a = f.attrs
+        a.update(session.get("attrs") or {})
+        a["compute_s"] = attr(a, "compute_s", float, name, 0.0) + session["compute_s"]
+        a["elapsed_s"] = attr(a, "elapsed_s", float, name, 0.0) + session["elapsed_s"]
+        a["sessions"] = attr(a, "sessions", int, name, 0) + 1
+        a["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        total = float(a["compute_s"])
+        a["designs_per_s"] = attr(a, "n_designs", int, name, 0) / total if total > 0 else 0.0
+        a["complete"] = int(bool(np.all(read(f, "done") == 1)))
+        f.close()
+    except BaseException as e:
+        err = no_space(name, e, abandoned=True)
+        if err is None:
+            f.close()
+            raise
+        _abandon(f)
+        raise err from None

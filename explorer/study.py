@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import shutil
 import tomllib
 from dataclasses import dataclass, field
 
@@ -24,6 +25,7 @@ UM = 1000.0   # µm per mm
 AXES = ("x_flex", "x_circ", "w0")               # names inside (and in the HDF5 file)
 AXIS_KEYS = {"x_flex": "x_flex", "x_circ": "x_circ", "w0": "w0_mm"}   # names in the study file
 PRECISIONS = ("float32", "float64")
+MAX_AXIS_VALUES = 10**7     # values of one grid axis (80 MB); the grid itself is bounded by the model
 
 
 class StudyError(ValueError):
@@ -62,41 +64,58 @@ _KEY_OF_PARAM = {
     "c_flex": "gear.c_flex", "c_circ": "gear.c_circ", "waves": "gear.waves",
     "x_flex": "grid.x_flex", "x_circ": "grid.x_circ", "w0": "grid.w0_mm",
     "harmonics": "wave_generator.harmonics", "neutral_radius": "wave_generator.neutral_radius_mm",
+    "psi_samples": "psi.samples", "chunk_designs": "evaluation.chunk_designs",
 }
+
+
+def _short(v) -> str:
+    """repr of a value for an error line, cut to 60 characters (a value may be a long or deep list)."""
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
 
 
 def _typed(key: str, kind: str, v):
     if kind == "int":
         if isinstance(v, bool) or not isinstance(v, int):
-            raise StudyError(key, f"must be a whole number (got {v!r})")
+            raise StudyError(key, f"must be a whole number (got {_short(v)})")
         return v
     if kind == "float":
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise StudyError(key, f"must be a number (got {v!r})")
+            raise StudyError(key, f"must be a number (got {_short(v)})")
         if not math.isfinite(v):
             raise StudyError(key, f"must be a finite number (got {v!r})")
         return float(v)
     if kind == "str":
         if not isinstance(v, str):
-            raise StudyError(key, f"must be a string (got {v!r})")
+            raise StudyError(key, f"must be a string (got {_short(v)})")
         return v
     if kind == "bool":
         if not isinstance(v, bool):
-            raise StudyError(key, f"must be true or false (got {v!r})")
+            raise StudyError(key, f"must be true or false (got {_short(v)})")
         return v
     if kind == "list":
         if not isinstance(v, list):
-            raise StudyError(key, f"must be a list (got {v!r})")
+            raise StudyError(key, f"must be a list (got {_short(v)})")
         return v
     raise AssertionError(kind)  # pragma: no cover
 
 
-def _axis(key: str, v) -> np.ndarray:
+def _axis(key: str, v, bound: float, what: str):
+    """A grid axis {start, stop, num} or {values = [...]}: checked (every value within ±``bound``,
+    ``what`` saying why, before any arithmetic on it), not yet built: returns (start, stop, num) of a
+    linspace, or the array of the values."""
     if not isinstance(v, dict):
         raise StudyError(key, "must be a table {start, stop, num} or {values = [...]}")
     for k in v:
         if k not in ("start", "stop", "num", "values"):
             raise StudyError(f"{key}.{k}", "unknown key (use start, stop, num or values)")
+
+    def bounded(k, x):
+        x = _typed(k, "float", x)
+        if abs(x) > bound:
+            raise StudyError(k, f"must lie within ±{bound:g} ({what}; got {x:g})")
+        return x
+
     if "values" in v:
         for k in ("start", "stop", "num"):
             if k in v:
@@ -104,25 +123,38 @@ def _axis(key: str, v) -> np.ndarray:
         vals = _typed(f"{key}.values", "list", v["values"])
         if not vals:
             raise StudyError(f"{key}.values", "must not be empty")
-        out = np.array([_typed(f"{key}.values", "float", x) for x in vals])
+        if len(vals) > MAX_AXIS_VALUES:
+            raise StudyError(f"{key}.values", f"at most {MAX_AXIS_VALUES} values (got {len(vals)})")
+        out = np.array([bounded(f"{key}.values", x) for x in vals])
         if out.size > 1 and np.any(np.diff(out) <= 0):
             raise StudyError(f"{key}.values", "must be strictly increasing")
         return out
     for k in ("start", "stop", "num"):
         if k not in v:
             raise StudyError(f"{key}.{k}", "missing (an axis is {start, stop, num} or {values = [...]})")
-    start = _typed(f"{key}.start", "float", v["start"])
-    stop = _typed(f"{key}.stop", "float", v["stop"])
+    start = bounded(f"{key}.start", v["start"])
+    stop = bounded(f"{key}.stop", v["stop"])
     num = _typed(f"{key}.num", "int", v["num"])
     if num < 1:
         raise StudyError(f"{key}.num", f"must be at least 1 (got {num}); the range is empty")
+    if num > MAX_AXIS_VALUES:
+        raise StudyError(f"{key}.num", f"must be at most {MAX_AXIS_VALUES} (got {num}: "
+                         f"{8 * num / 1e9:.3g} GB for this axis alone)")
     if stop < start:
         raise StudyError(f"{key}.stop", f"must be ≥ start (got start = {start:g}, stop = {stop:g})")
     if num > 1 and stop == start:
         raise StudyError(f"{key}.stop", f"must be > start when num > 1 (got start = stop = {start:g})")
     if num == 1 and stop != start:
         raise StudyError(f"{key}.num", "must be > 1 when stop ≠ start (or use values = [...])")
-    return np.linspace(start, stop, num)
+    return (start, stop, num)
+
+
+def _axis_size(spec) -> int:
+    return spec[2] if isinstance(spec, tuple) else spec.size
+
+
+def _axis_values(spec) -> np.ndarray:
+    return np.linspace(*spec) if isinstance(spec, tuple) else spec
 
 
 @dataclass(frozen=True)
@@ -198,6 +230,8 @@ def load(path: str) -> Study:
         data = tomllib.loads(text)
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise StudyError(str(path), f"not a valid TOML file ({e})") from None
+    except RecursionError:
+        raise StudyError(str(path), "not a valid study file (values nested too deeply)") from None
     return parse(data, text=text, path=str(path), sha256=hashlib.sha256(raw).hexdigest())
 
 
@@ -224,11 +258,20 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
                     raise StudyError(key, "missing (required)")
                 v[key] = default
             elif kind == "axis":
-                v[key] = _axis(key, given[k])
+                v[key] = given[k]              # checked below, once the gear's size is known
             else:
                 v[key] = _typed(key, kind, given[k])
 
     gear = {k: v[f"gear.{k}"] for k in SCHEMA["gear"]}
+    try:       # the counts and the module bound every later number (before any arithmetic on them)
+        M.whole_number("waves", gear["waves"], 1, M.MAX_ORDER)
+        M.whole_number("z_flex", gear["z_flex"], 20, M.MAX_TEETH, "teeth")
+        if gear["z_circ"] is not None:
+            M.whole_number("z_circ", gear["z_circ"], 20, M.MAX_TEETH + M.MAX_ORDER, "teeth")
+        if not M.MIN_MODULE <= gear["module"] <= M.MAX_MODULE:
+            raise M.InputError("module", f"must lie between {M.MIN_MODULE:g} mm and {M.MAX_MODULE:g} mm")
+    except M.InputError as e:
+        raise StudyError(_KEY_OF_PARAM[e.param], e.rule) from None
     if gear["z_circ"] is None:
         gear["z_circ"] = gear["z_flex"] + gear["waves"]
 
@@ -236,19 +279,23 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
     for i, h in enumerate(v["wave_generator.harmonics"]):
         key = f"wave_generator.harmonics[{i}]"
         if not isinstance(h, list) or len(h) != 3:
-            raise StudyError(key, f"must be [n, a_mm, b_mm] (got {h!r})")
+            raise StudyError(key, f"must be [n, a_mm, b_mm] (got {_short(h)})")
         n = _typed(key, "int", h[0])
-        if n < 1:
-            raise StudyError(key, f"order n must be ≥ 1 (got {n})")
+        if not 1 <= n <= M.MAX_ORDER:
+            raise StudyError(key, f"order n must be from 1 to {M.MAX_ORDER} (got {_short(n)})")
         harmonics.append((n, _typed(key, "float", h[1]), _typed(key, "float", h[2])))
 
-    axes = {"x_flex": v["grid.x_flex"], "x_circ": v["grid.x_circ"], "w0": v["grid.w0_mm"]}
-    if axes["x_flex"] is None:
-        axes["x_flex"] = np.array([0.0])
-    if axes["x_circ"] is None:
-        axes["x_circ"] = np.array([0.0])
-    if axes["w0"] is None:
-        axes["w0"] = np.array([gear["module"] * gear["waves"] / 2])
+    # magnitudes only (so that building an axis cannot overflow); the model's rules follow
+    r_r = gear["module"] * gear["z_flex"] / 2
+    specs = {
+        "x_flex": (v["grid.x_flex"], "grid.x_flex", M.MAX_SHIFT, "a profile shift"),
+        "x_circ": (v["grid.x_circ"], "grid.x_circ", M.MAX_SHIFT, "a profile shift"),
+        "w0": (v["grid.w0_mm"], "grid.w0_mm", r_r, f"mm; w0 must be < 0.1 r_R = {0.1 * r_r:g} mm"),
+    }
+    default = {"x_flex": np.array([0.0]), "x_circ": np.array([0.0]),
+               "w0": np.array([gear["module"] * gear["waves"] / 2])}
+    axes = {a: default[a] if raw is None else _axis(key, raw, bound, what)
+            for a, (raw, key, bound, what) in specs.items()}
 
     if v["psi.samples"] < 16:
         raise StudyError("psi.samples", f"must be at least 16 (got {v['psi.samples']})")
@@ -260,15 +307,22 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
         raise StudyError("evaluation.engaged_thresholds_um", "every threshold must be > 0 µm")
     if any(np.diff(th) <= 0):
         raise StudyError("evaluation.engaged_thresholds_um", "must be strictly increasing")
-    margin = v["evaluation.margin_um"]
-    margins = {m: (margin if v[f"evaluation.margin_{m}_um"] is None else v[f"evaluation.margin_{m}_um"])
-               for m in ("h_rg", "h_gr", "gap")}
+    margins = _margins(v, data.get("evaluation", {}))
     if v["evaluation.precision"] not in PRECISIONS:
-        raise StudyError("evaluation.precision", f"must be float32 or float64 (got {v['evaluation.precision']!r})")
+        raise StudyError("evaluation.precision", f"must be float32 or float64 (got {_short(v['evaluation.precision'])})")
     if v["evaluation.chunk_designs"] < 1:
         raise StudyError("evaluation.chunk_designs", f"must be at least 1 (got {v['evaluation.chunk_designs']})")
     if not v["evaluation.backend"]:
         raise StudyError("evaluation.backend", "must not be empty")
+
+    # resources, before any array of the grid is built: the grid's size, one chunk's memory
+    n_designs = math.prod(_axis_size(a) for a in axes.values())
+    try:
+        M.check_resources(v["psi.samples"], n_designs, v["evaluation.chunk_designs"],
+                          curves=v["output.psi_resolved"])
+    except M.InputError as e:
+        raise StudyError(_KEY_OF_PARAM.get(e.param, e.param), e.rule) from None
+    axes = {a: _axis_values(spec) for a, spec in axes.items()}
 
     out = v["output.path"]
     base = os.path.dirname(os.path.abspath(path)) if path != "<study>" else os.getcwd()
@@ -289,9 +343,81 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
         from .montecarlo import parse_settings
         object.__setattr__(study, "montecarlo", parse_settings(mc_table))
     try:
-        with np.errstate(all="ignore"):
-            warns = M.validate(study.design())      # the whole grid as one batch
+        warns = validate_grid(study)
     except M.InputError as e:
         raise StudyError(_KEY_OF_PARAM.get(e.param, e.param), e.rule) from None
     study.warnings.extend(warns)
+    check_output_space(study, out, "output.path")
     return study
+
+
+def _margins(v: dict, given: dict) -> dict:
+    """The margins [µm] per metric: margin_um for all three, or the per-metric keys (missing ones 0);
+    never both kinds, and never negative (a margin cannot allow interference)."""
+    per = [f"margin_{m}_um" for m in ("h_rg", "h_gr", "gap")]
+    both = [k for k in per if k in given]
+    if "margin_um" in given and both:
+        raise StudyError(f"evaluation.{both[0]}", "give margin_um or the per-metric margins "
+                         "(margin_h_rg_um, margin_h_gr_um, margin_gap_um), not both")
+    for k in ["margin_um"] + per:
+        x = v[f"evaluation.{k}"]
+        if x is not None and x < 0:
+            raise StudyError(f"evaluation.{k}", f"must be ≥ 0 µm (got {x:g}); a margin cannot allow interference")
+    margin = v["evaluation.margin_um"]
+    return {m: (margin if v[f"evaluation.margin_{m}_um"] is None else v[f"evaluation.margin_{m}_um"])
+            for m in ("h_rg", "h_gr", "gap")}
+
+
+def validate_grid(study: Study) -> list[str]:
+    """kernels.model.validate for every design of the grid, without building the grid: each input
+    rule of the model and each warning depends on one axis only (the flexspline's on x_flex, the
+    circular spline's on x_circ, the wave generator's on w0), so three batches, each one axis with the
+    other two at their first values, decide every design. A warning's count is that axis's count
+    times the other axes' sizes (tests/test_study.py checks both against the whole grid)."""
+    ax = study.axes
+    first = {a: ax[a][:1] for a in AXES}
+    sizes = {a: ax[a].size for a in AXES}
+    out = []
+    for a in AXES:
+        kw = {b: (ax[b] if b == a else first[b]) for b in AXES}
+        d = study.design(0, 1).with_(x_flex=kw["x_flex"], x_circ=kw["x_circ"], w0=kw["w0"])
+        with np.errstate(all="ignore"):
+            M.validate(d)
+            items = M.warning_items(d)
+        others = study.n_designs // sizes[a]
+        for axis, mask, text in items:
+            if axis == a and np.any(mask):
+                out.append(M.counted(text, int(np.count_nonzero(mask)) * others, study.n_designs))
+    return out
+
+
+def results_file_bytes(study: Study) -> int:
+    """An upper bound of the results file's size [bytes]: every dataset uncompressed (gzip makes it
+    smaller), the axes and the chunk table."""
+    item = 8 if study.precision == "float64" else 4
+    per = (10 + len(study.engaged_thresholds_um)) * item + 1
+    if study.psi_resolved:
+        per += 3 * study.psi_samples * item
+    return study.n_designs * per + 8 * (sum(study.shape) + study.n_chunks) + (1 << 20)
+
+
+def check_output_space(study: Study, path: str, key: str) -> None:
+    """Refuse (StudyError naming ``key``) a study whose results file, at its largest, would not fit in
+    the free space of the file system that is to hold ``path`` (an existing file's own size counts as
+    free: a resume or an overwrite replaces it)."""
+    need = results_file_bytes(study)
+    folder = os.path.dirname(os.path.abspath(path))
+    while folder and not os.path.isdir(folder):
+        parent = os.path.dirname(folder)
+        if parent == folder:
+            return
+        folder = parent
+    try:
+        free = shutil.disk_usage(folder).free
+        if os.path.isfile(path):
+            free += os.path.getsize(path)
+    except OSError:
+        return
+    if need > free:
+        raise StudyError(key, f"the results file may take up to {M._size(need)} (uncompressed), more than "
+                         f"the {M._size(free)} free in {folder}")

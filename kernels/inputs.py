@@ -9,7 +9,9 @@
 * ``a``, ``b`` (n, t) — their cosine and sine amplitudes [mm].
 
 ``design_blocks`` and ``concat_results`` cut a batch into the blocks of a pipelined GPU evaluation
-and join their results; ``deep_samples`` bounds the overlapping deep samples a block can list.
+and join their results; ``even_blocks`` cuts it into the blocks handed to CPU threads; none of them
+ever makes an empty block (the kernels' host code needs at least one design). ``deep_samples``
+bounds the overlapping deep samples a block can list.
 
 Everything is computed in float64 (kernels.model) and written once into arrays of ``dtype``, one
 column at a time, with no float64 (n, 27) intermediate. A large batch is built in blocks of
@@ -84,17 +86,39 @@ def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, t
     return geo, rm, orders, a, b
 
 
+def even_blocks(n: int, parts: int) -> list[slice]:
+    """Consecutive slices covering designs 0..n: ``min(parts, n)`` of them, their sizes differing by at
+    most one, none empty (n designs never make more than n blocks)."""
+    n, parts = int(n), max(1, int(parts))
+    if n < 1:
+        raise ValueError(f"a batch of {n} designs has no block")
+    k = min(parts, n)
+    q, r = divmod(n, k)
+    edges = [j * q + min(j, r) for j in range(k + 1)]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+
+
 def design_blocks(design: M.Design, block: int):
-    """The batch ``design`` as consecutive sub-batches of at most ``block`` designs (a pipelined
-    evaluation's blocks, in order)."""
+    """The batch ``design`` as consecutive sub-batches of at most ``block`` (≥ 1) designs (a pipelined
+    evaluation's blocks, in order), none empty."""
     n = M.batch_size(design)
+    block = int(block)
+    if block < 1:
+        raise ValueError(f"block must be ≥ 1 design (got {block})")
     for j in range(0, n, block):
         yield M.take_designs(design, slice(j, min(n, j + block)))
 
 
-def concat_results(parts: list[dict]) -> dict:
-    """The result dicts of consecutive blocks as the result of the whole batch."""
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+def concat_results(parts: list) -> dict | tuple | np.ndarray:
+    """The results of consecutive blocks as the result of the whole batch: dicts of arrays key by key,
+    tuples of arrays item by item, or arrays (concatenated along the designs)."""
+    if not parts:
+        raise ValueError("no block to join")
+    if isinstance(parts[0], dict):
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    if isinstance(parts[0], tuple):
+        return tuple(np.concatenate([p[j] for p in parts]) for j in range(len(parts[0])))
+    return np.concatenate(parts)
 
 
 def deep_samples(half, n_psi: int) -> int:

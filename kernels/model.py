@@ -12,13 +12,29 @@ away from its centre (larger tip and root radii, wider spaces).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, fields, replace
 from typing import NamedTuple
 
 import numpy as np
 
-MODEL_VERSION = "1.0"
+MODEL_VERSION = "1.1"
 MAX_MODULE = 100.0   # mm; larger values are typing errors, not gears
+MIN_MODULE = 1e-3    # mm; a 1 µm module is no gear (and float32 kernels underflow far below it)
+MAX_TEETH = 100_000  # Z_R, Z_G: no strain wave gear has more; bounds every later float conversion
+MAX_ORDER = 64       # n_w and harmonic orders n of w(ψ): a wave generator has no finer shape features
+MAX_SHIFT = 100.0    # |ξ|: profile shifts of real gears lie within about ±2; beyond 100 is a typing error
+MAX_COEFF = 10.0     # h_a*, c*: tooth-height coefficients (1 and 0.25 typical)
+MAX_W_FRACTION = 0.1  # |w(ψ)| < 0.1 r_R for every ψ (MODEL.md §1's w0 rule, for the whole shape)
+
+# resource limits of one evaluation (estimate_resources): the sweep of one design, the grid of a study
+MAX_PSI_SAMPLES = 1_000_000   # π / 1e6 rad = 3e-6 rad a step: finer than the refinement needs
+MAX_GRID_DESIGNS = 10**9      # designs of one study grid
+MEMORY_FRACTION = 0.5         # of the machine's physical memory, for one evaluation batch
+REF_BYTES_PER_POINT = 4400    # NumPy reference, peak bytes per design·ψ point (measured 4.1 kB worst)
+REF_CHUNK_POINTS = 1 << 17    # design·ψ points the reference evaluates at once (reference.evaluate)
+KERNEL_BYTES_PER_POINT = 8    # Warp/OpenCL: deep-sample arrays, (4 reals + 1 index) / 6 samples
+POINTS_PER_S = 5000           # conservative design·ψ points per second (NumPy on one CPU core)
 
 
 class InputError(ValueError):
@@ -224,9 +240,50 @@ def _fmt(x) -> str:
     return f"{x:.6g}"
 
 
+def whole_number(name: str, value, lo: int, hi: int, what: str = "") -> None:
+    """Refuse a count (teeth, waves, a harmonic's order) that is not a whole number in [lo, hi],
+    before any float arithmetic on it (a Python int of 400 digits does not convert to float).
+    ``value`` is a number or an array of them; ``what`` names the unit in the rule (\"teeth\")."""
+    unit = f" {what}" if what else ""
+    arr = np.asarray(value) if not isinstance(value, int) else None
+    if arr is not None and arr.dtype.kind in "iuf":
+        if arr.dtype.kind == "f":
+            frac = ~np.isfinite(arr) | (arr != np.round(arr))
+            if _bad(frac):
+                raise InputError(name, f"must be a whole number{unit} (got {_fmt(_first(arr, frac))})")
+        out = (arr < lo) | (arr > hi)
+        if _bad(out):
+            raise InputError(name, f"must be a whole number{unit} from {lo} to {hi} (got {_fmt(_first(arr, out))})")
+        return
+    for v in np.ravel(np.asarray(value, dtype=object)):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise InputError(name, f"must be a whole number{unit} (got {v!r})")
+        if isinstance(v, (float, np.floating)) and not (math.isfinite(v) and v == int(v)):
+            raise InputError(name, f"must be a whole number{unit} (got {v!r})")
+        if not lo <= v <= hi:
+            got = str(v) if len(str(v)) <= 20 else f"a number of {len(str(v))} digits"
+            raise InputError(name, f"must be a whole number{unit} from {lo} to {hi} (got {got})")
+
+
+def wave_shape_bound(d: Design):
+    """An upper bound of max over ψ of |w(ψ)| [mm] for w(ψ) = w0 cos n_w ψ + Σ (a_n cos nψ + b_n sin nψ):
+    w0 + Σ √(a_n² + b_n²) (the triangle inequality; equal to the maximum when every term peaks at one ψ,
+    as cosine terms do at ψ = 0). Per design of a batch; call after the amplitudes are found finite."""
+    bound = np.abs(np.asarray(d.w0, dtype=float))
+    for _, a, b in d.harmonics:
+        bound = bound + np.hypot(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    return bound
+
+
 def validate(d: Design) -> list[str]:
     """Check every input rule of MODEL.md §1 (and those the geometry needs to exist); raise
-    :class:`InputError` naming the first parameter that breaks a rule. Return the warnings."""
+    :class:`InputError` naming the first parameter that breaks a rule. Return the warnings.
+
+    Besides MODEL.md's rules, every input is bounded before any arithmetic on it, so that nothing
+    overflows or becomes NaN: MIN_MODULE ≤ m ≤ MAX_MODULE, Z ≤ MAX_TEETH, n_w and harmonic orders
+    ≤ MAX_ORDER, |ξ| ≤ MAX_SHIFT, h_a*, c* ≤ MAX_COEFF, and the whole wave-generator shape within
+    |w(ψ)| < 0.1 r_R (bounded by :func:`wave_shape_bound`), which keeps the deformed rim r_m + w > 0.4 r_R
+    (r_m > 0.5 r_R) a curve the kinematics of MODEL.md §2 hold for."""
     def finite(name, value):
         a = np.asarray(value, dtype=float)
         if not np.all(np.isfinite(a)):
@@ -237,20 +294,12 @@ def validate(d: Design) -> list[str]:
         if f.name in ("harmonics", "neutral_radius", "waves", "z_flex", "z_circ"):
             continue
         finite(f.name, getattr(d, f.name))
-    try:
-        nw = int(d.waves)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError("waves", "must be a whole number ≥ 1") from None
-    if nw != d.waves or nw < 1:
-        raise InputError("waves", f"must be a whole number ≥ 1 (got {d.waves})")
+    whole_number("waves", d.waves, 1, MAX_ORDER)
+    nw = int(d.waves)
+    whole_number("z_flex", d.z_flex, 20, MAX_TEETH, "teeth")
+    whole_number("z_circ", d.z_circ, 20, MAX_TEETH + MAX_ORDER, "teeth")
     zr = np.asarray(d.z_flex, dtype=float)
     zg = np.asarray(d.z_circ, dtype=float)
-    if not np.all(np.isfinite(zr)) or _bad(zr != np.round(zr)):
-        raise InputError("z_flex", "must be a whole number of teeth")
-    if not np.all(np.isfinite(zg)) or _bad(zg != np.round(zg)):
-        raise InputError("z_circ", "must be a whole number of teeth")
-    if _bad(zr < 20):
-        raise InputError("z_flex", f"must be at least 20 teeth (got {_fmt(_first(zr, zr < 20))})")
     if _bad(zg - zr != nw):
         bad = zg - zr != nw
         raise InputError(
@@ -258,17 +307,22 @@ def validate(d: Design) -> list[str]:
             f"must equal z_flex + {nw} (the circular spline has {nw} more teeth than the flexspline for "
             f"{nw} waves); got z_flex = {_fmt(_first(zr, bad))}, z_circ = {_fmt(_first(zg, bad))}")
     m = np.asarray(d.module, dtype=float)
-    if _bad((m <= 0) | (m > MAX_MODULE)):
-        raise InputError("module", f"must be > 0 mm and ≤ {MAX_MODULE:g} mm")
+    if _bad((m < MIN_MODULE) | (m > MAX_MODULE)):
+        raise InputError("module", f"must lie between {MIN_MODULE:g} mm and {MAX_MODULE:g} mm")
     a0 = np.asarray(d.pressure_angle, dtype=float)
     if _bad((a0 <= 0) | (a0 >= math.radians(45))):
         raise InputError("pressure_angle", "must lie strictly between 0 and 45 degrees")
+    for name in ("x_flex", "x_circ"):
+        if _bad(np.abs(np.asarray(getattr(d, name), dtype=float)) > MAX_SHIFT):
+            raise InputError(name, f"profile shift must lie within ±{MAX_SHIFT:g}")
     for name in ("ha_flex", "ha_circ"):
-        if _bad(np.asarray(getattr(d, name), dtype=float) <= 0):
-            raise InputError(name, "must be > 0")
+        h = np.asarray(getattr(d, name), dtype=float)
+        if _bad((h <= 0) | (h > MAX_COEFF)):
+            raise InputError(name, f"must be > 0 and ≤ {MAX_COEFF:g}")
     for name in ("c_flex", "c_circ"):
-        if _bad(np.asarray(getattr(d, name), dtype=float) < 0):
-            raise InputError(name, "must be ≥ 0")
+        c = np.asarray(getattr(d, name), dtype=float)
+        if _bad((c < 0) | (c > MAX_COEFF)):
+            raise InputError(name, f"must be ≥ 0 and ≤ {MAX_COEFF:g}")
 
     for name in ("scale_flex", "scale_circ"):
         if _bad(np.abs(np.asarray(getattr(d, name), dtype=float) - 1.0) > 0.01):
@@ -279,21 +333,29 @@ def validate(d: Design) -> list[str]:
     w0 = np.asarray(d.w0, dtype=float)
     if _bad(w0 <= 0):
         raise InputError("w0", "must be > 0 mm (the wave generator's radial deformation)")
-    if _bad(w0 >= 0.1 * r_r):
-        raise InputError("w0", f"must be < 0.1 r_R = {_fmt(_first(0.1 * r_r, w0 >= 0.1 * r_r))} mm")
+    if _bad(w0 >= MAX_W_FRACTION * r_r):
+        bad = w0 >= MAX_W_FRACTION * r_r
+        raise InputError("w0", f"must be < 0.1 r_R = {_fmt(_first(MAX_W_FRACTION * r_r, bad))} mm")
     for i, h in enumerate(d.harmonics):
         try:
             n, a, b = h
         except (TypeError, ValueError):
             raise InputError("harmonics", "each term must be (n, a_n, b_n)") from None
         try:
-            whole = int(n) == n
-        except (TypeError, ValueError, OverflowError):
-            whole = False
-        if not whole or n < 1:
-            raise InputError("harmonics", f"order n must be a whole number ≥ 1 (got {n})")
+            whole_number("harmonics", n, 1, MAX_ORDER)
+        except InputError:
+            raise InputError("harmonics", f"order n must be a whole number from 1 to {MAX_ORDER} "
+                             f"(got {n if len(str(n)) <= 20 else 'a number of %d digits' % len(str(n))})") from None
         finite("harmonics", a)
         finite("harmonics", b)
+    if d.harmonics:
+        with np.errstate(over="ignore"):        # a sum beyond float range is refused as inf
+            wmax = wave_shape_bound(d)
+        bad = wmax >= MAX_W_FRACTION * r_r
+        if _bad(bad):
+            raise InputError("harmonics", "the wave generator's shape must keep |w(ψ)| < 0.1 r_R = "
+                             f"{_fmt(_first(MAX_W_FRACTION * r_r, bad))} mm everywhere: w0 + Σ √(a_n² + b_n²) "
+                             f"= {_fmt(_first(wmax, bad))} mm")
 
     with np.errstate(all="ignore"):
         g = geometry(d)
@@ -329,32 +391,43 @@ def validate(d: Design) -> list[str]:
     return warnings(d, g)
 
 
-def warnings(d: Design, g: Geometry | None = None) -> list[str]:
-    """Non-fatal remarks of MODEL.md §1 (for a batch: how many designs each applies to)."""
+def warning_items(d: Design, g: Geometry | None = None) -> list[tuple[str, np.ndarray, str]]:
+    """The non-fatal remarks of MODEL.md §1 as (axis, mask, text): ``mask`` says which designs of the
+    batch each applies to, ``axis`` the one input it depends on besides the gear (x_flex or w0, a study
+    grid's axis names), ``text`` the remark (its figure the worst over the batch)."""
     g = geometry(d) if g is None else g
     m = np.asarray(d.module, dtype=float)
-    out = []
+    land = 2 * g.tau_ar * g.r_ar
+    a0 = np.asarray(d.pressure_angle, dtype=float)
+    x_min = np.asarray(d.ha_flex, dtype=float) - g.z_r * np.sin(a0) ** 2 / 2
+    # pitch circle of the deformed flexspline at the major axis (ψ = 0)
+    w_major = sum(a for _, a, _ in wave_harmonics(d))
+    miss = np.abs(g.r_r + w_major - g.r_g)
+    return [
+        ("x_flex", np.asarray(land < 0.2 * m),
+         f"flexspline tip land narrower than 0.2 m ({_fmt(float(np.min(land)) * 1000)} µm)"),
+        ("x_flex", np.asarray(np.asarray(d.x_flex, dtype=float) < x_min),
+         f"flexspline undercut: x_flex below ha_flex − Z_R sin²α0 / 2 = {_fmt(float(np.max(x_min)))}"),
+        ("w0", np.asarray(miss > m),
+         "deformed flexspline pitch circle at the major axis misses r_G by more than m "
+         f"({_fmt(float(np.max(miss)))} mm)"),
+    ]
 
-    def add(mask, text):
-        mask = np.asarray(mask)
+
+def counted(text: str, count: int, total: int) -> str:
+    """``text (count of total designs)``."""
+    return f"{text} ({count} of {total} design{'' if total == 1 else 's'})"
+
+
+def warnings(d: Design, g: Geometry | None = None) -> list[str]:
+    """Non-fatal remarks of MODEL.md §1 (for a batch: how many designs each applies to)."""
+    out = []
+    for _, mask, text in warning_items(d, g):
         if mask.ndim == 0:
             if mask:
                 out.append(text)
         elif mask.any():
-            out.append(f"{text} ({int(mask.sum())} of {mask.size} designs)")
-
-    land = 2 * g.tau_ar * g.r_ar
-    add(land < 0.2 * m, "flexspline tip land narrower than 0.2 m "
-        f"({_fmt(float(np.min(land)) * 1000)} µm)")
-    a0 = np.asarray(d.pressure_angle, dtype=float)
-    x_min = np.asarray(d.ha_flex, dtype=float) - g.z_r * np.sin(a0) ** 2 / 2
-    add(np.asarray(d.x_flex, dtype=float) < x_min, "flexspline undercut: x_flex below "
-        f"ha_flex − Z_R sin²α0 / 2 = {_fmt(float(np.max(x_min)))}")
-    # pitch circle of the deformed flexspline at the major axis (ψ = 0)
-    w_major = sum(a for _, a, _ in wave_harmonics(d))
-    miss = np.abs(g.r_r + w_major - g.r_g)
-    add(miss > m, "deformed flexspline pitch circle at the major axis misses r_G by more than m "
-        f"({_fmt(float(np.max(miss)))} mm)")
+            out.append(counted(text, int(mask.sum()), mask.size))
     return out
 
 
@@ -404,3 +477,68 @@ def take_designs(d: Design, idx) -> Design:
           if f.name not in ("harmonics", "waves")}
     kw["harmonics"] = tuple((k, pick(a), pick(b)) for k, a, b in d.harmonics)
     return replace(d, **kw)
+
+
+# --------------------------------------------------------------------------- resource estimates
+
+def physical_memory() -> int | None:
+    """Bytes of physical memory of this machine, or None where the OS does not say."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _size(b: float) -> str:
+    for unit, f in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if b >= f:
+            return f"{b / f:.3g} {unit}"
+    return f"{b / 1e3:.3g} kB"
+
+
+def _duration(s: float) -> str:
+    for unit, f in (("days", 86400), ("h", 3600), ("min", 60)):
+        if s >= f:
+            return f"{s / f:.3g} {unit}"
+    return f"{s:.2g} s"
+
+
+def estimate_resources(psi_samples: int, n_designs: int = 1, batch_designs: int = 1,
+                       curves: bool = False) -> tuple[float, float]:
+    """(peak bytes of one evaluation batch, seconds for all designs) of sweeping ``n_designs`` designs
+    over ``psi_samples`` ψ samples, ``batch_designs`` at a time, on the slowest backend and the most
+    memory-hungry one: the NumPy reference holds about REF_BYTES_PER_POINT per design·ψ point for
+    REF_CHUNK_POINTS points at once (but a whole sweep of one design at least), the kernels
+    KERNEL_BYTES_PER_POINT for every point of the batch; ``curves`` adds the three float64 curves of
+    each design of the batch (a psi-resolved study). Time from POINTS_PER_S (conservative)."""
+    k = int(psi_samples)
+    batch = max(1, min(int(batch_designs), int(n_designs)))
+    points = float(batch) * k
+    ref = REF_BYTES_PER_POINT * min(points, max(k, REF_CHUNK_POINTS))
+    kern = KERNEL_BYTES_PER_POINT * points
+    mem = max(ref, kern) + (3 * 8 * points if curves else 0.0)
+    return mem, float(n_designs) * k / POINTS_PER_S
+
+
+def check_resources(psi_samples: int, n_designs: int = 1, batch_designs: int = 1,
+                    curves: bool = False) -> tuple[float, float]:
+    """Refuse, before any work, a sweep beyond MAX_PSI_SAMPLES, a grid beyond MAX_GRID_DESIGNS, or
+    one evaluation batch whose memory (:func:`estimate_resources`) exceeds MEMORY_FRACTION of this
+    machine's physical memory: an InputError naming ``psi_samples``, ``grid`` or ``chunk_designs``,
+    with the estimate. Returns the estimate (bytes, seconds)."""
+    mem, secs = estimate_resources(psi_samples, n_designs, batch_designs, curves)
+    what = f"about {_size(mem)} of memory and {_duration(secs)}"
+    if psi_samples > MAX_PSI_SAMPLES:
+        raise InputError("psi_samples", f"must be at most {MAX_PSI_SAMPLES} (got {psi_samples}: {what}; "
+                         f"{MAX_PSI_SAMPLES} samples already step by {math.pi / MAX_PSI_SAMPLES:.1e} rad, close to "
+                         "the 1e-6 rad the minima are refined to)")
+    if n_designs > MAX_GRID_DESIGNS:
+        raise InputError("grid", f"{n_designs} designs exceed the limit of {MAX_GRID_DESIGNS} "
+                         f"(about {_duration(secs)} of computing); split the study")
+    phys = physical_memory()
+    if phys is not None and mem > MEMORY_FRACTION * phys:
+        param = "psi_samples" if batch_designs <= 1 or n_designs <= 1 else "chunk_designs"
+        raise InputError(param, f"one evaluation batch needs {what}, more than "
+                         f"{MEMORY_FRACTION:g} of this machine's {_size(phys)} of memory: use fewer "
+                         + ("ψ samples" if param == "psi_samples" else "designs per chunk or ψ samples"))
+    return mem, secs

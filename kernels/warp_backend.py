@@ -9,6 +9,7 @@ import numpy as np
 from . import model as M
 from . import reference as R
 from .backends import Backend, BackendError
+from .inputs import concat_results, even_blocks
 
 CHUNK_DESIGNS = 1 << 20   # designs per launch (one thread each)
 
@@ -58,17 +59,13 @@ class WarpBackend(Backend):
         threads = self._threads(n)
         if threads == 1:
             return fn(design)
-        blocks = np.array_split(np.arange(n), 8 * threads)
+        blocks = even_blocks(n, 8 * threads)             # never an empty block
         if kind not in self._loaded:                    # load each kernel's module once, before threads
-            fn(M.take_designs(design, blocks[0][:1]))
+            fn(M.take_designs(design, slice(0, 1)))
             self._loaded.add(kind)
         with ThreadPoolExecutor(threads) as ex:
-            parts = list(ex.map(lambda idx: fn(M.take_designs(design, idx)), blocks))
-        if isinstance(parts[0], dict):
-            return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-        if isinstance(parts[0], tuple):
-            return tuple(np.concatenate([p[j] for p in parts]) for j in range(len(parts[0])))
-        return np.concatenate(parts)
+            parts = list(ex.map(lambda s: fn(M.take_designs(design, s)), blocks))
+        return concat_results(parts)
 
     def sweep(self, design: M.Design, psi):
         psi = np.asarray(psi, dtype=float)

@@ -372,3 +372,223 @@ def test_margin_only_turns_feasible_into_infeasible(capsys):
         assert r["min_gap_um"] == results[0]["min_gap_um"]
     # an interfering design stays infeasible under any larger margin
     assert not any(run_json(capsys, *CASE_C, *FAST, "--margin", m)["feasible"] for m in ("0", "50"))
+
+
+# --------------------------------------------------------------------------- issue 15: hardening
+
+# the ξ 0.3/0.7 example: clear by about 3.8 µm; ξ 0.3/0.66: interferes by about 1.7 µm
+CLEAR_38 = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.7", "--w0", "0.2"]
+INTERFERES_17 = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.66",
+                 "--w0", "0.2"]
+
+
+@pytest.mark.parametrize("harmonic", ["1:50", "2:1e9", "3:1.81", "3:0:1.81", "5:1:1.6"])
+def test_wave_shape_beyond_a_tenth_of_r_R_is_refused(capsys, harmonic):
+    # 0.1 r_R = 2 mm and w0 = 0.2: the shape w0 + Σ √(a² + b²) must stay below 2 mm
+    # (these gave engaged_teeth NaN before: the rim r_m + w went through the centre)
+    rc, out, err = run(capsys, *BASE, *FAST, "--harmonic", harmonic)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, "--harmonic")
+
+
+def test_wave_shape_just_inside_the_bound_is_finite(capsys):
+    # a cosine term peaks with the cam at ψ = 0: max |w| = 0.2 + 1.79 = 1.99 mm < 2 mm, accepted
+    r = run_json(capsys, *BASE, *FAST, "--harmonic", "2:1.79")
+    assert all(math.isfinite(v) for v in r.values() if isinstance(v, float))
+    assert r["radii_mm"]["neutral"] == 20.0
+
+
+def test_nan_from_a_backend_is_an_internal_error_naming_the_metric(capsys, monkeypatch):
+    import numpy as np
+    from explorer import check as C
+    from kernels.backends import get_backend
+    real = get_backend("numpy")
+
+    class NanBackend:
+        name, device, precision = real.name, real.device, real.precision
+
+        def evaluate(self, design, opts):
+            res = real.evaluate(design, opts)
+            res["engaged_teeth"] = np.full_like(res["engaged_teeth"], np.nan)
+            return res
+
+    monkeypatch.setattr("explorer.cli.get_backend", lambda *a, **k: NanBackend())
+    rc, out, err = run(capsys, *BASE, *FAST, "--json")
+    assert rc == 1 and out == ""
+    assert len(err.splitlines()) == 1 and "internal error" in err and "engaged_teeth" in err
+    assert "NaN" not in out
+
+
+def _verdict(capsys, design, margin):
+    r = run_json(capsys, *design, *FAST, "--margin", repr(margin))
+    rc, out, _ = run(capsys, *design, *FAST, "--margin", repr(margin))
+    assert rc == 0
+    line = next(x for x in out.splitlines() if "verdict:" in x)
+    return r, line
+
+
+def test_verdict_three_way_around_the_reported_min_gap(capsys):
+    base = run_json(capsys, *CLEAR_38, *FAST)
+    least = min(base["min_h_rg_um"], base["min_h_gr_um"], base["min_gap_um"])
+    assert 3.0 < least < 4.5                                  # nothing interferes
+    r, line = _verdict(capsys, CLEAR_38, least + 0.01)        # a margin just above the least minimum
+    assert r["verdict"] == "within_margin" and r["feasible"] is False
+    assert "CLEAR BUT WITHIN THE MARGIN" in line and "INTERFERES" not in line
+    r, line = _verdict(capsys, CLEAR_38, least - 0.01)        # just below it
+    assert r["verdict"] == "clear" and r["feasible"] is True
+    assert "FEASIBLE" in line
+    r, line = _verdict(capsys, CLEAR_38, 5.0)                 # the issue's case
+    assert r["verdict"] == "within_margin" and "INTERFERES" not in line
+
+
+def test_verdict_interferes_under_any_margin(capsys):
+    for margin in (0.0, 5.0):
+        r, line = _verdict(capsys, INTERFERES_17, margin)
+        assert r["min_gap_um"] < 0
+        assert r["verdict"] == "interferes" and r["feasible"] is False
+        assert "INTERFERES" in line and "FEASIBLE" not in line
+
+
+@pytest.mark.parametrize("margin", ["-5", "-0.001", "-1e300", "-inf"])
+def test_negative_margin_refused(capsys, margin):
+    rc, out, err = run(capsys, *INTERFERES_17, *FAST, "--margin", margin)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, "--margin")
+
+
+def test_backlash_in_arcmin_of_output_rotation(capsys):
+    # MODEL.md §3: backlash / r_bR radians, r_bR = 20 cos 20° mm
+    r = run_json(capsys, *CLEAR_38, *FAST)
+    r_b = 20.0 * math.cos(math.radians(20.0))
+    assert r["backlash_arcmin"] == pytest.approx(r["backlash_um"] / 1000 / r_b * 180 / math.pi * 60, rel=1e-12)
+    rc, out, _ = run(capsys, *CLEAR_38, *FAST)
+    assert f"{r['backlash_arcmin']:.3f} arcmin" in out
+
+
+def test_inputs_echoed_as_given(capsys):
+    # 3.97 µm → 0.00397 mm → 3.9699999999999998 µm without rounding the echo
+    assert 3.97 / 1000 * 1000 != 3.97
+    r = run_json(capsys, *CLEAR_38, *FAST, "--margin", "3.97", "--engaged-threshold", "3.97")
+    assert r["margin_um"] == 3.97 and r["margins_um"] == {"h_rg": 3.97, "h_gr": 3.97, "gap": 3.97}
+    assert r["engaged"][0]["threshold_um"] == 3.97
+
+
+def test_no_negative_zero_in_the_table():
+    from explorer.check import format_table, num
+    assert num(-0.0004, 3) == "0.000" and num(-0.0, 3, 9) == "    0.000" and num(-0.0006, 3) == "-0.001"
+    r = {"min_h_rg_um": -1e-5, "psi_h_rg_deg": -1e-7, "min_h_gr_um": 2.0, "psi_h_gr_deg": 1.0,
+         "min_gap_um": -1e-5, "psi_gap_deg": -1e-7, "backlash_um": -1e-9, "backlash_arcmin": -1e-9,
+         "engaged": [{"threshold_um": 5.0, "teeth": -1e-9}], "radial_major_tip_um": -1e-6,
+         "radial_major_root_um": 1.0, "radial_minor_tip_um": 1.0, "verdict": "interferes",
+         "margins_um": {"h_rg": 0.0, "h_gr": 0.0, "gap": 0.0}, "warnings": [],
+         "radii_mm": {k: 1.0 for k in ("flex_reference", "flex_base", "flex_tip", "flex_root", "circ_reference",
+                                       "circ_base", "circ_tip", "circ_root", "neutral")},
+         "psi_range_deg": [-90.0, 90.0], "psi_samples": 31, "backend": "numpy", "device": "cpu",
+         "precision": "float64"}
+    text = format_table(r)
+    assert "-0.00" not in text and "0.000 µm" in text
+
+
+FLOAT_OPTIONS = ["--module", "--pressure-angle", "--x-flex", "--x-circ", "--ha-flex", "--ha-circ", "--c-flex",
+                 "--c-circ", "--w0", "--neutral-radius", "--engaged-threshold", "--margin"]
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "-nan", "Infinity"])
+@pytest.mark.parametrize("option", FLOAT_OPTIONS)
+def test_every_float_option_refuses_non_finite_values_by_name(capsys, option, value):
+    rc, out, err = run(capsys, *BASE, *FAST, option, value)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, option)
+    assert "expected one argument" not in err
+
+
+@pytest.mark.parametrize("option, value", [("--x-flex", "-1e300"), ("--x-circ", "-1E+3"), ("--w0", "-.5"),
+                                           ("--margin", "-5e-1")])
+def test_negative_numbers_in_exponent_form_are_values(capsys, option, value):
+    rc, out, err = run(capsys, *BASE, *FAST, option, value)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, option)
+    assert "expected one argument" not in err
+    assert run(capsys, *BASE, *FAST, "--x-flex", "-1e-1", "--json")[0] == 0
+
+
+def test_psi_samples_beyond_the_limit_refused_before_any_work(capsys):
+    import time
+    t0 = time.perf_counter()
+    rc, out, err = run(capsys, *BASE, "--psi-samples", "100000000")
+    assert time.perf_counter() - t0 < 5.0               # no sweep was started (it would take hours)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, "--psi-samples")
+    assert "GB of memory" in err                         # the estimate: 1e8 samples × 4.4 kB
+
+
+@pytest.mark.parametrize("option, value", [("--z-flex", "1" + "0" * 400), ("--waves", "1" + "0" * 400),
+                                           ("--harmonic", "1" + "0" * 400 + ":0.001"),
+                                           ("--z-flex", "100001"), ("--waves", "65"), ("--harmonic", "65:0.001"),
+                                           ("--module", "1e-9"), ("--module", "1e-300"), ("--ha-flex", "1e300"),
+                                           ("--c-circ", "11"), ("--x-circ", "1e300")])
+def test_out_of_range_magnitudes_are_one_line(capsys, option, value):
+    rc, out, err = run(capsys, *BASE, *FAST, option, value)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, option)
+    assert "internal error" not in err
+
+
+# --------------------------------------------------------------------------- fuzzing swg check
+
+def _fuzz_values():
+    from hypothesis import strategies as st
+    special = st.sampled_from(["nan", "inf", "-inf", "0", "-0", "1e-300", "1e300", "-1e300", "5e-324",
+                               "1e308", "abc", ""])
+    finite = st.floats(allow_nan=False, allow_infinity=False, width=64).map(repr)
+    small = st.floats(-3, 3).map(lambda x: f"{x:.4g}")
+    return st.one_of(special, finite, small)
+
+
+_FUZZ_RC = []     # exit codes of the fuzzed runs
+
+
+def test_fuzz_check_options_exit_0_finite_or_exit_2_one_line(capsys):
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+    val = _fuzz_values()
+    whole = st.one_of(st.integers(-5, 300).map(str), st.sampled_from(["1" + "0" * 30, "-1", "2.5", "x"]))
+    option = st.one_of(
+        st.tuples(st.sampled_from(FLOAT_OPTIONS), val),
+        st.tuples(st.just("--harmonic"),
+                  st.tuples(whole, val, val).map(lambda t: ":".join(t))),
+        st.tuples(st.sampled_from(["--waves", "--z-circ", "--z-flex"]), whole),
+        st.tuples(st.just("--harmonic"), st.tuples(st.integers(1, 8), st.floats(-0.3, 0.3))
+                  .map(lambda t: f"{t[0]}:{t[1]:.3g}")),
+        st.tuples(st.just("--harmonic"), st.tuples(st.integers(1, 8), st.floats(-60, 60))   # 1:50 was NaN
+                  .map(lambda t: f"{t[0]}:{t[1]:.3g}")),
+        st.tuples(st.sampled_from(["--x-flex", "--x-circ"]), st.floats(-1, 1.5).map(lambda x: f"{x:.3g}")),
+    )
+
+    @settings(max_examples=250, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+    @given(st.lists(option, min_size=1, max_size=4))
+    def check(opts):
+        argv = ["check", "--z-flex", "200", "--module", "0.2", "--psi-samples", "31", "--backend", "numpy"]
+        for o, v in opts:
+            argv += [o, v]
+        rc = main(argv + ["--json"])
+        _FUZZ_RC.append(rc)
+        out, err = capsys.readouterr()
+        assert "Traceback" not in err and "NaN" not in out and "Infinity" not in out
+        assert "internal error" not in err and "Warning" not in err, err
+        if rc == 0:
+            assert err == ""
+            r = json.loads(out)
+            nums = [v for v in r.values() if isinstance(v, float)]
+            nums += [e["teeth"] for e in r["engaged"]] + list(r["radii_mm"].values())
+            assert all(math.isfinite(v) for v in nums)
+            assert r["verdict"] in ("interferes", "within_margin", "clear")
+        else:
+            assert rc == 2, err
+            assert out == "" and len(err.splitlines()) == 1 and err.startswith("swg: error:")
+
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")       # a NumPy RuntimeWarning on the way is a failure too
+        check()
+    assert _FUZZ_RC.count(0) >= 30, "too few examples reached an evaluation to mean anything"

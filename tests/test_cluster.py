@@ -195,3 +195,27 @@ def test_plain_run_does_not_import_dask(study, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     with S.open_read(out) as f:
         assert not any(k in f.attrs for k in CLUSTER_ATTRS)
+
+
+def test_local_cluster_beyond_the_cpus_warns_and_far_beyond_is_refused(monkeypatch, capsys, tmp_path):
+    """--local-cluster N: more workers than CPUs get a one-line warning when they start; more than
+    MAX_LOCAL_WORKERS_PER_CPU per CPU are refused before anything starts (exit 2, one line)."""
+    from explorer import cluster as C
+    limit = C.MAX_LOCAL_WORKERS_PER_CPU * C.cpus()
+    with pytest.raises(C.ClusterError, match="--local-cluster"):
+        C.Pool(local_workers=limit + 1)
+    p = tmp_path / "s.toml"
+    p.write_text(TINY)
+    assert main(["run", str(p), "-o", str(tmp_path / "x.h5"), "--local-cluster", str(limit + 1)]) == 2
+    err = [x for x in capsys.readouterr().err.splitlines() if not x.startswith("swg: warning:")]  # the study's
+    assert len(err) == 1 and "--local-cluster" in err[0] and not (tmp_path / "x.h5").exists()
+
+    def no_cluster(*a, **kw):
+        raise RuntimeError("not started in this test")
+    monkeypatch.setattr(C, "LocalCluster", no_cluster)
+    monkeypatch.setattr(C, "cpus", lambda: 1)
+    with pytest.raises(RuntimeError, match="not started"):
+        with C.Pool(local_workers=2):
+            pass
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("swg: warning: --local-cluster: 2 workers on 1 CPU")

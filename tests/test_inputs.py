@@ -64,3 +64,26 @@ def test_deep_samples_counts_the_deep_columns_each_design_evaluates(n_psi):
 def test_deep_samples_refuses_a_block_beyond_int32_indices():
     with pytest.raises(ValueError, match="too large for int32"):
         I.deep_samples(np.zeros((1 << 31) // 121 + 1, np.int8), 721)
+
+
+@pytest.mark.parametrize("n", range(1, 41))
+def test_even_blocks_are_never_empty_and_cover_the_batch(n):
+    """even_blocks(n, parts): consecutive slices covering 0..n exactly once, min(parts, n) of them,
+    none empty, sizes within one of each other (checked against the flat index list)."""
+    for parts in (1, 2, 7, 16, 64):
+        blocks = I.even_blocks(n, parts)
+        assert len(blocks) == min(parts, n)
+        sizes = [s.stop - s.start for s in blocks]
+        assert min(sizes) >= 1 and max(sizes) - min(sizes) <= 1
+        assert [i for s in blocks for i in range(s.start, s.stop)] == list(range(n))
+
+
+def test_design_blocks_and_concat_results_round_trip():
+    d = _batch()                                     # 40 designs
+    for block in (1, 3, 40, 41):
+        parts = list(I.design_blocks(d, block))
+        assert all(M.batch_size(p) >= 1 for p in parts)
+        x = I.concat_results([{"x": np.broadcast_to(p.x_flex, (M.batch_size(p),))} for p in parts])["x"]
+        np.testing.assert_array_equal(x, np.broadcast_to(d.x_flex, (40,)))
+    with pytest.raises(ValueError):
+        list(I.design_blocks(d, 0))

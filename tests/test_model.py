@@ -497,3 +497,91 @@ def test_accepted_design_has_finite_geometry():
             return
         g = geometry(d)
     assert all(np.all(np.isfinite(f)) for f in g)
+
+
+# --------------------------------------------------------------------------- issue 15: bounds before arithmetic
+
+from kernels import model as M   # noqa: E402
+
+
+def test_wave_shape_within_a_tenth_of_r_R_everywhere():
+    # BASE: w0 = 0.2, 0.1 r_R = 2 mm. A cosine term peaks with the cam at ψ = 0, so max |w| is
+    # w0 + a exactly there: the bound w0 + Σ √(a² + b²) is attained
+    passes(BASE.with_(harmonics=((4, 1.79, 0.0),)))
+    refused(BASE.with_(harmonics=((4, 1.81, 0.0),)), "harmonics", "0.1 r_R")
+    # √(a² + b²) counts: (0.96, 1.28) has amplitude 1.6 → 1.8 < 2; (1.2, 1.6) has 2.0 → 2.2
+    passes(BASE.with_(harmonics=((3, 0.96, 1.28),)))
+    refused(BASE.with_(harmonics=((3, 1.2, 1.6),)), "harmonics")
+    # the terms add: two of 0.9 each → 2.0 ≥ 2
+    refused(BASE.with_(harmonics=((3, 0.9, 0.0), (5, 0.0, 0.9))), "harmonics")
+    # the issue's inputs, and amplitudes whose sum overflows
+    refused(BASE.with_(harmonics=((1, 50.0, 0.0),)), "harmonics")
+    refused(BASE.with_(harmonics=((2, 1e9, 0.0),)), "harmonics")
+    refused(BASE.with_(harmonics=((2, 1.7e308, 1.7e308),)), "harmonics")
+    # per design of a batch
+    refused(BASE.with_(harmonics=((4, np.array([0.1, 1.9]), np.array([0.0, 0.0])),)), "harmonics")
+
+
+def test_wave_shape_bound_is_an_upper_bound_of_the_sampled_shape():
+    rng = np.random.default_rng(3)
+    psi = np.linspace(-np.pi, np.pi, 20001)
+    for _ in range(20):
+        terms = tuple((int(rng.integers(1, 9)), float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.3, 0.3)))
+                      for _ in range(3))
+        d = BASE.with_(harmonics=terms)
+        w = 0.2 * np.cos(2 * psi) + sum(a * np.cos(n * psi) + b * np.sin(n * psi) for n, a, b in terms)
+        assert np.max(np.abs(w)) <= M.wave_shape_bound(d) + 1e-12
+
+
+def test_orders_and_counts_bounded_before_float_conversion():
+    huge = 10 ** 400                   # float(huge) raises OverflowError
+    passes(BASE.with_(harmonics=((M.MAX_ORDER, 0.01, 0.0),)))
+    refused(BASE.with_(harmonics=((M.MAX_ORDER + 1, 0.01, 0.0),)), "harmonics")
+    refused(BASE.with_(harmonics=((huge, 0.01, 0.0),)), "harmonics")
+    refused(BASE.with_(z_flex=huge, z_circ=huge + 2), "z_flex")
+    refused(BASE.with_(z_flex=M.MAX_TEETH + 1, z_circ=M.MAX_TEETH + 3), "z_flex")
+    passes(BASE.with_(z_flex=M.MAX_TEETH, z_circ=M.MAX_TEETH + 2))
+    refused(BASE.with_(waves=huge, z_circ=200 + huge), "waves")
+    refused(BASE.with_(waves=M.MAX_ORDER + 1, z_circ=200 + M.MAX_ORDER + 1), "waves")
+    refused(BASE.with_(z_flex=np.array([200.0, 1e20]), z_circ=np.array([202.0, 1e20 + 2])), "z_flex")
+
+
+def test_module_shift_and_coefficient_magnitudes():
+    passes(BASE.with_(module=M.MIN_MODULE, w0=M.MIN_MODULE))
+    refused(BASE.with_(module=M.MIN_MODULE * 0.999, w0=M.MIN_MODULE * 0.5), "module")
+    refused(BASE.with_(module=1e-300, w0=1e-301), "module")
+    refused(BASE.with_(x_flex=-M.MAX_SHIFT * 1.001), "x_flex", "profile shift")
+    refused(BASE.with_(x_circ=1e300), "x_circ", "profile shift")
+    refused(BASE.with_(ha_flex=M.MAX_COEFF * 1.001), "ha_flex")
+    refused(BASE.with_(c_circ=M.MAX_COEFF * 1.001), "c_circ")
+    with np.errstate(all="raise"):     # every rule fires before any arithmetic can overflow
+        for kw in (dict(x_circ=1e300), dict(ha_circ=1e300), dict(c_flex=1e300), dict(module=1e-300, w0=1e-301)):
+            with pytest.raises(InputError):
+                validate(BASE.with_(**kw))
+
+
+def test_resource_limits():
+    M.check_resources(M.MAX_PSI_SAMPLES)
+    with pytest.raises(InputError) as e:
+        M.check_resources(M.MAX_PSI_SAMPLES + 1)
+    assert e.value.param == "psi_samples" and "GB of memory" in e.value.rule
+    with pytest.raises(InputError) as e:
+        M.check_resources(721, M.MAX_GRID_DESIGNS + 1, 256)
+    assert e.value.param == "grid"
+    # the memory estimate: 4.4 kB a point for the reference's sweep of one design at least
+    mem, secs = M.estimate_resources(100_000)
+    assert mem == M.REF_BYTES_PER_POINT * 100_000 * 1.0 and secs == 100_000 / M.POINTS_PER_S
+    # a chunk of designs: the kernels' 8 B a point for every point of the chunk, the reference's chunk
+    mem, _ = M.estimate_resources(721, 10**6, 10**6)
+    assert mem == max(M.REF_BYTES_PER_POINT * M.REF_CHUNK_POINTS, M.KERNEL_BYTES_PER_POINT * 721e6)
+
+
+def test_memory_beyond_the_machine_refused(monkeypatch):
+    monkeypatch.setattr(M, "physical_memory", lambda: 1 << 30)          # a 1 GiB machine
+    M.check_resources(100_000)                                           # 0.44 GB < 0.54 GB
+    with pytest.raises(InputError) as e:
+        M.check_resources(200_000)                                       # 0.88 GB
+    assert e.value.param == "psi_samples"
+    with pytest.raises(InputError) as e:
+        M.check_resources(721, 10**6, 10**6)                             # the kernels' 5.8 GB chunk
+    assert e.value.param == "chunk_designs"

@@ -329,3 +329,230 @@ def test_cli_on_a_local_cluster_equals_the_run_here(tmp_path):
     r = swg("mc", str(st), "-o", str(tmp_path / "x.h5"), "--scheduler", "tcp://127.0.0.1:9")
     assert r.returncode == 2 and r.stderr.startswith("swg: error: --scheduler: cannot reach")
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+# --------------------------------------------------------------------------- issue 15: in-process CLI
+
+NOMINAL_STUDY = """
+[gear]
+z_flex = 40
+z_circ = 42
+module = 0.5
+[psi]
+samples = 121
+[evaluation]
+backend = "{backend}"
+precision = "{precision}"
+[montecarlo]
+nominal = {{ x_flex = 0.3, x_circ = 0.8, w0_mm = 0.5 }}
+samples = {samples}
+seed = 3
+sensitivity = "sobol"
+sensitivity_samples = 2
+[montecarlo.tolerances]
+x_flex = {{ dist = "normal", sigma = 0.01 }}
+cs_eccentricity_um = {{ dist = "normal", sigma = 5.0 }}
+"""
+
+
+def cli(capsys, *argv):
+    """``swg ARGV`` in this process: (exit code, stdout, stderr lines)."""
+    from explorer.cli import main
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err.strip().splitlines()
+
+
+def nominal_study(tmp_path, samples=4, backend=None, precision="float64", name="nom.toml"):
+    """The 40/42 gear with a [montecarlo.nominal]; on Warp CPU where installed (fast), else NumPy."""
+    backend = backend or ("warp:cpu" if _has("warp") else "numpy")
+    p = tmp_path / name
+    p.write_text(NOMINAL_STUDY.format(samples=samples, backend=backend, precision=precision))
+    return p
+
+
+def test_settings_with_a_nominal_are_hashable_by_value():
+    table = {"nominal": {"x_flex": 0.3, "x_circ": 0.8, "w0_mm": 0.5}, "tolerances": ALL}
+    a, b = MC.parse_settings(table), MC.parse_settings(table)
+    assert hash(a) == hash(b) and a == b
+    assert a.nominal.as_dict() == {"x_flex": 0.3, "x_circ": 0.8, "w0": 0.5}
+    # the Saltelli design is the same array for settings that differ only in what it does not use
+    import dataclasses
+    assert MC.saltelli(a, 42) is MC.saltelli(dataclasses.replace(a, samples=7, batch=3), 42)
+
+
+def test_cli_nominal_with_sobol_writes_the_file(tmp_path, capsys):
+    """Issue 15.1: montecarlo.nominal with sensitivity = "sobol" ended in "unhashable type: 'dict'"."""
+    st = nominal_study(tmp_path)
+    out = tmp_path / "nom-mc.h5"
+    rc, _, err = cli(capsys, "mc", st, "--no-progress", "--json")
+    assert rc == 0, err
+    d = M.Design(**{**GEAR, "w0": 0.5}, x_flex=0.3, x_circ=0.8)
+    g0 = R.evaluate(d, OPTS)["min_gap"][0] * UM
+    with h5py.File(out, "r") as f:
+        g = f["design_0"]
+        assert (g.attrs["x_flex"], g.attrs["x_circ"], g.attrs["w0_mm"]) == (0.3, 0.8, 0.5)
+        assert g.attrs["nominal_min_gap"] == pytest.approx(g0, abs=1e-6)
+        assert set(g["sensitivity"]["names"].asstr()[...]) == {"x_flex", "cs_eccentricity_um"}
+        assert json.loads(f.attrs["settings"])["nominal"] == {"x_flex": 0.3, "x_circ": 0.8, "w0": 0.5}
+
+
+def test_cli_pareto_with_another_study_takes_its_backend_and_precision(tmp_path, capsys):
+    """Issue 15.1: RESULTS.h5 --pareto --study X failed like the above and ignored X's [evaluation]."""
+    pytest.importorskip("warp")
+    grid = tmp_path / "grid.toml"
+    grid.write_text(STUDY.format(samples=3).replace("x_circ = { values = [0.8] }",
+                                                    "x_circ = { values = [0.7, 0.8, 0.9] }")
+                    .replace("sensitivity_samples = 2", 'sensitivity = "none"')
+                    .replace('backend = "numpy"', 'backend = "numpy"\nprecision = "float64"'))
+    rc, _, err = cli(capsys, "run", grid, "--no-progress")
+    assert rc == 0, err
+    x = nominal_study(tmp_path, backend="warp:cpu", precision="float32", name="x.toml")
+    res = tmp_path / "grid.h5"
+    for extra, precision in (((), "float32"), (("--precision", "float64"), "float64")):
+        out = tmp_path / f"p-{precision}.h5"
+        rc, _, err = cli(capsys, "mc", res, "--pareto", "--max", "min_gap", "--limit", "1", "--study", x,
+                         "-o", out, "--no-progress", *extra)
+        assert rc == 0, err
+        with h5py.File(out, "r") as f:
+            assert f.attrs["backend_spec"] == "warp" and f.attrs["precision"] == precision
+            assert "sensitivity" in f["design_0"]
+            assert f.attrs["study_text"] == x.read_text()
+
+
+def test_quantile_support_rule():
+    """n = quantile_min_samples(q) is the smallest n with about BEYOND samples beyond the q quantile:
+    n · min(q, 1 − q) ≥ 10 > (n − 1) · min(q, 1 − q)."""
+    for q in MC.QUANTILES + (0.25, 0.999):
+        n, t = MC.quantile_min_samples(q), min(q, 1 - q)
+        assert n * t >= MC.BEYOND - 1e-9 and (n - 1) * t < MC.BEYOND, q
+    assert MC.quantile_warning(10**6, MC.QUANTILES) is None
+    w = MC.quantile_warning(250, MC.QUANTILES)          # 5 % and 95 % need 200, 1 % and 99 % 1000
+    assert "0.1 %, 1 %, 99 %" in w and "5 %" not in w and "samples ≥ 10000" in w
+
+
+def test_sobol_support_rule():
+    ok = {"names": ["a", "b"], "S1": [0.6, 0.3], "S1_conf": [0.05, 0.04], "ST": [0.65, 0.35],
+          "ST_conf": [0.03, 0.02]}
+    assert MC.sobol_warning(ok, 256) is None
+    neg = {**ok, "S1": [0.6, -0.1]}                           # below 0 by more than its ± 0.04
+    w = MC.sobol_warning(neg, 256)
+    assert "b: S1 -0.100 < 0" in w and "sensitivity_samples = 1024" in w     # 4 × 256
+    above = {**ok, "S1": [0.8, 0.3]}                          # 0.8 − 0.65 > hypot(0.05, 0.03)
+    assert "a: S1 0.800 > ST 0.650" in MC.sobol_warning(above, 256)
+    wide = {**ok, "ST_conf": [0.4, 0.02]}                     # ± 0.4: (0.4 / 0.1)² = 16 × 8 = 128
+    w = MC.sobol_warning(wide, 8)
+    assert "± up to 0.4 > 0.1" in w and "sensitivity_samples = 128" in w
+    assert "not finite" in MC.sobol_warning({**ok, "S1": [float("nan"), 0.3]}, 8)
+
+
+def test_cli_warns_of_unsupported_statistics(tmp_path, capsys):
+    """Issue 15.9: quantiles and Sobol' indices that the samples cannot support are marked and warned
+    about, one line each, on stderr and in the JSON."""
+    st = nominal_study(tmp_path, samples=20)
+    rc, out, err = cli(capsys, "mc", st, "--no-progress", "--json", "-o", tmp_path / "a.h5")
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert [f"swg: warning: {w}" for w in doc["warnings"]] == err
+    assert len(err) == 2 and "quantiles 0.1 %, 1 %, 5 %, 95 %, 99 %" in err[0] and "10000" in err[0]
+    assert "Sobol' indices from 2 base samples" in err[1] and "sensitivity_samples = " in err[1]
+    d0 = doc["designs"][0]
+    assert d0["quantiles_resolved"] == [20 * min(q, 1 - q) >= 10 for q in d0["quantiles"]]
+    rc, out, err = cli(capsys, "mc", st, "--no-progress", "-o", tmp_path / "b.h5")
+    assert rc == 0 and len(err) == 2
+    row = next(line for line in out.splitlines() if line.strip().startswith("min gap [µm]")).split()[3:]
+    assert [c.startswith("(") for c in row] == [not ok for ok in d0["quantiles_resolved"]]
+    with h5py.File(tmp_path / "b.h5", "r") as f:
+        assert json.loads(f.attrs["warnings"]) == doc["warnings"]
+        assert list(f["design_0/quantiles"].attrs["min_samples"]) == [10000, 1000, 200, 20, 200, 1000]
+
+
+def test_cli_mc_file_without_its_groups_is_one_line(tmp_path, capsys):
+    """Issue 15.11: KeyError design_0 in swg plot mc and swg info."""
+    bad = tmp_path / "bad-mc.h5"
+    with h5py.File(bad, "w") as f:
+        f.attrs.update(kind="swg montecarlo", n_designs=1, seed=0, confidence=0.95, backend="numpy")
+    for argv in (("plot", "mc", bad, "-o", tmp_path / "x.png"), ("info", bad)):
+        rc, _, err = cli(capsys, *argv)
+        assert rc == 2 and len(err) == 1, err
+        assert err[0] == f"swg: error: {bad}: incomplete swg mc file: design_0: missing group (n_designs = 1; a truncated file?)"
+    with h5py.File(bad, "a") as f:
+        f.create_group("design_0").attrs.update(x_flex=0.3)
+    rc, _, err = cli(capsys, "plot", "mc", bad, "-o", tmp_path / "x.png")
+    assert rc == 2 and err == [f"swg: error: {bad}: incomplete swg mc file: design_0: missing attribute x_circ"]
+    with h5py.File(bad, "a") as f:          # attributes of the wrong type, no samples
+        f["design_0"].attrs.update(x_flex="yes", x_circ=0.8, w0_mm=0.5, samples=4, p_interference=0.0,
+                                   p_interference_low=0.0, p_interference_high=0.5, nominal_min_gap=1.0)
+    rc, _, err = cli(capsys, "info", bad)
+    assert rc == 2 and err == [f"swg: error: {bad}: incomplete swg mc file: design_0: attribute x_flex must "
+                               "be a finite number (got 'yes')"]
+    with h5py.File(bad, "a") as f:
+        f["design_0"].attrs["x_flex"] = 0.3
+    rc, _, err = cli(capsys, "plot", "mc", bad, "-o", tmp_path / "x.png")
+    assert rc == 2 and err == [f"swg: error: {bad}: incomplete swg mc file: design_0: missing dataset min_gap "
+                               "(numbers, one per sample)"]
+    data = bad.read_bytes()
+    bad.write_bytes(data[:len(data) // 2])                     # a truncated file
+    for argv in (("plot", "mc", bad, "-o", tmp_path / "x.png"), ("info", bad)):
+        rc, _, err = cli(capsys, *argv)
+        assert rc == 2 and len(err) == 1 and err[0].startswith(f"swg: error: {bad}: "), err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_cli_refuses_a_study_without_a_nominal_design(tmp_path, capsys):
+    """Issue 15.12: no [montecarlo.nominal] and no [grid] used ξ = 0; a grid of several designs is
+    refused too; a [grid] giving each axis as one value serves as the nominal (test_cli_writes_hdf5_and_plot)."""
+    text = NOMINAL_STUDY.format(samples=4, backend="numpy", precision="float64")
+    text = text.replace("nominal = { x_flex = 0.3, x_circ = 0.8, w0_mm = 0.5 }\n", "")
+    cases = {"": "[grid] leaves x_flex, x_circ, w0_mm to their default",
+             "[grid]\nx_flex = { values = [0.3] }\nx_circ = { values = [0.8] }\n": "[grid] leaves w0_mm to its default",
+             "[grid]\nx_flex = { values = [0.3] }\nx_circ = { values = [0.7, 0.8] }\nw0_mm = { values = [0.5] }\n":
+             "the grid holds 2 designs"}
+    for grid, why in cases.items():
+        st = tmp_path / "s.toml"
+        st.write_text(text.replace("[psi]", grid + "[psi]"))
+        rc, _, err = cli(capsys, "mc", st, "--no-progress")
+        assert rc == 2 and err == [f"swg: error: montecarlo.nominal: missing ({why}); give the nominal design "
+                                   "x_flex, x_circ, w0_mm, or run on a RESULTS.h5 with --pareto"]
+        assert not (tmp_path / "s-mc.h5").exists()
+
+
+def test_cli_output_never_replaces_a_file_that_is_not_an_mc_file(tmp_path, capsys):
+    st = nominal_study(tmp_path)
+    before = st.read_bytes()
+    rc, _, err = cli(capsys, "mc", st, "-o", st, "--overwrite", "--no-progress")
+    assert rc == 2 and len(err) == 1 and err[0].startswith("swg: error: --output:") and "input file" in err[0]
+    store = tmp_path / "store.h5"                     # an HDF5 file of another kind (a grid store)
+    with h5py.File(store, "w") as f:
+        f.attrs["kind"] = "swg study"
+    store_bytes = store.read_bytes()
+    rc, _, err = cli(capsys, "mc", st, "-o", store, "--overwrite", "--no-progress")
+    assert rc == 2 and err == [f"swg: error: --output: {store} exists and is not a swg mc file; refusing to "
+                               "replace it (give another output)"]
+    rc, _, err = cli(capsys, "mc", st, "-o", tmp_path / "no" / "x.h5", "--no-progress")
+    assert rc == 2 and err == [f"swg: error: --output: folder {tmp_path / 'no'} does not exist"]
+    assert not (tmp_path / "no").exists()
+    assert st.read_bytes() == before and store.read_bytes() == store_bytes
+
+
+def test_cli_overwrite_keeps_the_old_file_when_writing_fails(tmp_path, capsys, monkeypatch):
+    from explorer import cmd_mc
+    st = nominal_study(tmp_path)
+    out = tmp_path / "nom-mc.h5"
+    rc, _, err = cli(capsys, "mc", st, "--no-progress")
+    assert rc == 0, err
+    good = out.read_bytes()
+
+    def full_disk(tmp, *a):
+        with open(tmp, "wb") as f:
+            f.write(b"\x89HDF\r\n\x1a\n partial")
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(cmd_mc, "_write", full_disk)
+    rc, _, err = cli(capsys, "mc", st, "--no-progress", "--overwrite", "--seed", "9")
+    assert rc == 1 and len(err) == 1 and "No space left on device" in err[0] and str(out) in err[0]
+    assert out.read_bytes() == good and not os.path.exists(str(out) + ".part")
+
+
+def test_worker_task_counts_are_singular_for_one():
+    from explorer.cmd_mc import worker_lines
+    assert worker_lines({"b": 2, "a": 1}) == ["  worker a: 1 task", "  worker b: 2 tasks"]

@@ -99,3 +99,34 @@ def test_cli_errors(store, capsys, args, msg):
     assert main(["pareto", str(store), *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith(msg) and err.count("\n") == 1
+
+
+def test_cli_on_an_unfinished_file(store, tmp_path, capsys):
+    """Issue 15.12: the counts say how many designs are not computed yet; the front is the brute-force
+    front of the computed designs only."""
+    from test_results import make_unfinished
+    u = make_unfinished(store, tmp_path / "u.h5", 1)
+    with h5py.File(u, "r") as f:
+        g, b, fe = f["min_gap"][...].reshape(-1), f["backlash"][...].reshape(-1), f["feasible"][...].reshape(-1)
+    ok = np.flatnonzero(fe >= 0)
+    ref = ok[P.brute_force(np.stack([g[ok], b[ok]], 1), [True, False])]
+    k = int((fe < 0).sum())
+    assert main(["pareto", str(u), "--max", "min_gap", "--min", "backlash"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    noun = "design" if len(ref) == 1 else "designs"
+    assert first == (f"Pareto front (max min_gap_um, min backlash_um): {len(ref)} {noun} of {ok.size} "
+                     f"satisfying (everything) ({k} not computed yet)")
+    assert main(["pareto", str(u), "--max", "min_gap", "--min", "backlash", "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert sorted(d["index"] for d in j["designs"]) == sorted(ref)
+    assert j["candidates"] == j["computed"] == ok.size and j["designs_in_grid"] == fe.size
+
+
+def test_cli_singular(store, capsys):
+    """Issue 15.13: "1 designs". A --where that leaves one design: its front is that design."""
+    with h5py.File(store, "r") as f:
+        xf, xc, w0 = f["x_flex"][...], f["x_circ"][...], f["w0"][...]
+    text = f"x_flex == {float(xf[1])!r} and x_circ == {float(xc[2])!r} and w0 == {float(w0[0])!r}"
+    assert main(["pareto", str(store), "--max", "min_gap", "--where", text]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("Pareto front (max min_gap_um): 1 design of 1 satisfying") and "1 designs" not in out

@@ -268,3 +268,121 @@ def test_pareto_png_front_matches_the_pareto_module(study_file, tmp_path, capsys
 def test_pareto_bad_objectives(study_file, tmp_path, capsys, objs):
     rc = main(["plot", "pareto", study_file, *objs, "-o", str(tmp_path / "x.png")])
     one_line_error(capsys, rc, "--m")
+
+
+# --------------------------------------------------------------------------- issue 15
+
+def test_help_lists_every_kind(capsys):
+    """Issue 15.13: `swg plot --help` named three of its five kinds."""
+    from explorer.cli import build_parser
+    top = build_parser()
+    plot = next(a for a in top._subparsers._group_actions[0].choices.items() if a[0] == "plot")[1]
+    kinds = list(plot._subparsers._group_actions[0].choices)
+    assert len(kinds) >= 5
+    assert main(["plot", "--help"]) == 0
+    head = capsys.readouterr().out.split("positional arguments")[0]     # usage and description
+    for k in kinds:
+        assert k in head, k
+    assert main(["--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    summary = text[text.index(" plot figures:"):][:120]               # the top-level line of plot
+    assert "Pareto" in summary and "Monte Carlo" in summary
+
+
+@pytest.mark.parametrize("kind,extra", [("clearance", ["--z-flex", "160"]), ("clearance", ["--module", "0.25"]),
+                                        ("mesh", ["--pressure-angle", "20"]), ("mesh", ["--harmonic", "4:0.01"])])
+def test_file_with_gear_options_is_refused(study_file, tmp_path, capsys, kind, extra):
+    """Issue 15.12: FILE --at with --z-flex 160 silently used the file's gear. The gear of FILE --at is
+    the file's; a gear option beside it (even one equal to its default) is refused, naming it."""
+    out = tmp_path / "c.png"
+    rc = main(["plot", kind, study_file, "--at", "0.3,0.7,0.2", *extra, "-o", str(out)])
+    one_line_error(capsys, rc, extra[0], "FILE")
+    assert not out.exists()
+    assert main(["plot", kind, "--help"]) == 0
+    assert "not both" in " ".join(capsys.readouterr().out.split())
+
+
+def test_feasibility_of_a_file_with_nothing_computed_names_it(study_file, tmp_path, capsys):
+    """Issue 15.12: the error read "FILE: holds no computed designs yet"."""
+    from test_results import make_unfinished
+    u = str(make_unfinished(study_file, tmp_path / "none.h5", 0))
+    rc = main(["plot", "feasibility", u, "--w0", "0.2", "-o", str(tmp_path / "f.png")])
+    line = one_line_error(capsys, rc, u, "no computed designs")
+    assert "FILE" not in line
+    rc = main(["plot", "pareto", u, "--max", "min_gap", "--min", "backlash", "-o", str(tmp_path / "p.png")])
+    one_line_error(capsys, rc, u, "no computed designs")
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_pareto_with_no_designs_or_a_constant_objective(study_file, tmp_path, capsys):
+    """Issue 15.12: no designs (or one) drew empty axes and exited 0; a constant objective is refused."""
+    import h5py
+    with h5py.File(study_file, "r") as f:
+        gap, fe = f["min_gap"][...], f["feasible"][...]
+        xf, xc, w0 = f["x_flex"][...], f["x_circ"][...], f["w0"][...]
+    out = tmp_path / "p.png"
+    base = ["plot", "pareto", study_file, "--max", "min_gap", "--min", "backlash", "-o", str(out)]
+    big = float(np.nanmax(gap)) + 1.0
+    rc = main(base + ["--where", f"min_gap > {big!r}"])
+    one_line_error(capsys, rc, "--where", "no design")
+    one = f"x_flex == {float(xf[0])!r} and x_circ == {float(xc[0])!r} and w0 == {float(w0[0])!r}"
+    rc = main(base + ["--where", one])
+    one_line_error(capsys, rc, "--where", "1 design")
+    assert (fe == 1).sum() >= 2
+    rc = main(["plot", "pareto", study_file, "--max", "min_gap", "--min", "feasible", "--where", "feasible",
+               "-o", str(out)])
+    one_line_error(capsys, rc, "--min", "feasible", "constant", f"{int((fe == 1).sum())} designs")
+    assert not out.exists()
+
+
+def _bare_files(study_file, tmp_path):
+    """An HDF5 file with nothing swg wrote, a study file without its gear attributes, a swg mc file's
+    top level (no study datasets)."""
+    import shutil
+    import h5py
+    empty = tmp_path / "empty.h5"
+    with h5py.File(empty, "w") as f:
+        f["a"] = 1
+    nogear = tmp_path / "nogear.h5"
+    shutil.copy(study_file, nogear)
+    with h5py.File(nogear, "r+") as f:
+        del f.attrs["gear_z_flex"]
+        f.attrs["gear_module_mm"] = "a lot"
+    mc = tmp_path / "mc.h5"
+    with h5py.File(mc, "w") as f:
+        f.attrs.update(kind="swg montecarlo", n_designs=1)
+    return empty, nogear, mc
+
+
+@pytest.mark.parametrize("kind", ["feasibility", "clearance", "mesh", "pareto", "mc"])
+def test_every_kind_on_files_lacking_what_it_needs(study_file, tmp_path, capsys, kind):
+    """Each kind on a file without what it needs: one line naming the file, exit 2, nothing written."""
+    empty, nogear, mc = _bare_files(study_file, tmp_path)
+    out = tmp_path / "x.png"
+    opts = {"feasibility": ["--w0", "0.2"], "clearance": ["--at", "0.3,0.7,0.2", "--psi-samples", "31"],
+            "mesh": ["--at", "0.3,0.7,0.2", "--steps", "3"], "pareto": ["--max", "min_gap", "--min", "backlash"],
+            "mc": []}[kind]
+    files = [empty, mc] + ([nogear] if kind in ("clearance", "mesh", "mc") else []) + \
+        ([study_file] if kind == "mc" else [])
+    for path in files:
+        rc = main(["plot", kind, str(path), *opts, "-o", str(out)])
+        one_line_error(capsys, rc, str(path))
+        assert not out.exists()
+    if kind in ("feasibility", "pareto"):          # they need no gear: drawn, the title without it
+        assert main(["plot", kind, str(nogear), *opts, "-o", str(out)]) == 0, capsys.readouterr().err
+        not_blank_png(out)
+
+
+def test_output_paths_are_checked_before_drawing(study_file, tmp_path, capsys):
+    """Issue 15.11: a dangling link, a folder that is a file, the study file itself: one line naming -o."""
+    link = tmp_path / "l.png"
+    link.symlink_to(tmp_path / "gone" / "t.png")
+    (tmp_path / "plain").write_text("x")
+    for path, word in ((link, "--overwrite"), (tmp_path / "plain" / "x.png", "not a directory"),
+                       (tmp_path / ("a" * 300 + ".png"), "longer")):
+        rc = main(["plot", "feasibility", study_file, "--w0", "0.2", "-o", str(path)])
+        one_line_error(capsys, rc, "-o", word)
+    assert link.is_symlink() and not (tmp_path / "gone").exists()
+    assert main(["plot", "feasibility", study_file, "--w0", "0.2", "-o", str(link), "--overwrite"]) == 0
+    assert not link.is_symlink()
+    not_blank_png(link)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -12,7 +14,8 @@ import pytest
 from explorer import query as Q
 from explorer import results
 from explorer.cli import main
-from test_results import make_store
+from explorer.cmd_query import format_rows, plural, unsigned_zero
+from test_results import make_store, make_unfinished
 
 
 @pytest.fixture(scope="module")
@@ -44,6 +47,11 @@ CASES = [
     ("not not feasible == 1", lambda d: d["feasible"] == 1),
     ("-min_gap > -2", lambda d: -d["min_gap"] > -2),
     ("", lambda d: np.ones(d["min_gap"].shape, bool)),
+    # a bare flag where a condition is expected means flag == 1 (issue 15.13)
+    ("feasible", lambda d: d["feasible"] == 1),
+    ("not feasible", lambda d: d["feasible"] == 0),
+    ("feasible and min_gap > 20 or x_flex == 0", lambda d: (d["feasible"] == 1) & (d["min_gap"] > 20) | (d["XF"] == 0)),
+    ("feasible + 1 > 1", lambda d: d["feasible"] + 1 > 1),
 ]
 
 
@@ -167,3 +175,177 @@ def test_cli_missing_file(tmp_path, capsys):
     bad.write_text("not hdf5")
     assert main(["query", str(bad)]) == 2
     assert "not a swg study file" in capsys.readouterr().err
+
+
+def one_line(capsys, rc, *words):
+    """rc 2 and one stderr line starting 'swg: error:' that holds every word; returns stdout."""
+    cap = capsys.readouterr()
+    assert rc == 2, cap.err
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("swg: error:"), cap.err
+    for w in words:
+        assert w in lines[0], lines[0]
+    return cap.out
+
+
+# --------------------------------------------------------------------------- issue 15: --csv paths
+
+def test_csv_in_a_missing_or_bad_folder_is_one_line(store, tmp_path, capsys):
+    """Issue 15.11: --csv /nonexistent/q.csv was an internal FileNotFoundError."""
+    (tmp_path / "plain").write_text("x")
+    for path in ("/nonexistent/q.csv", str(tmp_path / "plain" / "q.csv"), str(tmp_path),
+                 str(tmp_path / ("a" * 300 + ".csv"))):
+        one_line(capsys, main(["query", str(store), "--csv", path]), "--csv")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plain"]
+
+
+def test_csv_in_a_read_only_folder_is_one_line(store, tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):            # root writes anyway: use a folder the kernel refuses
+            ro = Path("/sys")
+            if not ro.is_dir():
+                pytest.skip("no read-only folder for this user")
+        one_line(capsys, main(["query", str(store), "--csv", str(ro / "q.csv")]), "--csv", str(ro))
+    finally:
+        (tmp_path / "ro").chmod(0o700)
+    assert not (ro / "q.csv").exists()
+
+
+def test_csv_never_replaces_without_overwrite(store, tmp_path, capsys):
+    """An existing CSV, a dangling link and the study file itself are kept; --overwrite replaces a
+    CSV (or the link itself, not its target), never the input file."""
+    old = tmp_path / "old.csv"
+    old.write_text("keep me")
+    one_line(capsys, main(["query", str(store), "--csv", str(old)]), "--csv", "--overwrite")
+    assert old.read_text() == "keep me"
+    link = tmp_path / "link.csv"
+    link.symlink_to(tmp_path / "missing" / "t.csv")
+    one_line(capsys, main(["query", str(store), "--csv", str(link)]), "--csv", "--overwrite")
+    assert link.is_symlink() and not (tmp_path / "missing").exists()
+    assert main(["query", str(store), "--csv", str(link), "--overwrite"]) == 0
+    assert not link.is_symlink() and link.read_text().startswith("index,")
+    before = Path(store).read_bytes()
+    one_line(capsys, main(["query", str(store), "--csv", str(store), "--overwrite"]), "--csv", "input")
+    assert Path(store).read_bytes() == before
+    assert main(["query", str(store), "--csv", str(old), "--overwrite"]) == 0
+    rows = list(csv.DictReader(old.open()))
+    with results.open(store) as r:
+        assert len(rows) == r.n_designs
+    capsys.readouterr()
+
+
+def test_csv_replacement_keeps_the_mode(store, tmp_path, capsys):
+    out = tmp_path / "m.csv"
+    out.write_text("old")
+    out.chmod(0o640)
+    assert main(["query", str(store), "--csv", str(out), "--overwrite"]) == 0
+    assert out.stat().st_mode & 0o777 == 0o640 and out.read_text().startswith("index,")
+    capsys.readouterr()
+
+
+# --------------------------------------------------------------------------- issue 15: --where limits
+
+def test_deep_nesting_is_refused_with_the_limit(store, capsys):
+    """Issue 15.11: 200 parentheses were a RecursionError."""
+    for text in ("(" * 200 + "min_gap > 0" + ")" * 200, "not " * 200 + "min_gap > 0",
+                 "- " * 200 + "min_gap > 0"):
+        with pytest.raises(Q.QueryError, match=f"limit is {Q.MAX_DEPTH}"):
+            Q.parse(text)
+        one_line(capsys, main(["query", str(store), "--where", text]), "--where", str(Q.MAX_DEPTH))
+    ok = "(" * Q.MAX_DEPTH + "min_gap > 0" + ")" * Q.MAX_DEPTH    # at the limit: fine
+    with results.open(store) as r:
+        assert np.array_equal(Q.where(r, ok), r.array("min_gap") > 0)
+
+
+def test_long_chains_need_no_recursion(store, raw, capsys):
+    """Issue 15.11: 3000 terms were a RecursionError; chains are flat now."""
+    xs = raw["x_flex"]
+    long_or = " or ".join(f"x_flex == {float(xs[k % xs.size])!r}" for k in range(3000))
+    long_and = " and ".join(["min_gap > 2"] * 3000)
+    long_sum = "min_gap" + " + 0 - 0" * 1500 + " > 2"
+    long_prod = "min_gap" + " * 1 / 1" * 1500 + " > 2"
+    with results.open(store) as r:
+        assert Q.where(r, long_or).all()
+        for text in (long_and, long_sum, long_prod):
+            assert np.array_equal(Q.where(r, text), raw["min_gap"] > 2)
+    assert main(["query", str(store), "--where", long_and, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["count"] == int((raw["min_gap"] > 2).sum())
+    one_line(capsys, main(["query", str(store), "--where", "min_gap > 0 " * (Q.MAX_LENGTH // 10)]),
+             "--where", str(Q.MAX_LENGTH))
+
+
+# --------------------------------------------------------------------------- issue 15: non-finite values
+
+def test_division_by_zero_selects_nothing_and_warns(store, raw, capsys):
+    """Issue 15.12: `min_gap / 0 > 1` selected every design of positive gap (inf > 1)."""
+    assert main(["query", str(store), "--where", "min_gap / 0 > 1", "--json"]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["count"] == 0
+    warn = cap.err.strip().splitlines()
+    assert len(warn) == 1 and warn[0].startswith("swg: warning: --where:")
+    assert f"{raw['min_gap'].size} designs" in warn[0] and "non-finite" in warn[0]
+    # a divisor zero for some designs only: those designs satisfy no comparison, the others do
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = raw["min_gap"] / (raw["XF"] - raw["x_flex"][1])
+    bad = ~np.isfinite(v)
+    assert 0 < bad.sum() < bad.size
+    expect = np.isfinite(v) & (v > 0)
+    with results.open(store) as r:
+        text = f"min_gap / (x_flex - {float(raw['x_flex'][1])!r}) > 0"
+        sel = Q.select(r, text)
+        assert np.array_equal(sel.mask, expect) and np.array_equal(sel.nonfinite, bad)
+        assert np.array_equal(Q.where(r, f"not ({text})"), ~expect)   # 'not' complements, as for NaN
+    assert main(["query", str(store), "--where", text, "--json"]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["count"] == int(expect.sum())
+    assert f"{plural(int(bad.sum()), 'design')} gave a non-finite value" in cap.err
+    one_line(capsys, main(["query", str(store), "--where", "min_gap < 1e999"]), "--where", "1e999")
+
+
+# --------------------------------------------------------------------------- issue 15: unfinished files
+
+def test_unfinished_file_counts_the_computed_designs(store, tmp_path, capsys):
+    """Issue 15.12: an unfinished file said "0 of 585 satisfy" without saying none are computed."""
+    u = make_unfinished(store, tmp_path / "u.h5", 1)
+    with h5py.File(u, "r") as f:
+        gap, fe = f["min_gap"][...], f["feasible"][...]
+    computed = fe >= 0
+    m, k = int(computed.sum()), int((~computed).sum())
+    assert m > 0 and k > 0
+    for text, ref in (("min_gap > 0", gap > 0), ("not min_gap > 0", computed & ~(gap > 0)),
+                      ("", computed), ("not feasible", fe == 0)):
+        n = int(ref.sum())
+        assert main(["query", str(u), "--where", text]) == 0
+        first = capsys.readouterr().out.splitlines()[0]
+        verb = "satisfies" if n == 1 else "satisfy"
+        assert first.startswith(f"{n} of {m} computed designs {verb} ({k} not computed yet)"), first
+        assert main(["query", str(u), "--where", text, "--json"]) == 0
+        j = json.loads(capsys.readouterr().out)
+        assert j["count"] == n and j["computed"] == m and j["designs_in_grid"] == m + k
+        assert all(d["feasible"] >= 0 for d in j["designs"])
+    # the complete file says no such thing
+    assert main(["query", str(store)]) == 0
+    assert "not computed" not in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- issue 15: small things
+
+def test_no_negative_zero_and_singular_forms(store, raw, tmp_path, capsys):
+    assert unsigned_zero("-0.000") == "0.000" and unsigned_zero("  -0.0000") == "   0.0000"
+    assert unsigned_zero("-0.001") == "-0.001" and unsigned_zero("-12") == "-12"
+    table = format_rows([{"a": -0.0, "b": -1e-9, "c": -2.5}], ["a", "b", "c"])
+    cells = table.splitlines()[1].split()
+    assert cells[0] == "0" and float(cells[1]) == -1e-9 and cells[2] == "-2.5"
+    assert plural(1, "design") == "1 design" and plural(0, "design") == "0 designs"
+    # a --where that selects exactly one design (counted with numpy)
+    text = f"x_flex == 0 and x_circ == 0 and w0 == {float(raw['w0'][0])!r}"
+    ref = (raw["XF"] == 0) & (raw["XC"] == 0) & (raw["W0"] == raw["w0"][0])
+    assert ref.sum() == 1
+    out = tmp_path / "one.csv"
+    assert main(["query", str(store), "--where", text, "--csv", str(out)]) == 0
+    text_out = capsys.readouterr().out
+    assert text_out.startswith(f"1 of {raw['min_gap'].size} designs satisfies")
+    assert "1 design written" in text_out and "1 designs" not in text_out

@@ -1,7 +1,8 @@
 """explorer.results: the lazy view of a study file against the h5py datasets read directly.
 
 ``tiny_store`` (used by test_query and test_pareto too) runs a copy of studies/quickstart.toml on a
-5 × 4 × 2 grid with 61 ψ samples (NumPy backend) once per test session."""
+5 × 4 × 2 grid with 61 ψ samples in two chunks of 20 designs (NumPy backend) once per test session;
+``make_unfinished`` makes of it the file a run leaves after its first chunks."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -22,7 +23,7 @@ def make_store(tmp_path_factory) -> Path:
         text = (ROOT / "studies" / "quickstart.toml").read_text()
         text = text.replace("num = 13", "num = 5").replace("num = 15", "num = 4") \
             .replace("num = 3", "num = 2").replace("samples = 361", "samples = 61") \
-            .replace('path = "quickstart.h5"', 'path = "tiny.h5"')
+            .replace('path = "quickstart.h5"', 'path = "tiny.h5"').replace("chunk_designs = 64", "chunk_designs = 20")
         d = tmp_path_factory.mktemp("store")
         (d / "tiny.toml").write_text(text)
         assert main(["run", str(d / "tiny.toml"), "--no-progress"]) == 0
@@ -111,3 +112,34 @@ def test_package_level_open_is_the_results_object(tmp_path_factory):
     path = make_store(tmp_path_factory)
     with explorer.open(path) as r:
         assert r.n_designs > 0 and "min_gap" in r.metrics
+
+
+def make_unfinished(src, dst, keep_chunks: int):
+    """A copy of the study file ``src`` as a run leaves it after its first ``keep_chunks`` chunks:
+    the later designs NaN (feasible −1), their chunks not done, ``complete`` 0."""
+    import shutil
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:
+        shape = f["min_gap"].shape
+        n = int(np.prod(shape))
+        later = (np.arange(n) >= keep_chunks * int(f.attrs["chunk_designs"])).reshape(shape)
+        for name in [k for k in f if f[k].shape[:3] == shape]:
+            a = f[name][...]
+            a[later] = -1 if name == "feasible" else np.nan
+            f[name][...] = a
+        f["done"][keep_chunks:] = 0
+        f.attrs["complete"] = 0
+    return dst
+
+
+def test_computed_mask_of_an_unfinished_file(tiny_store, tmp_path):
+    """computed() is feasible ≥ 0, read directly; on a complete file every design."""
+    u = make_unfinished(tiny_store, tmp_path / "u.h5", 1)
+    with h5py.File(u, "r") as f:
+        fe = f["feasible"][...]
+        chunk = int(f.attrs["chunk_designs"])
+    with results.open(u) as r:
+        assert np.array_equal(r.computed(), fe >= 0)
+        assert r.n_computed == chunk == int(np.count_nonzero(np.isfinite(r.array("min_gap"))))
+    with results.open(tiny_store) as r:
+        assert r.computed().all() and r.n_computed == r.n_designs

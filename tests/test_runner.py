@@ -95,7 +95,9 @@ def test_changed_study_refused_on_resume(study, tmp_path):
         time.sleep(0.02)
     p.send_signal(signal.SIGKILL)
     p.wait()
-    study.write_text(TINY.replace("margin_um = 1.0", "margin_um = 1.5"))
+    changed = TINY.replace("samples = 16", "samples = 18")
+    assert changed != TINY
+    study.write_text(changed)
     r = swg("run", study, "-o", out)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "different study file" in r.stderr and "sha256" in r.stderr
@@ -129,3 +131,243 @@ def test_complete_file_needs_overwrite(study, tmp_path, capsys):
 def test_unknown_backend_is_one_line(study, tmp_path):
     r = swg("run", study, "-o", tmp_path / "x.h5", "--backend", "cuda-magic")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "evaluation.backend" in r.stderr
+
+
+# ------------------------------------------------------------------ issue 15: hardening of swg run
+
+def one_line(err: str) -> bool:
+    """stderr is one line (besides the study's warnings, which precede it)."""
+    lines = [x for x in err.splitlines() if not x.startswith("swg: warning:")]
+    return len(lines) == 1 and err.endswith("\n")
+
+
+def _wait_done(path, n, proc, limit=60):
+    t0 = time.time()
+    while done_count(path) < n and proc.poll() is None and time.time() - t0 < limit:
+        time.sleep(0.02)
+
+
+def _popen(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "explorer.cli", *map(str, args)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+SMALL = TINY.replace("x_flex = {start = 0.0, stop = 0.6, num = 4}", "x_flex = {values = [0.0, 0.4]}") \
+    .replace("x_circ = {start = 0.4, stop = 1.0, num = 3}", "x_circ = {values = [0.6, 1.0]}") \
+    .replace("chunk_designs = 3", "chunk_designs = 1")       # 2 x 2 x 2 = 8 designs, 8 chunks
+
+
+@pytest.fixture
+def small(tmp_path):
+    p = tmp_path / "small.toml"
+    p.write_text(SMALL)
+    return p
+
+
+@pytest.fixture
+def full(small, tmp_path):
+    """The uninterrupted run of the tiny study (in this process)."""
+    out = tmp_path / "full.h5"
+    assert main(["run", str(small), "-o", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_warp_cpu_runs_every_chunk_size_and_agrees_with_numpy(tmp_path, monkeypatch):
+    """Chunks of 1..20 designs on Warp's CPU device (split over 2 threads: 16 blocks asked for, fewer
+    designs than that in many chunks) give every design, equal to the NumPy reference's within the
+    backends' stated tolerance (1e-6 µm values; ψ to the refinement's 1e-6 rad)."""
+    from kernels.backends import BackendError, get_backend
+    try:
+        get_backend("warp:cpu")
+    except BackendError:
+        pytest.skip("warp:cpu not available")
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)       # the 2-core machine of the issue, anywhere
+    text = GOOD.replace("samples = 32", "samples = 16").replace('backend = "numpy"', 'backend = "warp:cpu"') \
+        .replace("num = 4}", "num = 5}").replace("num = 3}", "num = 2}")     # 5 x 2 x 2 = 20 designs
+    ref_study = tmp_path / "ref.toml"
+    ref_study.write_text(text.replace('backend = "warp:cpu"', 'backend = "numpy"').replace("chunk_designs = 5",
+                                                                                       "chunk_designs = 20"))
+    assert main(["run", str(ref_study), "-o", str(tmp_path / "ref.h5"), "--no-progress"]) == 0
+    ref, _ = contents(tmp_path / "ref.h5")
+    for size in range(1, 21):
+        p = tmp_path / f"c{size}.toml"
+        p.write_text(text.replace("chunk_designs = 5", f"chunk_designs = {size}"))
+        assert main(["run", str(p), "-o", str(tmp_path / f"c{size}.h5"), "--no-progress"]) == 0, size
+        got, _ = contents(tmp_path / f"c{size}.h5")
+        assert (got["done"] == 1).all() and (got["feasible"] >= 0).all(), size
+        for name in S.METRICS:
+            tol = 1e-6 * 180 / np.pi if name.startswith("psi_") else 1e-6
+            np.testing.assert_allclose(got[name], ref[name], rtol=0, atol=tol, err_msg=f"{name} chunk {size}")
+        np.testing.assert_array_equal(got["feasible"], ref["feasible"])
+
+
+def _reopen_last_chunk(path):
+    """The file as a run killed before its last chunk leaves it (that chunk pending, not complete)."""
+    with h5py.File(path, "r+") as f:
+        f["done"][-1] = 0
+        f.attrs["complete"] = 0
+
+
+def test_resume_compares_the_backend_that_ran(small, tmp_path, capsys):
+    """A file begun with `auto` resumes with auto or with the backend auto chose (the same numbers);
+    another backend is refused in one line that says which --backend resumes it."""
+    from kernels.backends import get_backend
+    be = get_backend("auto")
+    spec = {"numpy": "numpy", "warp": f"warp:{be.device}"}.get(be.name)
+    if spec is None:
+        pytest.skip(f"auto is {be.name} here")
+    out = tmp_path / "auto.h5"
+    assert main(["run", str(small), "-o", str(out), "--backend", "auto", "--no-progress"]) == 0
+    whole, _ = contents(out)
+    _reopen_last_chunk(out)
+    capsys.readouterr()
+    assert main(["run", str(small), "-o", str(out), "--backend", spec, "--no-progress"]) == 0
+    assert "resumed" in capsys.readouterr().out
+    for k, v in contents(out)[0].items():
+        np.testing.assert_array_equal(v, whole[k], err_msg=k)
+    _reopen_last_chunk(out)
+    other = "warp:cpu" if be.name == "numpy" else "numpy"
+    try:
+        get_backend(other)
+    except Exception:       # noqa: BLE001
+        pytest.skip(f"{other} not available")
+    assert main(["run", str(small), "-o", str(out), "--backend", other]) == 2
+    err = capsys.readouterr().err
+    assert one_line(err) and "--backend" in err and f"--backend {spec}" in err
+
+
+def test_second_run_on_one_output_is_refused_and_the_first_finishes(small, tmp_path, full):
+    out = tmp_path / "o.h5"
+    first = _popen("run", small, "-o", out, "--no-progress")
+    _wait_done(out, 1, first)
+    second = subprocess.run([sys.executable, "-m", "explorer.cli", "run", str(small), "-o", str(out)],
+                            cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert first.poll() is None, "the first run ended before the second started"
+    assert second.returncode == 1, second.stderr
+    assert one_line(second.stderr) and "a run is writing this file" in second.stderr
+    assert first.wait(timeout=120) == 0, first.stderr.read()
+    assert_same(full, out)
+    assert not os.path.exists(str(out) + ".lock")
+
+
+def test_ctrl_c_ends_the_run_with_130_and_the_file_resumes(small, tmp_path, full):
+    out = tmp_path / "o.h5"
+    p = _popen("run", small, "-o", out, "--no-progress")
+    _wait_done(out, 1, p)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    lines = [x for x in err.splitlines() if x.strip() and not x.startswith("swg: warning:")]
+    assert lines[-1].startswith("swg: interrupted") and "resume" in lines[-1], err
+    assert "Traceback" not in err and len(lines) <= 2     # the notice at the first Ctrl-C, the last line
+    assert 1 <= done_count(out) < 8
+    r = swg("run", small, "-o", out)
+    assert r.returncode == 0 and r.stdout.startswith("resumed"), r.stderr
+    assert_same(full, out)
+
+
+def _limited(limit):
+    import resource
+
+    def pre():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return pre
+
+
+def test_full_disk_is_one_line_and_keeps_what_was_written(small, tmp_path, full):
+    """A file size limit (ulimit -f, as a full disk) reached mid-run: one line, exit 1, the chunks
+    written kept and resumed to the uninterrupted run; an --overwrite that meets it keeps the old file."""
+    out = tmp_path / "o.h5"
+    empty = tmp_path / "empty.h5"
+    S.create(str(empty), load_tiny(small), {})
+    limit = empty.stat().st_size + (full.stat().st_size - empty.stat().st_size) // 2
+    r = swg("run", small, "-o", out, "--no-progress", preexec_fn=_limited(limit))
+    assert r.returncode == 1, r.stderr
+    assert one_line(r.stderr) and "file size limit" in r.stderr and str(out) in r.stderr
+    assert done_count(out) < 8
+    r = swg("run", small, "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert_same(full, out)
+    before = out.read_bytes()
+    r = swg("run", small, "-o", out, "--overwrite", preexec_fn=_limited(limit))
+    assert r.returncode == 1 and one_line(r.stderr), r.stderr
+    assert out.read_bytes() == before                  # the good file is kept
+    r = swg("run", small, "-o", out, "--overwrite")    # the same command resumes the new run, then replaces
+    assert r.returncode == 0, r.stderr
+    assert_same(full, out)
+    assert not os.path.exists(str(out) + ".overwrite")
+
+
+def load_tiny(path):
+    from explorer.study import load
+    return load(path)
+
+
+def test_overwrite_replaces_only_when_complete_and_only_swg_files(small, tmp_path, full, capsys):
+    out = tmp_path / "o.h5"
+    assert main(["run", str(small), "-o", str(out), "--no-progress"]) == 0
+    # an interrupted overwrite (killed) keeps the old file; the same command finishes it
+    before = out.read_bytes()
+    p = _popen("run", small, "-o", out, "--overwrite", "--no-progress")
+    side = str(out) + ".overwrite"
+    _wait_done(side, 2, p)
+    p.kill()
+    p.wait()
+    assert out.read_bytes() == before and 2 <= done_count(side) < 8
+    capsys.readouterr()
+    assert main(["run", str(small), "-o", str(out), "--overwrite", "--no-progress"]) == 0
+    assert capsys.readouterr().out.startswith("resumed")
+    assert_same(full, out)
+    # the study file itself, and a file swg did not write, are never replaced
+    text = small.read_text()
+    for target in (small, tmp_path / "notes.txt"):
+        if target != small:
+            target.write_text("mine")
+        keep = target.read_bytes()
+        assert main(["run", str(small), "-o", str(target), "--overwrite"]) == 2
+        err = capsys.readouterr().err
+        assert one_line(err) and "output.path" in err
+        assert target.read_bytes() == keep
+    assert small.read_text() == text
+
+
+def test_bad_outputs_are_one_line_exit_2(small, tmp_path, capsys):
+    dangling = tmp_path / "link.h5"
+    dangling.symlink_to(tmp_path / "nowhere" / "x.h5")
+    cases = {tmp_path / "missing" / "x.h5": "does not exist",
+             dangling: "symbolic link",
+             tmp_path / ("a" * 300 + ".h5"): "file name",
+             tmp_path: "folder",
+             "/proc/swg-test.h5": "cannot create"}
+    for out, words in cases.items():
+        assert main(["run", str(small), "-o", str(out)]) == 2, out
+        err = capsys.readouterr().err
+        assert one_line(err) and "output.path" in err and words in err, (out, err)
+    assert not (tmp_path / "missing").exists() and not (tmp_path / "nowhere").exists()
+    # a study whose output.path is in a folder that does not exist: the folder is not created
+    s = tmp_path / "s.toml"
+    s.write_text(TINY.replace('path = "tiny.h5"', f'path = "{tmp_path}/none/x.h5"'))
+    assert main(["run", str(s)]) == 2 and not (tmp_path / "none").exists()
+    assert one_line(capsys.readouterr().err)
+
+
+def test_attribute_of_the_wrong_type_is_one_line(small, tmp_path, capsys):
+    out = tmp_path / "o.h5"
+    assert main(["run", str(small), "-o", str(out), "--no-progress"]) == 0
+    with h5py.File(out, "r+") as f:
+        f.attrs["complete"] = "yes"
+    capsys.readouterr()
+    assert main(["run", str(small), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert one_line(err) and "complete" in err and "'yes'" in err
+
+
+def test_summary_says_one_design_one_chunk(tmp_path, capsys):
+    p = tmp_path / "one.toml"
+    p.write_text(GOOD.replace("x_flex = {start = 0.0, stop = 0.6, num = 4}", "x_flex = {values = [0.2]}")
+                 .replace("x_circ = {start = 0.4, stop = 1.0, num = 3}", "x_circ = {values = [0.6]}")
+                 .replace("values = [0.19, 0.2]", "values = [0.2]"))
+    assert main(["run", str(p), "-o", str(tmp_path / "one.h5"), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert ": 1 design (1 computed now, 1 chunk) in" in out, out

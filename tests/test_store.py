@@ -3,6 +3,7 @@ and the xarray round trip."""
 from __future__ import annotations
 
 import itertools
+import os
 import time
 
 import numpy as np
@@ -107,3 +108,83 @@ def test_writer_waits_for_a_reader_holding_the_file_lock(tmp_path, monkeypatch):
         S.open_write(path)
     p.kill()
     p.wait()
+
+
+# ------------------------------------------------------------------ issue 15: creation, checksums
+
+def test_a_kill_during_creation_never_leaves_a_partial_file(tmp_path):
+    """SIGKILL at many moments of a run's first milliseconds (the store's creation): the output is
+    either absent or a whole new store that the same run resumes; the rerun equals an uninterrupted run."""
+    import os
+    import signal
+    import h5py
+    from explorer import runner
+    from test_runner import SMALL, assert_same
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL)
+    study = load(p)
+    out = study.output_path
+    t0 = time.perf_counter()
+    S.create(str(tmp_path / "probe.h5"), study, {})
+    took = time.perf_counter() - t0
+    for delay in np.linspace(0.0, 2.5 * took, 12):
+        pid = os.fork()
+        if pid == 0:            # the child: the run, killed by its parent
+            try:
+                runner.run(study, progress=False)
+            finally:
+                os._exit(0)
+        time.sleep(delay)
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        if os.path.exists(out):
+            with h5py.File(out, "r", swmr=True) as f:       # a whole store, resumable
+                assert f.attrs["study_sha256"] == study.sha256 and "done" in f
+            assert runner.plan(study, False) == "resume"
+            os.remove(out)
+        else:
+            assert runner.plan(study, False) == "new"
+    runner.run(study, progress=False)       # the same command after the last kill
+    assert not os.path.exists(S.sidecar(out, ".creating")) and not os.path.exists(S.sidecar(out, ".lock"))
+    full = tmp_path / "full.h5"
+    runner.run(runner.with_overrides(study, output=str(full)), progress=False)
+    assert_same(full, out)
+
+
+def test_a_damaged_chunk_is_named_in_one_line(tmp_path, capsys):
+    """Bytes flipped inside one stored chunk of min_gap: the Fletcher-32 checksum fails on reading
+    and swg query / results.open name the dataset, one line, exit 2; other datasets still read."""
+    import h5py
+    from explorer import results
+    from explorer.cli import main
+    p = tmp_path / "s.toml"
+    p.write_text(GOOD)
+    study = load(p)
+    run(study, progress=False)
+    with h5py.File(study.output_path, "r") as f:
+        ds = f["min_gap"]
+        assert ds.fletcher32 and f["done"].fletcher32
+        info = ds.id.get_chunk_info(0)
+    with open(study.output_path, "r+b") as fh:
+        fh.seek(info.byte_offset + info.size // 2)
+        b = fh.read(1)
+        fh.seek(info.byte_offset + info.size // 2)
+        fh.write(bytes([b[0] ^ 0xFF]))
+    with results.open(study.output_path) as r:
+        assert np.isfinite(r.array("backlash")).all()
+        with pytest.raises(S.DamagedData, match="dataset min_gap is damaged"):
+            r.array("min_gap")
+    capsys.readouterr()
+    assert main(["query", study.output_path, "--where", "min_gap > 0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "min_gap" in err and "damaged" in err, err
+    assert main(["info", study.output_path]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "dataset min_gap is damaged" in err, err
+
+
+def test_sidecar_names_fit_the_folder(tmp_path):
+    long = tmp_path / ("b" * 250 + ".h5")
+    side = S.sidecar(str(long), ".overwrite")
+    assert os.path.dirname(side) == str(tmp_path) and len(os.path.basename(side)) <= 255
+    assert S.sidecar(str(tmp_path / "o.h5"), ".lock") == str(tmp_path / "o.h5.lock")

@@ -28,7 +28,8 @@ samples = 32
 backend = "numpy"
 chunk_designs = 5
 engaged_thresholds_um = [5.0, 10.0]
-margin_um = 1.0
+margin_h_rg_um = 1.0
+margin_h_gr_um = 1.0
 margin_gap_um = 2.0
 [output]
 path = "tiny.h5"
@@ -111,3 +112,110 @@ def test_shipped_studies_parse():
         assert s.n_designs > 0
     ex = S.load(ROOT / "studies" / "exhaustive-map.toml")
     assert ex.shape == (201, 201, 13) and ex.psi_samples == 721 and ex.precision == "float32"
+
+
+# --------------------------------------------------------------------------- issue 15: bad input, resources
+
+def refused_key(tmp_path, capsys, text, key, word=None):
+    """The study is refused naming ``key``: StudyError, and one line with exit 2 through the CLI."""
+    p = write(tmp_path, text)
+    with pytest.raises(S.StudyError) as e:
+        S.load(p)
+    assert e.value.key == key, e.value
+    if word:
+        assert word in e.value.rule, e.value.rule
+    rc = main(["run", str(p), "--no-progress"])
+    out, err = capsys.readouterr()
+    assert rc == 2 and out == "" and err.count("\n") == 1 and err.startswith(f"swg: error: {key}: ")
+    assert not (tmp_path / "tiny.h5").exists()
+
+
+def test_margin_um_with_per_metric_margins_refused(tmp_path, capsys):
+    text = GOOD.replace("margin_h_rg_um = 1.0\n", "margin_um = 1.0\n", 1)
+    refused_key(tmp_path, capsys, text, "evaluation.margin_h_gr_um", "not both")
+
+
+@pytest.mark.parametrize("key", ["margin_h_rg_um", "margin_gap_um"])
+def test_negative_margins_refused(tmp_path, capsys, key):
+    refused_key(tmp_path, capsys, GOOD.replace(f"{key} = ", f"{key} = -", 1), f"evaluation.{key}", "≥ 0")
+
+
+def test_negative_margin_um_refused(tmp_path, capsys):
+    text = GOOD.replace("margin_h_rg_um = 1.0\nmargin_h_gr_um = 1.0\nmargin_gap_um = 2.0\n", "margin_um = -5.0\n")
+    refused_key(tmp_path, capsys, text, "evaluation.margin_um", "≥ 0")
+
+
+def test_huge_shift_range_refused_without_warnings(tmp_path, capsys):
+    import warnings
+    text = GOOD.replace("x_circ = {start = 0.4, stop = 1.0, num = 3}",
+                        "x_circ = {start = -1e308, stop = 1e308, num = 3}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # a NumPy overflow warning fails the test
+        refused_key(tmp_path, capsys, text, "grid.x_circ.start", "profile shift")
+
+
+def test_deeply_nested_values_are_one_line(tmp_path, capsys):
+    nested = "[" * 500 + "]" * 500
+    refused_key(tmp_path, capsys, GOOD.replace("[psi]", f"[wave_generator]\nharmonics = {nested}\n[psi]"),
+                str(tmp_path / "s.toml"), "nested")
+    shallow = "[" * 200 + "]" * 200             # tomllib reads it: the harmonic is refused, in one short line
+    refused_key(tmp_path, capsys, GOOD.replace("[psi]", f"[wave_generator]\nharmonics = {shallow}\n[psi]"),
+                "wave_generator.harmonics[0]")
+
+
+@pytest.mark.parametrize("edit, key", [
+    (("num = 4}", "num = 1000000000}"), "grid.x_flex.num"),                    # 8 GB for the axis alone
+    (("samples = 32", "samples = 1000000000"), "psi.samples"),
+    (("num = 4}", "num = 10000000}"), "grid"),            # 1e7 × 3 × 2 = 6e7 designs
+])
+def test_resource_limits_before_any_array(tmp_path, capsys, edit, key, monkeypatch):
+    import time
+    text = GOOD.replace(*edit, 1)
+    if key == "grid":       # 1e7 × 3 × 2 = 6e7 designs: refused here by a lowered grid limit
+        monkeypatch.setattr(S.M, "MAX_GRID_DESIGNS", 10**7)
+    t0 = time.perf_counter()
+    refused_key(tmp_path, capsys, text, key)
+    assert time.perf_counter() - t0 < 10.0
+
+
+def test_results_file_larger_than_the_free_disk_refused(tmp_path, capsys, monkeypatch):
+    import shutil
+    from collections import namedtuple
+    s = S.load(write(tmp_path, GOOD))
+    need = S.results_file_bytes(s)
+    # 24 designs, float64, 2 thresholds: (10 + 2) × 8 + 1 bytes each, plus the axes and 1 MiB of headers
+    assert need == 24 * 97 + 8 * (4 + 3 + 2 + 5) + (1 << 20)
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(need, 0, need - 1))
+    refused_key(tmp_path, capsys, GOOD, "output.path", "free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(need, 0, need))
+    S.load(write(tmp_path, GOOD))
+
+
+@pytest.mark.parametrize("grid", [
+    "x_flex = {start = 0.0, stop = 4.6, num = 6}\nx_circ = {values = [0.4, 1.0]}\nw0_mm = {values = [0.19, 0.45]}",
+    "x_flex = {values = [-3.0, 0.0]}\nx_circ = {values = [0.5]}\nw0_mm = {start = 0.1, stop = 0.5, num = 5}",
+    "x_flex = {values = [0.0, 6.0]}\nx_circ = {values = [0.5]}",                # a pointed tooth
+    "x_flex = {values = [0.0]}\nx_circ = {values = [-6.0, 0.5, 1.0]}",         # circular spline tip
+    "x_flex = {values = [0.0]}\nx_circ = {values = [0.5]}\nw0_mm = {values = [0.2, 2.5]}",
+])
+def test_grid_validation_by_axes_equals_the_whole_grid(tmp_path, grid):
+    # every design at once (the grid as one batch, as before) against the axis-by-axis validation
+    text = GOOD.replace(GOOD[GOOD.index("x_flex ="):GOOD.index("[psi]")], grid + "\n")
+    data = __import__("tomllib").loads(text)
+    try:
+        study = S.load(write(tmp_path, text))
+    except S.StudyError as e:
+        with pytest.raises(S.M.InputError) as full:
+            lazy = S.parse({**data, "grid": {}})            # the gear alone, then the whole grid
+            axes = {a: S._axis_values(S._axis(f"grid.{S.AXIS_KEYS[a]}", data["grid"][S.AXIS_KEYS[a]], 1e9, ""))
+                    for a in S.AXES if S.AXIS_KEYS[a] in data["grid"]}
+            d = lazy.design(0, 1)
+            mesh = np.meshgrid(*[axes.get(a, np.array([getattr(d, a)[0]])) for a in S.AXES], indexing="ij")
+            S.M.validate(d.with_(x_flex=mesh[0].ravel(), x_circ=mesh[1].ravel(), w0=mesh[2].ravel()))
+        assert S._KEY_OF_PARAM[full.value.param] == e.key
+        return
+    full = S.M.validate(study.design())
+    assert sorted(study.warnings) == sorted(full)
+    if "4.6" in grid:          # narrow tip lands and a pitch-circle miss: the counts were compared
+        assert len(full) == 2
