@@ -20,6 +20,7 @@ Files beside the output ``OUT.h5`` (sidecars, :func:`sidecar`):
 """
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import hashlib
@@ -344,6 +345,22 @@ def _abandon(f: h5py.File) -> None:
     _ABANDONED.append(f)
 
 
+@contextlib.contextmanager
+def _closed_or_abandoned(f: h5py.File, path: str, doing: str):
+    """Close ``f`` after the block; when the block fails for want of room, abandon ``f`` instead
+    (closing it makes HDF5 flush into the full disk: tracebacks, then a segfault) and raise NoSpace."""
+    try:
+        yield f
+    except BaseException as e:
+        err = no_space(path, e, abandoned=True, doing=doing)
+        if err is None:
+            f.close()
+            raise
+        _abandon(f)
+        raise err from None
+    f.close()
+
+
 def create(path: str, study: Study, meta: dict) -> None:
     """A new store, every dataset NaN-filled, no chunk done. ``meta``: provenance attributes.
     Written as ``path.creating`` and renamed to ``path`` once complete (atomic: a kill leaves either
@@ -358,19 +375,14 @@ def create(path: str, study: Study, meta: dict) -> None:
     except OSError as e:
         raise no_space(path, e, doing="creating") or e
     try:
-        _build(f, study, meta)
-        f.close()
-    except BaseException as e:
-        err = no_space(path, e, abandoned=True, doing="creating")
-        if err is None:
-            f.close()
-            raise
-        _abandon(f)
+        with _closed_or_abandoned(f, path, "creating"):
+            _build(f, study, meta)
+    except NoSpace:
         try:
             os.remove(tmp)
         except OSError:
             pass
-        raise err from None
+        raise
     os.replace(tmp, path)
 
 
@@ -434,21 +446,13 @@ def recover(path: str, study: Study) -> None:
         meta = {k: v for k, v in src.attrs.items()}
         create(tmp, study, meta)
         dst = open_write(tmp)
-        try:
+        with _closed_or_abandoned(dst, path, "recovering"):
             dst.attrs.update(meta)
             names = list(DATASETS) + (list(CURVES) if study.psi_resolved else [])
             for name in names:
                 for i in range(study.shape[0]):
                     dst[name][i] = read(src, name, i)
             dst["done"][...] = read(src, "done")
-            dst.close()
-        except BaseException as e:
-            err = no_space(path, e, abandoned=True, doing="recovering")
-            if err is None:
-                dst.close()
-                raise
-            _abandon(dst)
-            raise err from None
     os.replace(tmp, path)
 
 
