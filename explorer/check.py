@@ -147,11 +147,22 @@ def run_check(design: M.Design, opts: R.Options, backend=None) -> dict:
         "model_version": M.MODEL_VERSION,
     }
     _finite_or_fail(out)             # a NaN is an internal error naming the metric, never a number
-    return out
+    return _unsigned_zeros(out)
+
+
+def _unsigned_zeros(obj):
+    """``obj`` (nested dicts/lists) with every -0.0 made 0.0: JSON shows no "-0.0" backlash."""
+    if isinstance(obj, dict):
+        return {k: _unsigned_zeros(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_unsigned_zeros(v) for v in obj]
+    return 0.0 if isinstance(obj, float) and obj == 0.0 else obj
 
 
 def write_curve(path: str, design: M.Design, opts: R.Options, overwrite: bool) -> None:
     """ψ [deg], h_RG, h_GR, gap [µm] over the sweep of one cycle, as CSV."""
+    if not path.strip():
+        raise UsageError("--curve", "must name a file (got an empty name)")
     if os.path.exists(path) and not overwrite:
         raise UsageError("--curve", f"{path} exists; pass --overwrite to replace it")
     psi = R.sweep_grid(M.cycle_period(design), opts.psi_samples)
@@ -187,11 +198,21 @@ def verdict_line(r: dict) -> str:
         k = min(mins, key=mins.get)
         return f"INTERFERES ({_METRIC_NAMES[k]} {num(mins[k], 3)} µm < 0)"
     if r["verdict"] == "within_margin":
-        below = [f"{_METRIC_NAMES[k]} {num(mins[k], 3)} µm < {margins[k]:g} µm"
-                 for k in _METRIC_NAMES if mins[k] < margins[k]]
+        below = [f"{_METRIC_NAMES[k]} {_beside(mins[k], margins[k])} µm ≤ {margins[k]:g} µm"
+                 for k in _METRIC_NAMES if not mins[k] > margins[k]]
         return "CLEAR BUT WITHIN THE MARGIN (no interference; " + ", ".join(below) + ")"
     margin = max(margins.values())
-    return "FEASIBLE (no interference" + (f", every minimum ≥ the {margin:g} µm margin" if margin else "") + ")"
+    return "FEASIBLE (no interference" + (f", every minimum above the {margin:g} µm margin" if margin else "") + ")"
+
+
+def _beside(value: float, margin: float) -> str:
+    """``value`` [µm] to 3 decimals, or to as many more (up to 9) as it takes not to read as equal
+    to, or on the other side of, ``margin`` as printed with :g."""
+    for digits in range(3, 10):
+        text = num(value, digits)
+        if float(text) != float(f"{margin:g}") and (float(text) < float(f"{margin:g}")) == (value < margin):
+            return text
+    return num(value, 9)
 
 
 def format_table(r: dict) -> str:

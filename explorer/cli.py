@@ -27,7 +27,7 @@ class _Parser(argparse.ArgumentParser):
     def __init__(self, *a, **kw):
         super().__init__(*a, **kw)
         self._negative_number_matcher = re.compile(
-            r"^-(\d+\.?\d*|\.\d+)(e[+-]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+            r"^-(\d+\.?\d*|\.\d+)(e[+-]?\d+)?(:[-+.\deE]*)*$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
     def error(self, message):
         raise UsageError(self.prog, message)
@@ -139,14 +139,14 @@ def _check(args) -> int:
     except BackendError as e:
         raise UsageError("--backend", str(e)) from None
     result = run_check(design, opts, backend)
-    if args.curve:
+    if args.curve is not None:
         write_curve(args.curve, design, opts, args.overwrite)
         result["curve_file"] = args.curve
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         print(format_table(result))
-        if args.curve:
+        if args.curve is not None:
             print(f"\n  curve written to {args.curve}")
     return 0
 

@@ -20,9 +20,11 @@ This module imports Dask; nothing else in ``explorer`` imports it unless a clust
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import re
+import signal
 import socket
 import sys
 import threading
@@ -113,6 +115,21 @@ def _call(fn, item, *args):
     return Done(result, name, address, seconds)
 
 
+@contextlib.contextmanager
+def _workers_ignore_sigint():
+    """SIGINT ignored while the local workers are spawned, so that they inherit SIG_IGN (Python keeps
+    an ignored SIGINT ignored): a terminal's Ctrl-C reaches the whole process group, and this process
+    alone should see it (runner stops between chunks) rather than every worker dying with a traceback."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 class Pool:
     """A client on a cluster: an existing scheduler (``scheduler=ADDRESS``) or a LocalCluster of
     ``local_workers`` processes of one thread each, started here and closed on exit."""
@@ -155,7 +172,11 @@ class Pool:
                 print(f"swg: warning: --local-cluster: {self.local_workers} workers on {cpus()} CPU{'s' if cpus() != 1 else ''}; they take "
                       f"turns, so more than {cpus()} gains nothing", file=sys.stderr)
             import dask
-            with dask.config.set(LOCAL_WORKER_CONFIG):      # read by each nanny, also for restarts
+            import warnings
+            # the scheduler's HTTP server (health routes, no dashboard) binds :8787 or, when that is
+            # taken (another Dask here), a free port with a four-line UserWarning: only the port is news
+            with dask.config.set(LOCAL_WORKER_CONFIG), warnings.catch_warnings(), _workers_ignore_sigint():
+                warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
                 self.cluster = LocalCluster(n_workers=self.local_workers, threads_per_worker=1, processes=True,
                                             dashboard_address=None, silence_logs=logging.ERROR)
             self.client = Client(self.cluster, timeout=max(self.connect_timeout, 30.0))

@@ -240,6 +240,18 @@ def _mc(args) -> int:
     settings = _settings_override(study.montecarlo, args)
     out = _output_path(study, args)
     _check_output(out, args, (args.source, args.study))
+    from . import store as S
+    from .cli import RunFailure
+    try:
+        with S.RunLock(out):         # one writer per output, as for swg run: a second run is refused
+            _check_output(out, args, (args.source, args.study))   # again: a run may have ended meanwhile
+            return _mc_locked(args, study, nominals, settings, out)
+    except S.StoreFailure as e:
+        raise RunFailure(str(e)) from None
+
+
+def _mc_locked(args, study, nominals, settings, out) -> int:
+    """The Monte Carlo of ``_mc`` once the output's lock is held."""
     designs = []
     for k, nom in enumerate(nominals):
         d = _nominal_design(study, nom)

@@ -9,6 +9,8 @@ import argparse
 import math
 import os
 
+from kernels import model as M
+
 from .check import UsageError
 
 
@@ -111,6 +113,10 @@ def _clearance(args) -> int:
     out = _output(args)
     if args.psi_samples < 16:
         raise UsageError("--psi-samples", f"must be at least 16 (got {args.psi_samples})")
+    try:
+        M.check_resources(args.psi_samples, curves=True)     # as swg check: refused before any work
+    except M.InputError as e:
+        raise UsageError("--psi-samples", e.rule) from None
     if not (args.engaged_threshold > 0 and math.isfinite(args.engaged_threshold)):
         raise UsageError("--engaged-threshold", f"must be > 0 µm (got {args.engaged_threshold:g})")
     d, extra = _design(args, "clearance")

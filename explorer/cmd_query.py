@@ -166,6 +166,8 @@ def _select(r, text):
     """The Selection of --where (explorer.query.select); a warning line on stderr when some
     computed designs met a non-finite value (a division by zero) in a comparison."""
     from .query import QueryError, select
+    if text and not text.strip():
+        raise UsageError("--where", "is blank (leave it out to take every computed design)")
     try:
         sel = select(r, text)
     except QueryError as e:

@@ -300,6 +300,17 @@ KEY_OF_PARAM = {"x_flex": "x_flex", "x_circ": "x_circ", "w0": "w0_um", "scale_fl
                 "scale_circ": "temperature_K", "harmonics": "wg_eccentricity_um"}
 
 
+def _shape_culprit(settings: Settings, z_circ: int, X: np.ndarray) -> str:
+    """The tolerance of the wave generator's shape (w0_um or a phased harmonic) whose largest drawn
+    amplitude in X is largest [mm]: the one that pushed the shape past its bound (MODEL.md §1)."""
+    cols = columns(settings, z_circ)
+    amp = {}
+    for c, (name, var) in enumerate(cols):
+        if (name in HARMONIC_ORDER and var == "amplitude") or (name == "w0_um" and var == "value"):
+            amp[name] = float(np.max(np.abs(X[:, c]))) * TOLERANCES[name][1]
+    return max(amp, key=amp.get) if amp else KEY_OF_PARAM["harmonics"]
+
+
 def check_samples(nominal: M.Design, settings: Settings, X: np.ndarray):
     """Validate the gears of X; a sample that breaks a rule of the model is an error of the tolerance
     that made it (one StudyError)."""
@@ -308,7 +319,7 @@ def check_samples(nominal: M.Design, settings: Settings, X: np.ndarray):
         with np.errstate(all="ignore"):
             M.validate(design)
     except M.InputError as e:
-        name = KEY_OF_PARAM.get(e.param, e.param)
+        name = _shape_culprit(settings, int(nominal.z_circ), X) if e.param == "harmonics" else KEY_OF_PARAM.get(e.param, e.param)
         raise StudyError(f"montecarlo.tolerances.{name}",
                          f"samples leave the valid range of the model ({e.param}: {e.rule}); narrow the tolerance") from None
 

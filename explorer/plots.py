@@ -45,7 +45,7 @@ class PlotInputError(ValueError):
 
 def load_study(path: str) -> dict:
     """Axes, min_gap [µm] (x_flex, x_circ, w0) and the attributes of a study's HDF5 file."""
-    from .store import open_read
+    from .store import DamagedData, open_read, read
     if not os.path.exists(path):
         raise PlotInputError(path, "no such file")
     try:
@@ -55,10 +55,10 @@ def load_study(path: str) -> dict:
             missing = [k for k in STUDY_DATASETS if k not in f]
             if missing:
                 raise PlotInputError(path, f"not a swg study file (no {', '.join(missing)} dataset)")
-            out = {k: np.asarray(f[k][...], dtype=float) for k in STUDY_DATASETS}
+            out = {k: np.asarray(read(f, k), dtype=float) for k in STUDY_DATASETS}
             out["attrs"] = {k: v for k, v in f.attrs.items()}
     except (OSError, KeyError, ValueError, TypeError) as e:
-        if isinstance(e, PlotInputError):
+        if isinstance(e, (PlotInputError, DamagedData)):     # DamagedData names the dataset itself
             raise
         raise PlotInputError(path, f"not a swg study file ({e})".splitlines()[0]) from None
     out["path"] = str(path)

@@ -138,6 +138,14 @@ def _room_errno(e: BaseException) -> int | None:
     return None
 
 
+def _size(n: int) -> str:
+    """Bytes in the largest unit under their size, 3 significant digits (``200 kB``, ``1.5 MB``)."""
+    for unit, f in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= f:
+            return f"{n / f:.3g} {unit}"
+    return f"{n} B"
+
+
 def no_space(path: str, e: BaseException, abandoned: bool = False, doing: str = "writing") -> NoSpace | None:
     """The NoSpace error of a write of ``path`` that failed with ``e``, or None for another failure."""
     code = _room_errno(e)
@@ -507,13 +515,14 @@ class Writer:
         except OSError:
             return
         soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
-        code = None
+        why = None
         if soft != resource.RLIM_INFINITY and size + need > soft:
-            code = errno.EFBIG
+            why = f"the file size limit (ulimit -f, {_size(soft)}) may not hold the next chunk"
         elif need > free:
-            code = errno.ENOSPC
-        if code is not None:
-            raise no_space(self.path, OSError(code, os.strerror(code)))
+            why = f"the {_size(free)} free may not hold the next chunk"
+        if why is not None:
+            raise NoSpace(f"{why} of {self.path} (up to {_size(need)} by a cautious estimate); the chunks "
+                          "written so far are kept: make room and run the same command to resume")
 
     def pending(self) -> list[int]:
         return [int(k) for k in np.flatnonzero(read(self.f, "done") == 0)]

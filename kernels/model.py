@@ -373,7 +373,7 @@ def validate(d: Design) -> list[str]:
                          "lower x_flex or ha_flex")
     if _bad(g.tau_lo >= g.hp_r):
         raise InputError("x_flex", "flexspline tooth spaces close above the root circle "
-                         "(teeth touch at the root): lower x_flex")
+                         "(teeth touch at the root): lower x_flex, or the root depth ha_flex + c_flex")
     if _bad(g.tau_fg <= 0):
         raise InputError("x_circ", "circular spline tooth space is pointed below its root circle: "
                          "lower x_circ or ha_circ + c_circ")

@@ -166,6 +166,51 @@ def test_unreachable_scheduler_is_one_line(study, tmp_path):
     assert not (tmp_path / "x.h5").exists()
 
 
+def test_ctrl_c_of_a_local_cluster_run_ends_it_in_one_line_and_it_resumes(study, serial, tmp_path):
+    """Ctrl-C in a terminal reaches the whole process group: the workers (started ignoring SIGINT)
+    carry on with their chunks, swg stops between chunks with exit 130 and one line, the file
+    resumes to the single-process result."""
+    import signal
+    out = tmp_path / "c.h5"
+    p = subprocess.Popen([sys.executable, "-m", "explorer.cli", "run", str(study), "-o", str(out),
+                          "--local-cluster", "2", "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    t0 = time.time()
+    while done_count(out) < 1 and p.poll() is None and time.time() - t0 < 120:
+        time.sleep(0.02)
+    assert p.poll() is None, "the run ended before Ctrl-C"
+    os.killpg(p.pid, signal.SIGINT)
+    try:
+        _, err = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        raise AssertionError("the run went on after Ctrl-C")
+    assert p.returncode == 130, err
+    lines = [x for x in err.splitlines() if x.strip() and not x.startswith("swg: warning:")]
+    assert "Traceback" not in err and len(lines) <= 2, err
+    assert lines[-1].startswith("swg: interrupted"), err
+    r = swg("run", study, "-o", out, "--no-progress")
+    assert r.returncode == 0 and r.stdout.startswith("resumed"), r.stderr
+    strip_cluster_attrs(out)
+    assert_same(serial, out)
+
+
+def test_local_cluster_beside_another_dask_is_silent(study, tmp_path):
+    """Port 8787 taken (another Dask's HTTP server, the README's `dask scheduler`): --local-cluster
+    runs with nothing on stderr (distributed's four-line "Port 8787 is already in use" warning gone)."""
+    import socket
+    with socket.socket() as s:
+        try:
+            s.bind(("0.0.0.0", 8787))
+        except OSError:
+            pass                                                  # already taken: the case itself
+        else:
+            s.listen()
+        r = swg("run", study, "-o", tmp_path / "x.h5", "--local-cluster", "1", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == "", r.stderr
+
+
 @pytest.mark.parametrize("argv, option", [
     (["--local-cluster", "0"], "--local-cluster"),
     (["--local-cluster", "-3"], "--local-cluster"),

@@ -183,6 +183,19 @@ def test_a_tolerance_that_breaks_the_model_is_refused():
     assert e.value.key == "montecarlo.tolerances.w0_um"
 
 
+@pytest.mark.parametrize("big", ["wg_harmonic3_um", "wg_eccentricity_um", "wg_harmonic4_um"])
+def test_a_shape_tolerance_past_the_bound_is_named(big):
+    """The wave generator's shape bound (w0 + Σ|harmonic| < 0.1 r_R) broken by one of several shape
+    tolerances, with the pitch errors drawn too: the error names the one drawn far too wide."""
+    tols = {name: {"dist": "normal", "sigma": 3.0} for name in ("wg_eccentricity_um", "wg_harmonic3_um",
+                                                                 "wg_harmonic4_um", "cs_pitch_um")}
+    tols[big] = {"dist": "uniform", "half_width": 5000.0}          # 5 mm against 0.1 r_R = 1 mm
+    s = settings(samples=50, tolerances=tols)
+    with pytest.raises(StudyError) as e:
+        MC.check_samples(nominal(), s, MC.draw(s, 42, 0, 50))
+    assert e.value.key == f"montecarlo.tolerances.{big}"
+
+
 def test_ci_width_target_stops_when_reached():
     d = _design_with_gap(2.0)
     s = MC.parse_settings({"ci_width": 0.07, "max_samples": 4000, "batch": 128, "sensitivity": "none",
@@ -556,3 +569,27 @@ def test_cli_overwrite_keeps_the_old_file_when_writing_fails(tmp_path, capsys, m
 def test_worker_task_counts_are_singular_for_one():
     from explorer.cmd_mc import worker_lines
     assert worker_lines({"b": 2, "a": 1}) == ["  worker a: 1 task", "  worker b: 2 tasks"]
+
+
+def test_a_second_mc_on_one_output_is_refused_and_the_first_finishes(tmp_path):
+    """Two `swg mc` on one output (as two `swg run`): the second is one line, exit 1, while the first
+    holds OUT.lock; the first writes its own samples, and no lock file is left."""
+    import time
+    study = nominal_study(tmp_path, samples=24, backend="numpy")
+    out = tmp_path / "o.h5"
+    first = subprocess.Popen([sys.executable, "-m", "explorer.cli", "mc", str(study), "-o", str(out),
+                              "--no-progress"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": os.getcwd()})
+    lock = str(out) + ".lock"
+    deadline = time.time() + 60
+    while not os.path.exists(lock) and first.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    second = swg("mc", study, "-o", out, "--samples", "4", "--no-progress")
+    assert first.poll() is None, "the first run ended before the second started"
+    assert second.returncode == 1, second.stderr
+    assert second.stderr.count("\n") == 1 and "a run is writing this file" in second.stderr, second.stderr
+    _, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    with h5py.File(out, "r") as f:
+        assert int(f["design_0"].attrs["samples"]) == 24
+    assert not os.path.exists(lock)

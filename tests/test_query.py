@@ -161,6 +161,7 @@ def test_cli_query(store, raw, tmp_path, capsys):
     (["--where", "nope > 1"], "swg: error: --where: unknown name 'nope'"),
     (["--where", "min_gap >"], "swg: error: --where: expected"),
     (["--limit", "-1"], "swg: error: --limit"),
+    (["--where", "  "], "swg: error: --where: is blank"),
 ])
 def test_cli_errors(store, capsys, args, msg):
     assert main(["query", str(store), *args]) == 2

@@ -181,6 +181,10 @@ def test_a_damaged_chunk_is_named_in_one_line(tmp_path, capsys):
     assert main(["info", study.output_path]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "dataset min_gap is damaged" in err, err
+    w0 = float(study.axes["w0"][0])
+    assert main(["plot", "feasibility", study.output_path, "--w0", str(w0), "-o", str(tmp_path / "f.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "dataset min_gap is damaged" in err, err
 
 
 def test_sidecar_names_fit_the_folder(tmp_path):
