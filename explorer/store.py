@@ -32,6 +32,8 @@ import time
 import h5py
 import numpy as np
 
+from kernels.model import format_bytes
+
 from .study import AXES, UM, Study, StudyError
 
 # metric → (unit in the file, long name, factor from the kernels' units)
@@ -136,14 +138,6 @@ def _room_errno(e: BaseException) -> int | None:
         if f"errno = {c}," in text:
             return c
     return None
-
-
-def _size(n: int) -> str:
-    """Bytes in the largest unit under their size, 3 significant digits (``200 kB``, ``1.5 MB``)."""
-    for unit, f in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
-        if n >= f:
-            return f"{n / f:.3g} {unit}"
-    return f"{n} B"
 
 
 def no_space(path: str, e: BaseException, abandoned: bool = False, doing: str = "writing") -> NoSpace | None:
@@ -517,11 +511,11 @@ class Writer:
         soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
         why = None
         if soft != resource.RLIM_INFINITY and size + need > soft:
-            why = f"the file size limit (ulimit -f, {_size(soft)}) may not hold the next chunk"
+            why = f"the file size limit (ulimit -f, {format_bytes(soft)}) may not hold the next chunk"
         elif need > free:
-            why = f"the {_size(free)} free may not hold the next chunk"
+            why = f"the {format_bytes(free)} free may not hold the next chunk"
         if why is not None:
-            raise NoSpace(f"{why} of {self.path} (up to {_size(need)} by a cautious estimate); the chunks "
+            raise NoSpace(f"{why} of {self.path} (up to {format_bytes(need)} by a cautious estimate); the chunks "
                           "written so far are kept: make room and run the same command to resume")
 
     def pending(self) -> list[int]:

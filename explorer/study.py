@@ -419,5 +419,5 @@ def check_output_space(study: Study, path: str, key: str) -> None:
     except OSError:
         return
     if need > free:
-        raise StudyError(key, f"the results file may take up to {M._size(need)} (uncompressed), more than "
-                         f"the {M._size(free)} free in {folder}")
+        raise StudyError(key, f"the results file may take up to {M.format_bytes(need)} (uncompressed), more than "
+                         f"the {M.format_bytes(free)} free in {folder}")

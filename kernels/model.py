@@ -489,7 +489,8 @@ def physical_memory() -> int | None:
         return None
 
 
-def _size(b: float) -> str:
+def format_bytes(b: float) -> str:
+    """Bytes for a message, 3 significant digits in the largest unit under their size (``4.42 GB``)."""
     for unit, f in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
         if b >= f:
             return f"{b / f:.3g} {unit}"
@@ -527,7 +528,7 @@ def check_resources(psi_samples: int, n_designs: int = 1, batch_designs: int = 1
     machine's physical memory: an InputError naming ``psi_samples``, ``grid`` or ``chunk_designs``,
     with the estimate. Returns the estimate (bytes, seconds)."""
     mem, secs = estimate_resources(psi_samples, n_designs, batch_designs, curves)
-    what = f"about {_size(mem)} of memory and {_duration(secs)}"
+    what = f"about {format_bytes(mem)} of memory and {_duration(secs)}"
     if psi_samples > MAX_PSI_SAMPLES:
         raise InputError("psi_samples", f"must be at most {MAX_PSI_SAMPLES} (got {psi_samples}: {what}; "
                          f"{MAX_PSI_SAMPLES} samples already step by {math.pi / MAX_PSI_SAMPLES:.1e} rad, close to "
@@ -539,6 +540,6 @@ def check_resources(psi_samples: int, n_designs: int = 1, batch_designs: int = 1
     if phys is not None and mem > MEMORY_FRACTION * phys:
         param = "psi_samples" if batch_designs <= 1 or n_designs <= 1 else "chunk_designs"
         raise InputError(param, f"one evaluation batch needs {what}, more than "
-                         f"{MEMORY_FRACTION:g} of this machine's {_size(phys)} of memory: use fewer "
+                         f"{MEMORY_FRACTION:g} of this machine's {format_bytes(phys)} of memory: use fewer "
                          + ("ψ samples" if param == "psi_samples" else "designs per chunk or ψ samples"))
     return mem, secs
