@@ -12,7 +12,7 @@ import re
 import sys
 
 from kernels import model as M
-from kernels.backends import BackendError, get_backend
+from kernels.backends import PRECISIONS, BackendError, get_backend
 from kernels.model import InputError
 
 from . import __version__
@@ -91,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "the margin is reported as clear but within the margin, not feasible")
     e.add_argument("--backend", default="numpy",
                    help="numpy (the float64 reference; default), warp[:cuda:N|:cpu], opencl[:P:D] or auto")
-    e.add_argument("--precision", default="float64", choices=["float32", "float64"],
+    e.add_argument("--precision", default="float64", choices=PRECISIONS,
                    help="kernel precision (float64)")
     o = c.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("study", metavar="STUDY.toml", help="the study file")
     r.add_argument("-o", "--output", metavar="OUT.h5", help="output file (default: the study's output.path)")
     r.add_argument("--backend", help="override evaluation.backend")
-    r.add_argument("--precision", choices=["float32", "float64"], help="override evaluation.precision")
+    r.add_argument("--precision", choices=PRECISIONS, help="override evaluation.precision")
     r.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_cluster_options(r, "the chunks")

@@ -30,7 +30,7 @@ import tomllib
 import numpy as np
 
 from kernels import model as M
-from kernels.backends import BackendError, get_backend
+from kernels.backends import PRECISIONS, BackendError, get_backend
 
 from . import __version__
 from . import montecarlo as MC
@@ -62,7 +62,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--samples", type=int, help="override montecarlo.samples")
     p.add_argument("--seed", type=int, help="override montecarlo.seed")
     p.add_argument("--backend", help="override evaluation.backend")
-    p.add_argument("--precision", choices=["float32", "float64"], help="override evaluation.precision")
+    p.add_argument("--precision", choices=PRECISIONS, help="override evaluation.precision")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file (only a swg mc file; "
                    "kept until the new one is complete)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

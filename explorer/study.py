@@ -20,11 +20,11 @@ import numpy as np
 
 from kernels import model as M
 from kernels import reference as R
+from kernels.backends import PRECISIONS
 
 UM = 1000.0   # µm per mm
 AXES = ("x_flex", "x_circ", "w0")               # names inside (and in the HDF5 file)
 AXIS_KEYS = {"x_flex": "x_flex", "x_circ": "x_circ", "w0": "w0_mm"}   # names in the study file
-PRECISIONS = ("float32", "float64")
 MAX_AXIS_VALUES = 10**7     # values of one grid axis (80 MB); the grid itself is bounded by the model
 
 

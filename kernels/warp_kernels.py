@@ -71,7 +71,7 @@ def _warp():
             wp.config.log_level = wp.LOG_WARNING
         if "WARP_CACHE_PATH" not in os.environ and wp.config.kernel_cache_dir is None:
             try:
-                from .backends import cache_dir
+                from .cache import cache_dir
                 path = os.path.join(cache_dir(), "warp")
             except Exception:  # noqa: BLE001 - fall back to the temporary directory
                 path = os.path.join(tempfile.gettempdir(), f"swg-warp-{os.getuid()}")

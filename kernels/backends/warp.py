@@ -6,17 +6,17 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from . import model as M
-from . import reference as R
-from .backends import Backend, BackendError
-from .inputs import concat_results, even_blocks
+from .. import model as M
+from .. import reference as R
+from ..inputs import concat_results, even_blocks
+from .base import Backend, BackendError
 
 CHUNK_DESIGNS = 1 << 20   # designs per launch (one thread each)
 
 
 def _wp():
     try:
-        from . import warp_kernels as W
+        from .. import warp_kernels as W
         wp = W._warp()
     except ImportError:
         raise BackendError("backend warp: warp-lang is not installed (pip install warp-lang)") from None

@@ -2,15 +2,15 @@
 CPU). Device spec ``P:D`` picks device D of platform P; default: the first GPU, else the first device."""
 from __future__ import annotations
 
-from . import model as M
-from . import reference as R
-from .backends import Backend, BackendError
+from .. import model as M
+from .. import reference as R
+from .base import Backend, BackendError
 
 
 def _cl():
     try:
         import pyopencl as cl
-        from . import opencl_kernels as K
+        from .. import opencl_kernels as K
     except ImportError:
         raise BackendError("backend opencl: pyopencl is not installed (pip install pyopencl)") from None
     return cl, K

@@ -1,0 +1,91 @@
+"""The registry of backends: a spec (``auto``, ``numpy``, ``warp[:DEVICE]``, ``opencl[:P:D]``) to a
+backend, each engine's module imported only when asked for; ``auto`` resolved to the fastest here."""
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+
+from .. import model as M
+from .. import reference as R
+from .base import PRECISIONS, Backend, BackendError, cache_dir
+from .numpy import NumpyBackend
+
+SPECS = "auto, numpy, warp[:cuda:N|:cpu] or opencl[:P:D]"
+
+
+def _parse(spec: str):
+    """'warp:cuda:0' → ('warp', 'cuda:0'); 'opencl:0:1' → ('opencl', '0:1'); 'numpy' → ('numpy', None)."""
+    name, _, dev = spec.partition(":")
+    return name, (dev or None)
+
+
+def get_backend(spec: str = "auto", precision: str = "float64") -> Backend:
+    """The backend named by ``spec`` (``auto``, ``numpy``, ``warp[:cuda:N|:cpu]``, ``opencl[:P:D]``)
+    in ``precision`` (``float32`` or ``float64``); BackendError (one line) if it cannot run here."""
+    if precision not in PRECISIONS:
+        raise BackendError(f"precision must be one of {', '.join(PRECISIONS)} (got {precision!r})")
+    name, dev = _parse(spec)
+    if name == "auto":
+        return _auto(precision)
+    if name == "numpy":
+        return NumpyBackend(precision)
+    if name == "warp":
+        from .warp import WarpBackend
+        return WarpBackend(dev, precision)
+    if name == "opencl":
+        from .opencl import OpenCLBackend
+        return OpenCLBackend(dev, precision)
+    raise BackendError(f"unknown backend {spec!r}: choose {SPECS}")
+
+
+def _auto(precision: str) -> Backend:
+    try:
+        from .warp import WarpBackend, cuda_available
+        if cuda_available():
+            return WarpBackend("cuda:0", precision)
+    except BackendError:
+        pass
+    choice = _cpu_choice()
+    for spec in ([choice] if choice else []) + ["opencl", "warp:cpu", "numpy"]:
+        try:
+            be = get_backend(spec, precision if spec != "numpy" else "float64")
+            return be
+        except BackendError:
+            continue
+    raise BackendError("no backend can run here")  # pragma: no cover - numpy always can
+
+
+def _cpu_choice():
+    """The faster CPU backend on this machine (opencl or warp:cpu), measured once on a small fixed grid
+    and remembered in the cache directory; None if neither runs."""
+    path = os.path.join(cache_dir(), "auto-backend.json")
+    try:
+        with open(path) as fh:
+            return json.load(fh)["cpu_backend"]
+    except (OSError, ValueError, KeyError):
+        pass
+    design = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=np.linspace(0.0, 1.0, 64),
+                      x_circ=0.7, w0=0.2)
+    psi = R.sweep_grid(M.cycle_period(design), 181)
+    times = {}
+    for spec in ("opencl", "warp:cpu"):
+        try:
+            be = get_backend(spec, "float32")
+            be.sweep(design, psi)               # compile / warm up
+            t = time.perf_counter()
+            be.sweep(design, psi)
+            times[spec] = time.perf_counter() - t
+        except BackendError:
+            continue
+    if not times:
+        return None
+    best = min(times, key=times.get)
+    try:
+        with open(path, "w") as fh:
+            json.dump({"cpu_backend": best, "seconds": times}, fh)
+    except OSError:
+        pass
+    return best

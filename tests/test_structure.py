@@ -1,0 +1,92 @@
+"""Structure of the code, measured on it: no import circles among the modules of ``kernels/``
+(function-level imports included), and the documented example of the backends package runs.
+
+(``explorer/`` still has two circles — study ↔ montecarlo through store/results/cluster, and
+cli ↔ cmd_mc ↔ info — which the architecture issue removes next; they are listed by
+:func:`import_cycles` for ``explorer``.)
+"""
+from __future__ import annotations
+
+import ast
+import doctest
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def import_graph(package: str) -> dict[str, set[str]]:
+    """Module → the modules of ``package`` it imports (at module level or inside functions)."""
+    mods = {}
+    for path in (ROOT / package).rglob("*.py"):
+        rel = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        is_pkg = rel.endswith(".__init__")
+        mods[rel[:-9] if is_pkg else rel] = (path, is_pkg)
+    graph = {m: set() for m in mods}
+    for m, (path, is_pkg) in mods.items():
+        base = m if is_pkg else m.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                graph[m] |= {a.name for a in node.names if a.name in mods}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    parts = base.split(".")
+                    target = ".".join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module else []))
+                else:
+                    target = node.module
+                if target in mods:
+                    graph[m].add(target)
+                graph[m] |= {f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in mods}
+    return graph
+
+
+def import_cycles(package: str) -> list[list[str]]:
+    """The strongly connected sets of more than one module (Tarjan)."""
+    graph = import_graph(package)
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_cycle_finder_finds_a_cycle(tmp_path, monkeypatch):
+    """A two-module circle made on purpose is found (else the next test could not fail)."""
+    pkg = tmp_path / "pk"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from . import b\n")
+    (pkg / "b.py").write_text("def f():\n    from .a import g\n")
+    monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
+    assert import_cycles("pk") == [["pk.a", "pk.b"]]
+
+
+def test_kernels_have_no_import_cycles():
+    assert import_cycles("kernels") == []
+
+
+def test_backends_package_example_runs():
+    import kernels.backends as B
+    result = doctest.testmod(B)
+    assert result.attempted > 0 and result.failed == 0
