@@ -4,7 +4,7 @@ files, the chunked grid runner and its HDF5 store, queries, Pareto fronts and pl
 ``explorer.open(path)`` gives a lazy results object over a study's HDF5 file
 (:class:`explorer.results.Results`)."""
 
-__version__ = "0.1.0"
+from .version import __version__  # noqa: F401
 
 
 def open(path):  # noqa: A001 - the public name of the API

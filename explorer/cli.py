@@ -15,7 +15,8 @@ from kernels import model as M
 from kernels.backends import PRECISIONS, BackendError, get_backend
 from kernels.model import InputError
 
-from . import __version__
+from .errors import RunFailure
+from .version import __version__
 from .study import StudyError
 from .check import UsageError, design_from_args, format_table, options_from_args, run_check, write_curve
 
@@ -202,10 +203,6 @@ def _run_on_cluster(runner, study, args, progress) -> dict:
         raise UsageError(e.option, e.rule) from None
     except C.TaskError as e:
         raise RunFailure(str(e)) from None
-
-
-class RunFailure(RuntimeError):
-    """A run that failed for a reason other than bad input (a task failed on the cluster): exit 1."""
 
 
 def _info(args) -> int:

@@ -364,7 +364,7 @@ def probe_backend(spec: str, precision: str) -> dict:
     """Run on each worker (Pool.on_each_worker) before the work: what it would run, or why it cannot."""
     from kernels import model as M
     from kernels.backends import BackendError
-    from . import __version__
+    from .version import __version__
     try:
         name = str(get_worker().name)
     except ValueError:

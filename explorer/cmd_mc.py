@@ -32,7 +32,8 @@ import numpy as np
 from kernels import model as M
 from kernels.backends import PRECISIONS, BackendError, get_backend
 
-from . import __version__
+from .errors import RunFailure
+from .version import __version__
 from . import montecarlo as MC
 from .check import UsageError
 from .study import UM, StudyError
@@ -138,8 +139,8 @@ def _from_results(args):
             if r.canonical(name) is None:
                 raise UsageError("--max" if mx else "--min",
                                  f"unknown name {name!r}; valid names: " + ", ".join(r.names()))
-        from .cmd_query import _where
-        mask = _where(r, args.where)
+        from .cmd_query import where_mask
+        mask = where_mask(r, args.where)
         idx = front(r, args.objectives, mask, False)
         first, mx0 = args.objectives[0]
         key = r.resolve(first).reshape(-1)[idx]
@@ -241,7 +242,6 @@ def _mc(args) -> int:
     out = _output_path(study, args)
     _check_output(out, args, (args.source, args.study))
     from . import store as S
-    from .cli import RunFailure
     try:
         with S.RunLock(out):         # one writer per output, as for swg run: a second run is refused
             _check_output(out, args, (args.source, args.study))   # again: a run may have ended meanwhile
@@ -289,8 +289,7 @@ def _mc_locked(args, study, nominals, settings, out) -> int:
         write(out, study, settings, results, backend, precision, elapsed, overwrite=args.overwrite,
               described=described, workers=workers, warnings=warnings)
     except OSError as e:
-        from .cli import RunFailure
-        raise RunFailure(f"{out}: cannot write ({e}); an existing file there is kept") from None
+            raise RunFailure(f"{out}: cannot write ({e}); an existing file there is kept") from None
     if args.json:
         print(json.dumps({"file": out, "backend": described, "workers": workers, "warnings": warnings,
                           "designs": [_summary_json(nom, res) for nom, res in results]}, indent=2))
@@ -345,13 +344,12 @@ def _on_cluster(args, study, settings, designs, opts, spec, precision, progress)
     opt = "--scheduler" if args.scheduler is not None else "--local-cluster"
     try:
         from . import cluster as C
-        from .runner import _Distributed
+        from .runner import Distributed
     except ImportError as e:
         raise UsageError(opt, f"needs dask and distributed ({e}); pip install 'distributed>=2024.1'") from None
-    from .cli import RunFailure
     try:
         with C.Pool(scheduler=args.scheduler, local_workers=args.local_cluster) as pool:
-            ev = _Distributed(dataclasses.replace(study, backend=spec, precision=precision), pool, sys.stderr)
+            ev = Distributed(dataclasses.replace(study, backend=spec, precision=precision), pool, sys.stderr)
             results = _run_designs(settings, designs, opts, None, progress, (pool, spec, precision, ev.resources))
             return results, f"{ev.describe} via {ev.meta['cluster_scheduler']}", dict(pool.counts)
     except C.ClusterError as e:
@@ -427,43 +425,6 @@ def format_summary(k: int, nom: dict, res: dict, settings: MC.Settings, backend:
     elif len(settings.active()) < 2:
         lines.append("  sensitivity: not computed (fewer than two tolerances vary)")
     return "\n".join(lines)
-
-
-ROOT_ATTRS = ("n_designs", "seed", "confidence", "backend")
-DESIGN_ATTRS = ("x_flex", "x_circ", "w0_mm", "samples", "p_interference", "p_interference_low",
-                "p_interference_high", "nominal_min_gap")
-DESIGN_DATA = ("min_gap",)
-
-
-def file_problem(f) -> str | None:
-    """What an open file of kind "swg montecarlo" lacks of the layout that the readers (swg plot mc,
-    swg info) use, in words ("design_0: missing group"), or None when it is all there."""
-    import h5py
-    number = lambda v: isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) \
-        and math.isfinite(float(v))
-    for key in ROOT_ATTRS:
-        if key not in f.attrs:
-            return f"missing root attribute {key}"
-    if not number(f.attrs["confidence"]) or not 0 < f.attrs["confidence"] < 1:
-        return f"root attribute confidence must be a number in (0, 1) (got {f.attrs['confidence']!r})"
-    n = f.attrs["n_designs"]
-    if not isinstance(n, (int, np.integer)) or n < 1:
-        return f"root attribute n_designs must be a whole number ≥ 1 (got {n!r})"
-    for k in range(int(n)):
-        name = f"design_{k}"
-        g = f.get(name)
-        if not isinstance(g, h5py.Group):
-            return f"{name}: missing group (n_designs = {int(n)}; a truncated file?)"
-        for key in DESIGN_ATTRS:
-            if key not in g.attrs:
-                return f"{name}: missing attribute {key}"
-            if not number(g.attrs[key]):
-                return f"{name}: attribute {key} must be a finite number (got {g.attrs[key]!r})"
-        for key in DESIGN_DATA:
-            d = g.get(key)
-            if not isinstance(d, h5py.Dataset) or d.ndim != 1 or d.size < 1 or d.dtype.kind not in "fiu":
-                return f"{name}: missing dataset {key} (numbers, one per sample)"
-    return None
 
 
 def write(path, study, settings, results, backend, precision, elapsed, overwrite=False, described=None,

@@ -140,21 +140,21 @@ def _mesh(args) -> int:
 def _pareto(args) -> int:
     import numpy as np
     from . import plots
-    from .cmd_query import _open, _where, echo, plural
+    from .cmd_query import echo, open_results, plural, where_mask
     from .pareto import front
     out = _output(args)
     objectives = args.objectives or []
     if not 2 <= len(objectives) <= 3:
         raise UsageError("--max/--min", f"give two or three objectives (got {len(objectives)})")
-    args.limit, args.csv = 0, None            # what _open checks for swg query
-    with _open(args) as r:
+    args.limit, args.csv = 0, None            # what open_results checks for swg query
+    with open_results(args) as r:
         for name, mx in objectives:
             if r.canonical(name) is None:
                 raise UsageError("--max" if mx else "--min",
                                  f"unknown name {name!r}; valid names: " + ", ".join(r.names()))
         if r.n_computed == 0:
             raise UsageError(args.file, "holds no computed designs yet")
-        mask = _where(r, args.where)
+        mask = where_mask(r, args.where)
         n = int(np.count_nonzero(mask))
         if n < 2:
             what = "no design" if n == 0 else "only 1 design"

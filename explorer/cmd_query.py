@@ -146,7 +146,7 @@ def write_new_file(path: str, option: str, overwrite: bool, write, binary: bool 
                 pass
 
 
-def _open(args):
+def open_results(args):
     from . import results
     if args.limit < 0:
         raise UsageError("--limit", f"must be ≥ 0, got {args.limit}")
@@ -179,7 +179,7 @@ def _select(r, text):
     return sel
 
 
-def _where(r, text):
+def where_mask(r, text):
     """The mask of --where over the grid (computed designs only)."""
     return _select(r, text).mask
 
@@ -269,8 +269,8 @@ def echo(where_text: str, width: int = 200) -> str:
 
 def _query(args) -> int:
     from .query import extent
-    with _open(args) as r:
-        mask = _where(r, args.where)
+    with open_results(args) as r:
+        mask = where_mask(r, args.where)
         idx = np.flatnonzero(mask.reshape(-1))
         table = r.design_table(idx)
         cols, rows = _rows(table, range(idx.size))
@@ -307,12 +307,12 @@ def _pareto(args) -> int:
     from .pareto import front
     if not args.objectives:
         raise UsageError("--max/--min", "give at least one objective")
-    with _open(args) as r:
+    with open_results(args) as r:
         for name, mx in args.objectives:
             if r.canonical(name) is None:
                 raise UsageError("--max" if mx else "--min",
                                  f"unknown name {name!r}; valid names: " + ", ".join(r.names()))
-        mask = _where(r, args.where)
+        mask = where_mask(r, args.where)
         idx = front(r, args.objectives, mask, args.keep_duplicates)
         first, mx0 = args.objectives[0]
         key = r.resolve(first).reshape(-1)[idx]

@@ -16,7 +16,7 @@ def _s(v):
 def describe_mc(f, path: str) -> str:
     """A ``swg mc`` file: per design its nominal values, samples and P(interference) with its interval."""
     from .check import UsageError
-    from .cmd_mc import file_problem
+    from .montecarlo import file_problem
     problem = file_problem(f)
     if problem:
         raise UsageError(path, f"incomplete swg mc file: {problem}")

@@ -47,7 +47,7 @@ from kernels import model as M
 from kernels import reference as R
 from kernels import teeth as T
 
-from .study import UM, StudyError, _typed
+from .schema import UM, StudyError, typed
 
 BLOCK = 1024                    # samples per random-number block
 TOLERANCES = {                  # name → (unit, factor to model units, description)
@@ -144,7 +144,7 @@ def parse_settings(table) -> Settings:
                 raise StudyError(key, f"must be a table [{key}]")
             v[k] = table[k]
         else:
-            v[k] = _typed(key, kind, table[k])
+            v[k] = typed(key, kind, table[k])
     if v["samples"] < 1:
         raise StudyError("montecarlo.samples", f"must be at least 1 (got {v['samples']})")
     if v["ci_width"] is not None and not 0 < v["ci_width"] < 1:
@@ -180,7 +180,7 @@ def parse_settings(table) -> Settings:
         for k in keys:
             if k not in v["nominal"]:
                 raise StudyError(f"montecarlo.nominal.{k}", "missing (the nominal design needs x_flex, x_circ, w0_mm)")
-            nominal[k.replace("_mm", "")] = _typed(f"montecarlo.nominal.{k}", "float", v["nominal"][k])
+            nominal[k.replace("_mm", "")] = typed(f"montecarlo.nominal.{k}", "float", v["nominal"][k])
         nominal = Nominal(**nominal)
 
     tols = []
@@ -199,10 +199,10 @@ def parse_settings(table) -> Settings:
                 raise StudyError(f"{key}.{k}", f"unknown key for a {dist} distribution (use dist, {scale_key}, mean)")
         if scale_key not in spec:
             raise StudyError(f"{key}.{scale_key}", f"missing (a {dist} distribution needs {scale_key})")
-        scale = _typed(f"{key}.{scale_key}", "float", spec[scale_key])
+        scale = typed(f"{key}.{scale_key}", "float", spec[scale_key])
         if scale < 0:
             raise StudyError(f"{key}.{scale_key}", f"must be ≥ 0 (got {scale:g})")
-        mean = _typed(f"{key}.mean", "float", spec.get("mean", 0.0))
+        mean = typed(f"{key}.mean", "float", spec.get("mean", 0.0))
         if name in PHASED and mean:
             raise StudyError(f"{key}.mean", "must be 0 for an error of random phase (give the amplitude's spread)")
         if name == "cs_pitch_um" and mean:
@@ -568,3 +568,42 @@ def run_design(nominal: M.Design, settings: Settings, backend, opts: R.Options, 
                                             prefix="swg-mc-nominal")))[1].result
     out["nominal"] = {key: float(np.asarray(v).reshape(-1)[0]) for key, v in nom.items()}
     return out
+
+
+# --------------------------------------------------------------------------- the file's layout
+
+ROOT_ATTRS = ("n_designs", "seed", "confidence", "backend")
+DESIGN_ATTRS = ("x_flex", "x_circ", "w0_mm", "samples", "p_interference", "p_interference_low",
+                "p_interference_high", "nominal_min_gap")
+DESIGN_DATA = ("min_gap",)
+
+
+def file_problem(f) -> str | None:
+    """What an open file of kind "swg montecarlo" lacks of the layout that the readers (swg plot mc,
+    swg info) use, in words ("design_0: missing group"), or None when it is all there."""
+    import h5py
+    number = lambda v: isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) \
+        and math.isfinite(float(v))
+    for key in ROOT_ATTRS:
+        if key not in f.attrs:
+            return f"missing root attribute {key}"
+    if not number(f.attrs["confidence"]) or not 0 < f.attrs["confidence"] < 1:
+        return f"root attribute confidence must be a number in (0, 1) (got {f.attrs['confidence']!r})"
+    n = f.attrs["n_designs"]
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        return f"root attribute n_designs must be a whole number ≥ 1 (got {n!r})"
+    for k in range(int(n)):
+        name = f"design_{k}"
+        g = f.get(name)
+        if not isinstance(g, h5py.Group):
+            return f"{name}: missing group (n_designs = {int(n)}; a truncated file?)"
+        for key in DESIGN_ATTRS:
+            if key not in g.attrs:
+                return f"{name}: missing attribute {key}"
+            if not number(g.attrs[key]):
+                return f"{name}: attribute {key} must be a finite number (got {g.attrs[key]!r})"
+        for key in DESIGN_DATA:
+            d = g.get(key)
+            if not isinstance(d, h5py.Dataset) or d.ndim != 1 or d.size < 1 or d.dtype.kind not in "fiu":
+                return f"{name}: missing dataset {key} (numbers, one per sample)"
+    return None

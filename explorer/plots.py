@@ -473,7 +473,7 @@ def load_mc(path: str, design: int = 0) -> dict:
     with f:
         if f.attrs.get("kind") != "swg montecarlo":
             raise PlotInputError(path, "not a swg mc file (written by swg mc)")
-        from .cmd_mc import file_problem
+        from .montecarlo import file_problem
         problem = file_problem(f)
         if problem:
             raise PlotInputError(path, f"incomplete swg mc file: {problem}")

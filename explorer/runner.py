@@ -22,7 +22,7 @@ from kernels import model as M
 from kernels import reference as R
 from kernels.backends import BackendError, get_backend
 
-from . import __version__
+from .version import __version__
 from . import store as S
 from .study import StudyError, Study, check_output_space
 
@@ -184,7 +184,7 @@ class _Serial:
             yield k, res, curves, None, time.perf_counter() - t0
 
 
-class _Distributed:
+class Distributed:
     """Chunks evaluated as tasks on a Dask cluster (explorer.cluster.Pool), results as they complete."""
 
     def __init__(self, study: Study, pool, log):
@@ -243,7 +243,7 @@ def run(study: Study, overwrite: bool = False, progress: bool | None = None, log
     with S.RunLock(path), _StopOnSigint() as stop:
         S.remove_stale(path)
         mode = plan(study, overwrite)
-        ev = _Serial(study) if pool is None else _Distributed(study, pool, log)
+        ev = _Serial(study) if pool is None else Distributed(study, pool, log)
         target = path
         if mode == "resume":
             check_backend(_existing(path), study, ev.meta, path)

@@ -22,19 +22,11 @@ from kernels import model as M
 from kernels import reference as R
 from kernels.backends import PRECISIONS
 
-UM = 1000.0   # µm per mm
+from .schema import UM, StudyError, short, typed
+
 AXES = ("x_flex", "x_circ", "w0")               # names inside (and in the HDF5 file)
 AXIS_KEYS = {"x_flex": "x_flex", "x_circ": "x_circ", "w0": "w0_mm"}   # names in the study file
 MAX_AXIS_VALUES = 10**7     # values of one grid axis (80 MB); the grid itself is bounded by the model
-
-
-class StudyError(ValueError):
-    """A bad study file: ``key`` is the dotted key (``grid.x_flex.stop``), ``rule`` what is wrong."""
-
-    def __init__(self, key: str, rule: str):
-        super().__init__(f"{key}: {rule}")
-        self.key = key
-        self.rule = rule
 
 
 # key → (kind, default); kind: "int", "float", "str", "bool", "list"; default REQUIRED if required
@@ -68,38 +60,6 @@ _KEY_OF_PARAM = {
 }
 
 
-def _short(v) -> str:
-    """repr of a value for an error line, cut to 60 characters (a value may be a long or deep list)."""
-    r = repr(v)
-    return r if len(r) <= 60 else r[:57] + "..."
-
-
-def _typed(key: str, kind: str, v):
-    if kind == "int":
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise StudyError(key, f"must be a whole number (got {_short(v)})")
-        return v
-    if kind == "float":
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise StudyError(key, f"must be a number (got {_short(v)})")
-        if not math.isfinite(v):
-            raise StudyError(key, f"must be a finite number (got {v!r})")
-        return float(v)
-    if kind == "str":
-        if not isinstance(v, str):
-            raise StudyError(key, f"must be a string (got {_short(v)})")
-        return v
-    if kind == "bool":
-        if not isinstance(v, bool):
-            raise StudyError(key, f"must be true or false (got {_short(v)})")
-        return v
-    if kind == "list":
-        if not isinstance(v, list):
-            raise StudyError(key, f"must be a list (got {_short(v)})")
-        return v
-    raise AssertionError(kind)  # pragma: no cover
-
-
 def _axis(key: str, v, bound: float, what: str):
     """A grid axis {start, stop, num} or {values = [...]}: checked (every value within ±``bound``,
     ``what`` saying why, before any arithmetic on it), not yet built: returns (start, stop, num) of a
@@ -111,7 +71,7 @@ def _axis(key: str, v, bound: float, what: str):
             raise StudyError(f"{key}.{k}", "unknown key (use start, stop, num or values)")
 
     def bounded(k, x):
-        x = _typed(k, "float", x)
+        x = typed(k, "float", x)
         if abs(x) > bound:
             raise StudyError(k, f"must lie within ±{bound:g} ({what}; got {x:g})")
         return x
@@ -120,7 +80,7 @@ def _axis(key: str, v, bound: float, what: str):
         for k in ("start", "stop", "num"):
             if k in v:
                 raise StudyError(f"{key}.{k}", "give either values or start/stop/num, not both")
-        vals = _typed(f"{key}.values", "list", v["values"])
+        vals = typed(f"{key}.values", "list", v["values"])
         if not vals:
             raise StudyError(f"{key}.values", "must not be empty")
         if len(vals) > MAX_AXIS_VALUES:
@@ -134,7 +94,7 @@ def _axis(key: str, v, bound: float, what: str):
             raise StudyError(f"{key}.{k}", "missing (an axis is {start, stop, num} or {values = [...]})")
     start = bounded(f"{key}.start", v["start"])
     stop = bounded(f"{key}.stop", v["stop"])
-    num = _typed(f"{key}.num", "int", v["num"])
+    num = typed(f"{key}.num", "int", v["num"])
     if num < 1:
         raise StudyError(f"{key}.num", f"must be at least 1 (got {num}); the range is empty")
     if num > MAX_AXIS_VALUES:
@@ -260,7 +220,7 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
             elif kind == "axis":
                 v[key] = given[k]              # checked below, once the gear's size is known
             else:
-                v[key] = _typed(key, kind, given[k])
+                v[key] = typed(key, kind, given[k])
 
     gear = {k: v[f"gear.{k}"] for k in SCHEMA["gear"]}
     try:       # the counts and the module bound every later number (before any arithmetic on them)
@@ -279,11 +239,11 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
     for i, h in enumerate(v["wave_generator.harmonics"]):
         key = f"wave_generator.harmonics[{i}]"
         if not isinstance(h, list) or len(h) != 3:
-            raise StudyError(key, f"must be [n, a_mm, b_mm] (got {_short(h)})")
-        n = _typed(key, "int", h[0])
+            raise StudyError(key, f"must be [n, a_mm, b_mm] (got {short(h)})")
+        n = typed(key, "int", h[0])
         if not 1 <= n <= M.MAX_ORDER:
-            raise StudyError(key, f"order n must be from 1 to {M.MAX_ORDER} (got {_short(n)})")
-        harmonics.append((n, _typed(key, "float", h[1]), _typed(key, "float", h[2])))
+            raise StudyError(key, f"order n must be from 1 to {M.MAX_ORDER} (got {short(n)})")
+        harmonics.append((n, typed(key, "float", h[1]), typed(key, "float", h[2])))
 
     # magnitudes only (so that building an axis cannot overflow); the model's rules follow
     r_r = gear["module"] * gear["z_flex"] / 2
@@ -302,14 +262,14 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
     th = v["evaluation.engaged_thresholds_um"]
     if not th:
         raise StudyError("evaluation.engaged_thresholds_um", "must not be empty")
-    th = tuple(_typed("evaluation.engaged_thresholds_um", "float", t) for t in th)
+    th = tuple(typed("evaluation.engaged_thresholds_um", "float", t) for t in th)
     if any(t <= 0 for t in th):
         raise StudyError("evaluation.engaged_thresholds_um", "every threshold must be > 0 µm")
     if any(np.diff(th) <= 0):
         raise StudyError("evaluation.engaged_thresholds_um", "must be strictly increasing")
     margins = _margins(v, data.get("evaluation", {}))
     if v["evaluation.precision"] not in PRECISIONS:
-        raise StudyError("evaluation.precision", f"must be float32 or float64 (got {_short(v['evaluation.precision'])})")
+        raise StudyError("evaluation.precision", f"must be float32 or float64 (got {short(v['evaluation.precision'])})")
     if v["evaluation.chunk_designs"] < 1:
         raise StudyError("evaluation.chunk_designs", f"must be at least 1 (got {v['evaluation.chunk_designs']})")
     if not v["evaluation.backend"]:

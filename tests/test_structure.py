@@ -1,9 +1,9 @@
 """Structure of the code, measured on it: no import circles among the modules of ``kernels/``
 (function-level imports included), and the documented example of the backends package runs.
 
-(``explorer/`` still has two circles — study ↔ montecarlo through store/results/cluster, and
-cli ↔ cmd_mc ↔ info — which the architecture issue removes next; they are listed by
-:func:`import_cycles` for ``explorer``.)
+``explorer/`` has none either: the study file's errors, typed readers and units live in
+explorer.schema (study and montecarlo both build on it), the version in explorer.version, RunFailure
+in explorer.errors and the Monte Carlo file's layout check in explorer.montecarlo.
 """
 from __future__ import annotations
 
@@ -33,9 +33,10 @@ def import_graph(package: str) -> dict[str, set[str]]:
                     target = ".".join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module else []))
                 else:
                     target = node.module
-                if target in mods:
+                subs = {f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in mods}
+                graph[m] |= subs
+                if target in mods and len(subs) < len(node.names):     # a name of the module itself
                     graph[m].add(target)
-                graph[m] |= {f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in mods}
     return graph
 
 
@@ -84,6 +85,10 @@ def test_the_cycle_finder_finds_a_cycle(tmp_path, monkeypatch):
 
 def test_kernels_have_no_import_cycles():
     assert import_cycles("kernels") == []
+
+
+def test_explorer_has_no_import_cycles():
+    assert import_cycles("explorer") == []
 
 
 def test_backends_package_example_runs():
