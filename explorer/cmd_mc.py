@@ -180,22 +180,17 @@ def _is_mc_file(path: str) -> bool:
 
 
 def _check_output(out: str, args, inputs) -> None:
-    """Before any work: the output is not an input, an existing one is replaced only with --overwrite
-    and only when it is a swg mc file, and its folder exists and takes a file (probed with OUT.part)."""
-    for src in inputs:
-        if src and os.path.exists(src) and os.path.realpath(src) == os.path.realpath(out):
-            raise UsageError("--output", f"{out} is the input file {src}; give another output")
-    if os.path.lexists(out):
-        if not os.path.exists(out):
-            raise UsageError("--output", f"{out} is a symbolic link to a missing file; give another output")
-        if not args.overwrite:
-            raise UsageError("--output", f"{out} exists; use --overwrite to replace it")
-        if not _is_mc_file(out):
-            raise UsageError("--output", f"{out} exists and is not a swg mc file; refusing to replace it "
-                             "(give another output)")
-    folder = os.path.dirname(out) or "."
-    if not os.path.isdir(folder):
-        raise UsageError("--output", f"folder {folder} does not exist")
+    """Before any work: the checks of every output file (cmd_query.check_new_file: not an input, not
+    replaced without --overwrite, its folder there and writable, its name not too long), then those of
+    an MC output: no dangling link, an existing file replaced only when it is a swg mc file, and the
+    folder takes a file (probed with OUT.part, which the write uses)."""
+    from .cmd_query import check_new_file
+    if os.path.lexists(out) and not os.path.exists(out):
+        raise UsageError("--output", f"{out} is a symbolic link to a missing file; give another output")
+    check_new_file(out, "--output", args.overwrite, [s for s in inputs if s])
+    if os.path.exists(out) and not _is_mc_file(out):
+        raise UsageError("--output", f"{out} exists and is not a swg mc file; refusing to replace it "
+                         "(give another output)")
     tmp = out + ".part"
     try:
         with open(tmp, "wb"):

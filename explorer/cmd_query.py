@@ -94,7 +94,7 @@ def check_new_file(path: str, option: str, overwrite: bool, inputs=()) -> str:
     if os.path.exists(parent) and not os.path.isdir(parent):
         raise UsageError(option, f"{parent} is not a directory")
     if not os.path.isdir(parent):
-        raise UsageError(option, f"no such directory {parent}")
+        raise UsageError(option, f"folder {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UsageError(option, f"cannot write in {parent} (permission denied)")
     try:
