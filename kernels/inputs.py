@@ -8,10 +8,8 @@
 * ``orders`` (t,) int32 — the orders n of the wave-generator terms, the cam a_{n_w} = w0 first;
 * ``a``, ``b`` (n, t) — their cosine and sine amplitudes [mm].
 
-``design_blocks`` and ``concat_results`` cut a batch into the blocks of a pipelined GPU evaluation
-and join their results; ``even_blocks`` cuts it into the blocks handed to CPU threads; none of them
-ever makes an empty block (the kernels' host code needs at least one design). ``deep_samples``
-bounds the overlapping deep samples a block can list.
+The rest of the kernels' host side (option checks, launch parameters, result columns, blocks of a
+batch and the join of their results) is kernels.pipeline.
 
 Everything is computed in float64 (kernels.model) and written once into arrays of ``dtype``, one
 column at a time, with no float64 (n, 27) intermediate. A large batch is built in blocks of
@@ -27,8 +25,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from . import kinematics as K
 from . import model as M
-from . import reference as R
 
 BLOCK_DESIGNS = 1 << 14     # designs per block (3.5 MB of float64 geometry: the block stays in cache)
 
@@ -86,52 +84,32 @@ def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, t
     return geo, rm, orders, a, b
 
 
-def even_blocks(n: int, parts: int) -> list[slice]:
-    """Consecutive slices covering designs 0..n: ``min(parts, n)`` of them, their sizes differing by at
-    most one, none empty (n designs never make more than n blocks)."""
-    n, parts = int(n), max(1, int(parts))
-    if n < 1:
-        raise ValueError(f"a batch of {n} designs has no block")
-    k = min(parts, n)
-    q, r = divmod(n, k)
-    edges = [j * q + min(j, r) for j in range(k + 1)]
-    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+KIN_VALUES = 6     # per order of a wave generator's series: R cos, R sin, T cos, T sin, N cos, N sin
 
 
-def design_blocks(design: M.Design, block: int):
-    """The batch ``design`` as consecutive sub-batches of at most ``block`` (≥ 1) designs (a pipelined
-    evaluation's blocks, in order), none empty."""
+def kinematics_inputs(design: M.Design, dtype=np.float64):
+    """The exact kinematics (MODEL.md §2.1) of the batch for the kernels, once per wave generator:
+    (exact, step, terms, kin, wg).
+
+    * ``exact`` 1 for exact kinematics, 0 for first-order (the kernels then place teeth by the
+      harmonics of :func:`kernel_inputs` and read nothing below);
+    * ``step``, ``terms``: the series' orders are step·j, j = 0 … terms − 1
+      (kernels.kinematics.ExactKinematics.orders);
+    * ``kin`` (u, terms · KIN_VALUES) in ``dtype``: row w holds wave generator w's coefficients, column
+      KIN_VALUES · j + c the c-th of r_cos, r_sin [mm], t_cos, t_sin, n_cos, n_sin [rad] of order step·j;
+    * ``wg`` (n,) int32: each design's wave generator (a row of ``kin``).
+
+    The u distinct wave generators of the batch are solved once each (kernels.kinematics.solve_unique):
+    a grid over the profile shifts has one."""
     n = M.batch_size(design)
-    block = int(block)
-    if block < 1:
-        raise ValueError(f"block must be ≥ 1 design (got {block})")
-    for j in range(0, n, block):
-        yield M.take_designs(design, slice(j, min(n, j + block)))
+    if design.kinematics != "exact":
+        return 0, 1, 1, np.zeros((1, KIN_VALUES), dtype=dtype), np.zeros(n, dtype=np.int32)
+    kin, index = K.solve_unique(design)
+    table = np.stack([kin.r_cos, kin.r_sin, kin.t_cos, kin.t_sin, kin.n_cos, kin.n_sin], axis=2)
+    table = np.ascontiguousarray(table.reshape(kin.n, -1), dtype=dtype)
+    return 1, int(kin.step), len(kin.orders), table, np.ascontiguousarray(index, dtype=np.int32)
 
 
-def concat_results(parts: list) -> dict | tuple | np.ndarray:
-    """The results of consecutive blocks as the result of the whole batch: dicts of arrays key by key,
-    tuples of arrays item by item, or arrays (concatenated along the designs)."""
-    if not parts:
-        raise ValueError("no block to join")
-    if isinstance(parts[0], dict):
-        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    if isinstance(parts[0], tuple):
-        return tuple(np.concatenate([p[j] for p in parts]) for j in range(len(parts[0])))
-    return np.concatenate(parts)
-
-
-def deep_samples(half, n_psi: int) -> int:
-    """Deep samples (every reference.DEEP_STRIDE-th of ``n_psi``) that the kernels evaluate for
-    designs whose flags ``half`` (n,) say which are swept over their half ψ ≥ 0 (from sample
-    n_psi // 2): the size of the list of overlapping ones, and of the launch that searches them.
-    One int32 index per sample: a block must hold fewer than 2^31 (ValueError otherwise)."""
-    cols = (int(n_psi) - 1) // R.DEEP_STRIDE + 1
-    j0 = (int(n_psi) // 2 + R.DEEP_STRIDE - 1) // R.DEEP_STRIDE     # a half sweep's first column
-    half = np.asarray(half)
-    n_half = int(np.count_nonzero(half))
-    total = (half.size - n_half) * cols + n_half * max(0, cols - j0)
-    if half.size * cols >= 1 << 31:
-        raise ValueError(f"a block of {half.size} designs x {cols} deep samples is too large for int32 "
-                         "indices; evaluate it in smaller blocks")
-    return total
+# kept importable from here for warp_kernels.py's import line (its device part, being split into
+# kernels/warp/ by another change); defined in kernels.pipeline: import them from there
+from .pipeline import concat_results, deep_samples, design_blocks  # noqa: E402,F401

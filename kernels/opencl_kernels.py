@@ -20,13 +20,16 @@ function. Measured by tests/test_opencl_kernels.py against ``reference.evaluate`
 designs per precision, 181 ψ, PoCL 3.1 CPU): float64 max |error| 5.3e-14 mm on every length,
 3.4e-11 on engaged teeth, 1.8e-7 rad on the ψ of the minima, feasible equal; float32 ≤ 0.015 µm on
 the minima, ≤ 0.02 µm on backlash and the radial clearances, 0.009 on engaged teeth. The flank-only
-backlash (``side_gap``, model 1.1) in float32: max 0.0095 µm on 200 random designs (0.0037 µm for
+backlash (``flank_side_gap``, model 1.1) in float32: max 0.0095 µm on 200 random designs (0.0037 µm for
 r_G ≤ 50 mm), case C −177.8495 µm against −177.8505 µm (float64, and 2 m (ξ_G − ξ_R) sin α0). Time on PoCL
 (2 CPU cores) for 1000 designs × 721 ψ (Z 200/202, m 0.2): about 12 s in either precision, half the
 NumPy reference's.
 
-The kernel source is ``kernels/clearance.cl``: the reference's per-point functions under the same
-names, written once over a ``real`` type that is double with ``-DSWG_DOUBLE`` and float without.
+The kernel source is the files of ``kernels/opencl/`` (SOURCES, in dependency order, joined into one
+program): the reference's per-point functions under the same names, written once over a ``real``
+type that is double with ``-DSWG_DOUBLE`` and float without. The host side shared with the Warp
+kernels (option checks, launch parameters, result columns, blocks) is kernels.pipeline; this module
+allocates, uploads, launches and reads.
 The derived gear geometry (``kernels.model.geometry``) and the neutral radius are computed on the host
 in float64 and passed per design (then rounded to float32 for a float32 build); the wave generator's
 terms (``kernels.model.wave_harmonics``) are passed as shared orders and per-design a_n, b_n. One
@@ -50,7 +53,6 @@ Importing this module imports NumPy only; pyopencl is imported by the functions 
 from __future__ import annotations
 
 import getpass
-import math
 import os
 import tempfile
 from pathlib import Path
@@ -58,17 +60,33 @@ from pathlib import Path
 import numpy as np
 
 from . import model as M
+from . import pipeline as P
 from . import reference as R
 from . import inputs
-from .stages import StageClock
 
-KERNEL_SOURCE = Path(__file__).with_name("clearance.cl")
+SOURCE_DIR = Path(__file__).with_name("opencl")
+# the program's source files, joined in this order (each uses only what the ones before it define)
+SOURCES = ("geometry.cl", "placement.cl", "candidates.cl", "deep.cl", "evaluate.cl",
+           "sweep_kernels.cl", "refine_kernels.cl")
 GEO_FIELDS = len(M.Geometry._fields)   # 27, in the order of model.Geometry
 GEO_STRIDE = GEO_FIELDS + 1            # then r_m
-PRECISIONS = {"float64": np.float64, "float32": np.float32}
 
 _contexts = {}   # device key -> (context, queue)
 _programs = {}   # (device key, precision) -> built program
+
+
+def kernel_source() -> str:
+    """The OpenCL program: the files SOURCES of kernels/opencl/ joined in their order."""
+    return "".join((SOURCE_DIR / name).read_text(encoding="utf-8") for name in SOURCES)
+
+
+def build_options(precision: str) -> list[str]:
+    """The compiler options of the program in ``precision``: the scalar type, and the reference's
+    DEEP_STRIDE, DEEP_ITERATIONS and PRUNE_MARGIN as -D defines (the sources' defaults are the same)."""
+    opts = ["-DSWG_DOUBLE"] if precision == "float64" else ["-cl-fp32-correctly-rounded-divide-sqrt"]
+    opts += [f"-DDEEP_STRIDE={int(R.DEEP_STRIDE)}", f"-DDEEP_ITERATIONS={int(R.DEEP_ITERATIONS)}",
+             f"-DPRUNE_MARGIN={float(R.PRUNE_MARGIN)!r}"]
+    return opts
 
 
 def _set_pocl_cache():
@@ -130,10 +148,7 @@ def _program(device, precision):
     ctx, _ = _queue(device)
     k = (_key(device), precision)
     if k not in _programs:
-        opts = ["-DSWG_DOUBLE"] if precision == "float64" else ["-cl-fp32-correctly-rounded-divide-sqrt"]
-        opts += [f"-DDEEP_STRIDE={int(R.DEEP_STRIDE)}", f"-DDEEP_ITERATIONS={int(R.DEEP_ITERATIONS)}",
-                 f"-DPRUNE_MARGIN={float(R.PRUNE_MARGIN)!r}"]
-        _programs[k] = cl.Program(ctx, KERNEL_SOURCE.read_text(encoding="utf-8")).build(options=opts)
+        _programs[k] = cl.Program(ctx, kernel_source()).build(options=build_options(precision))
     return _programs[k]
 
 
@@ -146,13 +161,21 @@ def kernel_inputs(design: M.Design, dtype=np.float64):
 
 def _prepare(device, precision):
     """(device, dtype) after checking the precision and the device's float64 support."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {sorted(PRECISIONS)} (got {precision!r})")
+    dtype = P.dtype(precision)
     device = default_device() if device is None else device
     if precision == "float64" and not has_fp64(device):
         raise RuntimeError(f"OpenCL device {device.name.strip()!r} has no float64 support "
                            "(cl_khr_fp64); use precision='float32'")
-    return device, PRECISIONS[precision]
+    return device, dtype
+
+
+def _wave_buffers(ctx, geo, order, a, b):
+    """Read-only buffers of the kernels' first inputs (geo, order, a, b)."""
+    import pyopencl as cl
+    ro = cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR
+    # an empty array cannot back a buffer: pad to one element (never read when nh = 0)
+    pad = lambda x: x if x.size else np.zeros(1, dtype=x.dtype)
+    return [cl.Buffer(ctx, ro, hostbuf=pad(x)) for x in (geo, order, a, b)]
 
 
 def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "float64"):
@@ -164,11 +187,7 @@ def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "floa
     device, dtype = _prepare(device, precision)
     geo, order, a, b = kernel_inputs(design, dtype)
     n = geo.shape[0]
-    psi = np.asarray(psi, dtype=float)
-    if psi.ndim == 1:
-        psi = psi[None, :]
-    if psi.ndim != 2 or psi.shape[0] not in (1, n):
-        raise ValueError(f"psi must have shape (k,), (1, k) or ({n}, k); got {psi.shape}")
+    psi = P.psi_rows(psi, n)
     k = psi.shape[1]
     stride = 0 if psi.shape[0] == 1 else k
     psi_h = np.ascontiguousarray(psi, dtype=dtype)
@@ -183,7 +202,7 @@ def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "floa
     bufs = [cl.Buffer(ctx, ro, hostbuf=x) for x in (geo, order, a, b, psi_h)]
     outs = [np.empty((n, k), dtype=dtype) for _ in range(3)]
     obufs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in outs]
-    knl = cl.Kernel(prg, "sweep")
+    knl = cl.Kernel(prg, "sweep_kernel")
     knl.set_args(np.int32(n), np.int32(k), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
                  bufs[4], np.int32(stride), *obufs)
     cl.enqueue_nd_range_kernel(queue, knl, (k, n), None)
@@ -202,23 +221,6 @@ def _design_local_size(device):
     return (1,) if device.type & cl.device_type.CPU else None
 
 
-
-
-EVAL_COLUMNS = ("min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
-                "radial_major_tip", "radial_major_root", "radial_minor_tip", "feasible")
-
-
-def _wave_buffers(ctx, geo, order, a, b):
-    import pyopencl as cl
-    ro = cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR
-    # an empty array cannot back a buffer: pad to one element (never read when nh = 0)
-    pad = lambda x: x if x.size else np.zeros(1, dtype=x.dtype)
-    return [cl.Buffer(ctx, ro, hostbuf=pad(x)) for x in (geo, order, a, b)]
-
-
-PIPELINE_DESIGNS = 1 << 17     # designs per block of a pipelined evaluation on a GPU
-
-
 def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64",
              stages: dict | None = None, block: int | None = None) -> dict:
     """``kernels.reference.evaluate`` computed by five OpenCL kernels: ``evaluate_deep_kernel`` (one
@@ -231,24 +233,19 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     radial clearances, feasible). Same keys, shapes and units (mm, rad): float64 arrays of shape (n,),
     ``engaged_teeth`` (n, len(opts.engaged_thresholds)), ``feasible`` bool. ``device``: a pyopencl
     Device (None: the first one found); ``precision``: "float64" (needs cl_khr_fp64) or "float32".
+    ``opts`` is checked by kernels.pipeline.check_options (ValueError naming the option).
 
-    On a GPU a batch larger than ``block`` designs (default PIPELINE_DESIGNS) is evaluated in blocks
-    queued one after the other, so that the host builds a block's inputs while the device runs the
-    one before; a design's result does not depend on its block. ``stages``: a dict to receive the
-    seconds of each stage of a one-block evaluation (kernels.stages; the queue is then finished
-    between them)."""
+    On a GPU a batch larger than ``block`` designs (default kernels.pipeline.PIPELINE_DESIGNS) is
+    evaluated in blocks queued one after the other, so that the host builds a block's inputs while
+    the device runs the one before; a design's result does not depend on its block. ``stages``: a
+    dict to receive the seconds of each stage of a one-block evaluation (kernels.pipeline.StageClock;
+    the queue is then finished between them)."""
     import pyopencl as cl
-    opts = opts or R.Options()
-    device, dtype = _prepare(device, precision)
-    n = M.batch_size(design)
-    if block is None:
-        gpu = not (device.type & cl.device_type.CPU)
-        block = PIPELINE_DESIGNS if (gpu and stages is None) else n
-    block = max(1, int(block))
-    if n <= block:
-        return evaluate_collect(evaluate_launch(design, opts, device, precision, stages))
-    pending = [evaluate_launch(part, opts, device, precision) for part in inputs.design_blocks(design, block)]
-    return inputs.concat_results([evaluate_collect(h) for h in pending])
+    opts = P.check_options(opts)
+    device, _ = _prepare(device, precision)
+    gpu = not (device.type & cl.device_type.CPU)
+    return P.evaluate_in_blocks(design, lambda part, st: evaluate_launch(part, opts, device, precision, st),
+                                evaluate_collect, block, gpu, stages)
 
 
 def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None):
@@ -257,18 +254,14 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
     finishes."""
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
-    clock = StageClock(stages, lambda: _queue(device)[1].finish())
+    clock = P.StageClock(stages, lambda: _queue(device)[1].finish())
+    plan = P.launch_plan(design, opts)
     geo, order, a, b = kernel_inputs(design, dtype)
-    n = geo.shape[0]
-    flags = M.symmetric_flags(design, n) if n else np.zeros(0, dtype=np.int32)
     clock("inputs")
-    k = int(opts.psi_samples)
-    if k < 2:
-        raise ValueError(f"psi_samples must be at least 2 (got {k})")
-    period = float(M.cycle_period(design) if opts.period is None else opts.period)
-    iters = R.golden_iterations(period / (k - 1), opts.psi_tol)
-    thr = np.ascontiguousarray(np.asarray(opts.engaged_thresholds, dtype=float).reshape(-1), dtype=dtype)
-    out = np.zeros((n, len(EVAL_COLUMNS)), dtype=dtype)
+    n, k, cand, cols = plan.n, plan.n_psi, plan.candidates, plan.deep_columns
+    period = dtype(plan.period)
+    thr = np.ascontiguousarray(plan.thresholds, dtype=dtype)
+    out = np.zeros((n, len(P.RESULT_COLUMNS)), dtype=dtype)
     eng = np.zeros((n, thr.size), dtype=dtype)
     events, keep = [], []
     if n:
@@ -276,54 +269,50 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         prg = _program(device, precision)
         mf = cl.mem_flags
         ro = mf.READ_ONLY | mf.COPY_HOST_PTR
+        item = np.dtype(dtype).itemsize
         bufs = _wave_buffers(ctx, geo, order, a, b)
-        sym = cl.Buffer(ctx, ro, hostbuf=flags)
+        sym = cl.Buffer(ctx, ro, hostbuf=plan.symmetric)
         # a mirror-symmetric cycle swept over its half ψ ≥ 0 (reference.mirror_half)
-        half = cl.Buffer(ctx, ro, hostbuf=np.ascontiguousarray(flags * np.int32(bool(opts.mirror))))
+        half = cl.Buffer(ctx, ro, hostbuf=plan.half)
         tbuf = cl.Buffer(ctx, ro, hostbuf=thr if thr.size else np.zeros(1, dtype=dtype))
         obuf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
         ebuf = cl.Buffer(ctx, mf.WRITE_ONLY, max(eng.nbytes, 8))
-        cand = int(opts.refine_candidates)
-        if not 1 <= cand <= 3:                # the kernels keep the three best local minima of each metric
-            raise ValueError(f"refine_candidates must be 1, 2 or 3 for the kernels (got {cand})")
-        ck = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * 4)
-        cv = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
-        gm = cl.Buffer(ctx, mf.READ_WRITE, n * np.dtype(dtype).itemsize)
-        rx = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
-        rf = cl.Buffer(ctx, mf.READ_WRITE, n * 9 * np.dtype(dtype).itemsize)
+        slots = n * P.CANDIDATE_SLOTS
+        ck = cl.Buffer(ctx, mf.READ_WRITE, slots * 4)
+        cv = cl.Buffer(ctx, mf.READ_WRITE, slots * item)
+        gm = cl.Buffer(ctx, mf.READ_WRITE, n * item)
+        rx = cl.Buffer(ctx, mf.READ_WRITE, slots * item)
+        rf = cl.Buffer(ctx, mf.READ_WRITE, slots * item)
         local = _design_local_size(device)
         # the deepest-overlap search on every DEEP_STRIDE-th sample, its own launch (Clearance.deepen)
-        cols = (k - 1) // R.DEEP_STRIDE + 1
-        deep = cl.Buffer(ctx, mf.READ_WRITE, n * cols * 4 * np.dtype(dtype).itemsize)   # (n, cols, 4)
+        deep = cl.Buffer(ctx, mf.READ_WRITE, n * cols * P.DEEP_VALUES * item)   # (n, cols, DEEP_VALUES)
         # the overlapping deep samples listed (their count, their indices)
         counts = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.zeros(1, dtype=np.int32))
-        active = inputs.deep_samples(flags * np.int32(bool(opts.mirror)), k)
+        active = plan.deep_active
         listed = cl.Buffer(ctx, mf.READ_WRITE, max(1, active) * 4)
         clock("upload")
+        wave = (bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3])     # geo, nh, order, a, b
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
-        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half,
-                     np.int32(k), dtype(period), np.int32(cols), deep, counts, listed)
+        knl.set_args(np.int32(n), *wave, half, np.int32(k), period, np.int32(cols), deep, counts, listed)
         cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
         if active:
             knl = cl.Kernel(prg, "evaluate_overlap_kernel")
-            knl.set_args(bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], np.int32(k), dtype(period),
-                         np.int32(cols), counts, listed, deep)
+            knl.set_args(*wave, np.int32(k), period, np.int32(cols), counts, listed, deep)
             cl.enqueue_nd_range_kernel(queue, knl, (active,), None)
         clock("deep")
         knl = cl.Kernel(prg, "evaluate_sweep_kernel")
-        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], half, deep,
-                     np.int32(cols), np.int32(thr.size), tbuf, np.int32(k), dtype(period), ck, cv, gm, ebuf)
+        knl.set_args(np.int32(n), *wave, half, deep, np.int32(cols), np.int32(thr.size), tbuf, np.int32(k),
+                     period, ck, cv, gm, ebuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         clock("sweep")
         knl = cl.Kernel(prg, "evaluate_refine_kernel")
-        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], ck, cv, gm,
-                     np.int32(k), dtype(period), np.int32(iters), np.int32(cand), rx, rf)
-        cl.enqueue_nd_range_kernel(queue, knl, (n, 3 * cand), None if local is None else (1, 1))
+        knl.set_args(np.int32(n), *wave, ck, cv, gm, np.int32(k), period, np.int32(plan.iters),
+                     np.int32(cand), rx, rf)
+        cl.enqueue_nd_range_kernel(queue, knl, (n, plan.refine_tasks), None if local is None else (1, 1))
         clock("refine")
         knl = cl.Kernel(prg, "evaluate_finish_kernel")
-        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3], sym, rx, rf,
-                     dtype(period), np.int32(cand), dtype(opts.margin_h_rg), dtype(opts.margin_h_gr),
-                     dtype(opts.margin_gap), dtype(math.pi / int(design.waves)), obuf)
+        knl.set_args(np.int32(n), *wave, sym, rx, rf, period, np.int32(cand),
+                     *(dtype(m) for m in plan.margins), dtype(plan.minor), obuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         clock("finish")
         events.append(cl.enqueue_copy(queue, out, obuf, is_blocking=False))
@@ -338,42 +327,44 @@ def evaluate_collect(handle) -> dict:
     out, eng, events, clock, _ = handle
     for ev in events:
         ev.wait()
-    o = out.astype(np.float64)
-    res = {name: o[:, j] for j, name in enumerate(EVAL_COLUMNS[:-1])}
-    res["engaged_teeth"] = eng.astype(np.float64)
-    res["feasible"] = o[:, -1] > 0.5
+    res = P.collect(out, eng)
     clock("read")
     return res
+
+
+def _sweep_minima_kernel(design: M.Design, n_psi: int, device, precision: str, with_gap: bool):
+    """(device, queue, kernel with its arguments set, n, out, buffers) of :func:`sweep_minima`."""
+    import pyopencl as cl
+    device, dtype = _prepare(device, precision)
+    n_psi = P.check_psi_samples(n_psi, "n_psi")
+    geo, order, a, b = kernel_inputs(design, dtype)
+    n = geo.shape[0]
+    out = np.zeros((n, 3), dtype=dtype)
+    if not n:
+        return device, None, None, n, out, ()
+    ctx, queue = _queue(device)
+    prg = _program(device, precision)
+    bufs = _wave_buffers(ctx, geo, order, a, b)
+    obuf = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
+    knl = cl.Kernel(prg, "sweep_min_kernel" if with_gap else "sweep_tips_kernel")
+    knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
+                 np.int32(n_psi), dtype(M.cycle_period(design)), obuf)
+    return device, queue, knl, n, out, (bufs, obuf)
 
 
 def sweep_minima(design: M.Design, n_psi: int, device=None, precision: str = "float32",
                  with_gap: bool = True) -> np.ndarray:
     """Sampled minima (n, 3) [mm] of h_RG, h_GR and (``with_gap``) the candidate gap over ``n_psi``
-    samples of one engagement [−P/2, P/2], reduced in the kernel ``sweep_min_kernel``
-    (``sweep_tips_kernel`` without the gap); no refinement
-    (for benchmarks). Without the gap, column 2 is +inf. float64 array."""
+    (at least 2) samples of one engagement [−P/2, P/2], reduced in the kernel ``sweep_min_kernel``
+    (``sweep_tips_kernel`` without the gap); no refinement (for benchmarks). Without the gap, column 2
+    is +inf. float64 array."""
     import pyopencl as cl
-    device, dtype = _prepare(device, precision)
-    n_psi = int(n_psi)
-    if n_psi < 2:
-        raise ValueError(f"n_psi must be at least 2 (got {n_psi})")
-    geo, order, a, b = kernel_inputs(design, dtype)
-    n = geo.shape[0]
-    out = np.zeros((n, 3), dtype=dtype)
+    device, queue, knl, n, out, keep = _sweep_minima_kernel(design, n_psi, device, precision, with_gap)
     if n:
-        ctx, queue = _queue(device)
-        prg = _program(device, precision)
-        bufs = _wave_buffers(ctx, geo, order, a, b)
-        obuf = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-        knl = cl.Kernel(prg, "sweep_min_kernel" if with_gap else "sweep_tips_kernel")
-        knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
-                     np.int32(n_psi), dtype(M.cycle_period(design)), obuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), _design_local_size(device))
-        cl.enqueue_copy(queue, out, obuf)
+        cl.enqueue_copy(queue, out, keep[1])
         queue.finish()
     return out.astype(np.float64)
-
-
 
 
 def sweep_minima_launcher(design: M.Design, n_psi: int, device=None, precision: str = "float32",
@@ -381,21 +372,10 @@ def sweep_minima_launcher(design: M.Design, n_psi: int, device=None, precision: 
     """For benchmarks: the buffers of :func:`sweep_minima` made once; returns a function that enqueues
     ``sweep_min_kernel`` (``sweep_tips_kernel`` without the gap) and waits for it (the kernel's own time)."""
     import pyopencl as cl
-    device, dtype = _prepare(device, precision)
-    geo, order, a, b = kernel_inputs(design, dtype)
-    n = geo.shape[0]
-    ctx, queue = _queue(device)
-    prg = _program(device, precision)
-    bufs = _wave_buffers(ctx, geo, order, a, b)
-    obuf = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, n * 3 * np.dtype(dtype).itemsize)
-    knl = cl.Kernel(prg, "sweep_min_kernel" if with_gap else "sweep_tips_kernel")
-    knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
-                 np.int32(int(n_psi)), dtype(M.cycle_period(design)), obuf)
-
-    keep = (bufs, obuf)                      # the kernel's arguments live as long as the launcher
+    device, queue, knl, n, _, keep = _sweep_minima_kernel(design, n_psi, device, precision, with_gap)
 
     def run():
-        assert keep
+        assert keep                          # the kernel's arguments live as long as the launcher
         cl.enqueue_nd_range_kernel(queue, knl, (n,), _design_local_size(device))
         queue.finish()
     return run

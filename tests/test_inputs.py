@@ -1,10 +1,12 @@
 """kernels.inputs: the kernels' host arrays, built in blocks on threads, against the model's own
-geometry computed in one piece."""
+geometry computed in one piece; and kernels.pipeline's blocks of a batch (design_blocks, even_blocks,
+concat_results, deep_samples)."""
 import numpy as np
 import pytest
 
 from kernels import inputs as I
 from kernels import model as M
+from kernels import pipeline as P
 
 from designs import random_designs
 
@@ -57,13 +59,13 @@ def test_deep_samples_counts_the_deep_columns_each_design_evaluates(n_psi):
     half = np.random.default_rng(5).integers(0, 2, 37).astype(np.int32)
     cols = (n_psi - 1) // R.DEEP_STRIDE + 1
     want = sum(1 for h in half for j in range(cols) if R.DEEP_STRIDE * j >= (n_psi // 2 if h else 0))
-    assert I.deep_samples(half, n_psi) == want
-    assert I.deep_samples(np.zeros(0, np.int32), n_psi) == 0
+    assert P.deep_samples(half, n_psi) == want
+    assert P.deep_samples(np.zeros(0, np.int32), n_psi) == 0
 
 
 def test_deep_samples_refuses_a_block_beyond_int32_indices():
     with pytest.raises(ValueError, match="too large for int32"):
-        I.deep_samples(np.zeros((1 << 31) // 121 + 1, np.int8), 721)
+        P.deep_samples(np.zeros((1 << 31) // 121 + 1, np.int8), 721)
 
 
 @pytest.mark.parametrize("n", range(1, 41))
@@ -71,7 +73,7 @@ def test_even_blocks_are_never_empty_and_cover_the_batch(n):
     """even_blocks(n, parts): consecutive slices covering 0..n exactly once, min(parts, n) of them,
     none empty, sizes within one of each other (checked against the flat index list)."""
     for parts in (1, 2, 7, 16, 64):
-        blocks = I.even_blocks(n, parts)
+        blocks = P.even_blocks(n, parts)
         assert len(blocks) == min(parts, n)
         sizes = [s.stop - s.start for s in blocks]
         assert min(sizes) >= 1 and max(sizes) - min(sizes) <= 1
@@ -81,9 +83,9 @@ def test_even_blocks_are_never_empty_and_cover_the_batch(n):
 def test_design_blocks_and_concat_results_round_trip():
     d = _batch()                                     # 40 designs
     for block in (1, 3, 40, 41):
-        parts = list(I.design_blocks(d, block))
+        parts = list(P.design_blocks(d, block))
         assert all(M.batch_size(p) >= 1 for p in parts)
-        x = I.concat_results([{"x": np.broadcast_to(p.x_flex, (M.batch_size(p),))} for p in parts])["x"]
+        x = P.concat_results([{"x": np.broadcast_to(p.x_flex, (M.batch_size(p),))} for p in parts])["x"]
         np.testing.assert_array_equal(x, np.broadcast_to(d.x_flex, (40,)))
     with pytest.raises(ValueError):
-        list(I.design_blocks(d, 0))
+        list(P.design_blocks(d, 0))

@@ -1,5 +1,6 @@
-"""The ``opencl`` backend: kernels/clearance.cl through PyOpenCL on any OpenCL device (PoCL on the
-CPU). Device spec ``P:D`` picks device D of platform P; default: the first GPU, else the first device."""
+"""The ``opencl`` backend: the kernels of kernels/opencl/ (kernels.opencl_kernels) through PyOpenCL on
+any OpenCL device (PoCL on the CPU). Device spec ``P:D`` picks device D of platform P; default: the
+first GPU, else the first device."""
 from __future__ import annotations
 
 from .. import model as M

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import model as M
 from .. import reference as R
-from ..inputs import concat_results, even_blocks
+from ..pipeline import concat_results, even_blocks
 from .base import Backend, BackendError
 
 CHUNK_DESIGNS = 1 << 20   # designs per launch (one thread each)

@@ -1,0 +1,140 @@
+/* kernels/opencl/placement.cl — the wave generator and the tooth frame: w, v, w' of the wave, the
+ * rim's rotation, the placement of flexspline tooth 0 at ψ (nominal, then turned and moved), and
+ * the transforms between the flexspline gear frame and the circular spline frame
+ * (reference.wave_displacement … flex_centre). Needs geometry.cl. */
+
+/* ------------------------------------------------------------------------ kinematics */
+
+/* w(ψ), v(ψ) = −∫₀^ψ w dψ and w'(ψ) for w = Σ a_n cos nψ + b_n sin nψ; the nh terms are
+ * (order[h], a[h], b[h]). */
+void wave_displacement(real psi, int nh, __global const int *order, __global const real *a,
+                       __global const real *b, real *w, real *v, real *dw)
+{
+    real w_ = (real)0.0, v_ = (real)0.0, dw_ = (real)0.0;
+    for (int h = 0; h < nh; ++h) {
+        real n = (real)order[h];
+        real c = cos(n * psi), s = sin(n * psi);
+        w_ = w_ + a[h] * c + b[h] * s;
+        v_ = v_ - (a[h] * s + b[h] * ((real)1.0 - c)) / n;
+        dw_ = dw_ + n * (b[h] * c - a[h] * s);
+    }
+    *w = w_; *v = v_; *dw = dw_;
+}
+
+/* μ(ψ) = −atan((w' − v) / r_m). */
+real rim_rotation(real dw, real v, real r_m)
+{
+    return -atan((dw - v) / r_m);
+}
+
+/* reference.tooth_placement: tooth frame of tooth 0 at cycle position ψ (circular spline fixed). */
+Placement tooth_placement(real psi, int nh, __global const int *order, __global const real *a,
+                          __global const real *b, real r_m, real z_r, real z_g)
+{
+    real w, v, dw;
+    wave_displacement(psi, nh, order, a, b, &w, &v, &dw);
+    real phi = psi * (z_g - z_r) / z_g;
+    real rad = r_m + w;
+    real rho = sqrt(rad * rad + v * v);
+    real tilt = atan2(v, rad);
+    real th = phi + tilt;
+    real mu = rim_rotation(dw, v, r_m);
+    real psi_t = phi + mu;
+    Placement pl;
+    pl.ox = -rho * sin(th);
+    pl.oy = rho * cos(th);
+    pl.ct = cos(psi_t);
+    pl.st = sin(psi_t);
+    pl.psi_t = psi_t;
+    pl.rho_off = w + v * v / (rho + rad);          /* ρ − r_m without cancellation */
+    pl.th = th;
+    pl.dl = mu - tilt;                             /* ψ_t − θ */
+    pl.cd = cos(pl.dl);
+    pl.sd = sin(pl.dl);
+    return pl;
+}
+
+/* The placement turned by `turn` about the circular spline's centre, then moved by (sx, sy) in the
+ * turned circular spline frame (reference.shift_placement). */
+Placement shift_placement(const Placement *p0, real turn, real sx, real sy, real r_m)
+{
+    real th = p0->th + turn;
+    real psi_t = p0->psi_t + turn;
+    real c = cos(th), s = sin(th);
+    real xt = c * sx + s * sy;                     /* the shift in the frame turned by θ */
+    real yt = c * sy - s * sx;
+    real rho = r_m + p0->rho_off;
+    real yy = rho + yt;
+    real rho2 = hypot(xt, yy);
+    real dth = atan2(-xt, yy);
+    Placement pl;
+    pl.rho_off = p0->rho_off + (xt * xt + yt * (rho + yy)) / (rho2 + rho);
+    pl.th = th + dth;
+    pl.dl = p0->dl - dth;
+    pl.ox = -rho2 * sin(pl.th);
+    pl.oy = rho2 * cos(pl.th);
+    pl.ct = cos(psi_t);
+    pl.st = sin(psi_t);
+    pl.psi_t = psi_t;
+    pl.cd = cos(pl.dl);
+    pl.sd = sin(pl.dl);
+    return pl;
+}
+
+/* reference.Clearance.placement: the tooth frame at ψ_centre + ψ, turned and moved where the
+ * engagement is off its nominal place. */
+Placement placement(real psi, int nh, __global const int *order, __global const real *a,
+                    __global const real *b, real r_m, const Geometry *g)
+{
+    Placement pl = tooth_placement(psi + g->psi_c, nh, order, a, b, r_m, g->z_r, g->z_g);
+    if (g->turn != (real)0.0 || g->sx != (real)0.0 || g->sy != (real)0.0)
+        pl = shift_placement(&pl, g->turn, g->sx, g->sy, r_m);
+    return pl;
+}
+
+/* Polar (r, ang) in the flexspline gear frame -> polar (*d, *theta) in the circular spline frame.
+ * Same value as the reference's p_G = R(ψ_t) p_R + O, evaluated in the frame turned by θ (where O is
+ * (0, ρ) and the tooth frame is turned by ψ_t − θ), and d = r_m + (d − r_m) formed from small terms
+ * only, so that float32 keeps the position to one rounding of d. */
+void flex_to_circ(real r, real ang, const Placement *pl, real r_m, real *d, real *theta)
+{
+    real s = sin((real)0.5 * ang);
+    real xr = -r * sin(ang);
+    real yr = (r - r_m) - (real)2.0 * r * s * s;     /* r cos(ang) − r_m without cancellation */
+    real x = pl->cd * xr - pl->sd * yr;              /* in the frame turned by θ: (x, ρ + y) */
+    real y = pl->sd * xr + pl->cd * yr;
+    real rho = r_m + pl->rho_off;
+    real yy = rho + y;
+    real d0 = hypot(x, yy);
+    /* d − ρ = (x² + y (2ρ + y)) / (d + ρ) */
+    *d = r_m + (pl->rho_off + (x * x + y * (rho + yy)) / (d0 + rho));
+    *theta = pl->th + atan2(-x, yy);
+}
+
+/* Polar (r, ang) in the circular spline frame -> polar (*d, *phi) in the flexspline gear frame
+ * (the same value as the reference's R(−ψ_t)(p_G − O) + (0, r_m), formed without cancellation). */
+void circ_to_flex(real r, real ang, const Placement *pl, real r_m, real *d, real *phi)
+{
+    real bt = ang - pl->th;                          /* angle from the tooth origin's direction */
+    real s = sin((real)0.5 * bt);
+    real dx = -r * sin(bt);                          /* p_G − O in the frame turned by θ */
+    real dy = ((r - r_m) - pl->rho_off) - (real)2.0 * r * s * s;
+    real xr = pl->cd * dx + pl->sd * dy;
+    real yr = -pl->sd * dx + pl->cd * dy;            /* tooth frame; gear frame y = r_m + yr */
+    real yy = r_m + yr;
+    real d0 = hypot(xr, yy);
+    *d = r_m + (xr * xr + yr * (r_m + yy)) / (d0 + r_m);
+    *phi = atan2(-xr, yy);
+}
+
+/* Centre of the flexspline gear frame (virtual centre of tooth 0) in the circular spline frame:
+ * O + r_m (sin ψ_t, −cos ψ_t), formed in the frame turned by θ (no cancellation). */
+void flex_centre(const Placement *pl, real r_m, real *fx, real *fy)
+{
+    real h = sin((real)0.5 * pl->dl);
+    real cx = r_m * pl->sd;                          /* turned frame: (r_m sin δ, ρ − r_m cos δ) */
+    real cy = pl->rho_off + (real)2.0 * r_m * h * h;
+    real c = cos(pl->th), sn = sin(pl->th);
+    *fx = c * cx - sn * cy;
+    *fy = sn * cx + c * cy;
+}

@@ -1,0 +1,260 @@
+/* kernels/opencl/sweep_kernels.cl — the kernels (1 of 2): sweep_kernel (reference.Clearance.sweep),
+ * then the first three of reference.evaluate's five: evaluate_deep_kernel, evaluate_overlap_kernel,
+ * evaluate_sweep_kernel. The host is kernels/opencl_kernels.py, its layout kernels/pipeline.py.
+ * Needs every file before it. */
+
+/* ------------------------------------------------------------------------ the kernels */
+
+/* Clearance.sweep for every (design e, ψ sample i): 2-D NDRange, global id 0 = i < k, 1 = e < n.
+ * geo: n rows of GEO_STRIDE (Geometry fields, r_m); wave generator: nh terms, order[nh] shared,
+ * wa / wb (n, nh); psi: row e at psi + e·psi_stride (psi_stride 0: one row for all designs);
+ * outputs (n, k) row-major. */
+__kernel void sweep_kernel(const int n, const int k, __global const real *geo,
+                           const int nh, __global const int *order, __global const real *wa,
+                           __global const real *wb, __global const real *psi, const int psi_stride,
+                           __global real *h_rg, __global real *h_gr, __global real *gap_c)
+{
+    const int i = get_global_id(0);
+    const int e = get_global_id(1);
+    if (i >= k || e >= n)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real r_m = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    const real ps = psi[(size_t)e * psi_stride + i];
+    const Placement pl = placement(ps, nh, order, wa + (size_t)e * nh, wb + (size_t)e * nh, r_m, &g);
+    real hrg, hgr, gap;
+    candidate_minima(&pl, &g, r_m, &hrg, &hgr, &gap);
+    const size_t o = (size_t)e * k + i;
+    h_rg[o] = hrg;
+    h_gr[o] = hgr;
+    gap_c[o] = gap;
+}
+
+/* reference.evaluate in five kernels, so that no one kernel holds the live state of every phase, and
+ * so that the deepest-overlap searches at the deep samples run on work-items of their own (as in
+ * kernels/warp_kernels.py, which says what it measured): evaluate_deep_kernel (one work-item per
+ * (design, DEEP_STRIDE-th sample): the candidates there, the overlapping samples listed),
+ * evaluate_overlap_kernel (one per listed sample: its deepest-overlap search), evaluate_sweep_kernel
+ * (one per design), evaluate_refine_kernel (one per (refinement task, design)),
+ * evaluate_finish_kernel (one per design). Where the list puts a sample changes no result (each
+ * writes its own cell). Candidates: cand_k / cand_v (n, 9), columns 3·metric + candidate (metrics
+ * h_RG, h_GR, swept gap), sample index −1 where fewer; refined: ref_x / ref_f (n, 9). counts[0]: the
+ * overlapping deep samples listed. */
+#define EVAL_COLUMNS 11
+#define N_CAND 9
+
+/* The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one work-item per
+ * (design e, column j: sample DEEP_STRIDE·j): 2-D NDRange, global id 0 = j < cols (the columns of
+ * one design side by side), 1 = e < n. deep (n, cols, 4): the candidate gap (which
+ * evaluate_overlap_kernel lowers to the deepest overlap where it is negative: such a sample's
+ * e·cols + j is appended to `listed`, counts[0] of them), then h_RG, h_GR and the candidate gap there
+ * (the sweep reads them instead of computing them again); columns before the first sample of a half
+ * sweep (mirrored[e] ≠ 0) are not written. */
+__kernel void evaluate_deep_kernel(const int n, __global const real *geo, const int nh,
+                                   __global const int *order, __global const real *wa_all,
+                                   __global const real *wb_all, __global const int *mirrored,
+                                   const int n_psi, const real period, const int cols,
+                                   __global real *deep, __global int *counts, __global int *listed)
+{
+    const int j = get_global_id(0);
+    const int e = get_global_id(1);
+    if (j >= cols || e >= n)
+        return;
+    const int s = DEEP_STRIDE * j;
+    const int first = mirrored[e] != 0 ? n_psi / 2 : 0;
+    if (s < first)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    const real step = period / (real)(n_psi - 1);
+    const Placement pl = placement((real)-0.5 * period + (real)s * step, nh, order, wa, wb, rm, &g);
+    real f_tip, c_tip, gc;
+    candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
+    __global real *d = deep + ((size_t)e * cols + j) * 4;
+    d[0] = gc;
+    d[1] = f_tip;
+    d[2] = c_tip;
+    d[3] = gc;
+    if (gc < (real)0.0)
+        listed[atomic_inc(&counts[0])] = e * cols + j;
+}
+
+/* Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one work-item
+ * per entry t < counts[0] (1-D NDRange over an upper bound of the count, the host not waiting for
+ * it): deep[e, j, 0] = the deepest overlap, searched from the candidate gap. */
+__kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
+                                      __global const int *order, __global const real *wa_all,
+                                      __global const real *wb_all, const int n_psi, const real period,
+                                      const int cols, __global const int *counts,
+                                      __global const int *listed, __global real *deep)
+{
+    const int t = get_global_id(0);
+    if (t >= counts[0])
+        return;
+    const int idx = listed[t];
+    const int e = idx / cols;
+    const int j = idx - e * cols;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    const real step = period / (real)(n_psi - 1);
+    const Placement pl = placement((real)-0.5 * period + (real)(DEEP_STRIDE * j) * step, nh, order,
+                                   wa, wb, rm, &g);
+    __global real *d = deep + ((size_t)e * cols + j) * 4;
+    d[0] = deepest_overlap(&pl, &g, rm, d[3]);
+}
+
+/* The sweep of reference._evaluate_chunk for design e (1-D NDRange, global id 0 = e < n): streamed
+ * over n_psi samples of [−P/2, P/2], the three best local minima of each metric with periodic
+ * neighbours (the gap's, where the bodies overlap, those of the deepened coarse sequence:
+ * reference.refine_gap), the smallest candidate gap (gmin_out) and the engaged-teeth measure
+ * (engaged (n, n_thr), thresholds [mm]). */
+__kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
+                                    __global const int *order, __global const real *wa_all,
+                                    __global const real *wb_all, __global const int *mirrored,
+                                    __global const real *deep_all, const int cols,
+                                    const int n_thr, __global const real *thresholds,
+                                    const int n_psi, const real period, __global int *cand_k,
+                                    __global real *cand_v,
+                                    __global real *gmin_out, __global real *engaged)
+{
+    const int e = get_global_id(0);
+    if (e >= n)
+        return;
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    __global const real *wa = wa_all + (size_t)e * nh;
+    __global const real *wb = wb_all + (size_t)e * nh;
+    __global const real *deep = deep_all + (size_t)e * cols * 4;
+    __global real *eng = engaged + (size_t)e * n_thr;
+    const real start = (real)-0.5 * period;
+    const real step = period / (real)(n_psi - 1);
+    for (int t = 0; t < n_thr; ++t)
+        eng[t] = (real)0.0;
+    /* three best local minima (value, sample index) of each metric */
+    real a0 = SWG_INF, a1 = SWG_INF, a2 = SWG_INF;
+    int ka0 = -1, ka1 = -1, ka2 = -1;
+    real b0 = SWG_INF, b1 = SWG_INF, b2 = SWG_INF;
+    int kb0 = -1, kb1 = -1, kb2 = -1;
+    real c0 = SWG_INF, c1 = SWG_INF, c2 = SWG_INF;
+    int kc0 = -1, kc1 = -1, kc2 = -1;
+    real gmin = SWG_INF, low_gs = SWG_INF;
+    int low_k = -1;
+    const int last = n_psi - 1;
+    /* one sample_values call site. The whole sweep: samples in the order last, 0, 1, …, last − 1,
+     * then the stored last and first again. The half (mirror_half): the mirror image of the first's
+     * left neighbour, first, …, last, then last again (its own mirror on the right). Sample s is
+     * taken with its neighbours at q = s − first + 2. */
+    const int halved = mirrored[e] != 0;
+    const int first = halved ? n_psi / 2 : 0;
+    const int left = halved ? first + n_psi % 2 : last;
+    const real wt = halved ? (real)2.0 : (real)1.0;        /* weight of an interval of the sweep */
+    const int h = n_psi - first;
+    real l_rg = SWG_INF, l_gr = SWG_INF, l_gc = SWG_INF, l_gs = SWG_INF;
+    real f_rg = SWG_INF, f_gr = SWG_INF, f_gc = SWG_INF, f_gs = SWG_INF;
+    real p_rg = SWG_INF, p_gr = SWG_INF, p_gs = SWG_INF;                   /* previous (periodic) */
+    real c_rg = SWG_INF, c_gr = SWG_INF, c_gc = SWG_INF, c_gs = SWG_INF;   /* current */
+    real n_rg = SWG_INF, n_gr = SWG_INF, n_gc = SWG_INF, n_gs = SWG_INF;   /* next (periodic) */
+#pragma unroll 1
+    for (int q = 0; q < h + 2; ++q) {
+        real v_rg = l_rg, v_gr = l_gr, v_gc = l_gc, v_gs = l_gs;
+        if (q == h + 1) {
+            v_rg = f_rg;  v_gr = f_gr;  v_gc = f_gc;  v_gs = f_gs;
+            if (halved) {
+                v_rg = n_rg;  v_gr = n_gr;  v_gc = n_gc;  v_gs = n_gs;
+            }
+        } else if (q < h || halved) {
+            const int si = q == 0 ? left : first + q - 1;
+            sample_values(start + (real)si * step, si, nh, order, wa, wb, rm, &g, deep,
+                          &v_rg, &v_gr, &v_gc, &v_gs);
+            if (q == 0) {
+                l_rg = v_rg;  l_gr = v_gr;  l_gc = v_gc;  l_gs = v_gs;
+            } else if (q == 1) {
+                f_rg = v_rg;  f_gr = v_gr;  f_gc = v_gc;  f_gs = v_gs;
+            }
+        }
+        p_rg = c_rg;  p_gr = c_gr;  p_gs = c_gs;
+        c_rg = n_rg;  c_gr = n_gr;  c_gc = n_gc;  c_gs = n_gs;
+        n_rg = v_rg;  n_gr = v_gr;  n_gc = v_gc;  n_gs = v_gs;
+        if (q < 2)
+            continue;
+        const int s = first + q - 2;
+        /* local minima with periodic (or mirrored) neighbours */
+        if (c_rg <= p_rg && c_rg <= n_rg)
+            insert3(c_rg, s, &a0, &ka0, &a1, &ka1, &a2, &ka2);
+        if (c_gr <= p_gr && c_gr <= n_gr)
+            insert3(c_gr, s, &b0, &kb0, &b1, &kb1, &b2, &kb2);
+        if (c_gs <= p_gs && c_gs <= n_gs)
+            insert3(c_gs, s, &c0, &kc0, &c1, &kc1, &c2, &kc2);
+        if (c_gs < low_gs) {                    /* the first lowest swept gap (np.argmin) */
+            low_gs = c_gs;
+            low_k = s;
+        }
+        gmin = fmin(gmin, c_gc);
+        /* engaged-teeth measure on the interval [s, s + 1] (engaged_measure), twice on a half sweep,
+         * and there for an even count the interval across ψ = 0 (its ends mirrored) */
+        if (halved && s == first && n_psi % 2 == 0) {
+            for (int t = 0; t < n_thr; ++t)
+                if (c_gc < thresholds[t])
+                    eng[t] += step;
+        }
+        if (s < last) {
+            for (int t = 0; t < n_thr; ++t) {
+                real eps = thresholds[t];
+                int below0 = c_gc < eps, below1 = n_gc < eps;
+                real frac = (real)0.0;
+                if (below0 && below1)
+                    frac = (real)1.0;
+                else if (below0)
+                    frac = clamp((eps - c_gc) / (n_gc - c_gc), (real)0.0, (real)1.0);
+                else if (below1)
+                    frac = (real)1.0 - clamp((eps - c_gc) / (n_gc - c_gc), (real)0.0, (real)1.0);
+                eng[t] += wt * frac * step;
+            }
+        }
+    }
+    const real scale = g.z_r / period;
+    for (int t = 0; t < n_thr; ++t)
+        eng[t] *= scale;
+    /* reference.refine_gap: where the bodies overlap, the gap's candidates are the local minima of
+     * the deepened coarse sequence deep[j0 …] (periodic neighbours; on a half sweep each end its own
+     * neighbour) and the first lowest swept sample if it is below all of them, when the sweep holds
+     * a deep sample */
+    const int j0 = (first + DEEP_STRIDE - 1) / DEEP_STRIDE;
+    if (gmin < (real)0.0 && j0 < cols) {
+        c0 = SWG_INF;  c1 = SWG_INF;  c2 = SWG_INF;
+        kc0 = -1;  kc1 = -1;  kc2 = -1;
+        real low_deep = SWG_INF;
+#pragma unroll 1
+        for (int j = j0; j < cols; ++j) {
+            int jl = j - 1, jr = j + 1;
+            if (halved) {
+                jl = max(jl, j0);
+                jr = min(jr, cols - 1);
+            } else {
+                if (jl < 0)
+                    jl = cols - 1;
+                if (jr >= cols)
+                    jr = 0;
+            }
+            const real v = deep[4 * j];
+            low_deep = fmin(low_deep, v);
+            if (v <= deep[4 * jl] && v <= deep[4 * jr])
+                insert3(v, DEEP_STRIDE * j, &c0, &kc0, &c1, &kc1, &c2, &kc2);
+        }
+        /* a sample between the deep ones below all of them (a short overlap): a candidate too */
+        if (low_gs < low_deep)
+            insert3(low_gs, low_k, &c0, &kc0, &c1, &kc1, &c2, &kc2);
+    }
+
+    __global int *ck = cand_k + (size_t)e * N_CAND;
+    __global real *cv = cand_v + (size_t)e * N_CAND;
+    ck[0] = ka0;  ck[1] = ka1;  ck[2] = ka2;  ck[3] = kb0;  ck[4] = kb1;  ck[5] = kb2;
+    ck[6] = kc0;  ck[7] = kc1;  ck[8] = kc2;
+    cv[0] = a0;  cv[1] = a1;  cv[2] = a2;  cv[3] = b0;  cv[4] = b1;  cv[5] = b2;
+    cv[6] = c0;  cv[7] = c1;  cv[8] = c2;
+    gmin_out[e] = gmin;
+}

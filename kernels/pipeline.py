@@ -1,0 +1,266 @@
+"""The host side of the kernels, written once for both dialects (Warp: kernels/warp_kernels.py; OpenCL:
+kernels/opencl_kernels.py with the sources of kernels/opencl/): what one evaluation asks of the kernels
+and what it gets back. Each dialect keeps only its own allocate / upload / launch / read.
+
+    plan = launch_plan(design, opts)        # options checked (ValueError naming the option), then
+                                            # every launch parameter computed once
+    ... allocate, upload kernels.inputs.kernel_inputs(design, dtype), launch with plan's values ...
+    result = collect(out, engaged)          # the read-back arrays as reference.evaluate's dict
+    evaluate_in_blocks(design, launch, collect_block, block, gpu, stages)   # a batch in blocks
+
+The layout the kernels write, shared by both dialects:
+
+* ``out`` (n, len(RESULT_COLUMNS)): RESULT_COLUMNS in order (mm, rad; ``feasible`` 1 or 0);
+* ``engaged`` (n, len(opts.engaged_thresholds)): reference.evaluate's ``engaged_teeth``;
+* candidates and their refinements (n, CANDIDATE_SLOTS): column ``MAX_CANDIDATES · metric + c`` holds
+  candidate c of metric ``reference.METRICS[metric]`` (h_RG, h_GR, the swept gap), its sample index
+  −1 where there are fewer;
+* the deep samples (n, deep_columns, DEEP_VALUES): the deepened gap, then h_RG, h_GR and the candidate
+  gap at every reference.DEEP_STRIDE-th sample.
+
+Rules on ψ samples, each defined once: the default (721) is ``reference.Options.psi_samples``; the
+kernels need at least MIN_PSI_SAMPLES (:func:`check_psi_samples`; their step is P / (k − 1)); the
+studies and the CLI ask for at least 16 and at most kernels.model.MAX_PSI_SAMPLES (explorer/).
+
+Also here: the blocks of a batch (:func:`design_blocks`, :func:`even_blocks`), the join of their
+results (:func:`concat_results`), the bound on the overlapping deep samples a block lists
+(:func:`deep_samples`) and the stage timer of benchmarks (:class:`StageClock`). None of them ever makes
+an empty block (the kernels' host code needs at least one design).
+
+Imports NumPy and kernels.model / reference / backends.base only.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import model as M
+from . import reference as R
+from .backends.base import DTYPES
+
+MIN_PSI_SAMPLES = 2        # the kernels' sweep steps by P / (k − 1)
+MAX_CANDIDATES = 3         # the kernels keep the three best local minima of each metric
+CANDIDATE_SLOTS = len(R.METRICS) * MAX_CANDIDATES      # 9: (n, 9) candidates and refinements
+DEEP_VALUES = 4            # per deep sample: deepened gap, h_RG, h_GR, candidate gap
+RESULT_COLUMNS = ("min_h_rg", "psi_h_rg", "min_h_gr", "psi_h_gr", "min_gap", "psi_gap", "backlash",
+                  "radial_major_tip", "radial_major_root", "radial_minor_tip", "feasible")
+PIPELINE_DESIGNS = 1 << 17     # designs per block of a pipelined evaluation on a GPU
+
+
+def dtype(precision: str):
+    """The NumPy scalar type of ``precision`` (kernels.backends.base.DTYPES); ValueError naming the
+    precisions otherwise."""
+    try:
+        return DTYPES[precision]
+    except (KeyError, TypeError):
+        raise ValueError(f"precision must be one of {sorted(DTYPES)} (got {precision!r})") from None
+
+
+def check_psi_samples(k, name: str = "psi_samples") -> int:
+    """``k`` as an int, if the kernels can sweep that many ψ samples (at least MIN_PSI_SAMPLES);
+    ValueError naming ``name`` otherwise."""
+    k = int(k)
+    if k < MIN_PSI_SAMPLES:
+        raise ValueError(f"{name} must be at least {MIN_PSI_SAMPLES} (got {k})")
+    return k
+
+
+def check_options(opts: R.Options | None) -> R.Options:
+    """``opts`` (None: reference.Options()) if the kernels can evaluate with it, else ValueError naming
+    the option: ``psi_samples`` at least MIN_PSI_SAMPLES, ``refine_candidates`` 1 … MAX_CANDIDATES,
+    ``psi_tol`` [rad] positive and finite."""
+    opts = opts or R.Options()
+    check_psi_samples(opts.psi_samples)
+    cand = int(opts.refine_candidates)
+    if not 1 <= cand <= MAX_CANDIDATES:
+        raise ValueError(f"refine_candidates must be 1, 2 or 3 for the kernels (got {cand})")
+    tol = float(opts.psi_tol)
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValueError(f"psi_tol must be a positive number of radians (got {opts.psi_tol!r})")
+    return opts
+
+
+@dataclass(frozen=True)
+class LaunchPlan:
+    """The parameters of one block's kernels, from (design, opts). Angles in rad, lengths in mm.
+
+    n: designs; n_psi: ψ samples over [−period/2, period/2]; step: period / (n_psi − 1);
+    iters: golden-section steps of the refinement (reference.golden_iterations); thresholds (t,)
+    float64: the engaged-teeth thresholds; candidates: refined candidates per metric;
+    symmetric (n,) int32: mirror-symmetric cycles (kernels.model.symmetric_flags: minima reported
+    at +|ψ|); half (n,) int32: those swept over their half ψ ≥ 0 (symmetric and opts.mirror);
+    deep_columns: the deep samples of a design (every reference.DEEP_STRIDE-th); deep_active: the
+    upper bound on the overlapping ones listed (:func:`deep_samples`); minor: ψ of the minor axis
+    (π / waves); margins: (h_RG, h_GR, gap) of feasibility."""
+    n: int
+    n_psi: int
+    period: float
+    step: float
+    iters: int
+    thresholds: np.ndarray
+    candidates: int
+    symmetric: np.ndarray
+    half: np.ndarray
+    deep_columns: int
+    deep_active: int
+    minor: float
+    margins: tuple
+
+    @property
+    def refine_tasks(self) -> int:
+        """Refinement tasks per design: every candidate of every metric."""
+        return len(R.METRICS) * self.candidates
+
+
+def launch_plan(design: M.Design, opts: R.Options | None) -> LaunchPlan:
+    """The :class:`LaunchPlan` of the batch ``design`` under ``opts`` (checked: :func:`check_options`)."""
+    opts = check_options(opts)
+    n = M.batch_size(design)
+    k = int(opts.psi_samples)
+    period = float(M.cycle_period(design) if opts.period is None else opts.period)
+    step = period / (k - 1)
+    symmetric = M.symmetric_flags(design, n) if n else np.zeros(0, dtype=np.int32)
+    half = np.ascontiguousarray(symmetric * np.int32(bool(opts.mirror)))
+    return LaunchPlan(
+        n=n, n_psi=k, period=period, step=step, iters=R.golden_iterations(step, opts.psi_tol),
+        thresholds=np.asarray(opts.engaged_thresholds, dtype=float).reshape(-1),
+        candidates=int(opts.refine_candidates), symmetric=symmetric, half=half,
+        deep_columns=(k - 1) // R.DEEP_STRIDE + 1, deep_active=deep_samples(half, k),
+        minor=math.pi / int(design.waves),
+        margins=(opts.margin_h_rg, opts.margin_h_gr, opts.margin_gap))
+
+
+def psi_rows(psi, n: int) -> np.ndarray:
+    """ψ [rad] of a sweep of ``n`` designs as a float64 array (1, k) (the same samples for every design:
+    ``psi`` of shape (k,) or (1, k)) or (n, k) (a row per design); ValueError otherwise."""
+    psi = np.asarray(psi, dtype=float)
+    if psi.ndim == 1:
+        psi = psi[None, :]
+    if psi.ndim != 2 or psi.shape[0] not in (1, n):
+        raise ValueError(f"psi must have shape (k,), (1, k) or ({n}, k) (got {psi.shape})")
+    return psi
+
+
+def collect(out: np.ndarray, engaged: np.ndarray) -> dict:
+    """reference.evaluate's dict from the arrays the kernels wrote: ``out`` (n, len(RESULT_COLUMNS))
+    and ``engaged`` (n, t), any float dtype; float64 arrays, ``feasible`` bool."""
+    o = np.asarray(out).astype(np.float64)
+    res = {name: o[:, j] for j, name in enumerate(RESULT_COLUMNS[:-1])}
+    res["engaged_teeth"] = np.asarray(engaged).astype(np.float64)
+    res["feasible"] = o[:, len(RESULT_COLUMNS) - 1] > 0.5
+    return res
+
+
+def evaluate_in_blocks(design: M.Design, launch, collect_block, block: int | None = None,
+                       gpu: bool = False, stages: dict | None = None, scope=None) -> dict:
+    """reference.evaluate's dict of the batch ``design``, from a dialect's ``launch(part, stages)`` (one
+    block's work queued; returns a handle) and ``collect_block(handle)`` (waits for it; its dict).
+
+    A batch larger than ``block`` designs (None: PIPELINE_DESIGNS on a GPU unless ``stages`` are
+    timed, else the whole batch) is launched block after block, then collected in order, so that
+    the host builds a block's inputs while the device runs the ones before; a design's result does
+    not depend on its block. ``stages`` (a dict, kernels.pipeline.StageClock) is timed on a one-block
+    evaluation only. ``scope``: None, or a function q → context manager under which block q is
+    launched and collected (Warp's CUDA streams), called only when there are several blocks."""
+    n = M.batch_size(design)
+    if block is None:
+        block = PIPELINE_DESIGNS if (gpu and stages is None) else n
+    block = max(1, int(block))
+    if n <= block:
+        return collect_block(launch(design, stages))
+    within = scope or (lambda q: contextlib.nullcontext())
+    pending = []
+    for q, part in enumerate(design_blocks(design, block)):
+        with within(q):
+            pending.append(launch(part, None))
+    parts = []
+    for q, h in enumerate(pending):
+        with within(q):
+            parts.append(collect_block(h))
+    return concat_results(parts)
+
+
+# ---------------------------------------------------------------------- blocks of a batch
+
+def even_blocks(n: int, parts: int) -> list[slice]:
+    """Consecutive slices covering designs 0..n: ``min(parts, n)`` of them, their sizes differing by at
+    most one, none empty (n designs never make more than n blocks)."""
+    n, parts = int(n), max(1, int(parts))
+    if n < 1:
+        raise ValueError(f"a batch of {n} designs has no block")
+    k = min(parts, n)
+    q, r = divmod(n, k)
+    edges = [j * q + min(j, r) for j in range(k + 1)]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def design_blocks(design: M.Design, block: int):
+    """The batch ``design`` as consecutive sub-batches of at most ``block`` (≥ 1) designs (a pipelined
+    evaluation's blocks, in order), none empty."""
+    n = M.batch_size(design)
+    block = int(block)
+    if block < 1:
+        raise ValueError(f"block must be ≥ 1 design (got {block})")
+    for j in range(0, n, block):
+        yield M.take_designs(design, slice(j, min(n, j + block)))
+
+
+def concat_results(parts: list) -> dict | tuple | np.ndarray:
+    """The results of consecutive blocks as the result of the whole batch: dicts of arrays key by key,
+    tuples of arrays item by item, or arrays (concatenated along the designs)."""
+    if not parts:
+        raise ValueError("no block to join")
+    if isinstance(parts[0], dict):
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    if isinstance(parts[0], tuple):
+        return tuple(np.concatenate([p[j] for p in parts]) for j in range(len(parts[0])))
+    return np.concatenate(parts)
+
+
+def deep_samples(half, n_psi: int) -> int:
+    """Deep samples (every reference.DEEP_STRIDE-th of ``n_psi``) that the kernels evaluate for
+    designs whose flags ``half`` (n,) say which are swept over their half ψ ≥ 0 (from sample
+    n_psi // 2): the size of the list of overlapping ones, and of the launch that searches them.
+    One int32 index per sample: a block must hold fewer than 2^31 (ValueError otherwise)."""
+    cols = (int(n_psi) - 1) // R.DEEP_STRIDE + 1
+    j0 = (int(n_psi) // 2 + R.DEEP_STRIDE - 1) // R.DEEP_STRIDE     # a half sweep's first column
+    half = np.asarray(half)
+    n_half = int(np.count_nonzero(half))
+    total = (half.size - n_half) * cols + n_half * max(0, cols - j0)
+    if half.size * cols >= 1 << 31:
+        raise ValueError(f"a block of {half.size} designs x {cols} deep samples is too large for int32 "
+                         "indices; evaluate it in smaller blocks")
+    return total
+
+
+# ---------------------------------------------------------------------- stage timer
+
+class StageClock:
+    """Wall-clock seconds of the stages of one kernel evaluation, for benchmarks.
+
+        stages = {}
+        warp_kernels.evaluate(design, opts, device, precision, stages=stages)
+        # stages == {"inputs": s, "upload": s, "deep": s, "sweep": s, "refine": s, "finish": s,
+        #            "read": s}
+
+    With ``into`` None (the default everywhere) the clock does nothing and the launches stay
+    asynchronous; with a dict, each mark waits for the device (``sync``) and adds the seconds since
+    the previous mark under its name, so the stages add up to the evaluation's time (plus the waits'
+    cost)."""
+
+    def __init__(self, into: dict | None, sync):
+        self.into = into
+        self.sync = sync
+        self.t = time.perf_counter()
+
+    def __call__(self, name: str):
+        if self.into is None:
+            return
+        self.sync()
+        t = time.perf_counter()
+        self.into[name] = self.into.get(name, 0.0) + (t - self.t)
+        self.t = t

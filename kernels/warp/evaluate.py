@@ -1,0 +1,195 @@
+"""Warp device code, the evaluation kernels but the sweep's (kernels.warp.evaluate_sweep):
+``evaluate_deep_kernel``, ``evaluate_overlap_kernel``, ``evaluate_refine_kernel`` and
+``evaluate_finish_kernel`` of kernels.warp_kernels.evaluate (reference.evaluate). Lengths in mm,
+angles in rad."""
+# (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
+
+
+def make(wp, real, ns):
+    """Build these kernels for ``real``; ``ns``: the constants (EVAL_REGISTERS: the CUDA register cap,
+    None for the compiler's choice) and the modules before this. Returns the locals."""
+    DEEP_STRIDE, EVAL_REGISTERS, HALF, INF, ONE = ns.DEEP_STRIDE, ns.EVAL_REGISTERS, ns.HALF, ns.INF, ns.ONE
+    TWO, ZERO = ns.TWO, ns.ZERO
+    deepest_overlap, flank_side_gap, flex_to_circ = ns.deepest_overlap, ns.flank_side_gap, ns.flex_to_circ
+    gap_candidates, golden_section, load_geometry = ns.gap_candidates, ns.golden_section, ns.load_geometry
+    metric_at, placement, report_psi = ns.metric_at, ns.placement, ns.report_psi
+
+    # The evaluation is five kernels, so that no one kernel holds the live state of every phase
+    # (one kernel of all ran at the register cap with 1.6 KB of spilled stack per thread), and so
+    # that the deepest-overlap searches at the deep samples run on threads of their own:
+    # evaluate_deep_kernel (one thread per (design, DEEP_STRIDE-th sample): the candidates there,
+    # the overlapping samples listed), evaluate_overlap_kernel (one thread per listed sample: its
+    # deepest-overlap search), evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel
+    # (one thread per (refinement task, design)), evaluate_finish_kernel (one thread per design).
+    # A GPU warp runs as long as its slowest thread: on the 201 x 201 x 13 grid 22 % of the deep
+    # samples overlap, and 54 % of the warps of neighbouring samples held one; listed, the searches
+    # fill warps of their own (H100: deep stage 0.249 -> 0.204 s). Where the list puts a sample
+    # changes no result: each writes its own cell. (The refinement tasks of overlapping designs,
+    # listed the same way, ran slower: 0.471 -> 0.538 s; a warp of neighbouring designs' tasks of one
+    # candidate rank holds searches of like cost, a list in atomic order does not.)
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
+    def evaluate_deep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                             orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                             b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
+                             n_psi: int, period: real, deep: wp.array3d(dtype=real),
+                             counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32)):
+        """The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one thread
+        per (design i, column j: sample DEEP_STRIDE · j; the columns of one design side by side):
+        deep[i, j, 1–3] are h_RG, h_GR and the candidate gap there, which the sweep reads instead of
+        computing them again, deep[i, j, 0] the candidate gap, which evaluate_overlap_kernel lowers
+        to the deepest overlap where it is negative: such a sample's i · cols + j is appended to
+        ``listed`` (counts[0] of them). Columns before the first sample of a half sweep
+        (mirrored[i] ≠ 0) are not written (the sweep does not read them)."""
+        i, j = wp.tid()
+        s = DEEP_STRIDE * j
+        first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
+        if s >= first:
+            g = load_geometry(geo, i)
+            rm = r_m[i]
+            step = period / real(float(n_psi - 1))
+            pl = placement(-HALF * period + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
+            f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
+            gc = wp.min(vf, vc)
+            deep[i, j, 0] = gc
+            deep[i, j, 1] = f_tip
+            deep[i, j, 2] = c_tip
+            deep[i, j, 3] = gc
+            if gc < ZERO:
+                slot = wp.atomic_add(counts, 0, 1)
+                listed[slot] = i * deep.shape[1] + j
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
+    def evaluate_overlap_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                                orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                                b_n: wp.array2d(dtype=real), n_psi: int, period: real,
+                                counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32),
+                                deep: wp.array3d(dtype=real)):
+        """Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one
+        thread per entry t < counts[0] (launched over an upper bound of the count, the host not
+        waiting for it): deep[i, j, 0] = the deepest overlap, searched from the candidate gap."""
+        t = wp.tid()
+        if t < counts[0]:
+            e = listed[t]
+            i = e // deep.shape[1]
+            j = e - i * deep.shape[1]
+            g = load_geometry(geo, i)
+            rm = r_m[i]
+            step = period / real(float(n_psi - 1))
+            pl = placement(-HALF * period + real(float(DEEP_STRIDE * j)) * step, orders, a_n, b_n,
+                           i, rm, g)
+            deep[i, j, 0] = deepest_overlap(pl, g, rm, deep[i, j, 3])
+
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
+    def evaluate_refine_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                               b_n: wp.array2d(dtype=real), cand_k: wp.array2d(dtype=wp.int32),
+                               cand_v: wp.array2d(dtype=real), gmin: wp.array(dtype=real), n_psi: int,
+                               period: real, iters: int, candidates: int,
+                               ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real)):
+        """One candidate of refine_minimum per thread, launched over (3 · candidates, designs):
+        task q is candidate q % candidates of metric q // candidates (designs vary fastest, so a
+        GPU warp holds one metric); golden section around its sample (± one step, ± DEEP_STRIDE
+        steps for the gap of a design whose bodies overlap); a refined value never replaces a lower
+        sample; no candidate is (0, +inf). Writes column 3 · metric + candidate of ref_x, ref_f."""
+        # Warp caches a constant such as real(INF) in one variable and binds the first name given it
+        # to that variable; a loop that then changes the name writes the cached constant (warp-lang
+        # 1.19). Binding each constant first to a name that never changes keeps the others copies.
+        inf_ = real(INF)
+        zero_ = real(ZERO)
+        q, i = wp.tid()
+        g = load_geometry(geo, i)
+        rm = r_m[i]
+        start = -HALF * period
+        step = period / real(float(n_psi - 1))
+        m = int(2)
+        if q < candidates:
+            m = 0
+        elif q < 2 * candidates:
+            m = 1
+        col = 3 * m + (q - m * candidates)
+        k = cand_k[i, col]
+        sampled = cand_v[i, col]
+        hw = step
+        if (m == 2) and (gmin[i] < ZERO):
+            hw = real(float(DEEP_STRIDE)) * step
+        x = real(ZERO)
+        fx = real(INF)
+        if k >= 0:
+            centre = start + real(float(k)) * step
+            xr, fr = golden_section(m, centre - hw, centre + hw, iters, orders, a_n, b_n, i, rm, g)
+            if fr <= sampled:
+                x = xr
+                fx = fr
+            else:
+                x = centre
+                fx = sampled
+        ref_x[i, col] = x
+        ref_f[i, col] = fx
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
+    def evaluate_finish_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
+                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                               b_n: wp.array2d(dtype=real), symmetric: wp.array(dtype=wp.int32),
+                               ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real),
+                               period: real, candidates: int, margin_rg: real, margin_gr: real,
+                               margin_gap: real, minor: real, out: wp.array2d(dtype=real)):
+        """The rest of reference._evaluate_chunk for design i: the best refined candidate of each
+        metric (the first wins ties, as np.argmin), the gap at the corner minima's ψ (gap ≤ h_RG and
+        ≤ h_GR everywhere), backlash, radial clearances, feasible. ``out`` columns: min_h_rg,
+        psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip,
+        radial_major_root, radial_minor_tip, feasible."""
+        # Warp caches a constant such as real(INF) in one variable and binds the first name given it
+        # to that variable; a loop that then changes the name writes the cached constant (warp-lang
+        # 1.19). Binding each constant first to a name that never changes keeps the others copies.
+        inf_ = real(INF)
+        zero_ = real(ZERO)
+        i = wp.tid()
+        g = load_geometry(geo, i)
+        rm = r_m[i]
+        x0 = ref_x[i, 0]
+        f0 = ref_f[i, 0]
+        x1 = ref_x[i, 3]
+        f1 = ref_f[i, 3]
+        x2 = ref_x[i, 6]
+        f2 = ref_f[i, 6]
+        for cq in range(1, candidates):
+            if ref_f[i, cq] < f0:
+                f0 = ref_f[i, cq]
+                x0 = ref_x[i, cq]
+            if ref_f[i, 3 + cq] < f1:
+                f1 = ref_f[i, 3 + cq]
+                x1 = ref_x[i, 3 + cq]
+            if ref_f[i, 6 + cq] < f2:
+                f2 = ref_f[i, 6 + cq]
+                x2 = ref_x[i, 6 + cq]
+        for e in range(candidates - candidates + 2):     # a loop (not unrolled): one call site
+            xe = wp.where(e == 0, x0, x1)
+            fo = metric_at(2, xe, orders, a_n, b_n, i, rm, g)
+            if fo < f2:
+                f2 = fo
+                x2 = xe
+        sym = symmetric[i] != 0
+        out[i, 0] = f0
+        out[i, 1] = report_psi(x0, period, sym)
+        out[i, 2] = f1
+        out[i, 3] = report_psi(x1, period, sym)
+        out[i, 4] = f2
+        out[i, 5] = report_psi(x2, period, sym)
+        pl0 = placement(ZERO, orders, a_n, b_n, i, rm, g)
+        backlash = real(ZERO)
+        for q in range(candidates - candidates + 2):       # a loop (not unrolled): one call site
+            backlash = backlash + flank_side_gap(pl0, g, rm, ONE - TWO * real(float(q)))
+        out[i, 6] = backlash
+        d_tip, th_tip = flex_to_circ(g.r_ar, ZERO, pl0, rm)
+        d_root, th_root = flex_to_circ(g.r_fr, ZERO, pl0, rm)
+        pl1 = placement(minor, orders, a_n, b_n, i, rm, g)
+        d_minor, th_minor = flex_to_circ(g.r_ar, ZERO, pl1, rm)
+        out[i, 7] = g.r_fg - d_tip
+        out[i, 8] = g.r_ag - d_root
+        out[i, 9] = g.r_ag - d_minor
+        feas = (f0 > margin_rg) and (f1 > margin_gr) and (f2 > margin_gap)
+        out[i, 10] = wp.where(feas, ONE, ZERO)
+
+    return locals()

@@ -1,0 +1,181 @@
+"""Warp device code, minima over ψ: one metric at one ψ (``metric_at``: reference.Clearance.metric),
+its golden-section refinement (reference.golden_section), the three best local minima kept in order
+(struct ``Best3``, ``insert3``), ψ as reported (wrap_angle_period, report_psi) and the values of one
+sweep sample (struct ``Sample``, ``sample_values``). Lengths in mm, angles in rad."""
+# (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
+
+
+def make(wp, real, ns):
+    """Build this module's functions for ``real``; ``ns``: the constants and the modules before this
+    (kernels.warp.make). Returns the locals."""
+    DEEP_STRIDE, GOLDEN, HALF, INF, ZERO = ns.DEEP_STRIDE, ns.GOLDEN, ns.HALF, ns.INF, ns.ZERO
+    Geometry = ns.Geometry
+    gap, gap_candidates, h_gr, h_rg, placement = ns.gap, ns.gap_candidates, ns.h_gr, ns.h_rg, ns.placement
+
+    @wp.func
+    def metric_at(m: int, psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                  b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
+        """Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap)."""
+        pl = placement(psi, orders, a_n, b_n, i, r_m, g)
+        v = ZERO
+        if m == 0:
+            v = h_rg(pl, g, r_m)
+        elif m == 1:
+            v = h_gr(pl, g, r_m)
+        else:
+            v = gap(pl, g, r_m)
+        return v
+
+    @wp.func
+    def golden_section(m: int, lo: real, hi: real, iters: int, orders: wp.array(dtype=wp.int32),
+                       a_n: wp.array2d(dtype=real), b_n: wp.array2d(dtype=real), i: int, r_m: real,
+                       g: Geometry):
+        """reference.golden_section of metric m over ψ ∈ [lo, hi] for ``iters`` steps: (ψ*, f(ψ*)).
+        One loop over its iters + 2 evaluations (c, d, the steps but the last, whose point nothing
+        reads, then the middle of the last bracket), so that metric_at has one call site."""
+        # Warp caches a constant such as real(INF) in one variable and binds the first name given it
+        # to that variable; a loop that then changes the name writes the cached constant (warp-lang
+        # 1.19). Binding each constant first to a name that never changes keeps the others copies.
+        inf_ = real(INF)
+        zero_ = real(ZERO)
+        a = lo
+        b = hi
+        c = b - GOLDEN * (b - a)
+        d = a + GOLDEN * (b - a)
+        fc = real(ZERO)
+        fd = real(ZERO)
+        x = c
+        fx = real(ZERO)
+        left = bool(False)
+        for e in range(iters + 2):
+            if e == 1:
+                x = d
+            elif e > 1:
+                left = fc <= fd
+                if left:
+                    b = d
+                    d = c
+                    fd = fc
+                    c = b - GOLDEN * (b - a)
+                    x = c
+                else:
+                    a = c
+                    c = d
+                    fc = fd
+                    d = a + GOLDEN * (b - a)
+                    x = d
+                if e == iters + 1:
+                    x = HALF * (a + b)
+            fx = metric_at(m, x, orders, a_n, b_n, i, r_m, g)
+            if e == 0:
+                fc = fx
+            elif e == 1:
+                fd = fx
+            elif left:
+                fc = fx
+            else:
+                fd = fx
+        return x, fx
+
+    @wp.struct
+    class Best3:
+        """The three smallest (value, sample index) pairs of a metric so far, smallest first, the
+        earlier index first on ties (the stable argsort of refine_minimum); +inf and −1 where fewer."""
+        v0: real
+        k0: int
+        v1: real
+        k1: int
+        v2: real
+        k2: int
+
+    @wp.func
+    def no_best3():
+        """A Best3 of no pair yet: values +inf, indices −1."""
+        b = Best3()
+        b.v0 = real(INF)
+        b.k0 = int(-1)
+        b.v1 = real(INF)
+        b.k1 = int(-1)
+        b.v2 = real(INF)
+        b.k2 = int(-1)
+        return b
+
+    @wp.func
+    def insert3(b: Best3, v: real, k: int):
+        """``b`` with (v, k) inserted where it ranks among the three smallest (the largest dropped)."""
+        r = b                   # a copy: Warp copies a value assigned from a name
+        if v < b.v0:
+            r.v2 = b.v1
+            r.k2 = b.k1
+            r.v1 = b.v0
+            r.k1 = b.k0
+            r.v0 = v
+            r.k0 = k
+        elif v < b.v1:
+            r.v2 = b.v1
+            r.k2 = b.k1
+            r.v1 = v
+            r.k1 = k
+        elif v < b.v2:
+            r.v2 = v
+            r.k2 = k
+        return r
+
+    @wp.func
+    def wrap_angle_period(x: real, period: real):
+        """reference.wrap_angle_period with half = P/2: ψ reduced into [−P/2, P/2)."""
+        y = x + HALF * period
+        return y - period * wp.floor(y / period) - HALF * period
+
+    @wp.func
+    def report_psi(x: real, period: real, symmetric: bool):
+        """ψ of a minimum as reported: wrapped into [−P/2, P/2), +|ψ| on a mirror-symmetric cycle."""
+        y = wrap_angle_period(x, period)
+        if symmetric:
+            y = wp.abs(y)
+        return y
+
+    @wp.struct
+    class Sample:
+        """The sweep at one sample [mm]: h_RG, h_GR, the candidate gap and the swept gap."""
+        rg: real
+        gr: real
+        gc: real
+        gs: real
+
+    @wp.func
+    def sample_of(rg: real, gr: real, gc: real, gs: real):
+        """A Sample of these four values."""
+        v = Sample()
+        v.rg = rg
+        v.gr = gr
+        v.gc = gc
+        v.gs = gs
+        return v
+
+    @wp.func
+    def sample_values(psi: real, s: int, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                      b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry,
+                      deep: wp.array3d(dtype=real)):
+        """The sweep at one sample, a Sample (h_RG, h_GR, candidate gap, swept gap), where the swept
+        gap on every DEEP_STRIDE-th sample is the deepened one of evaluate_deep_kernel (as
+        _evaluate_chunk does); there all four come from evaluate_deep_kernel, which computed them at
+        that ψ."""
+        f_tip = real(ZERO)
+        c_tip = real(ZERO)
+        gc = real(ZERO)
+        gs = real(ZERO)
+        if s % DEEP_STRIDE == 0:
+            j = s // DEEP_STRIDE
+            gs = deep[i, j, 0]
+            f_tip = deep[i, j, 1]
+            c_tip = deep[i, j, 2]
+            gc = deep[i, j, 3]
+        else:
+            pl = placement(psi, orders, a_n, b_n, i, r_m, g)
+            f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
+            gc = wp.min(vf, vc)
+            gs = gc
+        return sample_of(f_tip, c_tip, gc, gs)
+
+    return locals()

@@ -1,0 +1,142 @@
+"""Warp device code, kinematics: the wave generator's radial displacement, the rim rotation, the tooth
+frame of tooth 0 at cycle position ψ (``tooth_placement``: reference.tooth_placement; ``placement``:
+reference.Clearance.placement, which adds the engagement's shift), and the polar transforms between the
+flexspline gear frame and the circular spline frame (flex_to_circ, circ_to_flex, flex_centre), written
+without cancellation as in the reference. Lengths in mm, angles in rad."""
+# (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
+
+
+def make(wp, real, ns):
+    """Build this module's functions for ``real``; ``ns``: the constants and kernels.warp.geometry.
+    Returns the locals."""
+    HALF, ONE, TWO, ZERO = ns.HALF, ns.ONE, ns.TWO, ns.ZERO
+    Geometry, Placement = ns.Geometry, ns.Placement
+
+    # ------------------------------------------------------------------ kinematics
+
+    @wp.func
+    def wave_displacement(psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                          b_n: wp.array2d(dtype=real), i: int):
+        """(w, v, w') of design i for w(ψ) = Σ a_n cos nψ + b_n sin nψ (terms: orders[t], a_n[i, t],
+        b_n[i, t])."""
+        w = ZERO
+        v = ZERO
+        dw = ZERO
+        for t in range(orders.shape[0]):
+            n = real(orders[t])
+            a = a_n[i, t]
+            b = b_n[i, t]
+            c = wp.cos(n * psi)
+            s = wp.sin(n * psi)
+            w = w + a * c + b * s
+            v = v - (a * s + b * (ONE - c)) / n
+            dw = dw + n * (b * c - a * s)
+        return w, v, dw
+
+    @wp.func
+    def rim_rotation(dw: real, v: real, r_m: real):
+        """μ(ψ) = −atan((w' − v) / r_m)."""
+        return -wp.atan((dw - v) / r_m)
+
+    @wp.func
+    def tooth_placement(psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                        b_n: wp.array2d(dtype=real), i: int, r_m: real, z_r: real, z_g: real):
+        """reference.tooth_placement: tooth frame of tooth 0 at cycle position ψ (circular spline fixed)."""
+        w, v, dw = wave_displacement(psi, orders, a_n, b_n, i)
+        phi = psi * (z_g - z_r) / z_g
+        rad = r_m + w
+        rho = wp.sqrt(rad * rad + v * v)
+        tilt = wp.atan2(v, rad)
+        th = phi + tilt
+        mu = rim_rotation(dw, v, r_m)
+        psi_t = phi + mu
+        pl = Placement()
+        pl.ox = -rho * wp.sin(th)
+        pl.oy = rho * wp.cos(th)
+        pl.ct = wp.cos(psi_t)
+        pl.st = wp.sin(psi_t)
+        pl.psi_t = psi_t
+        pl.rho_off = w + v * v / (rho + rad)      # ρ − r_m without cancellation
+        pl.th = th
+        pl.dl = mu - tilt                         # ψ_t − θ
+        pl.cd = wp.cos(pl.dl)
+        pl.sd = wp.sin(pl.dl)
+        return pl
+
+    @wp.func
+    def shift_placement(p0: Placement, turn: real, sx: real, sy: real, r_m: real):
+        """reference.shift_placement: turned by ``turn`` about the circular spline's centre, then
+        moved by (sx, sy) in the turned circular spline frame."""
+        th = p0.th + turn
+        psi_t = p0.psi_t + turn
+        c = wp.cos(th)
+        s = wp.sin(th)
+        xt = c * sx + s * sy
+        yt = c * sy - s * sx
+        rho = r_m + p0.rho_off
+        yy = rho + yt
+        rho2 = wp.sqrt(xt * xt + yy * yy)
+        dth = wp.atan2(-xt, yy)
+        pl = Placement()
+        pl.rho_off = p0.rho_off + (xt * xt + yt * (rho + yy)) / (rho2 + rho)
+        pl.th = th + dth
+        pl.dl = p0.dl - dth
+        pl.ox = -rho2 * wp.sin(pl.th)
+        pl.oy = rho2 * wp.cos(pl.th)
+        pl.ct = wp.cos(psi_t)
+        pl.st = wp.sin(psi_t)
+        pl.psi_t = psi_t
+        pl.cd = wp.cos(pl.dl)
+        pl.sd = wp.sin(pl.dl)
+        return pl
+
+    @wp.func
+    def placement(psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
+                  b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
+        """reference.Clearance.placement: the tooth frame at ψ_centre + ψ, turned and moved where the
+        engagement is off its nominal place."""
+        pl = tooth_placement(psi + g.psi_c, orders, a_n, b_n, i, r_m, g.z_r, g.z_g)
+        if g.turn != ZERO or g.sx != ZERO or g.sy != ZERO:
+            pl = shift_placement(pl, g.turn, g.sx, g.sy, r_m)
+        return pl
+
+    @wp.func
+    def flex_to_circ(r: real, ang: real, pl: Placement, r_m: real):
+        """Polar (r, ang) in the flexspline gear frame → polar (d, θ) in the circular spline frame,
+        in the frame turned by θ, d − r_m formed from small terms only."""
+        s = wp.sin(HALF * ang)
+        xr = -r * wp.sin(ang)
+        yr = (r - r_m) - TWO * r * s * s          # r cos(ang) − r_m without cancellation
+        x = pl.cd * xr - pl.sd * yr               # in the frame turned by θ: (x, ρ + y)
+        y = pl.sd * xr + pl.cd * yr
+        rho = r_m + pl.rho_off
+        yy = rho + y
+        d0 = wp.sqrt(x * x + yy * yy)
+        d = r_m + (pl.rho_off + (x * x + y * (rho + yy)) / (d0 + rho))
+        return d, pl.th + wp.atan2(-x, yy)
+
+    @wp.func
+    def circ_to_flex(r: real, ang: real, pl: Placement, r_m: real):
+        """Polar (r, ang) in the circular spline frame → polar (d, φ) in the flexspline gear frame
+        (p_G − O in the frame turned by θ, no cancellation)."""
+        bt = ang - pl.th
+        s = wp.sin(HALF * bt)
+        dx = -r * wp.sin(bt)
+        dy = ((r - r_m) - pl.rho_off) - TWO * r * s * s
+        xr = pl.cd * dx + pl.sd * dy
+        yr = -pl.sd * dx + pl.cd * dy             # tooth frame; gear frame y = r_m + yr
+        yy = r_m + yr
+        d0 = wp.sqrt(xr * xr + yy * yy)
+        return r_m + (xr * xr + yr * (r_m + yy)) / (d0 + r_m), wp.atan2(-xr, yy)
+
+    @wp.func
+    def flex_centre(pl: Placement, r_m: real):
+        """Centre of the flexspline gear frame in the circular spline frame (turned frame)."""
+        h = wp.sin(HALF * pl.dl)
+        cx = r_m * pl.sd
+        cy = pl.rho_off + TWO * r_m * h * h
+        c = wp.cos(pl.th)
+        sn = wp.sin(pl.th)
+        return c * cx - sn * cy, sn * cx + c * cy
+
+    return locals()

@@ -1,0 +1,155 @@
+"""kernels.pipeline, the kernels' host side written once: the option checks (both dialects go through
+them), the launch plan against the reference's own formulas, the result columns against
+reference.evaluate's keys, the block driver's order, and the OpenCL program's source files."""
+import math
+import re
+
+import numpy as np
+import pytest
+
+from kernels import model as M
+from kernels import opencl_kernels as CK
+from kernels import pipeline as P
+from kernels import reference as R
+from kernels import warp_kernels as WK
+
+from designs import mixed_symmetry_batch
+
+
+BAD_OPTIONS = [(dict(psi_samples=1), "psi_samples"), (dict(psi_samples=0), "psi_samples"),
+               (dict(refine_candidates=0), "refine_candidates"), (dict(refine_candidates=4), "refine_candidates"),
+               (dict(psi_tol=0.0), "psi_tol"), (dict(psi_tol=math.nan), "psi_tol")]
+
+
+@pytest.mark.parametrize("kw, name", BAD_OPTIONS)
+def test_check_options_names_the_option(kw, name):
+    with pytest.raises(ValueError, match=name):
+        P.check_options(R.Options(**kw))
+
+
+@pytest.mark.parametrize("kw, name", BAD_OPTIONS)
+@pytest.mark.parametrize("dialect", [WK, CK])
+def test_both_dialects_check_the_options_before_any_work(dialect, kw, name):
+    """evaluate of either dialect refuses the options before it builds or finds a device."""
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
+    with pytest.raises(ValueError, match=name):
+        dialect.evaluate(d, R.Options(**kw))
+
+
+def test_check_options_defaults_and_the_psi_samples_rule():
+    assert P.check_options(None) == R.Options()
+    assert P.check_options(None).psi_samples == 721            # the one default: reference.Options
+    assert P.check_psi_samples(P.MIN_PSI_SAMPLES) == 2
+    with pytest.raises(ValueError, match="n_psi"):
+        P.check_psi_samples(1, "n_psi")
+
+
+@pytest.mark.parametrize("mirror", [True, False])
+@pytest.mark.parametrize("n_psi, period", [(721, None), (64, None), (7, 1.25)])
+def test_launch_plan_against_the_reference(mirror, n_psi, period):
+    d = mixed_symmetry_batch()                                  # 30 symmetric cycles, then 10 not
+    n = M.batch_size(d)
+    opts = R.Options(psi_samples=n_psi, period=period, mirror=mirror, refine_candidates=2,
+                     engaged_thresholds=(0.002, 0.01), margin_gap=0.001)
+    plan = P.launch_plan(d, opts)
+    psi = R.sweep_grid(M.cycle_period(d) if period is None else period, n_psi)
+    assert plan.n == n and plan.n_psi == n_psi
+    assert plan.period == pytest.approx(psi[-1] - psi[0], rel=1e-15)
+    assert plan.step == pytest.approx(psi[1] - psi[0], rel=1e-12)
+    assert plan.iters == R.golden_iterations(psi[1] - psi[0], opts.psi_tol)
+    sym = R.Clearance(d).symmetric
+    np.testing.assert_array_equal(plan.symmetric, sym)
+    np.testing.assert_array_equal(plan.half, sym & mirror)
+    assert plan.deep_columns == len(range(0, n_psi, R.DEEP_STRIDE))
+    # every deep sample inside each design's sweep (the half from mirror_half's first sample)
+    first = [R.mirror_half(n_psi)[0] if h else 0 for h in plan.half]
+    assert plan.deep_active == sum(1 for f in first for s in range(0, n_psi, R.DEEP_STRIDE) if s >= f)
+    assert plan.minor == math.pi / int(d.waves)
+    assert plan.candidates == 2 and plan.refine_tasks == len(R.METRICS) * 2
+    assert plan.thresholds.tolist() == [0.002, 0.01] and plan.margins == (0.0, 0.0, 0.001)
+
+
+def test_launch_plan_of_an_empty_batch():
+    d = M.take_designs(mixed_symmetry_batch(), slice(0, 0))
+    plan = P.launch_plan(d, R.Options(psi_samples=31))
+    assert plan.n == 0 and plan.symmetric.shape == (0,) and plan.deep_active == 0
+
+
+def test_collect_round_trips_reference_evaluate():
+    """RESULT_COLUMNS are reference.evaluate's keys but engaged_teeth: its result written into the
+    kernels' layout and collected is itself."""
+    d = M.take_designs(mixed_symmetry_batch(), slice(28, 33))
+    ref = R.evaluate(d, R.Options(psi_samples=61, engaged_thresholds=(0.002, 0.01)))
+    assert set(ref) == set(P.RESULT_COLUMNS) | {"engaged_teeth"}
+    out = np.stack([ref[c].astype(float) for c in P.RESULT_COLUMNS], axis=1).astype(np.float32)
+    got = P.collect(out, ref["engaged_teeth"].astype(np.float32))
+    assert list(got) == [c for c in P.RESULT_COLUMNS if c != "feasible"] + ["engaged_teeth", "feasible"]
+    for k, v in ref.items():
+        assert got[k].dtype == (bool if k == "feasible" else np.float64)
+        np.testing.assert_array_equal(got[k], v.astype(np.float32).astype(v.dtype) if k != "feasible" else v)
+
+
+def test_psi_rows_shapes():
+    assert P.psi_rows(np.zeros(5), 3).shape == (1, 5)
+    assert P.psi_rows(np.zeros((1, 5)), 3).shape == (1, 5)
+    assert P.psi_rows(np.zeros((3, 5)), 3).shape == (3, 5)
+    for bad in (np.zeros((2, 5)), np.zeros((3, 5, 1)), np.float64(0.0)):
+        with pytest.raises(ValueError, match="psi"):
+            P.psi_rows(bad, 3)
+
+
+def test_evaluate_in_blocks_launches_every_block_before_reading_any():
+    d = mixed_symmetry_batch()                                  # 40 designs
+    calls = []
+
+    def launch(part, stages):
+        calls.append(("launch", M.batch_size(part), stages))
+        return np.broadcast_to(part.x_flex, (M.batch_size(part),)).copy()
+
+    def collect_block(h):
+        calls.append(("collect", h.size, None))
+        return {"x": h}
+
+    scopes = []
+
+    class Scope:
+        def __init__(self, q):
+            self.q = q
+
+        def __enter__(self):
+            scopes.append(self.q)
+
+        def __exit__(self, *exc):
+            return False
+
+    whole = np.broadcast_to(d.x_flex, (40,))
+    got = P.evaluate_in_blocks(d, launch, collect_block, block=7, scope=Scope)
+    np.testing.assert_array_equal(got["x"], whole)
+    assert [c[:2] for c in calls] == [("launch", s) for s in (7,) * 5 + (5,)] + \
+        [("collect", s) for s in (7,) * 5 + (5,)]
+    assert scopes == list(range(6)) * 2
+    # one block: the stages are timed, no scope; on a GPU the default block is PIPELINE_DESIGNS
+    for kw in (dict(block=40), dict(block=None, gpu=True), dict(block=None, gpu=False)):
+        calls.clear()
+        scopes.clear()
+        stages = {}
+        P.evaluate_in_blocks(d, launch, collect_block, stages=stages, scope=Scope, **kw)
+        assert calls == [("launch", 40, stages), ("collect", 40, None)] and scopes == []
+
+
+def test_opencl_program_is_its_listed_files():
+    """Every file of kernels/opencl/ is in SOURCES once, each readable at one sitting; the program
+    defines every kernel the host launches, and its layout constants are the host's."""
+    files = sorted(p.name for p in CK.SOURCE_DIR.glob("*.cl"))
+    assert sorted(CK.SOURCES) == files and len(set(CK.SOURCES)) == len(CK.SOURCES)
+    for name in files:
+        assert len((CK.SOURCE_DIR / name).read_text(encoding="utf-8").splitlines()) < 400, name
+    src = CK.kernel_source()
+    kernels = set(re.findall(r"__kernel void (\w+)\(", src))
+    assert kernels == {"sweep_kernel", "evaluate_deep_kernel", "evaluate_overlap_kernel",
+                       "evaluate_sweep_kernel", "evaluate_refine_kernel", "evaluate_finish_kernel",
+                       "sweep_min_kernel", "sweep_tips_kernel"}
+    define = lambda name: int(re.search(rf"#define {name} (\d+)", src).group(1))
+    assert define("EVAL_COLUMNS") == len(P.RESULT_COLUMNS)
+    assert define("N_CAND") == P.CANDIDATE_SLOTS
+    assert define("GEO_FIELDS") == len(M.Geometry._fields) and define("GEO_STRIDE") == CK.GEO_STRIDE
