@@ -27,7 +27,8 @@ block, so the samples depend on the seed only (not on the batch size or the back
 Outputs per nominal design: P(interference) = P(min gap < 0) and P(infeasible) (a margin of the study
 not met) with Wilson score intervals (scipy), quantiles of min gap and backlash, and the sensitivity of
 min gap to each tolerance as Sobol' indices (first order S1 and total ST, per tolerance as a group)
-estimated by SALib from a Saltelli design of its own (``sensitivity_samples`` base samples).
+estimated by SALib from a Saltelli design of its own (``sensitivity_samples`` base samples). They are
+written to and read from their HDF5 file by explorer.mcstore.
 
 What the samples support (:func:`quantile_warning`, :func:`sobol_warning`): the q quantile counts as
 resolved when about BEYOND = 10 samples lie beyond it, n ≥ 10 / min(q, 1 − q) (0.1 %: 10000, 1 %: 1000,
@@ -568,42 +569,3 @@ def run_design(nominal: M.Design, settings: Settings, backend, opts: R.Options, 
                                             prefix="swg-mc-nominal")))[1].result
     out["nominal"] = {key: float(np.asarray(v).reshape(-1)[0]) for key, v in nom.items()}
     return out
-
-
-# --------------------------------------------------------------------------- the file's layout
-
-ROOT_ATTRS = ("n_designs", "seed", "confidence", "backend")
-DESIGN_ATTRS = ("x_flex", "x_circ", "w0_mm", "samples", "p_interference", "p_interference_low",
-                "p_interference_high", "nominal_min_gap")
-DESIGN_DATA = ("min_gap",)
-
-
-def file_problem(f) -> str | None:
-    """What an open file of kind "swg montecarlo" lacks of the layout that the readers (swg plot mc,
-    swg info) use, in words ("design_0: missing group"), or None when it is all there."""
-    import h5py
-    number = lambda v: isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) \
-        and math.isfinite(float(v))
-    for key in ROOT_ATTRS:
-        if key not in f.attrs:
-            return f"missing root attribute {key}"
-    if not number(f.attrs["confidence"]) or not 0 < f.attrs["confidence"] < 1:
-        return f"root attribute confidence must be a number in (0, 1) (got {f.attrs['confidence']!r})"
-    n = f.attrs["n_designs"]
-    if not isinstance(n, (int, np.integer)) or n < 1:
-        return f"root attribute n_designs must be a whole number ≥ 1 (got {n!r})"
-    for k in range(int(n)):
-        name = f"design_{k}"
-        g = f.get(name)
-        if not isinstance(g, h5py.Group):
-            return f"{name}: missing group (n_designs = {int(n)}; a truncated file?)"
-        for key in DESIGN_ATTRS:
-            if key not in g.attrs:
-                return f"{name}: missing attribute {key}"
-            if not number(g.attrs[key]):
-                return f"{name}: attribute {key} must be a finite number (got {g.attrs[key]!r})"
-        for key in DESIGN_DATA:
-            d = g.get(key)
-            if not isinstance(d, h5py.Dataset) or d.ndim != 1 or d.size < 1 or d.dtype.kind not in "fiu":
-                return f"{name}: missing dataset {key} (numbers, one per sample)"
-    return None

@@ -25,6 +25,7 @@ from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 
 from kernels import model as M  # noqa: E402
 from kernels import reference as R  # noqa: E402
+from kernels.outline import outline_polylines  # noqa: E402
 
 UM = 1000.0
 FORMATS = (".png", ".svg", ".pdf")
@@ -45,18 +46,19 @@ class PlotInputError(ValueError):
 
 def load_study(path: str) -> dict:
     """Axes, min_gap [µm] (x_flex, x_circ, w0) and the attributes of a study's HDF5 file."""
-    from .store import DamagedData, open_read, read
+    from .store import DamagedData, Reader
     if not os.path.exists(path):
         raise PlotInputError(path, "no such file")
     try:
-        with open_read(path) as f:
-            if _attr_text(f.attrs.get("kind")) == "swg montecarlo":
+        with Reader(path) as f:
+            attrs = f.attrs
+            if _attr_text(attrs.get("kind")) == "swg montecarlo":
                 raise PlotInputError(path, "is a swg mc file, not a study file (swg plot mc draws it)")
             missing = [k for k in STUDY_DATASETS if k not in f]
             if missing:
                 raise PlotInputError(path, f"not a swg study file (no {', '.join(missing)} dataset)")
-            out = {k: np.asarray(read(f, k), dtype=float) for k in STUDY_DATASETS}
-            out["attrs"] = {k: v for k, v in f.attrs.items()}
+            out = {k: np.asarray(f.read(k), dtype=float) for k in STUDY_DATASETS}
+            out["attrs"] = attrs
     except (OSError, KeyError, ValueError, TypeError) as e:
         if isinstance(e, (PlotInputError, DamagedData)):     # DamagedData names the dataset itself
             raise
@@ -328,54 +330,6 @@ def clearance_figure(design: M.Design, psi_samples: int = 721, threshold_um: flo
 
 # --------------------------------------------------------------------------- mesh
 
-def _arc(r, a0, a1, n=40):
-    t = np.linspace(a0, a1, n)
-    return np.column_stack([-r * np.sin(t), r * np.cos(t)])
-
-
-def flex_tooth_outline(g, n=60, pitches=0.5) -> np.ndarray:
-    """Flexspline tooth 0 in its gear frame (x, y) [mm], root circle out to ± ``pitches`` pitches:
-    root arc, radial line below the base circle, involute flank at angle ∓τ(r), tip land."""
-    g = {k: float(np.asarray(v)) for k, v in g._asdict().items()}
-    r = np.linspace(g["r_lo"], g["r_ar"], n)
-    tau = M.half_angle(r, g["r_br"], g["beta_br"])
-    flank_r = np.column_stack([-r * np.sin(-tau), r * np.cos(-tau)])   # right side (θ < 0)
-    pts = [_arc(g["r_fr"], -2 * pitches * g["hp_r"], -g["tau_lo"], 30)]
-    pts.append(flank_r)
-    pts.append(_arc(g["r_ar"], -g["tau_ar"], g["tau_ar"], 20))
-    pts.append(flank_r[::-1] * np.array([-1.0, 1.0]))
-    pts.append(_arc(g["r_fr"], g["tau_lo"], 2 * pitches * g["hp_r"], 30))
-    return np.concatenate(pts)
-
-
-def circ_outline(g, spaces=(-1, 0, 1), n=60) -> np.ndarray:
-    """The circular spline's boundary around the given spaces in its frame (x, y) [mm]: tip lands
-    (r_aG), involute flanks at angle j·p ± τ_G(r), root arcs (r_fG)."""
-    g = {k: float(np.asarray(v)) for k, v in g._asdict().items()}
-    p = g["pitch_g"]
-    r = np.linspace(g["r_ag"], g["r_fg"], n)
-    tau = M.half_angle(r, g["r_bg"], g["beta_bg"])
-    pts = []
-    for j in spaces:
-        o = j * p
-        pts.append(_arc(g["r_ag"], o - p / 2, o - g["tau_ag"], 15))
-        pts.append(np.column_stack([-r * np.sin(o - tau), r * np.cos(o - tau)]))
-        pts.append(_arc(g["r_fg"], o - g["tau_fg"], o + g["tau_fg"], 20))
-        pts.append(np.column_stack([-r * np.sin(o + tau), r * np.cos(o + tau)])[::-1])
-        pts.append(_arc(g["r_ag"], o + g["tau_ag"], o + p / 2, 15))
-    return np.concatenate(pts)
-
-
-def place_flex(pts, design: M.Design, psi: float) -> np.ndarray:
-    """Flexspline gear-frame points → circular spline frame at ψ (kernels.reference.tooth_placement)."""
-    g = M.geometry(design)
-    r_m = float(M.neutral_radius(design))
-    pl = R.tooth_placement(np.asarray(psi, dtype=float), M.wave_harmonics(design), r_m, g.z_r, g.z_g)
-    c, s = float(pl.ct), float(pl.st)
-    x, y = pts[:, 0], pts[:, 1] - r_m
-    return np.column_stack([c * x - s * y + float(pl.ox), s * x + c * y + float(pl.oy)])
-
-
 def mesh_figure(design: M.Design, steps: int = 13, psi_samples: int = 721):
     """Tooth 0 of the flexspline at ``steps`` positions over one engagement, inside the circular
     spline around space 0; the position of the least gap drawn bold with its closest approach."""
@@ -387,18 +341,17 @@ def mesh_figure(design: M.Design, steps: int = 13, psi_samples: int = 721):
     p_deg, gap_min = _refined_minimum(design, "gap", psi, gap)
     psi_min = math.radians(p_deg)
     r_g = float(g.r_g)
-    tooth = flex_tooth_outline(g)
-    circ = circ_outline(g)
+    shown = np.linspace(-period / 2, period / 2, steps)
+    lines = outline_polylines(design, np.append(shown, psi_min))   # the outlines the reference measures
+    circ = lines["circ"]
     fig, ax = plt.subplots(figsize=(10.0, 5.2), layout="constrained")
     ax.fill(np.concatenate([circ[:, 0], [circ[-1, 0], circ[0, 0]]]),
             np.concatenate([circ[:, 1], [r_g + 4 * float(design.module)] * 2]) - r_g,
             color="0.8", ec="0.25", lw=1.5, label="circular spline (spaces −1, 0, +1)")
     cmap = plt.get_cmap("viridis")
-    shown = np.linspace(-period / 2, period / 2, steps)
-    for n_, p in enumerate(shown):
-        q = place_flex(tooth, design, p)
+    for n_, q in enumerate(lines["flex"][:-1]):
         ax.plot(q[:, 0], q[:, 1] - r_g, color=cmap(n_ / max(steps - 1, 1)), lw=0.9, alpha=0.85)
-    q = place_flex(tooth, design, psi_min)
+    q = lines["flex"][-1]
     ax.plot(q[:, 0], q[:, 1] - r_g, color="crimson", lw=2.2, label=f"tooth 0 at min gap (ψ = {math.degrees(psi_min):.1f}°)")
     # closest approach between the dense outlines
     info = {"psi_min_deg": math.degrees(psi_min), "gap_min_um": gap_min}
@@ -464,31 +417,13 @@ def pareto_figure(results, objectives, candidates, front_idx, title_extra=""):
 
 
 def load_mc(path: str, design: int = 0) -> dict:
-    """One design of a ``swg mc`` file: min gap samples [µm], summary attributes, sensitivity."""
-    import h5py
+    """One design of a ``swg mc`` file (explorer.mcstore.load_design): min gap samples [µm], summary
+    attributes, sensitivity; PlotInputError naming the file or --design."""
+    from . import mcstore
     try:
-        f = h5py.File(path, "r")
-    except OSError as e:
-        raise PlotInputError(path, f"not an HDF5 file ({e})".splitlines()[0]) from None
-    with f:
-        if f.attrs.get("kind") != "swg montecarlo":
-            raise PlotInputError(path, "not a swg mc file (written by swg mc)")
-        from .montecarlo import file_problem
-        problem = file_problem(f)
-        if problem:
-            raise PlotInputError(path, f"incomplete swg mc file: {problem}")
-        n = int(f.attrs["n_designs"])
-        if not 0 <= design < n:
-            raise PlotInputError("--design", f"must lie in 0..{n - 1} (the file holds {n} designs)")
-        g = f[f"design_{design}"]
-        out = {"attrs": dict(g.attrs), "min_gap": g["min_gap"][...], "confidence": float(f.attrs["confidence"]),
-               "backend": str(f.attrs["backend"]), "sensitivity": None}
-        if "sensitivity" in g:
-            h = g["sensitivity"]
-            out["sensitivity"] = {"names": [x.decode() if isinstance(x, bytes) else str(x) for x in h["names"][...]],
-                                  **{k: h[k][...] for k in ("S1", "S1_conf", "ST", "ST_conf")},
-                                  "base_samples": int(h.attrs["base_samples"])}
-    return out
+        return mcstore.load_design(path, design, "--design")
+    except mcstore.McFileError as e:
+        raise PlotInputError(e.param, e.rule) from None
 
 
 def mc_figure(data: dict, title_extra: str = ""):

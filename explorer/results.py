@@ -1,8 +1,8 @@
 """Read a study's HDF5 file lazily: ``open(path) -> Results``.
 
-Datasets are read on demand (h5py) and cached once read. Axes: ``x_flex``, ``x_circ`` (1), ``w0`` (mm);
-metrics over (x_flex, x_circ, w0): clearances in µm, ψ in degrees, ``engaged_teeth`` with a fourth
-``threshold`` axis (µm), ``feasible`` int8 (−1 = not computed).
+Datasets are read on demand (explorer.store.Reader) and cached once read. Axes: ``x_flex``,
+``x_circ`` (1), ``w0`` (mm); metrics over (x_flex, x_circ, w0): clearances in µm, ψ in degrees,
+``engaged_teeth`` with a fourth ``threshold`` axis (µm), ``feasible`` int8 (−1 = not computed).
 
 Names for queries (:meth:`Results.resolve`): a metric as stored (``min_gap``) or with its unit suffix
 (``min_gap_um``, ``psi_gap_deg``); an axis (``x_flex``, ``w0``, ``w0_mm``); ``engaged_teeth`` (the first
@@ -31,7 +31,7 @@ class Results:
 
     def __init__(self, path: str):
         self.path = str(path)
-        self._f = S.open_read(self.path)
+        self._f = S.Reader(self.path)
         missing = [n for n in AXES if n not in self._f]
         if missing:
             kind = _s(self._f.attrs.get("kind"))
@@ -40,8 +40,8 @@ class Results:
                 raise KeyError("is a swg mc file, not a study file (swg info and swg plot mc read it)")
             raise KeyError(f"not a swg study file: no {', '.join(missing)} axis")
         self._cache: dict[str, np.ndarray] = {}
-        self.axes = {n: S.read(self._f, n) for n in AXES}
-        self.thresholds = S.read(self._f, "threshold") if "threshold" in self._f else np.array([])
+        self.axes = {n: self._f.read(n) for n in AXES}
+        self.thresholds = self._f.read("threshold") if "threshold" in self._f else np.array([])
         self.metrics = tuple(n for n in tuple(S.METRICS) + EXTRA if n in self._f)
         self.shape = tuple(a.size for a in self.axes.values())
 
@@ -69,14 +69,14 @@ class Results:
         """The units attribute of a metric or axis as stored (``um``, ``degree``, ``mm``, ``1``)."""
         if name not in self._f:
             raise KeyError(name)
-        return _s(self._f[name].attrs.get("units", ""))
+        return _s(self._f.units(name))
 
     def array(self, name: str) -> np.ndarray:
         """A metric over the whole grid (x_flex, x_circ, w0[, threshold]) as a NumPy array."""
         if name not in self.metrics:
             raise KeyError(f"unknown metric {name!r}; valid: {', '.join(self.metrics)}")
         if name not in self._cache:
-            self._cache[name] = S.read(self._f, name)     # a damaged chunk: DamagedData naming it
+            self._cache[name] = self._f.read(name)     # a damaged chunk: DamagedData naming it
         return self._cache[name]
 
     def flat(self, name: str) -> np.ndarray:

@@ -15,7 +15,6 @@ import sys
 import threading
 import time
 
-import h5py
 import numpy as np
 
 from kernels import model as M
@@ -32,8 +31,7 @@ def _existing(path: str):
     if not os.path.lexists(path):
         return None
     try:
-        with S.open_read(path) as f:
-            return dict(f.attrs)
+        return S.read_attrs(path)
     except OSError:
         return {}
 
@@ -262,8 +260,8 @@ def run(study: Study, overwrite: bool = False, progress: bool | None = None, log
             S.create(target, study, {
                 **ev.meta,
                 "model_version": M.MODEL_VERSION, "explorer_version": __version__,
-                "numpy_version": np.__version__, "h5py_version": h5py.__version__,
-                "hdf5_version": h5py.version.hdf5_version, "python_version": platform.python_version(),
+                "numpy_version": np.__version__, **S.library_versions(),
+                "python_version": platform.python_version(),
                 "curves_backend": "numpy (kernels.reference.curves)" if study.psi_resolved else None,
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             })
@@ -319,8 +317,7 @@ def run(study: Study, overwrite: bool = False, progress: bool | None = None, log
         S.finish(target, session, name=path)
         if target != path:
             os.replace(target, path)
-        with S.open_read(path) as f:
-            feasible = int(np.sum(S.read(f, "feasible") == 1))
+        feasible = int(np.sum(S.read_datasets(path, ("feasible",))["feasible"] == 1))
     return {"path": path, "mode": mode, "chunks": len(pending), "designs": study.n_designs,
             "computed": study.n_designs - done_designs, "elapsed_s": elapsed, "feasible": feasible,
             "backend": ev.describe, "workers": workers}

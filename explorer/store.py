@@ -7,6 +7,11 @@ While a run writes, the file is in SWMR mode so that a killed writer leaves a re
 whose writer was killed is rebuilt (copied) on resume, since HDF5 refuses to reopen it for writing.
 Every dataset carries a Fletcher-32 checksum, so a damaged chunk is named on reading (:func:`read`).
 
+Every HDF5 file of a study is opened here: written by :func:`create`, :class:`Writer`, :func:`finish`
+and :func:`recover`; read through :class:`Reader` (arrays and attributes out, never an h5py object;
+explorer.results builds the query API on it), :func:`read_attrs` and :func:`read_datasets`. The Monte
+Carlo file has its own module, explorer.mcstore; no other module of the explorer imports h5py.
+
 Files beside the output ``OUT.h5`` (sidecars, :func:`sidecar`):
 
 * ``OUT.h5.lock`` — held (``fcntl.flock``) by the one run writing OUT.h5, for the whole run; a second
@@ -338,6 +343,62 @@ def open_read(path: str) -> h5py.File:
         if "already open for write" not in str(e):
             raise
         return h5py.File(path, "r", swmr=True)
+
+
+class Reader:
+    """An HDF5 file of swg (a study store, or any other) open for reading through :func:`open_read`,
+    handing out NumPy arrays and plain values only: ``attrs`` (the root attributes as stored),
+    ``name in reader``, :meth:`read` (a dataset, DamagedData naming a damaged one), :meth:`units`.
+    A context manager; :meth:`close` closes the file."""
+
+    def __init__(self, path: str):
+        self.path = str(path)
+        self._f = open_read(self.path)
+
+    def __enter__(self) -> "Reader":
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        if self._f:
+            self._f.close()
+            self._f = None
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._f
+
+    @property
+    def attrs(self) -> dict:
+        """The root attributes, as h5py gives them (text may be bytes)."""
+        return dict(self._f.attrs.items())
+
+    def read(self, name: str, sel=Ellipsis) -> np.ndarray:
+        """Dataset ``name`` (or a selection of it) as an array: :func:`read`."""
+        return read(self._f, name, sel)
+
+    def units(self, name: str):
+        """The ``units`` attribute of dataset ``name`` as stored ("" when it has none); KeyError
+        when there is no such dataset."""
+        return self._f[name].attrs.get("units", "")
+
+
+def read_attrs(path: str) -> dict:
+    """The root attributes of an HDF5 file, as h5py gives them (OSError when it is no HDF5 file)."""
+    with open_read(path) as f:
+        return dict(f.attrs)
+
+
+def read_datasets(path: str, names) -> dict:
+    """Whole datasets of a store by name (:func:`read`: DamagedData naming a damaged one)."""
+    with open_read(path) as f:
+        return {name: read(f, name) for name in names}
+
+
+def library_versions() -> dict:
+    """The versions of h5py and of the HDF5 library it writes with (provenance attributes)."""
+    return {"h5py_version": h5py.__version__, "hdf5_version": h5py.version.hdf5_version}
 
 
 _ABANDONED = []    # HDF5 files whose writes failed: kept referenced so that nothing closes them

@@ -400,7 +400,7 @@ def test_wave_shape_just_inside_the_bound_is_finite(capsys):
 
 def test_nan_from_a_backend_is_an_internal_error_naming_the_metric(capsys, monkeypatch):
     import numpy as np
-    from explorer import check as C
+    from explorer.commands import check as C
     from kernels.backends import get_backend
     real = get_backend("numpy")
 
@@ -412,7 +412,7 @@ def test_nan_from_a_backend_is_an_internal_error_naming_the_metric(capsys, monke
             res["engaged_teeth"] = np.full_like(res["engaged_teeth"], np.nan)
             return res
 
-    monkeypatch.setattr("explorer.cli.get_backend", lambda *a, **k: NanBackend())
+    monkeypatch.setattr(C, "get_backend", lambda *a, **k: NanBackend())
     rc, out, err = run(capsys, *BASE, *FAST, "--json")
     assert rc == 1 and out == ""
     assert len(err.splitlines()) == 1 and "internal error" in err and "engaged_teeth" in err
@@ -474,7 +474,7 @@ def test_inputs_echoed_as_given(capsys):
 
 
 def test_no_negative_zero_in_the_table():
-    from explorer.check import format_table, num
+    from explorer.commands.check import format_table, num
     assert num(-0.0004, 3) == "0.000" and num(-0.0, 3, 9) == "    0.000" and num(-0.0006, 3) == "-0.001"
     r = {"min_h_rg_um": -1e-5, "psi_h_rg_deg": -1e-7, "min_h_gr_um": 2.0, "psi_h_gr_deg": 1.0,
          "min_gap_um": -1e-5, "psi_gap_deg": -1e-7, "backlash_um": -1e-9, "backlash_arcmin": -1e-9,

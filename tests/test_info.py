@@ -1,6 +1,6 @@
-"""``swg info`` (explorer.info) through explorer.cli.main: the gear, wave generator and margins of a
-study file as its attributes hold them, ξ without the CF unit "1", no "-0.0000", and a closed pipe
-ending quietly (issue 15.12/15.13)."""
+"""``swg info`` (explorer.commands.info) through explorer.cli.main: the gear, wave generator and
+margins of a study file as its attributes hold them, ξ without the CF unit "1", no "-0.0000", and a
+closed pipe ending quietly (issue 15.12/15.13)."""
 from __future__ import annotations
 
 import os

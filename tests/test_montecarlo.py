@@ -549,7 +549,7 @@ def test_cli_output_never_replaces_a_file_that_is_not_an_mc_file(tmp_path, capsy
 
 
 def test_cli_overwrite_keeps_the_old_file_when_writing_fails(tmp_path, capsys, monkeypatch):
-    from explorer import cmd_mc
+    from explorer import mcstore
     st = nominal_study(tmp_path)
     out = tmp_path / "nom-mc.h5"
     rc, _, err = cli(capsys, "mc", st, "--no-progress")
@@ -560,14 +560,14 @@ def test_cli_overwrite_keeps_the_old_file_when_writing_fails(tmp_path, capsys, m
         with open(tmp, "wb") as f:
             f.write(b"\x89HDF\r\n\x1a\n partial")
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(cmd_mc, "_write", full_disk)
+    monkeypatch.setattr(mcstore, "_write", full_disk)
     rc, _, err = cli(capsys, "mc", st, "--no-progress", "--overwrite", "--seed", "9")
     assert rc == 1 and len(err) == 1 and "No space left on device" in err[0] and str(out) in err[0]
     assert out.read_bytes() == good and not os.path.exists(str(out) + ".part")
 
 
 def test_worker_task_counts_are_singular_for_one():
-    from explorer.cmd_mc import worker_lines
+    from explorer.commands.mc import worker_lines
     assert worker_lines({"b": 2, "a": 1}) == ["  worker a: 1 task", "  worker b: 2 tasks"]
 
 

@@ -1,4 +1,4 @@
-"""``swg plot`` (explorer.plots, explorer.cmd_plot), headless: every figure is written and not blank,
+"""``swg plot`` (explorer.plots, explorer.commands.plot), headless: every figure is written and not blank,
 axis labels carry units, the zero contour exists where the min-gap map changes sign, an existing file
 is kept without --overwrite, and bad input is one line with exit 2."""
 from __future__ import annotations
@@ -224,21 +224,29 @@ def test_mesh_png(tmp_path, capsys):
 
 
 def test_mesh_outlines_match_geometry():
+    """The figure draws kernels.outline's polylines (tests/test_outline.py checks them against the
+    independent polygons): the tooth between its root and tip circles, the circular spline between its
+    tip and root circles, and at ψ = 0 tooth 0 w0 out on the major axis, mirror-symmetric in space 0."""
     from kernels import model as M
+    from kernels import outline as O
     d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2)
     g = M.geometry(d)
-    t = P.flex_tooth_outline(g)
+    t = O.flex_outline(d)
     r = np.hypot(t[:, 0], t[:, 1])
     assert r.max() == pytest.approx(float(g.r_ar)) and r.min() == pytest.approx(float(g.r_fr))
-    c = P.circ_outline(g)
+    c = O.circ_outline(d)
     rc = np.hypot(c[:, 0], c[:, 1])
     assert rc.min() == pytest.approx(float(g.r_ag)) and rc.max() == pytest.approx(float(g.r_fg))
-    # at ψ = 0 tooth 0 sits on the major axis in the middle of space 0: its tip centre at x = 0
-    q = P.place_flex(np.array([[0.0, float(g.r_ar)]]), d, 0.0)
-    assert abs(q[0, 0]) < 1e-9 and q[0, 1] == pytest.approx(float(g.r_ar) + 0.2)
+    q = O.outline_polylines(d, [0.0])["flex"][0]
+    assert np.abs(q - (t + [0.0, 0.2])).max() < 1e-9
+    assert np.abs(q[::-1] * [-1.0, 1.0] - q).max() < 1e-9
     fig, info = P.mesh_figure(d, steps=5, psi_samples=181)
     assert "[mm]" in fig.axes[0].get_xlabel() and "[mm]" in fig.axes[0].get_ylabel()
     assert math.isfinite(info["gap_min_um"])
+    drawn = [line.get_xydata() for line in fig.axes[0].lines]
+    placed = O.outline_polylines(d, np.linspace(-0.5, 0.5, 5) * M.cycle_period(d))["flex"]
+    for k in range(5):                      # the outlines drawn are kernels.outline's, y − r_G
+        assert np.abs(drawn[k] - (placed[k] - [0.0, float(g.r_g)])).max() < 1e-12
     matplotlib.pyplot.close(fig)
 
 

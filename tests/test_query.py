@@ -14,7 +14,8 @@ import pytest
 from explorer import query as Q
 from explorer import results
 from explorer.cli import main
-from explorer.cmd_query import format_rows, plural, unsigned_zero
+from explorer.commands.common import plural, unsigned_zero
+from explorer.commands.query import format_rows
 from test_results import make_store, make_unfinished
 
 

@@ -5,6 +5,7 @@ User units: lengths in mm for geometry, clearances in µm, angles in degrees.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 
@@ -12,43 +13,57 @@ import numpy as np
 
 from kernels import model as M
 from kernels import reference as R
+from kernels.backends import PRECISIONS, BackendError, get_backend
+
+from ..errors import UsageError
+from .options import add_design_options, design_from_args, number
 
 UM = 1000.0  # µm per mm
 
 
-class UsageError(ValueError):
-    """A bad command-line value: ``param`` is the option's name as typed (``--psi-samples``)."""
+def add_parser(subparsers) -> None:
+    """``swg check``: the design options, the evaluation and the output."""
+    c = subparsers.add_parser("check", help="every clearance metric of one design",
+                              description="Clearance of one design over one wave-generator cycle.")
+    add_design_options(c)
+    e = c.add_argument_group("evaluation")
+    e.add_argument("--psi-samples", type=int, default=721, help="ψ samples over one engagement (721)")
+    e.add_argument("--engaged-threshold", type=number, action="append", metavar="UM",
+                   help="gap below which a tooth counts as engaged [µm] (5); repeatable")
+    e.add_argument("--margin", type=number, default=0.0,
+                   help="margin [µm] (≥ 0, default 0): a design whose minima are all ≥ 0 but one is below "
+                   "the margin is reported as clear but within the margin, not feasible")
+    e.add_argument("--backend", default="numpy",
+                   help="numpy (the float64 reference; default), warp[:cuda:N|:cpu], opencl[:P:D] or auto")
+    e.add_argument("--precision", default="float64", choices=PRECISIONS,
+                   help="kernel precision (float64)")
+    o = c.add_argument_group("output")
+    o.add_argument("--json", action="store_true", help="print one JSON object")
+    o.add_argument("--curve", metavar="FILE.csv", help="also write ψ, h_RG, h_GR, gap over the cycle")
+    o.add_argument("--overwrite", action="store_true", help="replace an existing --curve file")
+    c.set_defaults(handler=_check)
 
-    def __init__(self, param: str, rule: str):
-        super().__init__(f"{param}: {rule}")
-        self.param = param
 
-
-def parse_harmonic(text: str):
-    """``N:A:B`` (order, cosine and sine amplitudes in mm) → (N, A, B)."""
-    parts = text.split(":")
-    if len(parts) not in (2, 3):
-        raise UsageError("--harmonic", f"must be N:A[:B] (order, cosine and sine amplitude in mm), got {text!r}")
+def _check(args) -> int:
+    """Validate, evaluate on the chosen backend, print the table or JSON, write the curve if asked."""
+    design = design_from_args(args)
+    opts = options_from_args(args)
+    M.validate(design)                      # bad input is refused before any backend starts
     try:
-        n = int(parts[0])
-        a = float(parts[1])
-        b = float(parts[2]) if len(parts) == 3 else 0.0
-    except ValueError:
-        raise UsageError("--harmonic", f"must be N:A[:B] with a whole order and numbers, got {text!r}") from None
-    return n, a, b
-
-
-def design_from_args(a) -> M.Design:
-    """The design described by the ``swg check`` options (degrees → radians; w0 defaults to m·n_w/2)."""
-    M.whole_number("waves", a.waves, 1, M.MAX_ORDER)     # before m·n_w/2 (a huge int overflows)
-    w0 = a.w0 if a.w0 is not None else a.module * a.waves / 2
-    return M.Design(
-        z_flex=a.z_flex, z_circ=a.z_circ if a.z_circ is not None else a.z_flex + a.waves,
-        module=a.module, pressure_angle=math.radians(a.pressure_angle),
-        x_flex=a.x_flex, x_circ=a.x_circ, ha_flex=a.ha_flex, ha_circ=a.ha_circ,
-        c_flex=a.c_flex, c_circ=a.c_circ, waves=a.waves, w0=w0,
-        harmonics=tuple(parse_harmonic(h) for h in (a.harmonic or ())),
-        neutral_radius=a.neutral_radius)
+        backend = get_backend(args.backend, args.precision)
+    except BackendError as e:
+        raise UsageError("--backend", str(e)) from None
+    result = run_check(design, opts, backend)
+    if args.curve is not None:
+        write_curve(args.curve, design, opts, args.overwrite)
+        result["curve_file"] = args.curve
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(format_table(result))
+        if args.curve is not None:
+            print(f"\n  curve written to {args.curve}")
+    return 0
 
 
 def options_from_args(a) -> R.Options:

@@ -1,15 +1,7 @@
 """``swg mc``: the tolerance Monte Carlo of a study's nominal design, or of every design of a Pareto
 set of a results file, into an HDF5 file and on screen (explorer.montecarlo does the work).
 
-HDF5 layout (lengths in µm, angles in degrees): root attributes (kind = "swg montecarlo", the study
-text and its sha256, the settings as JSON, seed, backend, precision, device, versions, created);
-one group ``design_K`` per nominal design with its attributes (x_flex, x_circ, w0_mm, nominal metrics,
-P(interference) and P(infeasible) with their Wilson bounds, samples, timing), ``inputs`` (samples ×
-raw variables, the column names in attribute ``columns``, units in ``units``), one dataset per
-per-sample metric, ``quantiles`` / ``min_gap_quantiles`` / ``backlash_quantiles`` and, when computed, a
-``sensitivity`` group (names, S1, S1_conf, ST, ST_conf). The ``quantiles`` dataset's attribute
-``min_samples`` is the sample count that resolves each quantile; the root attribute ``warnings`` (JSON)
-holds the warnings of the run (statistics the samples do not support), as printed on stderr.
+The file's HDF5 layout, its writing and reading: explorer.mcstore.
 
 The nominal design is ``[montecarlo.nominal]``, else the study's grid when its [grid] table gives every
 axis and they make one design (an axis left to its default, ξ = 0, is refused), else (RESULTS.h5
@@ -22,7 +14,6 @@ import dataclasses
 import json
 import math
 import os
-import platform
 import sys
 import time
 import tomllib
@@ -32,15 +23,12 @@ import numpy as np
 from kernels import model as M
 from kernels.backends import PRECISIONS, BackendError, get_backend
 
-from .errors import RunFailure
-from .version import __version__
-from . import montecarlo as MC
-from .check import UsageError
-from .study import UM, StudyError
-
-LENGTHS = ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_major_tip", "radial_major_root",
-           "radial_minor_tip")
-ANGLES = ("psi_h_rg", "psi_h_gr", "psi_gap")
+from .. import mcstore as MS
+from .. import montecarlo as MC
+from ..errors import RunFailure, UsageError
+from ..study import UM, StudyError
+from .common import check_new_file, where_mask
+from .options import add_cluster_options, add_objective_options
 
 
 def add_parser(subparsers) -> None:
@@ -56,7 +44,6 @@ def add_parser(subparsers) -> None:
     p.add_argument("--study", metavar="STUDY.toml", help="with RESULTS.h5: take the [montecarlo] table from "
                    "this file (default: the results file's own study)")
     p.add_argument("--pareto", action="store_true", help="with RESULTS.h5: every design of the Pareto set")
-    from .cmd_query import add_objective_options
     add_objective_options(p)
     p.add_argument("--where", help="with --pareto: only designs satisfying this expression")
     p.add_argument("--limit", type=int, default=20, help="with --pareto: at most this many designs (20)")
@@ -68,17 +55,8 @@ def add_parser(subparsers) -> None:
                    "kept until the new one is complete)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summaries as one JSON object")
-    from .cli import add_cluster_options
     add_cluster_options(p, "batches of samples")
     p.set_defaults(handler=_mc)
-
-
-def _is_hdf5(path: str) -> bool:
-    try:
-        with open(path, "rb") as f:
-            return f.read(8) == b"\x89HDF\r\n\x1a\n"
-    except OSError:
-        return False
 
 
 def _settings_override(settings: MC.Settings, args) -> MC.Settings:
@@ -114,9 +92,9 @@ def _nominal_of_study(study) -> list[dict]:
 
 def _from_results(args):
     """(study, nominal designs) for RESULTS.h5 --pareto."""
-    from .pareto import front
-    from .results import open as open_results
-    from .study import parse, load
+    from ..pareto import front
+    from ..results import open as open_results
+    from ..study import parse, load
     if not args.pareto:
         raise UsageError("--pareto", f"{args.source} is a results file: give --pareto with --max/--min "
                          "objectives (or pass a study file)")
@@ -139,7 +117,6 @@ def _from_results(args):
             if r.canonical(name) is None:
                 raise UsageError("--max" if mx else "--min",
                                  f"unknown name {name!r}; valid names: " + ", ".join(r.names()))
-        from .cmd_query import where_mask
         mask = where_mask(r, args.where)
         idx = front(r, args.objectives, mask, False)
         first, mx0 = args.objectives[0]
@@ -166,29 +143,15 @@ def _from_results(args):
     return study, nominals
 
 
-def _is_mc_file(path: str) -> bool:
-    """Whether ``path`` is a file written by swg mc (HDF5 with kind = "swg montecarlo")."""
-    if not _is_hdf5(path):
-        return False
-    import h5py
-    try:
-        with h5py.File(path, "r") as f:
-            kind = f.attrs.get("kind", "")
-            return (kind.decode() if isinstance(kind, bytes) else str(kind)) == "swg montecarlo"
-    except OSError:
-        return False
-
-
 def _check_output(out: str, args, inputs) -> None:
-    """Before any work: the checks of every output file (cmd_query.check_new_file: not an input, not
+    """Before any work: the checks of every output file (common.check_new_file: not an input, not
     replaced without --overwrite, its folder there and writable, its name not too long), then those of
     an MC output: no dangling link, an existing file replaced only when it is a swg mc file, and the
     folder takes a file (probed with OUT.part, which the write uses)."""
-    from .cmd_query import check_new_file
     if os.path.lexists(out) and not os.path.exists(out):
         raise UsageError("--output", f"{out} is a symbolic link to a missing file; give another output")
     check_new_file(out, "--output", args.overwrite, [s for s in inputs if s])
-    if os.path.exists(out) and not _is_mc_file(out):
+    if os.path.exists(out) and not MS.is_mc_file(out):
         raise UsageError("--output", f"{out} exists and is not a swg mc file; refusing to replace it "
                          "(give another output)")
     tmp = out + ".part"
@@ -221,10 +184,10 @@ def _nominal_design(study, nom: dict) -> M.Design:
 
 
 def _mc(args) -> int:
-    from .study import load
+    from ..study import load
     if not os.path.exists(args.source):
         raise UsageError(args.source, "no such file")
-    if _is_hdf5(args.source):
+    if MS.is_hdf5(args.source):
         study, nominals = _from_results(args)
     else:
         if args.pareto or args.objectives:
@@ -236,7 +199,7 @@ def _mc(args) -> int:
     settings = _settings_override(study.montecarlo, args)
     out = _output_path(study, args)
     _check_output(out, args, (args.source, args.study))
-    from . import store as S
+    from .. import store as S
     try:
         with S.RunLock(out):         # one writer per output, as for swg run: a second run is refused
             _check_output(out, args, (args.source, args.study))   # again: a run may have ended meanwhile
@@ -281,8 +244,8 @@ def _mc_locked(args, study, nominals, settings, out) -> int:
     elapsed = time.perf_counter() - t0
     warnings = support_warnings(results, settings)
     try:
-        write(out, study, settings, results, backend, precision, elapsed, overwrite=args.overwrite,
-              described=described, workers=workers, warnings=warnings)
+        MS.write(out, study, settings, results, backend, precision, elapsed, overwrite=args.overwrite,
+                 described=described, workers=workers, warnings=warnings)
     except OSError as e:
             raise RunFailure(f"{out}: cannot write ({e}); an existing file there is kept") from None
     if args.json:
@@ -338,8 +301,8 @@ def _on_cluster(args, study, settings, designs, opts, spec, precision, progress)
     batches and so the numbers are those of a run here. Dask is imported only here."""
     opt = "--scheduler" if args.scheduler is not None else "--local-cluster"
     try:
-        from . import cluster as C
-        from .runner import Distributed
+        from .. import cluster as C
+        from ..runner import Distributed
     except ImportError as e:
         raise UsageError(opt, f"needs dask and distributed ({e}); pip install 'distributed>=2024.1'") from None
     try:
@@ -420,75 +383,3 @@ def format_summary(k: int, nom: dict, res: dict, settings: MC.Settings, backend:
     elif len(settings.active()) < 2:
         lines.append("  sensitivity: not computed (fewer than two tolerances vary)")
     return "\n".join(lines)
-
-
-def write(path, study, settings, results, backend, precision, elapsed, overwrite=False, described=None,
-          workers=None, warnings=()):
-    """The HDF5 file of a Monte Carlo run, written to PATH.part and renamed over PATH only once
-    complete: a failure removes the .part and leaves an existing PATH as it was."""
-    tmp = path + ".part"
-    if os.path.lexists(tmp):
-        os.remove(tmp)
-    try:
-        _write(tmp, study, settings, results, backend, precision, elapsed, described, workers, warnings)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.lexists(tmp):
-            os.remove(tmp)
-        raise
-
-
-def _write(tmp, study, settings, results, backend, precision, elapsed, described, workers, warnings):
-    import h5py
-    settings_json = json.dumps({**{k: v for k, v in dataclasses.asdict(settings).items() if k != "tolerances"},
-                                "tolerances": [dataclasses.asdict(t) for t in settings.tolerances]})
-    with h5py.File(tmp, "w") as f:
-        a = f.attrs
-        a.update(kind="swg montecarlo", study_file=os.path.abspath(study.path), study_text=study.text,
-                 study_sha256=study.sha256, settings=settings_json, seed=settings.seed,
-                 confidence=settings.confidence, backend=described or backend.describe(),
-                 backend_spec=str(backend.name) if not workers else "cluster",
-                 device=str(getattr(backend, "device_name", backend.device)) if not workers else described,
-                 precision=precision, cluster_tasks=json.dumps(workers or {}),
-                 model_version=M.MODEL_VERSION, explorer_version=__version__, numpy_version=np.__version__,
-                 h5py_version=h5py.__version__, python_version=platform.python_version(),
-                 created=time.strftime("%Y-%m-%dT%H:%M:%S%z"), elapsed_s=elapsed, n_designs=len(results),
-                 units="lengths in um, angles in degree", warnings=json.dumps(list(warnings)))
-        for k, (nom, res) in enumerate(results):
-            g = f.create_group(f"design_{k}")
-            s = res["summary"]
-            g.attrs.update(x_flex=nom["x_flex"], x_circ=nom["x_circ"], w0_mm=nom["w0"],
-                           samples=s["samples"], interfering=s["interfering"],
-                           p_interference=s["p_interference"], p_interference_low=s["p_interference_low"],
-                           p_interference_high=s["p_interference_high"], infeasible=s["infeasible"],
-                           p_infeasible=s["p_infeasible"], p_infeasible_low=s["p_infeasible_low"],
-                           p_infeasible_high=s["p_infeasible_high"], mc_s=res["mc_s"],
-                           sensitivity_s=res["sensitivity_s"])
-            for key, v in res["nominal"].items():
-                scale = UM if key in LENGTHS else (math.degrees(1.0) if key in ANGLES else 1.0)
-                g.attrs[f"nominal_{key}"] = v * scale
-            cols = MC.columns(settings, int(study.gear["z_circ"]))
-            ds = g.create_dataset("inputs", data=res["X"], compression="gzip")
-            ds.attrs["columns"] = json.dumps([f"{n}.{v}" for n, v in cols])
-            ds.attrs["units"] = json.dumps([("rad" if v == "phase" else MC.TOLERANCES[n][0] or "1") for n, v in cols])
-            for key, v in res["metrics"].items():
-                v = np.asarray(v)
-                if key in LENGTHS:
-                    d = g.create_dataset(key, data=v * UM, compression="gzip"); d.attrs["units"] = "um"
-                elif key in ANGLES:
-                    d = g.create_dataset(key, data=np.degrees(v), compression="gzip"); d.attrs["units"] = "degree"
-                else:
-                    g.create_dataset(key, data=v.astype(np.int32) if v.dtype == bool else v, compression="gzip")
-            q = g.create_dataset("quantiles", data=s["quantiles"])
-            q.attrs["min_samples"] = s["quantile_min_samples"]     # resolved when samples ≥ this
-            g.create_dataset("min_gap_quantiles", data=s["min_gap_quantiles"] * UM).attrs["units"] = "um"
-            g.create_dataset("backlash_quantiles", data=s["backlash_quantiles"] * UM).attrs["units"] = "um"
-            sens = res["sensitivity"]
-            if sens is not None:
-                h = g.create_group("sensitivity")
-                h.attrs.update(method="Sobol' (SALib, Saltelli design, tolerances as groups)",
-                               base_samples=settings.sensitivity_samples, evaluations=sens["evaluations"],
-                               variance_um2=sens["variance_um2"])
-                h.create_dataset("names", data=np.array(sens["names"], dtype=h5py.string_dtype()))
-                for key in ("S1", "S1_conf", "ST", "ST_conf"):
-                    h.create_dataset(key, data=sens[key])

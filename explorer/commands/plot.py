@@ -11,7 +11,9 @@ import os
 
 from kernels import model as M
 
-from .check import UsageError
+from ..errors import UsageError
+from .common import check_new_file, echo, open_results, plural, where_mask, write_new_file
+from .options import add_design_options, add_objective_options, design_from_args
 
 
 def _pair(text: str, option: str, n: int):
@@ -29,12 +31,11 @@ def _pair(text: str, option: str, n: int):
 
 
 def _output(args) -> str:
-    """-o checked before any work: a known suffix, and a file that may be written (explorer.cmd_query
-    .check_new_file: not existing without --overwrite, not the input file, in a writable folder)."""
-    from .cmd_query import check_new_file
+    """-o checked before any work: a known suffix, and a file that may be written (common.check_new_file:
+    not existing without --overwrite, not the input file, in a writable folder)."""
     path = args.output
     ext = os.path.splitext(path)[1].lower()
-    from .plots import FORMATS
+    from ..plots import FORMATS
     if ext not in FORMATS:
         raise UsageError("-o", f"the file name must end in {', '.join(FORMATS)} (got {path!r})")
     inputs = (args.file,) if getattr(args, "file", None) else ()
@@ -44,8 +45,7 @@ def _output(args) -> str:
 def _save(fig, path: str, overwrite: bool) -> None:
     """Write the figure: a new file created exclusively, or (--overwrite) written beside the old one
     and renamed over it; one line naming -o if that fails."""
-    from .cmd_query import write_new_file
-    from .plots import close, save
+    from ..plots import close, save
     fmt = os.path.splitext(path)[1].lower()[1:]
     try:
         write_new_file(path, "-o", overwrite, lambda fh: save(fig, fh, fmt), binary=True)
@@ -57,7 +57,7 @@ def _save(fig, path: str, overwrite: bool) -> None:
 def _wrap(fn):
     """PlotInputError → UsageError (one line, exit 2)."""
     def handler(args):
-        from .plots import PlotInputError
+        from ..plots import PlotInputError
         try:
             return fn(args)
         except PlotInputError as e:
@@ -66,7 +66,7 @@ def _wrap(fn):
 
 
 def _feasibility(args) -> int:
-    from . import plots
+    from .. import plots
     out = _output(args)
     mark = _pair(args.mark, "--mark", 2) if args.mark else None
     data = plots.load_study(args.file)
@@ -80,8 +80,7 @@ def _feasibility(args) -> int:
 def _design(args, cmd: str):
     """The design of ``clearance``/``mesh``: FILE --at XR,XG,W0 (the nearest grid design, with the
     file's gear) or the ``swg check`` options; a gear option given with FILE is refused."""
-    from . import plots
-    from .check import design_from_args
+    from .. import plots
     given = [opt for dest, (opt, _) in _DESIGN_DEFAULTS.items() if hasattr(args, dest)]
     if args.file is not None:
         if given:
@@ -109,7 +108,7 @@ def _design(args, cmd: str):
 
 
 def _clearance(args) -> int:
-    from . import plots
+    from .. import plots
     out = _output(args)
     if args.psi_samples < 16:
         raise UsageError("--psi-samples", f"must be at least 16 (got {args.psi_samples})")
@@ -126,7 +125,7 @@ def _clearance(args) -> int:
 
 
 def _mesh(args) -> int:
-    from . import plots
+    from .. import plots
     out = _output(args)
     if not 2 <= args.steps <= 200:
         raise UsageError("--steps", f"must be between 2 and 200 (got {args.steps})")
@@ -139,9 +138,8 @@ def _mesh(args) -> int:
 
 def _pareto(args) -> int:
     import numpy as np
-    from . import plots
-    from .cmd_query import echo, open_results, plural, where_mask
-    from .pareto import front
+    from .. import plots
+    from ..pareto import front
     out = _output(args)
     objectives = args.objectives or []
     if not 2 <= len(objectives) <= 3:
@@ -183,7 +181,7 @@ def _out_options(p) -> None:
     o.add_argument("--overwrite", action="store_true", help="replace an existing output file")
 
 
-# the design options of clearance/mesh (from explorer.cli._add_design_options): dest → (option,
+# the design options of clearance/mesh (from options.add_design_options): dest → (option,
 # default). Their parser default is SUPPRESS, so that _design sees which were given.
 _DESIGN_DEFAULTS: dict = {}
 
@@ -194,12 +192,11 @@ SINGLE_DESIGN_RULE = ("The design is either FILE --at XR,XG,W0 (the study file's
 
 
 def _single_design_options(p) -> None:
-    from .cli import _add_design_options
     p.add_argument("file", nargs="?", metavar="FILE.h5", help="a study file (with --at); else the "
                    "swg check design options")
     p.add_argument("--at", metavar="XR,XG,W0", help="the grid design of FILE nearest to ξ_R, ξ_G, w0 [mm]")
     before = set(map(id, p._actions))
-    _add_design_options(p)
+    add_design_options(p)
     for a in p._actions:
         if id(a) in before:
             continue
@@ -209,7 +206,7 @@ def _single_design_options(p) -> None:
 
 
 def _mc(args) -> int:
-    from .plots import load_mc, mc_figure
+    from ..plots import load_mc, mc_figure
     if not os.path.exists(args.file):
         raise UsageError(args.file, "no such file")
     path = _output(args)
@@ -262,7 +259,6 @@ def add_parser(subparsers) -> None:
                        "2 computed designs satisfying --where, and refuses an objective that is constant over "
                        "them.")
     q.add_argument("file", metavar="FILE.h5")
-    from .cmd_query import add_objective_options
     add_objective_options(q)
     q.add_argument("--where", default=None, help='constraints, e.g. "min_gap_um > 0"')
     _out_options(q)

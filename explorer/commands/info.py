@@ -1,30 +1,53 @@
-"""``swg info``: what a study store holds: axes, metric ranges, feasible count, completion, provenance."""
+"""``swg info``: what a study store holds (axes, metric ranges, feasible count, completion,
+provenance) or what a swg mc file holds (per design its nominal values and P(interference)). The files
+are read through explorer.store and explorer.mcstore."""
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
-from . import store as S
-from .cmd_query import unsigned_zero
+from .. import mcstore as MS
+from .. import store as S
+from ..errors import UsageError
+from .common import unsigned_zero
 
 AXIS_NAMES = ("x_flex", "x_circ", "w0", "threshold", "psi")
+
+
+def add_parser(subparsers) -> None:
+    """``swg info OUT.h5``."""
+    i = subparsers.add_parser("info", help="what a study's HDF5 file holds", description="Axes, metric ranges, "
+                              "feasible count, completion and provenance of a study's HDF5 file.")
+    i.add_argument("file", metavar="OUT.h5")
+    i.set_defaults(handler=_info)
+
+
+def _info(args) -> int:
+    """Print :func:`describe` of the file; a file that is no store of swg: one line naming it."""
+    if not os.path.exists(args.file):
+        raise UsageError(args.file, "no such file")
+    try:
+        text = describe(args.file)
+    except (OSError, KeyError) as e:
+        raise UsageError(args.file, f"not a swg study file ({e})".splitlines()[0]) from None
+    print(text)                       # outside the try: a closed pipe is not a bad file
+    return 0
 
 
 def _s(v):
     return v.decode() if isinstance(v, bytes) else v
 
 
-def describe_mc(f, path: str) -> str:
+def describe_mc(path: str) -> str:
     """A ``swg mc`` file: per design its nominal values, samples and P(interference) with its interval."""
-    from .check import UsageError
-    from .montecarlo import file_problem
-    problem = file_problem(f)
-    if problem:
-        raise UsageError(path, f"incomplete swg mc file: {problem}")
-    a = {k: _s(v) for k, v in f.attrs.items()}
+    try:
+        a, designs = MS.read_summary(path)
+    except MS.McFileError as e:
+        raise UsageError(e.param, e.rule) from None
     lines = [f"{path}: tolerance Monte Carlo ({a['n_designs']} design{'s' if a['n_designs'] > 1 else ''}, "
              f"seed {a['seed']}, {a['confidence'] * 100:g} % Wilson intervals)"]
-    for k in range(int(a["n_designs"])):
-        g = f[f"design_{k}"].attrs
+    for k, g in enumerate(designs):
         lines.append(f"  design_{k}: x_flex {g['x_flex']:.4g}, x_circ {g['x_circ']:.4g}, w0 {g['w0_mm']:.4g} mm; "
                      f"nominal min gap {g['nominal_min_gap']:.3f} µm; {g['samples']} samples: "
                      f"P(interference) {g['p_interference']:.4f} [{g['p_interference_low']:.4f}, "
@@ -38,10 +61,10 @@ def describe_mc(f, path: str) -> str:
     return "\n".join(lines)
 
 
-def _unit(ds) -> str:
+def _unit(f, name: str) -> str:
     """A dataset's units attribute as stored (um, degree, mm), but CF's "1" (dimensionless; kept so
     in the file) shown as "–"."""
-    u = _s(ds.attrs.get("units", ""))
+    u = _s(f.units(name))
     return "–" if u == "1" else u
 
 
@@ -105,10 +128,11 @@ def gear_lines(a: dict) -> list[str]:
 def describe(path: str) -> str:
     """The text of ``swg info`` for a study store or a swg mc file. OSError/KeyError for a file that
     is neither."""
-    with S.open_read(path) as f:
+    with S.Reader(path) as f:
         a = {k: _s(v) for k, v in f.attrs.items()}
-        if a.get("kind") == "swg montecarlo":
-            return describe_mc(f, path)
+        if a.get("kind") == MS.KIND:
+            f.close()
+            return describe_mc(path)
         missing = [n for n in ("x_flex", "x_circ", "w0", "feasible", "done") if n not in f]
         if missing:
             raise KeyError(f"no {', '.join(missing)} dataset")
@@ -117,20 +141,20 @@ def describe(path: str) -> str:
         lines.append("\n  axes")
         for name in AXIS_NAMES:
             if name in f:
-                v = S.read(f, name)
+                v = f.read(name)
                 lines.append(f"    {name:<10} {v.size:>6}   {_num(v.min(), '.6g')} .. {_num(v.max(), '.6g')}  "
-                             f"{_unit(f[name])}".rstrip())
+                             f"{_unit(f, name)}".rstrip())
         lines.append("\n  metrics (over the computed designs)")
         names = [n for n in S.METRICS if n in f]
         for name in names:
-            v = S.read(f, name)
+            v = f.read(name)
             if np.all(np.isnan(v)):
                 lines.append(f"    {name:<18} (not computed)")
             else:
                 lines.append(f"    {name:<18} {_num(np.nanmin(v), '12.4f')} .. {_num(np.nanmax(v), '12.4f')}  "
-                             f"{_unit(f[name])}".rstrip())
+                             f"{_unit(f, name)}".rstrip())
         if "engaged_teeth" in f and "threshold" in f:
-            et, th = S.read(f, "engaged_teeth"), S.read(f, "threshold")
+            et, th = f.read("engaged_teeth"), f.read("threshold")
             for k, t in enumerate(th):
                 v = et[..., k]
                 label = f"engaged_teeth[{_num(t)}]"
@@ -138,9 +162,9 @@ def describe(path: str) -> str:
                     lines.append(f"    {label:<18} (not computed)")
                 else:
                     lines.append(f"    {label:<18} {_num(np.nanmin(v), '12.4f')} .. "
-                                 f"{_num(np.nanmax(v), '12.4f')}  {_unit(f['engaged_teeth'])}".rstrip())
-        fe = S.read(f, "feasible")
-        done = S.read(f, "done")
+                                 f"{_num(np.nanmax(v), '12.4f')}  {_unit(f, 'engaged_teeth')}".rstrip())
+        fe = f.read("feasible")
+        done = f.read("done")
         computed = int(np.sum(fe >= 0))
         lines.append(f"\n  feasible designs: {int(np.sum(fe == 1))} of {computed} computed "
                      f"({fe.size} in the grid)")
