@@ -2,10 +2,11 @@
 reference run in the same process, and against a ceiling kernel measured in the same run.
 
     python benchmarks/kernels_speed.py [--grid 24x24x2] [--psi 721] [--backends warp:cpu,opencl]
-                                       [--json-out FILE]
+                                       [--kinematics exact|first-order] [--json-out FILE]
 
 The grid: Z 200/202, m = 0.2 mm, α0 = 20°, ξ_R ∈ [−0.2, 1.2] × ξ_G ∈ [−0.2, 1.4] × w0 ∈ [0.8, 1.2] m,
-ψ over one engagement. Rows:
+ψ over one engagement; ``--kinematics`` exact (the default, MODEL.md §2.1) or first-order (§2.2).
+Rows:
 
 * sweep, tip corners: h_RG and h_GR at every sample, reduced to their minima inside the kernel
   (``sweep_tips_kernel``);
@@ -17,7 +18,8 @@ The grid: Z 200/202, m = 0.2 mm, α0 = 20°, ξ_R ∈ [−0.2, 1.2] × ξ_G ∈ 
   the rate counts the grid's design·ψ points (the map made per second), of which it evaluates about
   half; the time of the whole sweep (mirror off) is printed beside it, and on single-launch devices
   (not Warp's CPU, whose blocks run on threads) the seconds of each stage of one evaluation
-  (host inputs and transfer, deepest overlap, sweep, refinement, finish, read back; kernels.stages);
+  (host inputs and transfer, deepest overlap, sweep, refinement, finish, read back;
+  kernels.pipeline.StageClock);
 * ceiling: a kernel that runs, per design·ψ, the same special functions as one tip-corner
   evaluation (``SPECIAL``: 38 sin, 4 cos, 55 sqrt, 9 atan2, 1 atan, counted from the code; four
   independent chains, counts rounded down to multiples of four) on registers,
@@ -60,10 +62,11 @@ from kernels.backends import BackendError, get_backend  # noqa: E402
 SPECIAL = dict(sin=38, cos=4, sqrt=55, atan2=9, acos=0, atan=1)
 
 
-def grid_design(nx, ny, nw):
+def grid_design(nx, ny, nw, kinematics="exact"):
     xr, xg, w = np.meshgrid(np.linspace(-0.2, 1.2, nx), np.linspace(-0.2, 1.4, ny),
                             np.linspace(0.8, 1.2, nw) * 0.2, indexing="ij")
-    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr.ravel(), x_circ=xg.ravel(), w0=w.ravel())
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr.ravel(), x_circ=xg.ravel(), w0=w.ravel(),
+                 kinematics=kinematics)
     M.validate(d)
     return d
 
@@ -206,6 +209,8 @@ def main():
     ap.add_argument("--psi", type=int, default=721, help="ψ samples per engagement (721)")
     ap.add_argument("--backends", default="warp:cpu,opencl", help="comma-separated backend specs")
     ap.add_argument("--precisions", default="float32,float64")
+    ap.add_argument("--kinematics", default="exact", choices=M.KINEMATICS,
+                    help="the grid's kinematics model (exact)")
     ap.add_argument("--numpy-designs", type=int, default=96, help="designs for the NumPy reference")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json-out", help="also write the figures as JSON")
@@ -213,7 +218,7 @@ def main():
                     help="skip the full evaluation with the whole sweep (Options.mirror off)")
     a = ap.parse_args()
     nx, ny, nw = (int(v) for v in a.grid.lower().split("x"))
-    design = grid_design(nx, ny, nw)
+    design = grid_design(nx, ny, nw, a.kinematics)
     n = nx * ny * nw
     pts = n * a.psi
     opts = R.Options(psi_samples=a.psi)
@@ -291,7 +296,7 @@ def main():
 
     info = dict(python=platform.python_version(), numpy=np.__version__, machine=platform.machine(),
                 processor=platform.processor() or platform.machine(), cpus=os.cpu_count(),
-                grid=a.grid, psi=a.psi, design_psi_points=pts)
+                grid=a.grid, psi=a.psi, design_psi_points=pts, kinematics=a.kinematics)
     try:
         import warp
         info["warp"] = warp.config.version

@@ -25,7 +25,6 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from . import kinematics as K
 from . import model as M
 
 BLOCK_DESIGNS = 1 << 14     # designs per block (3.5 MB of float64 geometry: the block stays in cache)
@@ -99,17 +98,12 @@ def kinematics_inputs(design: M.Design, dtype=np.float64):
       KIN_VALUES · j + c the c-th of r_cos, r_sin [mm], t_cos, t_sin, n_cos, n_sin [rad] of order step·j;
     * ``wg`` (n,) int32: each design's wave generator (a row of ``kin``).
 
-    The u distinct wave generators of the batch are solved once each (kernels.kinematics.solve_unique):
+    The u distinct wave generators of the batch are solved once each (kernels.model.exact_kinematics_unique):
     a grid over the profile shifts has one."""
     n = M.batch_size(design)
     if design.kinematics != "exact":
         return 0, 1, 1, np.zeros((1, KIN_VALUES), dtype=dtype), np.zeros(n, dtype=np.int32)
-    kin, index = K.solve_unique(design)
+    kin, index = M.exact_kinematics_unique(design)
     table = np.stack([kin.r_cos, kin.r_sin, kin.t_cos, kin.t_sin, kin.n_cos, kin.n_sin], axis=2)
     table = np.ascontiguousarray(table.reshape(kin.n, -1), dtype=dtype)
     return 1, int(kin.step), len(kin.orders), table, np.ascontiguousarray(index, dtype=np.int32)
-
-
-# kept importable from here for warp_kernels.py's import line (its device part, being split into
-# kernels/warp/ by another change); defined in kernels.pipeline: import them from there
-from .pipeline import concat_results, deep_samples, design_blocks  # noqa: E402,F401

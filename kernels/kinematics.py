@@ -49,7 +49,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .model import InputError
+from .errors import InputError
 
 CAMS = ("cosine", "ellipse")
 SERIES_TOL = 1e-12      # mm: the series keep every coefficient above this (R; r_m × the angle ones)
@@ -438,21 +438,44 @@ def solve(cam, waves, w0, r_m, harmonics=None, cam_offset=0.0, tol=SERIES_TOL) -
     m = GRID_MIN
     while m < GRID_FACTOR * (kmax // p + 8):
         m *= 2
-    sh0 = _Shape(cam, waves, r_m, w0, t, orders, ha, hb)
-    while True:
+    # each wave generator on its own grid and with its own truncation (zeros above its last term), so
+    # that its series do not depend on the others of the batch (a design's result is the same in any
+    # block of designs); the doubling stops per wave generator
+    coef = np.zeros((n, 3, m // GRID_FACTOR + 2), dtype=complex)
+    ratio = np.zeros(n)
+    consts = {name: np.full(n, np.nan) for name in ("c", "a_c", "b_c")}
+    consts["delta"] = np.zeros(n)
+    tops = np.zeros(n, dtype=int)
+    grid = np.zeros(n, dtype=int)
+    left = np.arange(n)
+    scale = np.stack([np.ones(n), r_m, r_m], axis=1)[:, :, None]
+    while left.size:
         u = (2.0 * math.pi / (p * m)) * np.arange(m)[None, :]
+        sh0 = _Shape(cam, waves, r_m[left], w0[left], t[left], orders, ha[left], hb[left])
         sh = _solve_constants(sh0, u)
-        coef, ratio = _series_on_grid(sh, m, p)
-        mag = np.abs(coef) * np.stack([np.ones(n), r_m, r_m], axis=1)[:, :, None]
+        cf, rt = _series_on_grid(sh, m, p)
+        mag = np.abs(cf) * scale[left]
         mag[:, :, 1:] *= 2.0                                     # real amplitudes are 2 |c_k|
-        above = np.nonzero(mag.max(axis=(0, 1)) > tol)[0]
-        top = int(above[-1]) if above.size else 0
-        if top < m // GRID_FACTOR:           # the last two computed coefficients are below tol
-            break
-        if m >= GRID_MAX:
+        above = mag.max(axis=1) > tol                            # (rows, terms)
+        top = np.where(above.any(axis=1), above.shape[1] - 1 - np.argmax(above[:, ::-1], axis=1), 0)
+        fine = top < m // GRID_FACTOR          # the last two computed coefficients are below tol
+        if not np.all(fine) and m >= GRID_MAX:
             raise InputError("harmonics", f"the neutral curve needs more than {m // GRID_FACTOR} Fourier terms "
                              "(a shape this rough is outside the model)")
+        rows = left[fine]
+        if coef.shape[2] < cf.shape[2]:
+            coef = np.concatenate([coef, np.zeros((n, 3, cf.shape[2] - coef.shape[2]), complex)], axis=2)
+        cf_f, top_f = cf[fine], top[fine]
+        keep = np.arange(cf.shape[2])[None, None, :] <= top_f[:, None, None]   # each its own terms
+        coef[rows, :, :cf.shape[2]] = np.where(keep, cf_f, 0.0)
+        ratio[rows] = rt[fine]
+        for name in consts:
+            consts[name][rows] = getattr(sh, name)[fine]
+        tops[rows] = top[fine]
+        grid[rows] = m
+        left = left[~fine]
         m *= 2
+    top = int(tops.max()) if n else 0
     coef = coef[:, :, :top + 1]
     a = 2.0 * coef.real
     a[:, :, 0] *= 0.5
@@ -461,48 +484,14 @@ def solve(cam, waves, w0, r_m, harmonics=None, cam_offset=0.0, tol=SERIES_TOL) -
     sym = np.all(hb == 0, axis=1)                       # mirror-symmetric: R even, T and N odd
     b[sym, 0, :] = 0.0
     a[sym, 1:, :] = 0.0
+    sh = _Shape(cam, waves, r_m, w0, t, orders, ha, hb, c=consts["c"], a_c=consts["a_c"], b_c=consts["b_c"],
+                delta=consts["delta"])
+    m = int(grid.max()) if n else m
     return ExactKinematics(
         cam=cam, waves=waves, r_m=r_m, w0=w0, cam_offset=t, h_orders=orders, h_a=ha, h_b=hb,
         c=sh.c, a_c=sh.a_c if cam == "ellipse" else np.full(n, np.nan), b_c=sh.b_c, delta=sh.delta,
         length_error=ratio - 1.0, step=p, orders=p * np.arange(top + 1),
         r_cos=a[:, 0], r_sin=b[:, 0], t_cos=a[:, 1], t_sin=b[:, 1], n_cos=a[:, 2], n_sin=b[:, 2], grid=m)
-
-
-def solve_unique(d, cam=None, cam_offset=None, tol=SERIES_TOL):
-    """:func:`solve` for the distinct wave generators of a (batch) ``model.Design``, with which of them
-    each design has: returns (kin, index), ``kin`` of the u distinct wave generators (the kinematics do
-    not depend on the profile shifts or tooth shapes, so a grid over ξ has one), ``index`` (n,) int
-    into it. w0 and the harmonics come from ``model.wave_harmonics`` (its first term, the cam's
-    w0 cos n_wψ, separated from the extra harmonics), r_m from ``model.neutral_radius``, the cam and its
-    offset from the design (or the arguments); every length times scale_flex (the wave generator
-    expands with the flexspline), the offset included."""
-    from . import model as M
-
-    cam = getattr(d, "cam", "cosine") if cam is None else cam
-    t = getattr(d, "cam_offset", 0.0) if cam_offset is None else cam_offset
-    n = M.batch_size(d)
-    terms = M.wave_harmonics(d)
-    vec = lambda x: np.array(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
-    s = vec(d.scale_flex)
-    cols = [vec(terms[0][1]), vec(M.neutral_radius(d)), vec(t) * s]
-    cols += [vec(a) for _, a, _ in terms[1:]] + [vec(b) for _, _, b in terms[1:]]
-    table = np.stack(cols, axis=1)
-    uniq, index = np.unique(table, axis=0, return_inverse=True)
-    index = np.asarray(index).reshape(-1)
-    h = len(terms) - 1
-    harm = None
-    if h:
-        orders = np.array([k for k, _, _ in terms[1:]], dtype=int)
-        harm = (orders, uniq[:, 3:3 + h], uniq[:, 3 + h:])
-    kin = solve(cam, int(d.waves), uniq[:, 0], uniq[:, 1], harm, uniq[:, 2], tol=tol)
-    return kin, index
-
-
-def solve_design(d, cam=None, cam_offset=None, tol=SERIES_TOL) -> ExactKinematics:
-    """:func:`solve` for every design of a (batch) ``model.Design`` (n wave generators, one per design,
-    each distinct one solved once: :func:`solve_unique`)."""
-    kin, index = solve_unique(d, cam, cam_offset, tol)
-    return kin.take(index)
 
 
 # --------------------------------------------------------------------------- evaluation

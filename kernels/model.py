@@ -18,6 +18,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import kinematics as K
+from .errors import InputError
+
 MODEL_VERSION = "1.1"
 MAX_MODULE = 100.0   # mm; larger values are typing errors, not gears
 MIN_MODULE = 1e-3    # mm; a 1 µm module is no gear (and float32 kernels underflow far below it)
@@ -37,13 +40,6 @@ KERNEL_BYTES_PER_POINT = 8    # Warp/OpenCL: deep-sample arrays, (4 reals + 1 in
 POINTS_PER_S = 5000           # conservative design·ψ points per second (NumPy on one CPU core)
 
 
-class InputError(ValueError):
-    """A design input that breaks a rule of the model. ``param`` is the parameter's name."""
-
-    def __init__(self, param: str, rule: str):
-        super().__init__(f"{param}: {rule}")
-        self.param = param
-        self.rule = rule
 
 
 @dataclass(frozen=True)
@@ -54,6 +50,12 @@ class Design:
     ha_*: addendum coefficients; c_*: tip-clearance coefficients (h_f* = h_a* + c*); waves: n_w;
     w0 [mm]: the cosine-cam amplitude a_{n_w}; harmonics: further terms of w(ψ) as (n, a_n, b_n) with
     a_n, b_n in mm; neutral_radius [mm] or None for r_R.
+
+    kinematics: "exact" (MODEL.md §2.1, the default: the rim inextensible, teeth placed by arc length
+    along the neutral curve) or "first-order" (§2.2, Ivanov's linearisation, the earlier results);
+    cam: the neutral curve's shape under exact kinematics, "cosine" (ρ = r_m + c + a cos n_wφ) or
+    "ellipse" (n_w = 2: the outward offset by cam_offset [mm] of an elliptical cam); w0 is always the
+    radial displacement at the major axis. One kinematics, cam and cam_offset per batch.
 
     The remaining fields place one engagement of a made (not nominal) gear; their defaults give the
     nominal tooth 0 against space 0 (MODEL.md §2) and change nothing:
@@ -85,6 +87,9 @@ class Design:
     cs_turn: object = 0.0
     cs_shift_x: object = 0.0
     cs_shift_y: object = 0.0
+    kinematics: str = "exact"
+    cam: str = "cosine"
+    cam_offset: float = 0.0
 
     def with_(self, **kw) -> "Design":
         return replace(self, **kw)
@@ -201,6 +206,41 @@ def wave_harmonics(d: Design):
     return terms
 
 
+def exact_kinematics_unique(d: Design, cam=None, cam_offset=None, tol=K.SERIES_TOL):
+    """kernels.kinematics.solve for the distinct wave generators of a (batch) ``model.Design``, with which of them
+    each design has: returns (kin, index), ``kin`` of the u distinct wave generators (the kinematics do
+    not depend on the profile shifts or tooth shapes, so a grid over ξ has one), ``index`` (n,) int
+    into it. w0 and the harmonics come from ``model.wave_harmonics`` (its first term, the cam's
+    w0 cos n_wψ, separated from the extra harmonics), r_m from ``model.neutral_radius``, the cam and its
+    offset from the design (or the arguments); every length times scale_flex (the wave generator
+    expands with the flexspline), the offset included."""
+    cam = getattr(d, "cam", "cosine") if cam is None else cam
+    t = getattr(d, "cam_offset", 0.0) if cam_offset is None else cam_offset
+    n = batch_size(d)
+    terms = wave_harmonics(d)
+    vec = lambda x: np.array(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
+    s = vec(d.scale_flex)
+    cols = [vec(terms[0][1]), vec(neutral_radius(d)), vec(t) * s]
+    cols += [vec(a) for _, a, _ in terms[1:]] + [vec(b) for _, _, b in terms[1:]]
+    table = np.stack(cols, axis=1)
+    uniq, index = np.unique(table, axis=0, return_inverse=True)
+    index = np.asarray(index).reshape(-1)
+    h = len(terms) - 1
+    harm = None
+    if h:
+        orders = np.array([k for k, _, _ in terms[1:]], dtype=int)
+        harm = (orders, uniq[:, 3:3 + h], uniq[:, 3 + h:])
+    kin = K.solve(cam, int(d.waves), uniq[:, 0], uniq[:, 1], harm, uniq[:, 2], tol=tol)
+    return kin, index
+
+
+def exact_kinematics(d: Design, cam=None, cam_offset=None, tol=K.SERIES_TOL) -> K.ExactKinematics:
+    """kernels.kinematics.solve for every design of a (batch) ``model.Design`` (n wave generators, one per design,
+    each distinct one solved once: :func:`exact_kinematics_unique`)."""
+    kin, index = exact_kinematics_unique(d, cam, cam_offset, tol)
+    return kin.take(index)
+
+
 def symmetric_flags(d: Design, n: int) -> np.ndarray:
     """1 where the cycle is mirror-symmetric (w even in ψ: no sine terms), per design (int32, (n,));
     each minimum then occurs at ±ψ and is reported at +|ψ|."""
@@ -275,6 +315,41 @@ def wave_shape_bound(d: Design):
     return bound
 
 
+KINEMATICS = ("exact", "first-order")   # MODEL.md §2.1, §2.2; the first is the default
+CAMS = ("cosine", "ellipse")            # the cam shapes of exact kinematics; the first is the default
+MODEL_FIELDS = ("harmonics", "waves", "kinematics", "cam", "cam_offset")   # one per batch, not per design
+
+
+def check_kinematics(d: Design) -> None:
+    """The kinematics model's own rules (MODEL.md §2): a known model and cam, ``ellipse`` only with
+    exact kinematics and two waves, a finite cam offset ≥ 0 only for ``ellipse``. Whether the cam's
+    curve exists and keeps its length is checked where it is solved (kernels.kinematics)."""
+    if d.kinematics not in KINEMATICS:
+        raise InputError("kinematics", f"must be one of {', '.join(KINEMATICS)} (got {str(d.kinematics)[:40]!r})")
+    if d.cam not in CAMS:
+        raise InputError("cam", f"must be one of {', '.join(CAMS)} (got {str(d.cam)[:40]!r})")
+    if d.cam == "ellipse" and d.kinematics != "exact":
+        raise InputError("cam", "ellipse needs exact kinematics (first-order kinematics takes the cosine cam only)")
+    if d.cam == "ellipse" and int(d.waves) != 2:
+        raise InputError("cam", f"ellipse is a two-wave cam (got waves = {int(d.waves)})")
+    try:
+        t = float(d.cam_offset)
+    except (TypeError, ValueError):
+        raise InputError("cam_offset", "must be one number in mm") from None
+    if not math.isfinite(t) or t < 0:
+        raise InputError("cam_offset", "must be a finite number ≥ 0 mm")
+    if t != 0 and d.cam != "ellipse":
+        raise InputError("cam_offset", "applies to the ellipse cam only (the cosine cam is the neutral curve itself)")
+
+
+def check_cam_curve(d: Design) -> None:
+    """Under exact kinematics, that the cam's neutral curve exists, is star-shaped and keeps the rim's
+    length (kernels.kinematics.solve on the batch's distinct wave generators; InputError naming the
+    parameter otherwise)."""
+    if d.kinematics == "exact":
+        exact_kinematics_unique(d)
+
+
 def validate(d: Design) -> list[str]:
     """Check every input rule of MODEL.md §1 (and those the geometry needs to exist); raise
     :class:`InputError` naming the first parameter that breaks a rule. Return the warnings.
@@ -291,11 +366,12 @@ def validate(d: Design) -> list[str]:
         return a
 
     for f in fields(d):
-        if f.name in ("harmonics", "neutral_radius", "waves", "z_flex", "z_circ"):
+        if f.name in ("harmonics", "neutral_radius", "waves", "z_flex", "z_circ", "kinematics", "cam"):
             continue
         finite(f.name, getattr(d, f.name))
     whole_number("waves", d.waves, 1, MAX_ORDER)
     nw = int(d.waves)
+    check_kinematics(d)
     whole_number("z_flex", d.z_flex, 20, MAX_TEETH, "teeth")
     whole_number("z_circ", d.z_circ, 20, MAX_TEETH + MAX_ORDER, "teeth")
     zr = np.asarray(d.z_flex, dtype=float)
@@ -388,6 +464,7 @@ def validate(d: Design) -> list[str]:
         if _bad((rm <= 0.5 * g.r_r) | (rm > g.r_ar)):
             raise InputError("neutral_radius", "must satisfy 0.5 r_R < r_m ≤ r_aR "
                              f"({_fmt(float(np.min(0.5 * g.r_r)))} < r_m ≤ {_fmt(float(np.min(g.r_ar)))} mm)")
+    check_cam_curve(d)
     return warnings(d, g)
 
 
@@ -441,6 +518,10 @@ def stack_designs(designs) -> Design:
     waves = {int(d.waves) for d in designs}
     if len(waves) != 1:
         raise ValueError("designs of one batch must have the same number of waves")
+    model = {(d.kinematics, d.cam, float(d.cam_offset)) for d in designs}
+    if len(model) != 1:
+        raise ValueError("designs of one batch must have the same kinematics, cam and cam_offset")
+    kinematics, cam, cam_offset = model.pop()
     names = ("z_flex", "z_circ", "module", "pressure_angle", "x_flex", "x_circ", "ha_flex", "ha_circ",
              "c_flex", "c_circ", "w0", "scale_flex", "scale_circ", "psi_centre", "cs_turn", "cs_shift_x",
              "cs_shift_y")
@@ -459,12 +540,13 @@ def stack_designs(designs) -> Design:
     rm = None
     if any(d.neutral_radius is not None for d in designs):
         rm = np.array([float(neutral_radius(d)) for d in designs])
-    return Design(**kw, waves=waves.pop(), harmonics=tuple(harmonics), neutral_radius=rm)
+    return Design(**kw, waves=waves.pop(), harmonics=tuple(harmonics), neutral_radius=rm,
+                  kinematics=kinematics, cam=cam, cam_offset=cam_offset)
 
 
 def batch_size(d: Design) -> int:
     """Number of designs in a batch (1 for a single design)."""
-    sizes = [np.size(getattr(d, f.name)) for f in fields(d) if f.name not in ("harmonics", "waves")]
+    sizes = [np.size(getattr(d, f.name)) for f in fields(d) if f.name not in MODEL_FIELDS]
     sizes += [max(np.size(a), np.size(b)) for _, a, b in d.harmonics]
     return int(max(sizes))
 
@@ -474,7 +556,7 @@ def take_designs(d: Design, idx) -> Design:
     n = batch_size(d)
     pick = lambda v: v if v is None or np.ndim(v) == 0 else np.broadcast_to(np.asarray(v), (n,))[idx]
     kw = {f.name: pick(getattr(d, f.name)) for f in fields(d)
-          if f.name not in ("harmonics", "waves")}
+          if f.name not in MODEL_FIELDS}
     kw["harmonics"] = tuple((k, pick(a), pick(b)) for k, a, b in d.harmonics)
     return replace(d, **kw)
 

@@ -15,9 +15,10 @@ minima of each metric and the engaged teeth;
 ``evaluate_finish_kernel``, one per design: the gap at the corner minima's ψ, backlash, radial
 clearances, feasible),
 the same keys, shapes and units. ``sweep_minima(design, n_psi)`` gives the sampled minima only
-(kernels ``sweep_min_kernel`` and ``sweep_tips_kernel``, for benchmarks). Both follow kernels/warp_kernels.py function for
-function. Measured by tests/test_opencl_kernels.py against ``reference.evaluate`` (300 random valid
-designs per precision, 181 ψ, PoCL 3.1 CPU): float64 max |error| 5.3e-14 mm on every length,
+(kernels ``sweep_min_kernel`` and ``sweep_tips_kernel``, for benchmarks). Both follow the Warp dialect
+(kernels/warp/) function for function. Measured (first-order kinematics) by
+tests/test_opencl_kernels.py against ``reference.evaluate`` (300 random valid designs per
+precision, 181 ψ, PoCL 3.1 CPU): float64 max |error| 5.3e-14 mm on every length,
 3.4e-11 on engaged teeth, 1.8e-7 rad on the ψ of the minima, feasible equal; float32 ≤ 0.015 µm on
 the minima, ≤ 0.02 µm on backlash and the radial clearances, 0.009 on engaged teeth. The flank-only
 backlash (``flank_side_gap``, model 1.1) in float32: max 0.0095 µm on 200 random designs (0.0037 µm for
@@ -32,8 +33,13 @@ kernels (option checks, launch parameters, result columns, blocks) is kernels.pi
 allocates, uploads, launches and reads.
 The derived gear geometry (``kernels.model.geometry``) and the neutral radius are computed on the host
 in float64 and passed per design (then rounded to float32 for a float32 build); the wave generator's
-terms (``kernels.model.wave_harmonics``) are passed as shared orders and per-design a_n, b_n. One
-launch covers a whole batch of designs × ψ samples (2-D NDRange).
+terms (``kernels.model.wave_harmonics``) are passed as shared orders and per-design a_n, b_n, which
+first-order kinematics places the tooth by (``tooth_placement``). Exact kinematics (MODEL.md §2.1,
+``Design.kinematics == "exact"``, the default) places it by ``exact_placement`` from the series of
+kernels.inputs.kinematics_inputs: solved on the host in float64 once per distinct wave generator of
+the launch (one row each, the designs' row indices beside it), uploaded once per launch (per block
+of ``evaluate``); every kernel takes both and builds the design's ``Wave`` (placement.cl) from them.
+One launch covers a whole batch of designs × ψ samples (2-D NDRange).
 
 Accuracy against the float64 reference, measured by tests/test_opencl_kernels.py (2000 random valid
 designs of tests/test_reference.py's generator: Z_R 20…320, m 0.1…1 mm, so pitch radii up to 160 mm;
@@ -47,6 +53,18 @@ designs of tests/test_reference.py's generator: Z_R 20…320, m 0.1…1 mm, so p
   it); the kernel's own arithmetic avoids cancelling large numbers (the placement is applied in the
   frame turned by θ, with ρ − r_m and d − ρ formed from small terms; τ(d) from t = tan α without the
   cancellation of √(1 − u²)/u − arccos u).
+
+Exact kinematics against ``reference.evaluate`` (2 × 200 random designs of tests/designs.py, seeds 99
+and 123, each as a cosine cam, the cosine cam with a b_3 sine term, the ellipse with cam_offset 0 and
+0.8 mm, and the ellipse at 0.3 mm with b_3; 181 ψ; PoCL 3.1 CPU): float64 sweep ≤ 1.4e-14 mm, minima
+of h_RG and h_GR ≤ 1.4e-14 mm, backlash ≤ 4.4e-15 mm, radial clearances equal, min_gap ≤ 7e-9 mm;
+float32 the first-order figures (≤ 0.014 µm on the h_RG and h_GR minima, 0.017 µm on min_gap, 0.013
+µm on backlash, 0.021 µm on the radial clearances). Not on full-turn cycles (period 2π): there the
+refinement's bracket around a sample at ψ = ±π reaches past the cycle, where the reference's
+functions are not 2π-periodic (the spaces −1, 0, +1 stay while Φ moves on), and rounding picks which
+side a tie goes to: about one design in 200 ends µm apart, in either kinematics. Evaluating exact or
+first-order kinematics takes the same time (the series cost one sine and cosine per ψ, as the
+first-order cosine cam does).
 
 Importing this module imports NumPy only; pyopencl is imported by the functions that need it.
 """
@@ -159,6 +177,29 @@ def kernel_inputs(design: M.Design, dtype=np.float64):
     return geo, order, a, b
 
 
+def wave_inputs(design: M.Design, dtype=np.float64, kinematics=None):
+    """Every host array of one batch's wave generators and geometry, in the order the kernels take
+    them: (geo, order, a, b) of :func:`kernel_inputs`, then (exact, step, terms, kin, wg) of
+    kernels.inputs.kinematics_inputs (the exact kinematics' series, one row of ``kin`` per distinct
+    wave generator, ``wg`` (n,) each design's row; for first-order kinematics exact = 0 and dummies),
+    or ``kinematics`` where given (:func:`take_kinematics` of a larger batch's)."""
+    kin = inputs.kinematics_inputs(design, dtype) if kinematics is None else kinematics
+    return kernel_inputs(design, dtype) + tuple(kin)
+
+
+def take_kinematics(kinematics, rows: slice):
+    """kernels.inputs.kinematics_inputs of a batch, cut to its designs ``rows``: the same series (the
+    whole batch's orders, so that a design's result does not depend on the block it is evaluated
+    in), only the rows of ``kin`` those designs use, ``wg`` renumbered into them."""
+    exact, step, terms, kin, wg = kinematics
+    wg = wg[rows]
+    if not exact:
+        return exact, step, terms, kin, np.zeros(wg.size, dtype=np.int32)
+    used, local = np.unique(wg, return_inverse=True)
+    local = np.ascontiguousarray(local.reshape(-1), dtype=np.int32)
+    return exact, step, terms, np.ascontiguousarray(kin[used]), local
+
+
 def _prepare(device, precision):
     """(device, dtype) after checking the precision and the device's float64 support."""
     dtype = P.dtype(precision)
@@ -169,13 +210,17 @@ def _prepare(device, precision):
     return device, dtype
 
 
-def _wave_buffers(ctx, geo, order, a, b):
-    """Read-only buffers of the kernels' first inputs (geo, order, a, b)."""
+def _wave_args(ctx, geo, order, a, b, exact, step, terms, kin, wg):
+    """The kernels' first arguments after n (geo, nh, order, wa, wb, exact, kin_step, kin_terms, kin,
+    wg: load_wave's), their arrays uploaded once into read-only buffers; returns (arguments, buffers)."""
     import pyopencl as cl
     ro = cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR
     # an empty array cannot back a buffer: pad to one element (never read when nh = 0)
     pad = lambda x: x if x.size else np.zeros(1, dtype=x.dtype)
-    return [cl.Buffer(ctx, ro, hostbuf=pad(x)) for x in (geo, order, a, b)]
+    bufs = [cl.Buffer(ctx, ro, hostbuf=pad(np.ascontiguousarray(x))) for x in (geo, order, a, b, kin, wg)]
+    args = (bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
+            np.int32(exact), np.int32(step), np.int32(terms), bufs[4], bufs[5])
+    return args, bufs
 
 
 def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "float64"):
@@ -185,8 +230,8 @@ def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "floa
     found). ``precision``: "float64" (needs cl_khr_fp64) or "float32"."""
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
-    geo, order, a, b = kernel_inputs(design, dtype)
-    n = geo.shape[0]
+    host = wave_inputs(design, dtype)
+    n = host[0].shape[0]
     psi = P.psi_rows(psi, n)
     k = psi.shape[1]
     stride = 0 if psi.shape[0] == 1 else k
@@ -198,16 +243,15 @@ def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "floa
     ctx, queue = _queue(device)
     prg = _program(device, precision)
     mf = cl.mem_flags
-    ro = mf.READ_ONLY | mf.COPY_HOST_PTR
-    bufs = [cl.Buffer(ctx, ro, hostbuf=x) for x in (geo, order, a, b, psi_h)]
+    wave, bufs = _wave_args(ctx, *host)
+    pbuf = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=psi_h)
     outs = [np.empty((n, k), dtype=dtype) for _ in range(3)]
     obufs = [cl.Buffer(ctx, mf.WRITE_ONLY, x.nbytes) for x in outs]
     knl = cl.Kernel(prg, "sweep_kernel")
-    knl.set_args(np.int32(n), np.int32(k), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
-                 bufs[4], np.int32(stride), *obufs)
+    knl.set_args(np.int32(n), np.int32(k), *wave, pbuf, np.int32(stride), *obufs)
     cl.enqueue_nd_range_kernel(queue, knl, (k, n), None)
-    for host, buf in zip(outs, obufs):
-        cl.enqueue_copy(queue, host, buf)
+    for out_h, buf in zip(outs, obufs):
+        cl.enqueue_copy(queue, out_h, buf)
     queue.finish()
     return tuple(x.astype(np.float64) for x in outs)
 
@@ -237,26 +281,42 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
 
     On a GPU a batch larger than ``block`` designs (default kernels.pipeline.PIPELINE_DESIGNS) is
     evaluated in blocks queued one after the other, so that the host builds a block's inputs while
-    the device runs the one before; a design's result does not depend on its block. ``stages``: a
+    the device runs the one before; a design's result does not depend on its block (the exact
+    kinematics' series are the whole batch's, solved once: :func:`take_kinematics`). ``stages``: a
     dict to receive the seconds of each stage of a one-block evaluation (kernels.pipeline.StageClock;
     the queue is then finished between them)."""
     import pyopencl as cl
     opts = P.check_options(opts)
-    device, _ = _prepare(device, precision)
+    device, dtype = _prepare(device, precision)
     gpu = not (device.type & cl.device_type.CPU)
-    return P.evaluate_in_blocks(design, lambda part, st: evaluate_launch(part, opts, device, precision, st),
-                                evaluate_collect, block, gpu, stages)
+    n = M.batch_size(design)
+    whole, start = [], [0]
+
+    def launch(part, st):
+        # blocks come in order; one of several gets its rows of the whole batch's series, solved once
+        rows = slice(start[0], start[0] + M.batch_size(part))
+        start[0] = rows.stop
+        kin = None
+        if rows != slice(0, n):
+            if not whole:
+                whole.append(inputs.kinematics_inputs(design, dtype))
+            kin = take_kinematics(whole[0], rows)
+        return evaluate_launch(part, opts, device, precision, st, kin)
+
+    return P.evaluate_in_blocks(design, launch, evaluate_collect, block, gpu, stages)
 
 
-def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None):
+def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None,
+                    kinematics=None):
     """One block's inputs built and its buffers made, its five kernels and the reads of its results
     queued without waiting (see :func:`evaluate`); returns the handle that :func:`evaluate_collect`
-    finishes."""
+    finishes. ``kinematics``: the block's kernels.inputs.kinematics_inputs (:func:`take_kinematics`
+    of the whole batch's); None: solved here for ``design``."""
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
     clock = P.StageClock(stages, lambda: _queue(device)[1].finish())
     plan = P.launch_plan(design, opts)
-    geo, order, a, b = kernel_inputs(design, dtype)
+    host = wave_inputs(design, dtype, kinematics)   # geometry, harmonics, the exact kinematics' series
     clock("inputs")
     n, k, cand, cols = plan.n, plan.n_psi, plan.candidates, plan.deep_columns
     period = dtype(plan.period)
@@ -270,7 +330,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         mf = cl.mem_flags
         ro = mf.READ_ONLY | mf.COPY_HOST_PTR
         item = np.dtype(dtype).itemsize
-        bufs = _wave_buffers(ctx, geo, order, a, b)
+        wave, bufs = _wave_args(ctx, *host)    # geo, nh, order, a, b, exact, step, terms, kin, wg
         sym = cl.Buffer(ctx, ro, hostbuf=plan.symmetric)
         # a mirror-symmetric cycle swept over its half ψ ≥ 0 (reference.mirror_half)
         half = cl.Buffer(ctx, ro, hostbuf=plan.half)
@@ -291,7 +351,6 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         active = plan.deep_active
         listed = cl.Buffer(ctx, mf.READ_WRITE, max(1, active) * 4)
         clock("upload")
-        wave = (bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3])     # geo, nh, order, a, b
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
         knl.set_args(np.int32(n), *wave, half, np.int32(k), period, np.int32(cols), deep, counts, listed)
         cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
@@ -337,18 +396,17 @@ def _sweep_minima_kernel(design: M.Design, n_psi: int, device, precision: str, w
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
     n_psi = P.check_psi_samples(n_psi, "n_psi")
-    geo, order, a, b = kernel_inputs(design, dtype)
-    n = geo.shape[0]
+    host = wave_inputs(design, dtype)
+    n = host[0].shape[0]
     out = np.zeros((n, 3), dtype=dtype)
     if not n:
         return device, None, None, n, out, ()
     ctx, queue = _queue(device)
     prg = _program(device, precision)
-    bufs = _wave_buffers(ctx, geo, order, a, b)
+    wave, bufs = _wave_args(ctx, *host)
     obuf = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
     knl = cl.Kernel(prg, "sweep_min_kernel" if with_gap else "sweep_tips_kernel")
-    knl.set_args(np.int32(n), bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
-                 np.int32(n_psi), dtype(M.cycle_period(design)), obuf)
+    knl.set_args(np.int32(n), *wave, np.int32(n_psi), dtype(M.cycle_period(design)), obuf)
     return device, queue, knl, n, out, (bufs, obuf)
 
 

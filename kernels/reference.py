@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kinematics as K
 from . import model as M
 
 TWO_PI = 2.0 * math.pi
@@ -191,6 +192,20 @@ def tooth_placement(psi, terms, r_m, z_r, z_g):
     return Placement(-rho * np.sin(th), rho * np.cos(th), np.cos(psi_t), np.sin(psi_t), psi_t,
                      w + v * v / (rho + rad),       # ρ − r_m without cancellation
                      th, dl, np.cos(dl), np.sin(dl))
+
+
+def exact_placement(psi, kin, r_m, z_r, z_g):
+    """Tooth frame of tooth 0 at cycle position ψ under exact inextensible kinematics (MODEL.md §2.1):
+    ρ = r_m + R(ψ), θ = Φ + T(ψ), ψ_t = Φ + N(ψ) from the wave generator's series ``kin``
+    (kernels.kinematics.ExactKinematics of the batch; :func:`kernels.kinematics.placement_terms`)."""
+    rho_off, tilt, mu = K.placement_terms(kin, psi)
+    phi = psi * (z_g - z_r) / z_g
+    rho = r_m + rho_off
+    th = phi + tilt
+    psi_t = phi + mu
+    dl = mu - tilt                                  # ψ_t − θ
+    return Placement(-rho * np.sin(th), rho * np.cos(th), np.cos(psi_t), np.sin(psi_t), psi_t,
+                     rho_off, th, dl, np.cos(dl), np.sin(dl))
 
 
 def shift_placement(pl, turn, sx, sy, r_m):
@@ -432,6 +447,8 @@ class Clearance:
         self.r_m = col(np.broadcast_to(M.neutral_radius(design), (n,)))
         self.terms = [(k, col(np.broadcast_to(a, (n,))), col(np.broadcast_to(b, (n,))))
                       for k, a, b in M.wave_harmonics(design)]
+        # exact kinematics (MODEL.md §2.1): the wave generator's series, solved once per wave generator
+        self.kin = M.exact_kinematics(design) if design.kinematics == "exact" else None
         self.period = M.cycle_period(design)
         self.waves = int(design.waves)
         # an engagement off the nominal place (kernels.teeth): its tooth frame is turned and moved
@@ -446,15 +463,20 @@ class Clearance:
         new.n = len(new.g.r_r)
         new.r_m = self.r_m[idx]
         new.terms = [(k, a[idx], b[idx]) for k, a, b in self.terms]
+        new.kin = None if self.kin is None else self.kin.take(idx)
         new.period, new.waves, new.shifted = self.period, self.waves, self.shifted
         new.symmetric = self.symmetric[idx]
         return new
 
     def placement(self, psi):
-        """Tooth frame at ψ: tooth_placement at ψ_centre + ψ, turned and moved where the design's
-        engagement is off its nominal place (MODEL.md §2; kernels.model.Design)."""
+        """Tooth frame at ψ: exact_placement (or, for first-order kinematics, tooth_placement) at
+        ψ_centre + ψ, turned and moved where the design's engagement is off its nominal place
+        (MODEL.md §2; kernels.model.Design)."""
         g = self.g
-        pl = tooth_placement(psi + g.psi_c, self.terms, self.r_m, g.z_r, g.z_g)
+        if self.kin is not None:
+            pl = exact_placement(psi + g.psi_c, self.kin, self.r_m, g.z_r, g.z_g)
+        else:
+            pl = tooth_placement(psi + g.psi_c, self.terms, self.r_m, g.z_r, g.z_g)
         if self.shifted:
             pl = shift_placement(pl, g.turn, g.sx, g.sy, self.r_m)
         return pl

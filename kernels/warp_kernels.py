@@ -17,9 +17,12 @@ on a GPU a large batch in blocks queued on CUDA streams in turn (``evaluate_laun
 Inputs of the kernel. The derived geometry (``kernels.model.Geometry``, 27 fields, tooth counts
 included as ``z_r``/``z_g``) is computed on the host in float64 by ``kernels.model.geometry`` and passed
 as one (n_designs, 27) array in the kernel's precision; the kernel copies a row into a ``Geometry``
-struct. So the tooth counts are per design. Also per design: the neutral radius r_m (n,), the
-wave-generator harmonics as orders (n_terms,) int32 and a, b (n, n_terms); and ψ (n, k) (a shared
-ψ of shape (k,) is broadcast by the host). Outputs: three (n, k) arrays.
+struct. So the tooth counts are per design. Also per design: the neutral radius r_m (n,); and ψ
+(n, k) (a shared ψ of shape (k,) is broadcast by the host). The wave generators come in one ``Wave``
+struct (kernels/warp/placement.py): for first-order kinematics the harmonics, orders (n_terms,) int32
+and a, b (n, n_terms); for exact kinematics (the default, MODEL.md §2.1) the Fourier series of
+kernels.inputs.kinematics_inputs, solved on the host once per distinct wave generator of the launch
+(one for a grid over the profile shifts) and indexed per design. Outputs: three (n, k) arrays.
 
 Precision. The device code is built once per scalar type (float32, float64) by factories closed over
 that type (Warp closures; every literal is cast to the scalar type). The float32 build keeps the
@@ -36,16 +39,13 @@ only. If WARP_CACHE_PATH is not set, the kernel cache goes to the project's cach
 (kernels.cache), else to a per-user temporary directory.
 """
 # (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
-import math
 import os
 import tempfile
 
 import numpy as np
 
 from . import model as M
-from . import reference as R
-from .inputs import concat_results, deep_samples, design_blocks, kernel_inputs
-from .stages import StageClock
+from .inputs import kernel_inputs, kinematics_inputs
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
 
@@ -145,13 +145,14 @@ def _make(wp, real):
 # ---------------------------------------------------------------------- host side
 
 from . import pipeline as P  # noqa: E402  (the host side shared with the OpenCL kernels)
-from .inputs import kernel_inputs as _kernel_inputs  # noqa: E402
 
 
 def design_arrays(design: M.Design, dtype=np.float64):
-    """Per-design inputs of the kernels in ``dtype``: geometry (n, 27), r_m (n,), orders (t,), a, b
-    (n, t) (kernels.inputs.kernel_inputs)."""
-    return _kernel_inputs(design, dtype)
+    """The inputs of the kernels in ``dtype``: geometry (n, 27), r_m (n,), orders (t,), a, b (n, t)
+    (kernels.inputs.kernel_inputs), and the kinematics (exact, step, terms, kin, wg) of the wave
+    generators (kernels.inputs.kinematics_inputs: the series once per wave generator, exact kinematics;
+    first-order reads orders, a, b only)."""
+    return kernel_inputs(design, dtype) + (kinematics_inputs(design, dtype),)
 
 
 def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str = "float64"):
@@ -162,32 +163,40 @@ def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str
     ns = build(precision)
     wp = _warp()
     npt = P.dtype(precision)
-    geo, rm, orders, a, b = design_arrays(design, npt)
-    n = geo.shape[0]
+    host = design_arrays(design, npt)
+    n = host[0].shape[0]
     psi = P.psi_rows(psi, n)
     psi = np.broadcast_to(psi, (n, psi.shape[1]))
     k = psi.shape[1]
     real = ns.real
-    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=real, device=device)
     outs = [wp.zeros((n, k), dtype=real, device=device) for _ in range(3)]
     if n and k:
-        wp.launch(ns.sweep_kernel, dim=(n, k),
-                  inputs=[arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a),
-                          arr(b), arr(psi)],
+        psi_w = wp.array(np.ascontiguousarray(psi, dtype=npt), dtype=real, device=device)
+        wp.launch(ns.sweep_kernel, dim=(n, k), inputs=_upload(host, wp, ns, npt, device) + [psi_w],
                   outputs=outs, device=device)
     return tuple(o.numpy().astype(np.float64) for o in outs)
 
 
-def _upload(host, wp, real, npt, device):
-    """The host arrays (geo, rm, orders, a, b) of design_arrays as the kernels' first five inputs."""
-    geo, rm, orders, a, b = host
-    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=real, device=device)
-    return [arr(geo), arr(rm), wp.array(orders, dtype=wp.int32, device=device), arr(a), arr(b)]
+def _upload(host, wp, ns, npt, device):
+    """The host arrays of design_arrays as the kernels' first three inputs: geometry, r_m and the
+    wave generators (a ``Wave`` struct of kernels.warp.placement holding the device arrays)."""
+    geo, rm, orders, a, b, (exact, step, terms, kin, wg) = host
+    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=ns.real, device=device)
+    wave = ns.Wave()
+    wave.orders = wp.array(orders, dtype=wp.int32, device=device)
+    wave.a_n = arr(a)
+    wave.b_n = arr(b)
+    wave.exact = int(exact)
+    wave.step = int(step)
+    wave.terms = int(terms)
+    wave.kin = arr(kin)
+    wave.wg = wp.array(wg, dtype=wp.int32, device=device)
+    return [arr(geo), arr(rm), wave]
 
 
-def _launch_inputs(design: M.Design, wp, real, npt, device):
+def _launch_inputs(design: M.Design, wp, ns, npt, device):
     host = design_arrays(design, npt)
-    return host[0].shape[0], _upload(host, wp, real, npt, device)
+    return host[0].shape[0], _upload(host, wp, ns, npt, device)
 
 
 PIPELINE_STREAMS = 2           # CUDA streams the blocks take turns on
@@ -216,12 +225,20 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     On a GPU a batch larger than ``block`` designs (default kernels.pipeline.PIPELINE_DESIGNS) is
     evaluated in blocks queued on ``streams`` CUDA streams in turn (default PIPELINE_STREAMS): the
     host builds a block's inputs while the GPU runs the blocks before, and one block's kernels fill
-    the SMs that another's last threads leave idle. A design's result does not depend on its block.
-    ``stages``: a dict to receive the seconds of each stage of a one-block evaluation
-    (kernels.pipeline.StageClock; the device is then synchronised between them)."""
+    the SMs that another's last threads leave idle. ``stages``: a dict to receive the seconds of
+    each stage of a one-block evaluation (kernels.pipeline.StageClock; the device is then
+    synchronised between them).
+
+    Exact kinematics are solved once for the whole batch (the series' orders and truncation are the
+    batch's, as in reference.evaluate), and each block gets its designs' rows of them
+    (:func:`_kinematics_rows`): a design's result does not depend on its block."""
     opts = P.check_options(opts)
+    npt = P.dtype(precision)
     cuda = str(device).startswith("cuda")
     queues = []
+    n = M.batch_size(design)
+    kin = []            # the batch's kinematics, solved on the first of several blocks
+    done = [0]          # designs launched so far (the blocks come in order, consecutive)
 
     def on_stream(q):
         """Block q's launches and reads on CUDA stream q mod streams (made on the first block)."""
@@ -231,25 +248,52 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
                                             else max(1, int(streams))))
         return wp.ScopedStream(queues[q % len(queues)], sync_enter=False)
 
-    return P.evaluate_in_blocks(design, lambda part, st: evaluate_launch(part, opts, device, precision, st),
-                                evaluate_collect, block, cuda, stages, on_stream if cuda else None)
+    def launch(part, st):
+        m = M.batch_size(part)
+        if m == n:                  # one block: solved in evaluate_launch (its "inputs" stage)
+            return evaluate_launch(part, opts, device, precision, st)
+        if not kin:
+            kin.append(kinematics_inputs(design, npt))
+        rows = slice(done[0], done[0] + m)
+        done[0] += m
+        return evaluate_launch(part, opts, device, precision, st, _kinematics_rows(kin[0], rows))
+
+    return P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
+                                on_stream if cuda else None)
 
 
-def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None):
+def _kinematics_rows(kinematics, rows: slice):
+    """The kinematics_inputs tuple (exact, step, terms, kin, wg) of a batch restricted to its designs
+    ``rows``: the rows of ``kin`` of their wave generators only, ``wg`` renumbered into them (the
+    coefficients copied unchanged)."""
+    exact, step, terms, table, wg = kinematics
+    if not exact:
+        return exact, step, terms, table, wg[rows]
+    used, local = np.unique(wg[rows], return_inverse=True)
+    return exact, step, terms, np.ascontiguousarray(table[used]), local.astype(np.int32).reshape(-1)
+
+
+def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None,
+                    kinematics=None):
     """The inputs of one block built and uploaded and its five kernels queued (see :func:`evaluate`);
     returns the handle (out, eng, clock, keep) that :func:`evaluate_collect` reads back. ``keep``
     names every device array of the block (alive until it is read; benchmarks relaunch a kernel on
-    them) and the launch parameters n_psi, period, iters."""
+    them) and the launch parameters n_psi, period, iters. ``kinematics``: the block's
+    kernels.inputs.kinematics_inputs tuple in the kernels' dtype, if already solved (None: solved
+    here for ``design``)."""
     ns = build(precision)
     wp = _warp()
     clock = P.StageClock(stages, lambda: wp.synchronize_device(device))
     npt = P.dtype(precision)
     plan = P.launch_plan(design, opts)
-    host = design_arrays(design, npt)
+    if kinematics is None:
+        host = design_arrays(design, npt)
+    else:
+        host = kernel_inputs(design, npt) + (kinematics,)
     n, k, cand, cols, period, iters = plan.n, plan.n_psi, plan.candidates, plan.deep_columns, \
         plan.period, plan.iters
     clock("inputs")
-    inputs = _upload(host, wp, ns.real, npt, device)
+    inputs = _upload(host, wp, ns, npt, device)
     thr = plan.thresholds.astype(npt)
     out = wp.zeros((n, len(P.RESULT_COLUMNS)), dtype=ns.real, device=device)
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
@@ -314,7 +358,7 @@ def sweep_minima(design: M.Design, n_psi: int, device: str = "cpu", precision: s
     wp = _warp()
     npt = P.dtype(precision)
     n_psi = P.check_psi_samples(n_psi, "n_psi")
-    n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
+    n, inputs = _launch_inputs(design, wp, ns, npt, device)
     out = wp.zeros((n, 3), dtype=ns.real, device=device)
     wp.launch(ns.sweep_min_kernel if with_gap else ns.sweep_tips_kernel, dim=n,
               inputs=inputs + [n_psi, ns.real(M.cycle_period(design))],
@@ -330,7 +374,7 @@ def sweep_minima_launcher(design: M.Design, n_psi: int, device: str = "cpu", pre
     wp = _warp()
     npt = P.dtype(precision)
     n_psi = P.check_psi_samples(n_psi, "n_psi")
-    n, inputs = _launch_inputs(design, wp, ns.real, npt, device)
+    n, inputs = _launch_inputs(design, wp, ns, npt, device)
     out = wp.zeros((n, 3), dtype=ns.real, device=device)
     args = inputs + [n_psi, ns.real(M.cycle_period(design))]
     kernel = ns.sweep_min_kernel if with_gap else ns.sweep_tips_kernel

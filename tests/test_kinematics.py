@@ -100,12 +100,12 @@ def test_series_match_the_brute_force(k):
 
 
 def test_design_with_its_own_neutral_radius_matches_the_brute_force():
-    """solve_design: the cam's w0 term of model.wave_harmonics kept apart from the extra harmonics,
+    """model.exact_kinematics: the cam's w0 term of model.wave_harmonics kept apart from the extra harmonics,
     r_m ≠ r_R from the design, every length times scale_flex."""
     s = 1.0005
     d = M.Design(z_flex=200, z_circ=202, module=0.2, w0=0.25, neutral_radius=19.6, scale_flex=s,
                  harmonics=((4, 0.01, 0.0), (2, 0.0, 0.004)))
-    kin = K.solve_design(d)
+    kin = M.exact_kinematics(d)
     assert kin.r_m[0] == pytest.approx(19.6 * s, abs=1e-15) and kin.w0[0] == pytest.approx(0.25 * s, abs=1e-15)
     b = P.Brute(dict(cam="cosine", waves=2, w0=0.25 * s, r_m=19.6 * s,
                      harmonics=[(4, 0.01 * s, 0.0), (2, 0.0, 0.004 * s)]))
@@ -267,3 +267,24 @@ def test_errors_name_the_parameter(kw, param):
     with pytest.raises(ValueError) as e:
         K.solve(**args)
     assert isinstance(e.value, M.InputError) and e.value.param == param, str(e.value)
+
+
+@pytest.mark.parametrize("cam", ["cosine", "ellipse"])
+def test_a_wave_generator_series_do_not_depend_on_its_batch(cam):
+    """Each wave generator is solved on its own grid with its own truncation (zeros beyond its last
+    term): alone or in a batch of very different ones, its coefficients and constants are the same
+    bit for bit, so a design's result does not depend on the block of designs it is evaluated in."""
+    rng = np.random.default_rng(5)
+    w0 = np.array([0.05, 0.2, 0.8, 1.9])
+    r_m = np.full(4, 20.0)
+    harm = (np.array([1, 3, 4]), rng.normal(0, 0.003, (4, 3)), rng.normal(0, 0.003, (4, 3)))
+    batch = K.solve(cam, 2, w0, r_m, harm)
+    for i in range(4):
+        one = K.solve(cam, 2, w0[i:i + 1], r_m[i:i + 1], (harm[0], harm[1][i:i + 1], harm[2][i:i + 1]))
+        t = one.r_cos.shape[1]
+        assert t < batch.r_cos.shape[1] or i == 3
+        for f in ("r_cos", "r_sin", "t_cos", "t_sin", "n_cos", "n_sin"):
+            assert np.array_equal(getattr(batch, f)[i, :t], getattr(one, f)[0]), f
+            assert not np.any(getattr(batch, f)[i, t:]), f
+        for f in ("c", "b_c", "delta"):
+            assert np.array_equal(getattr(batch, f)[i], getattr(one, f)[0], equal_nan=True), f

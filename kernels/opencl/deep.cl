@@ -4,10 +4,10 @@
 
 /* ------------------------------------------------------------------------ clearances at one ψ
  *
- * From here on the per-design evaluation of reference.evaluate (_evaluate_chunk), as
- * kernels/warp_kernels.py has it: the functions below carry the same names as the Warp ones. The
- * wave generator of one design is passed as (nh, order, wa, wb) with wa, wb already offset to the
- * design's row. DEEP_STRIDE, DEEP_ITERATIONS and PRUNE_MARGIN are reference's, given by
+ * From here on the per-design evaluation of reference.evaluate (_evaluate_chunk), as the Warp
+ * dialect (kernels/warp/) has it: the functions below carry the same names as the Warp ones. The
+ * wave generator of one design is passed as a Wave (placement.cl, built by load_wave: its rows
+ * already offset to the design's). DEEP_STRIDE, DEEP_ITERATIONS and PRUNE_MARGIN are reference's, given by
  * the host as -D defines (the defaults below are the reference's values). */
 
 #ifndef DEEP_STRIDE

@@ -72,10 +72,9 @@ real flank_side_gap(const Placement *pl, const Geometry *g, real r_m, int sgn)
 }
 
 /* Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap). */
-real metric_at(int m, real psi, int nh, __global const int *order, __global const real *wa,
-               __global const real *wb, real r_m, const Geometry *g)
+real metric_at(int m, real psi, const Wave *wv, real r_m, const Geometry *g)
 {
-    const Placement pl = placement(psi, nh, order, wa, wb, r_m, g);
+    const Placement pl = placement(psi, wv, r_m, g);
     if (m == 0)
         return h_rg(&pl, g, r_m);
     if (m == 1)
@@ -86,8 +85,7 @@ real metric_at(int m, real psi, int nh, __global const int *order, __global cons
 /* reference.golden_section of metric m over ψ ∈ [lo, hi] for `iters` steps: returns f(ψ*),
  * *x = ψ*. One loop over its iters + 2 evaluations (c, d, the steps but the last, whose point
  * nothing reads, then the middle of the last bracket), so that metric_at has one call site. */
-real golden_section(int m, real lo, real hi, int iters, int nh, __global const int *order,
-                    __global const real *wa, __global const real *wb, real r_m, const Geometry *g,
+real golden_section(int m, real lo, real hi, int iters, const Wave *wv, real r_m, const Geometry *g,
                     real *x)
 {
     real a = lo, b = hi;
@@ -113,7 +111,7 @@ real golden_section(int m, real lo, real hi, int iters, int nh, __global const i
             if (e == iters + 1)
                 xe = (real)0.5 * (a + b);
         }
-        fx = metric_at(m, xe, nh, order, wa, wb, r_m, g);
+        fx = metric_at(m, xe, wv, r_m, g);
         if (e == 0)
             fc = fx;
         else if (e == 1)
@@ -160,9 +158,8 @@ real report_psi(real x, real period, int symmetric)
 /* The sweep at sample s (ψ = psi): h_RG, h_GR, the candidate gap and the swept gap, deepened on
  * every DEEP_STRIDE-th sample where negative (as _evaluate_chunk does); there all four come from
  * evaluate_deep_kernel, which computed them at that ψ (deep: this design's (cols, 4) row). */
-void sample_values(real psi, int s, int nh, __global const int *order, __global const real *wa,
-                   __global const real *wb, real r_m, const Geometry *g, __global const real *deep,
-                   real *f_tip, real *c_tip, real *gc, real *gs)
+void sample_values(real psi, int s, const Wave *wv, real r_m, const Geometry *g,
+                   __global const real *deep, real *f_tip, real *c_tip, real *gc, real *gs)
 {
     if (s % DEEP_STRIDE == 0) {
         __global const real *d = deep + (size_t)4 * (s / DEEP_STRIDE);
@@ -172,7 +169,7 @@ void sample_values(real psi, int s, int nh, __global const int *order, __global 
         *gc = d[3];
         return;
     }
-    const Placement pl = placement(psi, nh, order, wa, wb, r_m, g);
+    const Placement pl = placement(psi, wv, r_m, g);
     candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
     *gs = *gc;
 }

@@ -1,7 +1,7 @@
 /* OpenCL C twin of kernels/reference.py (MODEL.md §2, §3): the per-point functions, one for one and
  * under the same names, and one kernel `sweep_kernel` that gives (h_RG, h_GR, gap_c) of
  * reference.Clearance.sweep for every (design, ψ) pair of a block. Then, function for function as
- * kernels/warp_kernels.py translates it, the whole of reference.evaluate in five kernels
+ * the Warp dialect (kernels/warp/) translates it, the whole of reference.evaluate in five kernels
  * (`evaluate_deep_kernel`, `evaluate_overlap_kernel`, `evaluate_sweep_kernel`,
  * `evaluate_refine_kernel`, `evaluate_finish_kernel`), and
  * `sweep_min_kernel` / `sweep_tips_kernel` (sampled minima only, for benchmarks).
@@ -22,7 +22,10 @@
  * Host layout (kernels/opencl_kernels.py): per design one row of GEO_STRIDE reals, the 27 fields of
  * kernels.model.Geometry in their order, then the neutral radius r_m. The wave generator is nh terms
  * (order[h], a[e·nh + h], b[e·nh + h]): the cosine cam a_{n_w} = w0 first, then the design's
- * harmonics (kernels.model.wave_harmonics). The geometry is computed on the host in float64.
+ * harmonics (kernels.model.wave_harmonics), which first-order kinematics places the tooth by; and
+ * for exact kinematics the series of the design's wave generator, row wg[e] of kin
+ * (kernels.inputs.kinematics_inputs; the Wave struct of placement.cl). The geometry and the series
+ * are computed on the host in float64.
  *
  * One program in seven files of kernels/opencl/, joined by the host in this order (its SOURCES), each
  * using only what the ones before it define: geometry.cl (this one: the scalar type, the Geometry and

@@ -1,9 +1,47 @@
-/* kernels/opencl/placement.cl — the wave generator and the tooth frame: w, v, w' of the wave, the
- * rim's rotation, the placement of flexspline tooth 0 at ψ (nominal, then turned and moved), and
- * the transforms between the flexspline gear frame and the circular spline frame
- * (reference.wave_displacement … flex_centre). Needs geometry.cl. */
+/* kernels/opencl/placement.cl — the wave generator and the tooth frame: the Wave a kernel hands the
+ * placement, w, v, w' of the wave, the rim's rotation, the placement of flexspline tooth 0 at ψ
+ * (exact or first-order kinematics, MODEL.md §2.1 / §2.2; then turned and moved), and the transforms
+ * between the flexspline gear frame and the circular spline frame (reference.wave_displacement …
+ * flex_centre). Needs geometry.cl. */
 
 /* ------------------------------------------------------------------------ kinematics */
+
+#define KIN_VALUES 6      /* kernels.inputs.KIN_VALUES: per order r_cos, r_sin, t_cos, t_sin, n_cos, n_sin */
+
+/* The wave generator of one design, built at the top of each kernel by load_wave from the kernel's
+ * arguments (pointers may sit in a private struct, not in a kernel's struct argument) and passed by
+ * pointer to everything that places the tooth. First-order kinematics (exact = 0): the nh terms
+ * (order[h], wa[h], wb[h]) of w(ψ) [mm], wa, wb this design's row. Exact kinematics (exact = 1): the
+ * series of order step·j, j < terms, of this design's wave generator: kin[KIN_VALUES·j + c] the c-th
+ * of r_cos, r_sin [mm], t_cos, t_sin, n_cos, n_sin [rad] (kernels.inputs.kinematics_inputs, one row
+ * per wave generator, the design's row wg[e]). */
+typedef struct {
+    int nh;
+    __global const int *order;
+    __global const real *wa;
+    __global const real *wb;
+    int exact, step, terms;
+    __global const real *kin;
+} Wave;
+
+/* The Wave of design e from a kernel's arguments: order (nh,) shared, wa_all / wb_all (n, nh); exact,
+ * step, terms, kin_all (u, terms·KIN_VALUES) and wg (n,) of kernels.inputs.kinematics_inputs (wg is
+ * read only for exact kinematics). */
+Wave load_wave(int e, int nh, __global const int *order, __global const real *wa_all,
+               __global const real *wb_all, int exact, int step, int terms,
+               __global const real *kin_all, __global const int *wg)
+{
+    Wave wv;
+    wv.nh = nh;
+    wv.order = order;
+    wv.wa = wa_all + (size_t)e * nh;
+    wv.wb = wb_all + (size_t)e * nh;
+    wv.exact = exact;
+    wv.step = step;
+    wv.terms = terms;
+    wv.kin = kin_all + (exact ? (size_t)wg[e] * (size_t)(terms * KIN_VALUES) : (size_t)0);
+    return wv;
+}
 
 /* w(ψ), v(ψ) = −∫₀^ψ w dψ and w'(ψ) for w = Σ a_n cos nψ + b_n sin nψ; the nh terms are
  * (order[h], a[h], b[h]). */
@@ -27,12 +65,12 @@ real rim_rotation(real dw, real v, real r_m)
     return -atan((dw - v) / r_m);
 }
 
-/* reference.tooth_placement: tooth frame of tooth 0 at cycle position ψ (circular spline fixed). */
-Placement tooth_placement(real psi, int nh, __global const int *order, __global const real *a,
-                          __global const real *b, real r_m, real z_r, real z_g)
+/* reference.tooth_placement: tooth frame of tooth 0 at cycle position ψ (circular spline fixed),
+ * first-order kinematics (MODEL.md §2.2) from the wave's nh terms. */
+Placement tooth_placement(real psi, const Wave *wv, real r_m, real z_r, real z_g)
 {
     real w, v, dw;
-    wave_displacement(psi, nh, order, a, b, &w, &v, &dw);
+    wave_displacement(psi, wv->nh, wv->order, wv->wa, wv->wb, &w, &v, &dw);
     real phi = psi * (z_g - z_r) / z_g;
     real rad = r_m + w;
     real rho = sqrt(rad * rad + v * v);
@@ -47,6 +85,45 @@ Placement tooth_placement(real psi, int nh, __global const int *order, __global 
     pl.st = sin(psi_t);
     pl.psi_t = psi_t;
     pl.rho_off = w + v * v / (rho + rad);          /* ρ − r_m without cancellation */
+    pl.th = th;
+    pl.dl = mu - tilt;                             /* ψ_t − θ */
+    pl.cd = cos(pl.dl);
+    pl.sd = sin(pl.dl);
+    return pl;
+}
+
+/* reference.exact_placement: tooth frame of tooth 0 at cycle position ψ under exact inextensible
+ * kinematics (MODEL.md §2.1): ρ = r_m + R(ψ), θ = Φ + T(ψ), ψ_t = Φ + N(ψ). R, T, N are the wave's
+ * series, evaluated as kernels.kinematics.placement_terms does (the same operations in the same
+ * order): one cosine and sine of step·ψ, the multiples by the angle-addition recurrence, column 0
+ * the constants. */
+Placement exact_placement(real psi, const Wave *wv, real r_m, real z_r, real z_g)
+{
+    __global const real *kin = wv->kin;
+    const real x = (real)wv->step * psi;
+    const real c1 = cos(x), s1 = sin(x);
+    real rho_off = kin[0], tilt = kin[2], mu = kin[4];     /* order 0: the constants */
+    real ck = c1, sk = s1;
+    for (int j = 1; j < wv->terms; ++j) {
+        __global const real *q = kin + KIN_VALUES * j;
+        rho_off = rho_off + q[0] * ck + q[1] * sk;
+        tilt = tilt + q[2] * ck + q[3] * sk;
+        mu = mu + q[4] * ck + q[5] * sk;
+        const real cn = ck * c1 - sk * s1;
+        sk = sk * c1 + ck * s1;
+        ck = cn;
+    }
+    real phi = psi * (z_g - z_r) / z_g;
+    real rho = r_m + rho_off;
+    real th = phi + tilt;
+    real psi_t = phi + mu;
+    Placement pl;
+    pl.ox = -rho * sin(th);
+    pl.oy = rho * cos(th);
+    pl.ct = cos(psi_t);
+    pl.st = sin(psi_t);
+    pl.psi_t = psi_t;
+    pl.rho_off = rho_off;
     pl.th = th;
     pl.dl = mu - tilt;                             /* ψ_t − θ */
     pl.cd = cos(pl.dl);
@@ -81,12 +158,13 @@ Placement shift_placement(const Placement *p0, real turn, real sx, real sy, real
     return pl;
 }
 
-/* reference.Clearance.placement: the tooth frame at ψ_centre + ψ, turned and moved where the
- * engagement is off its nominal place. */
-Placement placement(real psi, int nh, __global const int *order, __global const real *a,
-                    __global const real *b, real r_m, const Geometry *g)
+/* reference.Clearance.placement: the tooth frame at ψ_centre + ψ by exact_placement (or, for
+ * first-order kinematics, tooth_placement), turned and moved where the engagement is off its nominal
+ * place. */
+Placement placement(real psi, const Wave *wv, real r_m, const Geometry *g)
 {
-    Placement pl = tooth_placement(psi + g->psi_c, nh, order, a, b, r_m, g->z_r, g->z_g);
+    Placement pl = wv->exact ? exact_placement(psi + g->psi_c, wv, r_m, g->z_r, g->z_g)
+                             : tooth_placement(psi + g->psi_c, wv, r_m, g->z_r, g->z_g);
     if (g->turn != (real)0.0 || g->sx != (real)0.0 || g->sy != (real)0.0)
         pl = shift_placement(&pl, g->turn, g->sx, g->sy, r_m);
     return pl;

@@ -10,7 +10,8 @@
  * replaces a lower sample; no candidate is (0, +inf). */
 __kernel void evaluate_refine_kernel(const int n, __global const real *geo, const int nh,
                                      __global const int *order, __global const real *wa_all,
-                                     __global const real *wb_all, __global const int *cand_k,
+                                     __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     __global const int *cand_k,
                                      __global const real *cand_v, __global const real *gmin,
                                      const int n_psi, const real period, const int iters,
                                      const int candidates, __global real *ref_x,
@@ -22,8 +23,7 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    __global const real *wa = wa_all + (size_t)e * nh;
-    __global const real *wb = wb_all + (size_t)e * nh;
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
     const real start = (real)-0.5 * period;
     const real step = period / (real)(n_psi - 1);
     const int m = q < candidates ? 0 : (q < 2 * candidates ? 1 : 2);
@@ -35,8 +35,7 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
     if (k >= 0) {
         const real centre = start + (real)k * step;
         real xr;
-        const real fr = golden_section(m, centre - hw, centre + hw, iters, nh, order, wa, wb, rm, &g,
-                                       &xr);
+        const real fr = golden_section(m, centre - hw, centre + hw, iters, &wv, rm, &g, &xr);
         if (fr <= sampled) {
             x = xr;
             fx = fr;
@@ -57,7 +56,8 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
  * radial_minor_tip, feasible (1 or 0). */
 __kernel void evaluate_finish_kernel(const int n, __global const real *geo, const int nh,
                                      __global const int *order, __global const real *wa_all,
-                                     __global const real *wb_all, __global const int *symmetric,
+                                     __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     __global const int *symmetric,
                                      __global const real *ref_x, __global const real *ref_f,
                                      const real period, const int candidates, const real margin_rg,
                                      const real margin_gr, const real margin_gap, const real minor,
@@ -68,8 +68,7 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    __global const real *wa = wa_all + (size_t)e * nh;
-    __global const real *wb = wb_all + (size_t)e * nh;
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
     __global const real *rx = ref_x + (size_t)e * N_CAND;
     __global const real *rf = ref_f + (size_t)e * N_CAND;
     real x0 = rx[0], f0 = rf[0], x1 = rx[3], f1 = rf[3], x2 = rx[6], f2 = rf[6];
@@ -90,7 +89,7 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
 #pragma unroll 1
     for (int q = 0; q < 2; ++q) {                   /* a loop (not unrolled): one call site */
         const real xe = q == 0 ? x0 : x1;
-        const real fo = metric_at(2, xe, nh, order, wa, wb, rm, &g);
+        const real fo = metric_at(2, xe, &wv, rm, &g);
         if (fo < f2) {
             f2 = fo;
             x2 = xe;
@@ -104,7 +103,7 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
     o[3] = report_psi(x1, period, sym);
     o[4] = f2;
     o[5] = report_psi(x2, period, sym);
-    const Placement pl0 = placement((real)0.0, nh, order, wa, wb, rm, &g);
+    const Placement pl0 = placement((real)0.0, &wv, rm, &g);
     real backlash = (real)0.0;
 #pragma unroll 1
     for (int q = 0; q < 2; ++q)                     /* a loop (not unrolled): one call site */
@@ -113,7 +112,7 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
     real d_tip, th_tip, d_root, th_root, d_minor, th_minor;
     flex_to_circ(g.r_ar, (real)0.0, &pl0, rm, &d_tip, &th_tip);
     flex_to_circ(g.r_fr, (real)0.0, &pl0, rm, &d_root, &th_root);
-    const Placement pl1 = placement(minor, nh, order, wa, wb, rm, &g);
+    const Placement pl1 = placement(minor, &wv, rm, &g);
     flex_to_circ(g.r_ar, (real)0.0, &pl1, rm, &d_minor, &th_minor);
     o[7] = g.r_fg - d_tip;
     o[8] = g.r_ag - d_root;
@@ -125,19 +124,16 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
  * (with_gap ≠ 0) the candidate gap over n_psi samples of [−P/2, P/2] into out row e (n, 3; column 2
  * +inf without the gap); no refinement. Each kernel below passes with_gap as a literal, so that the
  * compiler drops the other branch and sizes the kernel's registers for its own. */
-void sweep_minima_row(const int e, __global const real *geo, const int nh, __global const int *order,
-                      __global const real *wa_all, __global const real *wb_all, const int n_psi,
+void sweep_minima_row(const int e, __global const real *geo, const Wave *wv, const int n_psi,
                       const real period, const int with_gap, __global real *out)
 {
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    __global const real *wa = wa_all + (size_t)e * nh;
-    __global const real *wb = wb_all + (size_t)e * nh;
     const real start = (real)-0.5 * period;
     const real step = period / (real)(n_psi - 1);
     real m_rg = SWG_INF, m_gr = SWG_INF, m_gap = SWG_INF;
     for (int s = 0; s < n_psi; ++s) {
-        const Placement pl = placement(start + (real)s * step, nh, order, wa, wb, rm, &g);
+        const Placement pl = placement(start + (real)s * step, wv, rm, &g);
         if (with_gap != 0) {
             real f_tip, c_tip, gc;
             candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
@@ -158,22 +154,26 @@ void sweep_minima_row(const int e, __global const real *geo, const int nh, __glo
 /* sweep_minima_row with the gap, one work-item per design (1-D NDRange). */
 __kernel void sweep_min_kernel(const int n, __global const real *geo, const int nh,
                                __global const int *order, __global const real *wa_all,
-                               __global const real *wb_all, const int n_psi, const real period,
-                               __global real *out)
+                               __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                               const int n_psi, const real period, __global real *out)
 {
     const int e = get_global_id(0);
-    if (e < n)
-        sweep_minima_row(e, geo, nh, order, wa_all, wb_all, n_psi, period, 1, out);
+    if (e < n) {
+        const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+        sweep_minima_row(e, geo, &wv, n_psi, period, 1, out);
+    }
 }
 
 /* sweep_minima_row without the gap (column 2 +inf), a kernel of its own: registers sized for the tip
  * corners. */
 __kernel void sweep_tips_kernel(const int n, __global const real *geo, const int nh,
                                 __global const int *order, __global const real *wa_all,
-                                __global const real *wb_all, const int n_psi, const real period,
-                                __global real *out)
+                                __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                const int n_psi, const real period, __global real *out)
 {
     const int e = get_global_id(0);
-    if (e < n)
-        sweep_minima_row(e, geo, nh, order, wa_all, wb_all, n_psi, period, 0, out);
+    if (e < n) {
+        const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+        sweep_minima_row(e, geo, &wv, n_psi, period, 0, out);
+    }
 }

@@ -6,12 +6,14 @@
 /* ------------------------------------------------------------------------ the kernels */
 
 /* Clearance.sweep for every (design e, ψ sample i): 2-D NDRange, global id 0 = i < k, 1 = e < n.
- * geo: n rows of GEO_STRIDE (Geometry fields, r_m); wave generator: nh terms, order[nh] shared,
- * wa / wb (n, nh); psi: row e at psi + e·psi_stride (psi_stride 0: one row for all designs);
- * outputs (n, k) row-major. */
+ * geo: n rows of GEO_STRIDE (Geometry fields, r_m); wave generator (load_wave): nh terms, order[nh]
+ * shared, wa_all / wb_all (n, nh), and the exact kinematics' exact, kin_step, kin_terms, kin_all,
+ * wg; psi: row e at psi + e·psi_stride (psi_stride 0: one row for all designs); outputs (n, k)
+ * row-major. */
 __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
-                           const int nh, __global const int *order, __global const real *wa,
-                           __global const real *wb, __global const real *psi, const int psi_stride,
+                           const int nh, __global const int *order, __global const real *wa_all,
+                           __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                           __global const real *psi, const int psi_stride,
                            __global real *h_rg, __global real *h_gr, __global real *gap_c)
 {
     const int i = get_global_id(0);
@@ -21,7 +23,8 @@ __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real r_m = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
     const real ps = psi[(size_t)e * psi_stride + i];
-    const Placement pl = placement(ps, nh, order, wa + (size_t)e * nh, wb + (size_t)e * nh, r_m, &g);
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+    const Placement pl = placement(ps, &wv, r_m, &g);
     real hrg, hgr, gap;
     candidate_minima(&pl, &g, r_m, &hrg, &hgr, &gap);
     const size_t o = (size_t)e * k + i;
@@ -32,7 +35,7 @@ __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
 
 /* reference.evaluate in five kernels, so that no one kernel holds the live state of every phase, and
  * so that the deepest-overlap searches at the deep samples run on work-items of their own (as in
- * kernels/warp_kernels.py, which says what it measured): evaluate_deep_kernel (one work-item per
+ * the Warp dialect, kernels/warp/, which says what it measured): evaluate_deep_kernel (one work-item per
  * (design, DEEP_STRIDE-th sample): the candidates there, the overlapping samples listed),
  * evaluate_overlap_kernel (one per listed sample: its deepest-overlap search), evaluate_sweep_kernel
  * (one per design), evaluate_refine_kernel (one per (refinement task, design)),
@@ -52,7 +55,8 @@ __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
  * sweep (mirrored[e] ≠ 0) are not written. */
 __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const int nh,
                                    __global const int *order, __global const real *wa_all,
-                                   __global const real *wb_all, __global const int *mirrored,
+                                   __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                   __global const int *mirrored,
                                    const int n_psi, const real period, const int cols,
                                    __global real *deep, __global int *counts, __global int *listed)
 {
@@ -66,10 +70,9 @@ __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const 
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    __global const real *wa = wa_all + (size_t)e * nh;
-    __global const real *wb = wb_all + (size_t)e * nh;
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
     const real step = period / (real)(n_psi - 1);
-    const Placement pl = placement((real)-0.5 * period + (real)s * step, nh, order, wa, wb, rm, &g);
+    const Placement pl = placement((real)-0.5 * period + (real)s * step, &wv, rm, &g);
     real f_tip, c_tip, gc;
     candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
     __global real *d = deep + ((size_t)e * cols + j) * 4;
@@ -86,7 +89,8 @@ __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const 
  * it): deep[e, j, 0] = the deepest overlap, searched from the candidate gap. */
 __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
                                       __global const int *order, __global const real *wa_all,
-                                      __global const real *wb_all, const int n_psi, const real period,
+                                      __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                      const int n_psi, const real period,
                                       const int cols, __global const int *counts,
                                       __global const int *listed, __global real *deep)
 {
@@ -98,11 +102,9 @@ __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
     const int j = idx - e * cols;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    __global const real *wa = wa_all + (size_t)e * nh;
-    __global const real *wb = wb_all + (size_t)e * nh;
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
     const real step = period / (real)(n_psi - 1);
-    const Placement pl = placement((real)-0.5 * period + (real)(DEEP_STRIDE * j) * step, nh, order,
-                                   wa, wb, rm, &g);
+    const Placement pl = placement((real)-0.5 * period + (real)(DEEP_STRIDE * j) * step, &wv, rm, &g);
     __global real *d = deep + ((size_t)e * cols + j) * 4;
     d[0] = deepest_overlap(&pl, &g, rm, d[3]);
 }
@@ -114,7 +116,8 @@ __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
  * (engaged (n, n_thr), thresholds [mm]). */
 __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
                                     __global const int *order, __global const real *wa_all,
-                                    __global const real *wb_all, __global const int *mirrored,
+                                    __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                    __global const int *mirrored,
                                     __global const real *deep_all, const int cols,
                                     const int n_thr, __global const real *thresholds,
                                     const int n_psi, const real period, __global int *cand_k,
@@ -126,8 +129,7 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    __global const real *wa = wa_all + (size_t)e * nh;
-    __global const real *wb = wb_all + (size_t)e * nh;
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
     __global const real *deep = deep_all + (size_t)e * cols * 4;
     __global real *eng = engaged + (size_t)e * n_thr;
     const real start = (real)-0.5 * period;
@@ -168,8 +170,7 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
             }
         } else if (q < h || halved) {
             const int si = q == 0 ? left : first + q - 1;
-            sample_values(start + (real)si * step, si, nh, order, wa, wb, rm, &g, deep,
-                          &v_rg, &v_gr, &v_gc, &v_gs);
+            sample_values(start + (real)si * step, si, &wv, rm, &g, deep, &v_rg, &v_gr, &v_gc, &v_gs);
             if (q == 0) {
                 l_rg = v_rg;  l_gr = v_gr;  l_gc = v_gc;  l_gs = v_gs;
             } else if (q == 1) {

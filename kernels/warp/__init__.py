@@ -4,7 +4,9 @@ and builds it: ``warp_kernels.build(precision)``). One ``@wp.func`` per function
 side. Lengths in mm, angles in rad, as in the reference. The modules, in the order they are built:
 
     geometry        the structs Geometry and Placement, polar-distance helpers, sd_circ, sd_flex
-    placement       wave-generator kinematics: tooth_placement, placement, the frame transforms
+    placement       wave-generator kinematics: the struct Wave (the launch's wave generators),
+                    tooth_placement (first-order), exact_placement (exact), placement, the frame
+                    transforms
     distances       candidate points, gap_candidates and the corner clearances h_rg, h_gr
     deep            the deepest-overlap search over the outline pieces, gap
     backlash        the flank side gaps (flank_side_gap)

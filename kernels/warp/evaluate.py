@@ -12,7 +12,7 @@ def make(wp, real, ns):
     TWO, ZERO = ns.TWO, ns.ZERO
     deepest_overlap, flank_side_gap, flex_to_circ = ns.deepest_overlap, ns.flank_side_gap, ns.flex_to_circ
     gap_candidates, golden_section, load_geometry = ns.gap_candidates, ns.golden_section, ns.load_geometry
-    metric_at, placement, report_psi = ns.metric_at, ns.placement, ns.report_psi
+    metric_at, placement, report_psi, Wave = ns.metric_at, ns.placement, ns.report_psi, ns.Wave
 
     # The evaluation is five kernels, so that no one kernel holds the live state of every phase
     # (one kernel of all ran at the register cap with 1.6 KB of spilled stack per thread), and so
@@ -30,8 +30,7 @@ def make(wp, real, ns):
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_deep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                             orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                             b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
+                             wave: Wave, mirrored: wp.array(dtype=wp.int32),
                              n_psi: int, period: real, deep: wp.array3d(dtype=real),
                              counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32)):
         """The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one thread
@@ -48,7 +47,7 @@ def make(wp, real, ns):
             g = load_geometry(geo, i)
             rm = r_m[i]
             step = period / real(float(n_psi - 1))
-            pl = placement(-HALF * period + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
+            pl = placement(-HALF * period + real(float(s)) * step, wave, i, rm, g)
             f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
             gc = wp.min(vf, vc)
             deep[i, j, 0] = gc
@@ -61,8 +60,7 @@ def make(wp, real, ns):
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_overlap_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                                orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                                b_n: wp.array2d(dtype=real), n_psi: int, period: real,
+                                wave: Wave, n_psi: int, period: real,
                                 counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32),
                                 deep: wp.array3d(dtype=real)):
         """Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one
@@ -76,15 +74,13 @@ def make(wp, real, ns):
             g = load_geometry(geo, i)
             rm = r_m[i]
             step = period / real(float(n_psi - 1))
-            pl = placement(-HALF * period + real(float(DEEP_STRIDE * j)) * step, orders, a_n, b_n,
-                           i, rm, g)
+            pl = placement(-HALF * period + real(float(DEEP_STRIDE * j)) * step, wave, i, rm, g)
             deep[i, j, 0] = deepest_overlap(pl, g, rm, deep[i, j, 3])
 
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_refine_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                               b_n: wp.array2d(dtype=real), cand_k: wp.array2d(dtype=wp.int32),
+                               wave: Wave, cand_k: wp.array2d(dtype=wp.int32),
                                cand_v: wp.array2d(dtype=real), gmin: wp.array(dtype=real), n_psi: int,
                                period: real, iters: int, candidates: int,
                                ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real)):
@@ -118,7 +114,7 @@ def make(wp, real, ns):
         fx = real(INF)
         if k >= 0:
             centre = start + real(float(k)) * step
-            xr, fr = golden_section(m, centre - hw, centre + hw, iters, orders, a_n, b_n, i, rm, g)
+            xr, fr = golden_section(m, centre - hw, centre + hw, iters, wave, i, rm, g)
             if fr <= sampled:
                 x = xr
                 fx = fr
@@ -130,8 +126,7 @@ def make(wp, real, ns):
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_finish_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                               orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                               b_n: wp.array2d(dtype=real), symmetric: wp.array(dtype=wp.int32),
+                               wave: Wave, symmetric: wp.array(dtype=wp.int32),
                                ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real),
                                period: real, candidates: int, margin_rg: real, margin_gr: real,
                                margin_gap: real, minor: real, out: wp.array2d(dtype=real)):
@@ -166,7 +161,7 @@ def make(wp, real, ns):
                 x2 = ref_x[i, 6 + cq]
         for e in range(candidates - candidates + 2):     # a loop (not unrolled): one call site
             xe = wp.where(e == 0, x0, x1)
-            fo = metric_at(2, xe, orders, a_n, b_n, i, rm, g)
+            fo = metric_at(2, xe, wave, i, rm, g)
             if fo < f2:
                 f2 = fo
                 x2 = xe
@@ -177,14 +172,14 @@ def make(wp, real, ns):
         out[i, 3] = report_psi(x1, period, sym)
         out[i, 4] = f2
         out[i, 5] = report_psi(x2, period, sym)
-        pl0 = placement(ZERO, orders, a_n, b_n, i, rm, g)
+        pl0 = placement(ZERO, wave, i, rm, g)
         backlash = real(ZERO)
         for q in range(candidates - candidates + 2):       # a loop (not unrolled): one call site
             backlash = backlash + flank_side_gap(pl0, g, rm, ONE - TWO * real(float(q)))
         out[i, 6] = backlash
         d_tip, th_tip = flex_to_circ(g.r_ar, ZERO, pl0, rm)
         d_root, th_root = flex_to_circ(g.r_fr, ZERO, pl0, rm)
-        pl1 = placement(minor, orders, a_n, b_n, i, rm, g)
+        pl1 = placement(minor, wave, i, rm, g)
         d_minor, th_minor = flex_to_circ(g.r_ar, ZERO, pl1, rm)
         out[i, 7] = g.r_fg - d_tip
         out[i, 8] = g.r_ag - d_root

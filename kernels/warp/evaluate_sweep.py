@@ -10,7 +10,7 @@ def make(wp, real, ns):
     this. Returns the locals."""
     DEEP_STRIDE, EVAL_REGISTERS, HALF, INF, ONE = ns.DEEP_STRIDE, ns.EVAL_REGISTERS, ns.HALF, ns.INF, ns.ONE
     TWO, ZERO = ns.TWO, ns.ZERO
-    Best3 = ns.Best3
+    Best3, Wave = ns.Best3, ns.Wave
     insert3, load_geometry, no_best3 = ns.insert3, ns.load_geometry, ns.no_best3
     sample_of, sample_values = ns.sample_of, ns.sample_values
 
@@ -27,8 +27,7 @@ def make(wp, real, ns):
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                              orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                              b_n: wp.array2d(dtype=real), mirrored: wp.array(dtype=wp.int32),
+                              wave: Wave, mirrored: wp.array(dtype=wp.int32),
                               deep: wp.array3d(dtype=real), thresholds: wp.array(dtype=real), n_psi: int,
                               period: real, cand_k: wp.array2d(dtype=wp.int32),
                               cand_v: wp.array2d(dtype=real), gmin_out: wp.array(dtype=real),
@@ -86,7 +85,7 @@ def make(wp, real, ns):
                 si = first + q - 1
                 if q == 0:
                     si = left
-                val = sample_values(start + real(float(si)) * step, si, orders, a_n, b_n, i, rm, g, deep)
+                val = sample_values(start + real(float(si)) * step, si, wave, i, rm, g, deep)
                 if q == 0:
                     at_left = val
                 elif q == 1:

@@ -9,14 +9,13 @@ def make(wp, real, ns):
     """Build this module's functions for ``real``; ``ns``: the constants and the modules before this
     (kernels.warp.make). Returns the locals."""
     DEEP_STRIDE, GOLDEN, HALF, INF, ZERO = ns.DEEP_STRIDE, ns.GOLDEN, ns.HALF, ns.INF, ns.ZERO
-    Geometry = ns.Geometry
+    Geometry, Wave = ns.Geometry, ns.Wave
     gap, gap_candidates, h_gr, h_rg, placement = ns.gap, ns.gap_candidates, ns.h_gr, ns.h_rg, ns.placement
 
     @wp.func
-    def metric_at(m: int, psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                  b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
+    def metric_at(m: int, psi: real, wave: Wave, i: int, r_m: real, g: Geometry):
         """Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap)."""
-        pl = placement(psi, orders, a_n, b_n, i, r_m, g)
+        pl = placement(psi, wave, i, r_m, g)
         v = ZERO
         if m == 0:
             v = h_rg(pl, g, r_m)
@@ -27,9 +26,7 @@ def make(wp, real, ns):
         return v
 
     @wp.func
-    def golden_section(m: int, lo: real, hi: real, iters: int, orders: wp.array(dtype=wp.int32),
-                       a_n: wp.array2d(dtype=real), b_n: wp.array2d(dtype=real), i: int, r_m: real,
-                       g: Geometry):
+    def golden_section(m: int, lo: real, hi: real, iters: int, wave: Wave, i: int, r_m: real, g: Geometry):
         """reference.golden_section of metric m over ψ ∈ [lo, hi] for ``iters`` steps: (ψ*, f(ψ*)).
         One loop over its iters + 2 evaluations (c, d, the steps but the last, whose point nothing
         reads, then the middle of the last bracket), so that metric_at has one call site."""
@@ -66,7 +63,7 @@ def make(wp, real, ns):
                     x = d
                 if e == iters + 1:
                     x = HALF * (a + b)
-            fx = metric_at(m, x, orders, a_n, b_n, i, r_m, g)
+            fx = metric_at(m, x, wave, i, r_m, g)
             if e == 0:
                 fc = fx
             elif e == 1:
@@ -154,8 +151,7 @@ def make(wp, real, ns):
         return v
 
     @wp.func
-    def sample_values(psi: real, s: int, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                      b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry,
+    def sample_values(psi: real, s: int, wave: Wave, i: int, r_m: real, g: Geometry,
                       deep: wp.array3d(dtype=real)):
         """The sweep at one sample, a Sample (h_RG, h_GR, candidate gap, swept gap), where the swept
         gap on every DEEP_STRIDE-th sample is the deepened one of evaluate_deep_kernel (as
@@ -172,7 +168,7 @@ def make(wp, real, ns):
             c_tip = deep[i, j, 2]
             gc = deep[i, j, 3]
         else:
-            pl = placement(psi, orders, a_n, b_n, i, r_m, g)
+            pl = placement(psi, wave, i, r_m, g)
             f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
             gc = wp.min(vf, vc)
             gs = gc

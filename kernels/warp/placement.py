@@ -1,8 +1,11 @@
-"""Warp device code, kinematics: the wave generator's radial displacement, the rim rotation, the tooth
-frame of tooth 0 at cycle position ψ (``tooth_placement``: reference.tooth_placement; ``placement``:
-reference.Clearance.placement, which adds the engagement's shift), and the polar transforms between the
-flexspline gear frame and the circular spline frame (flex_to_circ, circ_to_flex, flex_centre), written
-without cancellation as in the reference. Lengths in mm, angles in rad."""
+"""Warp device code, kinematics: the struct ``Wave`` (the wave generators of a launch), the wave
+generator's radial displacement and rim rotation (first-order kinematics, MODEL.md §2.2), the tooth frame
+of tooth 0 at cycle position ψ (``tooth_placement``: reference.tooth_placement, first-order;
+``exact_placement``: reference.exact_placement, exact inextensible kinematics, MODEL.md §2.1, with the
+series of kernels.kinematics.placement_terms; ``placement``: reference.Clearance.placement, which picks
+one of them and adds the engagement's shift), and the polar transforms between the flexspline gear frame
+and the circular spline frame (flex_to_circ, circ_to_flex, flex_centre), written without cancellation as
+in the reference. Lengths in mm, angles in rad."""
 # (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
 
 
@@ -11,6 +14,24 @@ def make(wp, real, ns):
     Returns the locals."""
     HALF, ONE, TWO, ZERO = ns.HALF, ns.ONE, ns.TWO, ns.ZERO
     Geometry, Placement = ns.Geometry, ns.Placement
+    KIN_VALUES = 6      # kernels.inputs.KIN_VALUES: columns of ``kin`` per order of the series
+
+    @wp.struct
+    class Wave:
+        """The wave generators of a launch (kernels.inputs): first-order kinematics reads the harmonics
+        of kernels.inputs.kernel_inputs, ``orders`` (t,) and the amplitudes ``a_n``, ``b_n`` (n, t) [mm]
+        of each design; exact kinematics (``exact`` ≠ 0) the series of kernels.inputs.kinematics_inputs,
+        once per wave generator: orders step·j, j < ``terms``; row ``wg[i]`` of ``kin`` (u, terms · 6)
+        holds design i's coefficients, column 6j + c the c-th of r_cos, r_sin [mm], t_cos, t_sin,
+        n_cos, n_sin [rad] of order step·j."""
+        orders: wp.array(dtype=wp.int32)
+        a_n: wp.array2d(dtype=real)
+        b_n: wp.array2d(dtype=real)
+        exact: int
+        step: int
+        terms: int
+        kin: wp.array2d(dtype=real)
+        wg: wp.array(dtype=wp.int32)
 
     # ------------------------------------------------------------------ kinematics
 
@@ -91,11 +112,55 @@ def make(wp, real, ns):
         return pl
 
     @wp.func
-    def placement(psi: real, orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                  b_n: wp.array2d(dtype=real), i: int, r_m: real, g: Geometry):
-        """reference.Clearance.placement: the tooth frame at ψ_centre + ψ, turned and moved where the
-        engagement is off its nominal place."""
-        pl = tooth_placement(psi + g.psi_c, orders, a_n, b_n, i, r_m, g.z_r, g.z_g)
+    def exact_placement(psi: real, wave: Wave, i: int, r_m: real, z_r: real, z_g: real):
+        """reference.exact_placement: tooth frame of tooth 0 at cycle position ψ under exact
+        inextensible kinematics, ρ = r_m + R(ψ), θ = Φ + T(ψ), ψ_t = Φ + N(ψ), the series of
+        design i's wave generator evaluated as kernels.kinematics.placement_terms does (one cosine
+        and sine of step·ψ, then the angle-addition recurrence; order 0 holds the constants)."""
+        w = wave.wg[i]
+        x = real(float(wave.step)) * psi
+        c1 = wp.cos(x)
+        s1 = wp.sin(x)
+        r = wave.kin[w, 0]                        # R(ψ) = ρ − r_m
+        t = wave.kin[w, 2]                        # T(ψ) = θ − Φ
+        m = wave.kin[w, 4]                        # N(ψ) = ψ_t − Φ
+        ck = c1
+        sk = s1
+        for j in range(1, wave.terms):
+            col = KIN_VALUES * j
+            r = r + wave.kin[w, col] * ck + wave.kin[w, col + 1] * sk
+            t = t + wave.kin[w, col + 2] * ck + wave.kin[w, col + 3] * sk
+            m = m + wave.kin[w, col + 4] * ck + wave.kin[w, col + 5] * sk
+            cn = ck * c1 - sk * s1
+            sk = sk * c1 + ck * s1
+            ck = cn
+        phi = psi * (z_g - z_r) / z_g
+        rho = r_m + r
+        th = phi + t
+        psi_t = phi + m
+        pl = Placement()
+        pl.ox = -rho * wp.sin(th)
+        pl.oy = rho * wp.cos(th)
+        pl.ct = wp.cos(psi_t)
+        pl.st = wp.sin(psi_t)
+        pl.psi_t = psi_t
+        pl.rho_off = r
+        pl.th = th
+        pl.dl = m - t                             # ψ_t − θ
+        pl.cd = wp.cos(pl.dl)
+        pl.sd = wp.sin(pl.dl)
+        return pl
+
+    @wp.func
+    def placement(psi: real, wave: Wave, i: int, r_m: real, g: Geometry):
+        """reference.Clearance.placement: the tooth frame at ψ_centre + ψ (exact_placement, or
+        tooth_placement for first-order kinematics), turned and moved where the engagement is off its
+        nominal place."""
+        pl = Placement()
+        if wave.exact != 0:
+            pl = exact_placement(psi + g.psi_c, wave, i, r_m, g.z_r, g.z_g)
+        else:
+            pl = tooth_placement(psi + g.psi_c, wave.orders, wave.a_n, wave.b_n, i, r_m, g.z_r, g.z_g)
         if g.turn != ZERO or g.sx != ZERO or g.sy != ZERO:
             pl = shift_placement(pl, g.turn, g.sx, g.sy, r_m)
         return pl

@@ -10,21 +10,20 @@ def make(wp, real, ns):
     the locals."""
     HALF, INF = ns.HALF, ns.INF
     gap_candidates, h_gr, h_rg, load_geometry = ns.gap_candidates, ns.h_gr, ns.h_rg, ns.load_geometry
-    placement = ns.placement
+    Wave, placement = ns.Wave, ns.placement
 
     # ------------------------------------------------------------------ the kernels
 
     @wp.kernel(module="unique", enable_backward=False)
     def sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                     orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                     b_n: wp.array2d(dtype=real), psi: wp.array2d(dtype=real),
+                     wave: Wave, psi: wp.array2d(dtype=real),
                      h_rg: wp.array2d(dtype=real), h_gr: wp.array2d(dtype=real),
                      gap_c: wp.array2d(dtype=real)):
         """Clearance.sweep for design i at ψ[i, k]: h_RG, h_GR and the candidate gap [mm]."""
         i, k = wp.tid()
         g = load_geometry(geo, i)
         rm = r_m[i]
-        pl = placement(psi[i, k], orders, a_n, b_n, i, rm, g)
+        pl = placement(psi[i, k], wave, i, rm, g)
         f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
         h_rg[i, k] = f_tip
         h_gr[i, k] = c_tip
@@ -33,8 +32,7 @@ def make(wp, real, ns):
 
     @wp.func
     def sweep_minima_row(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                         orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                         b_n: wp.array2d(dtype=real), n_psi: int, period: real, with_gap: int,
+                         wave: Wave, n_psi: int, period: real, with_gap: int,
                          out: wp.array2d(dtype=real), i: int):
         """The sweep alone, reduced (benchmarks): for design i, the sampled minima of h_RG, h_GR and
         (with_gap ≠ 0) the candidate gap over n_psi samples into out[i] (column 2 +inf without the
@@ -49,7 +47,7 @@ def make(wp, real, ns):
         m_gr = inf_
         m_gap = inf_
         for s in range(n_psi):
-            pl = placement(start + real(float(s)) * step, orders, a_n, b_n, i, rm, g)
+            pl = placement(start + real(float(s)) * step, wave, i, rm, g)
             if with_gap != 0:
                 f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
                 m_rg = wp.min(m_rg, f_tip)
@@ -64,19 +62,17 @@ def make(wp, real, ns):
 
     @wp.kernel(module="unique", enable_backward=False)
     def sweep_min_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                         orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                         b_n: wp.array2d(dtype=real), n_psi: int, period: real,
+                         wave: Wave, n_psi: int, period: real,
                          out: wp.array2d(dtype=real)):
         """sweep_minima_row with the gap, one thread per design."""
-        sweep_minima_row(geo, r_m, orders, a_n, b_n, n_psi, period, 1, out, wp.tid())
+        sweep_minima_row(geo, r_m, wave, n_psi, period, 1, out, wp.tid())
 
     # the tip corners alone in a kernel of their own: registers sized for them, not for the gap
     @wp.kernel(module="unique", enable_backward=False)
     def sweep_tips_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
-                          orders: wp.array(dtype=wp.int32), a_n: wp.array2d(dtype=real),
-                          b_n: wp.array2d(dtype=real), n_psi: int, period: real,
+                          wave: Wave, n_psi: int, period: real,
                           out: wp.array2d(dtype=real)):
         """sweep_minima_row without the gap (column 2 +inf), one thread per design."""
-        sweep_minima_row(geo, r_m, orders, a_n, b_n, n_psi, period, 0, out, wp.tid())
+        sweep_minima_row(geo, r_m, wave, n_psi, period, 0, out, wp.tid())
 
     return locals()
