@@ -360,7 +360,10 @@ def validate(d: Design) -> list[str]:
     |w(ψ)| < 0.1 r_R (bounded by :func:`wave_shape_bound`), which keeps the deformed rim r_m + w > 0.4 r_R
     (r_m > 0.5 r_R) a curve the kinematics of MODEL.md §2 hold for."""
     def finite(name, value):
-        a = np.asarray(value, dtype=float)
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(name, "must be a number") from None
         if not np.all(np.isfinite(a)):
             raise InputError(name, "must be a finite number")
         return a

@@ -441,7 +441,7 @@ class Clearance:
     def __init__(self, design: M.Design):
         col = lambda x: np.asarray(x, dtype=float).reshape(-1, 1)
         g = M.geometry(design)
-        n = max(np.size(f) for f in g)
+        n = M.batch_size(design)
         self.g = M.Geometry(*[col(np.broadcast_to(f, (n,))) for f in g])
         self.n = n
         self.r_m = col(np.broadcast_to(M.neutral_radius(design), (n,)))

@@ -8,9 +8,20 @@ import numpy as np
 from kernels import model as M
 
 
-def random_designs(seed, count):
+MODEL_KEYS = ("kinematics", "cam", "cam_offset")   # one per batch (kernels.model.MODEL_FIELDS)
+
+
+def random_designs(seed, count, kinematics="exact", cam="cosine", cam_offset=0.0):
     """Valid random designs (dicts for the brute force, Designs for the product), mostly near the
-    feasible region, some interfering deeply; both wave-generator kinds (cosine cam, with n = 4)."""
+    feasible region, some interfering deeply; both wave-generator kinds (cosine cam, with n = 4).
+
+    kinematics ("exact", the Design's default, or "first-order"), cam ("cosine" or "ellipse") and
+    cam_offset [mm] (ellipse only) are the same for every design drawn (one model per batch); each dict
+    carries them under the same keys as the Design (tests/polygon_reference.placement reads them).
+    They draw nothing from the generator: for a seed the gears, w0 and harmonics are those of the
+    default model, except where a design is valid under one model only (then the next draw is used)."""
+    M.check_kinematics(M.Design(z_flex=20, z_circ=22, module=1.0, kinematics=kinematics, cam=cam,
+                                cam_offset=cam_offset))      # a model no design can have: say so now
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < count:
@@ -27,6 +38,7 @@ def random_designs(seed, count):
             des["harmonics"] = [(4, float(rng.uniform(-0.08, 0.08)) * m, 0.0)]
         if rng.random() < 0.2:
             des["neutral_radius"] = m * zr / 2 - float(rng.uniform(0.5, 2.0)) * m
+        des.update(kinematics=kinematics, cam=cam, cam_offset=float(cam_offset))
         d = to_design(des)
         try:
             M.validate(d)
@@ -49,5 +61,9 @@ def mixed_symmetry_batch(seed=77, count=30, asymmetric=10):
 
 
 def to_design(des):
-    kw = {k: v for k, v in des.items() if k != "harmonics"}
+    """The kernels.model.Design of a design dict (the brute force's keys, MODEL_KEYS included; a
+    "cs_shift" pair becomes cs_shift_x, cs_shift_y)."""
+    kw = {k: v for k, v in des.items() if k not in ("harmonics", "cs_shift")}
+    if "cs_shift" in des:
+        kw["cs_shift_x"], kw["cs_shift_y"] = (float(v) for v in des["cs_shift"])
     return M.Design(**kw, harmonics=tuple(des.get("harmonics", ())))

@@ -585,3 +585,128 @@ def test_memory_beyond_the_machine_refused(monkeypatch):
     with pytest.raises(InputError) as e:
         M.check_resources(721, 10**6, 10**6)                             # the kernels' 5.8 GB chunk
     assert e.value.param == "chunk_designs"
+
+
+# --------------------------------------------------------------------------- issue 17: the kinematics model
+
+def test_the_default_model_is_exact_kinematics_with_the_cosine_cam():
+    assert (BASE.kinematics, BASE.cam, BASE.cam_offset) == ("exact", "cosine", 0.0)
+    passes(BASE.with_(kinematics="first-order"))
+    passes(BASE.with_(cam="ellipse"))
+    passes(BASE.with_(cam="ellipse", cam_offset=1.5))
+    passes(BASE.with_(waves=3, z_circ=203))                       # the cosine cam takes any n_w
+
+
+@pytest.mark.parametrize("value", ["second-order", "Exact", "", None, 1])
+def test_unknown_kinematics_refused(value):
+    refused(BASE.with_(kinematics=value), "kinematics", "must be one of")
+
+
+@pytest.mark.parametrize("value", ["square", "Ellipse", "", None, 2])
+def test_unknown_cam_refused(value):
+    refused(BASE.with_(cam=value), "cam", "must be one of")
+
+
+def test_ellipse_needs_two_waves():
+    refused(BASE.with_(cam="ellipse", waves=3, z_circ=203), "cam", "two-wave")
+    refused(BASE.with_(cam="ellipse", waves=1, z_circ=201), "cam", "two-wave")
+
+
+def test_ellipse_needs_exact_kinematics():
+    refused(BASE.with_(cam="ellipse", kinematics="first-order"), "cam", "exact kinematics")
+    refused(BASE.with_(cam="ellipse", kinematics="first-order", cam_offset=0.5), "cam", "exact kinematics")
+
+
+@pytest.mark.parametrize("value", [-0.1, -1e-12, math.nan, math.inf, -math.inf])
+def test_cam_offset_negative_or_not_finite_refused(value):
+    refused(BASE.with_(cam="ellipse", cam_offset=value), "cam_offset")
+
+
+def test_cam_offset_is_one_number_per_batch():
+    refused(BASE.with_(cam="ellipse", cam_offset=np.array([0.1, 0.2])), "cam_offset", "one number")
+
+
+def test_cam_offset_only_on_the_elliptical_cam():
+    refused(BASE.with_(cam_offset=0.5), "cam_offset", "ellipse cam only")
+    refused(BASE.with_(kinematics="first-order", cam_offset=0.5), "cam_offset", "ellipse cam only")
+    passes(BASE.with_(cam_offset=0.0))
+
+
+def test_cam_offset_that_leaves_no_cam_refused():
+    # r_m = r_R = 20 mm: an offset of r_m or more leaves no cam (a_c = r_m + w0 − t, the cam's length
+    # 2π (r_m − t) ≤ 0). Just below r_m the cam is a sliver of length 2π (r_m − t) = 0.63 mm, shorter
+    # than four times its semi-axis a_c = r_m − t + w0 = 0.3 mm (an ellipse's perimeter lies between
+    # 4 a_c and 2π a_c), so no b_c exists either: refused naming cam_offset.
+    refused(BASE.with_(cam="ellipse", cam_offset=20.0), "cam_offset", "less than r_m")
+    refused(BASE.with_(cam="ellipse", cam_offset=25.0), "cam_offset", "less than r_m")
+    refused(BASE.with_(cam="ellipse", cam_offset=19.9), "cam_offset")
+    # the neutral radius is r_m: with r_m = 15 mm an offset of 15 mm leaves no cam, 12 mm does
+    refused(BASE.with_(cam="ellipse", neutral_radius=15.0, cam_offset=15.0), "cam_offset", "less than r_m")
+    passes(BASE.with_(cam="ellipse", neutral_radius=15.0, cam_offset=12.0))
+    # the perimeter bound by hand: an ellipse with a_c = r_m − t + w0 and b_c ≤ a_c exists iff
+    # 4 a_c < 2π (r_m − t) (the length of a degenerate b_c = 0 ellipse is 4 a_c), i.e.
+    # t < r_m − 2 w0 / (π − 2) = 20 − 0.4 / 1.1416 = 19.6496 mm for w0 = 0.2
+    # (just inside, 19.6 ≤ t < t*, the cam is so flat, b_c ≤ 0.12 mm, that kernels.kinematics.solve
+    # gives up on its series, naming harmonics; 19.5 mm, b_c = 0.24 mm, is solved)
+    t_star = 20.0 - 2 * 0.2 / (math.pi - 2)
+    refused(BASE.with_(cam="ellipse", cam_offset=t_star + 1e-3), "cam_offset")
+    refused(BASE.with_(cam="ellipse", cam_offset=t_star + 1e-6), "cam_offset")
+    passes(BASE.with_(cam="ellipse", cam_offset=19.5))
+
+
+def test_harmonics_that_leave_no_star_shaped_curve_refused():
+    # ρ(φ) = ρ0(φ) + 15 cos 3φ + δ on r_m = 20 mm (with the cam's w0 = 0.2): a curve through or around
+    # the centre has no star-shaped neutral curve of length 2π r_m. validate refuses it by the
+    # shape bound of MODEL.md §1 (|w| < 0.1 r_R keeps ρ > 0.4 r_R, so no star-shaped rule can fail
+    # after it); the exact kinematics refuse it by itself, naming the same parameter.
+    for cam in ("cosine", "ellipse"):
+        d = BASE.with_(cam=cam, harmonics=((3, 15.0, 0.0),))
+        refused(d, "harmonics", "0.1 r_R")
+        with pytest.raises(InputError) as e:
+            M.check_cam_curve(d)
+        assert e.value.param == "harmonics"
+    with pytest.raises(InputError) as e:
+        M.check_cam_curve(BASE.with_(harmonics=((2, 0.0, 19.0),)))
+    assert e.value.param == "harmonics"
+    # the first-order model has no curve to solve
+    M.check_cam_curve(BASE.with_(kinematics="first-order", harmonics=((3, 15.0, 0.0),)))
+
+
+def test_model_rules_in_a_batch():
+    xs = np.array([0.0, 0.2, 0.4])
+    passes(BASE.with_(x_flex=xs, cam="ellipse", cam_offset=0.5))
+    # one design of the batch with no elliptical cam: its w0 too large for the offset
+    refused(BASE.with_(x_flex=xs, w0=np.array([0.2, 0.2, 1.0]), cam="ellipse", cam_offset=19.3), "cam_offset")
+
+
+def test_stack_designs_refuses_mixed_models():
+    a = BASE.with_(x_flex=0.1)
+    for other in (a.with_(kinematics="first-order"), a.with_(cam="ellipse"),
+                  a.with_(cam="ellipse", cam_offset=0.5)):
+        with pytest.raises(ValueError, match="kinematics, cam and cam_offset"):
+            M.stack_designs([a, other])
+    with pytest.raises(ValueError, match="kinematics, cam and cam_offset"):
+        M.stack_designs([a.with_(cam="ellipse", cam_offset=0.5), a.with_(cam="ellipse", cam_offset=1.5)])
+
+
+@pytest.mark.parametrize("model", [dict(kinematics="first-order"), dict(), dict(cam="ellipse", cam_offset=0.5)],
+                         ids=["first-order", "exact", "ellipse"])
+def test_stack_take_and_batch_size_keep_the_model(model):
+    designs = [BASE.with_(x_flex=x, w0=w, **model) for x, w in ((0.0, 0.2), (0.3, 0.18), (0.6, 0.22))]
+    batch = M.stack_designs(designs)
+    assert (batch.kinematics, batch.cam, batch.cam_offset) == (designs[0].kinematics, designs[0].cam,
+                                                              designs[0].cam_offset)
+    assert M.batch_size(batch) == 3                  # the model fields are one per batch, not designs
+    assert M.batch_size(designs[0]) == 1
+    passes(batch)
+    sub = M.take_designs(batch, np.array([2, 0]))
+    assert M.batch_size(sub) == 2
+    assert (sub.kinematics, sub.cam, sub.cam_offset) == (batch.kinematics, batch.cam, batch.cam_offset)
+    np.testing.assert_array_equal(sub.x_flex, [0.6, 0.0])
+    np.testing.assert_array_equal(sub.w0, [0.22, 0.2])
+    passes(sub)
+    # the wave generators of the subset are those of its designs (exact kinematics: one per w0)
+    if batch.kinematics == "exact":
+        kin, index = M.exact_kinematics_unique(sub)
+        assert kin.n == 2 and sorted(kin.w0) == [0.2, 0.22] and list(kin.w0[index]) == [0.22, 0.2]
+        assert np.all(kin.cam_offset == batch.cam_offset)

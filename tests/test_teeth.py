@@ -8,6 +8,11 @@ rigid shift of e changes the gap between bodies that are apart by at most e, and
 e cos(π/Z_G) at the space best aligned with it), the brute-force polygon geometry of
 tests/polygon_reference.py at a shifted placement, and the kernels (Warp CPU, PoCL) against the
 reference.
+
+Both kinematic models (MODEL.md §2): exact (the Design's default; the brute force places the tooth by
+tests/polygon_kinematics.py) and first-order, each test run for both (``KIN``) where it is cheap; the
+elliptical cam and a wave generator with odd harmonics (whose lobes differ, so that ψ_centre matters)
+under exact kinematics.
 """
 import math
 
@@ -21,21 +26,29 @@ from designs import random_designs
 
 UM = 1000.0
 OPTS = R.Options(psi_samples=121)
+KIN = ("exact", "first-order")
 
 
-def small_designs(seed, count, z_max=64):
+def small_designs(seed, count, z_max=64, kinematics="exact"):
     """Random valid designs of the tests' generator with few teeth (Z_G · n_w rows each)."""
     out = []
     k = 0
     while len(out) < count:
-        for _, d in random_designs(seed + k, 8):
+        for _, d in random_designs(seed + k, 8, kinematics=kinematics):
             if int(d.z_flex) <= z_max and len(out) < count:
                 out.append(d)
         k += 1
     return out
 
 
-@pytest.mark.parametrize("d", small_designs(11, 6))
+G40 = dict(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.6, w0=0.5)
+ZERO_CASES = ([pytest.param(d, id=f"{kin}-{i}") for kin in KIN
+               for i, d in enumerate(small_designs(11, 6, kinematics=kin))]
+              + [pytest.param(M.Design(**G40, cam="ellipse", cam_offset=t), id=f"ellipse-{t}") for t in (0.0, 1.5)])
+MODELS = {"exact": {}, "first-order": dict(kinematics="first-order"), "ellipse": dict(cam="ellipse", cam_offset=0.5)}
+
+
+@pytest.mark.parametrize("d", ZERO_CASES)
 def test_zero_errors_reproduce_the_nominal_evaluation(d):
     nom = R.evaluate(d, OPTS)
     per = T.evaluate_teeth(d, None, None, OPTS)
@@ -48,8 +61,36 @@ def test_zero_errors_reproduce_the_nominal_evaluation(d):
     assert abs(abs(lobe_psi) - abs(nom["psi_gap"][0])) < 1e-6
 
 
-def test_rows_cover_every_space_and_lobe_once():
-    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5)
+@pytest.mark.parametrize("model", list(MODELS))
+def test_zero_errors_with_lobes_that_differ(model):
+    """Odd harmonics (n = 1, 3) make the two lobes of a turn differ (the cycle is the full turn and has
+    no mirror symmetry). With zero errors the engagements of lobe l are the nominal placement at
+    ψ_centre = πl + ψ: the per-tooth minima are the nominal minima over the full turn (the nominal swept
+    on the same ψ grid: 241 samples over 2π against 121 over each lobe's π), the backlash is the
+    smaller of the nominal flank-gap sums at ψ = 0 and ψ = π, the radial clearance at the major axis
+    the smaller of the nominal ones there, and the minor-axis one the smaller at ψ = ±π/2."""
+    d = M.Design(**G40, harmonics=((1, 0.004, -0.003), (3, 0.0, 0.003)), **MODELS[model])
+    M.validate(d)
+    assert M.cycle_period(d) == 2 * math.pi and not M.symmetric_flags(d, 1)[0]
+    nom = R.evaluate(d, R.Options(psi_samples=241))
+    per = T.evaluate_teeth(d, None, None, OPTS)
+    for k in ("min_h_rg", "min_h_gr", "min_gap"):
+        assert per[k][0] == pytest.approx(nom[k][0], abs=1e-9), k
+    assert abs(R.wrap_angle(per["psi_gap"][0] - nom["psi_gap"][0])) < 1e-6
+    cl = R.Clearance(d)
+    lobes = np.array([[0.0, math.pi]])
+    left, right = cl.side_gaps(lobes)
+    assert per["backlash"][0] == pytest.approx((left + right).min(), abs=1e-12)
+    assert (left + right)[0, 0] != pytest.approx((left + right)[0, 1], abs=1e-6)      # the lobes differ
+    major = (cl.g.r_fg - cl.tip_radius(lobes, cl.g.r_ar)).min()
+    minor = (cl.g.r_ag - cl.tip_radius(lobes + math.pi / 2, cl.g.r_ar)).min()
+    assert per["radial_major_tip"][0] == pytest.approx(major, abs=1e-12)
+    assert per["radial_minor_tip"][0] == pytest.approx(minor, abs=1e-12)
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_rows_cover_every_space_and_lobe_once(model):
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5, **MODELS[model])
     rows = T.engagement_rows(d)
     assert M.batch_size(rows) == 42 * 2
     turn = np.asarray(rows.cs_turn).reshape(42, 2)
@@ -62,8 +103,9 @@ def test_rows_cover_every_space_and_lobe_once():
     assert np.max(np.abs(cl.placement(np.zeros((84, 1))).th)) < 1e-12
 
 
-def test_eccentricity_lowers_the_radial_clearance_by_e_at_its_space():
-    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5)
+@pytest.mark.parametrize("model", list(MODELS))
+def test_eccentricity_lowers_the_radial_clearance_by_e_at_its_space(model):
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5, **MODELS[model])
     nom = R.evaluate(d, OPTS)
     e, j = 0.004, 7
     beta = 2 * math.pi * j / 42
@@ -77,12 +119,13 @@ def test_eccentricity_lowers_the_radial_clearance_by_e_at_its_space():
     assert np.allclose(rad[(j + 21) % 42], nom["radial_major_tip"][0] + e, atol=1e-9)
 
 
+@pytest.mark.parametrize("kin", KIN)
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_eccentricity_changes_the_worst_tooth_gap_by_e(seed):
+def test_eccentricity_changes_the_worst_tooth_gap_by_e(seed, kin):
     """Bodies apart: a rigid shift |e| changes the gap by at most e; the space whose axis is best
     aligned with the contact normal sees e cos(δ) with δ ≤ π/Z_G."""
     rng = np.random.default_rng(seed)
-    for d in small_designs(100 + seed, 20):
+    for d in small_designs(100 + seed, 20, kinematics=kin):
         nom = R.evaluate(d, OPTS)
         if nom["min_gap"][0] > 0.01:          # a clear design (10 µm)
             break
@@ -97,8 +140,9 @@ def test_eccentricity_changes_the_worst_tooth_gap_by_e(seed):
     assert -e - 1e-9 <= change <= -e * math.cos(math.pi / z_g) + 2e-7, (change, e)
 
 
-def test_a_common_rotation_of_every_space_keeps_the_backlash():
-    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5)
+@pytest.mark.parametrize("model", list(MODELS))
+def test_a_common_rotation_of_every_space_keeps_the_backlash(model):
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5, **MODELS[model])
     nom = R.evaluate(d, OPTS)
     err = T.CircularSplineErrors(np.zeros(1), np.zeros(1), np.full((1, 42), 0.003))
     out = T.evaluate_teeth(d, err, None, OPTS)
@@ -114,39 +158,87 @@ def test_a_common_rotation_of_every_space_keeps_the_backlash():
     assert (left - l0)[0, 0] == pytest.approx(-(right - r0)[0, 0], abs=1e-9)
 
 
-def test_shifted_placement_against_the_brute_force():
-    """The gap at a turned and moved placement against the polygon geometry moved the same way."""
+@pytest.mark.parametrize("model", list(MODELS))
+def test_shifted_placement_against_the_brute_force(model):
+    """The gap at a turned and moved placement against the polygon geometry moved the same way (the
+    brute force placed by the same kinematic model: polygon_reference.placement), within the bound of
+    polygon_reference.clearance_bound: the polygons' chord errors (5.1e-7 mm for this 40-tooth,
+    m 0.5 gear, most of it the flexspline flank's chords near its foot) plus the difference of the
+    two placements (a few 1e-8 mm from the brute force's quadratures) times its lever."""
     shapely = pytest.importorskip("shapely")
     import polygon_reference as P
-    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5)
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5, **MODELS[model])
     des = dict(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5, waves=2,
-               pressure_angle=math.radians(20.0))
+               pressure_angle=math.radians(20.0), **MODELS[model])
     turn, sx, sy = -0.004, 0.003, -0.002
     row = d.with_(cs_turn=turn, cs_shift_x=sx, cs_shift_y=sy)
+    cl = R.Clearance(row)
     for psi in (-0.9, -0.3, 0.0, 0.5, 1.1):
-        ours = R.Clearance(row).gap(np.array([[psi]]))[0, 0]
+        ours = cl.gap(np.array([[psi]]))[0, 0]
         brute = P.gap_shifted(des, psi, turn, sx, sy)
-        assert ours == pytest.approx(brute, abs=2e-7), psi
+        assert ours == pytest.approx(brute, abs=_bound(cl, des, psi, 0.0, turn, sx, sy)), psi
 
 
-def _perturbed_batch(seed):
+@pytest.mark.parametrize("model", list(MODELS))
+def test_engagement_rows_against_the_brute_force(model):
+    """Rows of kernels.teeth.engagement_rows (space j, lobe l: ψ_centre = πl, the turn and shift of
+    the space's position error and the eccentricity) on a wave generator whose lobes differ (odd
+    harmonics): each row's gap at a few ψ against the polygon geometry placed at ψ_centre + ψ, then
+    turned and moved by the row's cs_turn and (cs_shift_x, cs_shift_y), within the bound of
+    polygon_reference.clearance_bound (as in test_shifted_placement_against_the_brute_force; the
+    first-order brute force's trapezoid v(ψ) = −∫₀^ψ w is 7e-8 mm off at |ψ| ≈ 3 rad)."""
+    pytest.importorskip("shapely")
+    import polygon_reference as P
+    harm = ((1, 0.004, -0.003), (3, 0.0, 0.003))
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5, harmonics=harm,
+                 **MODELS[model])
+    des = dict(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.5, w0=0.5, waves=2,
+               pressure_angle=math.radians(20.0), harmonics=list(harm), **MODELS[model])
+    rng = np.random.default_rng(8)
+    err = T.CircularSplineErrors(np.array([0.003]), np.array([-0.002]), 0.004 * rng.standard_normal((1, 42)))
+    rows = T.engagement_rows(d, err)
+    for j, lobe in ((0, 1), (7, 0), (30, 1)):
+        row = M.take_designs(rows, np.array([2 * j + lobe]))
+        psi_c, turn = float(row.psi_centre[0]), float(row.cs_turn[0])
+        sx, sy = float(row.cs_shift_x[0]), float(row.cs_shift_y[0])
+        assert psi_c == pytest.approx(math.pi * lobe, abs=1e-15)
+        cl = R.Clearance(row)
+        for psi in (-0.8, -0.2, 0.0, 0.6, 1.2):
+            ours = cl.gap(np.array([[psi]]))[0, 0]
+            brute = P.gap_shifted(des, psi_c + psi, turn, sx, sy)
+            tol = _bound(cl, des, psi, psi_c, turn, sx, sy)
+            assert ours == pytest.approx(brute, abs=tol), (j, lobe, psi, ours, brute, tol)
+
+
+def _bound(cl, des, psi, psi_c, turn, sx, sy):
+    """polygon_reference.clearance_bound of the brute force at ψ_centre + ψ (turned and moved) against
+    reference.Clearance ``cl``'s own placement at ψ."""
+    import polygon_reference as P
+    pl = cl.placement(np.array([[psi]]))
+    return P.clearance_bound({**des, "cs_turn": turn, "cs_shift": (sx, sy)}, psi_c + psi,
+                             (pl.ox[0, 0], pl.oy[0, 0]), pl.psi_t[0, 0])
+
+
+def _perturbed_batch(seed, kinematics="exact"):
     rng = np.random.default_rng(seed)
     n = 3
     d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(n),
                  x_circ=0.8 + 0.01 * rng.standard_normal(n), w0=0.5 + 0.002 * rng.standard_normal(n),
                  harmonics=((1, 0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n)),
                             (3, 0.002 * rng.standard_normal(n), 0.001 * rng.standard_normal(n))),
-                 scale_flex=1 + 2e-4 * rng.standard_normal(n), scale_circ=1 + 2e-4 * rng.standard_normal(n))
+                 scale_flex=1 + 2e-4 * rng.standard_normal(n), scale_circ=1 + 2e-4 * rng.standard_normal(n),
+                 kinematics=kinematics)
     M.validate(d)
     err = T.CircularSplineErrors(0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n),
                                  0.003 * rng.standard_normal((n, 42)))
     return d, err
 
 
+@pytest.mark.parametrize("kin", KIN)
 @pytest.mark.parametrize("spec", ["warp:cpu", "opencl"])
-def test_kernels_match_the_reference_tooth_by_tooth(spec):
+def test_kernels_match_the_reference_tooth_by_tooth(spec, kin):
     from kernels.backends import BackendError, get_backend
-    d, err = _perturbed_batch(5)
+    d, err = _perturbed_batch(5, kin)
     ref = T.evaluate_teeth(d, err, None, OPTS)
     for prec, tol in (("float64", 1e-3 / UM), ("float32", 0.02 / UM)):
         try:
@@ -158,12 +250,14 @@ def test_kernels_match_the_reference_tooth_by_tooth(spec):
             assert np.max(np.abs(out[k] - ref[k])) < tol, (spec, prec, k)
 
 
+@pytest.mark.parametrize("model", list(MODELS))
 @pytest.mark.parametrize("xr, xg", [(1.0, -0.3), (0.3, 0.7)])
-def test_every_engagement_has_the_flank_backlash_by_hand(xr, xg):
+def test_every_engagement_has_the_flank_backlash_by_hand(xr, xg, model):
     """Zero errors: every engagement (space j, lobe l: a turned placement at ψ_centre = 2πl/n_w) has
-    the flank backlash 2 m (ξ_G − ξ_R) sin α0 of w0 = m (MODEL.md §3), and so has the gear."""
+    the flank backlash 2 m (ξ_G − ξ_R) sin α0 of w0 = m (MODEL.md §3), and so has the gear: at a
+    lobe's centre every model puts the tooth at ρ = r_m + w0 on the space's axis."""
     m = 0.5
-    d = M.Design(z_flex=40, z_circ=42, module=m, x_flex=xr, x_circ=xg, w0=m)
+    d = M.Design(z_flex=40, z_circ=42, module=m, x_flex=xr, x_circ=xg, w0=m, **MODELS[model])
     hand = 2 * m * (xg - xr) * math.sin(math.radians(20.0))
     rows = T.engagement_rows(d)
     cl = R.Clearance(rows)
