@@ -686,12 +686,15 @@ DIALECT_ONLY = {
 C_KEYWORDS = {"if", "for", "while", "switch", "return", "sizeof", "do", "else"}
 
 
+REFERENCE_FILES = ("reference.py", "cycle.py")   # the reference and its reductions over the cycle
+
+
 def reference_names() -> set:
-    """Top-level functions and Clearance methods of kernels/reference.py, leading underscores
-    stripped (dunder methods left out)."""
-    tree = ast.parse((KERNELS / "reference.py").read_text(encoding="utf-8"))
+    """Top-level functions and Clearance methods of kernels/reference.py and kernels/cycle.py,
+    leading underscores stripped (dunder methods left out)."""
     names = set()
-    for node in tree.body:
+    for node in [n for f in REFERENCE_FILES
+                 for n in ast.parse((KERNELS / f).read_text(encoding="utf-8")).body]:
         if isinstance(node, ast.FunctionDef):
             names.add(node.name.lstrip("_"))
         elif isinstance(node, ast.ClassDef) and node.name == "Clearance":

@@ -1,0 +1,219 @@
+"""Reductions over the cycle (MODEL.md §3), the one-dimensional half of the float64 reference: the ψ
+sweep grid, golden-section refinement (plain and pruned by a Lipschitz bound), the local minima a sweep
+hands to it, the mirror half of a symmetric cycle, and the measure of ψ where a clearance is below a
+threshold. kernels.reference imports every name here, so each is also ``reference.<name>``, the name
+the kernels' translations carry. ψ and the search variables in rad, clearances in mm.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+INF = np.inf
+HALF_ = 0.5
+DEEP_STRIDE = 6        # where designs overlap, the deepest overlap is swept on every 6th ψ sample
+PRUNE_MARGIN = 1e-4    # mm: a piece is searched unless its Lipschitz bound is this far above the best
+
+
+def sweep_grid(period: float, samples: int) -> np.ndarray:
+    """ψ samples over one engagement, [−P/2, P/2] inclusive."""
+    return np.linspace(-period / 2, period / 2, samples)
+
+
+def golden_section(f, lo, hi, tol=1e-7, iters=None):
+    """Minimise f elementwise over [lo, hi] (arrays) by golden-section search until the bracket is
+    narrower than ``tol`` (or for ``iters`` steps); returns (x*, f(x*))."""
+    width = float(np.max(hi - lo))
+    if iters is None:
+        iters = max(1, int(math.ceil(math.log(max(width, tol) / tol) / math.log(1 / GOLDEN))))
+    a, b = lo.copy(), hi.copy()
+    c = b - GOLDEN * (b - a)
+    d = a + GOLDEN * (b - a)
+    fc, fd = f(c), f(d)
+    for step in range(iters):
+        left = fc <= fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        if step == iters - 1:          # the last step's new point: nothing reads its value
+            break
+        d_new = np.where(left, c, a + GOLDEN * (b - a))
+        c_new = np.where(left, b - GOLDEN * (b - a), d)
+        fnew = f(np.where(left, c_new, d_new))
+        fc, fd = np.where(left, fnew, fd), np.where(left, fc, fnew)
+        c, d = c_new, d_new
+    x = 0.5 * (a + b)
+    return x, f(x)
+
+
+def lipschitz_bound(x, y, f_x, f_y, scale, slope):
+    """Lower bound of a 1-Lipschitz function (in arc length) between parameters x < y of an outline
+    piece, from its values there: (f_x + f_y − s)/2 with s = (y − x)(scale + slope (x + y))."""
+    return HALF_ * (f_x + f_y - (y - x) * (scale + slope * (x + y)))
+
+
+def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
+    """Golden-section search of f over [lo, hi] (elementwise, ``iters`` steps, the steps of
+    :func:`golden_section`), given f at the ends; an element whose Lipschitz bound over its bracket
+    [a, c, d, b] is not below ``best`` + PRUNE_MARGIN stops there. Returns f at the middle of the last
+    bracket for the elements that ran every step, +inf for those that stopped (their minimum is
+    above ``best``). The last step narrows the bracket without evaluating its new point."""
+    a, b, fa, fb = lo.copy(), hi.copy(), f_lo.copy(), f_hi.copy()
+    c = b - GOLDEN * (b - a)
+    d = a + GOLDEN * (b - a)
+    fc, fd = f(c), f(d)
+
+    def alive_now():
+        low = np.minimum(np.minimum(lipschitz_bound(a, c, fa, fc, scale, slope),
+                                    lipschitz_bound(c, d, fc, fd, scale, slope)),
+                         lipschitz_bound(d, b, fd, fb, scale, slope))
+        return low < best + PRUNE_MARGIN
+
+    alive = (lipschitz_bound(lo, hi, f_lo, f_hi, scale, slope) < best + PRUNE_MARGIN) & alive_now()
+    for step in range(iters):
+        if not alive.any():
+            break
+        left = fc <= fd
+        b_new = np.where(left, d, b)
+        a_new = np.where(left, a, c)
+        if step == iters - 1:
+            # the last step only narrows the bracket: its new point would feed one more bound check,
+            # and an element that check stops has f at the middle above best + PRUNE_MARGIN
+            a, b = np.where(alive, a_new, a), np.where(alive, b_new, b)
+            break
+        fb = np.where(alive & left, fd, fb)
+        fa = np.where(alive & ~left, fc, fa)
+        d_new = np.where(left, c, a_new + GOLDEN * (b_new - a_new))
+        c_new = np.where(left, b_new - GOLDEN * (b_new - a_new), d)
+        fnew = f(np.where(left, c_new, d_new))
+        fc_new, fd_new = np.where(left, fnew, fd), np.where(left, fc, fnew)
+        a, b = np.where(alive, a_new, a), np.where(alive, b_new, b)
+        c, d = np.where(alive, c_new, c), np.where(alive, d_new, d)
+        fc, fd = np.where(alive, fc_new, fc), np.where(alive, fd_new, fd)
+        alive = alive & alive_now()
+    return np.where(alive, f(0.5 * (a + b)), INF)
+
+
+def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None, mirror=None):
+    """From a sweep ``values`` (n, k) over ``psi`` (k,), refine the best ``candidates`` local minima of
+    each row (periodic neighbours) by golden section over ± ``half_width`` (default one sample step;
+    may be per row, (n, 1)) for ``iters`` steps; returns (ψ_min, f_min) per row. A refined value never
+    replaces a lower sample. ``mirror`` (a column index; None: periodic): the sweep is the half ψ ≥ 0
+    of a mirror-symmetric one (:func:`mirror_half`), whose neighbours beyond its ends are their mirror
+    images: column ``mirror`` left of the first, the last itself right of the last."""
+    step = psi[1] - psi[0] if half_width is None else half_width
+    masked = local_minima(values, mirror)
+    return refine_candidates(f, np.broadcast_to(psi, values.shape), masked, candidates, step, iters)
+
+
+def local_minima(values, mirror=None):
+    """``values`` (n, k) where a sample is a local minimum of its row (≤ both neighbours: periodic,
+    or as :func:`refine_minimum`'s ``mirror``), +inf elsewhere."""
+    if mirror is None:
+        left = np.roll(values, 1, axis=1)
+        right = np.roll(values, -1, axis=1)
+    else:
+        left = np.concatenate([values[:, mirror:mirror + 1], values[:, :-1]], axis=1)
+        right = np.concatenate([values[:, 1:], values[:, -1:]], axis=1)
+    return np.where((values <= left) & (values <= right), values, INF)
+
+
+def refine_candidates(f, psi, masked, candidates, half_width, iters):
+    """The best ``candidates`` finite entries of each row of ``masked`` (n, c) (earlier column first on
+    ties), at ψ ``psi`` (n, c), refined by golden section over ± ``half_width``; a refined value never
+    replaces a lower sample. (ψ_min, f_min) per row."""
+    n = masked.shape[0]
+    kk = min(candidates, masked.shape[1])
+    idx = np.argsort(masked, axis=1, kind="stable")[:, :kk]
+    centre = np.take_along_axis(psi, idx, axis=1)
+    x, fx = golden_section(f, centre - half_width, centre + half_width, iters=iters)
+    sampled = np.take_along_axis(masked, idx, axis=1)
+    better = (fx <= sampled) & np.isfinite(sampled)
+    x = np.where(better, x, centre)
+    fx = np.where(better, fx, sampled)
+    best = np.argmin(fx, axis=1)
+    return x[np.arange(n), best], fx[np.arange(n), best]
+
+
+def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters, step, mirror=None):
+    """refine_minimum of the swept gap ``gap_s`` (n, k) over ``psi`` (k,), samples ``step`` apart:
+    (ψ_min, gap_min) per row.
+
+    A design whose bodies never overlap has its exact gap at every sample: the local minima of the
+    whole sweep are refined over ± one step. A design whose bodies overlap (``overlapping``) has the
+    deepened gap only at the columns ``deep`` (every DEEP_STRIDE-th sample; the others understate
+    the depth): its candidates are the local minima of that coarse sequence, neighbour to neighbour,
+    refined over ± DEEP_STRIDE steps. (The fine sequence there is a comb, low at every deep sample,
+    and its best three local minima were neighbouring deep samples of one valley, refined three
+    times to one minimum; a coarse local minimum's bracket holds the bottom of its valley.) Where a
+    sample between the deep ones is below all of them (an overlap too short for a deep sample to
+    fall in it), the first such lowest sample is a candidate too, after the coarse ones on ties.
+    On a half sweep (``mirror`` not None) the coarse sequence's first sample is its own left
+    neighbour (the mirror image of the one before it is no deep sample for an even count; for an odd
+    count the test is the same), its last its own right neighbour. A sweep with no deep sample (2 to
+    5 samples) refines every row's fine sequence, overlapping rows over ± DEEP_STRIDE steps."""
+    n = gap_s.shape[0]
+    if np.size(deep) == 0:
+        width = np.where(overlapping, DEEP_STRIDE, 1)[:, None] * step
+        return refine_minimum(cl.metric("gap"), psi, gap_s, candidates, width, iters, mirror)
+    x = np.zeros(n)
+    fx = np.full(n, INF)
+    rows = np.flatnonzero(~overlapping)
+    if rows.size:
+        x[rows], fx[rows] = refine_minimum(cl.take(rows).metric("gap"), psi, gap_s[rows], candidates,
+                                           step, iters, mirror)
+    rows = np.flatnonzero(overlapping)
+    if rows.size:
+        vals = gap_s[rows]
+        coarse = vals[:, deep]
+        masked = local_minima(coarse, None if mirror is None else 0)
+        lowest = np.argmin(vals, axis=1)
+        low = vals[np.arange(rows.size), lowest]
+        extra = np.where(low < coarse.min(axis=1), low, INF)
+        masked = np.concatenate([masked, extra[:, None]], axis=1)
+        at = np.concatenate([np.broadcast_to(psi[deep], coarse.shape), psi[lowest][:, None]], axis=1)
+        x[rows], fx[rows] = refine_candidates(cl.take(rows).metric("gap"), at, masked, candidates,
+                                              DEEP_STRIDE * step, iters)
+    return x, fx
+
+
+def mirror_half(samples: int) -> tuple[int, int]:
+    """The half sweep ψ ≥ 0 of a mirror-symmetric cycle whose sweep has ``samples`` samples over
+    [−P/2, P/2] (sample j the mirror image of sample samples − 1 − j): (index of its first sample,
+    column of the half whose value the sample left of that first one has). Odd ``samples``: the first
+    is ψ = 0 and its left neighbour mirrors column 1; even: the first is the first ψ > 0 and its left
+    neighbour is its own mirror image (column 0). The half holds every value of the sweep."""
+    return samples // 2, samples % 2
+
+
+def golden_iterations(psi_step: float, tol: float) -> int:
+    """Golden-section steps that shrink the widest refinement bracket (± DEEP_STRIDE samples) below
+    ``tol``; one fixed count for every design, so results do not depend on how designs are batched."""
+    width = 2 * DEEP_STRIDE * psi_step
+    return max(1, int(math.ceil(math.log(width / tol) / math.log(1 / GOLDEN))))
+
+
+def engaged_measure(values, psi, threshold, mirror=False):
+    """Measure [rad] of the ψ in the sweep where the linear interpolant of ``values`` is below
+    ``threshold``. ``mirror``: the sweep is the half ψ ≥ 0 (:func:`mirror_half`) of a mirror-symmetric
+    one, whose measure is twice the half's, plus, for an even count, the interval across ψ = 0 (its
+    ends are mirror images: both below or neither)."""
+    g0, g1 = values[:, :-1], values[:, 1:]
+    dpsi = np.diff(psi)
+    below0, below1 = g0 < threshold, g1 < threshold
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip((threshold - g0) / (g1 - g0), 0.0, 1.0)
+    frac = np.where(below0 & below1, 1.0, np.where(below0, t, np.where(below1, 1.0 - t, 0.0)))
+    total = (frac * dpsi).sum(axis=1)
+    if mirror:
+        # the interval (−ψ₀, ψ₀) of an even count (ψ₀ = half a step; an odd count starts at ψ = 0, to
+        # rounding)
+        across = 2.0 * psi[0] if psi[0] > 1e-9 * abs(psi[-1]) else 0.0
+        total = 2.0 * total + np.where(values[:, 0] < threshold, across, 0.0)
+    return total
+
+
+def wrap_angle_period(x, period, half):
+    """ψ reduced into [−P/2, P/2)."""
+    return (x + half) % period - half
