@@ -59,8 +59,9 @@ def main(argv=None) -> int:
     except StudyError as e:
         print(f"swg: error: {e.key}: {e.rule}".splitlines()[0], file=sys.stderr)
         return 2
-    except InputError as e:
-        print(f"swg: error: {_option_name(e.param)}: {e.rule}", file=sys.stderr)
+    except InputError as e:           # of one design (swg check, swg plot): no batch to speak of
+        rule = e.rule.replace(" (design 0 of the batch)", "").replace(", design 0 of the batch)", ")")
+        print(f"swg: error: {_option_name(e.param)}: {rule}", file=sys.stderr)
         return 2
     except UsageError as e:
         print(f"swg: error: {e}", file=sys.stderr)

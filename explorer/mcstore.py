@@ -94,6 +94,7 @@ def _write(tmp, study, settings, results, backend, precision, elapsed, described
         a = f.attrs
         a.update(kind=KIND, study_file=os.path.abspath(study.path), study_text=study.text,
                  study_sha256=study.sha256, settings=settings_json, seed=settings.seed,
+                 kinematics=study.kinematics, cam=study.cam, cam_offset_mm=study.cam_offset_mm,
                  confidence=settings.confidence, backend=described or backend.describe(),
                  backend_spec=str(backend.name) if not workers else "cluster",
                  device=str(getattr(backend, "device_name", backend.device)) if not workers else described,

@@ -259,7 +259,10 @@ def draw(settings: Settings, z_circ: int, start: int, stop: int) -> np.ndarray:
 
 def gears(nominal: M.Design, settings: Settings, X: np.ndarray):
     """The gears as made for raw variables X (n, columns): a batch Design and the circular spline's
-    errors (kernels.teeth.CircularSplineErrors). ``nominal`` is one design (scalar fields)."""
+    errors (kernels.teeth.CircularSplineErrors). ``nominal`` is one design (scalar fields); the gears
+    keep its kinematics model (kinematics, cam, cam_offset: MODEL.md §2), so that under exact
+    kinematics the wave-generator errors, harmonics of the Design, perturb the cam's polar shape with
+    its length restored (§2.1, last bullet)."""
     n = X.shape[0]
     z_g = int(nominal.z_circ)
     cols = columns(settings, z_g)
@@ -284,7 +287,8 @@ def gears(nominal: M.Design, settings: Settings, X: np.ndarray):
     kw["harmonics"] = tuple(harmonics)
     design = M.Design(**{**{f: getattr(nominal, f) for f in ("z_flex", "z_circ", "module", "pressure_angle",
                                                              "ha_flex", "ha_circ", "c_flex", "c_circ",
-                                                             "waves", "neutral_radius")}, **kw})
+                                                             "waves", "neutral_radius", "kinematics", "cam",
+                                                             "cam_offset")}, **kw})
     if "cs_eccentricity_um" in get:
         amp = get["cs_eccentricity_um"]["amplitude"] * factor("cs_eccentricity_um")
         ph = get["cs_eccentricity_um"]["phase"]
@@ -314,13 +318,17 @@ def _shape_culprit(settings: Settings, z_circ: int, X: np.ndarray) -> str:
 
 def check_samples(nominal: M.Design, settings: Settings, X: np.ndarray):
     """Validate the gears of X; a sample that breaks a rule of the model is an error of the tolerance
-    that made it (one StudyError)."""
+    that made it (one StudyError), a wave-generator shape error that breaks the cam (under exact
+    kinematics: a curve whose length cannot be restored, an ellipse that no longer exists) included."""
     design, _ = gears(nominal, settings, X)
     try:
         with np.errstate(all="ignore"):
             M.validate(design)
     except M.InputError as e:
-        name = _shape_culprit(settings, int(nominal.z_circ), X) if e.param == "harmonics" else KEY_OF_PARAM.get(e.param, e.param)
+        # the cam's shape (its harmonics, or an ellipse whose offset leaves no cam of the rim's length
+        # once w0 moves): the shape tolerance drawn widest; the offset itself never varies
+        shape = e.param in ("harmonics", "cam_offset")
+        name = _shape_culprit(settings, int(nominal.z_circ), X) if shape else KEY_OF_PARAM.get(e.param, e.param)
         raise StudyError(f"montecarlo.tolerances.{name}",
                          f"samples leave the valid range of the model ({e.param}: {e.rule}); narrow the tolerance") from None
 

@@ -27,6 +27,8 @@ from kernels import model as M  # noqa: E402
 from kernels import reference as R  # noqa: E402
 from kernels.outline import outline_polylines  # noqa: E402
 
+from .schema import DEFAULT_PSI_SAMPLES, describe_model  # noqa: E402
+
 UM = 1000.0
 FORMATS = (".png", ".svg", ".pdf")
 LABEL_XR = "flexspline profile shift ξ_R [–]"
@@ -86,8 +88,11 @@ def nearest_index(values, v: float, option: str) -> int:
 
 
 def gear_title(attrs: dict) -> str:
+    """The gear and the kinematics model of a study file's attributes, for a title (KeyError,
+    TypeError or ValueError when they are missing or malformed)."""
+    from .store import model_of_attrs
     return (f"Z_R/Z_G = {int(attrs['gear_z_flex'])}/{int(attrs['gear_z_circ'])}, "
-            f"m = {float(attrs['gear_module_mm']):g} mm")
+            f"m = {float(attrs['gear_module_mm']):g} mm, {describe_model(*model_of_attrs(attrs, 'FILE'))}")
 
 
 def design_from_file(data: dict, i: int, j: int, k: int) -> M.Design:
@@ -102,8 +107,15 @@ def design_from_file(data: dict, i: int, j: int, k: int) -> M.Design:
                              .splitlines()[0]) from None
 
 
+def model_title(design: M.Design) -> str:
+    """The design's kinematics model in words, for a figure's title."""
+    return describe_model(design.kinematics, design.cam, float(design.cam_offset))
+
+
 def _design_from_attrs(data, i, j, k):
     a = data["attrs"]
+    from .store import model_of_attrs
+    kin, cam, offset = model_of_attrs(a, data.get("path", "FILE"))
     harm = np.asarray(a.get("harmonics_mm", np.zeros((0, 3))), dtype=float).reshape(-1, 3)
     nr = a.get("neutral_radius_mm")
     return M.Design(
@@ -113,7 +125,7 @@ def _design_from_attrs(data, i, j, k):
         ha_flex=float(a["gear_ha_flex"]), ha_circ=float(a["gear_ha_circ"]),
         c_flex=float(a["gear_c_flex"]), c_circ=float(a["gear_c_circ"]), waves=int(a["gear_waves"]),
         w0=float(data["w0"][k]), harmonics=tuple((int(n), float(x), float(y)) for n, x, y in harm),
-        neutral_radius=None if nr is None else float(nr))
+        neutral_radius=None if nr is None else float(nr), kinematics=kin, cam=cam, cam_offset=offset)
 
 
 # --------------------------------------------------------------------------- feasibility map
@@ -269,8 +281,9 @@ def _refined_minimum(design, name, psi, v_um):
     return float(np.degrees(psi[i])), float(v_um[i])
 
 
-def clearance_figure(design: M.Design, psi_samples: int = 721, threshold_um: float = 5.0, title_extra=""):
-    """h_RG, h_GR and gap [µm] over one engagement of one design."""
+def clearance_figure(design: M.Design, psi_samples: int = DEFAULT_PSI_SAMPLES, threshold_um: float = 5.0,
+                     title_extra=""):
+    """h_RG, h_GR and gap [µm] over one engagement of one design (its kinematics model in the title)."""
     M.validate(design)
     period = M.cycle_period(design)
     psi = R.sweep_grid(period, psi_samples)
@@ -322,7 +335,8 @@ def clearance_figure(design: M.Design, psi_samples: int = 721, threshold_um: flo
     ax.set_ylabel("clearance [µm]")
     g = f"Z_R/Z_G = {int(design.z_flex)}/{int(design.z_circ)}, m = {float(design.module):g} mm"
     ax.set_title(f"Clearance over one engagement — {g}\nξ_R = {float(design.x_flex):g}, "
-                 f"ξ_G = {float(design.x_circ):g}, w0 = {float(design.w0):.4g} mm{title_extra}", fontsize=11)
+                 f"ξ_G = {float(design.x_circ):g}, w0 = {float(design.w0):.4g} mm, "
+                 f"{model_title(design)}{title_extra}", fontsize=11)
     ax.grid(True, ls=":", lw=0.5)
     ax.legend(loc="upper right", fontsize=8, framealpha=0.9)
     return fig, info
@@ -330,7 +344,7 @@ def clearance_figure(design: M.Design, psi_samples: int = 721, threshold_um: flo
 
 # --------------------------------------------------------------------------- mesh
 
-def mesh_figure(design: M.Design, steps: int = 13, psi_samples: int = 721):
+def mesh_figure(design: M.Design, steps: int = 13, psi_samples: int = DEFAULT_PSI_SAMPLES):
     """Tooth 0 of the flexspline at ``steps`` positions over one engagement, inside the circular
     spline around space 0; the position of the least gap drawn bold with its closest approach."""
     M.validate(design)
@@ -373,7 +387,7 @@ def mesh_figure(design: M.Design, steps: int = 13, psi_samples: int = 721):
     ax.set_ylabel("radial position y − r_G [mm]")
     ax.set_title(f"Flexspline tooth 0 passing circular spline space 0 — Z_R/Z_G = {int(design.z_flex)}/"
                  f"{int(design.z_circ)}, m = {m:g} mm\nξ_R = {float(design.x_flex):g}, ξ_G = "
-                 f"{float(design.x_circ):g}, w0 = {float(design.w0):.4g} mm", fontsize=10)
+                 f"{float(design.x_circ):g}, w0 = {float(design.w0):.4g} mm, {model_title(design)}", fontsize=10)
     ax.legend(loc="lower left", fontsize=8)
     return fig, info
 

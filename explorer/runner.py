@@ -23,6 +23,7 @@ from kernels.backends import BackendError, get_backend
 
 from .version import __version__
 from . import store as S
+from .schema import describe_model
 from .study import StudyError, Study, check_output_space
 
 
@@ -40,7 +41,8 @@ def plan(study: Study, overwrite: bool) -> str:
     """'new', 'overwrite' or 'resume' for the study's output file; refuses (StudyError) what must not
     happen: an output that cannot be a file (S.check_output), a file swg did not write (never
     replaced, even with --overwrite), a complete file without --overwrite, a file begun from another
-    study or precision. The backend is compared once it is known (:func:`check_backend`)."""
+    study, precision or kinematics model (:func:`resume_study`). The backend is compared once it is
+    known (:func:`check_backend`)."""
     path = S.check_output(study.output_path, study.path)
     check_output_space(study, path, "output.path")       # again: -o may have moved the output
     attrs = _existing(path)
@@ -57,6 +59,7 @@ def plan(study: Study, overwrite: bool) -> str:
                          "use --overwrite to replace it")
     if S.attr(attrs, "complete", int, path, 0) == 1:
         raise StudyError("output.path", f"{path} is complete; use --overwrite to compute it again")
+    resume_study(attrs, study, path)        # before the text's hash: a refused model says why
     old = S.attr(attrs, "study_sha256", str, path)
     if old != study.sha256:
         raise StudyError("output.path", f"{path} was begun from a different study file (sha256 {old[:12]}… "
@@ -66,6 +69,32 @@ def plan(study: Study, overwrite: bool) -> str:
         raise StudyError("--precision", f"{path} was begun in precision {begun}, not {study.precision}; "
                          f"resume with --precision {begun} or use --overwrite to start over")
     return "resume"
+
+
+def resume_study(attrs: dict, study: Study, path: str, log=None) -> Study:
+    """The study that resumes ``path``, whose kinematics model is the one the file's finished chunks
+    were computed with, so that one file never holds two models (MODEL.md §2). The file's model is its
+    attributes' (store.model_of_attrs: first-order kinematics, cosine cam for a file written before swg
+    recorded the model). A study file that states no model (no kinematics, cam or cam_offset_mm in
+    [wave_generator]) resumes with the file's: the same text (the file's sha256 says so) meant that
+    model when the file was begun, and a default that changed since must not change its results
+    halfway (``log`` then gets a warning line saying so). A study file that states another model is
+    refused: StudyError naming the key that differs."""
+    was = S.model_of_attrs(attrs, path)
+    if was == study.model:
+        return study
+    old = "" if S.model_recorded(attrs) else " (written before swg recorded the model)"
+    if not study.model_given:
+        if log is not None:
+            print(f"swg: warning: {path} was begun with {describe_model(*was)}{old}; resuming it keeps that "
+                  f"model, so that the file holds one model (--overwrite computes it again with "
+                  f"{describe_model(*study.model)}, the default now)", file=log)
+        return dataclasses.replace(study, kinematics=was[0], cam=was[1], cam_offset_mm=was[2])
+    key = next(f"wave_generator.{k}" for k, a, b in zip(("kinematics", "cam", "cam_offset_mm"), was, study.model)
+               if a != b)
+    raise StudyError(key, f"{path} was begun with {describe_model(*was)}{old}; this study asks for "
+                     f"{describe_model(*study.model)}, and one file never holds two models: use --overwrite "
+                     "to compute it again with the study's model, or write to another output.path")
 
 
 def _spec_for(backend: str, device: str, fallback: str) -> str:
@@ -105,7 +134,8 @@ def _resumable(path: str, study: Study, meta: dict) -> bool:
     try:
         return (S.attr(attrs, "study_sha256", str, path) == study.sha256
                 and S.attr(attrs, "precision", str, path) == study.precision
-                and check_backend(attrs, study, meta, path) is None)
+                and check_backend(attrs, study, meta, path) is None
+                and resume_study(attrs, study, path) is not None)
     except StudyError:
         return False
 
@@ -245,10 +275,12 @@ def run(study: Study, overwrite: bool = False, progress: bool | None = None, log
         target = path
         if mode == "resume":
             check_backend(_existing(path), study, ev.meta, path)
+            study = ev.study = resume_study(_existing(path), study, path, log)
         elif mode == "overwrite":
             target = S.sidecar(path, ".overwrite")
             if _resumable(target, study, ev.meta):
                 mode = "resume"
+                study = ev.study = resume_study(_existing(target), study, path, log)
             else:
                 if os.path.lexists(target):
                     os.remove(target)

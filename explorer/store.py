@@ -3,6 +3,9 @@ scales (readable by ``xarray.open_dataset(path, engine="h5netcdf")``), NaN until
 per-chunk ``done`` mask for resuming.
 
 Clearances are stored in µm, ψ in degrees, the axes in mm (x_* dimensionless), thresholds in µm.
+The kinematics model of every result is in the attributes ``kinematics``, ``cam``, ``cam_offset_mm``
+[mm]; a file without them was written before swg recorded the model and holds first-order results
+with the cosine cam (:func:`model_of_attrs`).
 While a run writes, the file is in SWMR mode so that a killed writer leaves a readable file; a file
 whose writer was killed is rebuilt (copied) on resume, since HDF5 refuses to reopen it for writing.
 Every dataset carries a Fletcher-32 checksum, so a damaged chunk is named on reading (:func:`read`).
@@ -37,8 +40,9 @@ import time
 import h5py
 import numpy as np
 
-from kernels.model import format_bytes
+from kernels.model import CAMS, KINEMATICS, format_bytes
 
+from .schema import MODEL_KEYS, UNRECORDED_MODEL
 from .study import AXES, UM, Study, StudyError
 
 # metric → (unit in the file, long name, factor from the kernels' units)
@@ -92,6 +96,7 @@ def study_attrs(study: Study) -> dict:
     a["harmonics_mm"] = (np.array(study.harmonics, dtype=float).reshape(-1, 3))
     if study.neutral_radius_mm is not None:
         a["neutral_radius_mm"] = study.neutral_radius_mm
+    a.update(zip(MODEL_KEYS, study.model))          # kinematics, cam, cam_offset_mm (MODEL.md §2)
     a.update(psi_samples=study.psi_samples, engaged_thresholds_um=np.array(study.engaged_thresholds_um),
              margin_h_rg_um=study.margins_um["h_rg"], margin_h_gr_um=study.margins_um["h_gr"],
              margin_gap_um=study.margins_um["gap"], backend_spec=study.backend,
@@ -99,6 +104,27 @@ def study_attrs(study: Study) -> dict:
              n_designs=study.n_designs, psi_resolved=int(study.psi_resolved),
              study_file=os.path.abspath(study.path), study_text=study.text, study_sha256=study.sha256)
     return a
+
+
+def model_of_attrs(attrs, path: str) -> tuple:
+    """(kinematics, cam, cam_offset_mm) that the results of a store were computed with, from its
+    attributes; a file written before swg recorded the model (none of the attributes) was computed with
+    UNRECORDED_MODEL (first-order kinematics, cosine cam: MODEL.md §2.2). StudyError (output.path)
+    when the attributes are of the wrong type or name no model."""
+    if not any(k in attrs for k in MODEL_KEYS):
+        return UNRECORDED_MODEL
+    kin = attr(attrs, "kinematics", str, path, UNRECORDED_MODEL[0])
+    cam = attr(attrs, "cam", str, path, UNRECORDED_MODEL[1])
+    offset = attr(attrs, "cam_offset_mm", float, path, 0.0)
+    if kin not in KINEMATICS or cam not in CAMS:
+        raise StudyError("output.path", f"{path}: attributes kinematics = {kin!r}, cam = {cam!r} name no model "
+                         "of this swg (changed by another program?); use --overwrite to compute the file again")
+    return (kin, cam, offset)
+
+
+def model_recorded(attrs) -> bool:
+    """Whether a store's attributes record its kinematics model (files written before do not)."""
+    return any(k in attrs for k in MODEL_KEYS)
 
 
 LOCK_WAIT_S = 10.0     # how long a writer waits for a reader's HDF5 file lock to go

@@ -1,9 +1,16 @@
 """Study files: a TOML description of a grid of designs over (x_flex, x_circ, w0), read into a
 validated :class:`Study` before any work starts.
 
-Units at the interface (the TOML file): mm for geometry (``module``, ``w0_mm``, harmonics), degrees for
-the pressure angle, µm for thresholds and margins. Inside (:meth:`Study.design`, :meth:`Study.options`)
-lengths are in mm and angles in radians, as the kernels expect.
+Units at the interface (the TOML file): mm for geometry (``module``, ``w0_mm``, harmonics,
+``cam_offset_mm``), degrees for the pressure angle, µm for thresholds and margins. Inside
+(:meth:`Study.design`, :meth:`Study.options`) lengths are in mm and angles in radians, as the kernels
+expect.
+
+One kinematics model per study (MODEL.md §2), in ``[wave_generator]``: ``kinematics`` ("exact", the
+default, or "first-order"), ``cam`` ("cosine", the default, or "ellipse") and ``cam_offset_mm`` (the
+ellipse only; default 0). :attr:`Study.model_given` says whether the file states any of them (a file
+begun before the model was recorded resumes in its own model only for a study that states none:
+explorer.runner.resume_study).
 
 Every problem is ONE :class:`StudyError` naming the dotted key (``grid.x_flex.stop``) and the rule.
 """
@@ -22,7 +29,7 @@ from kernels import model as M
 from kernels import reference as R
 from kernels.backends import PRECISIONS
 
-from .schema import UM, StudyError, short, typed
+from .schema import DEFAULT_PSI_SAMPLES, MODEL_KEYS, UM, StudyError, check_psi_samples, short, typed
 
 AXES = ("x_flex", "x_circ", "w0")               # names inside (and in the HDF5 file)
 AXIS_KEYS = {"x_flex": "x_flex", "x_circ": "x_circ", "w0": "w0_mm"}   # names in the study file
@@ -37,9 +44,11 @@ SCHEMA = {
         "pressure_angle_deg": ("float", 20.0), "ha_flex": ("float", 1.0), "ha_circ": ("float", 1.0),
         "c_flex": ("float", 0.25), "c_circ": ("float", 0.25), "waves": ("int", 2),
     },
-    "wave_generator": {"harmonics": ("list", []), "neutral_radius_mm": ("float", None)},
+    "wave_generator": {"harmonics": ("list", []), "neutral_radius_mm": ("float", None),
+                       "kinematics": ("str", M.KINEMATICS[0]), "cam": ("str", M.CAMS[0]),
+                       "cam_offset_mm": ("float", None)},
     "grid": {"x_flex": ("axis", None), "x_circ": ("axis", None), "w0_mm": ("axis", None)},
-    "psi": {"samples": ("int", 721)},
+    "psi": {"samples": ("int", DEFAULT_PSI_SAMPLES)},
     "evaluation": {
         "engaged_thresholds_um": ("list", [5.0]), "margin_um": ("float", 0.0),
         "margin_h_rg_um": ("float", None), "margin_h_gr_um": ("float", None),
@@ -50,13 +59,15 @@ SCHEMA = {
 }
 
 # InputError.param of kernels.model.validate → dotted key of the study file
-_KEY_OF_PARAM = {
+KEY_OF_PARAM = {
     "z_flex": "gear.z_flex", "z_circ": "gear.z_circ", "module": "gear.module",
     "pressure_angle": "gear.pressure_angle_deg", "ha_flex": "gear.ha_flex", "ha_circ": "gear.ha_circ",
     "c_flex": "gear.c_flex", "c_circ": "gear.c_circ", "waves": "gear.waves",
     "x_flex": "grid.x_flex", "x_circ": "grid.x_circ", "w0": "grid.w0_mm",
     "harmonics": "wave_generator.harmonics", "neutral_radius": "wave_generator.neutral_radius_mm",
     "psi_samples": "psi.samples", "chunk_designs": "evaluation.chunk_designs",
+    "kinematics": "wave_generator.kinematics", "cam": "wave_generator.cam",
+    "cam_offset": "wave_generator.cam_offset_mm",
 }
 
 
@@ -127,6 +138,10 @@ class Study:
     gear: dict                      # z_flex, z_circ, module, pressure_angle_deg, ha_*, c_*, waves
     harmonics: tuple                # ((n, a_mm, b_mm), ...)
     neutral_radius_mm: float | None
+    kinematics: str                 # MODEL.md §2: "exact" (§2.1) or "first-order" (§2.2)
+    cam: str                        # "cosine" or "ellipse" (exact kinematics only)
+    cam_offset_mm: float            # the ellipse cam's offset to the neutral curve [mm]; 0 otherwise
+    model_given: bool               # whether the file states kinematics, cam or cam_offset_mm itself
     axes: dict                      # x_flex, x_circ, w0 [mm] → 1-D arrays
     psi_samples: int
     engaged_thresholds_um: tuple
@@ -165,7 +180,13 @@ class Study:
             z_flex=g["z_flex"], z_circ=g["z_circ"], module=g["module"],
             pressure_angle=math.radians(g["pressure_angle_deg"]), x_flex=xf, x_circ=xc,
             ha_flex=g["ha_flex"], ha_circ=g["ha_circ"], c_flex=g["c_flex"], c_circ=g["c_circ"],
-            waves=g["waves"], w0=w0, harmonics=self.harmonics, neutral_radius=self.neutral_radius_mm)
+            waves=g["waves"], w0=w0, harmonics=self.harmonics, neutral_radius=self.neutral_radius_mm,
+            kinematics=self.kinematics, cam=self.cam, cam_offset=self.cam_offset_mm)
+
+    @property
+    def model(self) -> tuple:
+        """(kinematics, cam, cam_offset_mm): the one kinematics model of every design of the study."""
+        return (self.kinematics, self.cam, self.cam_offset_mm)
 
     def options(self) -> R.Options:
         m = self.margins_um
@@ -231,7 +252,7 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
         if not M.MIN_MODULE <= gear["module"] <= M.MAX_MODULE:
             raise M.InputError("module", f"must lie between {M.MIN_MODULE:g} mm and {M.MAX_MODULE:g} mm")
     except M.InputError as e:
-        raise StudyError(_KEY_OF_PARAM[e.param], e.rule) from None
+        raise StudyError(KEY_OF_PARAM[e.param], e.rule) from None
     if gear["z_circ"] is None:
         gear["z_circ"] = gear["z_flex"] + gear["waves"]
 
@@ -244,6 +265,7 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
         if not 1 <= n <= M.MAX_ORDER:
             raise StudyError(key, f"order n must be from 1 to {M.MAX_ORDER} (got {short(n)})")
         harmonics.append((n, typed(key, "float", h[1]), typed(key, "float", h[2])))
+    model = _model(v, data.get("wave_generator", {}), gear)
 
     # magnitudes only (so that building an axis cannot overflow); the model's rules follow
     r_r = gear["module"] * gear["z_flex"] / 2
@@ -257,8 +279,7 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
     axes = {a: default[a] if raw is None else _axis(key, raw, bound, what)
             for a, (raw, key, bound, what) in specs.items()}
 
-    if v["psi.samples"] < 16:
-        raise StudyError("psi.samples", f"must be at least 16 (got {v['psi.samples']})")
+    check_psi_samples(v["psi.samples"], "psi.samples")
     th = v["evaluation.engaged_thresholds_um"]
     if not th:
         raise StudyError("evaluation.engaged_thresholds_um", "must not be empty")
@@ -281,7 +302,7 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
         M.check_resources(v["psi.samples"], n_designs, v["evaluation.chunk_designs"],
                           curves=v["output.psi_resolved"])
     except M.InputError as e:
-        raise StudyError(_KEY_OF_PARAM.get(e.param, e.param), e.rule) from None
+        raise StudyError(KEY_OF_PARAM.get(e.param, e.param), e.rule) from None
     axes = {a: _axis_values(spec) for a, spec in axes.items()}
 
     out = v["output.path"]
@@ -294,7 +315,9 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
     out = os.path.join(base, os.path.expanduser(out))
 
     study = Study(path=path, text=text, sha256=sha256, gear=gear, harmonics=tuple(harmonics),
-                  neutral_radius_mm=v["wave_generator.neutral_radius_mm"], axes=axes,
+                  neutral_radius_mm=v["wave_generator.neutral_radius_mm"], kinematics=model[0],
+                  cam=model[1], cam_offset_mm=model[2],
+                  model_given=any(k in data.get("wave_generator", {}) for k in MODEL_KEYS), axes=axes,
                   psi_samples=v["psi.samples"], engaged_thresholds_um=th, margins_um=margins,
                   backend=v["evaluation.backend"], precision=v["evaluation.precision"],
                   chunk_designs=v["evaluation.chunk_designs"], output_path=out,
@@ -305,10 +328,29 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
     try:
         warns = validate_grid(study)
     except M.InputError as e:
-        raise StudyError(_KEY_OF_PARAM.get(e.param, e.param), e.rule) from None
+        raise StudyError(KEY_OF_PARAM.get(e.param, e.param), e.rule) from None
     study.warnings.extend(warns)
     check_output_space(study, out, "output.path")
     return study
+
+
+def _model(v: dict, given: dict, gear: dict) -> tuple:
+    """(kinematics, cam, cam_offset_mm) of [wave_generator] (MODEL.md §2), checked before any grid is
+    built: a known model and cam, the ellipse with exact kinematics and two waves, cam_offset_mm only
+    with the ellipse (given with another cam it is refused, even as 0) and ≥ 0. Whether the cam's curve
+    exists for the grid's w0 is checked with the grid (:func:`validate_grid`)."""
+    kin, cam = v["wave_generator.kinematics"], v["wave_generator.cam"]
+    offset = v["wave_generator.cam_offset_mm"]
+    if offset is not None and cam != "ellipse":
+        raise StudyError("wave_generator.cam_offset_mm", f"applies to the ellipse cam only (this study's cam is "
+                         f"{short(cam)}, the neutral curve itself): drop it, or set cam = \"ellipse\"")
+    t = 0.0 if offset is None else offset
+    try:
+        M.check_kinematics(M.Design(z_flex=gear["z_flex"], z_circ=gear["z_circ"], module=gear["module"],
+                                    waves=gear["waves"], kinematics=kin, cam=cam, cam_offset=t))
+    except M.InputError as e:
+        raise StudyError(KEY_OF_PARAM[e.param], e.rule) from None
+    return (kin, cam, t)
 
 
 def _margins(v: dict, given: dict) -> dict:

@@ -460,8 +460,9 @@ def solve(cam, waves, w0, r_m, harmonics=None, cam_offset=0.0, tol=SERIES_TOL) -
         top = np.where(above.any(axis=1), above.shape[1] - 1 - np.argmax(above[:, ::-1], axis=1), 0)
         fine = top < m // GRID_FACTOR          # the last two computed coefficients are below tol
         if not np.all(fine) and m >= GRID_MAX:
-            raise InputError("harmonics", f"the neutral curve needs more than {m // GRID_FACTOR} Fourier terms "
-                             "(a shape this rough is outside the model)")
+            culprit = "harmonics" if orders.size else ("cam_offset" if np.any(t > 0) else "w0")
+            raise InputError(culprit, f"the neutral curve needs more than {m // GRID_FACTOR} Fourier terms "
+                             "(a shape this rough or flat is outside the model)")
         rows = left[fine]
         if coef.shape[2] < cf.shape[2]:
             coef = np.concatenate([coef, np.zeros((n, 3, cf.shape[2] - coef.shape[2]), complex)], axis=2)

@@ -21,7 +21,7 @@ import numpy as np
 from . import kinematics as K
 from .errors import InputError
 
-MODEL_VERSION = "1.1"
+MODEL_VERSION = "2.0"   # 2.0: exact inextensible kinematics (MODEL.md §2.1), the default
 MAX_MODULE = 100.0   # mm; larger values are typing errors, not gears
 MIN_MODULE = 1e-3    # mm; a 1 µm module is no gear (and float32 kernels underflow far below it)
 MAX_TEETH = 100_000  # Z_R, Z_G: no strain wave gear has more; bounds every later float conversion

@@ -25,6 +25,7 @@ SWG = Path(sys.executable).with_name("swg")
 
 # the article's design with corrected tooth counts: min gap ≈ 16.7 µm (MODEL.md §3)
 BASE = ["check", "--z-flex", "200", "--module", "0.2", "--x-circ", "0.5", "--w0", "0.2"]
+FIRST_ORDER = ["--kinematics", "first-order"]     # MODEL.md §2.2, for figures quoted in that model
 # the article's case C (MODEL.md §5.4): interferes by about 0.2 mm
 CASE_C = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "1.0", "--x-circ", "-0.3", "--w0", "0.2"]
 FAST = ["--psi-samples", "181"]
@@ -361,10 +362,10 @@ def test_table_lists_every_threshold(capsys):
 
 
 def test_margin_only_turns_feasible_into_infeasible(capsys):
-    results = [run_json(capsys, *BASE, *FAST, "--margin", f"{mg:g}")
+    results = [run_json(capsys, *BASE, *FAST, *FIRST_ORDER, "--margin", f"{mg:g}")
                for mg in (0.0, 10.0, 16.0, 17.0, 30.0)]
     feasible = [r["feasible"] for r in results]
-    assert feasible == [True, True, True, False, False]        # min gap ≈ 16.695 µm
+    assert feasible == [True, True, True, False, False]        # min gap ≈ 16.695 µm (first-order)
     for mg, r in zip((0.0, 10.0, 16.0, 17.0, 30.0), results):
         assert r["margin_um"] == mg
         assert r["feasible"] == (min(r["min_h_rg_um"], r["min_h_gr_um"], r["min_gap_um"]) > mg)
@@ -376,10 +377,12 @@ def test_margin_only_turns_feasible_into_infeasible(capsys):
 
 # --------------------------------------------------------------------------- issue 15: hardening
 
-# the ξ 0.3/0.7 example: clear by about 3.8 µm; ξ 0.3/0.66: interferes by about 1.7 µm
-CLEAR_38 = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.7", "--w0", "0.2"]
+# under first-order kinematics (the figures these verdict tests were written around): the ξ 0.3/0.7
+# example clear by about 3.8 µm; ξ 0.3/0.66 interfering by about 1.7 µm
+CLEAR_38 = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.7", "--w0", "0.2",
+            *FIRST_ORDER]
 INTERFERES_17 = ["check", "--z-flex", "200", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.66",
-                 "--w0", "0.2"]
+                 "--w0", "0.2", *FIRST_ORDER]
 
 
 @pytest.mark.parametrize("harmonic", ["1:50", "2:1e9", "3:1.81", "3:0:1.81", "5:1:1.6"])
@@ -484,13 +487,13 @@ def test_no_negative_zero_in_the_table():
          "radii_mm": {k: 1.0 for k in ("flex_reference", "flex_base", "flex_tip", "flex_root", "circ_reference",
                                        "circ_base", "circ_tip", "circ_root", "neutral")},
          "psi_range_deg": [-90.0, 90.0], "psi_samples": 31, "backend": "numpy", "device": "cpu",
-         "precision": "float64"}
+         "precision": "float64", "kinematics": "exact", "cam": "cosine", "cam_offset_mm": 0.0}
     text = format_table(r)
     assert "-0.00" not in text and "0.000 µm" in text
 
 
 FLOAT_OPTIONS = ["--module", "--pressure-angle", "--x-flex", "--x-circ", "--ha-flex", "--ha-circ", "--c-flex",
-                 "--c-circ", "--w0", "--neutral-radius", "--engaged-threshold", "--margin"]
+                 "--c-circ", "--w0", "--neutral-radius", "--engaged-threshold", "--margin", "--cam-offset"]
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf", "-nan", "Infinity"])
@@ -563,6 +566,9 @@ def test_fuzz_check_options_exit_0_finite_or_exit_2_one_line(capsys):
         st.tuples(st.just("--harmonic"), st.tuples(st.integers(1, 8), st.floats(-60, 60))   # 1:50 was NaN
                   .map(lambda t: f"{t[0]}:{t[1]:.3g}")),
         st.tuples(st.sampled_from(["--x-flex", "--x-circ"]), st.floats(-1, 1.5).map(lambda x: f"{x:.3g}")),
+        st.tuples(st.just("--kinematics"), st.sampled_from(["exact", "first-order", "second-order", ""])),
+        st.tuples(st.just("--cam"), st.sampled_from(["cosine", "ellipse", "oval"])),
+        st.tuples(st.just("--cam-offset"), st.one_of(val, st.floats(0, 25).map(lambda x: f"{x:.3g}"))),
     )
 
     @settings(max_examples=250, deadline=None, suppress_health_check=list(HealthCheck), database=None)
@@ -592,3 +598,143 @@ def test_fuzz_check_options_exit_0_finite_or_exit_2_one_line(capsys):
         warnings.simplefilter("error")       # a NumPy RuntimeWarning on the way is a failure too
         check()
     assert _FUZZ_RC.count(0) >= 30, "too few examples reached an evaluation to mean anything"
+
+
+# --------------------------------------------------------------------------- issue 17: the kinematics model
+
+EXAMPLE = ["check", "--z-flex", "200", "--z-circ", "202", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.7",
+           "--w0", "0.2"]
+MODELS = {                       # options → (kinematics, cam, cam_offset_mm) as JSON echoes them
+    "exact cosine": ([], ("exact", "cosine", 0.0)),
+    "first-order": (FIRST_ORDER, ("first-order", "cosine", 0.0)),
+    "exact ellipse": (["--cam", "ellipse"], ("exact", "ellipse", 0.0)),
+    "ellipse with offset": (["--cam", "ellipse", "--cam-offset", "0.5"], ("exact", "ellipse", 0.5)),
+}
+
+
+def _cam_constant(cam, w0, r_m, t=0.0):
+    """The length-fixing constant of a two-wave cam by plain quadrature and root finding (MODEL.md
+    §2.1), independent of kernels.kinematics: the cosine cam's c (ρ = r_m + c + (w0 − c) cos 2φ has the
+    length 2π r_m) or the ellipse's minor semi-axis b_c (the ellipse a_c = r_m + w0 − t, b_c has the
+    perimeter 2π (r_m − t), its offset by t the length 2π r_m)."""
+    from scipy.integrate import quad
+    from scipy.optimize import brentq
+    if cam == "cosine":
+        def excess(c):
+            a = w0 - c
+            return quad(lambda p: math.hypot(r_m + c + a * math.cos(2 * p), 2 * a * math.sin(2 * p)),
+                        0, 2 * math.pi, epsabs=1e-13, epsrel=1e-13, limit=200)[0] - 2 * math.pi * r_m
+        return brentq(excess, -10 * w0 * w0 / r_m, 0.0, xtol=1e-15)
+    a_c = r_m + w0 - t
+
+    def excess(b):
+        return quad(lambda u: math.hypot(a_c * math.sin(u), b * math.cos(u)), 0, 2 * math.pi,
+                    epsabs=1e-13, epsrel=1e-13, limit=200)[0] - 2 * math.pi * (r_m - t)
+    return brentq(excess, 0.5 * a_c, a_c, xtol=1e-15)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_the_model_is_echoed_named_and_placed_as_an_independent_computation(capsys, name):
+    """JSON and table name the model; the radial clearances of the axes follow from the cam's own
+    geometry: at the major axis every model puts the neutral curve w0 out (r_m + w0), at the minor axis
+    first-order puts it at r_m − w0, the exact cosine cam at r_m + 2c − w0 and the ellipse at b_c + t
+    (the symmetry of the curve puts the quarter-length material point ψ = 90° on the minor axis, its
+    normal radial); the flexspline tip sits r_aR − r_m beyond it, the circular spline's tip at r_aG."""
+    opts, model = MODELS[name]
+    r = run_json(capsys, *EXAMPLE, *FAST, *opts)
+    assert (r["kinematics"], r["cam"], r["cam_offset_mm"]) == model
+    rc, out, _ = run(capsys, *EXAMPLE, *FAST, *opts)
+    assert rc == 0
+    words = f"{model[0]}, {model[1]} cam" + (f", offset {model[2]:g} mm" if model[1] == "ellipse" else "")
+    assert [ln.strip() for ln in out.splitlines() if "kinematics:" in ln] == [f"kinematics: {words}"]
+    rad = r["radii_mm"]
+    r_m, w0 = 20.0, 0.2
+    tip_out = rad["flex_tip"] - r_m                                # r_aR − r_m
+    assert r["radial_major_tip_um"] == pytest.approx((rad["circ_root"] - (r_m + w0 + tip_out)) * 1000, abs=1e-6)
+    if model[0] == "first-order":
+        rho = r_m - w0
+    elif model[1] == "cosine":
+        rho = r_m + 2 * _cam_constant("cosine", w0, r_m) - w0
+    else:
+        rho = _cam_constant("ellipse", w0, r_m, model[2]) + model[2]
+    assert r["radial_minor_tip_um"] == pytest.approx((rad["circ_tip"] - (rho + tip_out)) * 1000, abs=1e-6)
+
+
+def test_the_models_agree_at_the_major_axis_and_part_between_it_and_the_minor(capsys):
+    """MODEL.md §2: at ψ = 0 every model places the tooth alike, so the backlash (measured there) is one
+    number; the minima (near ±63.6°, engagement entry) differ by the order w0²/r_m (2 µm), the exact
+    cosine cam above first-order (MODEL.md §2.2: over 2 µm larger), the ellipse about 1 µm from it."""
+    r = {name: run_json(capsys, *EXAMPLE, *opts) for name, (opts, _) in MODELS.items()}
+    for name in r:
+        assert r[name]["backlash_um"] == pytest.approx(r["exact cosine"]["backlash_um"], abs=1e-6), name
+    assert r["exact cosine"]["min_gap_um"] - r["first-order"]["min_gap_um"] > 2.0
+    assert 0.5 < abs(r["exact cosine"]["min_gap_um"] - r["exact ellipse"]["min_gap_um"]) < 1.5
+
+
+def test_the_default_model_is_exact_cosine(capsys):
+    assert run_json(capsys, *EXAMPLE, *FAST) == run_json(capsys, *EXAMPLE, *FAST, "--kinematics", "exact",
+                                                         "--cam", "cosine")
+
+
+@pytest.mark.parametrize("name", ["exact cosine", "first-order", "ellipse with offset"])
+def test_the_models_match_the_independent_polygon_geometry(capsys, name):
+    """Each model's minima, at the ψ the CLI reports, against the brute-force polygons placed by their
+    own kinematics (tests/polygon_reference.py, its exact kinematics from tests/polygon_kinematics.py),
+    with a harmonic of the wave generator too (in every model a term of the shape)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    try:
+        import polygon_reference as P
+    finally:
+        sys.path.pop(0)
+    opts, (kin, cam, t) = MODELS[name]
+    r = run_json(capsys, *EXAMPLE, *opts, "--harmonic", "4:0.004:-0.002")
+    des = dict(z_flex=200, z_circ=202, module=0.2, pressure_angle=math.radians(20.0), x_flex=0.3,
+               x_circ=0.7, ha_flex=1.0, ha_circ=1.0, c_flex=0.25, c_circ=0.25, w0=0.2, waves=2,
+               harmonics=[(4, 0.004, -0.002)], kinematics=kin, cam=cam, cam_offset=t)
+    brute = P.Brute(des)
+    for k in ("h_rg", "h_gr", "gap"):
+        psi = math.radians(r[f"psi_{k}_deg"])
+        assert r[f"min_{k}_um"] == pytest.approx(getattr(brute, k)(psi) * 1000, abs=0.05), k
+
+
+def test_harmonics_work_in_both_models(capsys):
+    for opts in ([], FIRST_ORDER):
+        plain = run_json(capsys, *EXAMPLE, *FAST, *opts)
+        shaped = run_json(capsys, *EXAMPLE, *FAST, *opts, "--harmonic", "4:0.01")
+        assert shaped["kinematics"] == plain["kinematics"]
+        assert abs(shaped["min_gap_um"] - plain["min_gap_um"]) > 0.1      # the term changes the shape
+        assert shaped["psi_range_deg"] == [-90.0, 90.0]                  # n = 4: still two-fold
+
+
+MODEL_BAD = [
+    (["--cam", "ellipse", "--waves", "3"], "--cam"),                        # the ellipse is a two-wave cam
+    (["--cam", "ellipse", "--cam-offset", "25"], "--cam-offset"),           # r_m = 20 mm: no cam left
+    (["--cam", "ellipse", "--cam-offset", "19.9"], "--cam-offset"),         # no ellipse of that length
+    (["--cam", "ellipse", "--cam-offset", "-0.1"], "--cam-offset"),
+    (["--kinematics", "second-order"], "--kinematics"),
+    (["--kinematics", ""], "--kinematics"),
+    (["--cam", "oval"], "--cam"),
+    (["--cam-offset", "0.5"], "--cam-offset"),                              # the cosine cam has none
+    (["--cam-offset", "0"], "--cam-offset"),                                # ... not even 0
+    (["--kinematics", "first-order", "--cam", "ellipse"], "--cam"),
+    (["--kinematics", "first-order", "--cam-offset", "0.5"], "--cam-offset"),
+]
+
+
+@pytest.mark.parametrize("extra,option", MODEL_BAD, ids=[" ".join(e) for e, _ in MODEL_BAD])
+def test_bad_model_input_is_one_line_naming_the_option_before_any_work(capsys, monkeypatch, extra, option):
+    from explorer.commands import check as C
+
+    def no_backend(*a, **k):
+        raise AssertionError("a backend was started for bad input")
+    monkeypatch.setattr(C, "get_backend", no_backend)
+    rc, out, err = run(capsys, *EXAMPLE, *FAST, *extra)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, option)
+    assert "design 0 of the batch" not in err
+
+
+def test_bad_model_input_subprocess_one_line():
+    r = subprocess_swg(*EXAMPLE, "--cam", "ellipse", "--waves", "3")
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr == "swg: error: --cam: ellipse is a two-wave cam (got waves = 3)\n"

@@ -115,3 +115,33 @@ def test_malformed_complete_attribute_is_shown_not_a_crash(doctored, tmp_path, c
         f.attrs["complete"] = "yes"
     out = _info(capsys, p)
     assert "complete = 'yes' is malformed" in out
+
+
+# --------------------------------------------------------------------------- issue 17: the model
+
+def test_the_model_is_shown(tmp_path_factory, tmp_path, capsys):
+    """kinematics and cam as the file records them (the quickstart: exact, cosine; an ellipse with its
+    offset), and a file that records none as the first-order cosine model it was computed with, saying so."""
+    src = make_store(tmp_path_factory)
+    out = _info(capsys, src)
+    assert _value(out, "kinematics") == "exact" and _value(out, "cam") == "cosine"
+    assert "cam offset" not in out
+    ell = tmp_path / "e.h5"
+    shutil.copy(src, ell)
+    with h5py.File(ell, "r+") as f:
+        f.attrs["cam"], f.attrs["cam_offset_mm"] = "ellipse", 0.35
+    out = _info(capsys, ell)
+    assert _value(out, "cam") == "ellipse" and _value(out, "cam offset") == "0.35 mm"
+    old = tmp_path / "old.h5"
+    shutil.copy(src, old)
+    with h5py.File(old, "r+") as f:
+        for k in ("kinematics", "cam", "cam_offset_mm"):
+            del f.attrs[k]
+    out = _info(capsys, old)
+    assert _value(out, "kinematics").startswith("first-order (not recorded")
+    assert _value(out, "cam").startswith("cosine (not recorded")
+    with h5py.File(old, "r+") as f:
+        f.attrs["kinematics"] = 7
+    out = _info(capsys, old)
+    bad = _value(out, "kinematics")
+    assert "7" in bad and bad.endswith(" (malformed)") and _value(out, "cam") == "(not recorded)"

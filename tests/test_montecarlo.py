@@ -44,8 +44,16 @@ def settings(**kw):
     return MC.parse_settings({"sensitivity": "none", **kw})
 
 
-def test_zero_tolerances_reproduce_the_nominal():
-    d = nominal()
+MC_MODELS = {"exact cosine": {}, "exact ellipse": {"cam": "ellipse", "cam_offset": 0.3},
+             "first-order": {"kinematics": "first-order"}}
+
+
+@pytest.mark.parametrize("model", MC_MODELS)
+def test_zero_tolerances_reproduce_the_nominal(model):
+    """Every tooth of every sample with zero tolerances equals the nominal design's one evaluation
+    (kernels.reference.evaluate) to 1e-9 mm, in each kinematics model: the samples keep the model."""
+    d = nominal().with_(**MC_MODELS[model])
+    M.validate(d)
     s = settings(samples=5, tolerances={k: {**v, **({"sigma": 0.0} if "sigma" in v else {"half_width": 0.0}),
                                             "mean": 0.0} for k, v in ALL.items()})
     res = MC.run_design(d, s, None, OPTS)
@@ -53,6 +61,49 @@ def test_zero_tolerances_reproduce_the_nominal():
     for k in ("min_gap", "min_h_rg", "min_h_gr", "backlash"):
         assert np.allclose(res["metrics"][k], nom[k][0], atol=1e-9, rtol=0), k
     assert res["summary"]["p_interference"] == float(nom["min_gap"][0] < 0)
+
+
+def test_shape_errors_of_zero_amplitude_under_exact_kinematics_are_the_nominal():
+    """The wave-generator errors are harmonics of the Design (A cos(nψ − φ): a_n = A cos φ, b_n = A sin φ),
+    which exact kinematics adds to the cam's polar radius: drawn with zero amplitude (random phases,
+    the samples' shapes no longer mirror-symmetric in form) they leave every tooth at the nominal
+    numbers to 1e-9 mm; drawn as they come they move the minima."""
+    d = nominal().with_(cam="ellipse", cam_offset=0.3)
+    s = settings(samples=4, tolerances={k: ALL[k] for k in MC.HARMONIC_ORDER})
+    X = MC.draw(s, 42, 0, 4)
+    design, errors = MC.gears(d, s, X)
+    assert (design.kinematics, design.cam, design.cam_offset) == ("exact", "ellipse", 0.3)
+    cols = MC.columns(s, 42)
+    for name, n in MC.HARMONIC_ORDER.items():
+        (k, a, b), = [h for h in design.harmonics if h[0] == n]
+        amp = X[:, cols.index((name, "amplitude"))] / UM
+        ph = X[:, cols.index((name, "phase"))]
+        np.testing.assert_allclose(a, amp * np.cos(ph), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(b, amp * np.sin(ph), rtol=0, atol=1e-15)
+    nom = R.evaluate(d, OPTS)
+    zero = X.copy()
+    zero[:, [i for i, c in enumerate(cols) if c[1] == "amplitude"]] = 0.0
+    flat = T.evaluate_teeth(*MC.gears(d, s, zero), None, OPTS)
+    moved = T.evaluate_teeth(design, errors, None, OPTS)
+    for k in ("min_gap", "min_h_rg", "min_h_gr", "backlash"):
+        assert np.allclose(flat[k], nom[k][0], atol=1e-9, rtol=0), k
+    assert np.max(np.abs(moved["min_gap"] - nom["min_gap"][0])) > 1e-4     # µm-sized errors move it
+
+
+def test_a_shape_error_that_breaks_the_cam_is_named():
+    """Under exact kinematics a wave-generator error can leave no cam at all: an elliptical cam 0.8 mm
+    in radius inside its 9.2 mm offset exists only for w0 < (π/2 − 1) · 0.8 mm = 0.457 mm (its perimeter
+    must stay above four semi-axes), so w0 drawn up to 0.3 mm beyond the nominal 0.2 mm is refused, the
+    w0 tolerance named as for any tolerance that leaves the model's range."""
+    d = nominal().with_(w0=0.2, cam="ellipse", cam_offset=9.2)
+    M.validate(d)
+    s = settings(samples=50, tolerances={"w0_um": {"dist": "uniform", "half_width": 100.0, "mean": 200.0},
+                                         "wg_harmonic3_um": {"dist": "normal", "sigma": 1.0}})
+    X = MC.draw(s, 42, 0, 50)
+    assert X[:, MC.columns(s, 42).index(("w0_um", "value"))].max() > (math.pi / 2 - 1) * 800 - 200
+    with pytest.raises(StudyError) as e:
+        MC.check_samples(d, s, X)
+    assert e.value.key == "montecarlo.tolerances.w0_um" and "narrow the tolerance" in e.value.rule
 
 
 def test_draws_depend_on_the_seed_only():
@@ -593,3 +644,60 @@ def test_a_second_mc_on_one_output_is_refused_and_the_first_finishes(tmp_path):
     with h5py.File(out, "r") as f:
         assert int(f["design_0"].attrs["samples"]) == 24
     assert not os.path.exists(lock)
+
+
+# --------------------------------------------------------------------------- issue 17: the model of an MC
+
+def test_cli_mc_takes_the_study_model(tmp_path, capsys):
+    """[wave_generator] cam = "ellipse" reaches the nominal design of swg mc: its nominal min gap is the
+    ellipse design's (kernels.reference), not the cosine one's, and the file and swg info say so."""
+    st = tmp_path / "ell.toml"
+    st.write_text(NOMINAL_STUDY.format(samples=3, backend="numpy", precision="float64")
+                  .replace("[psi]", '[wave_generator]\ncam = "ellipse"\ncam_offset_mm = 0.3\n[psi]')
+                  .replace('sensitivity = "sobol"', 'sensitivity = "none"'))
+    out = tmp_path / "ell-mc.h5"
+    rc, _, err = cli(capsys, "mc", st, "--no-progress", "--json")
+    assert rc == 0, err
+    d = M.Design(**GEAR, x_flex=0.3, x_circ=0.8, cam="ellipse", cam_offset=0.3)
+    g_ell = R.evaluate(d, OPTS)["min_gap"][0] * UM
+    g_cos = R.evaluate(d.with_(cam="cosine", cam_offset=0.0), OPTS)["min_gap"][0] * UM
+    assert abs(g_ell - g_cos) > 0.01
+    with h5py.File(out, "r") as f:
+        assert (f.attrs["kinematics"], f.attrs["cam"], f.attrs["cam_offset_mm"]) == ("exact", "ellipse", 0.3)
+        assert f["design_0"].attrs["nominal_min_gap"] == pytest.approx(g_ell, abs=1e-6)
+    rc, text, err = cli(capsys, "info", out)
+    assert rc == 0 and "  kinematics                 exact" in text and "cam offset                 0.3 mm" in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(st.read_text().replace("z_circ = 42", "z_circ = 43\nwaves = 3"))
+    rc, _, err = cli(capsys, "mc", bad, "--no-progress")
+    assert rc == 2 and len(err) == 1 and err[0].startswith("swg: error: wave_generator.cam: ")
+
+
+def test_cli_pareto_takes_the_results_file_model(tmp_path, capsys):
+    """RESULTS.h5 --pareto: the designs' model is the results file's, here a file that records none
+    (written before swg recorded the model: first-order); a --study X that states another model is
+    refused in one line naming the key, one that states none runs the file's model."""
+    grid = tmp_path / "grid.toml"
+    grid.write_text(STUDY.format(samples=2).replace("x_circ = { values = [0.8] }", "x_circ = { values = [0.7, 0.8] }")
+                    .replace("sensitivity_samples = 2", 'sensitivity = "none"'))
+    rc, _, err = cli(capsys, "run", grid, "--no-progress")
+    assert rc == 0, err
+    res = tmp_path / "grid.h5"
+    with h5py.File(res, "r+") as f:
+        for k in ("kinematics", "cam", "cam_offset_mm"):
+            del f.attrs[k]
+    rc, out, err = cli(capsys, "mc", res, "--pareto", "--max", "min_gap", "--limit", "1", "--json",
+                       "-o", tmp_path / "p.h5", "--no-progress")
+    assert rc == 0, err
+    d0 = json.loads(out)["designs"][0]
+    d = M.Design(**GEAR, x_flex=d0["x_flex"], x_circ=d0["x_circ"], kinematics="first-order")
+    assert d0["nominal_min_gap_um"] == pytest.approx(R.evaluate(d, OPTS)["min_gap"][0] * UM, abs=1e-6)
+    with h5py.File(tmp_path / "p.h5", "r") as f:
+        assert f.attrs["kinematics"] == "first-order"
+    x = tmp_path / "x.toml"
+    x.write_text(NOMINAL_STUDY.format(samples=2, backend="numpy", precision="float64")
+                 .replace("[psi]", '[wave_generator]\nkinematics = "exact"\n[psi]'))
+    rc, _, err = cli(capsys, "mc", res, "--pareto", "--max", "min_gap", "--limit", "1", "--study", x,
+                     "-o", tmp_path / "q.h5", "--no-progress")
+    assert rc == 2 and len(err) == 1 and err[0].startswith("swg: error: wave_generator.kinematics: ")
+    assert "first-order" in err[0] and not (tmp_path / "q.h5").exists()

@@ -169,18 +169,79 @@ def test_clearance_from_options_png(tmp_path, capsys):
     not_blank_png(out)
 
 
-def test_clearance_function_minima_and_labels():
+@pytest.mark.parametrize("kinematics, cam", [("exact", "cosine"), ("first-order", "cosine"), ("exact", "ellipse")])
+def test_clearance_function_minima_and_labels(kinematics, cam):
+    """The README's swg check example in each model: the marked minimum of the gap lies at engagement
+    entry (|ψ| ≈ 63.6°) and equals the independent polygon geometry placed by the same kinematics
+    (tests/polygon_reference.py) there, to its stated 0.05 µm, and no brute-force sample 0.5° to
+    either side is lower; the title names the model."""
+    import sys
     from kernels import model as M
-    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2)
+    sys.path.insert(0, str(Path(__file__).parent))
+    try:
+        import polygon_reference as PR
+    finally:
+        sys.path.pop(0)
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2, kinematics=kinematics,
+                 cam=cam)
     fig, info = P.clearance_figure(d, 361, 5.0)
     ax = fig.axes[0]
     assert "ψ [deg]" in ax.get_xlabel() and "[µm]" in ax.get_ylabel()
+    assert f"{kinematics} kinematics, {cam} cam" in ax.get_title()
     p, v = info["minima"]["gap"]
-    assert abs(abs(p) - 63.7) < 1.0 and abs(v - 3.777) < 0.01      # the README's swg check example
+    assert abs(abs(p) - 63.65) < 0.5
+    brute = PR.Brute(dict(z_flex=200, z_circ=202, module=0.2, pressure_angle=math.radians(20.0), x_flex=0.3,
+                          x_circ=0.7, ha_flex=1.0, ha_circ=1.0, c_flex=0.25, c_circ=0.25, w0=0.2, waves=2,
+                          kinematics=kinematics, cam=cam))
+    assert v == pytest.approx(brute.gap(math.radians(p)) * 1000, abs=0.05)
+    for side in (-0.5, 0.5):
+        assert brute.gap(math.radians(p + side)) * 1000 > v - 0.05
+    if kinematics == "first-order":
+        assert abs(v - 3.777) < 0.01      # the README's figure of this model
     texts = " ".join(t.get_text() for t in ax.texts)
     assert "min gap" in texts and "µm" in texts
     assert info["zone"] is not None
     matplotlib.pyplot.close(fig)
+
+
+def test_clearance_and_mesh_take_the_model_options(tmp_path, capsys):
+    out = tmp_path / "c.svg"
+    assert main(["plot", "clearance", *DESIGN, "--cam", "ellipse", "--cam-offset", "0.5", "--psi-samples", "91",
+                 "-o", str(out)]) == 0
+    assert "exact kinematics, ellipse cam, offset 0.5 mm" in out.read_text()
+    out = tmp_path / "m.svg"
+    assert main(["plot", "mesh", *DESIGN, "--kinematics", "first-order", "--steps", "3", "-o", str(out)]) == 0
+    assert "first-order kinematics, cosine cam" in out.read_text()
+    capsys.readouterr()
+    for kind in ("clearance", "mesh"):
+        for extra, option in ((["--cam-offset", "0.5"], "--cam-offset"), (["--cam", "ellipse", "--waves", "3"], "--cam"),
+                              (["--kinematics", "first-order", "--cam", "ellipse"], "--cam")):
+            rc = main(["plot", kind, *DESIGN, *extra, "-o", str(tmp_path / "x.png")])
+            one_line_error(capsys, rc, option)
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_file_design_has_the_file_model(study_file, tmp_path, capsys):
+    """FILE --at takes the model with the gear from the file (a model option beside it is refused), and a
+    file that records no model (written before swg recorded it) is first-order, cosine."""
+    import shutil
+    import h5py
+    data = P.load_study(study_file)
+    d = P.design_from_file(data, 0, 0, 0)
+    assert (d.kinematics, d.cam, float(d.cam_offset)) == ("exact", "cosine", 0.0)
+    rc = main(["plot", "clearance", study_file, "--at", "0.3,0.7,0.2", "--kinematics", "first-order",
+               "-o", str(tmp_path / "c.png")])
+    one_line_error(capsys, rc, "--kinematics", "study FILE")
+    old = tmp_path / "old.h5"
+    shutil.copy(study_file, old)
+    with h5py.File(old, "r+") as f:
+        for k in ("kinematics", "cam", "cam_offset_mm"):
+            del f.attrs[k]
+    d = P.design_from_file(P.load_study(str(old)), 0, 0, 0)
+    assert (d.kinematics, d.cam, float(d.cam_offset)) == ("first-order", "cosine", 0.0)
+    out = tmp_path / "c.svg"
+    assert main(["plot", "clearance", str(old), "--at", "0.3,0.7,0.2", "--psi-samples", "31", "-o", str(out)]) == 0
+    assert "first-order kinematics, cosine cam" in out.read_text()
 
 
 def test_clearance_from_file_svg(study_file, tmp_path, capsys):

@@ -1,6 +1,7 @@
-"""``swg run`` / ``swg info`` (explorer.runner, explorer.info): a real subprocess killed with SIGKILL
-mid-run and resumed equals an uninterrupted run bit for bit; a changed study is refused on resume; a
-complete file needs --overwrite; ``swg info`` reports axes, metrics, completion and provenance."""
+"""``swg run`` / ``swg info`` (explorer.runner, explorer.commands.info): a real subprocess killed with
+SIGKILL mid-run and resumed equals an uninterrupted run bit for bit; a changed study is refused on
+resume; a complete file needs --overwrite; ``swg info`` reports axes, metrics, completion and
+provenance."""
 from __future__ import annotations
 
 import os

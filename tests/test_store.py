@@ -192,3 +192,155 @@ def test_sidecar_names_fit_the_folder(tmp_path):
     side = S.sidecar(str(long), ".overwrite")
     assert os.path.dirname(side) == str(tmp_path) and len(os.path.basename(side)) <= 255
     assert S.sidecar(str(tmp_path / "o.h5"), ".lock") == str(tmp_path / "o.h5.lock")
+
+
+# ------------------------------------------------------------------ issue 17: the model in the file
+
+SMALL_GRID = GOOD.replace("num = 4}", "num = 2}").replace("chunk_designs = 5", "chunk_designs = 2")  # 12 designs
+MODEL_ATTRS = ("kinematics", "cam", "cam_offset_mm")
+
+
+def _as_old_file(src, dst, first_pending):
+    """``dst``: the file ``src`` as a swg that did not record the model would have left it, killed
+    before chunk ``first_pending``: no model attributes, the later chunks not done and their values
+    as a new file holds them (NaN, feasible −1)."""
+    import shutil
+    import h5py
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:
+        for k in MODEL_ATTRS:
+            del f.attrs[k]
+        n = int(f.attrs["chunk_designs"]) * first_pending
+        for name in list(S.METRICS) + ["engaged_teeth", "feasible"]:
+            v = f[name][...]
+            flat = v.reshape((-1,) + v.shape[3:])
+            flat[n:] = -1 if name == "feasible" else np.nan
+            f[name][...] = flat.reshape(v.shape)
+        f["done"][first_pending:] = 0
+        f.attrs["complete"] = 0
+
+
+def _metrics(path):
+    import h5py
+    with h5py.File(path, "r") as f:
+        return {name: f[name][...] for name in list(S.METRICS) + ["engaged_teeth", "feasible"]}
+
+
+def test_the_store_records_the_model(tmp_path):
+    import h5py
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL_GRID.replace("[psi]", '[wave_generator]\ncam = "ellipse"\ncam_offset_mm = 0.5\n[psi]'))
+    study = load(p)
+    S.create(study.output_path, study, {})
+    with h5py.File(study.output_path, "r") as f:
+        assert (f.attrs["kinematics"], f.attrs["cam"], f.attrs["cam_offset_mm"]) == ("exact", "ellipse", 0.5)
+        assert S.model_of_attrs(f.attrs, "x") == ("exact", "ellipse", 0.5) and S.model_recorded(f.attrs)
+    assert S.model_of_attrs({}, "x") == ("first-order", "cosine", 0.0) and not S.model_recorded({})
+    with pytest.raises(S.StudyError) as e:
+        S.model_of_attrs({"kinematics": "second-order"}, "x.h5")
+    assert e.value.key == "output.path" and "x.h5" in e.value.rule
+
+
+@pytest.fixture(scope="module")
+def first_order_run(tmp_path_factory):
+    """The small study (it states no model) and a complete file of it computed with first-order
+    kinematics: what a swg before exact kinematics wrote (its model attributes aside)."""
+    import dataclasses
+    d = tmp_path_factory.mktemp("old")
+    p = d / "s.toml"
+    p.write_text(SMALL_GRID)
+    study = load(p)
+    assert study.model == ("exact", "cosine", 0.0) and not study.model_given
+    ref = d / "first-order.h5"
+    run(dataclasses.replace(study, kinematics="first-order", output_path=str(ref)), progress=False)
+    return p, ref
+
+
+def test_an_old_file_resumes_with_its_first_order_model(first_order_run, tmp_path, capsys):
+    """A file written before swg recorded the model reads as first-order / cosine, and a study file
+    that states no model resumes it in that model (one warning line saying so), never mixing exact
+    chunks into it: the result equals the whole first-order run, and differs from the exact one."""
+    from explorer.cli import main
+    from kernels import model as M
+    from kernels import reference as R
+    study_path, ref = first_order_run
+    old = tmp_path / "old.h5"
+    _as_old_file(ref, old, 2)
+    assert S.model_of_attrs(S.read_attrs(old), str(old)) == ("first-order", "cosine", 0.0)
+    capsys.readouterr()
+    assert main(["run", str(study_path), "-o", str(old), "--no-progress"]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("resumed") and "(8 computed now, 4 chunks)" in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("swg: warning:") and "first-order kinematics" in lines[0]
+    assert "keeps that model" in lines[0] and "--overwrite" in lines[0]
+    got, want = _metrics(old), _metrics(ref)
+    for name in want:
+        assert np.array_equal(got[name], want[name], equal_nan=True), name
+    attrs = S.read_attrs(old)
+    assert not S.model_recorded(attrs) and int(attrs["complete"]) == 1
+    # the recomputed chunks are first-order, not exact: the last design under each model
+    study = load(study_path)
+    d = study.design(study.n_designs - 1)
+    exact = R.evaluate(d, study.options())["min_gap"][0] * 1000
+    first = R.evaluate(d.with_(kinematics="first-order"), study.options())["min_gap"][0] * 1000
+    assert abs(exact - first) > 0.01
+    assert got["min_gap"][-1, -1, -1] == first
+
+
+def test_an_old_file_is_refused_to_a_study_that_states_another_model(first_order_run, tmp_path, capsys):
+    """A study file that says exact (explicitly) must not resume a first-order file: one line naming
+    the key, exit 2, the file left as it was; --overwrite computes the file again, in exact kinematics."""
+    from explorer.cli import main
+    from kernels import reference as R
+    study_path, ref = first_order_run
+    old = tmp_path / "old.h5"
+    _as_old_file(ref, old, 2)
+    before = _metrics(old)
+    exact = tmp_path / "exact.toml"
+    exact.write_text(study_path.read_text().replace("[psi]", '[wave_generator]\nkinematics = "exact"\n[psi]'))
+    capsys.readouterr()
+    assert main(["run", str(exact), "-o", str(old), "--no-progress"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1
+    assert err.startswith("swg: error: wave_generator.kinematics: ") and "first-order kinematics" in err
+    assert "exact kinematics" in err and "--overwrite" in err and "two models" in err
+    for name, v in _metrics(old).items():
+        assert np.array_equal(v, before[name], equal_nan=True), name
+    assert main(["run", str(exact), "-o", str(old), "--overwrite", "--no-progress"]) == 0
+    attrs = S.read_attrs(old)
+    assert S.model_of_attrs(attrs, str(old)) == ("exact", "cosine", 0.0)
+    study = load(exact)
+    d = study.design(study.n_designs - 1)
+    assert _metrics(old)["min_gap"][-1, -1, -1] == R.evaluate(d, study.options())["min_gap"][0] * 1000
+
+
+def test_a_file_resumes_in_the_model_it_records(first_order_run, tmp_path, capsys):
+    """A file that records its model resumes with a study that states the same (no warning), and a
+    stated model other than the recorded one is refused naming the key that differs."""
+    from explorer.cli import main
+    study_path, _ = first_order_run
+    ell = tmp_path / "e.toml"
+    ell.write_text(study_path.read_text().replace("[psi]", '[wave_generator]\ncam = "ellipse"\n[psi]')
+                   .replace('path = "tiny.h5"', 'path = "e.h5"'))
+    out = tmp_path / "e.h5"
+    assert main(["run", str(ell), "--no-progress"]) == 0
+    whole = _metrics(out)
+    import h5py
+    with h5py.File(out, "r+") as f:
+        f["done"][-1] = 0
+        f.attrs["complete"] = 0
+    capsys.readouterr()
+    assert main(["run", str(ell), "--no-progress"]) == 0
+    o, err = capsys.readouterr()
+    assert o.startswith("resumed") and err == ""
+    for name, v in _metrics(out).items():
+        assert np.array_equal(v, whole[name], equal_nan=True), name
+    with h5py.File(out, "r+") as f:
+        f["done"][-1] = 0
+        f.attrs["complete"] = 0
+    offset = tmp_path / "o.toml"
+    offset.write_text(ell.read_text().replace('cam = "ellipse"', 'cam = "ellipse"\ncam_offset_mm = 0.5'))
+    assert main(["run", str(offset), "-o", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("swg: error: wave_generator.cam_offset_mm: ")

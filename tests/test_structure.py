@@ -3,7 +3,8 @@
 
 ``explorer/`` has none either: the study file's errors, typed readers and units live in
 explorer.schema (study and montecarlo both build on it), the version in explorer.version, RunFailure
-in explorer.errors and the Monte Carlo file's layout check in explorer.montecarlo.
+in explorer.errors and the Monte Carlo file's layout check in explorer.mcstore (with its writing and
+readers; the subcommands, ``swg info`` among them, in explorer.commands).
 """
 from __future__ import annotations
 

@@ -72,6 +72,25 @@ BAD = [
     ("bad precision", ('backend = "numpy"', 'backend = "numpy"\nprecision = "half"'), "evaluation.precision"),
     ("bad harmonic", ("[psi]", "[wave_generator]\nharmonics = [[4, 0.01]]\n[psi]"),
      "wave_generator.harmonics[0]"),
+    # issue 17: the kinematics model
+    ("unknown kinematics", ("[psi]", '[wave_generator]\nkinematics = "second-order"\n[psi]'),
+     "wave_generator.kinematics"),
+    ("kinematics not a string", ("[psi]", "[wave_generator]\nkinematics = 1\n[psi]"), "wave_generator.kinematics"),
+    ("unknown cam", ("[psi]", '[wave_generator]\ncam = "oval"\n[psi]'), "wave_generator.cam"),
+    ("ellipse with 3 waves", ("module = 0.2", 'module = 0.2\nwaves = 3\n[wave_generator]\ncam = "ellipse"'),
+     "wave_generator.cam"),
+    ("ellipse with first-order", ("[psi]", '[wave_generator]\ncam = "ellipse"\nkinematics = "first-order"\n[psi]'),
+     "wave_generator.cam"),
+    ("offset with the cosine cam", ("[psi]", "[wave_generator]\ncam_offset_mm = 0.5\n[psi]"),
+     "wave_generator.cam_offset_mm"),
+    ("offset 0 with the cosine cam", ("[psi]", "[wave_generator]\ncam_offset_mm = 0.0\n[psi]"),
+     "wave_generator.cam_offset_mm"),
+    ("negative offset", ("[psi]", '[wave_generator]\ncam = "ellipse"\ncam_offset_mm = -0.5\n[psi]'),
+     "wave_generator.cam_offset_mm"),
+    ("offset leaving no cam", ("[psi]", '[wave_generator]\ncam = "ellipse"\ncam_offset_mm = 25.0\n[psi]'),
+     "wave_generator.cam_offset_mm"),
+    ("no ellipse of the rim's length", ("[psi]", '[wave_generator]\ncam = "ellipse"\ncam_offset_mm = 19.7\n[psi]'),
+     "wave_generator.cam_offset_mm"),
 ]
 
 
@@ -213,9 +232,71 @@ def test_grid_validation_by_axes_equals_the_whole_grid(tmp_path, grid):
             d = lazy.design(0, 1)
             mesh = np.meshgrid(*[axes.get(a, np.array([getattr(d, a)[0]])) for a in S.AXES], indexing="ij")
             S.M.validate(d.with_(x_flex=mesh[0].ravel(), x_circ=mesh[1].ravel(), w0=mesh[2].ravel()))
-        assert S._KEY_OF_PARAM[full.value.param] == e.key
+        assert S.KEY_OF_PARAM[full.value.param] == e.key
         return
     full = S.M.validate(study.design())
     assert sorted(study.warnings) == sorted(full)
     if "4.6" in grid:          # narrow tip lands and a pitch-circle miss: the counts were compared
         assert len(full) == 2
+
+
+# --------------------------------------------------------------------------- issue 17: the kinematics model
+
+def test_the_model_defaults_to_exact_cosine_and_reaches_every_design(tmp_path):
+    s = S.load(write(tmp_path, GOOD))
+    assert s.model == ("exact", "cosine", 0.0) and not s.model_given
+    d = s.design(0, 7)
+    assert (d.kinematics, d.cam, d.cam_offset) == ("exact", "cosine", 0.0)
+    text = GOOD.replace("[psi]", '[wave_generator]\ncam = "ellipse"\ncam_offset_mm = 0.5\n[psi]')
+    e = S.load(write(tmp_path, text, "e.toml"))
+    assert e.model == ("exact", "ellipse", 0.5) and e.model_given
+    d = e.design(3, 9)
+    assert (d.kinematics, d.cam, d.cam_offset) == ("exact", "ellipse", 0.5)
+    f = S.load(write(tmp_path, GOOD.replace("[psi]", '[wave_generator]\nkinematics = "first-order"\n[psi]'),
+                     "f.toml"))
+    assert f.model == ("first-order", "cosine", 0.0) and f.model_given
+    # the defaults written out are the same study (another text, so another hash)
+    same = S.load(write(tmp_path, GOOD.replace("[psi]", '[wave_generator]\nkinematics = "exact"\ncam = "cosine"'
+                                                        '\n[psi]'), "x.toml"))
+    assert same.model == s.model and same.model_given and same.sha256 != s.sha256
+
+
+def test_the_shipped_studies_use_the_default_model_and_show_its_keys():
+    """make demo and studies/*.toml run the default (exact) model, with the keys written out, commented,
+    so that a user sees them."""
+    import tomllib
+    for path in sorted((ROOT / "studies").glob("*.toml")):
+        s = S.load(path)
+        assert s.model == ("exact", "cosine", 0.0), path.name
+        assert "kinematics" not in tomllib.loads(path.read_text()).get("wave_generator", {})
+        text = path.read_text()
+        for key in ("# kinematics = ", "# cam = ", "# cam_offset_mm = "):
+            assert key in text, (path.name, key)
+
+
+def test_psi_samples_rules_are_defined_once():
+    """The default is kernels.reference.Options'; the least (16) and the most (kernels.model's) are one
+    function's, for the study file and the commands alike."""
+    from explorer import schema
+    from explorer.errors import UsageError
+    from kernels import model as M
+    from kernels import reference as R
+    assert schema.DEFAULT_PSI_SAMPLES == R.Options().psi_samples == S.SCHEMA["psi"]["samples"][1]
+    assert schema.check_psi_samples(schema.MIN_PSI_SAMPLES, "k") == 16
+    assert schema.check_psi_samples(M.MAX_PSI_SAMPLES, "k") == M.MAX_PSI_SAMPLES
+    for k in (schema.MIN_PSI_SAMPLES - 1, M.MAX_PSI_SAMPLES + 1):
+        with pytest.raises(S.StudyError) as e:
+            schema.check_psi_samples(k, "psi.samples")
+        assert e.value.key == "psi.samples"
+        with pytest.raises(UsageError) as u:
+            schema.check_psi_samples(k, "--psi-samples", UsageError)
+        assert u.value.param == "--psi-samples"
+    from explorer.commands import check, plot  # noqa: F401  the parsers take the one default
+    from explorer.cli import build_parser
+    p = build_parser()
+    assert p.parse_args(["check", "--z-flex", "200", "--module", "0.2"]).psi_samples == schema.DEFAULT_PSI_SAMPLES
+    assert p.parse_args(["plot", "clearance", "-o", "x.png"]).psi_samples == schema.DEFAULT_PSI_SAMPLES
+    import inspect
+    from explorer import plots
+    for fn in (plots.clearance_figure, plots.mesh_figure):
+        assert inspect.signature(fn).parameters["psi_samples"].default == schema.DEFAULT_PSI_SAMPLES

@@ -43,6 +43,7 @@ values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=
 KEYS = [("gear", k) for k in ("z_flex", "z_circ", "module", "pressure_angle_deg", "ha_flex", "ha_circ",
                               "c_flex", "c_circ", "waves")] + \
        [("wave_generator", "harmonics"), ("wave_generator", "neutral_radius_mm"), ("psi", "samples")] + \
+       [("wave_generator", k) for k in ("kinematics", "cam", "cam_offset_mm")] + \
        [("evaluation", k) for k in ("engaged_thresholds_um", "margin_um", "margin_gap_um", "precision",
                                     "chunk_designs", "backend")] + \
        [("grid", "x_flex"), ("grid", "x_circ"), ("grid", "w0_mm"), ("output", "psi_resolved"),
@@ -51,6 +52,9 @@ KEYS = [("gear", k) for k in ("z_flex", "z_circ", "module", "pressure_angle_deg"
 near = {
     ("grid", "x_flex"): st.fixed_dictionaries({"start": scalars, "stop": scalars, "num": st.integers(-2, 4)}),
     ("wave_generator", "harmonics"): st.lists(st.lists(scalars, min_size=3, max_size=3), max_size=2),
+    ("wave_generator", "kinematics"): st.sampled_from(["exact", "first-order", "Exact", ""]),
+    ("wave_generator", "cam"): st.sampled_from(["cosine", "ellipse", "oval"]),
+    ("wave_generator", "cam_offset_mm"): st.one_of(st.floats(-1, 25), st.sampled_from([0.0, 0.5, 19.9, 20.0])),
 }
 
 

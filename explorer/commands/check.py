@@ -16,6 +16,7 @@ from kernels import reference as R
 from kernels.backends import PRECISIONS, BackendError, get_backend
 
 from ..errors import UsageError
+from ..schema import DEFAULT_PSI_SAMPLES, check_psi_samples, describe_model
 from .options import add_design_options, design_from_args, number
 
 UM = 1000.0  # µm per mm
@@ -27,7 +28,8 @@ def add_parser(subparsers) -> None:
                               description="Clearance of one design over one wave-generator cycle.")
     add_design_options(c)
     e = c.add_argument_group("evaluation")
-    e.add_argument("--psi-samples", type=int, default=721, help="ψ samples over one engagement (721)")
+    e.add_argument("--psi-samples", type=int, default=DEFAULT_PSI_SAMPLES,
+                   help=f"ψ samples over one engagement ({DEFAULT_PSI_SAMPLES})")
     e.add_argument("--engaged-threshold", type=number, action="append", metavar="UM",
                    help="gap below which a tooth counts as engaged [µm] (5); repeatable")
     e.add_argument("--margin", type=number, default=0.0,
@@ -69,8 +71,7 @@ def _check(args) -> int:
 def options_from_args(a) -> R.Options:
     """The evaluation options of ``swg check`` (µm → mm); refuses a sweep that would not fit in
     memory (kernels.model.check_resources) before any work."""
-    if a.psi_samples < 16:
-        raise UsageError("--psi-samples", f"must be at least 16 (got {a.psi_samples})")
+    check_psi_samples(a.psi_samples, "--psi-samples", UsageError)
     M.check_resources(a.psi_samples)
     th = a.engaged_threshold or [5.0]
     for t in th:
@@ -158,6 +159,7 @@ def run_check(design: M.Design, opts: R.Options, backend=None) -> dict:
         },
         "psi_range_deg": [-deg(M.cycle_period(design)) / 2, deg(M.cycle_period(design)) / 2],
         "psi_samples": opts.psi_samples,
+        "kinematics": design.kinematics, "cam": design.cam, "cam_offset_mm": echo(float(design.cam_offset)),
         "backend": backend.name, "device": backend.device, "precision": backend.precision,
         "model_version": M.MODEL_VERSION,
     }
@@ -230,6 +232,12 @@ def _beside(value: float, margin: float) -> str:
     return num(value, 9)
 
 
+def model_words(r: dict) -> str:
+    """The model of a result in words: ``exact, cosine cam``, ``exact, ellipse cam, offset 0.5 mm``,
+    ``first-order, cosine cam``."""
+    return describe_model(r["kinematics"], r["cam"], r["cam_offset_mm"]).replace(" kinematics", "", 1)
+
+
 def format_table(r: dict) -> str:
     """The readable report of ``swg check``."""
     rad = r["radii_mm"]
@@ -260,6 +268,7 @@ def format_table(r: dict) -> str:
         f"  flexspline   {rad['flex_reference']:>12.4f}{rad['flex_base']:>10.4f}{rad['flex_tip']:>10.4f}{rad['flex_root']:>10.4f}",
         f"  circ. spline {rad['circ_reference']:>12.4f}{rad['circ_base']:>10.4f}{rad['circ_tip']:>10.4f}{rad['circ_root']:>10.4f}",
         f"  neutral radius r_m = {rad['neutral']:.4f} mm",
+        f"  kinematics: {model_words(r)}",
         f"  computed by {r['backend']} ({r['device']}, {r['precision']})",
     ]
     for w in r["warnings"]:

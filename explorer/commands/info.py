@@ -10,6 +10,7 @@ import numpy as np
 from .. import mcstore as MS
 from .. import store as S
 from ..errors import UsageError
+from ..schema import UNRECORDED_MODEL
 from .common import unsigned_zero
 
 AXIS_NAMES = ("x_flex", "x_circ", "w0", "threshold", "psi")
@@ -47,6 +48,7 @@ def describe_mc(path: str) -> str:
         raise UsageError(e.param, e.rule) from None
     lines = [f"{path}: tolerance Monte Carlo ({a['n_designs']} design{'s' if a['n_designs'] > 1 else ''}, "
              f"seed {a['seed']}, {a['confidence'] * 100:g} % Wilson intervals)"]
+    lines += [line.replace("    ", "  ", 1) for line in model_lines(a)]
     for k, g in enumerate(designs):
         lines.append(f"  design_{k}: x_flex {g['x_flex']:.4g}, x_circ {g['x_circ']:.4g}, w0 {g['w0_mm']:.4g} mm; "
                      f"nominal min gap {g['nominal_min_gap']:.3f} µm; {g['samples']} samples: "
@@ -86,6 +88,22 @@ def _attr(a: dict, key: str, spec: str = "g", unit: str = "") -> str:
         return f"{v!r} (malformed)"
 
 
+def model_lines(a: dict) -> list[str]:
+    """The kinematics model of a file's attributes (MODEL.md §2): kinematics, cam, cam offset; a file
+    written before swg recorded the model shows the model it was computed with (first-order, cosine),
+    saying so, and a malformed attribute is shown as such."""
+    if not S.model_recorded(a):
+        kin, cam, _ = UNRECORDED_MODEL
+        note = " (not recorded: a file written before swg recorded the model)"
+        return [f"    {'kinematics':<26} {kin}{note}", f"    {'cam':<26} {cam}{note}"]
+    text = lambda key: (repr(a[key]) + " (malformed)" if not isinstance(a.get(key), str) else a[key]) \
+        if key in a else "(not recorded)"
+    lines = [f"    {'kinematics':<26} {text('kinematics')}", f"    {'cam':<26} {text('cam')}"]
+    if a.get("cam") == "ellipse" or _attr(a, "cam_offset_mm") not in ("0", "(not recorded)"):
+        lines.append(f"    {'cam offset':<26} {_attr(a, 'cam_offset_mm', unit='mm')}")
+    return lines
+
+
 def gear_lines(a: dict) -> list[str]:
     """The gear, wave generator and evaluation settings of a study store's attributes."""
     def pair(k1, k2, unit=""):
@@ -112,6 +130,7 @@ def gear_lines(a: dict) -> list[str]:
         except (KeyError, TypeError, ValueError):
             nr = "r_R (default)"
     lines.append(f"    {'neutral radius r_m':<26} {nr}")
+    lines += model_lines(a)
     th = a.get("engaged_thresholds_um")
     try:
         ths = ", ".join(_num(t) for t in np.atleast_1d(np.asarray(th, dtype=float))) + " µm"

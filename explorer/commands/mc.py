@@ -25,8 +25,10 @@ from kernels.backends import PRECISIONS, BackendError, get_backend
 
 from .. import mcstore as MS
 from .. import montecarlo as MC
+from .. import store as S
 from ..errors import RunFailure, UsageError
-from ..study import UM, StudyError
+from ..schema import MODEL_KEYS, describe_model
+from ..study import KEY_OF_PARAM, UM, StudyError
 from .common import check_new_file, where_mask
 from .options import add_cluster_options, add_objective_options
 
@@ -113,6 +115,10 @@ def _from_results(args):
         study_file = str(r.attrs.get("study_file", args.source))
         study = parse(tomllib.loads(text), text=text, path=study_file,
                       sha256=str(r.attrs.get("study_sha256", "")))
+        # the designs' model is the one the file's results were computed with (a file written before
+        # swg recorded it: first-order, cosine), whatever its study text reads as today
+        model = S.model_of_attrs(r.attrs, args.source)
+        study = dataclasses.replace(study, kinematics=model[0], cam=model[1], cam_offset_mm=model[2])
         for name, mx in args.objectives:
             if r.canonical(name) is None:
                 raise UsageError("--max" if mx else "--min",
@@ -127,8 +133,14 @@ def _from_results(args):
         other = load(args.study)
         if other.montecarlo is None:
             raise StudyError("montecarlo", f"{args.study} has no [montecarlo] table")
-        # the designs and their gear are the results file's; the [montecarlo] table and the
-        # [evaluation] backend and precision are X's (--backend / --precision still override them)
+        if other.model_given and other.model != study.model:
+            key = next(f"wave_generator.{k}" for k, a, b in zip(MODEL_KEYS, other.model, study.model) if a != b)
+            raise StudyError(key, f"{args.study} asks for {describe_model(*other.model)}, but the designs of "
+                             f"{args.source} were chosen with {describe_model(*study.model)}: the Monte Carlo "
+                             "takes the results file's model (drop the key), or compute the map again with "
+                             "the model you want")
+        # the designs, their gear and kinematics model are the results file's; the [montecarlo] table
+        # and the [evaluation] backend and precision are X's (--backend / --precision override them)
         study = dataclasses.replace(study, montecarlo=other.montecarlo, path=other.path,
                                     text=other.text, sha256=other.sha256, backend=other.backend,
                                     precision=other.precision)
@@ -174,13 +186,16 @@ def _output_path(study, args) -> str:
 
 
 def _nominal_design(study, nom: dict) -> M.Design:
+    """The nominal design ``nom`` (x_flex, x_circ, w0 [mm]) with the study's gear, wave generator and
+    kinematics model (kinematics, cam, cam_offset: the study's, or for --pareto the results file's)."""
     d = study.design(0, 1)
     one = M.take_designs(d, np.array([0]))
     scalar = lambda v: float(np.asarray(v).reshape(-1)[0]) if v is not None else None
     kw = {f: scalar(getattr(one, f)) for f in ("module", "pressure_angle", "ha_flex", "ha_circ", "c_flex", "c_circ")}
     return M.Design(z_flex=int(study.gear["z_flex"]), z_circ=int(study.gear["z_circ"]), waves=int(study.gear["waves"]),
                     x_flex=nom["x_flex"], x_circ=nom["x_circ"], w0=nom["w0"], harmonics=study.harmonics,
-                    neutral_radius=study.neutral_radius_mm, **kw)
+                    neutral_radius=study.neutral_radius_mm, kinematics=study.kinematics, cam=study.cam,
+                    cam_offset=study.cam_offset_mm, **kw)
 
 
 def _mc(args) -> int:
@@ -199,13 +214,21 @@ def _mc(args) -> int:
     settings = _settings_override(study.montecarlo, args)
     out = _output_path(study, args)
     _check_output(out, args, (args.source, args.study))
-    from .. import store as S
     try:
         with S.RunLock(out):         # one writer per output, as for swg run: a second run is refused
             _check_output(out, args, (args.source, args.study))   # again: a run may have ended meanwhile
             return _mc_locked(args, study, nominals, settings, out)
     except S.StoreFailure as e:
         raise RunFailure(str(e)) from None
+
+
+def _nominal_key(param: str) -> str:
+    """The study key of a model parameter that a nominal design breaks: the nominal's own x_flex,
+    x_circ, w0 (``montecarlo.nominal.*``), else the study's key (``wave_generator.cam``, ``gear.*``)."""
+    own = {"x_flex": "x_flex", "x_circ": "x_circ", "w0": "w0_mm"}
+    if param in own:
+        return f"montecarlo.nominal.{own[param]}"
+    return KEY_OF_PARAM.get(param, f"montecarlo.nominal.{param}")
 
 
 def _mc_locked(args, study, nominals, settings, out) -> int:
@@ -217,7 +240,7 @@ def _mc_locked(args, study, nominals, settings, out) -> int:
             with np.errstate(all="ignore"):
                 M.validate(d)
         except M.InputError as e:
-            raise StudyError(f"montecarlo.nominal.{e.param}", e.rule) from None
+            raise StudyError(_nominal_key(e.param), e.rule) from None
         designs.append(d)
     backend_spec = args.backend or study.backend
     precision = args.precision or study.precision

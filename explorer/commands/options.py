@@ -38,11 +38,23 @@ def add_design_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--c-circ", type=number, default=0.25, help="circular spline tip-clearance coefficient (0.25)")
     w = p.add_argument_group("wave generator")
     w.add_argument("--waves", type=int, default=2, help="number of waves n_w (2)")
-    w.add_argument("--w0", type=number, help="radial deformation w0 [mm], the cosine cam's amplitude "
-                   "(default m·n_w/2)")
+    w.add_argument("--w0", type=number, help="radial deformation w0 [mm]: the radial displacement of the "
+                   "neutral curve at the major axis, for every cam (default m·n_w/2)")
     w.add_argument("--harmonic", action="append", metavar="N:A[:B]",
-                   help="an extra term a_N cos Nψ + b_N sin Nψ of w(ψ) [mm]; repeatable")
+                   help="an extra term a_N cos N· + b_N sin N· [mm] of the wave generator's shape, in both "
+                   "models (first-order: of w(ψ); exact: of the cam's polar radius, its length restored); "
+                   "repeatable")
     w.add_argument("--neutral-radius", type=number, help="neutral radius r_m of the rim [mm] (default r_R)")
+    w.add_argument("--kinematics", choices=M.KINEMATICS, default=M.KINEMATICS[0],
+                   help="exact: the rim inextensible, teeth placed by arc length along the neutral curve "
+                   "(MODEL.md §2.1; default); first-order: Ivanov's linearisation (§2.2), for the literature "
+                   "and earlier results")
+    w.add_argument("--cam", choices=M.CAMS, default=M.CAMS[0],
+                   help="the neutral curve under exact kinematics: cosine (ρ = r_m + c + a cos n_wφ; default) "
+                   "or ellipse (two waves: an elliptical cam, the neutral curve offset from it by --cam-offset)")
+    w.add_argument("--cam-offset", type=number, metavar="MM",
+                   help="ellipse only: the neutral curve's offset from the elliptical cam [mm], the bearing race "
+                   "plus half the flexspline wall (default 0: the neutral curve itself an ellipse)")
 
 
 def parse_harmonic(text: str):
@@ -60,8 +72,12 @@ def parse_harmonic(text: str):
 
 
 def design_from_args(a) -> M.Design:
-    """The design described by the ``swg check`` options (degrees → radians; w0 defaults to m·n_w/2)."""
+    """The design described by the ``swg check`` options (degrees → radians; w0 defaults to m·n_w/2;
+    --cam-offset, given with a cam other than the ellipse, is refused even as 0)."""
     M.whole_number("waves", a.waves, 1, M.MAX_ORDER)     # before m·n_w/2 (a huge int overflows)
+    if a.cam_offset is not None and a.cam != "ellipse":
+        raise UsageError("--cam-offset", f"applies to the ellipse cam only (the {a.cam} cam is the neutral "
+                         "curve itself): drop it, or give --cam ellipse")
     w0 = a.w0 if a.w0 is not None else a.module * a.waves / 2
     return M.Design(
         z_flex=a.z_flex, z_circ=a.z_circ if a.z_circ is not None else a.z_flex + a.waves,
@@ -69,7 +85,8 @@ def design_from_args(a) -> M.Design:
         x_flex=a.x_flex, x_circ=a.x_circ, ha_flex=a.ha_flex, ha_circ=a.ha_circ,
         c_flex=a.c_flex, c_circ=a.c_circ, waves=a.waves, w0=w0,
         harmonics=tuple(parse_harmonic(h) for h in (a.harmonic or ())),
-        neutral_radius=a.neutral_radius)
+        neutral_radius=a.neutral_radius, kinematics=a.kinematics, cam=a.cam,
+        cam_offset=0.0 if a.cam_offset is None else a.cam_offset)
 
 
 def add_cluster_options(p: argparse.ArgumentParser, tasks: str) -> None:

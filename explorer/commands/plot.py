@@ -12,6 +12,7 @@ import os
 from kernels import model as M
 
 from ..errors import UsageError
+from ..schema import DEFAULT_PSI_SAMPLES, check_psi_samples
 from .common import check_new_file, echo, open_results, plural, where_mask, write_new_file
 from .options import add_design_options, add_objective_options, design_from_args
 
@@ -79,7 +80,8 @@ def _feasibility(args) -> int:
 
 def _design(args, cmd: str):
     """The design of ``clearance``/``mesh``: FILE --at XR,XG,W0 (the nearest grid design, with the
-    file's gear) or the ``swg check`` options; a gear option given with FILE is refused."""
+    file's gear and kinematics model) or the ``swg check`` options; a gear or model option given with
+    FILE is refused."""
     from .. import plots
     given = [opt for dest, (opt, _) in _DESIGN_DEFAULTS.items() if hasattr(args, dest)]
     if args.file is not None:
@@ -110,8 +112,7 @@ def _design(args, cmd: str):
 def _clearance(args) -> int:
     from .. import plots
     out = _output(args)
-    if args.psi_samples < 16:
-        raise UsageError("--psi-samples", f"must be at least 16 (got {args.psi_samples})")
+    check_psi_samples(args.psi_samples, "--psi-samples", UsageError)
     try:
         M.check_resources(args.psi_samples, curves=True)     # as swg check: refused before any work
     except M.InputError as e:
@@ -186,9 +187,9 @@ def _out_options(p) -> None:
 _DESIGN_DEFAULTS: dict = {}
 
 SINGLE_DESIGN_RULE = ("The design is either FILE --at XR,XG,W0 (the study file's grid design nearest to "
-                      "the point, with the file's gear) or the gear and wave generator options of swg check, "
-                      "not both: a gear option given with FILE is refused (the file's results hold for the "
-                      "file's gear only).")
+                      "the point, with the file's gear and kinematics model) or the gear and wave generator "
+                      "options of swg check, not both: a gear or model option given with FILE is refused (the "
+                      "file's results hold for the file's gear and model only).")
 
 
 def _single_design_options(p) -> None:
@@ -239,7 +240,8 @@ def add_parser(subparsers) -> None:
                        + SINGLE_DESIGN_RULE)
     _single_design_options(c)
     e = c.add_argument_group("evaluation")
-    e.add_argument("--psi-samples", type=int, default=721, help="ψ samples over one engagement (721)")
+    e.add_argument("--psi-samples", type=int, default=DEFAULT_PSI_SAMPLES,
+                   help=f"ψ samples over one engagement ({DEFAULT_PSI_SAMPLES})")
     e.add_argument("--engaged-threshold", type=float, default=5.0, metavar="UM",
                    help="shade the engagement zone where gap is below this [µm] (5)")
     _out_options(c)
