@@ -1,4 +1,4 @@
-"""Independent chunks of work on a Dask distributed cluster, for ``swg run`` (and, later, ``swg mc``).
+"""Independent chunks of work on a Dask distributed cluster, for ``swg run`` and ``swg mc``.
 
     with Pool(scheduler="tcp://HOST:8786") as pool:          # or Pool(local_workers=2)
         pool.register(BackendPlugin())                         # once per worker: caches, backends

@@ -199,5 +199,43 @@ class Results:
 
 
 def open(path) -> Results:  # noqa: A001 - the public name asked for
-    """Open a study file lazily."""
+    r"""Open a study's results file (HDF5, written by ``swg run``) lazily.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The results file.
+
+    Returns
+    -------
+    Results
+        A context manager; its axes (ξ_R, ξ_G, w0 [mm], ...) and metrics are read on demand, lengths in
+        mm in the file (µm where a name says ``_um``).
+
+    Raises
+    ------
+    KeyError
+        Not a study file (a Monte Carlo file says so).
+
+    Examples
+    --------
+    A two-design study run with the NumPy reference, then read back:
+
+    >>> import pathlib, tempfile
+    >>> from explorer import results
+    >>> from explorer.cli import main
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "s.toml").write_text(
+    ...     "[gear]\nz_flex = 200\nz_circ = 202\nmodule = 0.2\n"
+    ...     "[grid]\nx_flex = { start = 0.2, stop = 0.4, num = 2 }\n"
+    ...     "x_circ = { values = [0.7] }\nw0_mm = { values = [0.2] }\n"
+    ...     "[psi]\nsamples = 31\n[evaluation]\nbackend = \"numpy\"\n"
+    ...     "[output]\npath = \"s.h5\"\n")
+    >>> main(["run", str(d / "s.toml"), "--no-progress"])         # doctest: +ELLIPSIS
+    wrote ...s.h5: 2 designs (2 computed now, 1 chunk) in ... s on numpy (cpu (NumPy), float64); ...
+    0
+    >>> with results.open(d / "s.h5") as r:
+    ...     r.n_designs, r.array("min_gap").shape
+    (2, (2, 1, 1))
+    """
     return Results(path)

@@ -130,7 +130,17 @@ def _axis_values(spec) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Study:
-    """A validated study. Geometry in mm, angles in degrees where the name says ``_deg``."""
+    """A validated study (:func:`load` reads one from a TOML file). Geometry in mm, angles in degrees
+    where the name says ``_deg``; the wave generator's model (kinematics, cam, offset) as written.
+
+    Examples
+    --------
+    >>> import pathlib, explorer
+    >>> from explorer.study import load
+    >>> s = load(pathlib.Path(explorer.__file__).parents[1] / "studies" / "quickstart.toml")
+    >>> s.gear["z_flex"], s.gear["z_circ"], s.backend, s.kinematics, s.cam
+    (200, 202, 'numpy', 'exact', 'cosine')
+    """
 
     path: str
     text: str

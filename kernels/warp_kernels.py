@@ -352,8 +352,8 @@ def sweep_minima(design: M.Design, n_psi: int, device: str = "cpu", precision: s
                  with_gap: bool = True):
     """Sampled minima (n, 3) of h_RG, h_GR and the candidate gap over ``n_psi`` samples of one
     engagement (at least 2), reduced in the kernel (``sweep_min_kernel``; ``sweep_tips_kernel``
-    without the gap, column 2 +inf); for benchmarks. Returns the Warp
-    array's numpy copy after synchronising."""
+    without the gap, column 2 +inf); for benchmarks. Returns a float64 copy after synchronising
+    (as sweep and evaluate)."""
     ns = build(precision)
     wp = _warp()
     npt = P.dtype(precision)
@@ -363,7 +363,7 @@ def sweep_minima(design: M.Design, n_psi: int, device: str = "cpu", precision: s
     wp.launch(ns.sweep_min_kernel if with_gap else ns.sweep_tips_kernel, dim=n,
               inputs=inputs + [n_psi, ns.real(M.cycle_period(design))],
               outputs=[out], device=device)
-    return out.numpy()
+    return out.numpy().astype(np.float64)
 
 
 def sweep_minima_launcher(design: M.Design, n_psi: int, device: str = "cpu", precision: str = "float32",

@@ -580,12 +580,8 @@ def test_sweep_minima_matches_reference_sampled_minima(engine, minima_sets, set_
     assert np.all(np.isinf(tips[:, 2]))
 
 
-def test_sweep_minima_returns_float64(engine, minima_sets, request):
-    """sweep_minima's array is float64 whatever the kernel's precision (like sweep and evaluate; the
-    OpenCL file's test)."""
-    if engine.dialect == "warp" and not engine.f64:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=(
-            "kernels.warp_kernels.sweep_minima returns the Warp array's numpy copy: float32 in float32")))
+def test_sweep_minima_returns_float64(engine, minima_sets):
+    """sweep_minima's array is float64 whatever the kernel's precision (like sweep and evaluate)."""
     batch, n_psi, _ = minima_sets["100x121"]
     assert engine.sweep_minima(batch, n_psi).dtype == np.float64
 

@@ -12,6 +12,8 @@ import ast
 import doctest
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -95,4 +97,13 @@ def test_explorer_has_no_import_cycles():
 def test_backends_package_example_runs():
     import kernels.backends as B
     result = doctest.testmod(B)
+    assert result.attempted > 0 and result.failed == 0
+
+
+@pytest.mark.parametrize("module", ["kernels.backends.registry", "kernels.backends.base", "explorer.study",
+                                    "explorer.results"])
+def test_public_entry_point_examples_run(module):
+    """The numpydoc examples of get_backend, a backend's evaluate, Study and results.open run as written."""
+    import importlib
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0

@@ -41,6 +41,30 @@ class Backend:
         raise NotImplementedError
 
     def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:  # pragma: no cover
+        """Every metric of MODEL.md §3 for a design or a batch, as ``kernels.reference.evaluate``.
+
+        Parameters
+        ----------
+        design : kernels.model.Design
+            One design, or a batch (fields of shape (n,)); validated first (kernels.model.validate).
+        opts : kernels.reference.Options, optional
+            ψ samples, refinement, margins [mm], engaged-teeth thresholds [mm].
+
+        Returns
+        -------
+        dict
+            ``min_h_rg``, ``min_h_gr``, ``min_gap``, ``backlash``, ``radial_*`` [mm] and ``psi_*``
+            [rad], shape (n,); ``engaged_teeth`` (n, thresholds); ``feasible`` (n,) bool.
+
+        Examples
+        --------
+        >>> from kernels import model as M
+        >>> from kernels.backends import get_backend
+        >>> d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2,
+        ...              kinematics="first-order")
+        >>> round(float(get_backend("numpy").evaluate(d)["min_gap"][0]) * 1000, 3)    # µm
+        3.777
+        """
         raise NotImplementedError
 
     def describe(self) -> str:

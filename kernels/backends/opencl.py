@@ -52,8 +52,6 @@ class OpenCLBackend(Backend):
         return self._K.sweep(design, psi, device=self._device, precision=self.precision)
 
     def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:
-        if not hasattr(self._K, "evaluate"):
-            raise BackendError("backend opencl: the per-design evaluation kernel is not built yet")
         return self._K.evaluate(design, opts, device=self._device, precision=self.precision)
 
     def sweep_minima(self, design: M.Design, n_psi: int, with_gap: bool = True):

@@ -23,8 +23,39 @@ def _parse(spec: str):
 
 
 def get_backend(spec: str = "auto", precision: str = "float64") -> Backend:
-    """The backend named by ``spec`` (``auto``, ``numpy``, ``warp[:cuda:N|:cpu]``, ``opencl[:P:D]``)
-    in ``precision`` (``float32`` or ``float64``); BackendError (one line) if it cannot run here."""
+    """The backend named by ``spec``, ready to evaluate designs.
+
+    Parameters
+    ----------
+    spec : str
+        ``auto`` (Warp on CUDA when a GPU is present, else the faster CPU backend here, measured
+        once), ``numpy`` (the float64 reference), ``warp[:cuda:N|:cpu]`` or ``opencl[:P:D]``
+        (platform P, device D).
+    precision : {"float64", "float32"}
+        The kernels' scalar type (the NumPy reference is float64 always).
+
+    Returns
+    -------
+    Backend
+        With ``name``, ``device``, ``precision``, ``evaluate(design, options)`` (the dict of
+        ``kernels.reference.evaluate``: lengths in mm, angles in rad, one row per design) and
+        ``sweep(design, psi)`` ((h_RG, h_GR, gap_c) in mm, shape (n, k)).
+
+    Raises
+    ------
+    BackendError
+        One line saying what is missing (the package, the device, float64 on the device).
+
+    Examples
+    --------
+    >>> from kernels import model as M, reference as R
+    >>> from kernels.backends import get_backend
+    >>> be = get_backend("numpy")
+    >>> d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2)
+    >>> res = be.evaluate(d, R.Options(psi_samples=181))
+    >>> round(float(res["min_gap"][0]) * 1000, 1), bool(res["feasible"][0])     # µm, exact kinematics
+    (6.2, True)
+    """
     if precision not in PRECISIONS:
         raise BackendError(f"precision must be one of {', '.join(PRECISIONS)} (got {precision!r})")
     name, dev = _parse(spec)
