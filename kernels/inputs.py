@@ -107,3 +107,16 @@ def kinematics_inputs(design: M.Design, dtype=np.float64):
     table = np.stack([kin.r_cos, kin.r_sin, kin.t_cos, kin.t_sin, kin.n_cos, kin.n_sin], axis=2)
     table = np.ascontiguousarray(table.reshape(kin.n, -1), dtype=dtype)
     return 1, int(kin.step), len(kin.orders), table, np.ascontiguousarray(index, dtype=np.int32)
+
+
+def kinematics_rows(kinematics, rows: slice):
+    """A batch's :func:`kinematics_inputs` cut to its designs ``rows`` (a block of it): only the rows
+    of ``kin`` those designs use, ``wg`` renumbered into them, the coefficients unchanged. Both
+    dialects' blocked evaluations use it so that the series are solved once per batch, not per block
+    (a wave generator's series do not depend on its batch: kernels.kinematics.solve)."""
+    exact, step, terms, table, wg = kinematics
+    if not exact:
+        return exact, step, terms, table, np.ascontiguousarray(wg[rows])
+    used, local = np.unique(wg[rows], return_inverse=True)
+    return exact, step, terms, np.ascontiguousarray(table[used]), np.ascontiguousarray(
+        local.reshape(-1), dtype=np.int32)

@@ -182,22 +182,9 @@ def wave_inputs(design: M.Design, dtype=np.float64, kinematics=None):
     them: (geo, order, a, b) of :func:`kernel_inputs`, then (exact, step, terms, kin, wg) of
     kernels.inputs.kinematics_inputs (the exact kinematics' series, one row of ``kin`` per distinct
     wave generator, ``wg`` (n,) each design's row; for first-order kinematics exact = 0 and dummies),
-    or ``kinematics`` where given (:func:`take_kinematics` of a larger batch's)."""
+    or ``kinematics`` where given (kernels.inputs.kinematics_rows of a larger batch's)."""
     kin = inputs.kinematics_inputs(design, dtype) if kinematics is None else kinematics
     return kernel_inputs(design, dtype) + tuple(kin)
-
-
-def take_kinematics(kinematics, rows: slice):
-    """kernels.inputs.kinematics_inputs of a batch, cut to its designs ``rows``: the same series (the
-    whole batch's orders, so that a design's result does not depend on the block it is evaluated
-    in), only the rows of ``kin`` those designs use, ``wg`` renumbered into them."""
-    exact, step, terms, kin, wg = kinematics
-    wg = wg[rows]
-    if not exact:
-        return exact, step, terms, kin, np.zeros(wg.size, dtype=np.int32)
-    used, local = np.unique(wg, return_inverse=True)
-    local = np.ascontiguousarray(local.reshape(-1), dtype=np.int32)
-    return exact, step, terms, np.ascontiguousarray(kin[used]), local
 
 
 def _prepare(device, precision):
@@ -282,7 +269,7 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     On a GPU a batch larger than ``block`` designs (default kernels.pipeline.PIPELINE_DESIGNS) is
     evaluated in blocks queued one after the other, so that the host builds a block's inputs while
     the device runs the one before; a design's result does not depend on its block (the exact
-    kinematics' series are the whole batch's, solved once: :func:`take_kinematics`). ``stages``: a
+    kinematics' series are solved once for the batch: kernels.inputs.kinematics_rows). ``stages``: a
     dict to receive the seconds of each stage of a one-block evaluation (kernels.pipeline.StageClock;
     the queue is then finished between them)."""
     import pyopencl as cl
@@ -300,7 +287,7 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         if rows != slice(0, n):
             if not whole:
                 whole.append(inputs.kinematics_inputs(design, dtype))
-            kin = take_kinematics(whole[0], rows)
+            kin = inputs.kinematics_rows(whole[0], rows)
         return evaluate_launch(part, opts, device, precision, st, kin)
 
     return P.evaluate_in_blocks(design, launch, evaluate_collect, block, gpu, stages)
@@ -310,8 +297,8 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
                     kinematics=None):
     """One block's inputs built and its buffers made, its five kernels and the reads of its results
     queued without waiting (see :func:`evaluate`); returns the handle that :func:`evaluate_collect`
-    finishes. ``kinematics``: the block's kernels.inputs.kinematics_inputs (:func:`take_kinematics`
-    of the whole batch's); None: solved here for ``design``."""
+    finishes. ``kinematics``: the block's kernels.inputs.kinematics_inputs (kinematics_rows of the
+    whole batch's); None: solved here for ``design``."""
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
     clock = P.StageClock(stages, lambda: _queue(device)[1].finish())

@@ -45,7 +45,7 @@ import tempfile
 import numpy as np
 
 from . import model as M
-from .inputs import kernel_inputs, kinematics_inputs
+from .inputs import kernel_inputs, kinematics_inputs, kinematics_rows
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
 
@@ -229,9 +229,8 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     each stage of a one-block evaluation (kernels.pipeline.StageClock; the device is then
     synchronised between them).
 
-    Exact kinematics are solved once for the whole batch (the series' orders and truncation are the
-    batch's, as in reference.evaluate), and each block gets its designs' rows of them
-    (:func:`_kinematics_rows`): a design's result does not depend on its block."""
+    Exact kinematics are solved once for the whole batch, and each block gets its designs' rows of
+    them (kernels.inputs.kinematics_rows)."""
     opts = P.check_options(opts)
     npt = P.dtype(precision)
     cuda = str(device).startswith("cuda")
@@ -256,21 +255,10 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
             kin.append(kinematics_inputs(design, npt))
         rows = slice(done[0], done[0] + m)
         done[0] += m
-        return evaluate_launch(part, opts, device, precision, st, _kinematics_rows(kin[0], rows))
+        return evaluate_launch(part, opts, device, precision, st, kinematics_rows(kin[0], rows))
 
     return P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
                                 on_stream if cuda else None)
-
-
-def _kinematics_rows(kinematics, rows: slice):
-    """The kinematics_inputs tuple (exact, step, terms, kin, wg) of a batch restricted to its designs
-    ``rows``: the rows of ``kin`` of their wave generators only, ``wg`` renumbered into them (the
-    coefficients copied unchanged)."""
-    exact, step, terms, table, wg = kinematics
-    if not exact:
-        return exact, step, terms, table, wg[rows]
-    used, local = np.unique(wg[rows], return_inverse=True)
-    return exact, step, terms, np.ascontiguousarray(table[used]), local.astype(np.int32).reshape(-1)
 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None,
