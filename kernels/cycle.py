@@ -196,7 +196,7 @@ def golden_iterations(psi_step: float, tol: float) -> int:
 
 def engaged_measure(values, psi, threshold, mirror=False):
     """Measure [rad] of the ψ in the sweep where the linear interpolant of ``values`` is below
-    ``threshold``. ``mirror``: the sweep is the half ψ ≥ 0 (:func:`mirror_half`) of a mirror-symmetric
+    ``threshold`` (a number, or a column (n, 1) of one per design). ``mirror``: the sweep is the half ψ ≥ 0 (:func:`mirror_half`) of a mirror-symmetric
     one, whose measure is twice the half's, plus, for an even count, the interval across ψ = 0 (its
     ends are mirror images: both below or neither)."""
     g0, g1 = values[:, :-1], values[:, 1:]
@@ -210,7 +210,7 @@ def engaged_measure(values, psi, threshold, mirror=False):
         # the interval (−ψ₀, ψ₀) of an even count (ψ₀ = half a step; an odd count starts at ψ = 0, to
         # rounding)
         across = 2.0 * psi[0] if psi[0] > 1e-9 * abs(psi[-1]) else 0.0
-        total = 2.0 * total + np.where(values[:, 0] < threshold, across, 0.0)
+        total = 2.0 * total + np.where(values[:, 0] < np.ravel(threshold), across, 0.0)
     return total
 
 

@@ -104,3 +104,43 @@ def add_objective_options(p) -> None:
                    help="an objective to maximise; repeatable, in order")
     p.add_argument("--min", dest="objectives", action="append", metavar="NAME", type=lambda s: (s, False),
                    help="an objective to minimise; repeatable, in order")
+
+
+def add_strength_options(p: argparse.ArgumentParser, constraints: bool = True) -> None:
+    """The rim's inputs of the tooth-strength metrics (kernels.strength) and, with ``constraints``,
+    the limits that make a design infeasible (explorer.constraints); read back by
+    :func:`strength_from_args`."""
+    s = p.add_argument_group("strength")
+    s.add_argument("--rim-thickness", type=number, metavar="MM",
+                   help="flexspline rim (wall) thickness under the teeth [mm]: reports the rim's bending strain")
+    s.add_argument("--youngs-modulus", type=number, metavar="GPA",
+                   help="flexspline Young's modulus [GPa] (steel ≈ 206): reports the rim's bending stress too")
+    if constraints:
+        s.add_argument("--min-tip-land", type=number, metavar="M",
+                       help="least tip land of either tooth, in units of the module (e.g. 0.2)")
+        s.add_argument("--min-root-thickness", type=number, metavar="M",
+                       help="least chordal root thickness of the flexspline tooth, in units of the module")
+        s.add_argument("--max-rim-strain", type=number, metavar="EPS",
+                       help="largest rim bending strain (e.g. 0.002; needs --rim-thickness)")
+        s.add_argument("--max-rim-stress", type=number, metavar="MPA",
+                       help="largest rim bending stress [MPa] (needs --rim-thickness and --youngs-modulus)")
+
+
+CONSTRAINT_OPTIONS = {"min_tip_land_m": "--min-tip-land", "min_root_thickness_m": "--min-root-thickness",
+                      "max_rim_strain": "--max-rim-strain", "max_rim_stress_mpa": "--max-rim-stress"}
+
+
+def strength_from_args(a):
+    """(rim_thickness_mm or None, youngs_modulus_gpa or None, explorer.constraints.Constraints) from
+    the options of :func:`add_strength_options`; bad values are a UsageError naming the option."""
+    from ..constraints import Constraints
+    t, e = getattr(a, "rim_thickness", None), getattr(a, "youngs_modulus", None)
+    if t is not None and not t > 0:
+        raise UsageError("--rim-thickness", f"must be > 0 mm (got {t:g})")
+    if e is not None and not e > 0:
+        raise UsageError("--youngs-modulus", f"must be > 0 GPa (got {e:g})")
+    if e is not None and t is None:
+        raise UsageError("--youngs-modulus", "needs --rim-thickness (the strain it multiplies)")
+    c = Constraints(**{f: getattr(a, opt[2:].replace("-", "_"), None) for f, opt in CONSTRAINT_OPTIONS.items()})
+    c.validate(CONSTRAINT_OPTIONS, t, e)
+    return t, e, c
