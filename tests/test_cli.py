@@ -415,6 +415,9 @@ def test_nan_from_a_backend_is_an_internal_error_naming_the_metric(capsys, monke
             res["engaged_teeth"] = np.full_like(res["engaged_teeth"], np.nan)
             return res
 
+        def sweep(self, design, psi):           # the backend interface (kernels.strength.engaged_near_min)
+            return real.sweep(design, psi)
+
     monkeypatch.setattr(C, "get_backend", lambda *a, **k: NanBackend())
     rc, out, err = run(capsys, *BASE, *FAST, "--json")
     assert rc == 1 and out == ""
@@ -490,6 +493,15 @@ def test_no_negative_zero_in_the_table():
          "precision": "float64", "kinematics": "exact", "cam": "cosine", "cam_offset_mm": 0.0}
     text = format_table(r)
     assert "-0.00" not in text and "0.000 µm" in text
+    # issue 18's block too: values that round to zero print unsigned
+    r.update(tip_land_flex_mm=-1e-9, tip_land_circ_mm=-1e-9, tip_land_flex_m=-1e-9, tip_land_circ_m=-1e-9,
+             root_thickness_flex_mm=1.0, root_thickness_flex_m=5.0, root_form_radius_flex_mm=19.81,
+             rim_thickness_mm=0.5, youngs_modulus_gpa=206.0, rim_strain=1e-4, rim_strain_max=1e-4,
+             psi_rim_strain_max_deg=-1e-9, rim_strain_min=-1e-9, psi_rim_strain_min_deg=90.0,
+             rim_stress_mpa=20.6, engaged_near_min_list=[{"threshold_um": 5.0, "teeth": -1e-9}],
+             constraints={"min_tip_land_m": 0.2, "met": False, "violations": ["flexspline tip land -5e-09 m < 0.2 m"]})
+    text = format_table(r)
+    assert "-0.00" not in text and "tooth strength and contact" in text and "strength: FAILS" in text
 
 
 FLOAT_OPTIONS = ["--module", "--pressure-angle", "--x-flex", "--x-circ", "--ha-flex", "--ha-circ", "--c-flex",
@@ -738,3 +750,217 @@ def test_bad_model_input_subprocess_one_line():
     r = subprocess_swg(*EXAMPLE, "--cam", "ellipse", "--waves", "3")
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr == "swg: error: --cam: ellipse is a two-wave cam (got waves = 3)\n"
+
+
+# --------------------------------------------------------------------------- issue 18: tooth strength in swg check
+
+STRENGTH_KEYS = {"tip_land_flex_mm", "tip_land_circ_mm", "tip_land_flex_m", "tip_land_circ_m",
+                 "root_thickness_flex_mm", "root_thickness_flex_m", "root_form_radius_flex_mm",
+                 "rim_thickness_mm", "youngs_modulus_gpa", "rim_strain", "rim_strain_max",
+                 "psi_rim_strain_max_deg", "rim_strain_min", "psi_rim_strain_min_deg", "rim_stress_mpa",
+                 "engaged_near_min", "engaged_near_min_list", "backlash_arcmin", "constraints", "strength_ok"}
+RIM_KEYS = ("rim_strain", "rim_strain_max", "psi_rim_strain_max_deg", "rim_strain_min", "psi_rim_strain_min_deg")
+
+
+def _inv(a):
+    return math.tan(a) - a
+
+
+def _iso_tip_thickness(z, m, x, ha, alpha, internal=False):
+    """ISO 21771 arc tooth thickness on the tip circle [mm], written here from the standard: external
+    s_a = d_a (s/d + inv α − inv α_a), s = m(π/2 + 2ξ tan α); internal (the circular spline, whose tip
+    circle is its inner circle; MODEL.md §1: positive ξ_G widens its spaces) s_a = d_a (s/d − inv α +
+    inv α_a) with the tooth thickness s = πm − m(π/2 + 2ξ_G tan α); α_a = arccos(d_b / d_a)."""
+    d, d_b = z * m, z * m * math.cos(alpha)
+    if internal:
+        d_a = d + 2 * m * (x - ha)
+        s = math.pi * m - m * (math.pi / 2 + 2 * x * math.tan(alpha))
+        return d_a * (s / d - _inv(alpha) + _inv(math.acos(d_b / d_a)))
+    d_a = d + 2 * m * (x + ha)
+    s = m * (math.pi / 2 + 2 * x * math.tan(alpha))
+    return d_a * (s / d + _inv(alpha) - _inv(math.acos(d_b / d_a)))
+
+
+def test_check_strength_json_keys_and_null_rules(capsys):
+    plain = run_json(capsys, *EXAMPLE, *FAST)
+    assert STRENGTH_KEYS <= set(plain)
+    for k in RIM_KEYS + ("rim_stress_mpa", "rim_thickness_mm", "youngs_modulus_gpa"):
+        assert plain[k] is None, k
+    assert plain["constraints"] == {"met": True, "violations": []} and plain["strength_ok"] is True
+    assert plain["engaged_near_min"] == plain["engaged_near_min_list"][0]["teeth"]
+    assert [e["threshold_um"] for e in plain["engaged_near_min_list"]] == [e["threshold_um"] for e in plain["engaged"]]
+    rim = run_json(capsys, *EXAMPLE, *FAST, "--rim-thickness", "0.5")
+    assert rim["rim_thickness_mm"] == 0.5 and rim["youngs_modulus_gpa"] is None and rim["rim_stress_mpa"] is None
+    assert all(isinstance(rim[k], float) for k in RIM_KEYS)
+    both = run_json(capsys, *EXAMPLE, *FAST, "--rim-thickness", "0.5", "--youngs-modulus", "206")
+    assert both["youngs_modulus_gpa"] == 206.0
+    assert both["rim_stress_mpa"] == pytest.approx(206e3 * both["rim_strain"], rel=1e-14)   # σ = E ε, GPa → MPa
+    # the rim's inputs change nothing else
+    drop = set(STRENGTH_KEYS) - {"backlash_arcmin", "engaged_near_min", "engaged_near_min_list"}
+    for r in (rim, both):
+        assert {k: v for k, v in r.items() if k not in drop} == {k: v for k, v in plain.items() if k not in drop}
+
+
+def test_check_strength_values_are_kernels_strength(capsys):
+    """Plumbing: the JSON carries kernels.strength.metrics' numbers for the same design and backend."""
+    from kernels import model as M
+    from kernels import reference as R
+    from kernels import strength as S
+    from kernels.backends import get_backend
+    r = run_json(capsys, *EXAMPLE, *FAST, "--rim-thickness", "0.5", "--youngs-modulus", "206",
+                 "--engaged-threshold", "5", "--engaged-threshold", "20")
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.7, w0=0.2)
+    be = get_backend("numpy")
+    opts = R.Options(psi_samples=181, engaged_thresholds=(0.005, 0.020))
+    st = S.metrics(d, be.evaluate(d, opts), be, opts.engaged_thresholds, 181, 0.5, 206.0)
+    for key, k in [("tip_land_flex_mm", "tip_land_flex"), ("tip_land_circ_mm", "tip_land_circ"),
+                   ("root_thickness_flex_mm", "root_thickness_flex"), ("root_form_radius_flex_mm", "root_form_radius_flex"),
+                   ("rim_strain", "rim_strain"), ("rim_strain_max", "rim_strain_max"),
+                   ("rim_strain_min", "rim_strain_min"), ("rim_stress_mpa", "rim_stress"),
+                   ("backlash_arcmin", "backlash_arcmin")]:
+        assert r[key] == float(st[k][0]), key
+    assert r["psi_rim_strain_max_deg"] == math.degrees(st["psi_rim_strain_max"][0])
+    assert r["psi_rim_strain_min_deg"] == math.degrees(st["psi_rim_strain_min"][0])
+    assert [e["teeth"] for e in r["engaged_near_min_list"]] == st["engaged_near_min"][0].tolist()
+    assert r["engaged_near_min"] == r["engaged_near_min_list"][0]["teeth"]
+    for k in ("tip_land_flex", "tip_land_circ", "root_thickness_flex"):
+        assert r[f"{k}_m"] == pytest.approx(r[f"{k}_mm"] / 0.2, rel=1e-15)
+
+
+@pytest.mark.parametrize("xr,xg,alpha", [(0.3, 0.7, 20.0), (0.0, 0.5, 20.0), (1.0, -0.3, 25.0), (0.6, 1.1, 18.0)])
+def test_check_tip_lands_match_iso_21771(capsys, xr, xg, alpha):
+    r = run_json(capsys, "check", "--z-flex", "200", "--module", "0.2", "--x-flex", str(xr), "--x-circ", str(xg),
+                 "--pressure-angle", str(alpha), "--w0", "0.2", *FAST)
+    a = math.radians(alpha)
+    flex = _iso_tip_thickness(200, 0.2, xr, 1.0, a)
+    circ = _iso_tip_thickness(202, 0.2, xg, 1.0, a, internal=True)
+    assert r["tip_land_flex_mm"] == pytest.approx(flex, abs=1e-9)
+    assert r["tip_land_circ_mm"] == pytest.approx(circ, abs=1e-9)
+    assert r["tip_land_flex_m"] == pytest.approx(flex / 0.2, abs=1e-8)
+    assert r["tip_land_circ_m"] == pytest.approx(circ / 0.2, abs=1e-8)
+
+
+@pytest.mark.parametrize("waves", [2, 3])
+def test_check_rim_strain_first_order_is_the_thin_ring_formula(capsys, waves):
+    """First-order kinematics, the cosine cam w = w0 cos n_wψ: κ − 1/r_m = −(w + w″)/r_m² =
+    (n_w² − 1) w0 cos n_wψ / r_m², so the outer fibre's ε = (t/2)(κ − 1/r_m) peaks at
+    t w0 (n_w² − 1)/(2 r_m²) on the major axis (ψ = 0) and is as negative at ψ = 180°/n_w."""
+    t, w0, r_m = 0.5, 0.2, 20.0
+    r = run_json(capsys, "check", "--z-flex", "200", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.7",
+                 "--w0", str(w0), "--waves", str(waves), *FIRST_ORDER, *FAST, "--rim-thickness", str(t),
+                 "--youngs-modulus", "200")
+    peak = t * w0 * (waves ** 2 - 1) / (2 * r_m ** 2)
+    assert r["rim_strain"] == pytest.approx(peak, rel=1e-9)
+    assert r["rim_strain_max"] == pytest.approx(peak, rel=1e-9)
+    assert r["rim_strain_min"] == pytest.approx(-peak, rel=1e-9)
+    assert r["psi_rim_strain_max_deg"] == pytest.approx(0.0, abs=1e-6)
+    # ε_min where cos n_wψ = −1: ψ = 180°/n_w + k·360°/n_w (the sampling picks one of them)
+    k = (r["psi_rim_strain_min_deg"] - 180.0 / waves) / (360.0 / waves)
+    assert k == pytest.approx(round(k), abs=1e-8)
+    assert r["rim_stress_mpa"] == pytest.approx(200e3 * peak, rel=1e-9)
+
+
+def test_check_engaged_near_min_against_the_curve(capsys, tmp_path):
+    """Teeth within ε of the closest approach: never fewer than the absolute count at ε, the same
+    where the design touches or interferes (min gap ≤ 0), and the curve's own measure below
+    max(min gap, 0) + ε (engaged_from_curve, written again in this file)."""
+    for design, touches in ((CLEAR_38, False), (INTERFERES_17, True), (EXAMPLE, False)):
+        path = tmp_path / "c.csv"
+        th = ("--engaged-threshold", "5", "--engaged-threshold", "12.5")
+        r = run_json(capsys, *design, *FAST, *th, "--curve", str(path), "--overwrite")
+        assert (r["min_gap_um"] <= 0) == touches
+        _, rows = read_curve(path)
+        for e, near in zip(r["engaged"], r["engaged_near_min_list"]):
+            assert near["threshold_um"] == e["threshold_um"]
+            # the same measure, but evaluate sums a mirror-symmetric cycle's halves: equal to rounding
+            assert near["teeth"] >= e["teeth"] * (1 - 1e-12)
+            if touches:
+                assert near["teeth"] == pytest.approx(e["teeth"], rel=1e-12)
+            else:
+                assert near["teeth"] > e["teeth"]          # it does not vanish with the margin
+            level = max(r["min_gap_um"], 0.0) + e["threshold_um"]
+            assert near["teeth"] == pytest.approx(engaged_from_curve(rows, level), abs=1e-3)
+
+
+STRENGTH_BAD = [
+    (["--rim-thickness", "0"], "--rim-thickness"),
+    (["--rim-thickness", "-0.5"], "--rim-thickness"),
+    (["--youngs-modulus", "206"], "--youngs-modulus"),
+    (["--rim-thickness", "0.5", "--youngs-modulus", "0"], "--youngs-modulus"),
+    (["--max-rim-strain", "0.002"], "--max-rim-strain"),
+    (["--rim-thickness", "0.5", "--max-rim-stress", "300"], "--max-rim-stress"),
+    (["--min-tip-land", "-1"], "--min-tip-land"),
+    (["--min-tip-land", "0"], "--min-tip-land"),
+    (["--min-root-thickness", "-0.1"], "--min-root-thickness"),
+    (["--rim-thickness", "inf"], "--rim-thickness"),
+]
+
+
+@pytest.mark.parametrize("extra,option", STRENGTH_BAD, ids=[" ".join(e) for e, _ in STRENGTH_BAD])
+def test_check_bad_strength_input_is_one_line_naming_the_option(capsys, monkeypatch, extra, option):
+    from explorer.commands import check as C
+
+    def no_backend(*a, **k):
+        raise AssertionError("a backend was started for bad input")
+    monkeypatch.setattr(C, "get_backend", no_backend)
+    rc, out, err = run(capsys, *EXAMPLE, *FAST, *extra)
+    assert rc == 2 and out == ""
+    assert_one_line_error(err, option)
+
+
+def test_check_violated_constraint_in_json_and_table(capsys):
+    """The example's tip lands are 0.809 m and 0.843 m: --min-tip-land 0.9 fails both, 0.82 the
+    flexspline's only, 0.5 neither; the clearance verdict stays as it is."""
+    plain = run_json(capsys, *EXAMPLE, *FAST)
+    r = run_json(capsys, *EXAMPLE, *FAST, "--min-tip-land", "0.9")
+    assert r["verdict"] == plain["verdict"] == "clear" and r["feasible"] is True
+    assert r["strength_ok"] is False
+    c = r["constraints"]
+    assert c["min_tip_land_m"] == 0.9 and c["met"] is False and len(c["violations"]) == 2
+    assert "flexspline tip land" in c["violations"][0] and "circular spline tip land" in c["violations"][1]
+    one = run_json(capsys, *EXAMPLE, *FAST, "--min-tip-land", "0.82")
+    assert one["constraints"]["violations"] == [f"flexspline tip land {one['tip_land_flex_m']:.4g} m < 0.82 m"]
+    rc, out, _ = run(capsys, *EXAMPLE, *FAST, "--min-tip-land", "0.9")
+    lines = out.splitlines()
+    i = next(n for n, ln in enumerate(lines) if ln.strip().startswith("verdict:"))
+    assert lines[i].strip().startswith("verdict: FEASIBLE")
+    assert lines[i + 1].strip() == "strength: FAILS (" + "; ".join(c["violations"]) + ")"
+    ok = run_json(capsys, *EXAMPLE, *FAST, "--min-tip-land", "0.5")
+    assert ok["strength_ok"] is True and ok["constraints"] == {"min_tip_land_m": 0.5, "met": True, "violations": []}
+    rc, out, _ = run(capsys, *EXAMPLE, *FAST, "--min-tip-land", "0.5")
+    assert "strength: OK" in out
+    rc, out, _ = run(capsys, *EXAMPLE, *FAST)                   # no limit given: no strength verdict
+    assert "strength:" not in out
+
+
+def test_check_strength_block_in_the_table(capsys):
+    argv = (*EXAMPLE, *FAST, "--rim-thickness", "0.5", "--youngs-modulus", "206", "--engaged-threshold", "5",
+            "--engaged-threshold", "10")
+    r = run_json(capsys, *argv)
+    rc, out, err = run(capsys, *argv)
+    assert rc == 0 and err == ""
+    assert "tooth strength and contact" in out
+    line = lambda start: next(ln for ln in out.splitlines() if ln.strip().startswith(start))
+    assert f"{r['tip_land_flex_mm']:.4f} mm" in line("tip land, flexspline")
+    assert f"{r['tip_land_flex_m']:.3f} m" in line("tip land, flexspline")
+    assert f"{r['tip_land_circ_mm']:.4f} mm" in line("tip land, circular spline")
+    assert f"{r['root_thickness_flex_mm']:.4f} mm" in line("root thickness")
+    assert f"{r['rim_strain']:.6f}" in line("rim bending strain")
+    assert f"{r['psi_rim_strain_min_deg']:.3f}°" in line("outer fibre, smallest")
+    assert f"{r['rim_stress_mpa']:.2f} MPa" in line("rim bending stress")
+    for e in r["engaged_near_min_list"]:
+        assert f"{e['teeth']:.2f}" in line(f"teeth within {e['threshold_um']:g} µm")
+    rc, out, _ = run(capsys, *EXAMPLE, *FAST)
+    assert "rim bending" not in out and "tip land, flexspline" in out
+
+
+def test_check_tip_land_warning_stays(capsys):
+    # a long addendum on a large shift: the flexspline tip land 0.183 m, below the 0.2 m of the model's
+    # warning (kernels.model.warning_items), which is still there, its figure the JSON's
+    r = run_json(capsys, "check", "--z-flex", "200", "--module", "0.2", "--x-flex", "2.0", "--x-circ", "2.4",
+                 "--ha-flex", "1.5", "--w0", "0.2", *FAST)
+    assert r["tip_land_flex_m"] == pytest.approx(_iso_tip_thickness(200, 0.2, 2.0, 1.5, math.radians(20)) / 0.2,
+                                                 abs=1e-8)
+    assert r["tip_land_flex_m"] < 0.2
+    assert [w for w in r["warnings"] if "tip land" in w] == [
+        f"flexspline tip land narrower than 0.2 m ({r['tip_land_flex_mm'] * 1000:.6g} µm)"]

@@ -13,11 +13,12 @@ import numpy as np
 
 from kernels import model as M
 from kernels import reference as R
+from kernels import strength as S
 from kernels.backends import PRECISIONS, BackendError, get_backend
 
 from ..errors import UsageError
 from ..schema import DEFAULT_PSI_SAMPLES, check_psi_samples, describe_model
-from .options import add_design_options, design_from_args, number
+from .options import add_design_options, add_strength_options, design_from_args, number, strength_from_args
 
 UM = 1000.0  # µm per mm
 
@@ -39,6 +40,7 @@ def add_parser(subparsers) -> None:
                    help="numpy (the float64 reference; default), warp[:cuda:N|:cpu], opencl[:P:D] or auto")
     e.add_argument("--precision", default="float64", choices=PRECISIONS,
                    help="kernel precision (float64)")
+    add_strength_options(c)
     o = c.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--curve", metavar="FILE.csv", help="also write ψ, h_RG, h_GR, gap over the cycle")
@@ -50,12 +52,13 @@ def _check(args) -> int:
     """Validate, evaluate on the chosen backend, print the table or JSON, write the curve if asked."""
     design = design_from_args(args)
     opts = options_from_args(args)
+    rim, youngs, limits = strength_from_args(args)
     M.validate(design)                      # bad input is refused before any backend starts
     try:
         backend = get_backend(args.backend, args.precision)
     except BackendError as e:
         raise UsageError("--backend", str(e)) from None
-    result = run_check(design, opts, backend)
+    result = run_check(design, opts, backend, rim, youngs, limits)
     if args.curve is not None:
         write_curve(args.curve, design, opts, args.overwrite)
         result["curve_file"] = args.curve
@@ -120,14 +123,35 @@ def _finite_or_fail(obj, path=""):
                               "please report this design")
 
 
-def run_check(design: M.Design, opts: R.Options, backend=None) -> dict:
+def run_check(design: M.Design, opts: R.Options, backend=None, rim_thickness=None, youngs_modulus_gpa=None,
+              constraints=None) -> dict:
     """Validate, evaluate on ``backend`` (default: the NumPy reference) and return the JSON-ready
-    result (µm, degrees, mm for radii)."""
+    result (µm, degrees, mm for radii and tooth thicknesses, ``_m`` in units of the module).
+
+    The tooth-strength and contact metrics come from :func:`kernels.strength.metrics`:
+    ``rim_thickness`` [mm] adds the rim's bending strain (null without), ``youngs_modulus_gpa`` [GPa]
+    its stress [MPa] (null without); ``constraints`` (:class:`explorer.constraints.Constraints`, or
+    None for none) are checked against them: ``constraints`` echoes the limits given with ``met`` and
+    the ``violations``, ``strength_ok`` is ``met``. The clearance ``verdict`` does not depend on them."""
+    from ..constraints import Constraints
     warnings = M.validate(design)
+    constraints = Constraints() if constraints is None else constraints
+    constraints.validate(None, rim_thickness, youngs_modulus_gpa)
     if backend is None:
         from kernels.backends import get_backend
         backend = get_backend("numpy")
-    res = {k: np.asarray(v)[0] for k, v in backend.evaluate(design, opts).items()}
+    raw = backend.evaluate(design, opts)
+    res = {k: np.asarray(v)[0] for k, v in raw.items()}
+    st = S.metrics(design, raw, backend, opts.engaged_thresholds, opts.psi_samples, rim_thickness,
+                   youngs_modulus_gpa)
+    met, why = constraints.check(design.module, st)
+    one = lambda k: float(st[k][0]) if k in st else None
+    m = float(design.module)
+    near = [float(x) for x in st["engaged_near_min"][0]]
+    psi_deg = lambda k: math.degrees(float(st[k][0])) if k in st else None
+    limits = {f: echo(float(getattr(constraints, f))) for f in ("min_tip_land_m", "min_root_thickness_m",
+                                                                 "max_rim_strain", "max_rim_stress_mpa")
+              if getattr(constraints, f) is not None}
     g = M.geometry(design)
     deg = math.degrees
     mins = {k: float(res[f"min_{k}"] * UM) for k in ("h_rg", "h_gr", "gap")}
@@ -139,10 +163,27 @@ def run_check(design: M.Design, opts: R.Options, backend=None) -> dict:
         "min_gap_um": float(res["min_gap"] * UM), "psi_gap_deg": deg(res["psi_gap"]),
         "backlash_um": float(res["backlash"] * UM),
         # MODEL.md §3: backlash / r_bR radians of flexspline (output) rotation, in arcmin
-        "backlash_arcmin": deg(float(res["backlash"]) / float(g.r_br)) * 60.0,
+        "backlash_arcmin": one("backlash_arcmin"),
         "engaged_teeth": float(res["engaged_teeth"][0]),
         "engaged": [{"threshold_um": echo(t * UM), "teeth": float(n)}
                     for t, n in zip(opts.engaged_thresholds, res["engaged_teeth"])],
+        # teeth with gap < max(min gap, 0) + threshold: the contact that does not vanish with the margin
+        "engaged_near_min": near[0],
+        "engaged_near_min_list": [{"threshold_um": echo(t * UM), "teeth": n}
+                                  for t, n in zip(opts.engaged_thresholds, near)],
+        "tip_land_flex_mm": one("tip_land_flex"), "tip_land_circ_mm": one("tip_land_circ"),
+        "tip_land_flex_m": one("tip_land_flex") / m, "tip_land_circ_m": one("tip_land_circ") / m,
+        "root_thickness_flex_mm": one("root_thickness_flex"),
+        "root_thickness_flex_m": one("root_thickness_flex") / m,
+        "root_form_radius_flex_mm": one("root_form_radius_flex"),
+        "rim_thickness_mm": None if rim_thickness is None else echo(float(rim_thickness)),
+        "youngs_modulus_gpa": None if youngs_modulus_gpa is None else echo(float(youngs_modulus_gpa)),
+        "rim_strain": one("rim_strain"),
+        "rim_strain_max": one("rim_strain_max"), "psi_rim_strain_max_deg": psi_deg("psi_rim_strain_max"),
+        "rim_strain_min": one("rim_strain_min"), "psi_rim_strain_min_deg": psi_deg("psi_rim_strain_min"),
+        "rim_stress_mpa": one("rim_stress"),
+        "constraints": {**limits, "met": bool(met[0]), "violations": list(why[0])},
+        "strength_ok": bool(met[0]),
         "radial_major_tip_um": float(res["radial_major_tip"] * UM),
         "radial_major_root_um": float(res["radial_major_root"] * UM),
         "radial_minor_tip_um": float(res["radial_minor_tip"] * UM),
@@ -238,6 +279,43 @@ def model_words(r: dict) -> str:
     return describe_model(r["kinematics"], r["cam"], r["cam_offset_mm"]).replace(" kinematics", "", 1)
 
 
+def strength_lines(r: dict) -> list:
+    """The table's tooth strength and contact block: tip lands and root thickness (mm and units of m),
+    the rim's bending strain (peak, outer-fibre extremes and their ψ) and stress when their inputs
+    were given, and the teeth within each threshold of the closest approach; none for a result
+    without them (a dict made before issue 18)."""
+    if "tip_land_flex_mm" not in r:
+        return []
+    mm = lambda k: num(r[k], 4, 9) + " mm"
+    lines = [
+        "  tooth strength and contact",
+        f"  {'tip land, flexspline':<40} {mm('tip_land_flex_mm')}  {num(r['tip_land_flex_m'], 3, 7)} m",
+        f"  {'tip land, circular spline':<40} {mm('tip_land_circ_mm')}  {num(r['tip_land_circ_m'], 3, 7)} m",
+        f"  {'root thickness, flexspline (chordal)':<40} {mm('root_thickness_flex_mm')}  "
+        f"{num(r['root_thickness_flex_m'], 3, 7)} m   at r = {r['root_form_radius_flex_mm']:.4f} mm",
+    ]
+    if r["rim_strain"] is not None:
+        lines += [
+            f"  {'rim bending strain (t = ' + format(r['rim_thickness_mm'], 'g') + ' mm), peak':<40} "
+            f"{num(r['rim_strain'], 6, 12)}",
+            f"  {'  outer fibre, largest':<40} {num(r['rim_strain_max'], 6, 12)}  {num(r['psi_rim_strain_max_deg'], 3, 9)}°",
+            f"  {'  outer fibre, smallest':<40} {num(r['rim_strain_min'], 6, 12)}  {num(r['psi_rim_strain_min_deg'], 3, 9)}°",
+        ]
+    if r["rim_stress_mpa"] is not None:
+        lines.append(f"  {'rim bending stress (E = ' + format(r['youngs_modulus_gpa'], 'g') + ' GPa), peak':<40} "
+                     f"{num(r['rim_stress_mpa'], 2, 9)} MPa")
+    for e in r["engaged_near_min_list"]:
+        lines.append(f"  {'teeth within ' + format(e['threshold_um'], 'g') + ' µm of the closest approach':<40} "
+                     f"{num(e['teeth'], 2, 12)}")
+    return lines
+
+
+def strength_verdict_line(r: dict) -> str:
+    """``strength: OK`` or ``strength: FAILS (reasons)`` for the constraints given."""
+    v = r["constraints"]["violations"]
+    return "  strength: " + ("OK" if not v else "FAILS (" + "; ".join(v) + ")")
+
+
 def format_table(r: dict) -> str:
     """The readable report of ``swg check``."""
     rad = r["radii_mm"]
@@ -262,7 +340,9 @@ def format_table(r: dict) -> str:
         f"  {'radial clearance, major axis, root':<40} {um('radial_major_root_um')}",
         f"  {'radial clearance, minor axis, tip':<40} {um('radial_minor_tip_um')}",
         "",
+        *strength_lines(r), *([""] if "tip_land_flex_mm" in r else []),
         "  verdict: " + verdict_line(r),
+        *([strength_verdict_line(r)] if len(r.get("constraints", {})) > 2 else []),   # some limit given
         "",
         "  radii [mm]      reference      base       tip      root",
         f"  flexspline   {rad['flex_reference']:>12.4f}{rad['flex_base']:>10.4f}{rad['flex_tip']:>10.4f}{rad['flex_root']:>10.4f}",
