@@ -38,7 +38,7 @@ class Constraints:
         names = names or {}
         for f in ("min_tip_land_m", "min_root_thickness_m", "max_rim_strain", "max_rim_stress_mpa"):
             v = getattr(self, f)
-            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if v is not None and (isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0)):
                 raise UsageError(names.get(f, f), f"must be a number > 0 (got {v!r})")
         if self.max_rim_strain is not None and rim_thickness is None:
             raise UsageError(names.get("max_rim_strain", "max_rim_strain"),
@@ -55,16 +55,16 @@ class Constraints:
     def check(self, module, strength: dict):
         """(ok, reasons) for the metrics ``strength`` (kernels.strength.metrics, mm) of a batch with
         module ``module`` [mm]: ``ok`` (n,) bool, ``reasons`` one list of strings per design (empty
-        where ok)."""
-        m = float(np.max(module)) if np.ndim(module) else float(module)
+        where ok); a metric that is not a number fails its limit."""
         n = len(np.atleast_1d(next(iter(strength.values()))))
+        m = np.broadcast_to(np.asarray(module, dtype=float), (n,))
         fails = []                                  # (mask, text of design i)
         def lo(key, limit, scale, what, unit):
-            v = np.atleast_1d(strength[key]) / scale
-            fails.append((v < limit, lambda i, v=v: f"{what} {v[i]:.4g}{unit} < {limit:g}{unit}"))
+            v = np.broadcast_to(np.atleast_1d(strength[key]) / scale, (n,))
+            fails.append((~(v >= limit), lambda i, v=v: f"{what} {v[i]:.4g}{unit} < {limit:g}{unit}"))
         def hi(key, limit, scale, what, unit):
-            v = np.atleast_1d(strength[key]) / scale
-            fails.append((v > limit, lambda i, v=v: f"{what} {v[i]:.4g}{unit} > {limit:g}{unit}"))
+            v = np.broadcast_to(np.atleast_1d(strength[key]) / scale, (n,))
+            fails.append((~(v <= limit), lambda i, v=v: f"{what} {v[i]:.4g}{unit} > {limit:g}{unit}"))
         if self.min_tip_land_m is not None:
             lo("tip_land_flex", self.min_tip_land_m, m, "flexspline tip land", " m")
             lo("tip_land_circ", self.min_tip_land_m, m, "circular spline tip land", " m")
