@@ -52,13 +52,11 @@ class Constraints:
         return any(v is not None for v in (self.min_tip_land_m, self.min_root_thickness_m,
                                            self.max_rim_strain, self.max_rim_stress_mpa))
 
-    def check(self, module, strength: dict):
-        """(ok, reasons) for the metrics ``strength`` (kernels.strength.metrics, mm) of a batch with
-        module ``module`` [mm]: ``ok`` (n,) bool, ``reasons`` one list of strings per design (empty
-        where ok); a metric that is not a number fails its limit."""
+    def _limits(self, module, strength: dict):
+        """(mask of violations (n,), text(i)) per limit given, in order."""
         n = len(np.atleast_1d(next(iter(strength.values()))))
         m = np.broadcast_to(np.asarray(module, dtype=float), (n,))
-        fails = []                                  # (mask, text of design i)
+        fails = []
         def lo(key, limit, scale, what, unit):
             v = np.broadcast_to(np.atleast_1d(strength[key]) / scale, (n,))
             fails.append((~(v >= limit), lambda i, v=v: f"{what} {v[i]:.4g}{unit} < {limit:g}{unit}"))
@@ -74,8 +72,26 @@ class Constraints:
             hi("rim_strain", self.max_rim_strain, 1.0, "rim strain", "")
         if self.max_rim_stress_mpa is not None:
             hi("rim_stress", self.max_rim_stress_mpa, 1.0, "rim stress", " MPa")
+        return n, fails
+
+    def met(self, module, strength: dict) -> np.ndarray:
+        """(n,) bool: every limit met (vectorised; :meth:`check` also says why not)."""
+        n, fails = self._limits(module, strength)
         ok = np.ones(n, dtype=bool)
         for mask, _ in fails:
             ok &= ~mask
-        reasons = [[text(i) for mask, text in fails if mask[i]] for i in range(n)]
+        return ok
+
+    def check(self, module, strength: dict):
+        """(ok, reasons) for the metrics ``strength`` (kernels.strength.metrics, mm) of a batch with
+        module ``module`` [mm]: ``ok`` (n,) bool, ``reasons`` one list of strings per design (empty
+        where ok); a metric that is not a number fails its limit."""
+        n, fails = self._limits(module, strength)
+        ok = np.ones(n, dtype=bool)
+        for mask, _ in fails:
+            ok &= ~mask
+        bad = np.flatnonzero(~ok)
+        reasons = [[] for _ in range(n)]
+        for i in bad:
+            reasons[i] = [text(i) for mask, text in fails if mask[i]]
         return ok, reasons

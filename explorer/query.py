@@ -12,8 +12,10 @@ Grammar (recursive descent; ``and`` binds tighter than ``or``, ``not`` tighter t
     atom  := NUMBER | NAME | NAME "[" NUMBER "]" | "(" expr ")"
 
 NUMBER: ``12``, ``1.5``, ``.5``, ``2e-3`` (finite). NAME: a metric or axis as stored, or with its unit
-suffix (``min_gap`` or ``min_gap_um``, ``psi_gap_deg``, ``w0_mm``), ``engaged_teeth[T]`` for threshold
-T µm. A bare flag where a condition is expected (``feasible``, ``not feasible``) means ``feasible == 1``.
+suffix (``min_gap`` or ``min_gap_um``, ``psi_gap_deg``, ``w0_mm``, ``tip_land_flex_mm``,
+``rim_stress_mpa``; ``backlash_arcmin`` and ``rim_strain`` as they are), ``engaged_teeth[T]`` and
+``engaged_near_min[T]`` for threshold T µm (explorer.results). A bare flag where a condition is
+expected (``feasible``, ``not feasible``, ``constraints_met``) means ``FLAG == 1``.
 
 Semantics: a design that is not computed yet satisfies no expression (not even ``not …``). A comparison
 with a non-finite operand (NaN, or ±inf from a division by zero) is false; :func:`select` counts the
@@ -33,7 +35,7 @@ import numpy as np
 
 CMP = ("<=", ">=", "==", "!=", "<", ">")
 KEYWORDS = ("and", "or", "not")
-FLAGS = ("feasible",)          # a bare flag as a condition means FLAG == 1
+FLAGS = ("feasible", "constraints_met")   # a bare flag as a condition means FLAG == 1
 MAX_DEPTH = 50                 # nested parentheses, 'not' and unary '-'
 MAX_LENGTH = 100_000           # characters
 

@@ -4,9 +4,15 @@ Datasets are read on demand (explorer.store.Reader) and cached once read. Axes: 
 ``x_circ`` (1), ``w0`` (mm); metrics over (x_flex, x_circ, w0): clearances in µm, ψ in degrees,
 ``engaged_teeth`` with a fourth ``threshold`` axis (µm), ``feasible`` int8 (−1 = not computed).
 
+The tooth-strength datasets (issue 18), where the file has them: ``tip_land_flex``,
+``tip_land_circ``, ``root_thickness_flex`` (mm), ``backlash_arcmin``, ``rim_strain`` (1), ``rim_stress``
+(MPa), ``engaged_near_min`` (per threshold, like ``engaged_teeth``), ``constraints_met`` (int8 like
+``feasible``). A file written before them simply lacks them.
+
 Names for queries (:meth:`Results.resolve`): a metric as stored (``min_gap``) or with its unit suffix
-(``min_gap_um``, ``psi_gap_deg``); an axis (``x_flex``, ``w0``, ``w0_mm``); ``engaged_teeth`` (the first
-threshold) or ``engaged_teeth[T]`` (threshold T µm).
+(``min_gap_um``, ``psi_gap_deg``, ``tip_land_flex_mm``, ``rim_stress_mpa``); an axis (``x_flex``, ``w0``,
+``w0_mm``); ``engaged_teeth`` / ``engaged_near_min`` (the first threshold) or ``engaged_teeth[T]`` /
+``engaged_near_min[T]`` (threshold T µm). ``backlash_arcmin`` carries its unit in its name.
 """
 from __future__ import annotations
 
@@ -17,8 +23,8 @@ import numpy as np
 from . import store as S
 from .study import AXES
 
-SUFFIX = {"um": "_um", "degree": "_deg", "mm": "_mm"}
-EXTRA = ("engaged_teeth", "feasible")
+SUFFIX = {"um": "_um", "degree": "_deg", "mm": "_mm", "MPa": "_mpa"}
+PER_THRESHOLD = ("engaged_teeth", S.NEAR_MIN)      # datasets with a fourth, threshold axis
 _INDEXED = re.compile(r"^(\w+)\[\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*\]$")
 
 
@@ -42,7 +48,7 @@ class Results:
         self._cache: dict[str, np.ndarray] = {}
         self.axes = {n: self._f.read(n) for n in AXES}
         self.thresholds = self._f.read("threshold") if "threshold" in self._f else np.array([])
-        self.metrics = tuple(n for n in tuple(S.METRICS) + EXTRA if n in self._f)
+        self.metrics = tuple(n for n in S.ALL_DATASETS if n in self._f)
         self.shape = tuple(a.size for a in self.axes.values())
 
     # --- basics -------------------------------------------------------------------------------
@@ -110,9 +116,9 @@ class Results:
             if u in SUFFIX:
                 out.append(n + SUFFIX[u])
         for n in self.metrics:
-            if n == "engaged_teeth":
+            if n in PER_THRESHOLD:
                 out.append(n)
-                out += [f"engaged_teeth[{t:g}]" for t in self.thresholds]
+                out += [f"{n}[{t:g}]" for t in self.thresholds]
                 continue
             out.append(n)
             u = self.units(n)
@@ -125,12 +131,12 @@ class Results:
         m = _INDEXED.match(name.strip())
         if m:
             base, t = m.group(1), float(m.group(2))
-            if base != "engaged_teeth" or "engaged_teeth" not in self.metrics:
+            if base not in PER_THRESHOLD or base not in self.metrics:
                 return None
             hit = np.flatnonzero(np.isclose(self.thresholds, t))
-            return ("engaged_teeth", int(hit[0])) if hit.size else None
+            return (base, int(hit[0])) if hit.size else None
         if name in AXES or name in self.metrics:
-            return (name, 0 if name == "engaged_teeth" else None)
+            return (name, 0 if name in PER_THRESHOLD else None)
         for n in tuple(AXES) + self.metrics:
             u = self.units(n)
             if u in SUFFIX and name == n + SUFFIX[u]:
@@ -154,8 +160,8 @@ class Results:
         if c is None:
             return name
         base, k = c
-        if base == "engaged_teeth":
-            return f"engaged_teeth[{self.thresholds[k]:g}]"
+        if base in PER_THRESHOLD:
+            return f"{base}[{self.thresholds[k]:g}]"
         u = self.units(base)
         return base + SUFFIX.get(u, "")
 
@@ -164,8 +170,8 @@ class Results:
         """Column labels of :meth:`design_table`."""
         cols = [n + ("_mm" if n == "w0" else "") for n in AXES]
         for n in self.metrics:
-            if n == "engaged_teeth":
-                cols += [f"engaged_teeth[{t:g}]" for t in self.thresholds]
+            if n in PER_THRESHOLD:
+                cols += [f"{n}[{t:g}]" for t in self.thresholds]
             else:
                 cols.append(n + SUFFIX.get(self.units(n), ""))
         return cols
@@ -190,9 +196,9 @@ class Results:
             out[n_ + ("_mm" if n_ == "w0" else "")] = ax[i]
         for name in self.metrics:
             v = self.flat(name)[idx]
-            if name == "engaged_teeth":
+            if name in PER_THRESHOLD:
                 for k, t in enumerate(self.thresholds):
-                    out[f"engaged_teeth[{t:g}]"] = v[:, k]
+                    out[f"{name}[{t:g}]"] = v[:, k]
             else:
                 out[name + SUFFIX.get(self.units(name), "")] = v
         return out

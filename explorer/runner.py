@@ -19,6 +19,7 @@ import numpy as np
 
 from kernels import model as M
 from kernels import reference as R
+from kernels import strength as KS
 from kernels.backends import BackendError, get_backend
 
 from .version import __version__
@@ -60,6 +61,7 @@ def plan(study: Study, overwrite: bool) -> str:
     if S.attr(attrs, "complete", int, path, 0) == 1:
         raise StudyError("output.path", f"{path} is complete; use --overwrite to compute it again")
     resume_study(attrs, study, path)        # before the text's hash: a refused model says why
+    resume_datasets(attrs, S.dataset_names(path), study, path)     # and refused strength inputs too
     old = S.attr(attrs, "study_sha256", str, path)
     if old != study.sha256:
         raise StudyError("output.path", f"{path} was begun from a different study file (sha256 {old[:12]}… "
@@ -95,6 +97,48 @@ def resume_study(attrs: dict, study: Study, path: str, log=None) -> Study:
     raise StudyError(key, f"{path} was begun with {describe_model(*was)}{old}; this study asks for "
                      f"{describe_model(*study.model)}, and one file never holds two models: use --overwrite "
                      "to compute it again with the study's model, or write to another output.path")
+
+
+def resume_datasets(attrs: dict, names, study: Study, path: str) -> Study:
+    """The study that resumes ``path`` as far as the tooth-strength datasets go (store.study_datasets):
+    a file's chunks all hold the same datasets, so a study asking for one the file lacks (a rim
+    thickness, Young's modulus or constraints against a file begun without them, e.g. written before
+    swg computed them) is refused, StudyError naming the study key, as is one whose strength inputs or
+    limits differ from those the file records (``attrs``), or that omits them. A file without any of
+    the strength datasets is resumed writing only the datasets it has (store.Writer). A study that
+    does not state ``evaluation.engaged_near_min`` resumes with the file's choice (``names``: the
+    file's datasets); one that states another is refused."""
+    names = set(names)
+    old = ("" if "tip_land_flex" in names else
+           " (written before swg computed the tooth-strength metrics)")
+    tail = ("; one file's chunks all hold the same datasets: use --overwrite to compute it again with "
+            "this study, or write to another output.path")
+
+    def same(key, attr_name, want, dataset, what):
+        have = S.attr(attrs, attr_name, float, path)
+        if want is None and have is None:
+            return
+        if want is not None and dataset not in names:
+            raise StudyError(key, f"{path} was begun without {what}{old}; this study asks for it{tail}")
+        if have is None or want is None or have != want:
+            was = "none" if have is None else f"{have:g}"
+            now = "none" if want is None else f"{want:g}"
+            raise StudyError(key, f"{path} was begun with {key} = {was}; this study gives {now}{tail}")
+
+    same("strength.rim_thickness_mm", S.STRENGTH_ATTRS["rim_thickness_mm"], study.rim_thickness_mm,
+         "rim_strain", "the rim strain")
+    same("strength.youngs_modulus_gpa", S.STRENGTH_ATTRS["youngs_modulus_gpa"], study.youngs_modulus_gpa,
+         "rim_stress", "the rim stress")
+    for f, attr_name in S.CONSTRAINT_ATTRS.items():
+        same(f"constraints.{f}", attr_name, getattr(study.constraints, f), S.CONSTRAINTS_MET, "constraints")
+    has = S.NEAR_MIN in names
+    if study.engaged_near_min == has:
+        return study
+    if study.engaged_near_min_given:
+        raise StudyError("evaluation.engaged_near_min", f"{path} was begun {'with' if has else 'without'} "
+                         f"engaged_near_min{old if not has else ''}; this study sets it to "
+                         f"{str(study.engaged_near_min).lower()}{tail}")
+    return dataclasses.replace(study, engaged_near_min=has)
 
 
 def _spec_for(backend: str, device: str, fallback: str) -> str:
@@ -135,7 +179,8 @@ def _resumable(path: str, study: Study, meta: dict) -> bool:
         return (S.attr(attrs, "study_sha256", str, path) == study.sha256
                 and S.attr(attrs, "precision", str, path) == study.precision
                 and check_backend(attrs, study, meta, path) is None
-                and resume_study(attrs, study, path) is not None)
+                and resume_study(attrs, study, path) is not None
+                and resume_datasets(attrs, S.dataset_names(path), study, path) is not None)
     except StudyError:
         return False
 
@@ -176,12 +221,50 @@ def chunk_bounds(study: Study, k: int) -> tuple[int, int]:
     return a, min(a + study.chunk_designs, study.n_designs)
 
 
+def strength_of_chunk(study: Study, backend, design: M.Design, res: dict) -> dict:
+    """The tooth-strength metrics of a chunk's designs whose clearance ``res`` (``backend.evaluate``)
+    is known, by kernels.strength.metrics (kernel units: mm, MPa): ``tip_land_flex``,
+    ``tip_land_circ``, ``root_thickness_flex``, ``backlash_arcmin``; ``rim_strain`` with the study's
+    rim thickness and ``rim_stress`` with its Young's modulus; ``engaged_near_min`` (n, t) when the
+    study computes it (one more sweep per design, on ``backend``); ``constraints_met`` (bool) when the
+    study has constraints. The rim strain depends on the wave generator alone, which in a study varies
+    with w0 only (harmonics, neutral radius and model are the study's): it is computed once per distinct
+    w0 of the chunk (kernels.strength.metrics on one design of each) and spread to its designs."""
+    near = study.engaged_near_min
+    st = KS.metrics(design, res, backend if near else None, study.options().engaged_thresholds if near else None,
+                    study.psi_samples)
+    keep = ["tip_land_flex", "tip_land_circ", "root_thickness_flex", "backlash_arcmin"]
+    if near:
+        keep.append(S.NEAR_MIN)
+    if study.rim_thickness_mm is not None:
+        n = M.batch_size(design)
+        w0 = np.broadcast_to(np.asarray(design.w0, dtype=float), (n,))
+        _, first, inverse = np.unique(w0, return_index=True, return_inverse=True)
+        one = M.take_designs(design, first) if n > 1 else design
+        rim = KS.metrics(one, {"backlash": np.broadcast_to(np.asarray(res["backlash"]), (n,))[first]},
+                         rim_thickness=study.rim_thickness_mm, youngs_modulus_gpa=study.youngs_modulus_gpa)
+        for name in ("rim_strain", "rim_stress"):
+            if name in rim:
+                st[name] = rim[name][np.asarray(inverse).reshape(-1)]
+                keep.append(name)
+    out = {name: st[name] for name in keep}
+    if study.constraints.any:
+        ok = study.constraints.met(study.gear["module"], st)
+        out[S.CONSTRAINTS_MET] = ok
+    return out
+
+
 def evaluate_chunk(study: Study, backend, k: int):
-    """(results, curves or None) of chunk k: the one computation of a chunk, serial or on a worker."""
+    """(results, curves or None) of chunk k: the one computation of a chunk, serial or on a worker.
+    The results are ``backend.evaluate``'s with the tooth-strength metrics of :func:`strength_of_chunk`
+    added; with constraints, ``feasible`` is the clearance verdict AND ``constraints_met``."""
     a, b = chunk_bounds(study, k)
     design = study.design(a, b)
     with np.errstate(all="ignore"):
         res = backend.evaluate(design, study.options())
+        res.update(strength_of_chunk(study, backend, design, res))
+        if S.CONSTRAINTS_MET in res:
+            res["feasible"] = np.asarray(res["feasible"], dtype=bool) & res[S.CONSTRAINTS_MET]
         curves = R.curves(design, study.psi_grid()) if study.psi_resolved else None
     return res, curves
 
@@ -276,11 +359,13 @@ def run(study: Study, overwrite: bool = False, progress: bool | None = None, log
         if mode == "resume":
             check_backend(_existing(path), study, ev.meta, path)
             study = ev.study = resume_study(_existing(path), study, path, log)
+            study = ev.study = resume_datasets(_existing(path), S.dataset_names(path), study, path)
         elif mode == "overwrite":
             target = S.sidecar(path, ".overwrite")
             if _resumable(target, study, ev.meta):
                 mode = "resume"
                 study = ev.study = resume_study(_existing(target), study, path, log)
+                study = ev.study = resume_datasets(_existing(target), S.dataset_names(target), study, path)
             else:
                 if os.path.lexists(target):
                     os.remove(target)

@@ -10,6 +10,14 @@ While a run writes, the file is in SWMR mode so that a killed writer leaves a re
 whose writer was killed is rebuilt (copied) on resume, since HDF5 refuses to reopen it for writing.
 Every dataset carries a Fletcher-32 checksum, so a damaged chunk is named on reading (:func:`read`).
 
+The tooth-strength datasets (issue 18, :func:`study_datasets`): ``tip_land_flex``, ``tip_land_circ``,
+``root_thickness_flex`` [mm], ``backlash_arcmin``, with a rim thickness ``rim_strain`` [1] and with a
+Young's modulus ``rim_stress`` [MPa], ``engaged_near_min`` (per threshold, when the study computes it)
+and ``constraints_met`` (int8 like ``feasible``, when the study has constraints; ``feasible`` is then
+the clearance verdict AND ``constraints_met``). The strength inputs and the limits are attributes
+(``strength_*``, ``constraints_*``). A file written before has none of them: it is read as it is and
+resumed writing only the datasets it has (:class:`Writer`, :func:`recover`).
+
 Every HDF5 file of a study is opened here: written by :func:`create`, :class:`Writer`, :func:`finish`
 and :func:`recover`; read through :class:`Reader` (arrays and attributes out, never an h5py object;
 explorer.results builds the query API on it), :func:`read_attrs` and :func:`read_datasets`. The Monte
@@ -60,7 +68,53 @@ METRICS = {
 }
 CURVES = {"h_rg": "clearance h_RG over the cycle", "h_gr": "clearance h_GR over the cycle",
           "gap": "gap between the whole outlines over the cycle"}
-DATASETS = tuple(METRICS) + ("engaged_teeth", "feasible")
+DATASETS = tuple(METRICS) + ("engaged_teeth", "feasible")       # in every store
+# the tooth-strength metrics of kernels.strength.metrics: metric → (unit, long name, factor from the
+# kernels' units); each present in a store only as study_datasets says
+STRENGTH = {
+    "tip_land_flex": ("mm", "tip land width of the flexspline tooth (arc thickness on its tip circle, "
+                      "ISO 21771 s_a; <= 0: pointed)", 1.0),
+    "tip_land_circ": ("mm", "tip land width of the circular spline tooth (arc thickness on its tip circle, "
+                      "ISO 21771 s_a; <= 0: pointed)", 1.0),
+    "root_thickness_flex": ("mm", "chordal thickness of the flexspline tooth at its root form circle "
+                            "max(r_fR, r_bR)", 1.0),
+    "backlash_arcmin": ("arcmin", "backlash at psi = 0 as angular lost motion of the flexspline "
+                        "(backlash / r_bR)", 1.0),
+    "rim_strain": ("1", "peak bending strain of the flexspline rim over a turn, (t_rim/2)|kappa - 1/r_m| "
+                   "(rim thickness: attribute strength_rim_thickness_mm)", 1.0),
+    "rim_stress": ("MPa", "peak bending stress of the flexspline rim, E rim_strain (E: attribute "
+                   "strength_youngs_modulus_gpa)", 1.0),
+}
+NEAR_MIN = "engaged_near_min"
+CONSTRAINTS_MET = "constraints_met"
+ALL_DATASETS = DATASETS + tuple(STRENGTH) + (NEAR_MIN, CONSTRAINTS_MET)   # every per-design dataset, in order
+STRENGTH_ATTRS = {"rim_thickness_mm": "strength_rim_thickness_mm",
+                  "youngs_modulus_gpa": "strength_youngs_modulus_gpa"}   # Study field → attribute
+CONSTRAINT_ATTRS = {f: f"constraints_{f}" for f in ("min_tip_land_m", "min_root_thickness_m",
+                                                    "max_rim_strain", "max_rim_stress_mpa")}
+
+
+def study_datasets(study: Study) -> tuple:
+    """The per-design datasets a new store of ``study`` holds (ψ-resolved curves aside), in
+    ALL_DATASETS order: DATASETS, the tip lands, root thickness and backlash in arcmin always,
+    ``rim_strain`` with a rim thickness, ``rim_stress`` with a Young's modulus too,
+    ``engaged_near_min`` when the study computes it, ``constraints_met`` when it has constraints."""
+    out = list(DATASETS) + ["tip_land_flex", "tip_land_circ", "root_thickness_flex", "backlash_arcmin"]
+    if study.rim_thickness_mm is not None:
+        out.append("rim_strain")
+        if study.youngs_modulus_gpa is not None:
+            out.append("rim_stress")
+    if study.engaged_near_min:
+        out.append(NEAR_MIN)
+    if study.constraints.any:
+        out.append(CONSTRAINTS_MET)
+    return tuple(out)
+
+
+def constraints_text(study: Study) -> str:
+    """The study's constraints as ``min_tip_land_m = 0.25, max_rim_strain = 0.002`` ("" for none)."""
+    return ", ".join(f"{f} = {getattr(study.constraints, f):g}" for f in CONSTRAINT_ATTRS
+                     if getattr(study.constraints, f) is not None)
 TIMING_ATTRS = ("created", "finished", "elapsed_s", "compute_s", "sessions", "designs_per_s")
 
 
@@ -103,6 +157,12 @@ def study_attrs(study: Study) -> dict:
              precision=study.precision, chunk_designs=study.chunk_designs, n_chunks=study.n_chunks,
              n_designs=study.n_designs, psi_resolved=int(study.psi_resolved),
              study_file=os.path.abspath(study.path), study_text=study.text, study_sha256=study.sha256)
+    for f, name in STRENGTH_ATTRS.items():          # the strength inputs and the limits, when given
+        if getattr(study, f) is not None:
+            a[name] = float(getattr(study, f))
+    for f, name in CONSTRAINT_ATTRS.items():
+        if getattr(study.constraints, f) is not None:
+            a[name] = float(getattr(study.constraints, f))
     return a
 
 
@@ -416,6 +476,12 @@ def read_attrs(path: str) -> dict:
         return dict(f.attrs)
 
 
+def dataset_names(path: str) -> set:
+    """The names of the root datasets of an HDF5 file (OSError when it is no HDF5 file)."""
+    with open_read(path) as f:
+        return set(f.keys())
+
+
 def read_datasets(path: str, names) -> dict:
     """Whole datasets of a store by name (:func:`read`: DamagedData naming a damaged one)."""
     with open_read(path) as f:
@@ -450,8 +516,10 @@ def _closed_or_abandoned(f: h5py.File, path: str, doing: str):
     f.close()
 
 
-def create(path: str, study: Study, meta: dict) -> None:
-    """A new store, every dataset NaN-filled, no chunk done. ``meta``: provenance attributes.
+def create(path: str, study: Study, meta: dict, datasets=None) -> None:
+    """A new store, every dataset NaN-filled, no chunk done. ``meta``: provenance attributes;
+    ``datasets``: the per-design datasets to make (default :func:`study_datasets`; :func:`recover`
+    passes those of the file it rebuilds).
     Written as ``path.creating`` and renamed to ``path`` once complete (atomic: a kill leaves either
     no ``path`` or the whole new store); NoSpace when the disk is full."""
     tmp = sidecar(path, ".creating")
@@ -465,7 +533,7 @@ def create(path: str, study: Study, meta: dict) -> None:
         raise no_space(path, e, doing="creating") or e
     try:
         with _closed_or_abandoned(f, path, "creating"):
-            _build(f, study, meta)
+            _build(f, study, meta, datasets)
     except NoSpace:
         try:
             os.remove(tmp)
@@ -475,7 +543,8 @@ def create(path: str, study: Study, meta: dict) -> None:
     os.replace(tmp, path)
 
 
-def _build(f: h5py.File, study: Study, meta: dict) -> None:
+def _build(f: h5py.File, study: Study, meta: dict, datasets=None) -> None:
+    datasets = study_datasets(study) if datasets is None else tuple(datasets)
     dtype = np.float64 if study.precision == "float64" else np.float32
     shape = study.shape
     coords = {}
@@ -507,10 +576,27 @@ def _build(f: h5py.File, study: Study, meta: dict) -> None:
         make(name).attrs.update(units=units, long_name=long_name)
     make("engaged_teeth", (len(study.engaged_thresholds_um),), (t,)).attrs.update(
         units="1", long_name="number of teeth with gap below the threshold (mean over the cycle)")
-    make("feasible", dt=np.int8, fill=-1).attrs.update(
-        units="1", long_name="feasible (no interference, every minimum above its margin)",
+    limits = constraints_text(study)
+    fe = make("feasible", dt=np.int8, fill=-1)
+    fe.attrs.update(
+        units="1", long_name="feasible (no interference, every minimum above its margin"
+        + (", and constraints_met: the tooth-strength constraints)" if limits and CONSTRAINTS_MET in datasets
+           else ")"),
         flag_values=np.array([-1, 0, 1], dtype=np.int8),
         flag_meanings="not_computed infeasible feasible")
+    if limits and CONSTRAINTS_MET in datasets:
+        fe.attrs["constraints"] = limits
+    for name, (units, long_name, _) in STRENGTH.items():
+        if name in datasets:
+            make(name).attrs.update(units=units, long_name=long_name)
+    if NEAR_MIN in datasets:
+        make(NEAR_MIN, (len(study.engaged_thresholds_um),), (t,)).attrs.update(
+            units="1", long_name="number of teeth with gap below the design's minimum gap (at least 0) plus "
+            "the threshold (mean over the cycle)")
+    if CONSTRAINTS_MET in datasets:
+        make(CONSTRAINTS_MET, dt=np.int8, fill=-1).attrs.update(
+            units="1", long_name="every tooth-strength constraint met (" + limits + ")", constraints=limits,
+            flag_values=np.array([-1, 0, 1], dtype=np.int8), flag_meanings="not_computed violated met")
     if study.psi_resolved:
         psi = f.create_dataset("psi", data=np.degrees(study.psi_grid()))
         psi.attrs.update(units="degree", long_name="wave generator angle")
@@ -529,15 +615,19 @@ def _build(f: h5py.File, study: Study, meta: dict) -> None:
 def recover(path: str, study: Study) -> None:
     """Rebuild a store whose writer was killed (HDF5 will not reopen it for writing): a fresh file
     with the same attributes and every dataset copied, then renamed over the old one. Call it with
-    the output's RunLock held (no writer alive)."""
+    the output's RunLock held (no writer alive). The copy holds the datasets and attributes of the old
+    file, no more (a file written before the tooth-strength datasets stays without them)."""
     tmp = sidecar(path, ".recover")
     with open_read(path) as src:
         meta = {k: v for k, v in src.attrs.items()}
-        create(tmp, study, meta)
+        have = [n for n in ALL_DATASETS if n in src]
+        create(tmp, study, meta, have)
         dst = open_write(tmp)
         with _closed_or_abandoned(dst, path, "recovering"):
+            for k in [k for k in dst.attrs if k not in meta]:
+                del dst.attrs[k]
             dst.attrs.update(meta)
-            names = list(DATASETS) + (list(CURVES) if study.psi_resolved else [])
+            names = have + (list(CURVES) if study.psi_resolved else [])
             for name in names:
                 for i in range(study.shape[0]):
                     dst[name][i] = read(src, name, i)
@@ -563,8 +653,11 @@ class Writer:
             self.f = open_write(path)
         self.f.swmr_mode = True
         self.done = self.f["done"]
-        # opened once and kept: a dataset closed after a failed write would retry it (and print)
+        # opened once and kept: a dataset closed after a failed write would retry it (and print);
+        # DATASETS are in every store, the strength datasets only where the file has them (a file
+        # written before them is resumed without them)
         self.ds = {name: self.f[name] for name in DATASETS + (tuple(CURVES) if study.psi_resolved else ())}
+        self.ds.update({name: self.f[name] for name in ALL_DATASETS if name not in self.ds and name in self.f})
 
     def room_needed(self, k: int) -> int:
         """An upper bound [bytes] of what writing chunk k can add to the file: every HDF5 chunk it
@@ -609,13 +702,22 @@ class Writer:
         return [int(k) for k in np.flatnonzero(read(self.f, "done") == 0)]
 
     def write(self, k: int, res: dict, curves: dict | None = None) -> None:
-        """Chunk k's results (kernel units: mm, rad), then flush, then mark it done, flush."""
+        """Chunk k's results (kernel units: mm, rad; the strength metrics as kernels.strength.metrics
+        gives them, ``constraints_met`` bool), then flush, then mark it done, flush. Only the datasets
+        of the file are written (KeyError when ``res`` lacks one of them)."""
         s = self.study
         a = k * s.chunk_designs
         b = min(a + s.chunk_designs, s.n_designs)
         arrays = {name: np.asarray(res[name], dtype=float) * fac for name, (_, _, fac) in METRICS.items()}
         arrays["engaged_teeth"] = np.asarray(res["engaged_teeth"], dtype=float)
         arrays["feasible"] = np.asarray(res["feasible"]).astype(np.int8)
+        for name, (_, _, fac) in STRENGTH.items():
+            if name in self.ds:
+                arrays[name] = np.asarray(res[name], dtype=float) * fac
+        if NEAR_MIN in self.ds:
+            arrays[NEAR_MIN] = np.asarray(res[NEAR_MIN], dtype=float)
+        if CONSTRAINTS_MET in self.ds:
+            arrays[CONSTRAINTS_MET] = np.asarray(res[CONSTRAINTS_MET]).astype(np.int8)
         if curves:
             arrays.update({name: np.asarray(v, dtype=float) * UM for name, v in curves.items()})
         self.ensure_room(k)

@@ -12,6 +12,13 @@ ellipse only; default 0). :attr:`Study.model_given` says whether the file states
 begun before the model was recorded resumes in its own model only for a study that states none:
 explorer.runner.resume_study).
 
+Tooth strength (issue 18, kernels.strength): ``[strength]`` gives the flexspline rim's
+``rim_thickness_mm`` [mm] (adds the rim's bending strain) and ``youngs_modulus_gpa`` [GPa] (its stress,
+needs the thickness); ``[constraints]`` the limits of explorer.constraints.Constraints
+(``min_tip_land_m``, ``min_root_thickness_m`` in units of the module, ``max_rim_strain`` dimensionless,
+``max_rim_stress_mpa`` [MPa]) that make a design infeasible; ``[evaluation] engaged_near_min`` whether
+to count the teeth within each threshold of the design's closest approach (one more sweep per design).
+
 Every problem is ONE :class:`StudyError` naming the dotted key (``grid.x_flex.stop``) and the rule.
 """
 from __future__ import annotations
@@ -29,6 +36,8 @@ from kernels import model as M
 from kernels import reference as R
 from kernels.backends import PRECISIONS
 
+from .constraints import Constraints
+from .errors import UsageError
 from .schema import DEFAULT_PSI_SAMPLES, MODEL_KEYS, UM, StudyError, check_psi_samples, short, typed
 
 AXES = ("x_flex", "x_circ", "w0")               # names inside (and in the HDF5 file)
@@ -53,10 +62,18 @@ SCHEMA = {
         "engaged_thresholds_um": ("list", [5.0]), "margin_um": ("float", 0.0),
         "margin_h_rg_um": ("float", None), "margin_h_gr_um": ("float", None),
         "margin_gap_um": ("float", None), "backend": ("str", "auto"), "precision": ("str", "float64"),
-        "chunk_designs": ("int", 256),
+        "chunk_designs": ("int", 256), "engaged_near_min": ("bool", None),
     },
+    "strength": {"rim_thickness_mm": ("float", None), "youngs_modulus_gpa": ("float", None)},
+    "constraints": {"min_tip_land_m": ("float", None), "min_root_thickness_m": ("float", None),
+                    "max_rim_strain": ("float", None), "max_rim_stress_mpa": ("float", None)},
     "output": {"path": ("str", None), "psi_resolved": ("bool", False)},
 }
+# [evaluation] engaged_near_min when the file does not say: off, since it costs one more sweep per
+# design through the backend's sweep; measured on studies/quickstart.toml (585 designs, 2-core CPU,
+# float64): +15 % of the evaluation with numpy (2.6 s on 16.7 s), +73 % with warp:cpu (0.78 s on 1.06 s)
+ENGAGED_NEAR_MIN_DEFAULT = False
+CONSTRAINT_KEYS = {f: f"constraints.{f}" for f in SCHEMA["constraints"]}   # Constraints field → study key
 
 # InputError.param of kernels.model.validate → dotted key of the study file
 KEY_OF_PARAM = {
@@ -162,6 +179,11 @@ class Study:
     output_path: str
     psi_resolved: bool
     montecarlo: object = None       # explorer.montecarlo.Settings of a [montecarlo] table, or None
+    rim_thickness_mm: float | None = None       # [strength]: the flexspline rim's thickness [mm]
+    youngs_modulus_gpa: float | None = None     # [strength]: its Young's modulus [GPa]
+    constraints: Constraints = Constraints()    # [constraints] (none by default)
+    engaged_near_min: bool = ENGAGED_NEAR_MIN_DEFAULT   # [evaluation]: compute engaged_near_min
+    engaged_near_min_given: bool = False        # whether the file states engaged_near_min itself
     warnings: list = field(default_factory=list)
 
     @property
@@ -324,6 +346,8 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
         raise StudyError("output.path", "must not be empty")
     out = os.path.join(base, os.path.expanduser(out))
 
+    rim, youngs, constraints = _strength(v)
+    near = v["evaluation.engaged_near_min"]
     study = Study(path=path, text=text, sha256=sha256, gear=gear, harmonics=tuple(harmonics),
                   neutral_radius_mm=v["wave_generator.neutral_radius_mm"], kinematics=model[0],
                   cam=model[1], cam_offset_mm=model[2],
@@ -331,7 +355,10 @@ def parse(data: dict, text: str = "", path: str = "<study>", sha256: str = "") -
                   psi_samples=v["psi.samples"], engaged_thresholds_um=th, margins_um=margins,
                   backend=v["evaluation.backend"], precision=v["evaluation.precision"],
                   chunk_designs=v["evaluation.chunk_designs"], output_path=out,
-                  psi_resolved=v["output.psi_resolved"])
+                  psi_resolved=v["output.psi_resolved"], rim_thickness_mm=rim, youngs_modulus_gpa=youngs,
+                  constraints=constraints,
+                  engaged_near_min=ENGAGED_NEAR_MIN_DEFAULT if near is None else near,
+                  engaged_near_min_given=near is not None)
     if mc_table is not None:
         from .montecarlo import parse_settings
         object.__setattr__(study, "montecarlo", parse_settings(mc_table))
@@ -361,6 +388,25 @@ def _model(v: dict, given: dict, gear: dict) -> tuple:
     except M.InputError as e:
         raise StudyError(KEY_OF_PARAM[e.param], e.rule) from None
     return (kin, cam, t)
+
+
+def _strength(v: dict) -> tuple:
+    """(rim_thickness_mm, youngs_modulus_gpa, Constraints) of [strength] and [constraints]: the rim's
+    inputs > 0 (Young's modulus only with a thickness, the strain it multiplies), each limit a number
+    > 0 and a rim limit only with the inputs it needs (Constraints.validate, naming the study key)."""
+    t, e = v["strength.rim_thickness_mm"], v["strength.youngs_modulus_gpa"]
+    if t is not None and not t > 0:
+        raise StudyError("strength.rim_thickness_mm", f"must be > 0 mm (got {t:g})")
+    if e is not None and not e > 0:
+        raise StudyError("strength.youngs_modulus_gpa", f"must be > 0 GPa (got {e:g})")
+    if e is not None and t is None:
+        raise StudyError("strength.youngs_modulus_gpa", "needs strength.rim_thickness_mm (the strain it multiplies)")
+    c = Constraints(**{f: v[key] for f, key in CONSTRAINT_KEYS.items()})
+    try:
+        c.validate(CONSTRAINT_KEYS, t, e)
+    except UsageError as err:
+        raise StudyError(err.param, str(err)[len(err.param) + 2:]) from None
+    return t, e, c
 
 
 def _margins(v: dict, given: dict) -> dict:
@@ -408,6 +454,11 @@ def results_file_bytes(study: Study) -> int:
     smaller), the axes and the chunk table."""
     item = 8 if study.precision == "float64" else 4
     per = (10 + len(study.engaged_thresholds_um)) * item + 1
+    # the tooth-strength datasets (explorer.store.study_datasets): tip lands, root thickness, backlash
+    # in arcmin, the rim's strain and stress when asked, engaged_near_min, constraints_met (int8)
+    per += (4 + (study.rim_thickness_mm is not None) + (study.youngs_modulus_gpa is not None)
+            + (len(study.engaged_thresholds_um) if study.engaged_near_min else 0)) * item
+    per += 1 if study.constraints.any else 0
     if study.psi_resolved:
         per += 3 * study.psi_samples * item
     return study.n_designs * per + 8 * (sum(study.shape) + study.n_chunks) + (1 << 20)

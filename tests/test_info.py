@@ -145,3 +145,34 @@ def test_the_model_is_shown(tmp_path_factory, tmp_path, capsys):
     out = _info(capsys, old)
     bad = _value(out, "kinematics")
     assert "7" in bad and bad.endswith(" (malformed)") and _value(out, "cam") == "(not recorded)"
+
+
+# --------------------------------------------------------------------------- issue 18: tooth strength
+
+def test_the_strength_inputs_constraints_and_metrics_are_shown(tmp_path_factory, capsys):
+    """The rim thickness, Young's modulus and constraints as the attributes hold them, the strength
+    metrics' ranges (read from the datasets), engaged_near_min per threshold and the count of designs
+    meeting the constraints."""
+    from test_results import make_strength_store
+    p = make_strength_store(tmp_path_factory)
+    out = _info(capsys, p)
+    assert _value(out, "rim thickness") == "0.5 mm" and _value(out, "Young modulus") == "206 GPa"
+    assert _value(out, "engaged_near_min") == "computed"
+    assert _value(out, "min tip land (× m)") == "0.8"
+    assert "feasible = clearances and constraints_met" in out
+    with h5py.File(p, "r") as f:
+        d = {k: f[k][...] for k in ("tip_land_flex", "rim_stress", "engaged_near_min", "constraints_met")}
+    lo, hi = _value(out, "tip_land_flex").split(" .. ")
+    assert float(lo) == round(float(d["tip_land_flex"].min()), 4) and hi.split()[1] == "mm"
+    assert _value(out, "rim_stress").endswith("MPa")
+    assert float(_value(out, "engaged_near_min[10]").split(" .. ")[1].split()[0]) == round(
+        float(d["engaged_near_min"][..., 1].max()), 4)
+    met = d["constraints_met"]
+    assert f"constraints met: {int((met == 1).sum())} of 18 computed" in out
+
+
+def test_a_study_without_strength_inputs_shows_none(tmp_path_factory, capsys):
+    out = _info(capsys, make_store(tmp_path_factory))
+    assert _value(out, "rim thickness").startswith("none") and _value(out, "constraints").startswith("none")
+    assert _value(out, "engaged_near_min") == "not computed" and "constraints met:" not in out
+    assert "tip_land_flex" in out and "rim_strain" not in out

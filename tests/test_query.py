@@ -351,3 +351,61 @@ def test_no_negative_zero_and_singular_forms(store, raw, tmp_path, capsys):
     text_out = capsys.readouterr().out
     assert text_out.startswith(f"1 of {raw['min_gap'].size} designs satisfies")
     assert "1 design written" in text_out and "1 designs" not in text_out
+
+
+# --------------------------------------------------------------------------- issue 18: tooth strength
+
+@pytest.fixture(scope="module")
+def strength_raw(tmp_path_factory):
+    from test_results import make_strength_store
+    p = make_strength_store(tmp_path_factory)
+    with h5py.File(p, "r") as f:
+        d = {k: f[k][...] for k in f if k not in ("done", "chunk")}
+    d["XF"], d["XC"], d["W0"] = np.meshgrid(d["x_flex"], d["x_circ"], d["w0"], indexing="ij")
+    return p, d
+
+
+STRENGTH_CASES = [
+    ("tip_land_flex_mm > 0.16", lambda d: d["tip_land_flex"] > 0.16),
+    ("tip_land_flex > 0.16 and tip_land_circ_mm < 0.169", lambda d: (d["tip_land_flex"] > 0.16) & (d["tip_land_circ"] < 0.169)),
+    ("root_thickness_flex_mm >= 0.485", lambda d: d["root_thickness_flex"] >= 0.485),
+    ("backlash_arcmin < 10 and min_gap > 0", lambda d: (d["backlash_arcmin"] < 10) & (d["min_gap"] > 0)),
+    ("rim_strain < 0.00037", lambda d: d["rim_strain"] < 0.00037),
+    ("rim_stress_mpa > 77 or rim_stress < 0", lambda d: (d["rim_stress"] > 77) | (d["rim_stress"] < 0)),
+    ("engaged_near_min[5] > 2", lambda d: d["engaged_near_min"][..., 0] > 2),
+    ("engaged_near_min[10] - engaged_near_min > 1", lambda d: d["engaged_near_min"][..., 1] - d["engaged_near_min"][..., 0] > 1),
+    ("constraints_met", lambda d: d["constraints_met"] == 1),
+    ("not constraints_met and min_gap > 0", lambda d: (d["constraints_met"] == 0) & (d["min_gap"] > 0)),
+    ("feasible and backlash_arcmin > 5", lambda d: (d["feasible"] == 1) & (d["backlash_arcmin"] > 5)),
+]
+
+
+@pytest.mark.parametrize("text,ref", STRENGTH_CASES, ids=[c[0] for c in STRENGTH_CASES])
+def test_where_on_the_strength_names(strength_raw, text, ref):
+    p, d = strength_raw
+    with results.open(p) as r:
+        m = Q.where(r, text)
+    assert np.array_equal(m, ref(d))
+
+
+def test_strength_cases_select_something(strength_raw):
+    _, d = strength_raw
+    n = [int(ref(d).sum()) for _, ref in STRENGTH_CASES]
+    assert sum(0 < k < 18 for k in n) >= 8, n
+
+
+def test_cli_query_on_the_strength_names(strength_raw, tmp_path, capsys):
+    p, d = strength_raw
+    expect = (d["tip_land_flex"] > 0.16) & (d["engaged_near_min"][..., 0] > 2)
+    capsys.readouterr()
+    assert main(["query", str(p), "--where", "tip_land_flex_mm > 0.16 and engaged_near_min[5] > 2", "--json",
+                 "--limit", "0"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert j["count"] == int(expect.sum()) > 0
+    row = j["designs"][0]
+    for c in ("tip_land_flex_mm", "backlash_arcmin", "rim_strain", "rim_stress_mpa", "engaged_near_min[5]",
+              "constraints_met"):
+        assert c in row, c
+    assert main(["query", str(p), "--where", "engaged_near_min[7] > 1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("swg: error: --where: unknown name 'engaged_near_min[7]'") and "engaged_near_min[5]" in err

@@ -125,7 +125,7 @@ def make_unfinished(src, dst, keep_chunks: int):
         later = (np.arange(n) >= keep_chunks * int(f.attrs["chunk_designs"])).reshape(shape)
         for name in [k for k in f if f[k].shape[:3] == shape]:
             a = f[name][...]
-            a[later] = -1 if name == "feasible" else np.nan
+            a[later] = -1 if a.dtype.kind == "i" else np.nan       # feasible, constraints_met: −1
             f[name][...] = a
         f["done"][keep_chunks:] = 0
         f.attrs["complete"] = 0
@@ -143,3 +143,95 @@ def test_computed_mask_of_an_unfinished_file(tiny_store, tmp_path):
         assert r.n_computed == chunk == int(np.count_nonzero(np.isfinite(r.array("min_gap"))))
     with results.open(tiny_store) as r:
         assert r.computed().all() and r.n_computed == r.n_designs
+
+
+# --------------------------------------------------------------------------- issue 18: tooth strength
+
+STRENGTH_STUDY = """
+[gear]
+z_flex = 200
+module = 0.2
+[grid]
+x_flex = {values = [0.0, 0.3, 0.6]}
+x_circ = {values = [0.6, 0.9, 1.2]}
+w0_mm = {values = [0.19, 0.2]}
+[psi]
+samples = 16
+[evaluation]
+backend = "numpy"
+chunk_designs = 5
+engaged_thresholds_um = [5.0, 10.0]
+engaged_near_min = true
+[strength]
+rim_thickness_mm = 0.5
+youngs_modulus_gpa = 206.0
+[constraints]
+min_tip_land_m = 0.8
+[output]
+path = "strength.h5"
+"""
+_STRENGTH: dict = {}
+
+
+def make_strength_store(tmp_path_factory) -> Path:
+    """A complete store (3 × 3 × 2 designs, 16 ψ samples, 4 chunks, NumPy) of a study with every
+    tooth-strength dataset: a rim thickness and Young's modulus, engaged_near_min, and a tip-land
+    constraint of 0.8 m that the flexspline tooth of ξ_R = 0.6 (0.79 m) violates; once per session.
+    Returns the store (its study file beside it, ``strength.toml``)."""
+    if "path" not in _STRENGTH:
+        d = tmp_path_factory.mktemp("strength")
+        (d / "strength.toml").write_text(STRENGTH_STUDY)
+        assert main(["run", str(d / "strength.toml"), "--no-progress"]) == 0
+        _STRENGTH["path"] = d / "strength.h5"
+    return _STRENGTH["path"]
+
+
+def strip_strength(src, dst):
+    """A copy of the store ``src`` as a swg before issue 18 wrote it: no tooth-strength datasets, no
+    strength or constraint attributes."""
+    import shutil
+    from explorer import store as S
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:
+        for name in list(S.STRENGTH) + [S.NEAR_MIN, S.CONSTRAINTS_MET]:
+            if name in f:
+                del f[name]
+        for k in list(S.STRENGTH_ATTRS.values()) + list(S.CONSTRAINT_ATTRS.values()):
+            if k in f.attrs:
+                del f.attrs[k]
+    return dst
+
+
+def test_strength_datasets_are_metrics_with_units(tmp_path_factory):
+    """The strength datasets as metrics of the view, with their units, the unit-suffixed names, the
+    per-threshold engaged_near_min[T] and the table's columns; read back as h5py holds them."""
+    p = make_strength_store(tmp_path_factory)
+    with results.open(p) as r, h5py.File(p, "r") as f:
+        for n in ("tip_land_flex", "tip_land_circ", "root_thickness_flex", "backlash_arcmin", "rim_strain",
+                  "rim_stress", "engaged_near_min", "constraints_met"):
+            assert n in r.metrics, n
+            assert np.array_equal(r.array(n), f[n][...], equal_nan=True), n
+        assert r.units("tip_land_flex") == "mm" and r.units("backlash_arcmin") == "arcmin"
+        assert r.units("rim_strain") == "1" and r.units("rim_stress") == "MPa"
+        assert r.array("constraints_met").dtype == np.int8
+        assert np.array_equal(r.resolve("tip_land_flex_mm"), f["tip_land_flex"][...])
+        assert np.array_equal(r.resolve("rim_stress_mpa"), f["rim_stress"][...])
+        assert np.array_equal(r.resolve("engaged_near_min[10]"), f["engaged_near_min"][..., 1])
+        assert np.array_equal(r.resolve("engaged_near_min"), f["engaged_near_min"][..., 0])
+        assert r.label("engaged_near_min") == "engaged_near_min[5]" and r.label("rim_stress") == "rim_stress_mpa"
+        assert r.label("backlash_arcmin") == "backlash_arcmin" and r.canonical("backlash_arcmin_arcmin") is None
+        cols = r.columns()
+        for c in ("tip_land_flex_mm", "root_thickness_flex_mm", "backlash_arcmin", "rim_strain", "rim_stress_mpa",
+                  "engaged_near_min[5]", "engaged_near_min[10]", "constraints_met"):
+            assert c in cols and c in r.names(), c
+        t = r.design_table()
+        assert list(t)[1:] == cols
+        assert np.array_equal(t["engaged_near_min[10]"], f["engaged_near_min"][...].reshape(18, 2)[:, 1])
+
+
+def test_a_file_without_the_strength_datasets_opens(tmp_path_factory, tmp_path):
+    old = strip_strength(make_store(tmp_path_factory), tmp_path / "old.h5")
+    with results.open(old) as r:
+        assert "tip_land_flex" not in r.metrics and "min_gap" in r.metrics
+        assert r.canonical("tip_land_flex_mm") is None and r.canonical("engaged_near_min[5]") is None
+        assert "backlash_arcmin" not in r.columns() and r.n_computed == r.n_designs

@@ -372,3 +372,100 @@ def test_summary_says_one_design_one_chunk(tmp_path, capsys):
     assert main(["run", str(p), "-o", str(tmp_path / "one.h5"), "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert ": 1 design (1 computed now, 1 chunk) in" in out, out
+
+
+# --------------------------------------------------------------------------- issue 18: tooth strength
+
+def _iso_tip_lands(f):
+    """ISO 21771 tip thickness s_a = d_a (s/d + inv α − inv α_a), s = m(π/2 + 2ξ tan α), cos α_a =
+    d_b/d_a, over the store's grid [mm], from its attributes and axes alone: the flexspline tooth on
+    its tip circle d_a = d + 2m(ξ_R + h_a*), and the circular spline's tooth as the circular pitch on
+    its tip circle d_a = d + 2m(ξ_G − h_a*) less the space there (an internal gear's space is an
+    external tooth: e_a by the same formula with ξ_G)."""
+    a = f.attrs
+    m, alpha = float(a["gear_module_mm"]), np.radians(float(a["gear_pressure_angle_deg"]))
+    inv = lambda x: np.tan(x) - x
+    xf = f["x_flex"][...][:, None, None] + 0 * f["x_circ"][...][None, :, None] + 0 * f["w0"][...]
+    xc = 0 * f["x_flex"][...][:, None, None] + f["x_circ"][...][None, :, None] + 0 * f["w0"][...]
+
+    def s_a(z, x, d_a):
+        d = m * z
+        s = m * (np.pi / 2 + 2 * x * np.tan(alpha))
+        return d_a * (s / d + inv(alpha) - inv(np.arccos(d * np.cos(alpha) / d_a)))
+
+    zr, zg = int(a["gear_z_flex"]), int(a["gear_z_circ"])
+    da_r = m * zr + 2 * m * (xf + float(a["gear_ha_flex"]))
+    da_g = m * zg + 2 * m * (xc - float(a["gear_ha_circ"]))
+    return s_a(zr, xf, da_r), np.pi * da_g / zg - s_a(zg, xc, da_g)
+
+
+def test_strength_datasets_are_the_kernels_and_iso(tmp_path_factory):
+    """The strength datasets of a run equal kernels.strength.metrics on the same designs (the file's
+    clearances as its input), and the tip lands equal ISO 21771's formula to 1e-9 mm; the backlash in
+    arcmin is backlash / r_bR (r_bR = m Z_R cos α0 / 2) in arcmin; the strength inputs and limits are
+    attributes."""
+    from kernels import strength as KS
+    from kernels.backends import get_backend
+    from explorer.study import load
+    from test_results import make_strength_store
+    p = make_strength_store(tmp_path_factory)
+    study = load(p.parent / "strength.toml")
+    with h5py.File(p, "r") as f:
+        got = {k: f[k][...] for k in f}
+        iso_flex, iso_circ = _iso_tip_lands(f)
+        attrs = dict(f.attrs)
+        r_b = float(attrs["gear_module_mm"]) * int(attrs["gear_z_flex"]) / 2 * np.cos(
+            np.radians(float(attrs["gear_pressure_angle_deg"])))
+    n = study.n_designs
+    flat = lambda k: got[k].reshape((n,) + got[k].shape[3:])
+    want = KS.metrics(study.design(), {"backlash": flat("backlash") / 1000, "min_gap": flat("min_gap") / 1000},
+                      get_backend("numpy"), study.options().engaged_thresholds, study.psi_samples,
+                      study.rim_thickness_mm, study.youngs_modulus_gpa)
+    for k in ("tip_land_flex", "tip_land_circ", "root_thickness_flex"):
+        assert np.array_equal(flat(k), want[k]), k
+    for k in ("backlash_arcmin", "rim_strain", "rim_stress"):
+        np.testing.assert_allclose(flat(k), want[k], rtol=1e-12, atol=0, err_msg=k)
+    np.testing.assert_allclose(flat("engaged_near_min"), want["engaged_near_min"], rtol=0, atol=1e-9)
+    assert np.ptp(flat("rim_strain")) > 0 and flat("engaged_near_min").max() > 0
+    np.testing.assert_allclose(got["tip_land_flex"], iso_flex, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got["tip_land_circ"], iso_circ, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got["backlash_arcmin"], got["backlash"] / 1000 / r_b * 180 * 60 / np.pi,
+                               rtol=1e-12, atol=1e-12)
+    assert attrs["strength_rim_thickness_mm"] == 0.5 and attrs["strength_youngs_modulus_gpa"] == 206.0
+    assert attrs["constraints_min_tip_land_m"] == 0.8 and "constraints_max_rim_strain" not in attrs
+
+
+def test_a_constraint_makes_infeasible_exactly_where_it_is_violated(tmp_path_factory):
+    """``feasible`` = the clearance verdict (every minimum above its margin, here 0, read from the
+    file's minima) AND the tip lands ≥ 0.8 m (ISO 21771, both teeth), which ``constraints_met`` holds;
+    the grid has clearance-feasible designs on both sides of the limit."""
+    from test_results import make_strength_store
+    p = make_strength_store(tmp_path_factory)
+    with h5py.File(p, "r") as f:
+        iso_flex, iso_circ = _iso_tip_lands(f)
+        m = float(f.attrs["gear_module_mm"])
+        clear = (f["min_h_rg"][...] > 0) & (f["min_h_gr"][...] > 0) & (f["min_gap"][...] > 0)
+        feasible, met = f["feasible"][...], f["constraints_met"][...]
+        assert "constraints_met" in f["feasible"].attrs["long_name"]
+        assert f["feasible"].attrs["constraints"] == "min_tip_land_m = 0.8"
+    ok = (np.minimum(iso_flex, iso_circ) / m >= 0.8)
+    assert (clear & ~ok).any() and (clear & ok).any() and (~clear).any()
+    assert np.array_equal(met, ok.astype(np.int8))
+    assert np.array_equal(feasible, (clear & ok).astype(np.int8))
+
+
+def test_a_run_with_the_strength_datasets_resumes_to_the_same_file(tmp_path_factory, tmp_path, capsys):
+    """The strength store left after its first chunk resumes (the same study) to the uninterrupted file,
+    every dataset bit for bit."""
+    from test_results import make_strength_store, make_unfinished
+    p = make_strength_store(tmp_path_factory)
+    u = make_unfinished(p, tmp_path / "u.h5", 2)
+    with h5py.File(u, "r") as f:
+        assert np.isnan(f["rim_strain"][...]).any() and (f["constraints_met"][...] == -1).any()
+    capsys.readouterr()
+    assert main(["run", str(p.parent / "strength.toml"), "-o", str(u), "--no-progress"]) == 0
+    assert capsys.readouterr().out.startswith("resumed")
+    (a, _), (b, _) = contents(p), contents(u)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].dtype == b[k].dtype and np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), k

@@ -202,14 +202,17 @@ MODEL_ATTRS = ("kinematics", "cam", "cam_offset_mm")
 
 def _as_old_file(src, dst, first_pending):
     """``dst``: the file ``src`` as a swg that did not record the model would have left it, killed
-    before chunk ``first_pending``: no model attributes, the later chunks not done and their values
-    as a new file holds them (NaN, feasible −1)."""
+    before chunk ``first_pending``: no model attributes, no tooth-strength datasets (issue 18), the
+    later chunks not done and their values as a new file holds them (NaN, feasible −1)."""
     import shutil
     import h5py
     shutil.copy(src, dst)
     with h5py.File(dst, "r+") as f:
         for k in MODEL_ATTRS:
             del f.attrs[k]
+        for name in list(S.STRENGTH) + [S.NEAR_MIN, S.CONSTRAINTS_MET]:
+            if name in f:
+                del f[name]
         n = int(f.attrs["chunk_designs"]) * first_pending
         for name in list(S.METRICS) + ["engaged_teeth", "feasible"]:
             v = f[name][...]
@@ -279,6 +282,7 @@ def test_an_old_file_resumes_with_its_first_order_model(first_order_run, tmp_pat
         assert np.array_equal(got[name], want[name], equal_nan=True), name
     attrs = S.read_attrs(old)
     assert not S.model_recorded(attrs) and int(attrs["complete"]) == 1
+    assert not S.dataset_names(old) & set(S.STRENGTH)        # resumed without the strength datasets
     # the recomputed chunks are first-order, not exact: the last design under each model
     study = load(study_path)
     d = study.design(study.n_designs - 1)
@@ -344,3 +348,74 @@ def test_a_file_resumes_in_the_model_it_records(first_order_run, tmp_path, capsy
     assert main(["run", str(offset), "-o", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("swg: error: wave_generator.cam_offset_mm: ")
+
+
+# ------------------------------------------------------------------ issue 18: the strength datasets
+
+def test_an_old_file_without_the_strength_datasets_opens_queries_and_is_shown(first_order_run, tmp_path, capsys):
+    """A file written before the tooth-strength datasets reads, queries (their names unknown, the
+    others as before) and shows in swg info without a strength section."""
+    from explorer import query as Q
+    from explorer import results
+    from explorer.cli import main
+    _, ref = first_order_run
+    old = tmp_path / "old.h5"
+    _as_old_file(ref, old, 6)                       # every chunk done: a complete old file
+    with results.open(old) as r:
+        assert "tip_land_flex" not in r.metrics
+        want = _metrics(ref)["min_gap"] > 0
+        assert np.array_equal(Q.where(r, "min_gap_um > 0"), want)
+        with pytest.raises(Q.QueryError, match="unknown name 'tip_land_flex_mm'"):
+            Q.where(r, "tip_land_flex_mm > 0")
+    capsys.readouterr()
+    assert main(["info", str(old)]) == 0
+    out = capsys.readouterr().out
+    assert "min_gap" in out and "tip_land_flex" not in out and "\n  strength" not in out
+    assert main(["query", str(old), "--where", "min_gap > 0 and feasible"]) == 0
+
+
+@pytest.mark.parametrize("table, key", [
+    ("[strength]\nrim_thickness_mm = 0.5\n", "strength.rim_thickness_mm"),
+    ("[constraints]\nmin_tip_land_m = 0.3\n", "constraints.min_tip_land_m"),
+    ("[evaluation]\nengaged_near_min = true\n", "evaluation.engaged_near_min"),
+])
+def test_an_old_file_is_refused_to_a_study_asking_for_strength(first_order_run, tmp_path, capsys, table, key):
+    """A study asking for a dataset the old file lacks (rim strain, constraints, engaged_near_min) is
+    refused naming the key, exit 2, one line, the file left as it was."""
+    from explorer.cli import main
+    study_path, ref = first_order_run
+    old = tmp_path / "old.h5"
+    _as_old_file(ref, old, 2)
+    before = _metrics(old)
+    text = study_path.read_text()
+    if table.startswith("[evaluation]"):
+        text = text.replace("[evaluation]\n", table)
+    else:
+        text = text.replace("[output]", table + "[output]")
+    st = tmp_path / "st.toml"
+    st.write_text(text)
+    capsys.readouterr()
+    assert main(["run", str(st), "-o", str(old), "--no-progress"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and err.startswith(f"swg: error: {key}: ")
+    assert "before swg computed the tooth-strength metrics" in err and "--overwrite" in err
+    for name, v in _metrics(old).items():
+        assert np.array_equal(v, before[name], equal_nan=True), name
+
+
+def test_recover_keeps_the_datasets_and_attributes_of_the_file(first_order_run, tmp_path):
+    """store.recover (the rebuild of a file whose writer was killed) of an old file: the same datasets
+    (no strength ones added) with the same values, the same attributes."""
+    import h5py
+    study_path, ref = first_order_run
+    old = tmp_path / "old.h5"
+    _as_old_file(ref, old, 2)
+    names, attrs, before = S.dataset_names(old), S.read_attrs(old), _metrics(old)
+    S.recover(str(old), load(study_path))
+    assert S.dataset_names(old) == names
+    after = S.read_attrs(old)
+    assert after.keys() == attrs.keys() and all(np.array_equal(after[k], attrs[k]) for k in attrs)
+    for name, v in _metrics(old).items():
+        assert np.array_equal(v, before[name], equal_nan=True), name
+    with h5py.File(old, "r") as f:
+        assert (f["done"][...] == [1, 1, 0, 0, 0, 0]).all()

@@ -91,6 +91,24 @@ BAD = [
      "wave_generator.cam_offset_mm"),
     ("no ellipse of the rim's length", ("[psi]", '[wave_generator]\ncam = "ellipse"\ncam_offset_mm = 19.7\n[psi]'),
      "wave_generator.cam_offset_mm"),
+    # issue 18: tooth strength and constraints
+    ("negative tip land limit", ("[output]", "[constraints]\nmin_tip_land_m = -0.2\n[output]"),
+     "constraints.min_tip_land_m"),
+    ("zero root thickness limit", ("[output]", "[constraints]\nmin_root_thickness_m = 0\n[output]"),
+     "constraints.min_root_thickness_m"),
+    ("limit not a number", ("[output]", '[constraints]\nmin_tip_land_m = "0.2"\n[output]'),
+     "constraints.min_tip_land_m"),
+    ("unknown constraint", ("[output]", "[constraints]\nmin_tip_land = 0.2\n[output]"), "constraints.min_tip_land"),
+    ("rim strain limit without a rim", ("[output]", "[constraints]\nmax_rim_strain = 0.002\n[output]"),
+     "constraints.max_rim_strain"),
+    ("rim stress limit without E", ("[output]", "[strength]\nrim_thickness_mm = 0.5\n"
+                                    "[constraints]\nmax_rim_stress_mpa = 400\n[output]"), "constraints.max_rim_stress_mpa"),
+    ("zero rim thickness", ("[output]", "[strength]\nrim_thickness_mm = 0.0\n[output]"), "strength.rim_thickness_mm"),
+    ("E without a rim", ("[output]", "[strength]\nyoungs_modulus_gpa = 206\n[output]"), "strength.youngs_modulus_gpa"),
+    ("negative E", ("[output]", "[strength]\nrim_thickness_mm = 0.5\nyoungs_modulus_gpa = -1\n[output]"),
+     "strength.youngs_modulus_gpa"),
+    ("engaged_near_min not a bool", ('backend = "numpy"', 'backend = "numpy"\nengaged_near_min = 1'),
+     "evaluation.engaged_near_min"),
 ]
 
 
@@ -202,8 +220,9 @@ def test_results_file_larger_than_the_free_disk_refused(tmp_path, capsys, monkey
     from collections import namedtuple
     s = S.load(write(tmp_path, GOOD))
     need = S.results_file_bytes(s)
-    # 24 designs, float64, 2 thresholds: (10 + 2) × 8 + 1 bytes each, plus the axes and 1 MiB of headers
-    assert need == 24 * 97 + 8 * (4 + 3 + 2 + 5) + (1 << 20)
+    # 24 designs, float64, 2 thresholds: (10 + 2) × 8 + 1 bytes each, and the tip lands, root thickness
+    # and backlash in arcmin 4 × 8 more (issue 18), plus the axes and 1 MiB of headers
+    assert need == 24 * (97 + 32) + 8 * (4 + 3 + 2 + 5) + (1 << 20)
     usage = namedtuple("usage", "total used free")
     monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(need, 0, need - 1))
     refused_key(tmp_path, capsys, GOOD, "output.path", "free")
@@ -300,3 +319,21 @@ def test_psi_samples_rules_are_defined_once():
     from explorer import plots
     for fn in (plots.clearance_figure, plots.mesh_figure):
         assert inspect.signature(fn).parameters["psi_samples"].default == schema.DEFAULT_PSI_SAMPLES
+
+
+# --------------------------------------------------------------------------- issue 18: tooth strength
+
+def test_strength_and_constraints_tables(tmp_path):
+    """[strength] and [constraints] read into the study (mm, GPa, limits as given); without them no
+    rim inputs, no constraints, and engaged_near_min off unless the file turns it on."""
+    s = S.load(write(tmp_path, GOOD))
+    assert s.rim_thickness_mm is None and s.youngs_modulus_gpa is None and not s.constraints.any
+    assert s.engaged_near_min is S.ENGAGED_NEAR_MIN_DEFAULT is False and not s.engaged_near_min_given
+    text = GOOD.replace('backend = "numpy"', 'backend = "numpy"\nengaged_near_min = true').replace(
+        "[output]", "[strength]\nrim_thickness_mm = 0.6\nyoungs_modulus_gpa = 206\n[constraints]\n"
+        "min_tip_land_m = 0.25\nmin_root_thickness_m = 1.5\nmax_rim_strain = 0.002\nmax_rim_stress_mpa = 450\n[output]")
+    s = S.load(write(tmp_path, text))
+    assert (s.rim_thickness_mm, s.youngs_modulus_gpa) == (0.6, 206.0)
+    c = s.constraints
+    assert (c.min_tip_land_m, c.min_root_thickness_m, c.max_rim_strain, c.max_rim_stress_mpa) == (0.25, 1.5, 0.002, 450.0)
+    assert s.engaged_near_min and s.engaged_near_min_given

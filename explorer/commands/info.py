@@ -1,5 +1,5 @@
-"""``swg info``: what a study store holds (axes, metric ranges, feasible count, completion,
-provenance) or what a swg mc file holds (per design its nominal values and P(interference)). The files
+"""``swg info``: what a study store holds (axes, metric ranges, the tooth-strength inputs and
+constraints, feasible count, completion, provenance) or what a swg mc file holds (per design its nominal values and P(interference)). The files
 are read through explorer.store and explorer.mcstore."""
 from __future__ import annotations
 
@@ -144,6 +144,30 @@ def gear_lines(a: dict) -> list[str]:
     return lines
 
 
+def strength_lines(a: dict, names) -> list[str]:
+    """The tooth-strength inputs and constraints of a study store's attributes (issue 18); nothing for
+    a file written before swg computed the strength metrics (no such datasets nor attributes)."""
+    keys = list(S.STRENGTH_ATTRS.values()) + list(S.CONSTRAINT_ATTRS.values())
+    if "tip_land_flex" not in names and not any(k in a for k in keys):
+        return []
+    rim, e = S.STRENGTH_ATTRS["rim_thickness_mm"], S.STRENGTH_ATTRS["youngs_modulus_gpa"]
+    lines = ["\n  strength",
+             f"    {'rim thickness':<26} " + (_attr(a, rim, unit="mm") if rim in a else "none (no rim strain)"),
+             f"    {'Young modulus':<26} " + (_attr(a, e, unit="GPa") if e in a else "none (no rim stress)"),
+             f"    {'engaged_near_min':<26} " + ("computed" if S.NEAR_MIN in names else "not computed")]
+    labels = {"min_tip_land_m": ("min tip land (× m)", ""), "min_root_thickness_m": ("min root thickness (× m)", ""),
+              "max_rim_strain": ("max rim strain", ""), "max_rim_stress_mpa": ("max rim stress", "MPa")}
+    given = [(f, k) for f, k in S.CONSTRAINT_ATTRS.items() if k in a]
+    if not given:
+        lines.append(f"    {'constraints':<26} none (feasible: clearances only)")
+    else:
+        lines.append(f"    {'constraints':<26} (feasible = clearances and constraints_met)")
+        for f, k in given:
+            label, unit = labels[f]
+            lines.append(f"      {label:<24} {_attr(a, k, unit=unit)}")
+    return lines
+
+
 def describe(path: str) -> str:
     """The text of ``swg info`` for a study store or a swg mc file. OSError/KeyError for a file that
     is neither."""
@@ -157,6 +181,8 @@ def describe(path: str) -> str:
             raise KeyError(f"no {', '.join(missing)} dataset")
         lines = [f"{path}"]
         lines += gear_lines(a)
+        present = {n for n in S.ALL_DATASETS if n in f}
+        lines += strength_lines(a, present)
         lines.append("\n  axes")
         for name in AXIS_NAMES:
             if name in f:
@@ -164,29 +190,39 @@ def describe(path: str) -> str:
                 lines.append(f"    {name:<10} {v.size:>6}   {_num(v.min(), '.6g')} .. {_num(v.max(), '.6g')}  "
                              f"{_unit(f, name)}".rstrip())
         lines.append("\n  metrics (over the computed designs)")
-        names = [n for n in S.METRICS if n in f]
+        names = [n for n in tuple(S.METRICS) + tuple(S.STRENGTH) if n in f]
+        th = f.read("threshold") if "threshold" in f else np.array([])
+        per_names = [f"{p}[{_num(t)}]" for p in ("engaged_teeth", S.NEAR_MIN) if p in f for t in th]
+        w = max([18] + [len(n) for n in names + per_names])     # 18: the width before the strength metrics
         for name in names:
             v = f.read(name)
             if np.all(np.isnan(v)):
-                lines.append(f"    {name:<18} (not computed)")
+                lines.append(f"    {name:<{w}} (not computed)")
             else:
-                lines.append(f"    {name:<18} {_num(np.nanmin(v), '12.4f')} .. {_num(np.nanmax(v), '12.4f')}  "
+                spec = "12.6f" if name == "rim_strain" else "12.4f"     # a strain is ~1e-3
+                lines.append(f"    {name:<{w}} {_num(np.nanmin(v), spec)} .. {_num(np.nanmax(v), spec)}  "
                              f"{_unit(f, name)}".rstrip())
-        if "engaged_teeth" in f and "threshold" in f:
-            et, th = f.read("engaged_teeth"), f.read("threshold")
+        for per in ("engaged_teeth", S.NEAR_MIN):
+            if per not in f or "threshold" not in f:
+                continue
+            et, th = f.read(per), f.read("threshold")
             for k, t in enumerate(th):
                 v = et[..., k]
-                label = f"engaged_teeth[{_num(t)}]"
+                label = f"{per}[{_num(t)}]"
                 if np.all(np.isnan(v)):
-                    lines.append(f"    {label:<18} (not computed)")
+                    lines.append(f"    {label:<{w}} (not computed)")
                 else:
-                    lines.append(f"    {label:<18} {_num(np.nanmin(v), '12.4f')} .. "
-                                 f"{_num(np.nanmax(v), '12.4f')}  {_unit(f, 'engaged_teeth')}".rstrip())
+                    lines.append(f"    {label:<{w}} {_num(np.nanmin(v), '12.4f')} .. "
+                                 f"{_num(np.nanmax(v), '12.4f')}  {_unit(f, per)}".rstrip())
         fe = f.read("feasible")
         done = f.read("done")
         computed = int(np.sum(fe >= 0))
         lines.append(f"\n  feasible designs: {int(np.sum(fe == 1))} of {computed} computed "
                      f"({fe.size} in the grid)")
+        if S.CONSTRAINTS_MET in f:
+            cm = f.read(S.CONSTRAINTS_MET)
+            lines.append(f"  constraints met: {int(np.sum(cm == 1))} of {int(np.sum(cm >= 0))} computed "
+                         "(feasible needs them too)")
         try:
             complete = int(a.get("complete", 0)) == 1
             note = "" if complete else " (incomplete)"
