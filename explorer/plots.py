@@ -498,3 +498,98 @@ def save(fig, target, fmt: str | None = None) -> None:
 
 def close(fig) -> None:
     plt.close(fig)
+
+
+# --------------------------------------------------------------------------- design (swg design trace)
+
+def design_title(inputs: dict) -> str:
+    """The gear of a ``swg design`` result's inputs, for a title: Z_R/Z_G, m, α0, h_a*, kinematics, cam."""
+    cam = inputs["cam"] + (f" (offset {inputs['cam_offset_mm']:g} mm)" if inputs["cam"] == "ellipse"
+                           and inputs["cam_offset_mm"] else "")
+    return (f"Z_R/Z_G = {inputs['z_flex']}/{inputs['z_circ']}, m = {inputs['module_mm']:g} mm, "
+            f"α0 = {inputs['pressure_angle_deg']:g}°, h_a* = {inputs['ha_flex']:g}/{inputs['ha_circ']:g}, "
+            f"{inputs['kinematics']} kinematics, {cam} cam")
+
+
+def _study_matches(attrs, inputs, path):
+    """PlotInputError naming --results when the study's gear or model is not the design's."""
+    from .store import model_of_attrs
+    try:
+        mine = (int(attrs["gear_z_flex"]), int(attrs["gear_z_circ"]), float(attrs["gear_module_mm"]),
+                float(attrs["gear_pressure_angle_deg"]), float(attrs["gear_ha_flex"]), float(attrs["gear_ha_circ"]),
+                int(attrs["gear_waves"]))
+        kin, cam, _ = model_of_attrs(attrs, path)
+    except (KeyError, TypeError, ValueError):
+        raise PlotInputError("--results", f"{path} lacks the gear attributes to compare with the design") from None
+    want = (inputs["z_flex"], inputs["z_circ"], inputs["module_mm"], inputs["pressure_angle_deg"],
+            inputs["ha_flex"], inputs["ha_circ"], inputs["waves"])
+    same = all(math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12) for a, b in zip(mine, want))
+    if not same or kin != inputs["kinematics"] or cam != inputs["cam"]:
+        raise PlotInputError("--results", f"{path} is a study of another gear or model ({gear_title(attrs)}); "
+                             "its feasibility map does not hold for this design")
+
+
+def design_figure(result: dict, data: dict | None = None):
+    """The traced boundary curve(s) ξ_G(ξ_R) of a ``swg design`` result (one line per branch, infeasible
+    points hollow) with the feasible point of least backlash starred; with ``data`` (load_study) drawn
+    over the study's min-gap map at its w0 slice nearest the design's w0."""
+    inp = result["inputs"]
+    sols = result["solutions"]
+    if not sols:
+        raise PlotInputError("--target-gap" if inp["metric"] == "min_gap" else "--target-backlash",
+                             "no point of the trace has a solution in range: nothing to draw")
+    fig, ax = plt.subplots(figsize=(8.0, 6.4), layout="constrained")
+    info = {"ax": ax, "branches": {}, "map": None, "w0_used": None, "least": None}
+    w0 = float(np.median([s["w0_mm"] for s in sols]))
+    target = f"{'min gap' if inp['metric'] == 'min_gap' else 'backlash'} = {inp['target_um']:g} µm"
+    sub = f"w0 = {w0:.4g} mm"
+    if data is not None:
+        _study_matches(data["attrs"], inp, data.get("path", "FILE"))
+        xf, xc, ws, gap = data["x_flex"], data["x_circ"], data["w0"], data["min_gap"]
+        if len(xf) < 2 or len(xc) < 2 or not np.isfinite(gap).any():
+            raise PlotInputError("--results", "needs a study with at least 2 × 2 computed designs for its map")
+        k0 = int(np.argmin(np.abs(np.asarray(ws, dtype=float) - w0)))
+        lo, hi = _norm(gap[:, :, k0])
+        info["map"] = feasibility_axes(ax, xf, xc, gap[:, :, k0], lo, hi, inp.get("margin_um", 0.0))
+        cb = fig.colorbar(info["map"]["filled"], ax=ax)
+        cb.set_label("study min gap [µm]  (< 0: interference)")
+        info["w0_used"] = float(ws[k0])
+        sub += f"; map: {os.path.basename(data.get('path', 'study'))} at w0 = {ws[k0]:.4g} mm"
+    colors = plt.get_cmap("tab10")
+    for b in sorted({s["branch"] for s in sols}):
+        pts = sorted((s for s in sols if s["branch"] == b), key=lambda s: (s["x_flex"], s["x_circ"]))
+        x = np.array([s["x_flex"] for s in pts])
+        y = np.array([s["x_circ"] for s in pts])
+        ok = np.array([s["feasible"] for s in pts])
+        col = colors(b % 10)
+        line, = ax.plot(x, y, "-", color=col, lw=2.0, zorder=4, label=f"ξ_G(ξ_R) at {target}"
+                        + (f", branch {b}" if len({s['branch'] for s in sols}) > 1 else ""))
+        ax.plot(x[ok], y[ok], "o", color=col, ms=4, zorder=5)
+        if (~ok).any():
+            ax.plot(x[~ok], y[~ok], "o", mfc="white", mec=col, ms=5, zorder=5)
+        info["branches"][b] = (x, y)
+    if (~np.array([s["feasible"] for s in sols])).any():
+        ax.plot([], [], "o", mfc="white", mec="0.3", ls="none", label="infeasible (margin or constraint)")
+    if result.get("least_backlash") is not None:
+        s = sols[result["least_backlash"]]
+        ax.plot([s["x_flex"]], [s["x_circ"]], marker="*", ms=16, mfc="gold", mec="k", mew=1.2, ls="none",
+                zorder=6, label="least backlash (feasible)")
+        xs_all = [q["x_flex"] for q in sols]
+        right = s["x_flex"] > 0.5 * (min(xs_all) + max(xs_all))
+        ax.annotate(f"ξ_R = {s['x_flex']:.4g}, ξ_G = {s['x_circ']:.4g}\nbacklash {s['backlash_um']:.2f} µm "
+                    f"({s['backlash_arcmin']:.2f} arcmin)", (s["x_flex"], s["x_circ"]),
+                    xytext=(-12 if right else 12, -30), ha="right" if right else "left",
+                    textcoords="offset points", fontsize=8, bbox=dict(boxstyle="round", fc="white", alpha=0.85))
+        info["least"] = (s["x_flex"], s["x_circ"])
+    if data is None:
+        allx = [s["x_flex"] for s in sols]
+        ally = [s["x_circ"] for s in sols]
+        pad = lambda v: 0.05 * (max(v) - min(v)) + 1e-3
+        ax.set_xlim(min(allx) - pad(allx), max(allx) + pad(allx))
+        ax.set_ylim(min(ally) - pad(ally), max(ally) + pad(ally))
+    ax.set_xlabel(LABEL_XR)
+    ax.set_ylabel(LABEL_XG)
+    ax.set_title(f"Design curve ξ_G(ξ_R) at {target}\n{design_title(inp)}\n{sub}", fontsize=9.5)
+    ax.grid(True, ls=":", lw=0.5, alpha=0.6)
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
+    return fig, info

@@ -216,11 +216,41 @@ def _mc(args) -> int:
     return 0
 
 
+def _design_curve(args) -> int:
+    """``swg plot design``: solve the trace (explorer.commands.design) and draw it, over a study's map
+    with --results."""
+    from .. import plots
+    from .design import compute, inputs_echo, setup
+    out = _output(args)
+    if args.results is not None and not os.path.exists(args.results):
+        raise UsageError("--results", f"{args.results}: no such file")
+    traced = [opt for dest, opt in (("x_flex", "--x-flex"), ("x_circ", "--x-circ"))
+              if getattr(args, dest) is not None and ":" in getattr(args, dest)]
+    if not traced:
+        raise UsageError("--x-flex", "swg plot design draws a trace: give --x-flex (or --x-circ) as START:STOP:NUM")
+    if args.solve == "w0":
+        raise UsageError("--solve", "swg plot design draws ξ_G(ξ_R); w0 cannot be the unknown here")
+    s = setup(args)
+    data = None
+    if args.results is not None:                 # a study of another gear is refused before any solving
+        data = plots.load_study(args.results)
+        plots._study_matches(data["attrs"], inputs_echo(s), data.get("path", args.results))
+    _, result = compute(args, s)
+    fig, info = plots.design_figure(result, data)
+    _save(fig, out, args.overwrite)
+    if result["least_backlash"] is not None:
+        s = result["solutions"][result["least_backlash"]]
+        print(f"  least backlash: ξ_R = {s['x_flex']:.6g}, ξ_G = {s['x_circ']:.6g}, backlash {s['backlash_um']:.3f} µm")
+    if info["w0_used"] is not None:
+        print(f"  map: the study's w0 slice {info['w0_used']:.6g} mm")
+    return 0
+
+
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("plot", help="figures: feasibility map, clearance curves, mesh, Pareto front, "
                               "Monte Carlo", description="Figures of a study file, of one design or of a "
                               "swg mc file (PNG, SVG or PDF). KIND is one of: feasibility, clearance, mesh, "
-                              "pareto, mc.")
+                              "pareto, mc, design.")
     sub = p.add_subparsers(dest="plot_command", required=True, metavar="KIND")
 
     f = sub.add_parser("feasibility", help="min gap over the profile shifts at one w0",
@@ -273,3 +303,14 @@ def add_parser(subparsers) -> None:
     k.add_argument("--design", type=int, default=0, help="which design of the file (0)")
     _out_options(k)
     k.set_defaults(handler=_wrap(_mc))
+
+    from .design import add_design_arguments
+    g = sub.add_parser("design", help="the traced design curve ξ_G(ξ_R) of swg design, over a study's map",
+                       description="Solve the trace of swg design (the same options; --x-flex or --x-circ as "
+                       "START:STOP:NUM) and draw ξ_G(ξ_R) at the target, the feasible point of least backlash "
+                       "starred; with --results, over the min-gap map of that study at its w0 slice nearest "
+                       "the design's w0 (the study must be of the same gear and model).")
+    add_design_arguments(g)
+    g.add_argument("--results", metavar="RESULTS.h5", help="a study file (swg run) whose feasibility map is drawn under the curve")
+    _out_options(g)
+    g.set_defaults(handler=_wrap(_design_curve))
