@@ -16,7 +16,7 @@ has kinks where the critical place changes, and need not be monotonic, so nothin
    brackets (an extremum within the tolerance of the target is a touching root);
 3. every bracket is solved at once by ``scipy.optimize.elementwise.find_root`` (Chandrupatla's
    method): each iteration is one backend batch of the brackets not yet converged, until
-   |metric − target| ≤ F_TOL (0.002 µm, a fifth of the issue's 0.01 µm).
+   |metric − target| ≤ F_TOL (0.0005 µm, a twentieth of the 0.01 µm asked for).
 
 Every root in the range is reported. A trace solves many problems (one per value of the given shift)
 in the same batches and links the roots of consecutive points into branches.
@@ -37,7 +37,7 @@ from kernels import reference as R
 from kernels import strength as S
 
 UM = 1000.0
-F_TOL = 2e-6                 # mm: |metric − target| the root finder reaches (0.002 µm)
+F_TOL = 5e-7                 # mm: |metric − target| the root finder reaches (0.0005 µm: the table shows the target)
 X_TOL = 1e-12                # absolute tolerance on the variable (shifts, mm) where f cannot get closer
 EDGE_TOL = 1e-9              # the validity edge of a range, found to this (relative to the range width)
 DEFAULT_SCAN_POINTS = 41

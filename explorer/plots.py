@@ -575,10 +575,11 @@ def design_figure(result: dict, data: dict | None = None):
         ax.plot([s["x_flex"]], [s["x_circ"]], marker="*", ms=16, mfc="gold", mec="k", mew=1.2, ls="none",
                 zorder=6, label="least backlash (feasible)")
         xs_all = [q["x_flex"] for q in sols]
-        right = s["x_flex"] > 0.5 * (min(xs_all) + max(xs_all))
+        # the box off the curve (it rises with ξ_R): below right, or above left near the right end
+        right = s["x_flex"] > min(xs_all) + 0.75 * (max(xs_all) - min(xs_all))
         ax.annotate(f"ξ_R = {s['x_flex']:.4g}, ξ_G = {s['x_circ']:.4g}\nbacklash {s['backlash_um']:.2f} µm "
                     f"({s['backlash_arcmin']:.2f} arcmin)", (s["x_flex"], s["x_circ"]),
-                    xytext=(-12 if right else 12, -30), ha="right" if right else "left",
+                    xytext=(-14, 22) if right else (14, -30), ha="right" if right else "left",
                     textcoords="offset points", fontsize=8, bbox=dict(boxstyle="round", fc="white", alpha=0.85))
         info["least"] = (s["x_flex"], s["x_circ"])
     if data is None:

@@ -246,7 +246,7 @@ def test_warp_cpu_agrees_with_numpy(capsys):
     assert rc == 0, out.err
     r32 = json.loads(out.out)
     assert any("float32 bound" in n for n in r32["notes"])
-    verify(GEAR_A, r32["solutions"][0], 2.0, tol=D.FLOAT32_BOUND_UM + 0.002)
+    verify(GEAR_A, r32["solutions"][0], 2.0, tol=D.FLOAT32_BOUND_UM + D.F_TOL * 1000)
 
 
 # --------------------------------------------------------------------------- swg plot design

@@ -68,7 +68,7 @@ def add_parser(subparsers) -> None:
         "design", help="solve a profile shift or w0 for a target min gap or backlash; trace ξ_G(ξ_R)",
         description="Solve the continuous model (not a grid): the ξ_G (given --x-flex), ξ_R (given "
         "--x-circ) or w0 (--solve w0, both shifts given) at which min gap (or backlash) equals the target, "
-        "to 0.002 µm, every root in the range; or, with --x-flex START:STOP:NUM, trace the boundary curve "
+        "to 0.0005 µm, every root in the range; or, with --x-flex START:STOP:NUM, trace the boundary curve "
         "with backlash, engaged teeth and tooth thicknesses along it, and name the feasible point of "
         "least backlash. Constraints make solutions infeasible, never move them.")
     add_design_arguments(c)
