@@ -196,13 +196,13 @@ def golden_iterations(psi_step: float, tol: float) -> int:
 
 def engaged_measure(values, psi, threshold, mirror=False):
     """Measure [rad] of the ψ in the sweep where the linear interpolant of ``values`` is below
-    ``threshold`` (a number, or a column (n, 1) of one per design). ``mirror``: the sweep is the half ψ ≥ 0 (:func:`mirror_half`) of a mirror-symmetric
-    one, whose measure is twice the half's, plus, for an even count, the interval across ψ = 0 (its
+    ``threshold`` (a number, or a column (n, 1) of one per design). ``mirror``: the sweep is the half
+    ψ ≥ 0 (:func:`mirror_half`) of a mirror-symmetric one, whose measure is twice the half's, plus, for an even count, the interval across ψ = 0 (its
     ends are mirror images: both below or neither)."""
     g0, g1 = values[:, :-1], values[:, 1:]
     dpsi = np.diff(psi)
     below0, below1 = g0 < threshold, g1 < threshold
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # t is clipped to [0, 1]
         t = np.clip((threshold - g0) / (g1 - g0), 0.0, 1.0)
     frac = np.where(below0 & below1, 1.0, np.where(below0, t, np.where(below1, 1.0 - t, 0.0)))
     total = (frac * dpsi).sum(axis=1)
