@@ -172,7 +172,7 @@ def test_the_strength_inputs_constraints_and_metrics_are_shown(tmp_path_factory,
 
 
 def test_a_study_without_strength_inputs_shows_none(tmp_path_factory, capsys):
-    out = _info(capsys, make_store(tmp_path_factory))
+    out = _info(capsys, make_store(tmp_path_factory, strength=False))
     assert _value(out, "rim thickness").startswith("none") and _value(out, "constraints").startswith("none")
     assert _value(out, "engaged_near_min") == "not computed" and "constraints met:" not in out
     assert "tip_land_flex" in out and "rim_strain" not in out

@@ -5,6 +5,7 @@
 ``make_unfinished`` makes of it the file a run leaves after its first chunks."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import h5py
@@ -18,17 +19,23 @@ ROOT = Path(__file__).resolve().parents[1]
 _STORE: dict = {}
 
 
-def make_store(tmp_path_factory) -> Path:
-    if "path" not in _STORE:
+def make_store(tmp_path_factory, strength: bool = True) -> Path:
+    """A tiny store from the quickstart study (scaled down), made once per session; ``strength``
+    False: without the study's [strength] table (rim thickness, Young's modulus)."""
+    key = "path" if strength else "path_no_strength"
+    if key not in _STORE:
         text = (ROOT / "studies" / "quickstart.toml").read_text()
+        if not strength:
+            text = re.sub(r"(?m)^\[strength\]\n|^(rim_thickness_mm|youngs_modulus_gpa) = .*\n", "", text)
+            assert "rim_thickness_mm" not in text.split("[grid]")[0].replace("# ", "#")
         text = text.replace("num = 13", "num = 5").replace("num = 15", "num = 4") \
             .replace("num = 3", "num = 2").replace("samples = 361", "samples = 61") \
             .replace('path = "quickstart.h5"', 'path = "tiny.h5"').replace("chunk_designs = 64", "chunk_designs = 20")
         d = tmp_path_factory.mktemp("store")
         (d / "tiny.toml").write_text(text)
         assert main(["run", str(d / "tiny.toml"), "--no-progress"]) == 0
-        _STORE["path"] = d / "tiny.h5"
-    return _STORE["path"]
+        _STORE[key] = d / "tiny.h5"
+    return _STORE[key]
 
 
 @pytest.fixture(scope="session")
