@@ -305,9 +305,13 @@ def test_mesh_outlines_match_geometry():
     assert "[mm]" in fig.axes[0].get_xlabel() and "[mm]" in fig.axes[0].get_ylabel()
     assert math.isfinite(info["gap_min_um"])
     drawn = [line.get_xydata() for line in fig.axes[0].lines]
-    placed = O.outline_polylines(d, np.linspace(-0.5, 0.5, 5) * M.cycle_period(d))["flex"]
-    for k in range(5):                      # the outlines drawn are kernels.outline's, y − r_G
-        assert np.abs(drawn[k] - (placed[k] - [0.0, float(g.r_g)])).max() < 1e-12
+    shown = info["positions_deg"]            # --steps 5 over the cycle, and the closest approach ψ*
+    star = shown.index(info["psi_min_deg"])
+    assert len(shown) == 6 and np.allclose(shown[:star] + shown[star + 1:], np.linspace(-90, 90, 5))
+    placed = O.outline_polylines(d, np.radians(shown), P.MESH_SAMPLING)["flex"]
+    for k in range(len(shown)):             # the outlines drawn are kernels.outline's, y − r_G
+        want = placed[k] - [0.0, float(g.r_g)]
+        assert any(q.shape == want.shape and np.abs(q - want).max() < 1e-12 for q in drawn), shown[k]
     matplotlib.pyplot.close(fig)
 
 
@@ -455,3 +459,185 @@ def test_output_paths_are_checked_before_drawing(study_file, tmp_path, capsys):
     assert main(["plot", "feasibility", study_file, "--w0", "0.2", "-o", str(link), "--overwrite"]) == 0
     assert not link.is_symlink()
     not_blank_png(link)
+
+
+# --------------------------------------------------------------------------- issue 19: titles, labels, mesh
+
+GEAR_WORDS = ("Z_R/Z_G = 200/202", "m = 0.2 mm", "α0 = 20°", "h_a* = 1/1", "exact kinematics", "cosine cam")
+MC_STUDY = """
+[gear]
+z_flex = 200
+z_circ = 202
+module = 0.2
+pressure_angle_deg = 20.0
+[grid]
+x_flex = { values = [0.3] }
+x_circ = { values = [0.7] }
+w0_mm = { values = [0.2] }
+[psi]
+samples = 31
+[evaluation]
+backend = "numpy"
+[montecarlo]
+samples = 3
+seed = 2
+sensitivity_samples = 2
+[montecarlo.tolerances]
+x_flex = { dist = "normal", sigma = 0.01 }
+cs_eccentricity_um = { dist = "normal", sigma = 5.0 }
+"""
+
+
+def _titles(fig):
+    t = [a.get_title() for a in fig.axes]
+    if fig._suptitle is not None:
+        t.append(fig._suptitle.get_text())
+    return " | ".join(t)
+
+
+def _design(x_circ=0.7):
+    from kernels import model as M
+    return M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=x_circ, w0=0.2)
+
+
+@pytest.fixture(scope="module")
+def mc_file(tmp_path_factory):
+    """A 3-sample swg mc file of the quickstart gear (numpy, 31 ψ, Sobol' with 2 base samples)."""
+    d = tmp_path_factory.mktemp("plotmc")
+    (d / "t.toml").write_text(MC_STUDY)
+    assert main(["mc", str(d / "t.toml"), "--no-progress"]) == 0
+    return str(d / "t-mc.h5")
+
+
+def test_gear_words():
+    from kernels import model as M
+    assert P.gear_words(_design()) == ", ".join(GEAR_WORDS)
+    e = M.Design(z_flex=160, z_circ=162, module=0.25, pressure_angle=math.radians(30.0), x_flex=0.3, x_circ=0.7,
+                 ha_flex=0.8, ha_circ=0.9, w0=0.25, cam="ellipse", cam_offset=0.5)
+    assert P.gear_words(e) == ("Z_R/Z_G = 160/162, m = 0.25 mm, α0 = 30°, h_a* = 0.8/0.9, exact kinematics, "
+                               "ellipse cam, offset 0.5 mm")
+
+
+def test_every_figure_title_names_the_gear(study_file, mc_file, tmp_path):
+    """Feasibility (single and grid), clearance, mesh, Pareto, Monte Carlo and design figures all name
+    Z_R/Z_G, m, α0, h_a*, kinematics and cam in their titles."""
+    from explorer import results
+    from explorer.pareto import front
+    data = P.load_study(study_file)
+    assert P.gear_words_attrs(data["attrs"]) == P.gear_title(data["attrs"]) == ", ".join(GEAR_WORDS)
+    figs = [P.feasibility_figure(data, 0.2)[0], P.feasibility_figure(data, 0.2, grid=True)[0],
+            P.clearance_figure(_design(), 91)[0], P.mesh_figure(_design(), psi_samples=91)[0],
+            P.mc_figure(P.load_mc(mc_file))[0]]
+    objs = [("min_gap_um", True), ("backlash_um", False)]
+    with results.open(study_file) as r:
+        mask = r.computed() & (r.resolve("min_gap") > 0)
+        figs.append(P.pareto_figure(r, objs, mask, front(r, objs, mask))[0])
+    inputs = dict(z_flex=200, z_circ=202, module_mm=0.2, pressure_angle_deg=20.0, ha_flex=1.0, ha_circ=1.0,
+                  kinematics="exact", cam="cosine", cam_offset_mm=0.0, metric="min_gap", target_um=2.0)
+    sols = [dict(branch=0, x_flex=x, x_circ=0.5 + x, feasible=True, w0_mm=0.2) for x in (0.1, 0.2, 0.3)]
+    figs.append(P.design_figure({"inputs": inputs, "solutions": sols, "least_backlash": None})[0])
+    for fig in figs:
+        text = _titles(fig)
+        for w in GEAR_WORDS:
+            assert w in text, (w, text)
+        matplotlib.pyplot.close(fig)
+
+
+def test_pareto_and_mc_axes_read_as_words_with_units(study_file, mc_file):
+    from explorer import results
+    from explorer.pareto import front
+    objs = [("min_gap_um", True), ("backlash", False), ("engaged_teeth[10]", True)]
+    with results.open(study_file) as r:
+        mask = r.computed()
+        fig, info = P.pareto_figure(r, objs, mask, front(r, objs, mask))
+    ax = info["ax"]
+    assert ax.get_xlabel().startswith("min gap [µm]") and ax.get_ylabel().startswith("backlash [µm]")
+    cbar = [a.get_ylabel() for a in fig.axes if a is not ax]
+    assert any(t.startswith("engaged teeth (gap < 10 µm)") for t in cbar), cbar
+    for t in [ax.get_xlabel(), ax.get_ylabel()] + cbar:
+        assert not any(raw in t for raw in ("min_gap", "backlash_um", "engaged_teeth", "_um")), t
+    matplotlib.pyplot.close(fig)
+    assert P.axis_label("min_gap_um") == "min gap [µm]" and P.axis_label("psi_gap_deg") == "ψ of min gap [deg]"
+    assert P.axis_label("engaged_teeth[5]") == "engaged teeth (gap < 5 µm) [–]"
+    fig, info = P.mc_figure(P.load_mc(mc_file))
+    names = [t.get_text() for t in info["bars"].get_yticklabels()]
+    assert names == ["flexspline tooth thickness Δξ_R [–]", "circular spline eccentricity [µm]"]
+    legend = " ".join(t.get_text() for t in info["ax"].get_legend().get_texts())
+    assert "P(interference)" in legend and "[µm]" in info["ax"].get_xlabel()
+    matplotlib.pyplot.close(fig)
+
+
+def test_mesh_marks_the_refined_min_gap_and_zooms_to_the_teeth():
+    """The marked closest approach is the reference's min gap over the cycle, minimised here by
+    scipy's bounded search (independent of the figure's resampling) to 0.01 µm; the drawn line between
+    the two nearest outline points is that long (to 0.05 µm); the view holds every tooth shown and is
+    under half the old fixed ±2.2πm width."""
+    from scipy.optimize import minimize_scalar
+    from kernels import reference as R
+    d = _design()
+    fig, info = P.mesh_figure(d, psi_samples=181)
+    ax = fig.axes[0]
+    p = math.radians(info["psi_min_deg"])
+    res = minimize_scalar(lambda t: R.curves(d, [t])["gap"][0, 0], bounds=(p - 0.02, p + 0.02), method="bounded",
+                          options={"xatol": 1e-9})
+    assert info["gap_min_um"] == pytest.approx(res.fun * 1000, abs=0.01)
+    assert any(f"min gap = {res.fun * 1000:.2f} µm" in t.get_text() for t in ax.texts)
+    a, b = info["closest"]
+    assert math.hypot(*(a - b)) * 1000 == pytest.approx(abs(res.fun) * 1000, abs=0.05)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    for q in info["outlines"].values():
+        assert x0 < q[:, 0].min() and q[:, 0].max() < x1 and y0 < q[:, 1].min() and q[:, 1].max() < y1
+    assert (x1 - x0) < 0.5 * 4.4 * math.pi * 0.2
+    assert len(info["positions_deg"]) == 4 and 0.0 in info["positions_deg"]
+    assert not info["interference"]
+    matplotlib.pyplot.close(fig)
+
+
+def test_mesh_shades_interference_only_where_the_bodies_overlap():
+    """ξ_G = 0.55 interferes (min gap < 0): a red patch is drawn, and its points lie inside both bodies
+    by the model's signed distances; ξ_G = 0.7 does not interfere: no patch."""
+    from kernels import reference as R
+    fig, info = P.mesh_figure(_design(0.55), psi_samples=181)
+    assert info["gap_min_um"] < 0 and info["interference"]
+    p, cs = info["interference"][0]
+    verts = np.concatenate([v.vertices for v in cs.get_paths() if len(v.vertices)])
+    assert len(verts) > 3
+    cl = R.Clearance(_design(0.55))
+    sf, sc = P._signed(cl, math.radians(p), verts + [0.0, float(R.M.geometry(_design(0.55)).r_g)],
+                       verts + [0.0, float(R.M.geometry(_design(0.55)).r_g)])
+    assert np.all(np.maximum(sf, sc) < 2e-4)        # on or inside both bodies, to the grid's step
+    matplotlib.pyplot.close(fig)
+    fig, info = P.mesh_figure(_design(0.7), psi_samples=91)
+    assert info["interference"] == []
+    matplotlib.pyplot.close(fig)
+
+
+def test_axes_functions_draw_into_a_given_axes():
+    fig, (a1, a2) = matplotlib.pyplot.subplots(1, 2, figsize=(10, 4))
+    ci = P.clearance_axes(a1, _design(), 91)
+    mi = P.mesh_axes(a2, _design(), positions=[0.0, 40.0], psi_samples=91)
+    assert len(a1.lines) >= 3 and "gap" in ci["minima"] and "Z_R/Z_G" in ci["title"]
+    assert mi["positions_deg"] == sorted(mi["positions_deg"]) or len(mi["positions_deg"]) == 3
+    assert 0.0 in mi["positions_deg"] and 40.0 in mi["positions_deg"] and mi["psi_min_deg"] > 0
+    assert len(a2.lines) >= 3 and mi["inset"] in a2.child_axes
+    assert a1.get_title() == "" and a2.get_title() == ""          # the caller titles them
+    matplotlib.pyplot.close(fig)
+
+
+@pytest.mark.parametrize("extra,option", [(["--positions", "0,abc"], "--positions"),
+                                          (["--positions", "0,200"], "--positions"),
+                                          (["--positions", "nan"], "--positions"),
+                                          (["--positions", "0", "--steps", "3"], "--steps")])
+def test_mesh_positions_bad(tmp_path, capsys, extra, option):
+    out = tmp_path / "m.png"
+    rc = main(["plot", "mesh", *DESIGN, *extra, "-o", str(out)])
+    one_line_error(capsys, rc, option)
+    assert not out.exists()
+
+
+def test_mesh_positions_drawn(tmp_path, capsys):
+    out = tmp_path / "m.svg"
+    assert main(["plot", "mesh", *DESIGN, "--positions", "0,30,50", "-o", str(out)]) == 0
+    text = out.read_text()
+    for s in ("ψ = 0.0°", "ψ = 30.0°", "ψ = 50.0°", "ψ* = 63.6°", "α0 = 20°"):
+        assert s in text, s

@@ -5,7 +5,6 @@ with ``--overwrite``. Bad input is one line naming the option, exit 2.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import os
 
@@ -15,20 +14,10 @@ from ..errors import UsageError
 from ..schema import DEFAULT_PSI_SAMPLES, check_psi_samples
 from .common import check_new_file, echo, open_results, plural, where_mask, write_new_file
 from .options import add_design_options, add_objective_options, design_from_args
-
-
-def _pair(text: str, option: str, n: int):
-    parts = text.split(",")
-    what = "XR,XG" if n == 2 else "XR,XG,W0"
-    if len(parts) != n:
-        raise UsageError(option, f"must be {what} ({n} numbers separated by commas), got {text!r}")
-    try:
-        vals = tuple(float(p) for p in parts)
-    except ValueError:
-        raise UsageError(option, f"must be {what} (numbers), got {text!r}") from None
-    if not all(math.isfinite(v) for v in vals):
-        raise UsageError(option, f"must be finite numbers, got {text!r}")
-    return vals
+from .single import add_single_design_options as _single_design_options
+from .single import parse_point as _pair
+from .single import SINGLE_DESIGN_RULE
+from .single import single_design as _design
 
 
 def _output(args) -> str:
@@ -78,37 +67,6 @@ def _feasibility(args) -> int:
     return 0
 
 
-def _design(args, cmd: str):
-    """The design of ``clearance``/``mesh``: FILE --at XR,XG,W0 (the nearest grid design, with the
-    file's gear and kinematics model) or the ``swg check`` options; a gear or model option given with
-    FILE is refused."""
-    from .. import plots
-    given = [opt for dest, (opt, _) in _DESIGN_DEFAULTS.items() if hasattr(args, dest)]
-    if args.file is not None:
-        if given:
-            raise UsageError(given[0], f"cannot be combined with a study FILE: swg plot {cmd} FILE --at "
-                             "takes the gear and the design from the file (drop FILE --at to give the "
-                             "design by the gear options)")
-        if args.at is None:
-            raise UsageError("--at", f"with a study file, swg plot {cmd} needs --at XR,XG,W0")
-        xr, xg, w0 = _pair(args.at, "--at", 3)
-        data = plots.load_study(args.file)
-        i = plots.nearest_index(data["x_flex"], xr, "--at")
-        j = plots.nearest_index(data["x_circ"], xg, "--at")
-        k = plots.nearest_index(data["w0"], w0, "--at")
-        d = plots.design_from_file(data, i, j, k)
-        return d, " (nearest grid design of the study file)"
-    if args.at is not None:
-        raise UsageError("--at", "needs a study FILE")
-    for dest, (opt, default) in _DESIGN_DEFAULTS.items():
-        if not hasattr(args, dest):
-            setattr(args, dest, default)
-    for opt, v in (("--z-flex", args.z_flex), ("--module", args.module)):
-        if v is None:
-            raise UsageError(opt, "is required without a study FILE")
-    return design_from_args(args), ""
-
-
 def _clearance(args) -> int:
     from .. import plots
     out = _output(args)
@@ -119,19 +77,36 @@ def _clearance(args) -> int:
         raise UsageError("--psi-samples", e.rule) from None
     if not (args.engaged_threshold > 0 and math.isfinite(args.engaged_threshold)):
         raise UsageError("--engaged-threshold", f"must be > 0 µm (got {args.engaged_threshold:g})")
-    d, extra = _design(args, "clearance")
+    d, extra = _design(args, "plot clearance")
     fig, info = plots.clearance_figure(d, args.psi_samples, args.engaged_threshold, extra)
     _save(fig, out, args.overwrite)
     return 0
 
 
+def parse_positions(text: str, option: str = "--positions") -> list:
+    """DEG,DEG,... → the ψ values [deg] (finite numbers); UsageError naming ``option`` otherwise."""
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise UsageError(option, f"must be DEG,DEG,... (wave generator angles ψ in degrees), got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise UsageError(option, f"must be finite angles in degrees, got {text!r}")
+    return vals
+
+
 def _mesh(args) -> int:
     from .. import plots
     out = _output(args)
-    if not 2 <= args.steps <= 200:
-        raise UsageError("--steps", f"must be between 2 and 200 (got {args.steps})")
-    d, _ = _design(args, "mesh")
-    fig, info = plots.mesh_figure(d, steps=args.steps)
+    if args.steps is not None and args.positions is not None:
+        raise UsageError("--steps", "give --steps or --positions, not both")
+    if args.steps is not None and not 2 <= args.steps <= plots.MAX_POSITIONS:
+        raise UsageError("--steps", f"must be between 2 and {plots.MAX_POSITIONS} (got {args.steps})")
+    positions = parse_positions(args.positions) if args.positions is not None else None
+    d, extra = _design(args, "plot mesh")
+    if positions is not None:
+        plots.check_positions(d, positions)            # before any work: PlotInputError → one line
+    fig, info = plots.mesh_figure(d, steps=args.steps, positions=positions, title_extra=extra)
     _save(fig, out, args.overwrite)
     print(f"  closest approach: gap {info['gap_min_um']:.3f} µm at ψ = {info['psi_min_deg']:.2f}°")
     return 0
@@ -162,13 +137,7 @@ def _pareto(args) -> int:
                                  "a Pareto plot needs at least 2")
             raise UsageError(args.file, f"holds {what} computed; a Pareto plot needs at least 2")
         idx = front(r, objectives, mask)
-        try:
-            gear = plots.gear_title(r.attrs)
-        except (KeyError, TypeError, ValueError):
-            gear = ""
-        extra = f" — {gear}" if gear else ""
-        if args.where:
-            extra += f"\nconstraints: {echo(args.where, 120)}"
+        extra = f"\nconstraints: {echo(args.where, 120)}" if args.where else ""   # the gear: pareto_figure
         fig, _ = plots.pareto_figure(r, objectives, mask, idx, extra)
         _save(fig, out, args.overwrite)
         print(f"  {plural(int(idx.size), 'design')} on the front of {n} satisfying the constraints")
@@ -184,28 +153,6 @@ def _out_options(p) -> None:
 
 # the design options of clearance/mesh (from options.add_design_options): dest → (option,
 # default). Their parser default is SUPPRESS, so that _design sees which were given.
-_DESIGN_DEFAULTS: dict = {}
-
-SINGLE_DESIGN_RULE = ("The design is either FILE --at XR,XG,W0 (the study file's grid design nearest to "
-                      "the point, with the file's gear and kinematics model) or the gear and wave generator "
-                      "options of swg check, not both: a gear or model option given with FILE is refused (the "
-                      "file's results hold for the file's gear and model only).")
-
-
-def _single_design_options(p) -> None:
-    p.add_argument("file", nargs="?", metavar="FILE.h5", help="a study file (with --at); else the "
-                   "swg check design options")
-    p.add_argument("--at", metavar="XR,XG,W0", help="the grid design of FILE nearest to ξ_R, ξ_G, w0 [mm]")
-    before = set(map(id, p._actions))
-    add_design_options(p)
-    for a in p._actions:
-        if id(a) in before:
-            continue
-        _DESIGN_DEFAULTS[a.dest] = (a.option_strings[0], a.default)
-        a.default = argparse.SUPPRESS
-        a.required = False          # --z-flex/--module: required only without a study FILE (_design)
-
-
 def _mc(args) -> int:
     from ..plots import load_mc, mc_figure
     if not os.path.exists(args.file):
@@ -277,11 +224,20 @@ def add_parser(subparsers) -> None:
     _out_options(c)
     c.set_defaults(handler=_wrap(_clearance))
 
-    m = sub.add_parser("mesh", help="flexspline tooth 0 at successive ψ in the circular spline",
-                       description="Outlines of flexspline tooth 0 at successive ψ inside the circular "
-                       "spline around space 0, with the closest approach marked. " + SINGLE_DESIGN_RULE)
+    m = sub.add_parser("mesh", help="flexspline tooth 0 in the circular spline at a few cycle positions",
+                       description="Flexspline tooth 0 inside the circular spline around space 0 at a few "
+                       "cycle positions ψ: the circular spline body filled, the flexspline body at the closest "
+                       "approach filled down to its root circle with the rim's neutral curve dashed, the other "
+                       "positions as outlines, interference (the bodies overlapping) shaded red, the closest "
+                       "approach marked with its value (and magnified in an inset), the view zoomed to the "
+                       "teeth shown. Default positions: ψ = 0, half way to the closest approach ψ*, ψ*, and "
+                       "half way from ψ* to the end of the cycle. " + SINGLE_DESIGN_RULE)
     _single_design_options(m)
-    m.add_argument("--steps", type=int, default=13, help="number of ψ positions drawn (13)")
+    m.add_argument("--positions", metavar="DEG,DEG,...", default=None,
+                   help="the cycle positions ψ [deg] to draw, within one engagement cycle (the closest "
+                   "approach is always drawn too)")
+    m.add_argument("--steps", type=int, default=None, help="instead of --positions: this many positions "
+                   "evenly over one engagement cycle, −period/2 … +period/2")
     _out_options(m)
     m.set_defaults(handler=_wrap(_mesh))
 
