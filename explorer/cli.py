@@ -11,13 +11,13 @@ import sys
 from kernels.backends import BackendError
 from kernels.model import InputError
 
-from .commands import check, design, info, mc, plot, query, run
+from .commands import check, design, export, info, mc, plot, query, report, run
 from .errors import RunFailure, UsageError
 from .study import StudyError
 from .version import __version__
 
 # the modules of the subcommands, in the order of ``swg --help`` (explorer.commands)
-COMMANDS = (check, design, run, info, query, plot, mc)
+COMMANDS = (check, design, run, info, query, plot, mc, report, export)
 
 
 class _Parser(argparse.ArgumentParser):
