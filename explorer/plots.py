@@ -294,8 +294,13 @@ def feasibility_figure(data: dict, w0: float, margin: float = 0.0, mark=None, gr
 # --------------------------------------------------------------------------- clearance curves
 
 def _refined_minimum(design, name, psi, v_um):
-    """(ψ [deg], value [µm]) of the least sample, refined by a dense local resampling (1/400 step)."""
-    i = int(np.argmin(v_um))
+    """(ψ [deg], value [µm]) of the least sample, refined by a dense local resampling (1/400 step); of a
+    mirror-symmetric cycle's two equal minima the one at ψ ≥ 0, as swg check reports it."""
+    v_um = np.asarray(v_um)
+    if M.symmetric_flags(design, 1)[0]:
+        i = len(v_um) - 1 - int(np.argmin(v_um[::-1]))
+    else:
+        i = int(np.argmin(v_um))
     lo, hi = psi[max(i - 1, 0)], psi[min(i + 1, len(psi) - 1)]
     fine = np.linspace(lo, hi, 801)
     vf = R.curves(design, fine)[name][0] * UM

@@ -327,7 +327,7 @@ def report_figure(design: M.Design, opts, result: dict, mc: dict | None = None, 
                     label="first order S1", capsize=1.5, error_kw={"lw": 0.6})
             bx.barh(y + 0.2, sens["ST"], height=0.38, xerr=sens["ST_conf"], color="tab:purple",
                     label="total ST", capsize=1.5, error_kw={"lw": 0.6})
-            bx.set_yticks(y, sens["names"])
+            bx.set_yticks(y, [plots.tolerance_label(n) for n in sens["names"]], fontsize=5)
             bx.invert_yaxis()
             bx.axvline(0.0, color="k", lw=0.6)
             bx.set_xlabel("Sobol' index of min gap [–]", fontsize=6)

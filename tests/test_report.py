@@ -154,7 +154,9 @@ def test_pdf_is_one_a4_page_saying_verdict_gap_version_date_and_p(files, tmp_pat
         p = f"P(interference) = {g['p_interference']:.4f}  [{g['p_interference_low']:.4f}, {g['p_interference_high']:.4f}]"
         names = set(f["design_0/sensitivity/names"].asstr()[...])
     assert p in text
-    assert names <= set(text.splitlines())                              # the sensitivity bars' labels
+    from explorer.plots import tolerance_label                          # the sensitivity bars' labels, in words
+    labels = {tolerance_label(n) for n in names}
+    assert labels <= set(text.splitlines()) and not names & set(text.splitlines())
     # the page has the mesh and the clearance panels, and the strength rows
     assert "Mesh at the closest approach" in text and "Clearance over one engagement" in text
     assert "tip land, flexspline" in text and "rim bending stress (E = 206 GPa), peak" in text
