@@ -23,6 +23,7 @@ from explorer.commands.check import run_check  # noqa: E402
 from kernels import model as M  # noqa: E402
 from kernels import reference as R  # noqa: E402
 from kernels.backends import BackendError, get_backend  # noqa: E402
+from cli_errors import one_line_error  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PSI = 181
@@ -55,15 +56,6 @@ def verify(gear_args, sol, target_um, tol=TOL_UM):
     r = run_check(d, OPTS)
     assert abs(r["min_gap_um"] - target_um) <= tol, (sol, r["min_gap_um"])
     return r
-
-
-def one_line_error(capsys, rc, *words):
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("swg: error:"), err
-    for w in words:
-        assert w in lines[0], err
 
 
 # --------------------------------------------------------------------------- solves

@@ -33,6 +33,7 @@ from kernels import model as M
 from kernels import outline as O
 from kernels import profile as P
 from kernels import strength as S
+from cli_errors import one_line_error
 
 ROOT = Path(__file__).resolve().parents[1]
 TOL_UM = 0.1
@@ -50,16 +51,6 @@ def design_of(opts) -> M.Design:
                  x_flex=float(kw["--x-flex"]), x_circ=float(kw["--x-circ"]), w0=float(kw["--w0"]))
     M.validate(d)
     return d
-
-
-def one_line_error(capsys, rc, *words):
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("swg: error:"), err
-    for w in words:
-        assert w in lines[0], err
-    return lines[0]
 
 
 # --------------------------------------------------------------------------- reading the DXF back

@@ -15,6 +15,7 @@ import pytest  # noqa: E402
 
 from explorer import plots as P  # noqa: E402
 from explorer.cli import main  # noqa: E402
+from cli_errors import one_line_error  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGN = ["--z-flex", "200", "--z-circ", "202", "--module", "0.2", "--x-flex", "0.3", "--x-circ", "0.7",
@@ -41,16 +42,6 @@ def not_blank_png(path):
     assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
     assert float(np.var(img[..., :3])) > 1e-3     # not one flat colour
     return img
-
-
-def one_line_error(capsys, rc, *words):
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("swg: error:"), err
-    for w in words:
-        assert w in lines[0], err
-    return lines[0]
 
 
 def has_zero_contour(cs):

@@ -26,6 +26,7 @@ from explorer.cli import main  # noqa: E402
 from explorer.commands.check import num, verdict_line  # noqa: E402
 from explorer.version import __version__  # noqa: E402
 from kernels.model import MODEL_VERSION  # noqa: E402
+from cli_errors import one_line_error  # noqa: E402
 
 PSI = ["--psi-samples", "91"]
 DESIGN = ["--z-flex", "40", "--z-circ", "42", "--module", "0.5", "--x-flex", "0.3", "--x-circ", "0.8",
@@ -63,16 +64,6 @@ def files(tmp_path_factory):
     assert main(["run", str(st), "--no-progress"]) == 0
     assert main(["mc", str(st), "--no-progress", "-o", str(d / "g-mc.h5")]) == 0
     return str(d / "g.h5"), str(d / "g-mc.h5")
-
-
-def one_line_error(capsys, rc, *words):
-    err = capsys.readouterr().err
-    assert rc == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("swg: error:"), err
-    for w in words:
-        assert w in lines[0], err
-    return lines[0]
 
 
 def pdf_pages(data: bytes) -> int:
