@@ -37,6 +37,7 @@ from .cycle import (DEEP_STRIDE, GOLDEN, HALF_, INF, PRUNE_MARGIN, engaged_measu
                     golden_iterations, golden_section, lipschitz_bound, local_minima, mirror_half,
                     pruned_golden, refine_candidates, refine_gap, refine_minimum, sweep_grid,
                     wrap_angle_period)
+from .cycle import PRUNE_STRIDE, coarse_positions, fine_mask, interval_bounds  # noqa: F401
 
 TWO_PI = 2.0 * math.pi
 DEEP_ITERATIONS = 28   # golden-section steps along an outline piece (bracket shrinks to 1.4e-6 of it)
@@ -722,6 +723,7 @@ class Options:
     psi_tol: float = 1e-6           # [rad] the refinement's bracket (MODEL.md §3: ψ found to 1e-6 rad)
     period: float | None = None     # ψ span of the sweep [rad]; None: kernels.model.cycle_period
     mirror: bool = True             # sweep a mirror-symmetric cycle over its half ψ ≥ 0 only
+    prune: bool = False             # skip fine ψ samples a Lipschitz bound shows irrelevant (pruned_sweep)
 
 
 def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 1 << 17) -> dict:
@@ -758,7 +760,10 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
     first, left = mirror_half(psi.size) if half else (0, None)
     cols = np.arange(first, psi.size)
     grid = np.broadcast_to(psi[cols], (cl.n, cols.size))
-    h_rg, h_gr, gap_c = cl.sweep(grid)
+    if opts.prune:
+        h_rg, h_gr, gap_c, skipped = pruned_sweep(cl, psi[cols], cols, opts.engaged_thresholds)
+    else:
+        h_rg, h_gr, gap_c = cl.sweep(grid)
     # the deepest overlap (slow) only on every DEEP_STRIDE-th sample, and only where bodies overlap
     gap_s = gap_c.copy()
     deep = np.flatnonzero(cols % DEEP_STRIDE == 0)
@@ -795,7 +800,96 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
     out["radial_minor_tip"] = (cl.g.r_ag - cl.tip_radius(minor, cl.g.r_ar))[:, 0]
     out["feasible"] = ((out["min_h_rg"] > opts.margin_h_rg) & (out["min_h_gr"] > opts.margin_h_gr)
                        & (out["min_gap"] > opts.margin_gap))
+    if opts.prune:
+        for name in METRICS:                          # fine samples the bound skipped, per design
+            out[f"skipped_{name}"] = skipped[name].sum(axis=1)
     return out
+
+
+def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None):
+    """Clearance.sweep over the columns ``cols`` (absolute sample indices) at ``psi`` (k,) [rad],
+    skipping the fine samples that can hold neither a minimum nor an engaged instant (issue 20).
+
+    A coarse pass evaluates the columns of :func:`coarse_positions` (every PRUNE_STRIDE-th sample:
+    every deep sample, and both ends). Each metric f (h_RG, h_GR, gap_c) is L-Lipschitz in ψ
+    (``lip`` [mm/rad], (n,) one per design, psi_lipschitz; default the local constant
+    of each interval, kernels.psi_bound.interval_lipschitz): over an interval [ψ_a, ψ_b] between
+    evaluated samples no value is below (f_a + f_b − L (ψ_b − ψ_a))/2 (:func:`interval_bounds`). A
+    metric is needed on an interval where that bound is below its ceiling: the lowest sample of the
+    metric evaluated so far + PRUNE_MARGIN, and for the gap at least the largest of ``thresholds``
+    (engaged teeth); an interval with a negative gap_c at an end (overlap: gap_c is not the true gap
+    there) is always needed for the gap. Two levels: on each coarse interval where a metric is needed
+    its middle sample is evaluated, then each half is bounded again; the fine samples of the halves
+    where it is still needed are evaluated. Where the gap is needed the whole candidate set is
+    evaluated (all three metrics, Clearance.sweep); elsewhere h_RG and h_GR alone where each is needed
+    (Clearance.h_rg, h_gr). A skipped sample is +inf: every value it stands for is at least the lowest
+    sample + PRUNE_MARGIN (never a chosen minimum: the reported minimum is at most the lowest sample)
+    and, for the gap, at least every threshold (never engaged; its neighbours are evaluated samples
+    not below a threshold either, so the engaged measure's interpolation is unchanged). The evaluated
+    samples are bit-identical to those of the full sweep (elementwise arithmetic). Returns
+    (h_rg, h_gr, gap_c, skipped) with the values (n, k) and ``skipped`` a dict of (n, k) masks of the
+    +inf samples per metric ("h_rg", "h_gr", "gap")."""
+    from .psi_bound import interval_lipschitz
+    n, k = cl.n, len(cols)
+    thr = max(thresholds) if len(thresholds) else -INF
+    out = [np.full((n, k), INF) for _ in range(3)]
+
+    def evaluate_at(masks):
+        # masks: metric -> (n, k) bool of the samples to evaluate for it
+        rows, cc = np.nonzero(masks["gap"])
+        if rows.size:
+            vals = cl.take(rows).sweep(psi[cc][:, None])
+            for o, v in zip(out, vals):
+                o[rows, cc] = v[:, 0]
+        for o, name in zip(out[:2], METRICS[:2]):
+            rows, cc = np.nonzero(masks[name] & ~masks["gap"])
+            if rows.size:
+                o[rows, cc] = cl.take(rows).metric(name)(psi[cc][:, None])[:, 0]
+
+    def needed(at):
+        # metric -> (n, len(at) − 1): where each metric is needed on the intervals between positions at
+        pa = psi[at]
+        lp = interval_lipschitz(cl, pa) if lip is None else lip
+        res = {}
+        for o, name, floor in zip(out, METRICS, (-INF, -INF, thr)):
+            f = o[:, at]
+            ceiling = np.maximum(o.min(axis=1) + PRUNE_MARGIN, floor)
+            with np.errstate(invalid="ignore"):        # inf − inf never: L Δψ is finite
+                need = interval_bounds(f, pa, lp) < ceiling[:, None]
+            if name == "gap":
+                need |= np.minimum(f[:, :-1], f[:, 1:]) < 0.0
+            res[name] = need
+        return res
+
+    pos = coarse_positions(cols)
+    coarse = cl.sweep(np.broadcast_to(psi[pos], (n, pos.size)))
+    for o, c in zip(out, coarse):
+        o[:, pos] = c
+    # level 1: the middle of each coarse interval where a metric is needed
+    need1 = needed(pos)
+    wide = np.diff(pos) >= 2
+    mid = pos[:-1] + np.diff(pos) // 2
+    masks = {}
+    for name in METRICS:
+        m = np.zeros((n, k), bool)
+        m[:, mid[wide]] = need1[name][:, wide]
+        masks[name] = m
+    evaluate_at(masks)
+    # level 2: the halves (an interval not needed at level 1 has +inf at its middle: its halves'
+    # bounds are +inf, not needed)
+    pos2 = np.union1d(pos, mid[wide])
+    need2 = needed(pos2)
+    evaluate_at({name: fine_mask(pos2, need2[name], k) for name in METRICS})
+    skipped = {name: np.isinf(o) for o, name in zip(out, METRICS)}
+    return out[0], out[1], out[2], skipped
+
+
+def psi_lipschitz(design: M.Design, period=None) -> np.ndarray:
+    """(n,) [mm/rad]: an upper bound L of |d gap/dψ|, |d h_RG/dψ| and |d h_GR/dψ| for each design of a
+    (batch) Design (kernels.psi_bound.lipschitz_of, whose module docstring derives it). ``period``: the
+    sweep's ψ span [rad] (default kernels.model.cycle_period)."""
+    from .psi_bound import lipschitz_of
+    return lipschitz_of(Clearance(design), period)
 
 
 def curves(design: M.Design, psi) -> dict:

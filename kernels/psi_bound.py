@@ -1,0 +1,191 @@
+"""A ψ-Lipschitz bound of the clearances (issue 20): L [mm/rad] with |h(ψ₁) − h(ψ₂)| ≤ L |ψ₁ − ψ₂| for
+h = h_RG, h_GR and gap of each design, valid over the whole sweep (any ψ, any ψ_centre offset).
+
+Derivation (MODEL.md §2, §3).
+
+1. Every clearance is a signed distance to a fixed rigid body, so it is 1-Lipschitz in the position of
+   the point it is measured from: |sd(a) − sd(b)| ≤ |a − b|. A minimum over a ψ-independent set of
+   such functions has the largest of their Lipschitz constants.
+   * h_RG and the first half of gap: sd_circ (circular spline, fixed) of a point p of flexspline tooth 0
+     given in its tooth frame; in the circular spline frame it is P(ψ) = R(ψ_t) p + O, moving at
+     |P′| = |O′ + ψ_t′ J R(ψ_t) p| ≤ |O′| + |ψ_t′| |p|.
+   * h_GR and the second half of gap: sd_flex (flexspline tooth 0 and its rim, fixed in its own frame) of
+     a circular spline point q, which in the tooth frame is Q(ψ) = R(−ψ_t)(q − O), moving at
+     |Q′| = |−R(−ψ_t) O′ − ψ_t′ J R(−ψ_t)(q − O)| ≤ |O′| + |ψ_t′| |q − O|.
+   So L = max_ψ (|O′(ψ)| + D |ψ_t′(ψ)|) with D ≥ every |p| and every |q − O| the metrics use:
+   * flexspline points (tip corners; outline out to ± half a pitch: flanks, tip land, root arcs) at
+     gear-frame polar (r, φ), r ∈ [r_fR, r_aR], |φ| ≤ π/Z_R; in the tooth frame (origin on the neutral
+     curve, gear centre at (0, −r_m)) |p|² = (r − r_m)² + 4 r r_m sin²(φ/2), convex in r: its largest
+     value is at r = r_fR or r_aR with |φ| = π/Z_R (R_flex below);
+   * circular spline points (tip corners around spaces −1, 0, +1; outline out to ± 1.5 pitches) at
+     polar (r, α), r ∈ [r_aG, r_fG], |α| ≤ 1.5 p_G, against O at polar (ρ, θ):
+     |q − O|² = (r − ρ)² + 4 r ρ sin²((α − θ)/2) ≤ max(r_fG − ρ_lo, ρ_hi − r_aG)²
+     + 4 r_fG ρ_hi sin²(min(π, 1.5 p_G + θ_max)/2), with ρ ∈ [ρ_lo, ρ_hi] and |θ| ≤ θ_max over the
+     sweep (Φ′ (|ψ_centre| + P/2) + the largest tilt + |cs_turn| + the shift's angle) (R_circ below).
+   D = max(R_flex, R_circ). The constant engagement offsets (cs_turn, cs_shift: a rigid motion
+   constant in ψ applied to the placement; ψ_centre: a shift of ψ) and scale_flex (a constant factor
+   in the radii and w, already in the geometry and the wave terms) leave O′ and ψ_t′ unchanged.
+
+2. O′ and ψ_t′ (Φ′ = (Z_G − Z_R)/Z_G):
+   * exact kinematics (§2.1): ρ = r_m + R(ψ), θ = Φ + T(ψ), ψ_t = Φ + N(ψ) with the Fourier series of
+     kernels.kinematics (frequencies ω_j = orders[j]): |O′|² = R′² + ρ² (Φ′ + T′)², ψ_t′ = Φ′ + N′.
+   * first-order kinematics (§2.2): O is the point (r_m + w, v) (radial, tangential) of the frame
+     turned by Φ, so in that frame O′ = (w′ − Φ′ v, Φ′ (r_m + w) − w) (v′ = −w); ψ_t′ = Φ′ + μ′ with
+     μ = −atan u, u = (w′ − v)/r_m, μ′ = −u′/(1 + u²), u′ = (w″ + w)/r_m.
+
+3. The maximum over ψ of F(ψ) = |O′| + D |ψ_t′| is taken on a dense periodic grid of G points over
+   one period 2π/step (exact) or 2π (first order, integer orders), spacing h, and made rigorous by
+   adding h/2 times a Lipschitz constant of F itself (a function with constant Λ on a periodic grid of
+   spacing h exceeds its grid maximum by at most Λ h / 2). Λ is bounded term by term with
+   |Σ a_k cos kψ + b_k sin kψ|^{(j)} ≤ Σ k^j √(a_k² + b_k²):
+   * exact: |d|O′|/dψ| ≤ |(ρ″, (ρθ′)′)| ≤ |R″| + |R′| |θ′| + ρ |T″|; |d|ψ_t′|/dψ| ≤ |N″|;
+   * first order: |d|O′|/dψ| ≤ |A′| + |B′| with A′ = w″ + Φ′ w, B′ = (Φ′ − 1) w′;
+     |μ″| ≤ |u″| + u′² (u″ = (w‴ + w′)/r_m; 2|u|/(1 + u²) ≤ 1).
+   With G = 2048 the added term is below 1 % of L on random designs (0.3 % exact, 0.6 % first order):
+   the bound is the dense maximum to that, not a term-by-term sum of the series (which is looser,
+   ≈ √(8/5) at w0 = m, because R′ and ρθ′ peak at different ψ).
+   :func:`interval_lipschitz` gives the same bound per interval of a sweep (F at its ends plus Λ);
+   it is only a few per cent below L on most intervals (F varies little over a cycle).
+
+Measured (tests/test_psi_bound.py, 20 001 ψ over the cycle): the largest |Δh|/Δψ of the three
+metrics is 0.36 to 0.81 of L per design (typically 0.6); the factor left is the angle between the
+point's velocity and the distance gradient (and D |ψ_t′| taken at its largest).
+
+The bound is for the exact functions; computed values differ from them by rounding (~1e-13 mm) and,
+for an overlapping gap, by the golden-section search of the deepest point: kernels.cycle.PRUNE_MARGIN
+(1e-4 mm) covers both where the bound is used to skip samples (reference._evaluate_chunk, prune).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+GRID = 2048      # dense grid points per period for the maximum of F
+
+
+def _amp(a, b):
+    return np.hypot(a, b)
+
+
+def _dist_bounds(cl, rho_lo, rho_hi, theta_max):
+    """D (n,) [mm]: the largest distance from the tooth frame origin O to a point the metrics use."""
+    g = cl.g
+    r_m = cl.r_m[:, 0]
+    hp = g.hp_r[:, 0]
+    r_flex = np.sqrt(np.maximum(
+        (g.r_fr[:, 0] - r_m) ** 2 + 4 * g.r_fr[:, 0] * r_m * np.sin(hp / 2) ** 2,
+        (g.r_ar[:, 0] - r_m) ** 2 + 4 * g.r_ar[:, 0] * r_m * np.sin(hp / 2) ** 2))
+    r_ag, r_fg, p = g.r_ag[:, 0], g.r_fg[:, 0], g.pitch_g[:, 0]
+    dr = np.maximum(np.abs(r_fg - rho_lo), np.abs(rho_hi - r_ag))
+    ang = np.minimum(math.pi, 1.5 * p + theta_max)
+    r_circ = np.sqrt(dr * dr + 4 * r_fg * rho_hi * np.sin(ang / 2) ** 2)
+    return np.maximum(r_flex, r_circ)
+
+
+def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):
+    """psi_lipschitz for a kernels.reference.Clearance ``cl`` (n designs): (n,) [mm/rad]. ``period``:
+    the sweep's ψ span [rad] (default cl.period). ``parts``: also return a dict of the pieces (max |O′|,
+    max |ψ_t′|, D, the rigour term). ``at`` (n, c) [rad, sweep ψ]: instead return (F, Λ): the speed
+    bound F = |O′| + D |ψ_t′| at those ψ (n, c) and the Lipschitz constant Λ (n,) of F, for a local
+    bound (:func:`interval_lipschitz`)."""
+    g = cl.g
+    n = cl.n
+    period = cl.period if period is None else float(period)
+    r_m = cl.r_m[:, 0]
+    dphi = ((g.z_g - g.z_r) / g.z_g)[:, 0]
+    psi_c = np.abs(g.psi_c[:, 0])
+    shift = np.hypot(g.sx[:, 0], g.sy[:, 0])
+    if cl.kin is not None:
+        kin = cl.kin
+        om = np.asarray(kin.orders, dtype=float)                       # (t,)
+        if at is None:
+            x = np.linspace(0.0, 2 * math.pi / kin.step, grid, endpoint=False)
+            h = x[1] - x[0]
+            c, s = np.cos(np.outer(om, x)), np.sin(np.outer(om, x))      # (t, G)
+            mul = lambda a, t: a @ t
+        else:
+            x = np.asarray(at, dtype=float) + g.psi_c                    # the placement's argument
+            c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
+            mul = lambda a, t: np.einsum("nt,ntc->nc", a, t)
+
+        def deriv(a, b, j):
+            # j-th derivative of Σ a cos ωψ + b sin ωψ at the points
+            ca, sb = a * om ** j, b * om ** j
+            if j % 4 == 0:
+                return mul(ca, c) + mul(sb, s)
+            if j % 4 == 1:
+                return -mul(ca, s) + mul(sb, c)
+            if j % 4 == 2:
+                return -mul(ca, c) - mul(sb, s)
+            return mul(ca, s) - mul(sb, c)
+
+        amp = lambda a, b, j: (_amp(a, b) * om ** j).sum(axis=1)
+        rc, rs, tc, ts, nc, ns = kin.r_cos, kin.r_sin, kin.t_cos, kin.t_sin, kin.n_cos, kin.n_sin
+        rho = r_m[:, None] + deriv(rc, rs, 0)
+        d_r = deriv(rc, rs, 1)
+        th1 = dphi[:, None] + deriv(tc, ts, 1)
+        o1 = np.sqrt(d_r ** 2 + (rho * th1) ** 2)
+        pt1 = np.abs(dphi[:, None] + deriv(nc, ns, 1))
+        r_amp0 = _amp(rc[:, 1:], rs[:, 1:]).sum(axis=1)
+        rho_lo = r_m + rc[:, 0] - r_amp0 - shift
+        rho_hi = r_m + rc[:, 0] + r_amp0 + shift
+        tilt_max = amp(tc, ts, 0)
+        rho_max = r_m + amp(rc, rs, 0)
+        lip_o = amp(rc, rs, 2) + amp(rc, rs, 1) * (dphi + amp(tc, ts, 1)) + rho_max * amp(tc, ts, 2)
+        lip_t = amp(nc, ns, 2)
+    else:
+        if at is None:
+            x = np.linspace(0.0, 2 * math.pi, grid, endpoint=False)
+            h = x[1] - x[0]
+        else:
+            x = np.asarray(at, dtype=float) + g.psi_c
+        w = [np.zeros((n,) + x.shape[-1:]) for _ in range(4)]           # w, w′, w″, w‴
+        v = np.zeros((n,) + x.shape[-1:])
+        wa = [np.zeros(n) for _ in range(4)]                            # Σ k^j √(a² + b²)
+        v_max = np.zeros(n)
+        for k, a, b in cl.terms:
+            a = np.broadcast_to(a[:, 0], (n,))[:, None]
+            b = np.broadcast_to(b[:, 0], (n,))[:, None]
+            ck, sk = np.cos(k * x), np.sin(k * x)
+            w[0] = w[0] + a * ck + b * sk
+            w[1] = w[1] + k * (b * ck - a * sk)
+            w[2] = w[2] - k * k * (a * ck + b * sk)
+            w[3] = w[3] + k ** 3 * (a * sk - b * ck)
+            v = v - (a * sk + b * (1.0 - ck)) / k
+            for j in range(4):
+                wa[j] = wa[j] + float(k) ** j * _amp(a, b)[:, 0]
+            v_max = v_max + (np.abs(a) + 2 * np.abs(b))[:, 0] / k
+        dp = dphi[:, None]
+        rm = r_m[:, None]
+        o1 = np.hypot(w[1] - dp * v, dp * (rm + w[0]) - w[0])
+        u = (w[1] - v) / rm
+        du = (w[2] + w[0]) / rm
+        pt1 = np.abs(dp - du / (1.0 + u * u))
+        rho_lo = r_m - wa[0] - shift
+        rho_hi = np.hypot(r_m + wa[0], v_max) + shift
+        tilt_max = np.arctan(v_max / np.maximum(r_m - wa[0], 1e-300))
+        lip_o = wa[2] + dphi * wa[0] + np.abs(dphi - 1.0) * wa[1]
+        lip_t = (wa[3] + wa[1]) / r_m + ((wa[2] + wa[0]) / r_m) ** 2
+    theta_max = (dphi * (psi_c + period / 2) + tilt_max + np.abs(g.turn[:, 0])
+                 + 0.5 * math.pi * shift / np.maximum(rho_lo, 1e-300))
+    dist = _dist_bounds(cl, rho_lo, rho_hi, theta_max)
+    f = o1 + dist[:, None] * pt1
+    if at is not None:
+        return f, lip_o + dist * lip_t
+    extra = 0.5 * h * (lip_o + dist * lip_t)
+    L = f.max(axis=1) + extra
+    if parts:
+        return L, dict(o1=o1.max(axis=1), pt1=pt1.max(axis=1), dist=dist, extra=extra)
+    return L
+
+
+def interval_lipschitz(cl, psi, period=None):
+    """(n, c − 1) [mm/rad]: a Lipschitz constant of every clearance over each interval [ψ_a, ψ_b]
+    between consecutive sweep points ``psi`` (c,) [rad]: F = |O′| + D |ψ_t′| (the speed bound of the
+    module docstring) is Λ-Lipschitz, so on the interval F ≤ min(F_a + Λ (ψ − ψ_a), F_b + Λ (ψ_b − ψ))
+    ≤ (F_a + F_b + Λ (ψ_b − ψ_a))/2. Never above lipschitz_of's global L by more than Λ Δψ / 2, and
+    far below it away from the ψ of the fastest motion."""
+    psi = np.asarray(psi, dtype=float)
+    f, lam = lipschitz_of(cl, period, at=np.broadcast_to(psi, (cl.n, psi.size)))
+    return 0.5 * (f[:, :-1] + f[:, 1:] + lam[:, None] * np.diff(psi))

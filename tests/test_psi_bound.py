@@ -1,0 +1,149 @@
+"""The ψ-Lipschitz bound (kernels.psi_bound) against dense samples of the clearances, and the pruned sweep
+(reference.Options(prune=True), reference.pruned_sweep) against the full sweep (issue 20)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kernels import model as M
+from kernels import psi_bound as PB
+from kernels import reference as R
+
+from designs import mixed_symmetry_batch, random_designs, to_design
+
+
+def three_wave_designs(seed, count):
+    """Valid random 3-wave designs (cosine cam, Z_G = Z_R + 3), drawn like tests/designs.py."""
+    out = []
+    for des, _ in random_designs(seed, 4 * count):
+        des = dict(des, waves=3, z_circ=des["z_flex"] + 3, harmonics=[])
+        des.pop("neutral_radius", None)
+        d = to_design(des)
+        try:
+            M.validate(d)
+        except M.InputError:
+            continue
+        out.append(d)
+        if len(out) == count:
+            break
+    assert len(out) == count
+    return out
+
+
+def cases():
+    """(name, batch) of a few designs per model: exact cosine (with harmonics), exact ellipse,
+    first-order, asymmetric (a sine term, full-turn cycle), 3 waves, an engagement off its place."""
+    pick = lambda ds, idx: [ds[i] for i in idx]
+    exact = [d for _, d in random_designs(21, 40)]
+    harm = [d for d in exact if d.harmonics][:2] + [d for d in exact if not d.harmonics][:2]
+    ell = [d for _, d in random_designs(22, 4, cam="ellipse", cam_offset=0.3)]
+    fo = [d for _, d in random_designs(23, 40, kinematics="first-order")]
+    fo = [d for d in fo if d.harmonics][:2] + [d for d in fo if not d.harmonics][:2]
+    asym = [d.with_(harmonics=tuple(d.harmonics) + ((1, 0.0, 0.01 * float(d.module)),
+                                                    (3, 0.02 * float(d.module), 0.0)))
+            for d in pick(exact, (0, 1, 2))]
+    fo_asym = [d.with_(harmonics=((3, 0.0, 0.03 * float(d.module)),)) for d in fo[:2]]
+    shifted = [d.with_(psi_centre=0.3, cs_turn=1e-4, cs_shift_x=0.002, cs_shift_y=-0.003)
+               for d in pick(exact, (3, 4))]
+    return [("exact", harm), ("ellipse", ell), ("first-order", fo), ("asymmetric", asym),
+            ("first-order-asymmetric", fo_asym), ("three-waves", three_wave_designs(24, 3)),
+            ("shifted", shifted)]
+
+
+@pytest.mark.parametrize("name,designs", cases(), ids=[c[0] for c in cases()])
+def test_bound_holds_on_dense_samples(name, designs):
+    """|Δh|/Δψ between neighbouring samples of 20 000 ψ over the cycle never exceeds L (global) nor
+    the local constant of the interval (interval_lipschitz), for h_RG, h_GR and gap; and the bound is not
+    loose by more than a factor 3 on the fastest metric of a design (the ratio is printed)."""
+    batch = M.stack_designs(designs)
+    period = M.cycle_period(batch)
+    psi = np.linspace(-period / 2, period / 2, 20001)
+    cur = R.curves(batch, psi)
+    L = R.psi_lipschitz(batch)
+    local = PB.interval_lipschitz(R.Clearance(batch), psi)
+    dpsi = np.diff(psi)
+    ratios = []
+    for metric, vals in cur.items():
+        rate = np.abs(np.diff(vals, axis=1)) / dpsi
+        assert np.all(rate <= L[:, None] + 1e-9), (metric, (rate.max(axis=1) / L))
+        assert np.all(rate <= local + 1e-9), (metric, (rate / local).max(axis=1))
+        ratios.append(rate.max(axis=1) / L)
+    worst = np.max(ratios, axis=0)
+    print(name, "max observed / L per design:", np.round(worst, 3),
+          "local/L median", np.round(np.median(local / L[:, None]), 3))
+    assert np.all(worst > 1 / 3), worst
+
+
+def test_series_and_first_order_speed_match_the_placement():
+    """The |O′| and |ψ_t′| maxima the bound uses equal the finite-difference speeds of the placement
+    (kernels.reference.Clearance.placement) to 1e-4, for both kinematics."""
+    for kin in ("exact", "first-order"):
+        batch = M.stack_designs([d for _, d in random_designs(31, 6, kinematics=kin)])
+        cl = R.Clearance(batch)
+        _, parts = PB.lipschitz_of(cl, parts=True)
+        psi = np.linspace(-np.pi, np.pi, 40001)
+        pl = cl.placement(np.broadcast_to(psi, (cl.n, psi.size)))
+        speed = np.hypot(np.diff(pl.ox, axis=1), np.diff(pl.oy, axis=1)) / np.diff(psi)
+        turn = np.abs(np.diff(pl.psi_t, axis=1)) / np.diff(psi)
+        np.testing.assert_allclose(speed.max(axis=1), parts["o1"], rtol=1e-4)
+        np.testing.assert_allclose(turn.max(axis=1), parts["pt1"], rtol=1e-4)
+
+
+def prune_batches():
+    return [M.stack_designs([d for _, d in random_designs(41, 160)]),
+            M.stack_designs([d for _, d in random_designs(42, 50, cam="ellipse")]),
+            M.stack_designs([d for _, d in random_designs(43, 50, kinematics="first-order")]),
+            mixed_symmetry_batch(),
+            M.stack_designs(three_wave_designs(44, 20))]
+
+
+@pytest.mark.parametrize("thresholds", [(0.005,), (0.002, 0.02)])
+def test_prune_equals_full_sweep(thresholds):
+    """prune=True gives the same refined minima (to 1e-12 mm), ψ of the minima, engaged teeth and
+    feasibility as prune=False, on a few hundred random designs of every model (and mirror halves,
+    full-turn cycles, 3 waves)."""
+    for batch in prune_batches():
+        full = R.evaluate(batch, R.Options(engaged_thresholds=thresholds))
+        pr = R.evaluate(batch, R.Options(engaged_thresholds=thresholds, prune=True))
+        for m in R.METRICS:
+            np.testing.assert_allclose(pr[f"min_{m}"], full[f"min_{m}"], rtol=0, atol=1e-12)
+        for k in full:
+            if not k.startswith("min_"):
+                assert np.array_equal(pr[k], full[k]), k
+        assert sum(pr[f"skipped_{m}"].sum() for m in R.METRICS) > 0
+
+
+def test_skipped_intervals_hold_no_minimum_nor_engaged_instant():
+    """Where pruned_sweep skipped samples, the full sweep's values there, and dense samples (8 per
+    step) of the true clearances over each skipped interval, are above the reported minimum of that
+    metric (by PRUNE_MARGIN) and, for the gap, at least the largest threshold; the evaluated samples are
+    bit-identical to the full sweep's."""
+    thresholds = (0.005, 0.012)
+    designs = [d for _, d in random_designs(51, 10)] + three_wave_designs(52, 2)
+    designs += [d.with_(harmonics=((1, 0.0, 0.01 * float(d.module)),)) for d in designs[:2]]
+    for model in ("exact", "first-order"):
+        ds = designs if model == "exact" else [d.with_(kinematics=model) for d in designs]
+        for d in ds:
+            cl = R.Clearance(d)
+            res = R.evaluate(d, R.Options(engaged_thresholds=thresholds))
+            psi = R.sweep_grid(cl.period, 721)
+            first = R.mirror_half(721)[0] if cl.symmetric[0] else 0
+            cols = np.arange(first, 721)
+            vals = R.pruned_sweep(cl, psi[cols], cols, thresholds)
+            full = cl.sweep(psi[cols][None, :])
+            pos = R.coarse_positions(cols)
+            step = psi[1] - psi[0]
+            dense = psi[cols][0] + step * np.arange(8 * (cols.size - 1) + 1) / 8
+            iv = np.minimum(np.searchsorted(psi[cols][pos], dense, side="right") - 1, pos.size - 2)
+            inner = ~np.isin(np.arange(dense.size), 8 * pos)          # not on a coarse sample
+            cur = R.curves(d, dense)
+            for j, m in enumerate(R.METRICS):
+                skip = vals[3][m][0]
+                ok = ~skip
+                assert np.array_equal(vals[j][0][ok], full[j][0][ok]), m
+                floor = res[f"min_{m}"][0] + R.PRUNE_MARGIN
+                if m == "gap":
+                    floor = max(floor, max(thresholds))
+                assert np.all(full[j][0][skip] >= floor - 1e-12), m
+                gone = skip[pos[iv] + 1] & inner                          # dense ψ in skipped intervals
+                assert np.all(cur[m][0][gone] >= floor - 1e-12), (m, cur[m][0][gone].min(), floor)
