@@ -190,6 +190,10 @@ def _prepare(cmd: str, folder: Path, capsys, tmp_factory) -> list[str]:
     for needed, producer in PRODUCERS.items():
         if needed in words and producer != cmd and not (folder / needed).exists():
             shutil.copy(_made(needed, producer, capsys, tmp_factory), folder / needed)
+    # scaled inputs: the design solver and its figure run on fewer ψ samples (the README's numbers are
+    # those of the default 721; tests/test_design.py checks the solver at full size)
+    if (words[:1] == ["design"] or words[:2] == ["plot", "design"]) and "--psi-samples" not in words:
+        words += ["--psi-samples", "181"]
     return words
 
 

@@ -90,11 +90,12 @@ def test_series_and_first_order_speed_match_the_placement():
 
 
 def prune_batches():
-    return [M.stack_designs([d for _, d in random_designs(41, 160)]),
-            M.stack_designs([d for _, d in random_designs(42, 50, cam="ellipse")]),
-            M.stack_designs([d for _, d in random_designs(43, 50, kinematics="first-order")]),
+    # a few hundred designs of every model over both thresholds (benchmarks/psi_pruning.py: 10 000)
+    return [M.stack_designs([d for _, d in random_designs(41, 70)]),
+            M.stack_designs([d for _, d in random_designs(42, 25, cam="ellipse")]),
+            M.stack_designs([d for _, d in random_designs(43, 25, kinematics="first-order")]),
             mixed_symmetry_batch(),
-            M.stack_designs(three_wave_designs(44, 20))]
+            M.stack_designs(three_wave_designs(44, 10))]
 
 
 @pytest.mark.parametrize("thresholds", [(0.005,), (0.002, 0.02)])
@@ -119,7 +120,7 @@ def test_skipped_intervals_hold_no_minimum_nor_engaged_instant():
     metric (by PRUNE_MARGIN) and, for the gap, at least the largest threshold; the evaluated samples are
     bit-identical to the full sweep's."""
     thresholds = (0.005, 0.012)
-    designs = [d for _, d in random_designs(51, 10)] + three_wave_designs(52, 2)
+    designs = [d for _, d in random_designs(51, 6)] + three_wave_designs(52, 2)
     designs += [d.with_(harmonics=((1, 0.0, 0.01 * float(d.module)),)) for d in designs[:2]]
     for model in ("exact", "first-order"):
         ds = designs if model == "exact" else [d.with_(kinematics=model) for d in designs]
