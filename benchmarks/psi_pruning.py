@@ -33,29 +33,35 @@ def swept_columns(batch, samples):
     out = []
     for half in cl.symmetric:
         cols = np.arange(first if half else 0, samples)
-        out.append((cols.size, R.coarse_positions(cols).size))
+        out.append((cols.size, int(np.count_nonzero(cols % R.DEEP_STRIDE == 0))))
     return np.array(out)
 
 
 def sweep_only(batch, samples, thresholds=(0.005,), chunk=180):
-    """Seconds of the sweep phase alone (Clearance.sweep over the swept columns, against
-    reference.pruned_sweep), in chunks of ``chunk`` designs of one half/whole kind."""
+    """Seconds of the sweep phase alone (Clearance.sweep over the swept columns and Clearance.deepen of
+    the deep ones, against reference.pruned_sweep, which does both), in chunks of ``chunk`` designs of one half/whole kind."""
     whole = R.Clearance(batch)
     psi = R.sweep_grid(whole.period, samples)
     first, _ = R.mirror_half(samples)
     t_full = t_prune = 0.0
+    counts = {m: 0 for m in R.METRICS}
     for half in (True, False):
         rows = np.flatnonzero(whole.symmetric == half)
         cols = np.arange(first if half else 0, samples)
         for start in range(0, rows.size, chunk):
             cl = whole.take(rows[start:start + chunk])
             t = time.perf_counter()
-            cl.sweep(np.broadcast_to(psi[cols], (cl.n, cols.size)))
+            grid = np.broadcast_to(psi[cols], (cl.n, cols.size))
+            gap_c = cl.sweep(grid)[2]
+            deep = np.flatnonzero(cols % R.DEEP_STRIDE == 0)
+            cl.deepen(grid[:, deep], gap_c[:, deep])
             t_full += time.perf_counter() - t
             t = time.perf_counter()
-            R.pruned_sweep(cl, psi[cols], cols, thresholds)
+            skipped = R.pruned_sweep(cl, psi[cols], cols, thresholds)[4]
             t_prune += time.perf_counter() - t
-    return t_full, t_prune
+            for m in R.METRICS:
+                counts[m] += int(skipped[m].sum())
+    return t_full, t_prune, counts
 
 
 def main():
@@ -72,14 +78,14 @@ def main():
     for kin, cam, share in MODELS:
         n = int(round(a.count * share))
         batch = M.stack_designs([d for _, d in random_designs(a.seed, n, kinematics=kin, cam=cam)])
-        opts = R.Options(psi_samples=a.samples)
+        opts = R.Options(psi_samples=a.samples, prune=False)
         t = time.perf_counter()
         full = R.evaluate(batch, opts)
         t_full = time.perf_counter() - t
         t = time.perf_counter()
         pr = R.evaluate(batch, R.Options(psi_samples=a.samples, prune=True))
         t_prune = time.perf_counter() - t
-        sf, sp = sweep_only(batch, a.samples)
+        sf, sp, counts = sweep_only(batch, a.samples)
         print(f"  sweep phase alone: full {sf:.1f} s, pruned {sp:.1f} s, ratio {sp / sf:.3f}")
         tot["s_full"] = tot.get("s_full", 0.0) + sf
         tot["s_prune"] = tot.get("s_prune", 0.0) + sp
@@ -91,10 +97,10 @@ def main():
             d = np.abs(full[f"min_{m}"] - pr[f"min_{m}"])
             worst[m] = max(worst[m], float(d.max()))
             ndiff[m] += int((d > 0).sum())
-            skip[m] += int(pr[f"skipped_{m}"].sum())
+            skip[m] += counts[m]
             print(f"  min_{m}: max |Δ| {d.max():.3e} mm, {(d > 0).sum()} differ; "
-                  f"skipped {pr[f'skipped_{m}'].sum() / fine:.3f} of fine, "
-                  f"{pr[f'skipped_{m}'].sum() / swept:.3f} of swept samples")
+                  f"skipped {counts[m] / fine:.3f} of fine, "
+                  f"{counts[m] / swept:.3f} of swept samples")
         eng = np.array_equal(full["engaged_teeth"], pr["engaged_teeth"])
         feas = np.array_equal(full["feasible"], pr["feasible"])
         other = [k for k in full if not np.array_equal(full[k], pr[k])]

@@ -221,18 +221,6 @@ def wrap_angle_period(x, period, half):
 
 # --------------------------------------------------------------------------- ψ-Lipschitz pruning (issue 20)
 
-PRUNE_STRIDE = DEEP_STRIDE   # the coarse pass of a pruned sweep: every 6th column (the deep samples)
-
-
-def coarse_positions(cols, stride=PRUNE_STRIDE):
-    """Positions into the sweep's columns ``cols`` (absolute sample indices, increasing) of a pruned
-    sweep's coarse pass: the columns that are multiples of ``stride`` (with stride = DEEP_STRIDE, every
-    deep sample), and the first and last column. Sorted, unique."""
-    cols = np.asarray(cols)
-    pos = np.flatnonzero(cols % stride == 0)
-    return np.unique(np.concatenate([[0], pos, [cols.size - 1]])).astype(int)
-
-
 def interval_bounds(f, psi, lip):
     """Lower bound [mm] of an L-Lipschitz function (in ψ) over each interval between consecutive coarse
     samples, from its values there: (f_a + f_b − L (ψ_b − ψ_a))/2; ``f`` (n, c) at ``psi`` (c,),
@@ -240,12 +228,3 @@ def interval_bounds(f, psi, lip):
     lip = np.asarray(lip, dtype=float)
     lip = lip[:, None] if lip.ndim == 1 else lip
     return HALF_ * (f[:, :-1] + f[:, 1:] - lip * np.diff(psi))
-
-
-def fine_mask(pos, needed, k):
-    """(n, k) bool: the fine columns to evaluate, those strictly inside a coarse interval whose
-    ``needed`` (n, c − 1) is set; coarse columns ``pos`` (c,) are False (the coarse pass has them)."""
-    iv = np.minimum(np.searchsorted(pos, np.arange(k), side="right") - 1, len(pos) - 2)
-    mask = needed[:, iv]
-    mask[:, pos] = False
-    return mask

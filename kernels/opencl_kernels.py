@@ -337,6 +337,10 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         counts = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.zeros(1, dtype=np.int32))
         active = plan.deep_active
         listed = cl.Buffer(ctx, mf.READ_WRITE, max(1, active) * 4)
+        # the ψ-Lipschitz bound of each design for the pruned sweep and refinement (zeros, unread,
+        # when opts.prune is off)
+        lip = cl.Buffer(ctx, ro, hostbuf=P.psi_bounds(design, opts, dtype))
+        prune = np.int32(bool(opts.prune))
         clock("upload")
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
         knl.set_args(np.int32(n), *wave, half, np.int32(k), period, np.int32(cols), deep, counts, listed)
@@ -347,13 +351,13 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
             cl.enqueue_nd_range_kernel(queue, knl, (active,), None)
         clock("deep")
         knl = cl.Kernel(prg, "evaluate_sweep_kernel")
-        knl.set_args(np.int32(n), *wave, half, deep, np.int32(cols), np.int32(thr.size), tbuf, np.int32(k),
-                     period, ck, cv, gm, ebuf)
+        knl.set_args(np.int32(n), *wave, half, deep, np.int32(cols), np.int32(thr.size), tbuf, lip, prune,
+                     np.int32(k), period, ck, cv, gm, ebuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         clock("sweep")
         knl = cl.Kernel(prg, "evaluate_refine_kernel")
-        knl.set_args(np.int32(n), *wave, ck, cv, gm, np.int32(k), period, np.int32(plan.iters),
-                     np.int32(cand), rx, rf)
+        knl.set_args(np.int32(n), *wave, ck, cv, gm, lip, prune, np.int32(k), period,
+                     np.int32(plan.iters), np.int32(cand), rx, rf)
         cl.enqueue_nd_range_kernel(queue, knl, (n, plan.refine_tasks), None if local is None else (1, 1))
         clock("refine")
         knl = cl.Kernel(prg, "evaluate_finish_kernel")
@@ -364,7 +368,8 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         events.append(cl.enqueue_copy(queue, out, obuf, is_blocking=False))
         if eng.size:
             events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
-        keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed]   # alive until read
+        keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed,
+                lip]   # alive until read
     return out, eng, events, clock, keep
 
 

@@ -134,6 +134,20 @@ def launch_plan(design: M.Design, opts: R.Options | None) -> LaunchPlan:
         margins=(opts.margin_h_rg, opts.margin_h_gr, opts.margin_gap))
 
 
+def psi_bounds(design: M.Design, opts: R.Options, dtype=np.float64) -> np.ndarray:
+    """The ψ-Lipschitz bound L [mm/rad] (n,) of each design for a pruned sweep (reference.psi_lipschitz,
+    computed in float64 and rounded up into ``dtype``, so that a float32 L is never below it); zeros
+    when ``opts.prune`` is off (the kernels then read none)."""
+    n = M.batch_size(design)
+    if not opts.prune or n == 0:
+        return np.zeros(n, dtype=dtype)
+    lip = R.psi_lipschitz(design, opts.period)
+    out = lip.astype(dtype)
+    low = out.astype(np.float64) < lip
+    out[low] = np.nextafter(out[low], dtype(np.inf))
+    return np.ascontiguousarray(out)
+
+
 def psi_rows(psi, n: int) -> np.ndarray:
     """ψ [rad] of a sweep of ``n`` designs as a float64 array (1, k) (the same samples for every design:
     ``psi`` of shape (k,) or (1, k)) or (n, k) (a row per design); ValueError otherwise."""

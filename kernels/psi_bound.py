@@ -33,19 +33,22 @@ Derivation (MODEL.md §2, §3).
      turned by Φ, so in that frame O′ = (w′ − Φ′ v, Φ′ (r_m + w) − w) (v′ = −w); ψ_t′ = Φ′ + μ′ with
      μ = −atan u, u = (w′ − v)/r_m, μ′ = −u′/(1 + u²), u′ = (w″ + w)/r_m.
 
-3. The maximum over ψ of F(ψ) = |O′| + D |ψ_t′| is taken on a dense periodic grid of G points over
-   one period 2π/step (exact) or 2π (first order, integer orders), spacing h, and made rigorous by
-   adding h/2 times a Lipschitz constant of F itself (a function with constant Λ on a periodic grid of
-   spacing h exceeds its grid maximum by at most Λ h / 2). Λ is bounded term by term with
-   |Σ a_k cos kψ + b_k sin kψ|^{(j)} ≤ Σ k^j √(a_k² + b_k²):
+3. The maximum over ψ of F(ψ) = |O′| + D |ψ_t′| is taken on a dense periodic
+   grid of G points over one period 2π/step (exact) or 2π (first order, integer orders), spacing h,
+   and made rigorous by adding h/2 times a Lipschitz constant of the function (one with constant Λ
+   on a periodic grid of spacing h exceeds its grid maximum by at most Λ h / 2). The constants are
+   bounded term by term with |Σ a_k cos kψ + b_k sin kψ|^{(j)} ≤ Σ k^j √(a_k² + b_k²):
    * exact: |d|O′|/dψ| ≤ |(ρ″, (ρθ′)′)| ≤ |R″| + |R′| |θ′| + ρ |T″|; |d|ψ_t′|/dψ| ≤ |N″|;
    * first order: |d|O′|/dψ| ≤ |A′| + |B′| with A′ = w″ + Φ′ w, B′ = (Φ′ − 1) w′;
      |μ″| ≤ |u″| + u′² (u″ = (w‴ + w′)/r_m; 2|u|/(1 + u²) ≤ 1).
    With G = 2048 the added term is below 1 % of L on random designs (0.3 % exact, 0.6 % first order):
    the bound is the dense maximum to that, not a term-by-term sum of the series (which is looser,
    ≈ √(8/5) at w0 = m, because R′ and ρθ′ peak at different ψ).
-   :func:`interval_lipschitz` gives the same bound per interval of a sweep (F at its ends plus Λ);
-   it is only a few per cent below L on most intervals (F varies little over a cycle).
+   :func:`interval_lipschitz` gives a bound per interval of a sweep (F at its ends plus Λ); it is
+   only a few per cent below L on most intervals (F varies little over a cycle), so the pruned
+   sweeps of every backend use the one L per design. The speeds |O′|, |ψ_t′| depend on the motion
+   alone (r_m, Φ′ and the wave generator): they are computed once per distinct motion of a batch, and
+   max F, convex in D, is interpolated between NODES values of D where several designs share one.
 
 Measured (tests/test_psi_bound.py, 20 001 ψ over the cycle): the largest |Δh|/Δψ of the three
 metrics is 0.36 to 0.81 of L per design (typically 0.6); the factor left is the angle between the
@@ -83,50 +86,80 @@ def _dist_bounds(cl, rho_lo, rho_hi, theta_max):
     return np.maximum(r_flex, r_circ)
 
 
-def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):
-    """psi_lipschitz for a kernels.reference.Clearance ``cl`` (n designs): (n,) [mm/rad]. ``period``:
-    the sweep's ψ span [rad] (default cl.period). ``parts``: also return a dict of the pieces (max |O′|,
-    max |ψ_t′|, D, the rigour term). ``at`` (n, c) [rad, sweep ψ]: instead return (F, Λ): the speed
-    bound F = |O′| + D |ψ_t′| at those ψ (n, c) and the Lipschitz constant Λ (n,) of F, for a local
-    bound (:func:`interval_lipschitz`)."""
+def _speeds(cl, x):
+    """(|O′|, |ψ_t′|) (n, c) of the designs of ``cl`` at the placement arguments ``x`` (n, c) or (c,)
+    [rad] (ψ + ψ_centre)."""
     g = cl.g
     n = cl.n
-    period = cl.period if period is None else float(period)
+    r_m = cl.r_m
+    dp = (g.z_g - g.z_r) / g.z_g
+    x = np.broadcast_to(np.asarray(x, dtype=float), (n, np.shape(x)[-1]))
+    if cl.kin is not None:
+        kin = cl.kin
+        om = np.asarray(kin.orders, dtype=float)
+        c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
+
+        def deriv(a, b, j):
+            # j-th derivative of Σ a cos ωψ + b sin ωψ at the points
+            ca, sb = a * om ** j, b * om ** j
+            cc = np.einsum("nt,ntc->nc", ca, c)
+            ss = np.einsum("nt,ntc->nc", sb, s)
+            cs = np.einsum("nt,ntc->nc", ca, s)
+            sc = np.einsum("nt,ntc->nc", sb, c)
+            return (cc + ss, -cs + sc, -cc - ss, cs - sc)[j % 4]
+
+        rho = r_m + deriv(kin.r_cos, kin.r_sin, 0)
+        d_r = deriv(kin.r_cos, kin.r_sin, 1)
+        th1 = dp + deriv(kin.t_cos, kin.t_sin, 1)
+        return np.sqrt(d_r ** 2 + (rho * th1) ** 2), np.abs(dp + deriv(kin.n_cos, kin.n_sin, 1))
+    w = [np.zeros((n, x.shape[-1])) for _ in range(3)]                # w, w′, w″
+    v = np.zeros((n, x.shape[-1]))
+    for k, a, b in cl.terms:
+        a = np.broadcast_to(a, (n, 1))
+        b = np.broadcast_to(b, (n, 1))
+        ck, sk = np.cos(k * x), np.sin(k * x)
+        w[0] = w[0] + a * ck + b * sk
+        w[1] = w[1] + k * (b * ck - a * sk)
+        w[2] = w[2] - k * k * (a * ck + b * sk)
+        v = v - (a * sk + b * (1.0 - ck)) / k
+    o1 = np.hypot(w[1] - dp * v, dp * (r_m + w[0]) - w[0])
+    u = (w[1] - v) / r_m
+    du = (w[2] + w[0]) / r_m
+    return o1, np.abs(dp - du / (1.0 + u * u))
+
+
+def _motion_key(cl):
+    """(n,) labels of the designs of ``cl`` whose placement moves alike (the same r_m, Φ′ and wave
+    generator series or harmonics): |O′| and |ψ_t′| are computed once per label."""
+    g = cl.g
+    cols = [cl.r_m, (g.z_g - g.z_r) / g.z_g]
+    if cl.kin is not None:
+        k = cl.kin
+        cols += [k.r_cos, k.r_sin, k.t_cos, k.t_sin, k.n_cos, k.n_sin]
+    else:
+        cols += [np.broadcast_to(a, (cl.n, 1)) for _, a, _ in cl.terms]
+        cols += [np.broadcast_to(b, (cl.n, 1)) for _, _, b in cl.terms]
+    key = np.ascontiguousarray(np.concatenate([np.broadcast_to(c, (cl.n, np.shape(c)[-1]))
+                                               for c in cols], axis=1), dtype=np.float64)
+    rows = key.view(np.dtype((np.void, key.dtype.itemsize * key.shape[1]))).ravel()
+    _, first, label = np.unique(rows, return_index=True, return_inverse=True)
+    return first, np.asarray(label).reshape(-1)
+
+
+def _amplitudes(cl, period):
+    """Per design (n,): ρ_lo, ρ_hi, θ_max of the tooth frame origin over the sweep, and the Lipschitz
+    constants Λ_O of |O′| and Λ_t of |ψ_t′| (term by term, the module docstring, 3.)."""
+    g = cl.g
+    n = cl.n
     r_m = cl.r_m[:, 0]
     dphi = ((g.z_g - g.z_r) / g.z_g)[:, 0]
     psi_c = np.abs(g.psi_c[:, 0])
     shift = np.hypot(g.sx[:, 0], g.sy[:, 0])
     if cl.kin is not None:
         kin = cl.kin
-        om = np.asarray(kin.orders, dtype=float)                       # (t,)
-        if at is None:
-            x = np.linspace(0.0, 2 * math.pi / kin.step, grid, endpoint=False)
-            h = x[1] - x[0]
-            c, s = np.cos(np.outer(om, x)), np.sin(np.outer(om, x))      # (t, G)
-            mul = lambda a, t: a @ t
-        else:
-            x = np.asarray(at, dtype=float) + g.psi_c                    # the placement's argument
-            c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
-            mul = lambda a, t: np.einsum("nt,ntc->nc", a, t)
-
-        def deriv(a, b, j):
-            # j-th derivative of Σ a cos ωψ + b sin ωψ at the points
-            ca, sb = a * om ** j, b * om ** j
-            if j % 4 == 0:
-                return mul(ca, c) + mul(sb, s)
-            if j % 4 == 1:
-                return -mul(ca, s) + mul(sb, c)
-            if j % 4 == 2:
-                return -mul(ca, c) - mul(sb, s)
-            return mul(ca, s) - mul(sb, c)
-
+        om = np.asarray(kin.orders, dtype=float)
         amp = lambda a, b, j: (_amp(a, b) * om ** j).sum(axis=1)
         rc, rs, tc, ts, nc, ns = kin.r_cos, kin.r_sin, kin.t_cos, kin.t_sin, kin.n_cos, kin.n_sin
-        rho = r_m[:, None] + deriv(rc, rs, 0)
-        d_r = deriv(rc, rs, 1)
-        th1 = dphi[:, None] + deriv(tc, ts, 1)
-        o1 = np.sqrt(d_r ** 2 + (rho * th1) ** 2)
-        pt1 = np.abs(dphi[:, None] + deriv(nc, ns, 1))
         r_amp0 = _amp(rc[:, 1:], rs[:, 1:]).sum(axis=1)
         rho_lo = r_m + rc[:, 0] - r_amp0 - shift
         rho_hi = r_m + rc[:, 0] + r_amp0 + shift
@@ -135,33 +168,14 @@ def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):
         lip_o = amp(rc, rs, 2) + amp(rc, rs, 1) * (dphi + amp(tc, ts, 1)) + rho_max * amp(tc, ts, 2)
         lip_t = amp(nc, ns, 2)
     else:
-        if at is None:
-            x = np.linspace(0.0, 2 * math.pi, grid, endpoint=False)
-            h = x[1] - x[0]
-        else:
-            x = np.asarray(at, dtype=float) + g.psi_c
-        w = [np.zeros((n,) + x.shape[-1:]) for _ in range(4)]           # w, w′, w″, w‴
-        v = np.zeros((n,) + x.shape[-1:])
         wa = [np.zeros(n) for _ in range(4)]                            # Σ k^j √(a² + b²)
         v_max = np.zeros(n)
         for k, a, b in cl.terms:
-            a = np.broadcast_to(a[:, 0], (n,))[:, None]
-            b = np.broadcast_to(b[:, 0], (n,))[:, None]
-            ck, sk = np.cos(k * x), np.sin(k * x)
-            w[0] = w[0] + a * ck + b * sk
-            w[1] = w[1] + k * (b * ck - a * sk)
-            w[2] = w[2] - k * k * (a * ck + b * sk)
-            w[3] = w[3] + k ** 3 * (a * sk - b * ck)
-            v = v - (a * sk + b * (1.0 - ck)) / k
+            a = np.broadcast_to(a[:, 0], (n,))
+            b = np.broadcast_to(b[:, 0], (n,))
             for j in range(4):
-                wa[j] = wa[j] + float(k) ** j * _amp(a, b)[:, 0]
-            v_max = v_max + (np.abs(a) + 2 * np.abs(b))[:, 0] / k
-        dp = dphi[:, None]
-        rm = r_m[:, None]
-        o1 = np.hypot(w[1] - dp * v, dp * (rm + w[0]) - w[0])
-        u = (w[1] - v) / rm
-        du = (w[2] + w[0]) / rm
-        pt1 = np.abs(dp - du / (1.0 + u * u))
+                wa[j] = wa[j] + float(k) ** j * _amp(a, b)
+            v_max = v_max + (np.abs(a) + 2 * np.abs(b)) / k
         rho_lo = r_m - wa[0] - shift
         rho_hi = np.hypot(r_m + wa[0], v_max) + shift
         tilt_max = np.arctan(v_max / np.maximum(r_m - wa[0], 1e-300))
@@ -169,14 +183,58 @@ def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):
         lip_t = (wa[3] + wa[1]) / r_m + ((wa[2] + wa[0]) / r_m) ** 2
     theta_max = (dphi * (psi_c + period / 2) + tilt_max + np.abs(g.turn[:, 0])
                  + 0.5 * math.pi * shift / np.maximum(rho_lo, 1e-300))
+    return rho_lo, rho_hi, theta_max, lip_o, lip_t
+
+
+NODES = 33       # values of D at which max_ψ F is computed for a motion shared by several designs
+
+
+def _max_speed(o1, pt1, label, dist):
+    """(n,): an upper bound of max over the grid of F = |O′| + D |ψ_t′| for each design, from the
+    speeds (u, G) of its motion ``label`` and its D ``dist``. max_g (o1_g + D pt1_g) is convex in D
+    (a maximum of lines), so between nodes its chord bounds it from above: a motion shared by several
+    designs gets it at NODES values of D over their range, interpolated; a motion of one design,
+    exactly."""
+    counts = np.bincount(label, minlength=o1.shape[0])
+    out = np.empty(dist.shape)
+    one = counts[label] == 1
+    if one.any():
+        out[one] = (o1[label[one]] + dist[one, None] * pt1[label[one]]).max(axis=1)
+    for u in np.flatnonzero(counts > 1):
+        rows = np.flatnonzero(label == u)
+        d = dist[rows]
+        nodes = np.linspace(d.min(), d.max(), NODES)
+        f = (o1[u][None, :] + nodes[:, None] * pt1[u][None, :]).max(axis=1)
+        out[rows] = np.interp(d, nodes, f)
+    return out
+
+
+def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):
+    """psi_lipschitz for a kernels.reference.Clearance ``cl`` (n designs): (n,) [mm/rad],
+    L = max F + (Λ_O + D Λ_t) h/2 with F = |O′| + D |ψ_t′| on a periodic grid of ``grid`` points (spacing
+    h), the speeds computed once per distinct motion of the batch (a grid over the profile shifts has
+    one per wave generator; :func:`_max_speed`). ``period``: the sweep's ψ span [rad] (default cl.period).
+    ``parts``: also return a dict of the pieces (max |O′|, max |ψ_t′|, D, the rigour term). ``at``
+    (n, c) [rad, sweep ψ]: instead return (F, Λ): the speed bound F = |O′| + D |ψ_t′| at those ψ (n, c)
+    and a Lipschitz constant Λ (n,) of F, for a local bound (:func:`interval_lipschitz`)."""
+    g = cl.g
+    period = cl.period if period is None else float(period)
+    rho_lo, rho_hi, theta_max, lip_o, lip_t = _amplitudes(cl, period)
     dist = _dist_bounds(cl, rho_lo, rho_hi, theta_max)
-    f = o1 + dist[:, None] * pt1
     if at is not None:
-        return f, lip_o + dist * lip_t
+        o1, pt1 = _speeds(cl, np.asarray(at, dtype=float) + g.psi_c)
+        return o1 + dist[:, None] * pt1, lip_o + dist * lip_t
+    span = 2 * math.pi / cl.kin.step if cl.kin is not None else 2 * math.pi
+    x = np.linspace(0.0, span, grid, endpoint=False)
+    h = x[1] - x[0]
+    first, label = _motion_key(cl)
+    o1, pt1 = _speeds(cl.take(first), x)                   # (u, G): once per distinct motion
+    top = _max_speed(o1, pt1, label, dist)
     extra = 0.5 * h * (lip_o + dist * lip_t)
-    L = f.max(axis=1) + extra
+    L = top + extra
+    o1, pt1 = o1.max(axis=1)[label], pt1.max(axis=1)[label]
     if parts:
-        return L, dict(o1=o1.max(axis=1), pt1=pt1.max(axis=1), dist=dist, extra=extra)
+        return L, dict(o1=o1, pt1=pt1, dist=dist, extra=extra)
     return L
 
 

@@ -37,7 +37,7 @@ from .cycle import (DEEP_STRIDE, GOLDEN, HALF_, INF, PRUNE_MARGIN, engaged_measu
                     golden_iterations, golden_section, lipschitz_bound, local_minima, mirror_half,
                     pruned_golden, refine_candidates, refine_gap, refine_minimum, sweep_grid,
                     wrap_angle_period)
-from .cycle import PRUNE_STRIDE, coarse_positions, fine_mask, interval_bounds  # noqa: F401
+from .cycle import interval_bounds  # noqa: F401
 
 TWO_PI = 2.0 * math.pi
 DEEP_ITERATIONS = 28   # golden-section steps along an outline piece (bracket shrinks to 1.4e-6 of it)
@@ -723,7 +723,8 @@ class Options:
     psi_tol: float = 1e-6           # [rad] the refinement's bracket (MODEL.md §3: ψ found to 1e-6 rad)
     period: float | None = None     # ψ span of the sweep [rad]; None: kernels.model.cycle_period
     mirror: bool = True             # sweep a mirror-symmetric cycle over its half ψ ≥ 0 only
-    prune: bool = False             # skip fine ψ samples a Lipschitz bound shows irrelevant (pruned_sweep)
+    prune: bool = True              # skip the fine ψ samples a Lipschitz bound shows cannot change a
+                                    # result (pruned_sweep; every backend); False: sweep every sample
 
 
 def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 1 << 17) -> dict:
@@ -760,14 +761,14 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
     first, left = mirror_half(psi.size) if half else (0, None)
     cols = np.arange(first, psi.size)
     grid = np.broadcast_to(psi[cols], (cl.n, cols.size))
+    # the deepest overlap (slow) only on every DEEP_STRIDE-th sample, and only where bodies overlap
+    deep = np.flatnonzero(cols % DEEP_STRIDE == 0)
     if opts.prune:
-        h_rg, h_gr, gap_c, skipped = pruned_sweep(cl, psi[cols], cols, opts.engaged_thresholds)
+        h_rg, h_gr, gap_c, gap_s, _ = pruned_sweep(cl, psi[cols], cols, opts.engaged_thresholds)
     else:
         h_rg, h_gr, gap_c = cl.sweep(grid)
-    # the deepest overlap (slow) only on every DEEP_STRIDE-th sample, and only where bodies overlap
-    gap_s = gap_c.copy()
-    deep = np.flatnonzero(cols % DEEP_STRIDE == 0)
-    gap_s[:, deep] = cl.deepen(grid[:, deep], gap_c[:, deep])
+        gap_s = gap_c.copy()
+        gap_s[:, deep] = cl.deepen(grid[:, deep], gap_c[:, deep])
     overlapping = gap_c.min(axis=1) < 0.0
     iters = golden_iterations(step, opts.psi_tol)
     for name, vals in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s)):
@@ -793,95 +794,106 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
     # gap_c < ε ⇔ gap < ε for every ε ≥ 0 (gap_c is exact where ≥ 0 and negative where gap is)
     scale = cl.g.z_r[:, 0] / cl.period
     out["engaged_teeth"] = np.stack([scale * engaged_measure(gap_c, psi[cols], t, half)
-                                     for t in opts.engaged_thresholds], axis=1)
+                                     for t in opts.engaged_thresholds] or [np.zeros((cl.n, 0))],
+                                    axis=-1).reshape(cl.n, -1)
     minor = np.full((cl.n, 1), math.pi / cl.waves)
     out["radial_major_tip"] = (cl.g.r_fg - cl.tip_radius(zero, cl.g.r_ar))[:, 0]
     out["radial_major_root"] = (cl.g.r_ag - cl.tip_radius(zero, cl.g.r_fr))[:, 0]
     out["radial_minor_tip"] = (cl.g.r_ag - cl.tip_radius(minor, cl.g.r_ar))[:, 0]
     out["feasible"] = ((out["min_h_rg"] > opts.margin_h_rg) & (out["min_h_gr"] > opts.margin_h_gr)
                        & (out["min_gap"] > opts.margin_gap))
-    if opts.prune:
-        for name in METRICS:                          # fine samples the bound skipped, per design
-            out[f"skipped_{name}"] = skipped[name].sum(axis=1)
     return out
 
 
 def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None):
-    """Clearance.sweep over the columns ``cols`` (absolute sample indices) at ``psi`` (k,) [rad],
-    skipping the fine samples that can hold neither a minimum nor an engaged instant (issue 20).
+    """Clearance.sweep over the columns ``cols`` (absolute sample indices, increasing) at ``psi`` (k,)
+    [rad] with the deep samples deepened (Clearance.deepen), skipping the fine samples that can hold
+    neither a minimum nor an engaged instant that the full sweep would count (issue 20). Every
+    backend's pruned sweep is this one.
 
-    A coarse pass evaluates the columns of :func:`coarse_positions` (every PRUNE_STRIDE-th sample:
-    every deep sample, and both ends). Each metric f (h_RG, h_GR, gap_c) is L-Lipschitz in ψ
-    (``lip`` [mm/rad], (n,) one per design, psi_lipschitz; default the local constant
-    of each interval, kernels.psi_bound.interval_lipschitz): over an interval [ψ_a, ψ_b] between
-    evaluated samples no value is below (f_a + f_b − L (ψ_b − ψ_a))/2 (:func:`interval_bounds`). A
-    metric is needed on an interval where that bound is below its ceiling: the lowest sample of the
-    metric evaluated so far + PRUNE_MARGIN, and for the gap at least the largest of ``thresholds``
-    (engaged teeth); an interval with a negative gap_c at an end (overlap: gap_c is not the true gap
-    there) is always needed for the gap. Two levels: on each coarse interval where a metric is needed
-    its middle sample is evaluated, then each half is bounded again; the fine samples of the halves
-    where it is still needed are evaluated. Where the gap is needed the whole candidate set is
-    evaluated (all three metrics, Clearance.sweep); elsewhere h_RG and h_GR alone where each is needed
-    (Clearance.h_rg, h_gr). A skipped sample is +inf: every value it stands for is at least the lowest
-    sample + PRUNE_MARGIN (never a chosen minimum: the reported minimum is at most the lowest sample)
-    and, for the gap, at least every threshold (never engaged; its neighbours are evaluated samples
-    not below a threshold either, so the engaged measure's interpolation is unchanged). The evaluated
-    samples are bit-identical to those of the full sweep (elementwise arithmetic). Returns
-    (h_rg, h_gr, gap_c, skipped) with the values (n, k) and ``skipped`` a dict of (n, k) masks of the
-    +inf samples per metric ("h_rg", "h_gr", "gap")."""
-    from .psi_bound import interval_lipschitz
+    The coarse pass is the deep samples (the columns that are multiples of DEEP_STRIDE): h_RG, h_GR,
+    gap_c there and the deepened gap g (= gap_c where gap_c ≥ 0). A coarse interval joins two
+    consecutive ones (Δψ = DEEP_STRIDE steps); every swept sample outside such an interval (before
+    the first deep sample, after the last) is evaluated. Each metric f is L-Lipschitz in ψ (``lip``
+    [mm/rad], (n,), default psi_lipschitz; kernels.psi_bound), so over an interval [a, b] its values
+    are at least lb = (f_a + f_b − L Δψ)/2 (:func:`interval_bounds`; g for the gap) and the true gap
+    at most ub = (gc_a + gc_b + L Δψ)/2 (gap ≤ gap_c everywhere). With M = PRUNE_MARGIN (which
+    covers rounding and the deepest-overlap search), per interval:
+
+    * h_RG, h_GR: needed unless lb ≥ the lowest coarse value + M (no sample there can be a chosen
+      minimum: the reported minimum is at most the lowest sample);
+    * gap, "above": lb ≥ max(lowest coarse g + M, largest threshold): no minimum, never engaged;
+    * gap, "below": the design overlaps at a coarse sample (so its gap candidates are the deep
+      sequence's and the lowest swept sample only where below all of it, refine_gap), every threshold
+      ≥ 0, both ends' gap_c below the smallest threshold and ub + M below it too, and lb ≥ the lowest
+      coarse g + M: every sample inside is below every threshold (gap_c < ε ⇔ gap < ε for ε ≥ 0), so
+      it counts whole in the engaged measure whatever its value, and none is the lowest one.
+    * the gap is needed unless above or below.
+
+    Where the gap is needed a sample is evaluated whole (Clearance.sweep: all three metrics); else
+    h_RG and h_GR each where needed (Clearance.h_rg, h_gr). A skipped h_RG, h_GR is +inf; a skipped
+    gap is +inf in gap_c ("above") or −inf ("below": counted engaged by engaged_measure's linear
+    interpolation between neighbours both below), +inf in the swept gap. The evaluated samples are
+    bit-identical to the full sweep's (elementwise arithmetic). Returns (h_rg, h_gr, gap_c, gap_s,
+    skipped): the values (n, k), gap_s the swept gap (gap_c, deepened at the deep samples), and
+    ``skipped`` a dict of (n, k) masks of the samples skipped per metric ("h_rg", "h_gr", "gap")."""
+    from .psi_bound import lipschitz_of
     n, k = cl.n, len(cols)
-    thr = max(thresholds) if len(thresholds) else -INF
+    cols = np.asarray(cols)
+    thr = np.asarray(thresholds, dtype=float).reshape(-1)
+    thr_max = thr.max() if thr.size else -INF
+    thr_min = thr.min() if thr.size else -INF
+    L = lipschitz_of(cl) if lip is None else np.asarray(lip, dtype=float)
     out = [np.full((n, k), INF) for _ in range(3)]
-
-    def evaluate_at(masks):
-        # masks: metric -> (n, k) bool of the samples to evaluate for it
-        rows, cc = np.nonzero(masks["gap"])
-        if rows.size:
-            vals = cl.take(rows).sweep(psi[cc][:, None])
-            for o, v in zip(out, vals):
-                o[rows, cc] = v[:, 0]
-        for o, name in zip(out[:2], METRICS[:2]):
-            rows, cc = np.nonzero(masks[name] & ~masks["gap"])
-            if rows.size:
-                o[rows, cc] = cl.take(rows).metric(name)(psi[cc][:, None])[:, 0]
-
-    def needed(at):
-        # metric -> (n, len(at) − 1): where each metric is needed on the intervals between positions at
-        pa = psi[at]
-        lp = interval_lipschitz(cl, pa) if lip is None else lip
-        res = {}
-        for o, name, floor in zip(out, METRICS, (-INF, -INF, thr)):
-            f = o[:, at]
-            ceiling = np.maximum(o.min(axis=1) + PRUNE_MARGIN, floor)
-            with np.errstate(invalid="ignore"):        # inf − inf never: L Δψ is finite
-                need = interval_bounds(f, pa, lp) < ceiling[:, None]
-            if name == "gap":
-                need |= np.minimum(f[:, :-1], f[:, 1:]) < 0.0
-            res[name] = need
-        return res
-
-    pos = coarse_positions(cols)
-    coarse = cl.sweep(np.broadcast_to(psi[pos], (n, pos.size)))
-    for o, c in zip(out, coarse):
-        o[:, pos] = c
-    # level 1: the middle of each coarse interval where a metric is needed
-    need1 = needed(pos)
-    wide = np.diff(pos) >= 2
-    mid = pos[:-1] + np.diff(pos) // 2
-    masks = {}
+    gap_s = np.full((n, k), INF)
+    deep = np.flatnonzero(cols % DEEP_STRIDE == 0)
+    need = {name: np.ones((n, k), bool) for name in METRICS}
+    below = np.zeros((n, k), bool)
+    if deep.size:
+        grid = np.broadcast_to(psi[deep], (n, deep.size))
+        for o, v in zip(out, cl.sweep(grid)):
+            o[:, deep] = v
+        gap_s[:, deep] = cl.deepen(grid, out[2][:, deep])
+    if deep.size >= 2:
+        width = L[:, None] * (psi[deep[1]] - psi[deep[0]])            # L Δψ of every interval
+        inner = np.zeros(k, int) - 1                                    # the interval of a column
+        for q in range(deep.size - 1):
+            inner[deep[q] + 1:deep[q + 1]] = q
+        fine = inner >= 0
+        vals = dict(h_rg=out[0][:, deep], h_gr=out[1][:, deep], gap=gap_s[:, deep])
+        iv = {}
+        for name in METRICS[:2]:
+            f = vals[name]
+            iv[name] = interval_bounds(f, psi[deep], L) < (f.min(axis=1) + PRUNE_MARGIN)[:, None]
+        g, gc = vals["gap"], out[2][:, deep]
+        low = g.min(axis=1)
+        lb = interval_bounds(g, psi[deep], L)
+        above = lb >= np.maximum(low + PRUNE_MARGIN, thr_max)[:, None]
+        if thr_min >= 0.0:
+            ub = HALF_ * (gc[:, :-1] + gc[:, 1:] + width)
+            inside = ((gc.min(axis=1) < 0.0)[:, None] & (np.maximum(gc[:, :-1], gc[:, 1:]) < thr_min)
+                      & (ub + PRUNE_MARGIN < thr_min) & (lb >= (low + PRUNE_MARGIN)[:, None]))
+        else:
+            inside = np.zeros_like(above)
+        iv["gap"] = ~(above | inside)
+        for name in METRICS:
+            need[name][:, fine] = iv[name][:, inner[fine]]
+        below[:, fine] = inside[:, inner[fine]]
     for name in METRICS:
-        m = np.zeros((n, k), bool)
-        m[:, mid[wide]] = need1[name][:, wide]
-        masks[name] = m
-    evaluate_at(masks)
-    # level 2: the halves (an interval not needed at level 1 has +inf at its middle: its halves'
-    # bounds are +inf, not needed)
-    pos2 = np.union1d(pos, mid[wide])
-    need2 = needed(pos2)
-    evaluate_at({name: fine_mask(pos2, need2[name], k) for name in METRICS})
-    skipped = {name: np.isinf(o) for o, name in zip(out, METRICS)}
-    return out[0], out[1], out[2], skipped
+        need[name][:, deep] = False                  # the coarse pass has them
+    rows, cc = np.nonzero(need["gap"])
+    if rows.size:
+        vals3 = cl.take(rows).sweep(psi[cc][:, None])
+        for o, v in zip(out, vals3):
+            o[rows, cc] = v[:, 0]
+        gap_s[rows, cc] = vals3[2][:, 0]
+    for o, name in zip(out[:2], METRICS[:2]):
+        rows, cc = np.nonzero(need[name] & ~need["gap"])
+        if rows.size:
+            o[rows, cc] = cl.take(rows).metric(name)(psi[cc][:, None])[:, 0]
+    out[2][below] = -INF
+    skipped = {name: ~np.isfinite(o) for o, name in zip(out, METRICS)}
+    return out[0], out[1], out[2], gap_s, skipped
 
 
 def psi_lipschitz(design: M.Design, period=None) -> np.ndarray:

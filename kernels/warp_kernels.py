@@ -11,6 +11,9 @@ there, the overlapping samples listed), ``evaluate_overlap_kernel`` (one thread 
 deepest overlap there), ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its
 candidates, the engaged teeth), ``evaluate_refine_kernel`` (one thread per (refinement task, design)) and
 ``evaluate_finish_kernel`` (one per design: best candidates, backlash, radial clearances, feasible);
+with ``Options.prune`` (the default) the sweep kernel skips the fine samples reference.pruned_sweep
+skips and the refinement kernel leaves unrefined a candidate that cannot be the best, both from the
+per-design ψ-Lipschitz bound of kernels.pipeline.psi_bounds;
 on a GPU a large batch in blocks queued on CUDA streams in turn (``evaluate_launch`` /
 ``evaluate_collect``), the host building one block's inputs while the GPU runs the others.
 
@@ -305,12 +308,14 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         wp.launch(ns.evaluate_overlap_kernel, dim=active,
                   inputs=inputs + [k, ns.real(period), counts, listed], outputs=[deep], device=device)
         clock("deep")
+        lip_w = wp.array(P.psi_bounds(design, opts, npt), dtype=ns.real, device=device)
         wp.launch(ns.evaluate_sweep_kernel, dim=n,
-                  inputs=inputs + [half_w, deep, thr_w, k, ns.real(period)],
+                  inputs=inputs + [half_w, deep, thr_w, lip_w, int(bool(opts.prune)), k, ns.real(period)],
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
         clock("sweep")
         wp.launch(ns.evaluate_refine_kernel, dim=(plan.refine_tasks, n),
-                  inputs=inputs + [cand_k, cand_v, gmin, k, ns.real(period), iters, cand],
+                  inputs=inputs + [cand_k, cand_v, gmin, lip_w, int(bool(opts.prune)), k, ns.real(period),
+                                   iters, cand],
                   outputs=[ref_x, ref_f], device=device)
         clock("refine")
         wp.launch(ns.evaluate_finish_kernel, dim=n,
@@ -321,7 +326,7 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         # every array lives until the results are read: Warp frees device memory on the null
         # stream, which is not ordered after kernels queued on another stream
         keep = dict(inputs=inputs, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
-                    half=half_w, deep=deep, thresholds=thr_w, symmetric=sym_w, counts=counts, listed=listed,
+                    half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed,
                     n_psi=k, period=period, iters=iters)
     else:
         keep = dict(inputs=inputs)

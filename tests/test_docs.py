@@ -4,7 +4,7 @@ and the Makefile's ``demo`` target show, on small inputs.
 The commands are extracted from README.md and the Makefile, never copied here by hand, so a command
 added to the README is run by this file the day it is added. Each runs through ``explorer.cli.main`` in
 a fresh folder holding a scaled-down copy of ``studies/`` (:func:`scale_study`: at most 5 values per
-grid axis, 91 ψ samples, chunks of 4 designs, 8 Monte Carlo samples and 2 Sobol' base samples; every
+grid axis, 91 ψ samples, chunks of 32 designs, 8 Monte Carlo samples and 2 Sobol' base samples; every
 other setting as shipped), after the commands that make the files it reads. A command passes when it
 exits 0 and every number it prints is finite.
 
@@ -34,7 +34,7 @@ STUDIES = sorted((ROOT / "studies").glob("*.toml"))
 PSI_SAMPLES = 91
 MC_PSI_SAMPLES = 31
 MAX_AXIS = 5
-CHUNK = 4
+CHUNK = 32
 
 
 # --------------------------------------------------------------------------- scaling a study down

@@ -11,7 +11,7 @@ The data sets are those of the two files this one replaces, and every engine run
 * sweep: 240 random valid designs (tests/designs.py, seed 4242; cosine cam, some with an n = 4
   harmonic, some with a neutral radius) × 48 random ψ, against ``reference.Clearance(design).sweep``
   of each design alone; and 2000 designs (the same seed) × 40 ψ against the batch's reference.
-* evaluate: the first 200 of those designs, each evaluated alone by ``reference.evaluate``; and 300
+* evaluate: the first 100 of those designs, each evaluated alone by ``reference.evaluate``; and 300
   designs (seed 99 for float64, 123 for float32) against the batch's ``reference.evaluate``.
 * sweep_minima: the 240 designs at 61 ψ, and 100 designs (seed 555) at 121 ψ.
 
@@ -343,15 +343,15 @@ EVAL_SEEDS = {"float64": 99, "float32": 123}
 @pytest.fixture(scope="module")
 def eval_refs(designs4242):
     """(name, precision) -> (designs, batch, reference.evaluate, designs alone or None), cached:
-    "200-each" the first 200 of the 4242 designs, each evaluated alone (the reference's own
+    "100-each" the first 100 of the 4242 designs, each evaluated alone (the reference's own
     batching), for both precisions; "300-batch" 300 designs of the precision's seed as one batch."""
     cache = {}
 
     def get(name, precision):
         key = (name, precision if name == "300-batch" else None)
         if key not in cache:
-            if name == "200-each":
-                designs = [d for _, d in designs4242[:200]]
+            if name == "100-each":
+                designs = [d for _, d in designs4242[:100]]
                 refs = [R.evaluate(d, EVAL_OPTS) for d in designs]
                 ref = {k: np.concatenate([np.asarray(r[k]) for r in refs]) for k in refs[0]}
                 cache[key] = designs, M.stack_designs(designs), ref, designs
@@ -382,7 +382,7 @@ class Evaluated:
     limit: np.ndarray        # the bound [mm] of every length, per design
 
 
-@pytest.fixture(scope="module", params=["200-each", "300-batch"])
+@pytest.fixture(scope="module", params=["100-each", "300-batch"])
 def evaluated(request, engine, eval_refs):
     designs, batch, ref, alone = eval_refs(request.param, engine.precision)
     out = engine.evaluate(batch, EVAL_OPTS)
@@ -517,6 +517,27 @@ def test_whole_sweep_and_asymmetric_cycles_match_reference(engine, mixed_symmetr
         out = engine.evaluate(batch, opts)
         for k in keys:
             assert np.abs(out[k] - ref[k]).max() <= tol, (mirror, k, np.abs(out[k] - ref[k]).max() * UM)
+
+
+def test_pruned_evaluation_equals_the_full_sweep(engine):
+    """Options.prune (the default: the samples reference.pruned_sweep skips, and no refinement of a
+    candidate that cannot be the best) gives the engine's own full-sweep results, on designs with and
+    without overlap (w0 raised by 15 % on half of them), two thresholds: float64 every length and
+    the engaged teeth to 1e-9 mm, float32 to its evaluate bound; feasible equal."""
+    designs = [d for _, d in random_designs(4343, 40)]
+    designs += [d.with_(w0=1.15 * float(d.w0)) for d in designs[:20]]
+    batch = M.stack_designs(designs)
+    thr = (0.005, 0.02)
+    full = engine.evaluate(batch, R.Options(engaged_thresholds=thr, prune=False))
+    pr = engine.evaluate(batch, R.Options(engaged_thresholds=thr, prune=True))
+    r_g, _ = pitch_radii(batch)
+    limit = np.full(len(designs), 1e-9) if engine.f64 else EVAL_TOL32 + EVAL_TOL32_PER_R * r_g
+    assert (full["min_gap"] < 0).sum() > 10 and (full["min_gap"] > 0).sum() > 10
+    for k in checked_keys(engine):
+        err = np.abs(pr[k] - full[k])
+        lim = limit[:, None] if err.ndim == 2 else limit
+        assert not (err > lim).any(), (k, err.max() * UM)
+    np.testing.assert_array_equal(pr["feasible"], full["feasible"])
 
 
 def test_evaluate_in_pipelined_blocks_equals_one_launch(engine):

@@ -104,47 +104,70 @@ def test_prune_equals_full_sweep(thresholds):
     feasibility as prune=False, on a few hundred random designs of every model (and mirror halves,
     full-turn cycles, 3 waves)."""
     for batch in prune_batches():
-        full = R.evaluate(batch, R.Options(engaged_thresholds=thresholds))
+        full = R.evaluate(batch, R.Options(engaged_thresholds=thresholds, prune=False))
         pr = R.evaluate(batch, R.Options(engaged_thresholds=thresholds, prune=True))
         for m in R.METRICS:
             np.testing.assert_allclose(pr[f"min_{m}"], full[f"min_{m}"], rtol=0, atol=1e-12)
         for k in full:
             if not k.startswith("min_"):
                 assert np.array_equal(pr[k], full[k]), k
-        assert sum(pr[f"skipped_{m}"].sum() for m in R.METRICS) > 0
+    cl = R.Clearance(batch)
+    psi = R.sweep_grid(cl.period, 721)
+    skipped = R.pruned_sweep(cl, psi, np.arange(721), thresholds)[4]
+    assert all(skipped[m].mean() > 0.3 for m in R.METRICS), {m: skipped[m].mean() for m in skipped}
 
 
 def test_skipped_intervals_hold_no_minimum_nor_engaged_instant():
-    """Where pruned_sweep skipped samples, the full sweep's values there, and dense samples (8 per
-    step) of the true clearances over each skipped interval, are above the reported minimum of that
-    metric (by PRUNE_MARGIN) and, for the gap, at least the largest threshold; the evaluated samples are
-    bit-identical to the full sweep's."""
+    """Where pruned_sweep skipped samples, dense samples (8 per step) of the true clearances over each
+    skipped coarse interval, and the full sweep's values there, are above the reported minimum of that
+    metric by PRUNE_MARGIN and, for a gap skipped as "above", at least the largest threshold; a gap
+    skipped as "below" is below the smallest threshold there (full sweep and dense) and above the
+    reported minimum gap; the evaluated samples are bit-identical to the full sweep's. Designs with
+    and without overlap (w0 raised to make some interfere), mirror halves, full turns, 3 waves."""
     thresholds = (0.005, 0.012)
     designs = [d for _, d in random_designs(51, 6)] + three_wave_designs(52, 2)
     designs += [d.with_(harmonics=((1, 0.0, 0.01 * float(d.module)),)) for d in designs[:2]]
+    designs += [d.with_(w0=1.15 * float(d.w0)) for d in designs[:4]]
+    seen = dict(above=0, below=0, tips=0)
     for model in ("exact", "first-order"):
         ds = designs if model == "exact" else [d.with_(kinematics=model) for d in designs]
         for d in ds:
             cl = R.Clearance(d)
-            res = R.evaluate(d, R.Options(engaged_thresholds=thresholds))
+            res = R.evaluate(d, R.Options(engaged_thresholds=thresholds, prune=False))
             psi = R.sweep_grid(cl.period, 721)
             first = R.mirror_half(721)[0] if cl.symmetric[0] else 0
             cols = np.arange(first, 721)
-            vals = R.pruned_sweep(cl, psi[cols], cols, thresholds)
-            full = cl.sweep(psi[cols][None, :])
-            pos = R.coarse_positions(cols)
+            h_rg, h_gr, gap_c, gap_s, skipped = R.pruned_sweep(cl, psi[cols], cols, thresholds)
+            vals = dict(h_rg=h_rg, h_gr=h_gr, gap=gap_c)
+            full = dict(zip(R.METRICS, cl.sweep(psi[cols][None, :])))
             step = psi[1] - psi[0]
             dense = psi[cols][0] + step * np.arange(8 * (cols.size - 1) + 1) / 8
-            iv = np.minimum(np.searchsorted(psi[cols][pos], dense, side="right") - 1, pos.size - 2)
-            inner = ~np.isin(np.arange(dense.size), 8 * pos)          # not on a coarse sample
             cur = R.curves(d, dense)
-            for j, m in enumerate(R.METRICS):
-                skip = vals[3][m][0]
+            deep = np.flatnonzero(cols % R.DEEP_STRIDE == 0)
+            # the coarse interval of every dense ψ strictly inside one (−1 elsewhere)
+            at = np.arange(dense.size) / 8.0
+            q = np.searchsorted(deep, at, side="right") - 1
+            inside = (q >= 0) & (q < deep.size - 1) & ~np.isin(at, deep)
+            for m in R.METRICS:
+                skip = skipped[m][0]
                 ok = ~skip
-                assert np.array_equal(vals[j][0][ok], full[j][0][ok]), m
+                assert np.array_equal(vals[m][0][ok], full[m][0][ok]), m
                 floor = res[f"min_{m}"][0] + R.PRUNE_MARGIN
+                kinds = [("above", vals[m][0] == np.inf)]
                 if m == "gap":
-                    floor = max(floor, max(thresholds))
-                assert np.all(full[j][0][skip] >= floor - 1e-12), m
-                gone = skip[pos[iv] + 1] & inner                          # dense ψ in skipped intervals
-                assert np.all(cur[m][0][gone] >= floor - 1e-12), (m, cur[m][0][gone].min(), floor)
+                    kinds.append(("below", vals[m][0] == -np.inf))
+                for kind, mask in kinds:
+                    # the intervals whose fine samples were skipped this way
+                    gone_iv = np.unique(np.searchsorted(deep, np.flatnonzero(mask), side="right") - 1)
+                    dense_in = inside & np.isin(q, gone_iv)
+                    seen[kind if m == "gap" else "tips"] += int(mask.sum())
+                    if kind == "above":
+                        lim = max(floor, max(thresholds)) if m == "gap" else floor
+                        assert np.all(full[m][0][mask] >= lim - 1e-12), m
+                        assert np.all(cur[m][0][dense_in] >= lim - 1e-12), (m, cur[m][0][dense_in].min(), lim)
+                    else:
+                        assert np.all(full[m][0][mask] < min(thresholds)), m
+                        assert np.all(cur[m][0][dense_in] < min(thresholds)), m
+                        assert np.all(cur[m][0][dense_in] >= floor - 1e-12), (cur[m][0][dense_in].min(), floor)
+    print(seen)
+    assert min(seen.values()) > 0, seen

@@ -835,3 +835,16 @@ def test_flank_backlash_is_continuous_across_the_common_normal_switch(key, lo, h
     step = np.abs(np.diff(bl))
     neighbour = np.maximum(np.r_[step[1:], 0.0], np.r_[0.0, step[:-1]])
     assert np.all(step <= 3.0 * neighbour + 1e-7), (step.max() * UM, values[np.argmax(step - 3 * neighbour)])
+
+
+def test_no_engaged_threshold_gives_an_empty_column_and_the_same_minima():
+    """engaged_thresholds=() (the kernels accept it) gives engaged_teeth of shape (n, 0) and every
+    other result as with a threshold (it feeds only the engaged measure and the pruning's gap
+    ceiling, which then is the lowest sample's alone)."""
+    batch = M.stack_designs([d for _, d in random_designs(61, 12)])
+    none = R.evaluate(batch, R.Options(engaged_thresholds=(), psi_samples=181))
+    one = R.evaluate(batch, R.Options(engaged_thresholds=(0.005,), psi_samples=181))
+    assert none["engaged_teeth"].shape == (12, 0)
+    for k in one:
+        if k != "engaged_teeth":
+            np.testing.assert_array_equal(none[k], one[k], err_msg=k)

@@ -155,21 +155,70 @@ real report_psi(real x, real period, int symmetric)
     return symmetric ? fabs(y) : y;
 }
 
+/* reference.pruned_sweep's decision for sample s of the design (0 where the pruning is off:
+ * `width` < 0): an int3 of (h_RG needed, h_GR needed, gap mode: 0 needed, 1 skipped above, 2 skipped
+ * below). `width` = L Δψ of a coarse interval; lo_*: the lowest coarse h_RG, h_GR and deepened gap;
+ * `overlap`: a coarse gap_c below 0. Samples outside a coarse interval (between deep samples j and
+ * j + 1 of the sweep, j0 ≤ j, j + 1 < cols) are needed. deep: this design's (cols, 4) row. */
+int3 prune_flags(int s, __global const real *deep, int j0, int cols, real width, real lo_rg,
+                 real lo_gr, real lo_g, int overlap, real thr_min, real thr_max)
+{
+    const int j = s / DEEP_STRIDE;
+    int3 flags = (int3)(1, 1, 0);
+    if (width >= (real)0.0 && s % DEEP_STRIDE != 0 && j >= j0 && j + 1 < cols) {
+        __global const real *da = deep + (size_t)4 * j;
+        __global const real *db = da + 4;
+        if ((real)0.5 * (da[1] + db[1] - width) >= lo_rg + SWG_PRUNE_MARGIN)
+            flags.x = 0;
+        if ((real)0.5 * (da[2] + db[2] - width) >= lo_gr + SWG_PRUNE_MARGIN)
+            flags.y = 0;
+        const real lb = (real)0.5 * (da[0] + db[0] - width);
+        const real ga = da[3];
+        const real gb = db[3];
+        if (lb >= fmax(lo_g + SWG_PRUNE_MARGIN, thr_max))
+            flags.z = 1;
+        else if (overlap && thr_min >= (real)0.0 && fmax(ga, gb) < thr_min
+                 && (real)0.5 * (ga + gb + width) + SWG_PRUNE_MARGIN < thr_min
+                 && lb >= lo_g + SWG_PRUNE_MARGIN)
+            flags.z = 2;
+    }
+    return flags;
+}
+
 /* The sweep at sample s (ψ = psi): h_RG, h_GR, the candidate gap and the swept gap, deepened on
  * every DEEP_STRIDE-th sample where negative (as _evaluate_chunk does); there all four come from
- * evaluate_deep_kernel, which computed them at that ψ (deep: this design's (cols, 4) row). */
+ * evaluate_deep_kernel, which computed them at that ψ (deep: this design's (cols, 4) row).
+ * Elsewhere, as reference.pruned_sweep under `flags` (prune_flags): everything where the gap is
+ * needed, else h_RG and h_GR where each is (the others +inf; a gap skipped below −inf as the
+ * candidate gap, +inf as the swept one). */
 void sample_values(real psi, int s, const Wave *wv, real r_m, const Geometry *g,
-                   __global const real *deep, real *f_tip, real *c_tip, real *gc, real *gs)
+                   __global const real *deep, int3 flags, real *f_tip, real *c_tip, real *gc,
+                   real *gs)
 {
+    *f_tip = SWG_INF;
+    *c_tip = SWG_INF;
+    *gc = SWG_INF;
+    *gs = SWG_INF;
     if (s % DEEP_STRIDE == 0) {
         __global const real *d = deep + (size_t)4 * (s / DEEP_STRIDE);
         *gs = d[0];
         *f_tip = d[1];
         *c_tip = d[2];
         *gc = d[3];
-        return;
+    } else if (flags.z == 0 || flags.x != 0 || flags.y != 0) {
+        const Placement pl = placement(psi, wv, r_m, g);
+        if (flags.z == 0) {
+            candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
+            *gs = *gc;
+        } else {
+            if (flags.x != 0)
+                *f_tip = h_rg(&pl, g, r_m);
+            if (flags.y != 0)
+                *c_tip = h_gr(&pl, g, r_m);
+            if (flags.z == 2)
+                *gc = -SWG_INF;
+        }
+    } else if (flags.z == 2) {
+        *gc = -SWG_INF;
     }
-    const Placement pl = placement(psi, wv, r_m, g);
-    candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
-    *gs = *gc;
 }

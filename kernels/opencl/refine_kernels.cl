@@ -7,13 +7,17 @@
  * q < 3·candidates, designs vary fastest so that a warp holds one metric): task q is candidate
  * q % candidates of metric q / candidates; golden section (iters steps) around its sample (± one
  * step, ± DEEP_STRIDE steps for the gap of a design whose bodies overlap); a refined value never
- * replaces a lower sample; no candidate is (0, +inf). */
+ * replaces a lower sample; no candidate is (0, +inf). prune ≠ 0: a candidate after the first of its
+ * metric whose bound over its bracket, sampled − L · half width (L = lip[e], the design's
+ * ψ-Lipschitz bound [mm/rad]), is not below the first's sample + PRUNE_MARGIN cannot be the best (its
+ * result is at least that bound and the first's at most its sample): it keeps its sample unrefined,
+ * and the results are those of refining every candidate. */
 __kernel void evaluate_refine_kernel(const int n, __global const real *geo, const int nh,
                                      __global const int *order, __global const real *wa_all,
                                      __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
                                      __global const int *cand_k,
                                      __global const real *cand_v, __global const real *gmin,
-                                     const int n_psi, const real period, const int iters,
+                                     __global const real *lip, const int prune, const int n_psi, const real period, const int iters,
                                      const int candidates, __global real *ref_x,
                                      __global real *ref_f)
 {
@@ -32,7 +36,13 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
     const real sampled = cand_v[(size_t)e * N_CAND + col];
     const real hw = (m == 2 && gmin[e] < (real)0.0) ? (real)DEEP_STRIDE * step : step;
     real x = (real)0.0, fx = SWG_INF;
-    if (k >= 0) {
+    int skip = 0;
+    if (prune != 0 && col != 3 * m)
+        skip = sampled - lip[e] * hw >= cand_v[(size_t)e * N_CAND + 3 * m] + SWG_PRUNE_MARGIN;
+    if (k >= 0 && skip) {
+        x = start + (real)k * step;
+        fx = sampled;
+    } else if (k >= 0) {
         const real centre = start + (real)k * step;
         real xr;
         const real fr = golden_section(m, centre - hw, centre + hw, iters, &wv, rm, &g, &xr);

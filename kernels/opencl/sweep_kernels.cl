@@ -113,13 +113,15 @@ __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
  * over n_psi samples of [−P/2, P/2], the three best local minima of each metric with periodic
  * neighbours (the gap's, where the bodies overlap, those of the deepened coarse sequence:
  * reference.refine_gap), the smallest candidate gap (gmin_out) and the engaged-teeth measure
- * (engaged (n, n_thr), thresholds [mm]). */
+ * (engaged (n, n_thr), thresholds [mm]). prune ≠ 0: the samples reference.pruned_sweep skips are
+ * skipped (prune_flags, with lip[e] the design's ψ-Lipschitz bound L [mm/rad]). */
 __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
                                     __global const int *order, __global const real *wa_all,
                                     __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
                                     __global const int *mirrored,
                                     __global const real *deep_all, const int cols,
                                     const int n_thr, __global const real *thresholds,
+                                    __global const real *lip, const int prune,
                                     const int n_psi, const real period, __global int *cand_k,
                                     __global real *cand_v,
                                     __global real *gmin_out, __global real *engaged)
@@ -152,6 +154,26 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
      * taken with its neighbours at q = s − first + 2. */
     const int halved = mirrored[e] != 0;
     const int first = halved ? n_psi / 2 : 0;
+    /* reference.pruned_sweep's coarse pass: the deep samples of the sweep (columns j0 … cols − 1) */
+    const int j0 = (first + DEEP_STRIDE - 1) / DEEP_STRIDE;
+    real width = (real)-1.0;                 /* L Δψ of a coarse interval; < 0: no pruning */
+    real lo_rg = SWG_INF, lo_gr = SWG_INF, lo_g = SWG_INF, lo_gc = SWG_INF;
+    real thr_min = SWG_INF, thr_max = -SWG_INF;
+    for (int t = 0; t < n_thr; ++t) {
+        thr_min = fmin(thr_min, thresholds[t]);
+        thr_max = fmax(thr_max, thresholds[t]);
+    }
+    if (prune != 0 && j0 + 1 < cols) {
+        width = lip[e] * ((real)DEEP_STRIDE * step);
+#pragma unroll 1
+        for (int j = j0; j < cols; ++j) {
+            lo_g = fmin(lo_g, deep[4 * j]);
+            lo_rg = fmin(lo_rg, deep[4 * j + 1]);
+            lo_gr = fmin(lo_gr, deep[4 * j + 2]);
+            lo_gc = fmin(lo_gc, deep[4 * j + 3]);
+        }
+    }
+    const int overlap = lo_gc < (real)0.0;
     const int left = halved ? first + n_psi % 2 : last;
     const real wt = halved ? (real)2.0 : (real)1.0;        /* weight of an interval of the sweep */
     const int h = n_psi - first;
@@ -170,7 +192,10 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
             }
         } else if (q < h || halved) {
             const int si = q == 0 ? left : first + q - 1;
-            sample_values(start + (real)si * step, si, &wv, rm, &g, deep, &v_rg, &v_gr, &v_gc, &v_gs);
+            const int3 flags = prune_flags(si, deep, j0, cols, width, lo_rg, lo_gr, lo_g, overlap,
+                                           thr_min, thr_max);
+            sample_values(start + (real)si * step, si, &wv, rm, &g, deep, flags, &v_rg, &v_gr, &v_gc,
+                          &v_gs);
             if (q == 0) {
                 l_rg = v_rg;  l_gr = v_gr;  l_gc = v_gc;  l_gs = v_gs;
             } else if (q == 1) {
@@ -224,7 +249,6 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
      * the deepened coarse sequence deep[j0 …] (periodic neighbours; on a half sweep each end its own
      * neighbour) and the first lowest swept sample if it is below all of them, when the sweep holds
      * a deep sample */
-    const int j0 = (first + DEEP_STRIDE - 1) / DEEP_STRIDE;
     if (gmin < (real)0.0 && j0 < cols) {
         c0 = SWG_INF;  c1 = SWG_INF;  c2 = SWG_INF;
         kc0 = -1;  kc1 = -1;  kc2 = -1;

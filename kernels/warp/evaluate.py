@@ -9,7 +9,7 @@ def make(wp, real, ns):
     """Build these kernels for ``real``; ``ns``: the constants (EVAL_REGISTERS: the CUDA register cap,
     None for the compiler's choice) and the modules before this. Returns the locals."""
     DEEP_STRIDE, EVAL_REGISTERS, HALF, INF, ONE = ns.DEEP_STRIDE, ns.EVAL_REGISTERS, ns.HALF, ns.INF, ns.ONE
-    TWO, ZERO = ns.TWO, ns.ZERO
+    PRUNE_MARGIN, TWO, ZERO = ns.PRUNE_MARGIN, ns.TWO, ns.ZERO
     deepest_overlap, flank_side_gap, flex_to_circ = ns.deepest_overlap, ns.flank_side_gap, ns.flex_to_circ
     gap_candidates, golden_section, load_geometry = ns.gap_candidates, ns.golden_section, ns.load_geometry
     metric_at, placement, report_psi, Wave = ns.metric_at, ns.placement, ns.report_psi, ns.Wave
@@ -81,14 +81,20 @@ def make(wp, real, ns):
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_refine_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                                wave: Wave, cand_k: wp.array2d(dtype=wp.int32),
-                               cand_v: wp.array2d(dtype=real), gmin: wp.array(dtype=real), n_psi: int,
+                               cand_v: wp.array2d(dtype=real), gmin: wp.array(dtype=real),
+                               lip: wp.array(dtype=real), prune: int, n_psi: int,
                                period: real, iters: int, candidates: int,
                                ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real)):
         """One candidate of refine_minimum per thread, launched over (3 · candidates, designs):
         task q is candidate q % candidates of metric q // candidates (designs vary fastest, so a
         GPU warp holds one metric); golden section around its sample (± one step, ± DEEP_STRIDE
         steps for the gap of a design whose bodies overlap); a refined value never replaces a lower
-        sample; no candidate is (0, +inf). Writes column 3 · metric + candidate of ref_x, ref_f."""
+        sample; no candidate is (0, +inf). Writes column 3 · metric + candidate of ref_x, ref_f.
+        prune ≠ 0: a candidate after the first of its metric whose bound over its bracket,
+        sampled − L · half width (L = lip[i], the design's ψ-Lipschitz bound), is not below the
+        first's sample + PRUNE_MARGIN cannot be the best (its result is at least that bound and the
+        first's at most its sample): it keeps its sample unrefined, and the results are those of
+        refining every candidate."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -112,7 +118,13 @@ def make(wp, real, ns):
             hw = real(float(DEEP_STRIDE)) * step
         x = real(ZERO)
         fx = real(INF)
-        if k >= 0:
+        skip = bool(False)
+        if (prune != 0) and (col != 3 * m):
+            skip = sampled - lip[i] * hw >= cand_v[i, 3 * m] + PRUNE_MARGIN
+        if (k >= 0) and skip:
+            x = start + real(float(k)) * step
+            fx = sampled
+        elif k >= 0:
             centre = start + real(float(k)) * step
             xr, fr = golden_section(m, centre - hw, centre + hw, iters, wave, i, rm, g)
             if fr <= sampled:

@@ -12,7 +12,7 @@ def make(wp, real, ns):
     TWO, ZERO = ns.TWO, ns.ZERO
     Best3, Wave = ns.Best3, ns.Wave
     insert3, load_geometry, no_best3 = ns.insert3, ns.load_geometry, ns.no_best3
-    sample_of, sample_values = ns.sample_of, ns.sample_values
+    prune_flags, sample_of, sample_values = ns.prune_flags, ns.sample_of, ns.sample_values
 
     @wp.func
     def store_best3(b: Best3, i: int, col: int, cand_k: wp.array2d(dtype=wp.int32),
@@ -28,7 +28,8 @@ def make(wp, real, ns):
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_sweep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                               wave: Wave, mirrored: wp.array(dtype=wp.int32),
-                              deep: wp.array3d(dtype=real), thresholds: wp.array(dtype=real), n_psi: int,
+                              deep: wp.array3d(dtype=real), thresholds: wp.array(dtype=real),
+                              lip: wp.array(dtype=real), prune: int, n_psi: int,
                               period: real, cand_k: wp.array2d(dtype=wp.int32),
                               cand_v: wp.array2d(dtype=real), gmin_out: wp.array(dtype=real),
                               engaged: wp.array2d(dtype=real)):
@@ -38,12 +39,15 @@ def make(wp, real, ns):
         coarse sequence, reference.refine_gap), the smallest candidate gap (gmin_out) and the
         engaged-teeth measure. mirrored[i] ≠ 0: a mirror-symmetric cycle swept over its half ψ ≥ 0 only
         (reference.mirror_half: from sample n_psi // 2, mirrored neighbours beyond its ends, the
-        measure twice the half's)."""
+        measure twice the half's). prune ≠ 0: the samples reference.pruned_sweep skips are skipped
+        (prune_flags, with lip[i] the design's ψ-Lipschitz bound L [mm/rad])."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
         inf_ = real(INF)
         zero_ = real(ZERO)
+        ninf_ = real(-INF)
+        neg_one_ = real(-1.0)
         i = wp.tid()
         g = load_geometry(geo, i)
         rm = r_m[i]
@@ -67,6 +71,27 @@ def make(wp, real, ns):
         # at_first: the samples of q = 0 and 1, kept for the end.
         halved = mirrored[i] != 0
         first = wp.where(halved, n_psi // 2, 0)
+        # reference.pruned_sweep's coarse pass: the deep samples of the sweep (columns j0 … cols − 1)
+        cols = (n_psi - 1) // DEEP_STRIDE + 1
+        j0 = (first + DEEP_STRIDE - 1) // DEEP_STRIDE
+        width = real(-1.0)                       # L Δψ of a coarse interval; < 0: no pruning
+        lo_rg = real(INF)
+        lo_gr = real(INF)
+        lo_g = real(INF)
+        lo_gc = real(INF)
+        thr_min = real(INF)
+        thr_max = real(-INF)
+        for t in range(n_thr):
+            thr_min = wp.min(thr_min, thresholds[t])
+            thr_max = wp.max(thr_max, thresholds[t])
+        if (prune != 0) and (j0 + 1 < cols):
+            width = lip[i] * (real(float(DEEP_STRIDE)) * step)
+            for j in range(j0, cols):
+                lo_g = wp.min(lo_g, deep[i, j, 0])
+                lo_rg = wp.min(lo_rg, deep[i, j, 1])
+                lo_gr = wp.min(lo_gr, deep[i, j, 2])
+                lo_gc = wp.min(lo_gc, deep[i, j, 3])
+        overlap = lo_gc < zero_
         left = wp.where(halved, first + n_psi % 2, last)
         wt = wp.where(halved, TWO, ONE)           # weight of an interval of the sweep
         h = n_psi - first
@@ -85,7 +110,9 @@ def make(wp, real, ns):
                 si = first + q - 1
                 if q == 0:
                     si = left
-                val = sample_values(start + real(float(si)) * step, si, wave, i, rm, g, deep)
+                flags = prune_flags(si, i, deep, j0, cols, width, lo_rg, lo_gr, lo_g, overlap, thr_min,
+                                    thr_max)
+                val = sample_values(start + real(float(si)) * step, si, wave, i, rm, g, deep, flags)
                 if q == 0:
                     at_left = val
                 elif q == 1:
@@ -133,8 +160,6 @@ def make(wp, real, ns):
         # of the deepened coarse sequence deep[i, j0 …] (periodic neighbours; on a half sweep each
         # end its own neighbour) and the first lowest swept sample if it is below all of them, when
         # the sweep holds a deep sample
-        cols = (n_psi - 1) // DEEP_STRIDE + 1
-        j0 = (first + DEEP_STRIDE - 1) // DEEP_STRIDE
         if (gmin < ZERO) and (j0 < cols):
             best_gs = no_best3()
             low_deep = inf_

@@ -1,7 +1,7 @@
 """Warp device code, minima over ψ: one metric at one ψ (``metric_at``: reference.Clearance.metric),
 its golden-section refinement (reference.golden_section), the three best local minima kept in order
 (struct ``Best3``, ``insert3``), ψ as reported (wrap_angle_period, report_psi) and the values of one
-sweep sample (struct ``Sample``, ``sample_values``). Lengths in mm, angles in rad."""
+sweep sample (struct ``Sample``, ``sample_values``; the pruning decision ``prune_flags``). Lengths in mm, angles in rad."""
 # (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
 
 
@@ -9,6 +9,7 @@ def make(wp, real, ns):
     """Build this module's functions for ``real``; ``ns``: the constants and the modules before this
     (kernels.warp.make). Returns the locals."""
     DEEP_STRIDE, GOLDEN, HALF, INF, ZERO = ns.DEEP_STRIDE, ns.GOLDEN, ns.HALF, ns.INF, ns.ZERO
+    PRUNE_MARGIN = ns.PRUNE_MARGIN
     Geometry, Wave = ns.Geometry, ns.Wave
     gap, gap_candidates, h_gr, h_rg, placement = ns.gap, ns.gap_candidates, ns.h_gr, ns.h_rg, ns.placement
 
@@ -151,27 +152,66 @@ def make(wp, real, ns):
         return v
 
     @wp.func
+    def prune_flags(s: int, i: int, deep: wp.array3d(dtype=real), j0: int, cols: int, width: real,
+                    lo_rg: real, lo_gr: real, lo_g: real, overlap: bool, thr_min: real, thr_max: real):
+        """reference.pruned_sweep's decision for sample s of design i (0 where the pruning is off:
+        ``width`` < 0): a vec3i of (h_RG needed, h_GR needed, gap mode: 0 needed, 1 skipped above,
+        2 skipped below). ``width`` = L Δψ of a coarse interval; lo_*: the lowest coarse h_RG, h_GR
+        and deepened gap; ``overlap``: a coarse gap_c below 0. Samples outside a coarse interval
+        (between deep samples j and j + 1 of the sweep) are needed."""
+        j = s // DEEP_STRIDE
+        flags = wp.vec3i(1, 1, 0)
+        if (width >= ZERO) and (s % DEEP_STRIDE != 0) and (j >= j0) and (j + 1 < cols):
+            if HALF * (deep[i, j, 1] + deep[i, j + 1, 1] - width) >= lo_rg + PRUNE_MARGIN:
+                flags[0] = 0
+            if HALF * (deep[i, j, 2] + deep[i, j + 1, 2] - width) >= lo_gr + PRUNE_MARGIN:
+                flags[1] = 0
+            lb = HALF * (deep[i, j, 0] + deep[i, j + 1, 0] - width)
+            ga = deep[i, j, 3]
+            gb = deep[i, j + 1, 3]
+            if lb >= wp.max(lo_g + PRUNE_MARGIN, thr_max):
+                flags[2] = 1
+            elif (overlap and (thr_min >= ZERO) and (wp.max(ga, gb) < thr_min)
+                  and (HALF * (ga + gb + width) + PRUNE_MARGIN < thr_min)
+                  and (lb >= lo_g + PRUNE_MARGIN)):
+                flags[2] = 2
+        return flags
+
+    @wp.func
     def sample_values(psi: real, s: int, wave: Wave, i: int, r_m: real, g: Geometry,
-                      deep: wp.array3d(dtype=real)):
+                      deep: wp.array3d(dtype=real), flags: wp.vec3i):
         """The sweep at one sample, a Sample (h_RG, h_GR, candidate gap, swept gap), where the swept
         gap on every DEEP_STRIDE-th sample is the deepened one of evaluate_deep_kernel (as
         _evaluate_chunk does); there all four come from evaluate_deep_kernel, which computed them at
-        that ψ."""
-        f_tip = real(ZERO)
-        c_tip = real(ZERO)
-        gc = real(ZERO)
-        gs = real(ZERO)
+        that ψ. Elsewhere, as reference.pruned_sweep under ``flags`` (prune_flags): everything where
+        the gap is needed, else h_RG and h_GR where each is (the others +inf; a gap skipped below
+        −inf as the candidate gap, +inf as the swept one)."""
+        inf_ = real(INF)
+        f_tip = real(INF)
+        c_tip = real(INF)
+        gc = real(INF)
+        gs = real(INF)
         if s % DEEP_STRIDE == 0:
             j = s // DEEP_STRIDE
             gs = deep[i, j, 0]
             f_tip = deep[i, j, 1]
             c_tip = deep[i, j, 2]
             gc = deep[i, j, 3]
-        else:
+        elif (flags[2] == 0) or (flags[0] != 0) or (flags[1] != 0):
             pl = placement(psi, wave, i, r_m, g)
-            f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
-            gc = wp.min(vf, vc)
-            gs = gc
+            if flags[2] == 0:
+                f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
+                gc = wp.min(vf, vc)
+                gs = gc
+            else:
+                if flags[0] != 0:
+                    f_tip = h_rg(pl, g, r_m)
+                if flags[1] != 0:
+                    c_tip = h_gr(pl, g, r_m)
+                if flags[2] == 2:
+                    gc = -inf_
+        elif flags[2] == 2:
+            gc = -inf_
         return sample_of(f_tip, c_tip, gc, gs)
 
     return locals()
