@@ -6,7 +6,13 @@ differ, whether engaged_teeth and feasible are identical, the fraction of fine Ï
 metric (of the swept columns, coarse ones excluded, and of all swept columns), and the time ratio
 (pruned / full; wall clock, one process, the same designs), of evaluate and of the sweep phase alone.
 
-    .venv/bin/python benchmarks/psi_pruning.py [--count 10000] [--seed 5]
+    .venv/bin/python benchmarks/psi_pruning.py [--count 10000] [--grid-count 2000] [--seed 5]
+        [--backend numpy|warp:cpu|opencl] [--precision float64]
+
+The designs: ``--count`` random ones (tests/designs.py; 60 % exact cosine, 20 % ellipse, 20 %
+first-order) and ``--grid-count`` drawn from the benchmark grid of kernels_speed.py. ``--backend``
+compares that backend's evaluate pruned against full (the skip fractions and the sweep phase are
+the reference's, whatever the backend).
 """
 from __future__ import annotations
 
@@ -19,6 +25,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, os.path.dirname(__file__))
 
 from designs import random_designs  # noqa: E402
 from kernels import model as M, reference as R  # noqa: E402
@@ -69,21 +76,38 @@ def main():
     ap.add_argument("--count", type=int, default=10000)
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--samples", type=int, default=721)
+    ap.add_argument("--grid-count", type=int, default=2000,
+                    help="designs drawn from the 201 x 201 x 13 benchmark grid (half of them interfere)")
+    ap.add_argument("--backend", default="numpy",
+                    help="the backend whose evaluate is compared, pruned against full (numpy: the reference)")
+    ap.add_argument("--precision", default="float64")
     a = ap.parse_args()
+    from kernels.backends import get_backend
+    be = get_backend(a.backend, a.precision)
     tot = dict(n=0, t_full=0.0, t_prune=0.0, swept=0, fine=0)
     skip = {m: 0 for m in R.METRICS}
     worst = {m: 0.0 for m in R.METRICS}
     ndiff = {m: 0 for m in R.METRICS}
     same_eng = same_feas = True
-    for kin, cam, share in MODELS:
-        n = int(round(a.count * share))
-        batch = M.stack_designs([d for _, d in random_designs(a.seed, n, kinematics=kin, cam=cam)])
+    for kin, cam, share in MODELS + (("grid", "cosine", None),):
+        if kin == "grid":
+            from kernels_speed import grid_design, subset
+            n = a.grid_count
+            pick = np.random.default_rng(a.seed).choice(201 * 201 * 13, n, replace=False)
+            batch = subset(grid_design(201, 201, 13), np.sort(pick))
+        else:
+            n = int(round(a.count * share))
+            batch = M.stack_designs([d for _, d in random_designs(a.seed, n, kinematics=kin, cam=cam)])
+        if n == 0:
+            continue
         opts = R.Options(psi_samples=a.samples, prune=False)
         t = time.perf_counter()
-        full = R.evaluate(batch, opts)
+        full = be.evaluate(batch, opts)
+        getattr(be, "synchronize", lambda: None)()
         t_full = time.perf_counter() - t
         t = time.perf_counter()
-        pr = R.evaluate(batch, R.Options(psi_samples=a.samples, prune=True))
+        pr = be.evaluate(batch, R.Options(psi_samples=a.samples, prune=True))
+        getattr(be, "synchronize", lambda: None)()
         t_prune = time.perf_counter() - t
         sf, sp, counts = sweep_only(batch, a.samples)
         print(f"  sweep phase alone: full {sf:.1f} s, pruned {sp:.1f} s, ratio {sp / sf:.3f}")

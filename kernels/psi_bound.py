@@ -87,31 +87,41 @@ def _dist_bounds(cl, rho_lo, rho_hi, theta_max):
 
 
 def _speeds(cl, x):
-    """(|O′|, |ψ_t′|) (n, c) of the designs of ``cl`` at the placement arguments ``x`` (n, c) or (c,)
-    [rad] (ψ + ψ_centre)."""
+    """(|O′|, |ψ_t′|) (n, c) of the designs of ``cl`` at the placement arguments ``x`` [rad] (ψ +
+    ψ_centre): (n, c), or (c,) the same points for every design."""
     g = cl.g
     n = cl.n
     r_m = cl.r_m
     dp = (g.z_g - g.z_r) / g.z_g
-    x = np.broadcast_to(np.asarray(x, dtype=float), (n, np.shape(x)[-1]))
+    x = np.asarray(x, dtype=float)
+    shared = x.ndim == 1                    # the same points for every design: (t, c) trig tables
+    if not shared:
+        x = np.broadcast_to(x, (n, x.shape[-1]))
     if cl.kin is not None:
         kin = cl.kin
         om = np.asarray(kin.orders, dtype=float)
-        c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
+        if shared:
+            c, s = np.cos(np.outer(om, x)), np.sin(np.outer(om, x))                  # (t, c)
+            mul = lambda a, t: a @ t
+        else:
+            c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
+            mul = lambda a, t: np.einsum("nt,ntc->nc", a, t)
 
         def deriv(a, b, j):
             # j-th derivative of Σ a cos ωψ + b sin ωψ at the points
             ca, sb = a * om ** j, b * om ** j
-            cc = np.einsum("nt,ntc->nc", ca, c)
-            ss = np.einsum("nt,ntc->nc", sb, s)
-            cs = np.einsum("nt,ntc->nc", ca, s)
-            sc = np.einsum("nt,ntc->nc", sb, c)
-            return (cc + ss, -cs + sc, -cc - ss, cs - sc)[j % 4]
+            if j % 2 == 0:
+                v = mul(ca, c) + mul(sb, s)
+            else:
+                v = mul(sb, c) - mul(ca, s)
+            return v if j % 4 < 2 else -v
 
         rho = r_m + deriv(kin.r_cos, kin.r_sin, 0)
         d_r = deriv(kin.r_cos, kin.r_sin, 1)
         th1 = dp + deriv(kin.t_cos, kin.t_sin, 1)
         return np.sqrt(d_r ** 2 + (rho * th1) ** 2), np.abs(dp + deriv(kin.n_cos, kin.n_sin, 1))
+    if shared:
+        x = x[None, :]
     w = [np.zeros((n, x.shape[-1])) for _ in range(3)]                # w, w′, w″
     v = np.zeros((n, x.shape[-1]))
     for k, a, b in cl.terms:
