@@ -540,6 +540,30 @@ def test_pruned_evaluation_equals_the_full_sweep(engine):
     np.testing.assert_array_equal(pr["feasible"], full["feasible"])
 
 
+def test_deepest_overlap_searches_every_piece_whole(engine):
+    """The deepest overlap at single ψ (a sweep 1e-9 rad wide centred there: psi_centre and
+    Options.period) against the reference's Clearance.deepen, on interfering designs of the
+    benchmark grid (Z 200/202, m 0.2) at 24 ψ each: float64 to 1e-6 mm, float32 to its evaluate
+    bound. Among them one whose deepest point lies in the outer part of the flexspline tip land
+    (ξ_R 0.774, ξ_G 0.078, w0 0.1933 mm, ψ 81°: −131.04 µm; the dense polygons give −130.85 µm):
+    the kernels' search took a golden step before its first evaluation and so searched only the first
+    62 % of every piece, and returned the candidate gap there (−114.72 µm)."""
+    psi0 = [1.413716694115407] + list(np.linspace(0.05, 1.55, 23))
+    picks = [(0.7739130434782608, 0.07826086956521738, 0.19333333333333336),
+             (0.5, 0.2, 0.24), (1.0, 0.4, 0.22), (0.2, -0.1, 0.2)]
+    designs = [M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr, x_circ=xg, w0=w, psi_centre=p)
+               for xr, xg, w in picks for p in psi0]
+    batch = M.stack_designs(designs)
+    opts = R.Options(period=1e-9, psi_samples=7, engaged_thresholds=(0.005,))
+    ref = R.evaluate(batch, opts)
+    out = engine.evaluate(batch, opts)
+    assert ref["min_gap"][0] < -0.131 and (ref["min_gap"] < 0).sum() > 40
+    r_g, _ = pitch_radii(batch)
+    limit = np.full(len(designs), TOL64) if engine.f64 else EVAL_TOL32 + EVAL_TOL32_PER_R * r_g
+    err = np.abs(out["min_gap"] - ref["min_gap"])
+    assert not (err > limit).any(), (err.max() * UM, int(np.argmax(err)))
+
+
 def test_evaluate_in_pipelined_blocks_equals_one_launch(engine):
     """A batch evaluated in blocks queued one after the other (as on a GPU), and by evaluate_launch
     then evaluate_collect, gives every design the result of one launch, bit for bit; the stages of a

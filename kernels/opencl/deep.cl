@@ -165,7 +165,7 @@ real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best
                 x = c;
             } else if (e == 3) {
                 x = d;
-            } else {
+            } else if (e > 3) {             /* a golden step (e = 0 evaluates lo) */
                 left = fc <= fd;
                 if (left) {
                     b = d;  fb = fd;  d = c;  fd = fc;

@@ -180,7 +180,7 @@ def make(wp, real, ns):
                     x = c
                 elif e == 3:
                     x = d
-                else:
+                elif e > 3:                     # a golden step (e = 0 evaluates lo)
                     left = fc <= fd
                     if left:
                         b = d
