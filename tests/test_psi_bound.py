@@ -171,3 +171,21 @@ def test_skipped_intervals_hold_no_minimum_nor_engaged_instant():
                         assert np.all(cur[m][0][dense_in] >= floor - 1e-12), (cur[m][0][dense_in].min(), floor)
     print(seen)
     assert min(seen.values()) > 0, seen
+
+
+def test_shared_motion_bound_is_the_per_design_bound_or_above_by_little():
+    """lipschitz_of computes the speeds once per distinct motion and, where designs share one,
+    interpolates max F between NODES values of D (a maximum of lines in D, convex: the chord is above
+    it): on a grid over the profile shifts at three w0 (three motions, 75 designs each) L is never
+    below the bound of each design computed alone (its own motion, exact max F) and at most 0.5 %
+    above it."""
+    xr, xg, w = np.meshgrid(np.linspace(-0.2, 1.2, 5), np.linspace(-0.2, 1.4, 5), [0.17, 0.2, 0.23],
+                            indexing="ij")
+    for kin in ("exact", "first-order"):
+        batch = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=np.repeat(xr.ravel(), 3),
+                         x_circ=np.repeat(xg.ravel(), 3), w0=np.repeat(w.ravel(), 3), kinematics=kin)
+        shared = PB.lipschitz_of(R.Clearance(batch))
+        alone = np.array([PB.lipschitz_of(R.Clearance(M.take_designs(batch, slice(i, i + 1))))[0]
+                          for i in range(0, M.batch_size(batch), 7)])
+        ratio = shared[::7] / alone
+        assert np.all(ratio >= 1 - 1e-12) and np.all(ratio <= 1.005), (kin, ratio.min(), ratio.max())
