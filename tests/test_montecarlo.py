@@ -249,16 +249,16 @@ def test_a_shape_tolerance_past_the_bound_is_named(big):
 
 def test_ci_width_target_stops_when_reached():
     d = _design_with_gap(2.0)
-    s = MC.parse_settings({"ci_width": 0.07, "max_samples": 4000, "batch": 128, "sensitivity": "none",
+    s = MC.parse_settings({"ci_width": 0.1, "max_samples": 4000, "batch": 128, "sensitivity": "none",
                            "tolerances": {"x_flex": {"dist": "normal", "sigma": 0.01}}})
     res = MC.run_design(d, s, _fast_backend(), OPTS)
     summ = res["summary"]
-    assert summ["p_interference_high"] - summ["p_interference_low"] <= 0.07
+    assert summ["p_interference_high"] - summ["p_interference_low"] <= 0.1
     assert summ["samples"] % 256 == 0 and 256 < summ["samples"] < 4000
     # one block fewer would not have been enough
     n = summ["samples"] - 256
     lo, hi = MC.wilson(int(np.sum(res["metrics"]["min_gap"][:n] < 0)), n, s.confidence)
-    assert hi - lo > 0.07
+    assert hi - lo > 0.1
 
 
 def _fast_backend():
