@@ -230,19 +230,8 @@ def exact_kinematics_unique(d: Design, cam=None, cam_offset=None, tol=K.SERIES_T
     if h:
         orders = np.array([k for k, _, _ in terms[1:]], dtype=int)
         harm = (orders, uniq[:, 3:3 + h], uniq[:, 3 + h:])
-    key = (cam, int(d.waves), float(tol), uniq.tobytes(), None if harm is None else harm[0].tobytes())
-    kin = _SOLVED.get(key)
-    if kin is None:
-        kin = K.solve(cam, int(d.waves), uniq[:, 0], uniq[:, 1], harm, uniq[:, 2], tol=tol)
-        if len(_SOLVED) >= 8:                 # the last few batches' wave generators
-            _SOLVED.pop(next(iter(_SOLVED)))
-        _SOLVED[key] = kin
+    kin = K.solve(cam, int(d.waves), uniq[:, 0], uniq[:, 1], harm, uniq[:, 2], tol=tol)
     return kin, index
-
-
-# exact_kinematics_unique's solved series, by wave generators (a kernel evaluation solves a batch's
-# for its own inputs and for the ψ-Lipschitz bound of its pruned sweep: once)
-_SOLVED: dict = {}
 
 
 def exact_kinematics(d: Design, cam=None, cam_offset=None, tol=K.SERIES_TOL) -> K.ExactKinematics:
