@@ -56,10 +56,11 @@ def refine_by_metric(be, d, opts):
         cw = wp.array(c2, dtype=wp.int32, device=dev)
 
         def run():
-            wp.launch(ns.evaluate_refine_kernel, dim=(9, n),
-                      inputs=h["inputs"] + [cw, h["cand_v"], h["gmin"], h["n_psi"], ns.real(h["period"]),
-                                            h["iters"], 3],
-                      outputs=[h["ref_x"], h["ref_f"]], device=dev)
+            for rank in range(3):
+                wp.launch(ns.evaluate_refine_kernel, dim=(3, n),
+                          inputs=h["inputs"] + [cw, h["cand_v"], h["gmin"], h["lip"], int(bool(opts.prune)),
+                                                h["n_psi"], ns.real(h["period"]), h["iters"], rank],
+                          outputs=[h["ref_x"], h["ref_f"]], device=dev)
             wp.synchronize_device(dev)
         out.append(f"{name} {timed(run)[0]:.3f}")
     return ", ".join(out)

@@ -22,29 +22,93 @@ def sweep_grid(period: float, samples: int) -> np.ndarray:
     return np.linspace(-period / 2, period / 2, samples)
 
 
-def golden_section(f, lo, hi, tol=1e-7, iters=None):
+def golden_section(f, lo, hi, tol=1e-7, iters=None, lip=None, best=None):
     """Minimise f elementwise over [lo, hi] (arrays) by golden-section search until the bracket is
-    narrower than ``tol`` (or for ``iters`` steps); returns (x*, f(x*))."""
+    narrower than ``tol`` (or for ``iters`` steps); returns (x*, f(x*)).
+
+    ``lip`` (broadcast against lo; None: plain calls f(x)): f is a gap and L-Lipschitz in x with
+    L = ``lip``, and is called f(x, ceiling) with an upper bound of its value at x from the nearest
+    point already evaluated, ceiling = f_k + L |x − x_k| + PRUNE_MARGIN (+inf for the first point;
+    x_k the bracket's point that the step keeps, for the middle that of the last step), which a gap
+    uses as the start of its deepest-overlap search (Clearance.gap): pieces whose bound is not below
+    it are not searched. f_k is at least the gap at x_k, so the ceiling is at least the gap at x
+    plus PRUNE_MARGIN, above the value found without it (the search's error is below the margin):
+    every value, and so the search's path and result, is the one of calls f(x).
+
+    ``best`` (with ``lip``; broadcast against lo): a value already reached elsewhere. After the
+    evaluation of d and of every step's point, an element whose Lipschitz lower bound over its
+    bracket [a, c, d, b] is not below best + PRUNE_MARGIN stops, and its f(x*) is +inf (its minimum
+    is above best); an end a or b not yet evaluated (the first ones) bounds its piece of the bracket
+    from the inner point alone (f_c − L (c − a)). The others run as without ``best``."""
     width = float(np.max(hi - lo))
     if iters is None:
         iters = max(1, int(math.ceil(math.log(max(width, tol) / tol) / math.log(1 / GOLDEN))))
+    if lip is None:
+        call = lambda x, x_k, f_k: f(x)
+    else:
+        call = lambda x, x_k, f_k: f(x, f_k + lip * np.abs(x - x_k) + PRUNE_MARGIN)
     a, b = lo.copy(), hi.copy()
     c = b - GOLDEN * (b - a)
     d = a + GOLDEN * (b - a)
-    fc, fd = f(c), f(d)
+    fc = call(c, c, np.full(np.shape(c), INF))
+    fd = call(d, c, fc)
+    pruned = best is not None
+    if pruned:
+        fa, fb = np.zeros_like(fc), np.zeros_like(fc)
+        ka, kb = np.zeros(np.shape(fc), bool), np.zeros(np.shape(fc), bool)
+
+        def below():
+            """The bracket's Lipschitz lower bound below best + PRUNE_MARGIN."""
+            lac = np.where(ka, HALF_ * (fa + fc - lip * (c - a)), fc - lip * (c - a))
+            lcd = HALF_ * (fc + fd - lip * (d - c))
+            ldb = np.where(kb, HALF_ * (fd + fb - lip * (b - d)), fd - lip * (b - d))
+            return np.minimum(np.minimum(lac, lcd), ldb) < best + PRUNE_MARGIN
+
+        alive = below()
+    left = fc <= fd
     for step in range(iters):
-        left = fc <= fd
-        b = np.where(left, d, b)
-        a = np.where(left, a, c)
-        if step == iters - 1:          # the last step's new point: nothing reads its value
+        if pruned and not alive.any():
             break
-        d_new = np.where(left, c, a + GOLDEN * (b - a))
-        c_new = np.where(left, b - GOLDEN * (b - a), d)
-        fnew = f(np.where(left, c_new, d_new))
-        fc, fd = np.where(left, fnew, fd), np.where(left, fc, fnew)
-        c, d = c_new, d_new
+        left_now = fc <= fd
+        keep = alive if pruned else True      # a stopped element keeps its bracket and values
+        left = np.where(keep, left_now, left)
+        b_new = np.where(left_now, d, b)
+        a_new = np.where(left_now, a, c)
+        if pruned:
+            fb = np.where(keep & left_now, fd, fb)
+            fa = np.where(keep & ~left_now, fc, fa)
+            kb = kb | (keep & left_now)
+            ka = ka | (keep & ~left_now)
+        if step == iters - 1:          # the last step's new point: nothing reads its value
+            a, b = np.where(keep, a_new, a), np.where(keep, b_new, b)
+            break
+        d_new = np.where(left_now, c, a_new + GOLDEN * (b_new - a_new))
+        c_new = np.where(left_now, b_new - GOLDEN * (b_new - a_new), d)
+        fnew = call(np.where(left_now, c_new, d_new), np.where(left_now, d_new, c_new),
+                    np.where(left_now, fc, fd))
+        fc_new, fd_new = np.where(left_now, fnew, fd), np.where(left_now, fc, fnew)
+        a, b = np.where(keep, a_new, a), np.where(keep, b_new, b)
+        c, d = np.where(keep, c_new, c), np.where(keep, d_new, d)
+        fc, fd = np.where(keep, fc_new, fc), np.where(keep, fd_new, fd)
+        if pruned:
+            alive = alive & below()
     x = 0.5 * (a + b)
-    return x, f(x)
+    fx = call(x, np.where(left, c, d), np.where(left, fc, fd))
+    return x, (np.where(alive, fx, INF) if pruned else fx)
+
+
+def deep_ceiling(gap_c, lip, width):
+    """(n,) [mm]: the ceiling T = min gap_c + PRUNE_MARGIN + L · width of a design's deepened coarse
+    samples, from its candidate gaps ``gap_c`` (n, c) there, its ψ-Lipschitz bound L = ``lip`` (n,)
+    and ``width`` [rad] (DEEP_STRIDE steps, the half width of an overlapping design's gap
+    refinement, refine_gap). A deep sample whose deepened gap g is at least T can be deepened to
+    min(g, T) instead (Clearance.deepen's ceiling: pruned_sweep): it cannot give the gap's minimum.
+    (min gap_c is at least the lowest deepened gap, so T ≥ that + PRUNE_MARGIN + L · width; a
+    candidate of value at least T refines to at least T − L · width, above the lowest sample, and the
+    best refined candidate is at most the lowest sample. Every sample below T is kept exact, so is
+    every comparison that decides the candidates below T: refine_gap returns what it returns
+    without the ceiling.)"""
+    return gap_c.min(axis=1) + PRUNE_MARGIN + lip * width
 
 
 def lipschitz_bound(x, y, f_x, f_y, scale, slope):
@@ -95,16 +159,17 @@ def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
     return np.where(alive, f(0.5 * (a + b)), INF)
 
 
-def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None, mirror=None):
+def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None, mirror=None, lip=None):
     """From a sweep ``values`` (n, k) over ``psi`` (k,), refine the best ``candidates`` local minima of
     each row (periodic neighbours) by golden section over ± ``half_width`` (default one sample step;
     may be per row, (n, 1)) for ``iters`` steps; returns (ψ_min, f_min) per row. A refined value never
     replaces a lower sample. ``mirror`` (a column index; None: periodic): the sweep is the half ψ ≥ 0
     of a mirror-symmetric one (:func:`mirror_half`), whose neighbours beyond its ends are their mirror
-    images: column ``mirror`` left of the first, the last itself right of the last."""
+    images: column ``mirror`` left of the first, the last itself right of the last. ``lip``: as
+    :func:`golden_section` (f a gap called with ceilings)."""
     step = psi[1] - psi[0] if half_width is None else half_width
     masked = local_minima(values, mirror)
-    return refine_candidates(f, np.broadcast_to(psi, values.shape), masked, candidates, step, iters)
+    return refine_candidates(f, np.broadcast_to(psi, values.shape), masked, candidates, step, iters, lip)
 
 
 def local_minima(values, mirror=None):
@@ -119,24 +184,51 @@ def local_minima(values, mirror=None):
     return np.where((values <= left) & (values <= right), values, INF)
 
 
-def refine_candidates(f, psi, masked, candidates, half_width, iters):
+def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None):
     """The best ``candidates`` finite entries of each row of ``masked`` (n, c) (earlier column first on
     ties), at ψ ``psi`` (n, c), refined by golden section over ± ``half_width``; a refined value never
-    replaces a lower sample. (ψ_min, f_min) per row."""
+    replaces a lower sample. (ψ_min, f_min) per row. ``lip`` (n,) or None: :func:`golden_section`'s."""
     n = masked.shape[0]
     kk = min(candidates, masked.shape[1])
     idx = np.argsort(masked, axis=1, kind="stable")[:, :kk]
     centre = np.take_along_axis(psi, idx, axis=1)
-    x, fx = golden_section(f, centre - half_width, centre + half_width, iters=iters)
     sampled = np.take_along_axis(masked, idx, axis=1)
-    better = (fx <= sampled) & np.isfinite(sampled)
-    x = np.where(better, x, centre)
-    fx = np.where(better, fx, sampled)
-    best = np.argmin(fx, axis=1)
-    return x[np.arange(n), best], fx[np.arange(n), best]
+    if lip is None:
+        x, fx = golden_section(f, centre - half_width, centre + half_width, iters=iters)
+        better = (fx <= sampled) & np.isfinite(sampled)
+        x = np.where(better, x, centre)
+        fx = np.where(better, fx, sampled)
+        best = np.argmin(fx, axis=1)
+        return x[np.arange(n), best], fx[np.arange(n), best]
+    # with ``lip`` (f a gap: golden_section's ceilings), the candidates in turn, each after the first
+    # against the best result so far: one whose bound over its bracket, sample − L · half width, is
+    # not below best + PRUNE_MARGIN keeps its sample unrefined, and one whose search's bound comes
+    # to that stops (golden_section's ``best``): neither can be the best (its result would be at
+    # least that bound), so the result is the one of refining every candidate
+    lip = np.asarray(lip, dtype=float).reshape(-1, 1)
+    hw = np.broadcast_to(half_width, (n, 1)) if np.ndim(half_width) == 2 else half_width
+    best_x = best_f = None
+    for r in range(kk):
+        c_r, s_r = centre[:, r:r + 1], sampled[:, r:r + 1]
+        if r == 0:
+            x, fx = golden_section(f, c_r - hw, c_r + hw, iters=iters, lip=lip)
+            run = np.ones_like(s_r, dtype=bool)
+        else:
+            x, fx = golden_section(f, c_r - hw, c_r + hw, iters=iters, lip=lip, best=best_f)
+            run = s_r - lip * hw < best_f + PRUNE_MARGIN
+        better = run & (fx <= s_r) & np.isfinite(s_r)
+        x = np.where(better, x, c_r)
+        fx = np.where(better, fx, s_r)
+        if r == 0:
+            best_x, best_f = x, fx
+        else:                                          # the first wins ties, as np.argmin
+            lower = fx < best_f
+            best_x, best_f = np.where(lower, x, best_x), np.where(lower, fx, best_f)
+    return best_x[:, 0], best_f[:, 0]
 
 
-def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters, step, mirror=None):
+def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters, step, mirror=None,
+               lip=None):
     """refine_minimum of the swept gap ``gap_s`` (n, k) over ``psi`` (k,), samples ``step`` apart:
     (ψ_min, gap_min) per row.
 
@@ -152,17 +244,21 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
     On a half sweep (``mirror`` not None) the coarse sequence's first sample is its own left
     neighbour (the mirror image of the one before it is no deep sample for an even count; for an odd
     count the test is the same), its last its own right neighbour. A sweep with no deep sample (2 to
-    5 samples) refines every row's fine sequence, overlapping rows over ± DEEP_STRIDE steps."""
+    5 samples) refines every row's fine sequence, overlapping rows over ± DEEP_STRIDE steps.
+    ``lip`` (n,) [mm/rad] or None: the designs' ψ-Lipschitz bounds, with which each golden-section
+    search starts its deepest-overlap searches from a ceiling (:func:`golden_section`; the same
+    results)."""
     n = gap_s.shape[0]
+    sub = lambda rows: None if lip is None else np.asarray(lip, dtype=float).reshape(-1)[rows]
     if np.size(deep) == 0:
         width = np.where(overlapping, DEEP_STRIDE, 1)[:, None] * step
-        return refine_minimum(cl.metric("gap"), psi, gap_s, candidates, width, iters, mirror)
+        return refine_minimum(_gap_of(cl, lip), psi, gap_s, candidates, width, iters, mirror, lip)
     x = np.zeros(n)
     fx = np.full(n, INF)
     rows = np.flatnonzero(~overlapping)
     if rows.size:
-        x[rows], fx[rows] = refine_minimum(cl.take(rows).metric("gap"), psi, gap_s[rows], candidates,
-                                           step, iters, mirror)
+        x[rows], fx[rows] = refine_minimum(_gap_of(cl.take(rows), lip), psi, gap_s[rows], candidates,
+                                           step, iters, mirror, sub(rows))
     rows = np.flatnonzero(overlapping)
     if rows.size:
         vals = gap_s[rows]
@@ -173,9 +269,14 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
         extra = np.where(low < coarse.min(axis=1), low, INF)
         masked = np.concatenate([masked, extra[:, None]], axis=1)
         at = np.concatenate([np.broadcast_to(psi[deep], coarse.shape), psi[lowest][:, None]], axis=1)
-        x[rows], fx[rows] = refine_candidates(cl.take(rows).metric("gap"), at, masked, candidates,
-                                              DEEP_STRIDE * step, iters)
+        x[rows], fx[rows] = refine_candidates(_gap_of(cl.take(rows), lip), at, masked, candidates,
+                                              DEEP_STRIDE * step, iters, sub(rows))
     return x, fx
+
+
+def _gap_of(cl: "Clearance", lip):
+    """The gap of ``cl`` as refine_gap's golden sections call it: f(ψ), or f(ψ, ceiling) with ``lip``."""
+    return cl.metric("gap") if lip is None else cl.gap
 
 
 def mirror_half(samples: int) -> tuple[int, int]:

@@ -5,9 +5,10 @@
 deepest-overlap search (where the bodies overlap gap_c may understate the depth; ``Clearance.gap``
 adds that search on the host).
 
-``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in five launches (kernels
+``evaluate(design, opts)`` is ``kernels.reference.evaluate`` in six launches (kernels
 ``evaluate_deep_kernel``, one work-item per (design, DEEP_STRIDE-th sample): the candidate gap there,
-the overlapping samples listed; ``evaluate_overlap_kernel``, one per listed sample: the deepest
+the overlapping samples listed; ``evaluate_ceiling_kernel``, one per design: the ceiling of its
+deepest-overlap searches (reference.deep_ceiling); ``evaluate_overlap_kernel``, one per listed sample: the deepest
 overlap there (``Clearance.deepen``);
 ``evaluate_sweep_kernel``, one work-item per design: the streamed sweep with the three best local
 minima of each metric and the engaged teeth;
@@ -254,8 +255,9 @@ def _design_local_size(device):
 
 def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64",
              stages: dict | None = None, block: int | None = None) -> dict:
-    """``kernels.reference.evaluate`` computed by five OpenCL kernels: ``evaluate_deep_kernel`` (one
+    """``kernels.reference.evaluate`` computed by six OpenCL kernels: ``evaluate_deep_kernel`` (one
     work-item per (design, DEEP_STRIDE-th sample): the candidates there, the overlapping ones listed),
+    ``evaluate_ceiling_kernel`` (one per design: reference.deep_ceiling),
     ``evaluate_overlap_kernel`` (one per listed sample: Clearance.deepen), ``evaluate_sweep_kernel``
     (one work-item per design: the sweep over ``opts.psi_samples`` ψ, its three best local minima of
     each metric, engaged teeth), ``evaluate_refine_kernel`` (one work-item per refinement task and
@@ -295,7 +297,7 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
 
 def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None,
                     kinematics=None):
-    """One block's inputs built and its buffers made, its five kernels and the reads of its results
+    """One block's inputs built and its buffers made, its six kernels and the reads of its results
     queued without waiting (see :func:`evaluate`); returns the handle that :func:`evaluate_collect`
     finishes. ``kinematics``: the block's kernels.inputs.kinematics_inputs (kinematics_rows of the
     whole batch's); None: solved here for ``design``."""
@@ -341,13 +343,17 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         # when opts.prune is off)
         lip = cl.Buffer(ctx, ro, hostbuf=P.psi_bounds(design, opts, dtype))
         prune = np.int32(bool(opts.prune))
+        ceiling = cl.Buffer(ctx, mf.READ_WRITE, n * item)   # the deep searches' ceilings
         clock("upload")
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
         knl.set_args(np.int32(n), *wave, half, np.int32(k), period, np.int32(cols), deep, counts, listed)
         cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
         if active:
+            knl = cl.Kernel(prg, "evaluate_ceiling_kernel")
+            knl.set_args(np.int32(n), half, deep, np.int32(cols), lip, prune, np.int32(k), period, ceiling)
+            cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
             knl = cl.Kernel(prg, "evaluate_overlap_kernel")
-            knl.set_args(*wave, np.int32(k), period, np.int32(cols), counts, listed, deep)
+            knl.set_args(*wave, np.int32(k), period, np.int32(cols), counts, listed, ceiling, deep)
             cl.enqueue_nd_range_kernel(queue, knl, (active,), None)
         clock("deep")
         knl = cl.Kernel(prg, "evaluate_sweep_kernel")
@@ -356,20 +362,21 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         clock("sweep")
         knl = cl.Kernel(prg, "evaluate_refine_kernel")
-        knl.set_args(np.int32(n), *wave, ck, cv, gm, lip, prune, np.int32(k), period,
-                     np.int32(plan.iters), np.int32(cand), rx, rf)
-        cl.enqueue_nd_range_kernel(queue, knl, (n, plan.refine_tasks), None if local is None else (1, 1))
+        for rank in range(cand):        # in order: each rank's pruning reads the results before it
+            knl.set_args(np.int32(n), *wave, ck, cv, gm, lip, prune, np.int32(k), period,
+                         np.int32(plan.iters), np.int32(rank), rx, rf)
+            cl.enqueue_nd_range_kernel(queue, knl, (n, 3), None if local is None else (1, 1))
         clock("refine")
         knl = cl.Kernel(prg, "evaluate_finish_kernel")
         knl.set_args(np.int32(n), *wave, sym, rx, rf, period, np.int32(cand),
-                     *(dtype(m) for m in plan.margins), dtype(plan.minor), obuf)
+                     *(dtype(m) for m in plan.margins), dtype(plan.minor), prune, obuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         clock("finish")
         events.append(cl.enqueue_copy(queue, out, obuf, is_blocking=False))
         if eng.size:
             events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
         keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed,
-                lip]   # alive until read
+                lip, ceiling]   # alive until read
     return out, eng, events, clock, keep
 
 

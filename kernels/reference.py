@@ -34,7 +34,7 @@ from . import kinematics as K
 from . import model as M
 # the reductions over the cycle (kernels/cycle.py), reference names too
 from .cycle import (DEEP_STRIDE, GOLDEN, HALF_, INF, PRUNE_MARGIN, engaged_measure,  # noqa: F401
-                    golden_iterations, golden_section, lipschitz_bound, local_minima, mirror_half,
+                    deep_ceiling, golden_iterations, golden_section, lipschitz_bound, local_minima, mirror_half,
                     pruned_golden, refine_candidates, refine_gap, refine_minimum, sweep_grid,
                     wrap_angle_period)
 from .cycle import interval_bounds  # noqa: F401
@@ -317,6 +317,24 @@ def circ_outline_corners(g):
     return _stack(*rs), _stack(*angs), np.array(side)
 
 
+# Outline vertices (Clearance.outline_vertices: 0–7 flex_outline_corners, 8–19 circ_outline_corners,
+# 8 + 4 (j + 1) + 2 (0 for the + side, 1 for −) + (0 tip, 1 root) for space j) and the circular spline
+# outline's two ends (20: −1.5 pitches, 21: +1.5), indexed by the lower and the upper end of every
+# piece of Clearance.outline_pieces, group by group, in its order.
+VERTEX_ENDS = {
+    "flex_inv": ([2, 3], [0, 1]),                   # flank feet (r_lo, ± τ_lo) to tip corners
+    "flex_arc": ([1, 4, 7], [0, 6, 5]),             # tip land; root arcs τ_lo … hp, −hp … −τ_lo
+    "flex_line": ([4, 5], [2, 3]),                  # radial lines r_fR … r_bR at ± β_bR = ± τ_lo
+    "circ_inv": ([8, 10, 12, 14, 16, 18], [9, 11, 13, 15, 17, 19]),      # tip corner to root corner
+    "circ_arc": ([11, 15, 19, 20, 8, 12, 16], [9, 13, 17, 10, 14, 18, 21]),  # root arcs, tip lands
+}
+
+def _outline_end_angles(g):
+    """Angles [rad] of the circular spline outline's ends, (n, 1, 2): ∓ 1.5 pitches (outline_pieces)."""
+    pe = g.pitch_g
+    return _stack(-1.5 * pe + 0 * g.tau_ag, 1.5 * pe + 0 * g.tau_ag)
+
+
 def common_tangents(pl, g, r_m):
     """The two external common tangents of the base circles (flexspline about its centre, circular
     spline about the origin): the only lines that can be normal to a flank of each gear at once.
@@ -579,22 +597,29 @@ class Clearance:
         h_gr = vc[..., CIRC_TIP_CANDIDATES].min(axis=-1)
         return h_rg, h_gr, np.minimum(vf.min(axis=-1), vc.min(axis=-1))
 
-    def deepen(self, psi, val):
-        """Where ``val`` (a candidate gap at ``psi``) is negative, lower it to the deepest overlap."""
+    def deepen(self, psi, val, ceiling=None):
+        """Where ``val`` (a candidate gap at ``psi``) is negative, lower it to the deepest overlap.
+
+        ``ceiling`` (broadcast against ``val``; None: +inf): the search starts from min(val,
+        ceiling) instead of val, so that it returns min(deepened value, ceiling) (deepest_overlap
+        returns min(start, the deepest overlap) exactly), its pieces pruned against the lower start.
+        Where the deepened value is below the ceiling it is the one found without a ceiling."""
         psi_b = np.broadcast_to(psi, val.shape)
         rows, cols = np.nonzero(val < 0.0)
         if rows.size:
-            deep = self.take(rows).deepest_overlap(psi_b[rows, cols][:, None], val[rows, cols][:, None])
+            start = val if ceiling is None else np.minimum(val, np.broadcast_to(ceiling, val.shape))
+            deep = self.take(rows).deepest_overlap(psi_b[rows, cols][:, None], start[rows, cols][:, None])
             val = val.copy()
             val[rows, cols] = deep[:, 0]
         return val
 
-    def gap(self, psi):
+    def gap(self, psi, ceiling=None):
         """gap(ψ) [mm]: signed distance between the two bodies over their whole outlines. Where the
         bodies overlap, the deepest point of each outline piece is also searched for (it can lie where
-        the nearest boundary of the other body switches from one piece to another)."""
+        the nearest boundary of the other body switches from one piece to another). ``ceiling``: as
+        :meth:`deepen` (min(gap, ceiling) where the bodies overlap; None: the gap)."""
         vf, _, vc, _ = self.gap_candidates(psi)
-        return self.deepen(psi, np.minimum(vf.min(axis=-1), vc.min(axis=-1)))
+        return self.deepen(psi, np.minimum(vf.min(axis=-1), vc.min(axis=-1)), ceiling)
 
     def outline_pieces(self):
         """Parameter ranges of every piece of both outlines (flexspline tooth 0 out to ± half a pitch;
@@ -639,11 +664,28 @@ class Clearance:
             return zero + grp["radius"], zero
         return zero + 1.0, zero
 
+    def outline_vertices(self, pl):
+        """Signed distances [mm] at the vertices of both outlines at placement ``pl``, shape
+        (..., 20): the 8 flexspline outline corners (flex_outline_corners, to the circular spline)
+        then the 12 circular spline corners (circ_outline_corners, to the flexspline): the first
+        candidates of gap_candidates, the same values. Every end of every outline piece is one of
+        them, but the circular spline outline's two ends at ± 1.5 pitches (VERTEX_ENDS)."""
+        g = self.g
+        vf = self._flex_points_sd(pl, *flex_outline_corners(g)[:2])
+        vc = self._circ_points_sd(pl, *circ_outline_corners(g)[:2])
+        return np.concatenate([vf, vc], axis=-1)
+
     def deepest_overlap(self, psi, best=None):
         """min(``best``, min over every outline piece of the signed distance of its points to the
         other body), each piece searched by golden section over its whole length (used where the
         bodies overlap); ``best`` (default +inf) is a value already reached at ψ (the candidate gap).
 
+        The ends of the pieces are the outline vertices (:meth:`outline_vertices`, VERTEX_ENDS),
+        each evaluated once, and the circular spline outline's two ends; the search starts from the
+        lowest of them. A piece of zero length (the radial lines where the base circle is inside the
+        root circle) is not searched: its point (r_fR, ± β_bR) is then no outline point (the flank
+        starts from the root circle at ± τ_lo; β_bR is often beyond half a pitch, under the next
+        tooth).
         A signed distance is 1-Lipschitz along a piece's arc length, so between two points of a piece
         s apart with values f_x, f_y no point is below (f_x + f_y − s)/2 (:func:`lipschitz_bound`).
         A piece whose bound over its whole length, and a search whose bound over its current bracket,
@@ -652,15 +694,20 @@ class Clearance:
         pl = self.placement(psi)
         shape = np.broadcast_shapes(np.shape(psi), (self.n, 1))
         best = np.full(shape, INF) if best is None else np.broadcast_to(best, shape).astype(float)
+        verts = np.broadcast_to(self.outline_vertices(pl), shape + (20,))
+        ang = _outline_end_angles(self.g)
+        ends = np.broadcast_to(self._circ_points_sd(pl, np.broadcast_to(self._ex(self.g.r_ag), ang.shape), ang),
+                               shape + (2,))
+        table = np.concatenate([verts, ends], axis=-1)          # VERTEX_ENDS' indices 0–21
+        best = np.minimum(best, table.min(axis=-1))
         for name, grp in self.outline_pieces().items():
             sd = self._flex_points_sd if name.startswith("flex") else self._circ_points_sd
             lo = np.broadcast_to(grp["lo"], shape + (grp["lo"].shape[-1],)).copy()
             hi = np.broadcast_to(grp["hi"], lo.shape).copy()
-            f_lo = sd(pl, *self._piece_point(name, grp, lo))
-            f_hi = sd(pl, *self._piece_point(name, grp, hi))
-            best = np.minimum(best, np.minimum(f_lo, f_hi).min(axis=-1))
+            i_lo, i_hi = VERTEX_ENDS[name]
+            f_lo, f_hi = table[..., i_lo], table[..., i_hi]
             scale, slope = self.piece_metric(grp, name)
-            search = lipschitz_bound(lo, hi, f_lo, f_hi, scale, slope) < best[..., None] + PRUNE_MARGIN
+            search = (lipschitz_bound(lo, hi, f_lo, f_hi, scale, slope) < best[..., None] + PRUNE_MARGIN) & (hi > lo)
             rows, cols = np.nonzero(search.any(axis=-1))
             if rows.size == 0:
                 continue
@@ -672,8 +719,10 @@ class Clearance:
             sub_sd = sub._flex_points_sd if name.startswith("flex") else sub._circ_points_sd
             f = lambda t: sub_sd(sub_pl, *sub._piece_point(name, sub_grp, t))
             sc, sl = sub.piece_metric(sub_grp, name)
+            # a piece of zero length starts stopped (its bound set to +inf)
+            flo = np.where((hi > lo)[rows, cols][:, None], f_lo[rows, cols][:, None], INF)
             val = pruned_golden(f, lo[rows, cols][:, None], hi[rows, cols][:, None],
-                                f_lo[rows, cols][:, None], f_hi[rows, cols][:, None],
+                                flo, f_hi[rows, cols][:, None],
                                 best[rows, cols][:, None, None], sc, sl, DEEP_ITERATIONS)
             best[rows, cols] = np.minimum(best[rows, cols], val.min(axis=-1)[:, 0])
         return best
@@ -763,8 +812,11 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
     grid = np.broadcast_to(psi[cols], (cl.n, cols.size))
     # the deepest overlap (slow) only on every DEEP_STRIDE-th sample, and only where bodies overlap
     deep = np.flatnonzero(cols % DEEP_STRIDE == 0)
+    lip = None
     if opts.prune:
-        h_rg, h_gr, gap_c, gap_s, _ = pruned_sweep(cl, psi[cols], cols, opts.engaged_thresholds)
+        from .psi_bound import lipschitz_of
+        lip = lipschitz_of(cl)
+        h_rg, h_gr, gap_c, gap_s, _ = pruned_sweep(cl, psi[cols], cols, opts.engaged_thresholds, lip, step)
     else:
         h_rg, h_gr, gap_c = cl.sweep(grid)
         gap_s = gap_c.copy()
@@ -777,11 +829,13 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
                                    left)
         else:
             x, fx = refine_gap(cl, psi[cols], gap_s, deep, overlapping, opts.refine_candidates, iters,
-                               step, left)
-            # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too
+                               step, left, lip)
+            # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too (pruned: their
+            # deepest-overlap searches start from fx + PRUNE_MARGIN, so that a gap not below fx stays
+            # not below it and one below it is found whole: the same comparison)
             for other in ("h_rg", "h_gr"):
                 xo = out[f"psi_{other}"]
-                fo = cl.gap(xo[:, None])[:, 0]
+                fo = cl.gap(xo[:, None], None if lip is None else (fx + PRUNE_MARGIN)[:, None])[:, 0]
                 lower = fo < fx
                 x, fx = np.where(lower, xo, x), np.where(lower, fo, fx)
         x = wrap_angle_period(x, cl.period, cl.period / 2)
@@ -805,7 +859,7 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
     return out
 
 
-def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None):
+def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):
     """Clearance.sweep over the columns ``cols`` (absolute sample indices, increasing) at ``psi`` (k,)
     [rad] with the deep samples deepened (Clearance.deepen), skipping the fine samples that can hold
     neither a minimum nor an engaged instant that the full sweep would count (issue 20). Every
@@ -836,7 +890,12 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None):
     interpolation between neighbours both below), +inf in the swept gap. The evaluated samples are
     bit-identical to the full sweep's (elementwise arithmetic). Returns (h_rg, h_gr, gap_c, gap_s,
     skipped): the values (n, k), gap_s the swept gap (gap_c, deepened at the deep samples), and
-    ``skipped`` a dict of (n, k) masks of the samples skipped per metric ("h_rg", "h_gr", "gap")."""
+    ``skipped`` a dict of (n, k) masks of the samples skipped per metric ("h_rg", "h_gr", "gap").
+
+    The deep samples are deepened from the ceiling :func:`deep_ceiling` (``step`` [rad]: the sweep's
+    ψ step, default psi[1] − psi[0]; none for a single column): a deepened gap g at least that
+    ceiling T is min(g, T) ≤ g, which cannot be the gap's minimum nor change which samples below T
+    refine_gap takes as candidates, and which the bounds above use as a lower bound, as they may."""
     from .psi_bound import lipschitz_of
     n, k = cl.n, len(cols)
     cols = np.asarray(cols)
@@ -853,7 +912,10 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None):
         grid = np.broadcast_to(psi[deep], (n, deep.size))
         for o, v in zip(out, cl.sweep(grid)):
             o[:, deep] = v
-        gap_s[:, deep] = cl.deepen(grid, out[2][:, deep])
+        if step is None and k >= 2:
+            step = psi[1] - psi[0]
+        ceiling = None if step is None else deep_ceiling(out[2][:, deep], L, DEEP_STRIDE * step)[:, None]
+        gap_s[:, deep] = cl.deepen(grid, out[2][:, deep], ceiling)
     if deep.size >= 2:
         width = L[:, None] * (psi[deep[1]] - psi[deep[0]])            # L Δψ of every interval
         inner = np.zeros(k, int) - 1                                    # the interval of a column

@@ -6,9 +6,10 @@ One kernel, ``sweep_kernel``, evaluates for every (design, ψ) pair of a block t
 ``reference.Clearance.sweep``: h_RG, h_GR and gap_c (the candidate-point gap, the minimum over every
 candidate point of ``Clearance.gap_candidates``; the deepest-overlap search of ``Clearance.gap`` is not
 part of it). :func:`sweep` is the host entry point. :func:`evaluate` is ``reference.evaluate`` in
-five kernels: ``evaluate_deep_kernel`` (one thread per (design, DEEP_STRIDE-th sample): the candidates
-there, the overlapping samples listed), ``evaluate_overlap_kernel`` (one thread per listed sample: the
-deepest overlap there), ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its
+six kernels: ``evaluate_deep_kernel`` (one thread per (design, DEEP_STRIDE-th sample): the candidates
+there, the overlapping samples listed), ``evaluate_ceiling_kernel`` (one per design: the ceiling its
+deepest-overlap searches start from, reference.deep_ceiling), ``evaluate_overlap_kernel`` (one thread
+per listed sample: the deepest overlap there), ``evaluate_sweep_kernel`` (one thread per design: the streamed sweep, its
 candidates, the engaged teeth), ``evaluate_refine_kernel`` (one thread per (refinement task, design)) and
 ``evaluate_finish_kernel`` (one per design: best candidates, backlash, radial clearances, feasible);
 with ``Options.prune`` (the default) the sweep kernel skips the fine samples reference.pruned_sweep
@@ -216,9 +217,9 @@ def _pipeline_streams(wp, device: str, count: int):
 
 def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64",
              stages: dict | None = None, block: int | None = None, streams: int | None = None) -> dict:
-    """reference.evaluate computed by five kernels: ``evaluate_deep_kernel`` (one thread per (design,
+    """reference.evaluate computed by six kernels: ``evaluate_deep_kernel`` (one thread per (design,
     DEEP_STRIDE-th sample): the candidates there, the overlapping ones listed),
-    ``evaluate_overlap_kernel`` (one thread per listed sample: Clearance.deepen, so that a GPU warp
+    ``evaluate_ceiling_kernel`` (one per design: reference.deep_ceiling), ``evaluate_overlap_kernel`` (one thread per listed sample: Clearance.deepen, so that a GPU warp
     holds searches only), ``evaluate_sweep_kernel`` (one thread per design: the sweep, its candidates,
     engaged teeth), ``evaluate_refine_kernel`` (one thread per refinement task and design) and
     ``evaluate_finish_kernel`` (best candidates, backlash, radial clearances, feasible). Same keys,
@@ -266,7 +267,7 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None,
                     kinematics=None):
-    """The inputs of one block built and uploaded and its five kernels queued (see :func:`evaluate`);
+    """The inputs of one block built and uploaded and its six kernels queued (see :func:`evaluate`);
     returns the handle (out, eng, clock, keep) that :func:`evaluate_collect` reads back. ``keep``
     names every device array of the block (alive until it is read; benchmarks relaunch a kernel on
     them) and the launch parameters n_psi, period, iters. ``kinematics``: the block's
@@ -302,31 +303,37 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         counts = wp.zeros(1, dtype=wp.int32, device=device)    # overlapping deep samples listed
         active = plan.deep_active
         listed = wp.empty(max(1, active), dtype=wp.int32, device=device)
+        lip_w = wp.array(P.psi_bounds(design, opts, npt), dtype=ns.real, device=device)
+        ceiling = wp.empty(n, dtype=ns.real, device=device)
         clock("upload")
         wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half_w, k, ns.real(period)],
                   outputs=[deep, counts, listed], device=device)
+        wp.launch(ns.evaluate_ceiling_kernel, dim=n,
+                  inputs=[half_w, deep, lip_w, int(bool(opts.prune)), k, ns.real(period)],
+                  outputs=[ceiling], device=device)
         wp.launch(ns.evaluate_overlap_kernel, dim=active,
-                  inputs=inputs + [k, ns.real(period), counts, listed], outputs=[deep], device=device)
+                  inputs=inputs + [k, ns.real(period), counts, listed, ceiling], outputs=[deep], device=device)
         clock("deep")
-        lip_w = wp.array(P.psi_bounds(design, opts, npt), dtype=ns.real, device=device)
         wp.launch(ns.evaluate_sweep_kernel, dim=n,
                   inputs=inputs + [half_w, deep, thr_w, lip_w, int(bool(opts.prune)), k, ns.real(period)],
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
         clock("sweep")
-        wp.launch(ns.evaluate_refine_kernel, dim=(plan.refine_tasks, n),
-                  inputs=inputs + [cand_k, cand_v, gmin, lip_w, int(bool(opts.prune)), k, ns.real(period),
-                                   iters, cand],
-                  outputs=[ref_x, ref_f], device=device)
+        for rank in range(cand):        # in order: each rank's pruning reads the results before it
+            wp.launch(ns.evaluate_refine_kernel, dim=(3, n),
+                      inputs=inputs + [cand_k, cand_v, gmin, lip_w, int(bool(opts.prune)), k, ns.real(period),
+                                       iters, rank],
+                      outputs=[ref_x, ref_f], device=device)
         clock("refine")
         wp.launch(ns.evaluate_finish_kernel, dim=n,
                   inputs=inputs + [sym_w, ref_x, ref_f, ns.real(period), cand,
-                                   *(ns.real(m) for m in plan.margins), ns.real(plan.minor)],
+                                   *(ns.real(m) for m in plan.margins), ns.real(plan.minor),
+                                   int(bool(opts.prune))],
                   outputs=[out], device=device)
         clock("finish")
         # every array lives until the results are read: Warp frees device memory on the null
         # stream, which is not ordered after kernels queued on another stream
         keep = dict(inputs=inputs, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
-                    half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed,
+                    half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed, ceiling=ceiling,
                     n_psi=k, period=period, iters=iters)
     else:
         keep = dict(inputs=inputs)

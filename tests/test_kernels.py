@@ -716,10 +716,13 @@ DIALECT_ONLY = {
         "no_best3", "store_best3",   # the Best3 struct (three best local minima) made empty / stored;
                                      # OpenCL keeps them in scalars updated by insert3
         "sample_of",                 # the Sample struct's constructor (C initialises it in place)
+        "gap_candidates_from",       # gap_candidates with the outline vertices given (C: its
+                                     # vertices argument, and candidate_minima_from)
     },
     "opencl": {
         "candidate_minima",          # gap_candidates' reductions (tip corners, every candidate) of
                                      # Warp's gap_candidates, split out of it in C
+        "candidate_minima_from",     # the same, the outline vertices given (Warp: gap_candidates_from)
         "load_wave",                 # a design's Wave (harmonics, kinematics) from the kernel's
                                      # arguments; Warp passes the arrays to each function
     },

@@ -146,7 +146,7 @@ def test_opencl_program_is_its_listed_files():
         assert len((CK.SOURCE_DIR / name).read_text(encoding="utf-8").splitlines()) < 400, name
     src = CK.kernel_source()
     kernels = set(re.findall(r"__kernel void (\w+)\(", src))
-    assert kernels == {"sweep_kernel", "evaluate_deep_kernel", "evaluate_overlap_kernel",
+    assert kernels == {"sweep_kernel", "evaluate_deep_kernel", "evaluate_ceiling_kernel", "evaluate_overlap_kernel",
                        "evaluate_sweep_kernel", "evaluate_refine_kernel", "evaluate_finish_kernel",
                        "sweep_min_kernel", "sweep_tips_kernel"}
     define = lambda name: int(re.search(rf"#define {name} (\d+)", src).group(1))

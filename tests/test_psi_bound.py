@@ -189,3 +189,67 @@ def test_shared_motion_bound_is_the_per_design_bound_or_above_by_little():
                           for i in range(0, M.batch_size(batch), 7)])
         ratio = shared[::7] / alone
         assert np.all(ratio >= 1 - 1e-12) and np.all(ratio <= 1.005), (kin, ratio.min(), ratio.max())
+
+
+def interfering_designs(seed, count):
+    """Random exact-kinematics designs with w0 raised by 15 % (most of them interfere over part of
+    their cycle)."""
+    return [d.with_(w0=1.15 * float(d.w0)) for _, d in random_designs(seed, count)]
+
+
+def test_deep_ceiling_keeps_every_deepened_sample_below_it():
+    """pruned_sweep's deepened coarse samples (searched from reference.deep_ceiling's T) are the
+    deepened samples of the full sweep wherever those are below T or the bodies are apart, and T
+    elsewhere (min(deepened, T)): the lowest of them and every comparison among the samples below T
+    are the full sweep's."""
+    batch = M.stack_designs(interfering_designs(61, 24))
+    cl = R.Clearance(batch)
+    psi = R.sweep_grid(cl.period, 721)
+    first = R.mirror_half(721)[0]
+    assert cl.symmetric.all()
+    cols = np.arange(first, 721)
+    deep = cols[cols % R.DEEP_STRIDE == 0]
+    grid = np.broadcast_to(psi[deep], (cl.n, deep.size))
+    gap_c = cl.sweep(grid)[2]
+    full = cl.deepen(grid, gap_c)
+    lip = PB.lipschitz_of(cl)
+    step = psi[1] - psi[0]
+    ceiling = gap_c.min(axis=1) + R.PRUNE_MARGIN + lip * R.DEEP_STRIDE * step
+    pruned = R.pruned_sweep(cl, psi[cols], cols, (0.005,), lip, step)[3][:, deep - first]
+    below = full < ceiling[:, None]
+    clipped = ~below & (gap_c < 0)          # searched: the samples where the bodies overlap
+    assert np.array_equal(pruned[~clipped], full[~clipped])
+    assert np.array_equal(pruned[clipped], np.broadcast_to(ceiling[:, None], full.shape)[clipped])
+    assert np.array_equal(pruned.min(axis=1), full.min(axis=1))
+    assert clipped.sum() > 0.3 * (gap_c < 0).sum(), (clipped.sum(), (gap_c < 0).sum())
+
+
+def test_golden_section_ceilings_and_stop_change_no_value():
+    """reference.golden_section of the gap with ``lip`` (each deepest-overlap search started from a
+    ceiling) gives bit for bit the result of plain calls; with ``best`` too, an element runs to the
+    same result or stops (+inf), and where it stops dense samples (400 per bracket) of the gap over
+    its bracket are not below best + PRUNE_MARGIN (to the search's error, 1e-9 mm)."""
+    batch = M.stack_designs(interfering_designs(62, 12))
+    cl = R.Clearance(batch)
+    lip = PB.lipschitz_of(cl)[:, None]
+    psi = R.sweep_grid(cl.period, 721)
+    hw = R.DEEP_STRIDE * (psi[1] - psi[0])
+    centre = psi[360 + R.DEEP_STRIDE * np.arange(0, 60, 3)][None, :] + 0 * lip     # (n, 20)
+    iters = R.golden_iterations(psi[1] - psi[0], 1e-6)
+    x0, f0 = R.golden_section(cl.metric("gap"), centre - hw, centre + hw, iters=iters)
+    x1, f1 = R.golden_section(cl.gap, centre - hw, centre + hw, iters=iters, lip=lip)
+    assert np.array_equal(x0, x1) and np.array_equal(f0, f1)
+    # best: the lowest result of each design, raised by 0, 2 and 20 µm in turn
+    stops = 0
+    for raise_ in (0.0, 0.002, 0.02):
+        best = f0.min(axis=1, keepdims=True) + raise_
+        x2, f2 = R.golden_section(cl.gap, centre - hw, centre + hw, iters=iters, lip=lip, best=best)
+        ran = np.isfinite(f2)
+        assert np.array_equal(x2[ran], x0[ran]) and np.array_equal(f2[ran], f0[ran])
+        rows, cc = np.nonzero(~ran)
+        stops += rows.size
+        t = np.linspace(-1.0, 1.0, 400)
+        dense = cl.take(rows).gap(centre[rows, cc][:, None] + hw * t[None, :])
+        assert np.all(dense.min(axis=1) >= best[rows, 0] + R.PRUNE_MARGIN - 1e-9)
+        assert ran.sum() > 0
+    assert stops > 20, stops

@@ -641,21 +641,60 @@ def test_signed_distance_is_1_lipschitz_along_every_outline_piece():
 
 def test_pruned_deepest_overlap_equals_searching_every_piece():
     """deepest_overlap with its Lipschitz pruning gives the value of a golden-section search of every
-    piece over its whole length with its ends (the search before pruning, written here again)."""
+    piece of non-zero length over its whole length, with the outline vertices and the circular
+    spline outline's two ends (the search before pruning, written here again)."""
     deeper = 0
     for cl, psi, gc in _overlapping_states(60):
         pl = cl.placement(psi)
-        full = gc.copy()
+        ends = cl._circ_points_sd(pl, np.full((1, 1, 2), cl.g.r_ag[0, 0]),
+                                  np.array([-1.5, 1.5])[None, None, :] * cl.g.pitch_g[0, 0])
+        full = np.minimum(gc, np.minimum(cl.outline_vertices(pl).min(axis=-1), ends.min(axis=-1)))
         for name, grp in cl.outline_pieces().items():
             sd = cl._flex_points_sd if name.startswith("flex") else cl._circ_points_sd
             f = lambda t, grp=grp, name=name, sd=sd: sd(pl, *cl._piece_point(name, grp, t))
             lo, hi = grp["lo"].copy(), grp["hi"].copy()
             _, val = R.golden_section(f, lo, hi, iters=R.DEEP_ITERATIONS)
-            full = np.minimum(full, np.minimum(val, np.minimum(f(lo), f(hi))).min(axis=-1))
+            full = np.minimum(full, np.where(hi > lo, val, np.inf).min(axis=-1))
         pruned = cl.deepest_overlap(psi, gc)
         assert pruned[0, 0] == full[0, 0], (pruned, full)
         deeper += full[0, 0] < gc[0, 0]
     assert deeper >= 5            # the searches do find points deeper than the candidates
+
+
+def test_every_piece_ends_at_outline_vertices():
+    """reference.VERTEX_ENDS: the two ends of every outline piece of non-zero length are outline
+    vertices (Clearance.outline_vertices, to 1e-12 mm: the flanks' ends are computed from their roll)
+    or the circular spline outline's ends at ± 1.5 pitches, and the vertices are the first
+    candidates of gap_candidates bit for bit; the radial lines have zero length exactly where
+    r_fR ≥ r_bR (there (r_fR, ± β_bR) is no outline point: the flank starts from the root circle at
+    τ_lo, and β_bR is often beyond half a pitch, under the next tooth). On the designs of
+    _overlapping_states and on designs with the base circle outside the root circle."""
+    states = [(cl, psi) for cl, psi, _ in _overlapping_states(20)]
+    low = [d.with_(x_flex=-0.5) for _, d in random_designs(91, 30)]
+    low = [d for d in low if R.Clearance(d).g.r_br[0, 0] > R.Clearance(d).g.r_fr[0, 0]][:5]
+    assert low, "no design with r_bR > r_fR"
+    states += [(R.Clearance(d), np.array([[0.03]])) for d in low]
+    lines = 0
+    for cl, psi in states:
+        pl = cl.placement(psi)
+        vf, _, vc, _ = cl.gap_candidates(psi)
+        verts = cl.outline_vertices(pl)
+        assert np.array_equal(verts[..., :8], vf[..., :8]) and np.array_equal(verts[..., 8:], vc[..., :12])
+        ends = cl._circ_points_sd(pl, np.full((1, 1, 2), cl.g.r_ag[0, 0]),
+                                  np.array([-1.5, 1.5])[None, None, :] * cl.g.pitch_g[0, 0])
+        table = np.concatenate([verts, ends], axis=-1)
+        for name, grp in cl.outline_pieces().items():
+            sd = cl._flex_points_sd if name.startswith("flex") else cl._circ_points_sd
+            i_lo, i_hi = R.VERTEX_ENDS[name]
+            nonzero = (grp["hi"] > grp["lo"])[0, 0]
+            for t, idx in ((grp["lo"], i_lo), (grp["hi"], i_hi)):
+                own = sd(pl, *cl._piece_point(name, grp, t))[0, 0]
+                np.testing.assert_allclose(own[nonzero], table[0, 0, idx][nonzero], rtol=0, atol=1e-12)
+            if name == "flex_line":
+                lines += int(nonzero.sum())
+                # a radial line has zero length exactly where the base circle is inside the root circle
+                assert np.all(nonzero == (cl.g.r_br[0, 0] > cl.g.r_fr[0, 0]))
+    assert lines >= 2
 
 
 # ----------------------------------------------------------------------------- the two models

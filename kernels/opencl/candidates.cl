@@ -84,24 +84,34 @@ real circ_points_sd(const Placement *pl, real r, real a, real r_m, const Geometr
  *         16-17 radial line +β_bR (two tangents to the circular base circle), 18-19 radial line −β_bR.
  * vc[28]: 0-11 outline corners (even: the six tip corners), 12-23 flank points on the tangents
  *         (spaces −1, 0, +1), 24-25 root arcs on the line of centres, 26-27 tip lands on it. */
-void gap_candidates(const Placement *pl, const Geometry *g, real r_m,
-                    real vf[N_FLEX_CANDIDATES], real vc[N_CIRC_CANDIDATES])
+/* Clearance.outline_vertices: v[0-7] the flexspline outline corners (flex_outline_corners), v[8-19]
+ * the circular spline corners (circ_outline_corners: j, then side, then (tip, root)). */
+void outline_vertices(const Placement *pl, const Geometry *g, real r_m, real v[N_VERTICES])
 {
     int q;
-    /* flexspline outline corners (flex_outline_corners) */
     const real cr_[8] = {g->r_ar, g->r_ar, g->r_lo, g->r_lo, g->r_fr, g->r_fr, g->r_fr, g->r_fr};
     const real ca_[8] = {g->tau_ar, -g->tau_ar, g->tau_lo, -g->tau_lo, g->tau_lo, -g->tau_lo,
                          g->hp_r, -g->hp_r};
     for (q = 0; q < 8; ++q)
-        vf[q] = flex_points_sd(pl, cr_[q], ca_[q], r_m, g);
-    /* circular spline outline corners (circ_outline_corners): j, then side, then (tip, root) */
-    q = 0;
+        v[q] = flex_points_sd(pl, cr_[q], ca_[q], r_m, g);
+    q = 8;
     for (int jj = -1; jj <= 1; ++jj)
         for (int side = 0; side < 2; ++side) {
             real sgn = side == 0 ? (real)1.0 : (real)-1.0;
-            vc[q++] = circ_points_sd(pl, g->r_ag, (real)jj * g->pitch_g + sgn * g->tau_ag, r_m, g);
-            vc[q++] = circ_points_sd(pl, g->r_fg, (real)jj * g->pitch_g + sgn * g->tau_fg, r_m, g);
+            v[q++] = circ_points_sd(pl, g->r_ag, (real)jj * g->pitch_g + sgn * g->tau_ag, r_m, g);
+            v[q++] = circ_points_sd(pl, g->r_fg, (real)jj * g->pitch_g + sgn * g->tau_fg, r_m, g);
         }
+}
+
+/* gap_candidates with the outline vertices given (v, outline_vertices: the first 8 of vf, 12 of vc). */
+void gap_candidates(const Placement *pl, const Geometry *g, real r_m, const real v[N_VERTICES],
+                    real vf[N_FLEX_CANDIDATES], real vc[N_CIRC_CANDIDATES])
+{
+    int q;
+    for (q = 0; q < 8; ++q)
+        vf[q] = v[q];
+    for (q = 0; q < 12; ++q)
+        vc[q] = v[8 + q];
 
     /* flank against flank: common tangents of the base circles */
     real nang[2];

@@ -137,35 +137,74 @@ real lipschitz_bound(real x, real y, real f_x, real f_y, real scale, real slope)
     return (real)0.5 * (f_x + f_y - (y - x) * (scale + slope * (x + y)));
 }
 
+/* reference.VERTEX_ENDS of piece p: the indices of its lower (*lo) and upper (*hi) end among the
+ * outline vertices (outline_vertices); −1: an end of the circular spline outline (± 1.5 pitches). */
+void piece_ends(int p, int *lo, int *hi)
+{
+    if (p < 2) {                    /* flanks: foot (r_lo, ± τ_lo) to tip corner */
+        *lo = 2 + p;  *hi = p;
+    } else if (p == 2) {            /* tip land */
+        *lo = 1;  *hi = 0;
+    } else if (p == 3) {            /* root arcs */
+        *lo = 4;  *hi = 6;
+    } else if (p == 4) {
+        *lo = 7;  *hi = 5;
+    } else if (p < 7) {             /* radial lines r_fR … r_bR at ± β_bR (= ± τ_lo there) */
+        *lo = p - 1;  *hi = p - 3;
+    } else if (p < 13) {            /* circular spline flanks: tip corner to root corner */
+        *lo = 8 + 2 * (p - 7);  *hi = *lo + 1;
+    } else if (p < 16) {            /* root arcs of spaces −1, 0, +1 */
+        *lo = 11 + 4 * (p - 13);  *hi = 9 + 4 * (p - 13);
+    } else if (p == 16) {           /* tip lands */
+        *lo = -1;  *hi = 10;
+    } else if (p == 17) {
+        *lo = 8;  *hi = 14;
+    } else if (p == 18) {
+        *lo = 12;  *hi = 18;
+    } else {
+        *lo = 16;  *hi = -1;
+    }
+}
+
 /* Clearance.deepest_overlap: min(best, each outline piece's minimum), each piece searched by golden
- * section (DEEP_ITERATIONS steps over its whole length) and at its ends; a piece or a search whose
- * Lipschitz bound is not below best + PRUNE_MARGIN stops (pruned_golden). One loop over the
- * evaluations of a piece (e = 0: lo, 1: hi, 2: c, 3: d, the golden steps, the last of which only
- * narrows the bracket, the middle of the last bracket), so that piece_sd has one call site: GPU
- * compilers inline every call. */
-real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best)
+ * section (DEEP_ITERATIONS steps over its whole length) between its ends, the outline vertices v
+ * (outline_vertices; the circular spline outline's two ends are evaluated here), the search
+ * starting from the lowest vertex; a piece or a search whose Lipschitz bound is not below
+ * best + PRUNE_MARGIN stops (pruned_golden); a piece of zero length is not searched. One loop over
+ * the evaluations of a piece (e = 0: lo, 1: hi, each taken from the vertices but the outline's
+ * ends, 2: c, 3: d, the golden steps, the last of which only narrows the bracket, the middle of the
+ * last bracket), so that piece_sd has one call site: GPU compilers inline every call. */
+real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best, const real v[N_VERTICES])
 {
     const int last = DEEP_ITERATIONS + 3;   /* the last step's bracket, whose middle ends the piece */
+    for (int q = 0; q < N_VERTICES; ++q)
+        best = fmin(best, v[q]);
 #pragma unroll 1
     for (int p = 0; p < N_PIECES; ++p) {
         real lo, hi, scale, slope;
+        int i_lo, i_hi;
         piece_range(p, g, &lo, &hi);
         piece_metric(p, g, &scale, &slope);
+        piece_ends(p, &i_lo, &i_hi);
         real a = lo, b = hi;
         real c = b - SWG_GOLDEN * (b - a);
         real d = a + SWG_GOLDEN * (b - a);
         real fa = SWG_INF, fb = SWG_INF, fc = SWG_INF, fd = SWG_INF;
-        int left = 0, alive = 1;
+        int left = 0, alive = hi > lo;      /* a radial line of zero length (r_fR ≥ r_bR): no piece */
 #pragma unroll 1
         for (int e = 0; alive; ++e) {
             real x = lo;
-            if (e == 1) {
+            int here = 1;                   /* evaluated here (not a vertex) */
+            if (e == 0) {
+                here = i_lo < 0;
+            } else if (e == 1) {
                 x = hi;
+                here = i_hi < 0;
             } else if (e == 2) {
                 x = c;
             } else if (e == 3) {
                 x = d;
-            } else if (e > 3) {             /* a golden step (e = 0 evaluates lo) */
+            } else {                        /* a golden step */
                 left = fc <= fd;
                 if (left) {
                     b = d;  fb = fd;  d = c;  fd = fc;
@@ -179,11 +218,11 @@ real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best
                 if (e == last)
                     x = (real)0.5 * (a + b);
             }
-            const real fx = piece_sd(p, x, pl, g, r_m);
+            const real fx = here ? piece_sd(p, x, pl, g, r_m) : SWG_INF;
             if (e == 0) {
-                fa = fx;
+                fa = i_lo >= 0 ? v[i_lo] : fx;
             } else if (e == 1) {
-                fb = fx;
+                fb = i_hi >= 0 ? v[i_hi] : fx;
                 best = fmin(best, fmin(fa, fb));
                 alive = lipschitz_bound(a, b, fa, fb, scale, slope) < best + SWG_PRUNE_MARGIN;
             } else if (e == 2) {
@@ -208,13 +247,14 @@ real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best
     return best;
 }
 
-/* Reductions of gap_candidates: min over the flexspline tip corners (*f_tip), the circular spline
- * tip corners (*c_tip) and every candidate (*gc, the candidate gap of Clearance.sweep). */
-void candidate_minima(const Placement *pl, const Geometry *g, real r_m, real *f_tip, real *c_tip,
-                      real *gc)
+/* Reductions of gap_candidates, the outline vertices given (v: outline_vertices): min over the
+ * flexspline tip corners (*f_tip), the circular spline tip corners (*c_tip) and every candidate
+ * (*gc, the candidate gap of Clearance.sweep). (verts: v is the name of the reduction below.) */
+void candidate_minima_from(const Placement *pl, const Geometry *g, real r_m, const real verts[N_VERTICES],
+                           real *f_tip, real *c_tip, real *gc)
 {
     real vf[N_FLEX_CANDIDATES], vc[N_CIRC_CANDIDATES];
-    gap_candidates(pl, g, r_m, vf, vc);
+    gap_candidates(pl, g, r_m, verts, vf, vc);
     real hrg = fmin(vf[0], vf[1]);                              /* FLEX_TIP_CANDIDATES */
     real hgr = vc[0];                                           /* CIRC_TIP_CANDIDATES */
     for (int q = 2; q < 12; q += 2)
@@ -229,12 +269,23 @@ void candidate_minima(const Placement *pl, const Geometry *g, real r_m, real *f_
     *gc = v;
 }
 
-/* Clearance.gap: the candidate gap, deepened where the bodies overlap. */
-real gap(const Placement *pl, const Geometry *g, real r_m)
+/* candidate_minima_from at the outline vertices computed here. */
+void candidate_minima(const Placement *pl, const Geometry *g, real r_m, real *f_tip, real *c_tip,
+                      real *gc)
 {
-    real f_tip, c_tip, v;
-    candidate_minima(pl, g, r_m, &f_tip, &c_tip, &v);
-    if (v < (real)0.0)
-        v = deepest_overlap(pl, g, r_m, v);
-    return v;
+    real v[N_VERTICES];
+    outline_vertices(pl, g, r_m, v);
+    candidate_minima_from(pl, g, r_m, v, f_tip, c_tip, gc);
+}
+
+/* Clearance.gap(ψ, ceiling): the candidate gap, deepened where the bodies overlap, the search
+ * started from min(candidate gap, ceiling) (SWG_INF: none). */
+real gap(const Placement *pl, const Geometry *g, real r_m, real ceiling)
+{
+    real f_tip, c_tip, gc, verts[N_VERTICES];
+    outline_vertices(pl, g, r_m, verts);
+    candidate_minima_from(pl, g, r_m, verts, &f_tip, &c_tip, &gc);
+    if (gc < (real)0.0)
+        gc = deepest_overlap(pl, g, r_m, fmin(gc, ceiling), verts);
+    return gc;
 }

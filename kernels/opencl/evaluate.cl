@@ -71,47 +71,63 @@ real flank_side_gap(const Placement *pl, const Geometry *g, real r_m, int sgn)
     return counted < SWG_INF ? counted : signed_;
 }
 
-/* Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap). */
-real metric_at(int m, real psi, const Wave *wv, real r_m, const Geometry *g)
+/* Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap: Clearance.gap(ψ, ceiling), SWG_INF for
+ * none). */
+real metric_at(int m, real psi, const Wave *wv, real r_m, const Geometry *g, real ceiling)
 {
     const Placement pl = placement(psi, wv, r_m, g);
     if (m == 0)
         return h_rg(&pl, g, r_m);
     if (m == 1)
         return h_gr(&pl, g, r_m);
-    return gap(&pl, g, r_m);
+    return gap(&pl, g, r_m, ceiling);
 }
 
 /* reference.golden_section of metric m over ψ ∈ [lo, hi] for `iters` steps: returns f(ψ*),
  * *x = ψ*. One loop over its iters + 2 evaluations (c, d, the steps but the last, whose point
- * nothing reads, then the middle of the last bracket), so that metric_at has one call site. */
+ * nothing reads, then the middle of the last bracket), so that metric_at has one call site. lip ≥ 0
+ * (the gap only): each point's ceiling f_k + lip |x − x_k| + PRUNE_MARGIN from the point the step
+ * keeps (reference.golden_section's ``lip``); lip < 0: none. best < SWG_INF (with lip ≥ 0): the
+ * search stops, f(ψ*) = +inf, once its bracket's Lipschitz bound is not below best + PRUNE_MARGIN
+ * (checked after d and after every step's point; an end not yet evaluated bounds its piece from
+ * the inner point alone). */
 real golden_section(int m, real lo, real hi, int iters, const Wave *wv, real r_m, const Geometry *g,
-                    real *x)
+                    real lip, real best, real *x)
 {
     real a = lo, b = hi;
     real c = b - SWG_GOLDEN * (b - a);
     real d = a + SWG_GOLDEN * (b - a);
+    real fa = (real)0.0, fb = (real)0.0;
+    int ka = 0, kb = 0;
     real fc = (real)0.0, fd = (real)0.0, fx = (real)0.0, xe = c;
     int left = 0;
+    const int pruned = lip >= (real)0.0 && best < SWG_INF;
 #pragma unroll 1
     for (int e = 0; e < iters + 2; ++e) {
+        real ceiling = SWG_INF;
         if (e == 1) {
             xe = d;
+            if (lip >= (real)0.0)
+                ceiling = fc + lip * fabs(xe - c) + SWG_PRUNE_MARGIN;
         } else if (e > 1) {
             left = fc <= fd;
             if (left) {
-                b = d;  d = c;  fd = fc;
+                b = d;  fb = fd;  kb = 1;  d = c;  fd = fc;
                 c = b - SWG_GOLDEN * (b - a);
                 xe = c;
             } else {
-                a = c;  c = d;  fc = fd;
+                a = c;  fa = fc;  ka = 1;  c = d;  fc = fd;
                 d = a + SWG_GOLDEN * (b - a);
                 xe = d;
             }
             if (e == iters + 1)
                 xe = (real)0.5 * (a + b);
+            /* the point the step keeps: d (left) or c, its value already shifted there */
+            if (lip >= (real)0.0)
+                ceiling = left ? fd + lip * fabs(xe - d) + SWG_PRUNE_MARGIN
+                               : fc + lip * fabs(xe - c) + SWG_PRUNE_MARGIN;
         }
-        fx = metric_at(m, xe, wv, r_m, g);
+        fx = metric_at(m, xe, wv, r_m, g, ceiling);
         if (e == 0)
             fc = fx;
         else if (e == 1)
@@ -120,6 +136,15 @@ real golden_section(int m, real lo, real hi, int iters, const Wave *wv, real r_m
             fc = fx;
         else
             fd = fx;
+        if (pruned && e >= 1 && e <= iters) {
+            const real lac = ka ? (real)0.5 * (fa + fc - lip * (c - a)) : fc - lip * (c - a);
+            const real ldb = kb ? (real)0.5 * (fd + fb - lip * (b - d)) : fd - lip * (b - d);
+            const real low = fmin(fmin(lac, (real)0.5 * (fc + fd - lip * (d - c))), ldb);
+            if (low >= best + SWG_PRUNE_MARGIN) {
+                fx = SWG_INF;
+                break;
+            }
+        }
     }
     *x = xe;
     return fx;

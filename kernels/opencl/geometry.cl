@@ -1,7 +1,7 @@
 /* OpenCL C twin of kernels/reference.py (MODEL.md §2, §3): the per-point functions, one for one and
  * under the same names, and one kernel `sweep_kernel` that gives (h_RG, h_GR, gap_c) of
  * reference.Clearance.sweep for every (design, ψ) pair of a block. Then, function for function as
- * the Warp dialect (kernels/warp/) translates it, the whole of reference.evaluate in five kernels
+ * the Warp dialect (kernels/warp/) translates it, the whole of reference.evaluate in six kernels
  * (`evaluate_deep_kernel`, `evaluate_overlap_kernel`, `evaluate_sweep_kernel`,
  * `evaluate_refine_kernel`, `evaluate_finish_kernel`), and
  * `sweep_min_kernel` / `sweep_tips_kernel` (sampled minima only, for benchmarks).
@@ -47,6 +47,7 @@ typedef float real;
 #define GEO_STRIDE 28          /* Geometry fields, then r_m */
 #define N_FLEX_CANDIDATES 20
 #define N_CIRC_CANDIDATES 28
+#define N_VERTICES 20          /* outline_vertices: 8 flexspline, 12 circular spline corners */
 
 typedef struct {
     real z_r, z_g;

@@ -3,49 +3,56 @@
  * sweep_tips_kernel (sampled minima, for benchmarks). Needs every file before it, sweep_kernels.cl's
  * EVAL_COLUMNS and N_CAND included. */
 
-/* One candidate of refine_minimum per work-item, 2-D NDRange (global id 0 = design e < n, id 1 = task
- * q < 3·candidates, designs vary fastest so that a warp holds one metric): task q is candidate
- * q % candidates of metric q / candidates; golden section (iters steps) around its sample (± one
+/* Candidate `rank` of refine_minimum of each metric, one work-item per (design e, metric m), 2-D
+ * NDRange (global id 0 = design e < n, id 1 = m < 3, designs vary fastest so that a warp holds one
+ * metric), enqueued once per rank in order: golden section (iters steps) around its sample (± one
  * step, ± DEEP_STRIDE steps for the gap of a design whose bodies overlap); a refined value never
- * replaces a lower sample; no candidate is (0, +inf). prune ≠ 0: a candidate after the first of its
- * metric whose bound over its bracket, sampled − L · half width (L = lip[e], the design's
- * ψ-Lipschitz bound [mm/rad]), is not below the first's sample + PRUNE_MARGIN cannot be the best (its
- * result is at least that bound and the first's at most its sample): it keeps its sample unrefined,
- * and the results are those of refining every candidate. */
+ * replaces a lower sample; no candidate is (0, +inf). Writes column 3 · m + rank. prune ≠ 0
+ * (reference.refine_candidates with ``lip``): a candidate after the first, against the best result
+ * of the ranks before it, keeps its sample unrefined where its bound over its bracket,
+ * sampled − L · half width (L = lip[e], the design's ψ-Lipschitz bound [mm/rad]), is not below
+ * best + PRUNE_MARGIN, and the gap's search stops once its bracket's bound comes to that
+ * (golden_section's best): such a candidate cannot be the best, and the results are those of
+ * refining every candidate. The gap's searches start their deepest-overlap searches from ceilings. */
 __kernel void evaluate_refine_kernel(const int n, __global const real *geo, const int nh,
                                      __global const int *order, __global const real *wa_all,
                                      __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
                                      __global const int *cand_k,
                                      __global const real *cand_v, __global const real *gmin,
                                      __global const real *lip, const int prune, const int n_psi, const real period, const int iters,
-                                     const int candidates, __global real *ref_x,
+                                     const int rank, __global real *ref_x,
                                      __global real *ref_f)
 {
     const int e = get_global_id(0);
-    const int q = get_global_id(1);
-    if (e >= n || q >= 3 * candidates)
+    const int m = get_global_id(1);
+    if (e >= n || m >= 3)
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
     const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
     const real start = (real)-0.5 * period;
     const real step = period / (real)(n_psi - 1);
-    const int m = q < candidates ? 0 : (q < 2 * candidates ? 1 : 2);
-    const int col = 3 * m + (q - m * candidates);
+    const int col = 3 * m + rank;
     const int k = cand_k[(size_t)e * N_CAND + col];
     const real sampled = cand_v[(size_t)e * N_CAND + col];
     const real hw = (m == 2 && gmin[e] < (real)0.0) ? (real)DEEP_STRIDE * step : step;
+    real best = SWG_INF;                            /* the best result of the ranks before */
+    for (int r = 0; r < rank; ++r)
+        best = fmin(best, ref_f[(size_t)e * N_CAND + 3 * m + r]);
     real x = (real)0.0, fx = SWG_INF;
     int skip = 0;
-    if (prune != 0 && col != 3 * m)
-        skip = sampled - lip[e] * hw >= cand_v[(size_t)e * N_CAND + 3 * m] + SWG_PRUNE_MARGIN;
+    if (prune != 0 && rank > 0)
+        skip = sampled - lip[e] * hw >= best + SWG_PRUNE_MARGIN;
     if (k >= 0 && skip) {
         x = start + (real)k * step;
         fx = sampled;
     } else if (k >= 0) {
         const real centre = start + (real)k * step;
         real xr;
-        const real fr = golden_section(m, centre - hw, centre + hw, iters, &wv, rm, &g, &xr);
+        /* the gap's searches: ceilings and the stop (pruned) */
+        const real glip = (prune != 0 && m == 2) ? lip[e] : (real)-1.0;
+        const real gbest = (prune != 0 && m == 2) ? best : SWG_INF;
+        const real fr = golden_section(m, centre - hw, centre + hw, iters, &wv, rm, &g, glip, gbest, &xr);
         if (fr <= sampled) {
             x = xr;
             fx = fr;
@@ -60,7 +67,8 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
 
 /* The rest of reference._evaluate_chunk for design e (1-D NDRange): the best refined candidate of
  * each metric (the first wins ties, as np.argmin), the gap at the corner minima's ψ (gap ≤ h_RG and
- * ≤ h_GR everywhere), backlash, radial clearances, feasible. symmetric[e] ≠ 0: mirror-symmetric
+ * ≤ h_GR everywhere; prune ≠ 0: searched from the best gap + PRUNE_MARGIN, as
+ * reference._evaluate_chunk), backlash, radial clearances, feasible. symmetric[e] ≠ 0: mirror-symmetric
  * cycle (report +|ψ|). minor: ψ of the minor axis (π / waves). out (n, EVAL_COLUMNS): min_h_rg,
  * psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip, radial_major_root,
  * radial_minor_tip, feasible (1 or 0). */
@@ -71,7 +79,7 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
                                      __global const real *ref_x, __global const real *ref_f,
                                      const real period, const int candidates, const real margin_rg,
                                      const real margin_gr, const real margin_gap, const real minor,
-                                     __global real *out)
+                                     const int prune, __global real *out)
 {
     const int e = get_global_id(0);
     if (e >= n)
@@ -99,7 +107,7 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
 #pragma unroll 1
     for (int q = 0; q < 2; ++q) {                   /* a loop (not unrolled): one call site */
         const real xe = q == 0 ? x0 : x1;
-        const real fo = metric_at(2, xe, &wv, rm, &g);
+        const real fo = metric_at(2, xe, &wv, rm, &g, prune != 0 ? f2 + SWG_PRUNE_MARGIN : SWG_INF);
         if (fo < f2) {
             f2 = fo;
             x2 = xe;

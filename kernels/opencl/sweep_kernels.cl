@@ -33,10 +33,11 @@ __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
     gap_c[o] = gap;
 }
 
-/* reference.evaluate in five kernels, so that no one kernel holds the live state of every phase, and
+/* reference.evaluate in six kernels, so that no one kernel holds the live state of every phase, and
  * so that the deepest-overlap searches at the deep samples run on work-items of their own (as in
  * the Warp dialect, kernels/warp/, which says what it measured): evaluate_deep_kernel (one work-item per
  * (design, DEEP_STRIDE-th sample): the candidates there, the overlapping samples listed),
+ * evaluate_ceiling_kernel (one per design: the ceiling of its searches),
  * evaluate_overlap_kernel (one per listed sample: its deepest-overlap search), evaluate_sweep_kernel
  * (one per design), evaluate_refine_kernel (one per (refinement task, design)),
  * evaluate_finish_kernel (one per design). Where the list puts a sample changes no result (each
@@ -84,15 +85,37 @@ __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const 
         listed[atomic_inc(&counts[0])] = e * cols + j;
 }
 
+/* reference.deep_ceiling of design e (1-D NDRange, e < n): min of its deep samples' candidate gaps
+ * (deep[e, j, 3], the columns its sweep has) + PRUNE_MARGIN + lip[e] · DEEP_STRIDE steps, which its
+ * deepest-overlap searches at those samples start from (reference.pruned_sweep); SWG_INF where the
+ * pruning is off. */
+__kernel void evaluate_ceiling_kernel(const int n, __global const int *mirrored,
+                                      __global const real *deep, const int cols,
+                                      __global const real *lip, const int prune, const int n_psi,
+                                      const real period, __global real *ceiling)
+{
+    const int e = get_global_id(0);
+    if (e >= n)
+        return;
+    const int first = mirrored[e] != 0 ? n_psi / 2 : 0;
+    real low = SWG_INF;
+    for (int j = (first + DEEP_STRIDE - 1) / DEEP_STRIDE; j < cols; ++j)
+        low = fmin(low, deep[((size_t)e * cols + j) * 4 + 3]);
+    const real step = period / (real)(n_psi - 1);
+    ceiling[e] = prune != 0 ? low + SWG_PRUNE_MARGIN + lip[e] * ((real)DEEP_STRIDE * step) : SWG_INF;
+}
+
 /* Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one work-item
  * per entry t < counts[0] (1-D NDRange over an upper bound of the count, the host not waiting for
- * it): deep[e, j, 0] = the deepest overlap, searched from the candidate gap. */
+ * it): deep[e, j, 0] = the deepest overlap, searched from min(candidate gap, ceiling[e])
+ * (evaluate_ceiling_kernel). */
 __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
                                       __global const int *order, __global const real *wa_all,
                                       __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
                                       const int n_psi, const real period,
                                       const int cols, __global const int *counts,
-                                      __global const int *listed, __global real *deep)
+                                      __global const int *listed, __global const real *ceiling,
+                                      __global real *deep)
 {
     const int t = get_global_id(0);
     if (t >= counts[0])
@@ -106,7 +129,9 @@ __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
     const real step = period / (real)(n_psi - 1);
     const Placement pl = placement((real)-0.5 * period + (real)(DEEP_STRIDE * j) * step, &wv, rm, &g);
     __global real *d = deep + ((size_t)e * cols + j) * 4;
-    d[0] = deepest_overlap(&pl, &g, rm, d[3]);
+    real verts[N_VERTICES];
+    outline_vertices(&pl, &g, rm, verts);
+    d[0] = deepest_overlap(&pl, &g, rm, fmin(d[3], ceiling[e]), verts);
 }
 
 /* The sweep of reference._evaluate_chunk for design e (1-D NDRange, global id 0 = e < n): streamed

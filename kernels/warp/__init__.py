@@ -13,7 +13,7 @@ side. Lengths in mm, angles in rad, as in the reference. The modules, in the ord
     minima          metric_at, golden_section; the structs Best3 (insert3) and Sample
                     (sample_values); ψ as reported
     sweep           sweep_kernel, sweep_min_kernel, sweep_tips_kernel
-    evaluate        evaluate_deep_kernel, evaluate_overlap_kernel, evaluate_refine_kernel,
+    evaluate        evaluate_deep_kernel, evaluate_ceiling_kernel, evaluate_overlap_kernel, evaluate_refine_kernel,
                     evaluate_finish_kernel
     evaluate_sweep  evaluate_sweep_kernel
 

@@ -16,6 +16,7 @@ def make(wp, real, ns):
     HALF, INF, ONE, ZERO = ns.HALF, ns.INF, ns.ONE, ns.ZERO
     Geometry, Placement = ns.Geometry, ns.Placement
     circ_points_sd, flex_points_sd, gap_candidates = ns.circ_points_sd, ns.flex_points_sd, ns.gap_candidates
+    gap_candidates_from, outline_vertices, Vertices = ns.gap_candidates_from, ns.outline_vertices, ns.Vertices
     involute_polar = ns.involute_polar
 
     # ------------------------------------------------------------------ clearances at one ψ
@@ -67,6 +68,48 @@ def make(wp, real, ns):
         else:
             lo = pe + g.tau_ag
             hi = real(1.5) * pe
+        return lo, hi
+
+    @wp.func
+    def piece_ends(p: int):
+        """reference.VERTEX_ENDS of piece p: the indices of its lower and upper end among the outline
+        vertices (outline_vertices); −1: an end of the circular spline outline (± 1.5 pitches), no
+        vertex."""
+        lo = int(0)
+        hi = int(0)
+        if p < 2:                        # flanks: foot (r_lo, ± τ_lo) to tip corner
+            lo = 2 + p
+            hi = p
+        elif p == 2:                     # tip land
+            lo = 1
+            hi = 0
+        elif p == 3:                     # root arcs
+            lo = 4
+            hi = 6
+        elif p == 4:
+            lo = 7
+            hi = 5
+        elif p < 7:                      # radial lines r_fR … r_bR at ± β_bR (= ± τ_lo there)
+            lo = p - 1
+            hi = p - 3
+        elif p < 13:                     # circular spline flanks: tip corner to root corner
+            lo = 8 + 2 * (p - 7)
+            hi = lo + 1
+        elif p < 16:                     # root arcs of spaces −1, 0, +1
+            lo = 11 + 4 * (p - 13)
+            hi = 9 + 4 * (p - 13)
+        elif p == 16:                    # tip lands
+            lo = -1
+            hi = 10
+        elif p == 17:
+            lo = 8
+            hi = 14
+        elif p == 18:
+            lo = 12
+            hi = 18
+        else:
+            lo = 16
+            hi = -1
         return lo, hi
 
     @wp.func
@@ -140,27 +183,33 @@ def make(wp, real, ns):
         return HALF * (f_x + f_y - (y - x) * (scale + slope * (x + y)))
 
     @wp.func
-    def deepest_overlap(pl: Placement, g: Geometry, r_m: real, start: real):
+    def deepest_overlap(pl: Placement, g: Geometry, r_m: real, start: real, v: Vertices):
         """Clearance.deepest_overlap: min(start, each outline piece's minimum), each piece searched by
-        golden section (DEEP_ITERATIONS steps over its whole length) and at its ends; a piece or a
-        search whose Lipschitz bound is not below best + PRUNE_MARGIN stops (pruned_golden).
+        golden section (DEEP_ITERATIONS steps over its whole length) between its ends, the outline
+        vertices ``v`` (outline_vertices; the circular spline outline's two ends are evaluated
+        here), the search starting from the lowest vertex; a piece or a search whose Lipschitz bound
+        is not below best + PRUNE_MARGIN stops (pruned_golden); a piece of zero length is not
+        searched.
 
-        Written as one loop over the evaluations of a piece (e = 0: lo, 1: hi, 2: c, 3: d, then the
-        golden steps, the last of which only narrows the bracket, then the middle of the last
-        bracket), so that piece_sd has one call site: the GPU compilers inline every call, and seven
-        sites made the kernels seven times larger. (The last step's new point would only feed one
-        more bound check, and a piece that check stops has its middle above best + PRUNE_MARGIN:
-        the result is the same.)"""
+        Written as one loop over the evaluations of a piece (e = 0: lo, 1: hi, each taken from the
+        vertices but the outline's ends, 2: c, 3: d, then the golden steps, the last of which only
+        narrows the bracket, then the middle of the last bracket), so that piece_sd has one call
+        site: the GPU compilers inline every call, and seven sites made the kernels seven times
+        larger. (The last step's new point would only feed one more bound check, and a piece that
+        check stops has its middle above best + PRUNE_MARGIN: the result is the same.)"""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
         inf_ = real(INF)
         zero_ = real(ZERO)
         best = start
+        for q in range(20):
+            best = wp.min(best, v[q])
         last = DEEP_ITERATIONS + 3      # the last step's bracket, whose middle ends the piece
         for p in range(20):
             lo, hi = piece_range(p, g)
             scale, slope = piece_metric(p, g)
+            i_lo, i_hi = piece_ends(p)
             a = lo
             b = hi
             c = b - GOLDEN * (b - a)
@@ -170,17 +219,21 @@ def make(wp, real, ns):
             fc = real(INF)
             fd = real(INF)
             left = bool(False)
-            alive = bool(True)
+            alive = hi > lo                  # a radial line of zero length (r_fR ≥ r_bR): no piece
             e = int(0)
             while alive:
                 x = lo
-                if e == 1:
+                here = bool(True)               # evaluated here (not a vertex)
+                if e == 0:
+                    here = i_lo < 0
+                elif e == 1:
                     x = hi
+                    here = i_hi < 0
                 elif e == 2:
                     x = c
                 elif e == 3:
                     x = d
-                elif e > 3:                     # a golden step (e = 0 evaluates lo)
+                else:                           # a golden step
                     left = fc <= fd
                     if left:
                         b = d
@@ -198,11 +251,17 @@ def make(wp, real, ns):
                         x = d
                     if e == last:
                         x = HALF * (a + b)
-                fx = piece_sd(p, x, pl, g, r_m)
+                fx = real(INF)
+                if here:
+                    fx = piece_sd(p, x, pl, g, r_m)
                 if e == 0:
                     fa = fx
+                    if i_lo >= 0:
+                        fa = v[i_lo]
                 elif e == 1:
                     fb = fx
+                    if i_hi >= 0:
+                        fb = v[i_hi]
                     best = wp.min(best, wp.min(fa, fb))
                     alive = lipschitz_bound(a, b, fa, fb, scale, slope) < best + PRUNE_MARGIN
                 elif e == 2:
@@ -225,12 +284,14 @@ def make(wp, real, ns):
         return best
 
     @wp.func
-    def gap(pl: Placement, g: Geometry, r_m: real):
-        """Clearance.gap: the candidate gap, deepened where the bodies overlap."""
-        f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
+    def gap(pl: Placement, g: Geometry, r_m: real, ceiling: real):
+        """Clearance.gap(ψ, ceiling): the candidate gap, deepened where the bodies overlap, the search
+        started from min(candidate gap, ceiling) (+inf: none)."""
+        verts = outline_vertices(pl, g, r_m)
+        f_tip, c_tip, vf, vc = gap_candidates_from(pl, g, r_m, verts)
         v = wp.min(vf, vc)
         if v < ZERO:
-            v = deepest_overlap(pl, g, r_m, v)
+            v = deepest_overlap(pl, g, r_m, wp.min(v, ceiling), verts)
         return v
 
     return locals()

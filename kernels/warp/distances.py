@@ -62,33 +62,49 @@ def make(wp, real, ns):
         d, ph = circ_to_flex(r, a, pl, r_m)
         return sd_flex(d, ph, g)
 
+    # the outline vertices (reference.Clearance.outline_vertices): 0–7 the flexspline's corners,
+    # 8 + 4 (j + 1) + 2 side + (0 tip, 1 root) the circular spline's around space j
+    Vertices = wp.types.vector(length=20, dtype=real)
+
     @wp.func
-    def gap_candidates(pl: Placement, g: Geometry, r_m: real):
-        """The candidate-point logic of Clearance.gap_candidates, reduced on the fly: returns
-        (min over the flexspline tip corners, min over the circular spline tip corners, min over all
-        flexspline candidates, min over all circular spline candidates); invalid candidates count
-        as +inf, as in the reference."""
-        # flexspline points: corners (tip corners first: FLEX_TIP_CANDIDATES)
-        f_tip = wp.min(flex_points_sd(pl, g.r_ar, g.tau_ar, g, r_m),
-                       flex_points_sd(pl, g.r_ar, -g.tau_ar, g, r_m))
-        vf = f_tip
-        vf = wp.min(vf, flex_points_sd(pl, g.r_lo, g.tau_lo, g, r_m))
-        vf = wp.min(vf, flex_points_sd(pl, g.r_lo, -g.tau_lo, g, r_m))
-        vf = wp.min(vf, flex_points_sd(pl, g.r_fr, g.tau_lo, g, r_m))
-        vf = wp.min(vf, flex_points_sd(pl, g.r_fr, -g.tau_lo, g, r_m))
-        vf = wp.min(vf, flex_points_sd(pl, g.r_fr, g.hp_r, g, r_m))
-        vf = wp.min(vf, flex_points_sd(pl, g.r_fr, -g.hp_r, g, r_m))
-        # circular spline points: tip and root corners around spaces −1, 0, +1
-        c_tip = INF
-        vc = INF
+    def outline_vertices(pl: Placement, g: Geometry, r_m: real):
+        """Clearance.outline_vertices: the signed distances at the 8 flexspline outline corners
+        (flex_outline_corners) and the 12 circular spline corners (circ_outline_corners)."""
+        v = Vertices()
+        v[0] = flex_points_sd(pl, g.r_ar, g.tau_ar, g, r_m)
+        v[1] = flex_points_sd(pl, g.r_ar, -g.tau_ar, g, r_m)
+        v[2] = flex_points_sd(pl, g.r_lo, g.tau_lo, g, r_m)
+        v[3] = flex_points_sd(pl, g.r_lo, -g.tau_lo, g, r_m)
+        v[4] = flex_points_sd(pl, g.r_fr, g.tau_lo, g, r_m)
+        v[5] = flex_points_sd(pl, g.r_fr, -g.tau_lo, g, r_m)
+        v[6] = flex_points_sd(pl, g.r_fr, g.hp_r, g, r_m)
+        v[7] = flex_points_sd(pl, g.r_fr, -g.hp_r, g, r_m)
         for jj in range(-1, 2):
             off = real(float(jj)) * g.pitch_g
             for q in range(2):
                 sg = ONE - TWO * real(float(q))
-                tip = circ_points_sd(pl, g.r_ag, off + sg * g.tau_ag, g, r_m)
-                c_tip = wp.min(c_tip, tip)
-                vc = wp.min(vc, tip)
-                vc = wp.min(vc, circ_points_sd(pl, g.r_fg, off + sg * g.tau_fg, g, r_m))
+                k = 8 + 4 * (jj + 1) + 2 * q
+                v[k] = circ_points_sd(pl, g.r_ag, off + sg * g.tau_ag, g, r_m)
+                v[k + 1] = circ_points_sd(pl, g.r_fg, off + sg * g.tau_fg, g, r_m)
+        return v
+
+    @wp.func
+    def gap_candidates_from(pl: Placement, g: Geometry, r_m: real, v: Vertices):
+        """The candidate-point logic of Clearance.gap_candidates, reduced on the fly, the outline
+        vertices given (``v``, :func:`outline_vertices`): returns (min over the flexspline tip
+        corners, min over the circular spline tip corners, min over all flexspline candidates, min
+        over all circular spline candidates); invalid candidates count as +inf, as in the reference."""
+        # flexspline points: corners (tip corners first: FLEX_TIP_CANDIDATES)
+        f_tip = wp.min(v[0], v[1])
+        vf = f_tip
+        for k in range(2, 8):
+            vf = wp.min(vf, v[k])
+        # circular spline points: tip and root corners around spaces −1, 0, +1
+        c_tip = INF
+        vc = INF
+        for k in range(8, 20, 2):
+            c_tip = wp.min(c_tip, v[k])
+            vc = wp.min(vc, wp.min(v[k], v[k + 1]))
 
         # flank against flank: common tangents of the base circles
         n1, n2, nok = common_tangents(pl, g, r_m)
@@ -139,6 +155,11 @@ def make(wp, real, ns):
                     if (s_len >= g.r_fr) and (s_len <= g.r_br):
                         vf = wp.min(vf, flex_points_sd(pl, s_len, sgn * g.beta_br, g, r_m))
         return f_tip, c_tip, vf, vc
+
+    @wp.func
+    def gap_candidates(pl: Placement, g: Geometry, r_m: real):
+        """gap_candidates_from at the outline vertices computed here."""
+        return gap_candidates_from(pl, g, r_m, outline_vertices(pl, g, r_m))
 
     @wp.func
     def h_rg(pl: Placement, g: Geometry, r_m: real):

@@ -13,13 +13,14 @@ def make(wp, real, ns):
     deepest_overlap, flank_side_gap, flex_to_circ = ns.deepest_overlap, ns.flank_side_gap, ns.flex_to_circ
     gap_candidates, golden_section, load_geometry = ns.gap_candidates, ns.golden_section, ns.load_geometry
     metric_at, placement, report_psi, Wave = ns.metric_at, ns.placement, ns.report_psi, ns.Wave
+    outline_vertices = ns.outline_vertices
 
-    # The evaluation is five kernels, so that no one kernel holds the live state of every phase
+    # The evaluation is six kernels, so that no one kernel holds the live state of every phase
     # (one kernel of all ran at the register cap with 1.6 KB of spilled stack per thread), and so
     # that the deepest-overlap searches at the deep samples run on threads of their own:
     # evaluate_deep_kernel (one thread per (design, DEEP_STRIDE-th sample): the candidates there,
-    # the overlapping samples listed), evaluate_overlap_kernel (one thread per listed sample: its
-    # deepest-overlap search), evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel
+    # the overlapping samples listed), evaluate_ceiling_kernel (one thread per design: the ceiling of
+    # its searches), evaluate_overlap_kernel (one thread per listed sample: its deepest-overlap search), evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel
     # (one thread per (refinement task, design)), evaluate_finish_kernel (one thread per design).
     # A GPU warp runs as long as its slowest thread: on the 201 x 201 x 13 grid 22 % of the deep
     # samples overlap, and 54 % of the warps of neighbouring samples held one; listed, the searches
@@ -59,13 +60,36 @@ def make(wp, real, ns):
                 listed[slot] = i * deep.shape[1] + j
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
+    def evaluate_ceiling_kernel(mirrored: wp.array(dtype=wp.int32), deep: wp.array3d(dtype=real),
+                                lip: wp.array(dtype=real), prune: int, n_psi: int, period: real,
+                                ceiling: wp.array(dtype=real)):
+        """reference.deep_ceiling of design i (one thread each): min of its deep samples' candidate
+        gaps (deep[i, j, 3], the columns its sweep has) + PRUNE_MARGIN + lip[i] · DEEP_STRIDE steps,
+        which its deepest-overlap searches at those samples start from (reference.pruned_sweep);
+        +inf where the pruning is off."""
+        inf_ = real(INF)
+        i = wp.tid()
+        first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
+        cols = deep.shape[1]
+        j0 = (first + DEEP_STRIDE - 1) // DEEP_STRIDE
+        low = real(INF)
+        for j in range(j0, cols):
+            low = wp.min(low, deep[i, j, 3])
+        c = real(INF)
+        if prune != 0:
+            step = period / real(float(n_psi - 1))
+            c = low + PRUNE_MARGIN + lip[i] * (real(float(DEEP_STRIDE)) * step)
+        ceiling[i] = c
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_overlap_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                                 wave: Wave, n_psi: int, period: real,
                                 counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32),
-                                deep: wp.array3d(dtype=real)):
+                                ceiling: wp.array(dtype=real), deep: wp.array3d(dtype=real)):
         """Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one
         thread per entry t < counts[0] (launched over an upper bound of the count, the host not
-        waiting for it): deep[i, j, 0] = the deepest overlap, searched from the candidate gap."""
+        waiting for it): deep[i, j, 0] = the deepest overlap, searched from min(candidate gap,
+        ceiling[i]) (evaluate_ceiling_kernel)."""
         t = wp.tid()
         if t < counts[0]:
             e = listed[t]
@@ -75,7 +99,8 @@ def make(wp, real, ns):
             rm = r_m[i]
             step = period / real(float(n_psi - 1))
             pl = placement(-HALF * period + real(float(DEEP_STRIDE * j)) * step, wave, i, rm, g)
-            deep[i, j, 0] = deepest_overlap(pl, g, rm, deep[i, j, 3])
+            deep[i, j, 0] = deepest_overlap(pl, g, rm, wp.min(deep[i, j, 3], ceiling[i]),
+                                            outline_vertices(pl, g, rm))
 
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
@@ -83,50 +108,54 @@ def make(wp, real, ns):
                                wave: Wave, cand_k: wp.array2d(dtype=wp.int32),
                                cand_v: wp.array2d(dtype=real), gmin: wp.array(dtype=real),
                                lip: wp.array(dtype=real), prune: int, n_psi: int,
-                               period: real, iters: int, candidates: int,
+                               period: real, iters: int, rank: int,
                                ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real)):
-        """One candidate of refine_minimum per thread, launched over (3 · candidates, designs):
-        task q is candidate q % candidates of metric q // candidates (designs vary fastest, so a
-        GPU warp holds one metric); golden section around its sample (± one step, ± DEEP_STRIDE
-        steps for the gap of a design whose bodies overlap); a refined value never replaces a lower
-        sample; no candidate is (0, +inf). Writes column 3 · metric + candidate of ref_x, ref_f.
-        prune ≠ 0: a candidate after the first of its metric whose bound over its bracket,
-        sampled − L · half width (L = lip[i], the design's ψ-Lipschitz bound), is not below the
-        first's sample + PRUNE_MARGIN cannot be the best (its result is at least that bound and the
-        first's at most its sample): it keeps its sample unrefined, and the results are those of
-        refining every candidate."""
+        """Candidate ``rank`` of refine_minimum of each metric, one thread per (metric m, design i),
+        launched once per rank in order (designs vary fastest, so a GPU warp holds one metric):
+        golden section around its sample (± one step, ± DEEP_STRIDE steps for the gap of a design
+        whose bodies overlap); a refined value never replaces a lower sample; no candidate is
+        (0, +inf). Writes column 3 · m + rank of ref_x, ref_f. prune ≠ 0 (reference.refine_candidates
+        with ``lip``): a candidate after the first, against the best result of the ranks before it
+        (ref_f), keeps its sample unrefined where its bound over its bracket, sampled − L · half
+        width (L = lip[i], the design's ψ-Lipschitz bound), is not below best + PRUNE_MARGIN, and the
+        gap's search stops once its bracket's bound comes to that (golden_section's ``best``): such
+        a candidate cannot be the best, and the results are those of refining every candidate. The
+        gap's searches start their deepest-overlap searches from ceilings (golden_section's lip)."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
         inf_ = real(INF)
         zero_ = real(ZERO)
-        q, i = wp.tid()
+        m, i = wp.tid()
         g = load_geometry(geo, i)
         rm = r_m[i]
         start = -HALF * period
         step = period / real(float(n_psi - 1))
-        m = int(2)
-        if q < candidates:
-            m = 0
-        elif q < 2 * candidates:
-            m = 1
-        col = 3 * m + (q - m * candidates)
+        col = 3 * m + rank
         k = cand_k[i, col]
         sampled = cand_v[i, col]
         hw = step
         if (m == 2) and (gmin[i] < ZERO):
             hw = real(float(DEEP_STRIDE)) * step
+        best = real(INF)                       # the best result of the ranks before
+        for r in range(rank):
+            best = wp.min(best, ref_f[i, 3 * m + r])
         x = real(ZERO)
         fx = real(INF)
         skip = bool(False)
-        if (prune != 0) and (col != 3 * m):
-            skip = sampled - lip[i] * hw >= cand_v[i, 3 * m] + PRUNE_MARGIN
+        if (prune != 0) and (rank > 0):
+            skip = sampled - lip[i] * hw >= best + PRUNE_MARGIN
         if (k >= 0) and skip:
             x = start + real(float(k)) * step
             fx = sampled
         elif k >= 0:
             centre = start + real(float(k)) * step
-            xr, fr = golden_section(m, centre - hw, centre + hw, iters, wave, i, rm, g)
+            glip = real(-1.0)                 # the gap's searches: ceilings and the stop (pruned)
+            gbest = real(INF)
+            if (prune != 0) and (m == 2):
+                glip = lip[i]
+                gbest = best
+            xr, fr = golden_section(m, centre - hw, centre + hw, iters, wave, i, rm, g, glip, gbest)
             if fr <= sampled:
                 x = xr
                 fx = fr
@@ -141,10 +170,11 @@ def make(wp, real, ns):
                                wave: Wave, symmetric: wp.array(dtype=wp.int32),
                                ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real),
                                period: real, candidates: int, margin_rg: real, margin_gr: real,
-                               margin_gap: real, minor: real, out: wp.array2d(dtype=real)):
+                               margin_gap: real, minor: real, prune: int, out: wp.array2d(dtype=real)):
         """The rest of reference._evaluate_chunk for design i: the best refined candidate of each
         metric (the first wins ties, as np.argmin), the gap at the corner minima's ψ (gap ≤ h_RG and
-        ≤ h_GR everywhere), backlash, radial clearances, feasible. ``out`` columns: min_h_rg,
+        ≤ h_GR everywhere; prune ≠ 0: searched from the best gap + PRUNE_MARGIN, as
+        reference._evaluate_chunk), backlash, radial clearances, feasible. ``out`` columns: min_h_rg,
         psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip,
         radial_major_root, radial_minor_tip, feasible."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
@@ -173,7 +203,10 @@ def make(wp, real, ns):
                 x2 = ref_x[i, 6 + cq]
         for e in range(candidates - candidates + 2):     # a loop (not unrolled): one call site
             xe = wp.where(e == 0, x0, x1)
-            fo = metric_at(2, xe, wave, i, rm, g)
+            ceil = real(INF)
+            if prune != 0:
+                ceil = f2 + PRUNE_MARGIN
+            fo = metric_at(2, xe, wave, i, rm, g, ceil)
             if fo < f2:
                 f2 = fo
                 x2 = xe

@@ -14,8 +14,9 @@ def make(wp, real, ns):
     gap, gap_candidates, h_gr, h_rg, placement = ns.gap, ns.gap_candidates, ns.h_gr, ns.h_rg, ns.placement
 
     @wp.func
-    def metric_at(m: int, psi: real, wave: Wave, i: int, r_m: real, g: Geometry):
-        """Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap)."""
+    def metric_at(m: int, psi: real, wave: Wave, i: int, r_m: real, g: Geometry, ceiling: real):
+        """Clearance.metric(name)(ψ) for m = 0 (h_RG), 1 (h_GR), 2 (gap: Clearance.gap(ψ, ceiling),
+        +inf for none)."""
         pl = placement(psi, wave, i, r_m, g)
         v = ZERO
         if m == 0:
@@ -23,14 +24,20 @@ def make(wp, real, ns):
         elif m == 1:
             v = h_gr(pl, g, r_m)
         else:
-            v = gap(pl, g, r_m)
+            v = gap(pl, g, r_m, ceiling)
         return v
 
     @wp.func
-    def golden_section(m: int, lo: real, hi: real, iters: int, wave: Wave, i: int, r_m: real, g: Geometry):
+    def golden_section(m: int, lo: real, hi: real, iters: int, wave: Wave, i: int, r_m: real, g: Geometry,
+                       lip: real, best: real):
         """reference.golden_section of metric m over ψ ∈ [lo, hi] for ``iters`` steps: (ψ*, f(ψ*)).
         One loop over its iters + 2 evaluations (c, d, the steps but the last, whose point nothing
-        reads, then the middle of the last bracket), so that metric_at has one call site."""
+        reads, then the middle of the last bracket), so that metric_at has one call site. lip ≥ 0
+        (the gap only): each point's ceiling f_k + lip |x − x_k| + PRUNE_MARGIN from the point the
+        step keeps (reference.golden_section's ``lip``); lip < 0: none. best < +inf (with lip ≥ 0):
+        the search stops, f(ψ*) = +inf, once its bracket's Lipschitz bound is not below
+        best + PRUNE_MARGIN (checked after d and after every step's point; an end not yet
+        evaluated bounds its piece from the inner point alone)."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -40,31 +47,49 @@ def make(wp, real, ns):
         b = hi
         c = b - GOLDEN * (b - a)
         d = a + GOLDEN * (b - a)
+        fa = real(ZERO)
+        fb = real(ZERO)
+        ka = bool(False)
+        kb = bool(False)
         fc = real(ZERO)
         fd = real(ZERO)
         x = c
         fx = real(ZERO)
         left = bool(False)
+        pruned = (lip >= zero_) and (best < inf_)
         for e in range(iters + 2):
+            ceiling = real(INF)
             if e == 1:
                 x = d
+                if lip >= zero_:
+                    ceiling = fc + lip * wp.abs(x - c) + PRUNE_MARGIN
             elif e > 1:
                 left = fc <= fd
                 if left:
                     b = d
+                    fb = fd
+                    kb = True
                     d = c
                     fd = fc
                     c = b - GOLDEN * (b - a)
                     x = c
                 else:
                     a = c
+                    fa = fc
+                    ka = True
                     c = d
                     fc = fd
                     d = a + GOLDEN * (b - a)
                     x = d
                 if e == iters + 1:
                     x = HALF * (a + b)
-            fx = metric_at(m, x, wave, i, r_m, g)
+                if lip >= zero_:
+                    # the point the step keeps: d (left) or c, its value already shifted there
+                    if left:
+                        ceiling = fd + lip * wp.abs(x - d) + PRUNE_MARGIN
+                    else:
+                        ceiling = fc + lip * wp.abs(x - c) + PRUNE_MARGIN
+            fx = metric_at(m, x, wave, i, r_m, g, ceiling)
             if e == 0:
                 fc = fx
             elif e == 1:
@@ -73,6 +98,17 @@ def make(wp, real, ns):
                 fc = fx
             else:
                 fd = fx
+            if pruned and (e >= 1) and (e <= iters):
+                lac = fc - lip * (c - a)
+                if ka:
+                    lac = HALF * (fa + fc - lip * (c - a))
+                ldb = fd - lip * (b - d)
+                if kb:
+                    ldb = HALF * (fd + fb - lip * (b - d))
+                low = wp.min(wp.min(lac, HALF * (fc + fd - lip * (d - c))), ldb)
+                if low >= best + PRUNE_MARGIN:
+                    fx = real(INF)
+                    break
         return x, fx
 
     @wp.struct
