@@ -187,44 +187,26 @@ def local_minima(values, mirror=None):
 def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None):
     """The best ``candidates`` finite entries of each row of ``masked`` (n, c) (earlier column first on
     ties), at ψ ``psi`` (n, c), refined by golden section over ± ``half_width``; a refined value never
-    replaces a lower sample. (ψ_min, f_min) per row. ``lip`` (n,) or None: :func:`golden_section`'s."""
+    replaces a lower sample. (ψ_min, f_min) per row. ``lip`` (n,) or None: :func:`golden_section`'s
+    (f a gap called with ceilings).
+
+    Every candidate is refined here. The kernels refine a metric's candidates in turn and stop a later
+    one that cannot be the best (its bound over its bracket, sample − L · half width, or its search's
+    bracket bound, golden_section's ``best``, not below the best result so far + PRUNE_MARGIN: its
+    result would be at least that bound); the result is the one of refining every candidate, with
+    the first of equal results chosen, as here."""
     n = masked.shape[0]
     kk = min(candidates, masked.shape[1])
     idx = np.argsort(masked, axis=1, kind="stable")[:, :kk]
     centre = np.take_along_axis(psi, idx, axis=1)
     sampled = np.take_along_axis(masked, idx, axis=1)
-    if lip is None:
-        x, fx = golden_section(f, centre - half_width, centre + half_width, iters=iters)
-        better = (fx <= sampled) & np.isfinite(sampled)
-        x = np.where(better, x, centre)
-        fx = np.where(better, fx, sampled)
-        best = np.argmin(fx, axis=1)
-        return x[np.arange(n), best], fx[np.arange(n), best]
-    # with ``lip`` (f a gap: golden_section's ceilings), the candidates in turn, each after the first
-    # against the best result so far: one whose bound over its bracket, sample − L · half width, is
-    # not below best + PRUNE_MARGIN keeps its sample unrefined, and one whose search's bound comes
-    # to that stops (golden_section's ``best``): neither can be the best (its result would be at
-    # least that bound), so the result is the one of refining every candidate
-    lip = np.asarray(lip, dtype=float).reshape(-1, 1)
-    hw = np.broadcast_to(half_width, (n, 1)) if np.ndim(half_width) == 2 else half_width
-    best_x = best_f = None
-    for r in range(kk):
-        c_r, s_r = centre[:, r:r + 1], sampled[:, r:r + 1]
-        if r == 0:
-            x, fx = golden_section(f, c_r - hw, c_r + hw, iters=iters, lip=lip)
-            run = np.ones_like(s_r, dtype=bool)
-        else:
-            x, fx = golden_section(f, c_r - hw, c_r + hw, iters=iters, lip=lip, best=best_f)
-            run = s_r - lip * hw < best_f + PRUNE_MARGIN
-        better = run & (fx <= s_r) & np.isfinite(s_r)
-        x = np.where(better, x, c_r)
-        fx = np.where(better, fx, s_r)
-        if r == 0:
-            best_x, best_f = x, fx
-        else:                                          # the first wins ties, as np.argmin
-            lower = fx < best_f
-            best_x, best_f = np.where(lower, x, best_x), np.where(lower, fx, best_f)
-    return best_x[:, 0], best_f[:, 0]
+    x, fx = golden_section(f, centre - half_width, centre + half_width, iters=iters,
+                           lip=None if lip is None else np.asarray(lip, dtype=float).reshape(-1, 1))
+    better = (fx <= sampled) & np.isfinite(sampled)
+    x = np.where(better, x, centre)
+    fx = np.where(better, fx, sampled)
+    best = np.argmin(fx, axis=1)
+    return x[np.arange(n), best], fx[np.arange(n), best]
 
 
 def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters, step, mirror=None,
