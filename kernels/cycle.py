@@ -234,12 +234,12 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
     sub = lambda rows: None if lip is None else np.asarray(lip, dtype=float).reshape(-1)[rows]
     if np.size(deep) == 0:
         width = np.where(overlapping, DEEP_STRIDE, 1)[:, None] * step
-        return refine_minimum(cl.gap, psi, gap_s, candidates, width, iters, mirror, lip)
+        return refine_minimum(_gap_of(cl, lip), psi, gap_s, candidates, width, iters, mirror, lip)
     x = np.zeros(n)
     fx = np.full(n, INF)
     rows = np.flatnonzero(~overlapping)
     if rows.size:
-        x[rows], fx[rows] = refine_minimum(cl.take(rows).gap, psi, gap_s[rows], candidates,
+        x[rows], fx[rows] = refine_minimum(_gap_of(cl.take(rows), lip), psi, gap_s[rows], candidates,
                                            step, iters, mirror, sub(rows))
     rows = np.flatnonzero(overlapping)
     if rows.size:
@@ -251,9 +251,14 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
         extra = np.where(low < coarse.min(axis=1), low, INF)
         masked = np.concatenate([masked, extra[:, None]], axis=1)
         at = np.concatenate([np.broadcast_to(psi[deep], coarse.shape), psi[lowest][:, None]], axis=1)
-        x[rows], fx[rows] = refine_candidates(cl.take(rows).gap, at, masked, candidates,
+        x[rows], fx[rows] = refine_candidates(_gap_of(cl.take(rows), lip), at, masked, candidates,
                                               DEEP_STRIDE * step, iters, sub(rows))
     return x, fx
+
+
+def _gap_of(cl: "Clearance", lip):
+    """The gap of ``cl`` as refine_gap's golden sections call it: f(ψ), or f(ψ, ceiling) with ``lip``."""
+    return cl.metric("gap") if lip is None else cl.gap
 
 
 def mirror_half(samples: int) -> tuple[int, int]:
