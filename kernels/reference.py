@@ -68,8 +68,8 @@ def roll_involute(d, r_b):
     (0 below): the value of model.inv_arccos(r_b / d), written without its cancellation (float32
     kernels translate this line for line). With u = tan(α/2) = t / (1 + √(1 + t²)):
     t − atan t = t³ / (1 + √(1 + t²))² + 2 (u − atan u), and (u − atan u)/u³ is the series
-    1/3 − u²/5 + u⁴/7 − … (terms to u²⁶; u ≤ tan 23.5° where the input rules allow α ≤ 47°, and the
-    first term left out is below 1e-13 of the sum there)."""
+    1/3 − u²/5 + u⁴/7 − … (terms to u²⁶; u ≤ tan 23.5° where the input rules allow α ≤ 47°; the terms left
+    out are below 1e-15 of the value up to α = 35°, 1.4e-12 at 47°: tests/test_reference.py)."""
     t = np.sqrt(np.maximum((d - r_b) * (d + r_b), 0.0)) / r_b
     q = 1.0 + np.sqrt(1.0 + t * t)
     u = t / q

@@ -536,6 +536,26 @@ def test_normal_distance_equals_distance_to_explicit_foot_point():
         assert np.min(np.hypot(*(pts - p).T)) >= float(dist) - 1e-9
 
 
+def test_roll_involute_is_the_involute_function():
+    """roll_involute(r_b / cos α, r_b) = tan α − α (the involute function) for α up to 47° (the input
+    rules' largest at a tip) against the same difference in extended precision (np.longdouble,
+    64-bit mantissa on this machine) of the float64 radius's own α: to 1e-15 of its value up to 35°,
+    1.5e-12 at 47° (the series' truncation, as its docstring states), and 0 at and below the base
+    circle."""
+    r_b = 18.79
+    alpha = np.linspace(np.longdouble(1.0), np.longdouble(47.0), 4001) * (np.pi / np.longdouble(180.0))
+    d = (r_b / np.cos(alpha)).astype(float)
+    # the α of the rounded radius, and tan α from it, in extended precision
+    dl = d.astype(np.longdouble)
+    t = np.sqrt((dl - r_b) * (dl + r_b)) / np.longdouble(r_b)
+    exact = t - np.arctan(t)
+    rel = np.abs((R.roll_involute(d, r_b) - exact) / exact)
+    low = alpha <= np.radians(np.longdouble(35.0))
+    assert np.max(rel[low]) < 1e-15 * 4          # a few roundings of t in float64
+    assert np.max(rel) < 1.5e-12
+    assert np.all(R.roll_involute(np.array([r_b, r_b - 0.1, 1.0]), r_b) == 0.0)
+
+
 def test_signed_distance_signs_on_hand_points():
     """Points on the axis of space 0: below the tip circle and inside the space are air (+), beyond
     the root circle is material (−) by exactly the radial distance; the tooth centre beyond the tip

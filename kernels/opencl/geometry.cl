@@ -110,8 +110,8 @@ void involute_polar(real roll, real r_b, real beta_b, real *r, real *ang)
 /* inv(arccos(r_b/d)) = t − atan t with t = tan α = √((d − r_b)(d + r_b)) / r_b: the same value as
  * inv_arccos(r_b / d) for d ≥ r_b, without its cancellation. With u = tan(α/2) = t / (1 + √(1 + t²)):
  * t − atan t = t³ / (1 + √(1 + t²))² + 2 (u − atan u), and u ≤ tan 22.5° for α ≤ 45°, where the
- * series u³/3 − u⁵/5 + … converges (terms to u²⁹; the first left out is below 1e-13 of the sum at
- * α = 47°, the largest the input rules allow at a tip). Zero for d ≤ r_b. */
+ * series u³/3 − u⁵/5 + … converges (terms to u²⁹; those left out are below 1e-15 of the value up to
+ * α = 35°, 1.4e-12 at α = 47°, the largest the input rules allow at a tip). Zero for d ≤ r_b. */
 real roll_involute(real d, real r_b)
 {
     real t = sqrt(fmax((d - r_b) * (d + r_b), (real)0.0)) / r_b;
