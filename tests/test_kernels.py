@@ -540,6 +540,22 @@ def test_pruned_evaluation_equals_the_full_sweep(engine):
     np.testing.assert_array_equal(pr["feasible"], full["feasible"])
 
 
+def test_a_valley_with_two_local_minima_is_refined_from_both_candidates(engine):
+    """The design of tests/test_reference.py's test of that name (200/202, m 0.2, ξ_R 0.6522,
+    ξ_G −0.1304, w0 = m; two local minima of gap(ψ) in one valley, −136.65 and −137.03 µm, found from
+    different candidates): the engine reports the lower one, as the reference (float64 within TOL64,
+    float32 within its evaluate bound), 0.3 µm below the other, and its ψ within 1e-4 rad."""
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=-0.2 + 1.4 * 14 / 23,
+                 x_circ=-0.2 + 1.6 / 23, w0=0.2)
+    ref = R.evaluate(d)
+    got = engine.evaluate(M.stack_designs([d]), R.Options())
+    r_g, _ = pitch_radii(M.stack_designs([d]))
+    bound = TOL64 if engine.f64 else EVAL_TOL32 + EVAL_TOL32_PER_R * float(r_g[0])
+    assert abs(float(got["min_gap"][0]) - float(ref["min_gap"][0])) < bound
+    assert float(got["min_gap"][0]) < -0.13665 - 0.3 / UM
+    assert abs(float(got["psi_gap"][0]) - float(ref["psi_gap"][0])) < 1e-4
+
+
 def test_deepest_overlap_searches_every_piece_whole(engine):
     """The deepest overlap at single ψ (a sweep 1e-9 rad wide centred there: psi_centre and
     Options.period) against the reference's Clearance.deepen, on interfering designs of the

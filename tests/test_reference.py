@@ -428,6 +428,51 @@ def test_an_overlap_between_deep_samples_is_a_gap_candidate():
 
 
 @pytest.mark.parametrize("kin", KIN)
+def two_minima_valley():
+    """A design of the benchmark grid (200/202, m 0.2, ξ_R 0.6522, ξ_G −0.1304, w0 = m; exact
+    kinematics, cosine cam), interfering by 137 µm, whose gap(ψ) has two local minima one step and a
+    half apart (ψ ≈ 1.348 and 1.3685 rad, −136.65 and −137.03 µm): the lowest swept sample
+    (column 669, not deepened) and the lowest deep sample (column 678) lie on either side."""
+    return M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=-0.2 + 1.4 * 14 / 23,
+                    x_circ=-0.2 + 1.6 / 23, w0=0.2)
+
+
+def test_a_valley_with_two_local_minima_is_refined_from_both_candidates():
+    """refine_gap's candidates of an overlapping design are the deep sequence's local minima and the
+    lowest swept sample; here the two lie in one valley with two local minima, and each bracket's
+    golden section finds a different one: the reported minimum is the lower, equal to a brute force
+    (the gap sampled every 1/16 step over both brackets, the lowest sample polished by bounded
+    Brent) within L · psi_tol (the search's ψ tolerance times the gap's ψ-Lipschitz bound, 4.6e-4 µm;
+    measured 1.2e-5 µm), and 0.3 µm below the lowest swept sample's bracket alone (so that refining
+    only the best candidate of a valley would be wrong by that much)."""
+    d = two_minima_valley()
+    res = R.evaluate(d)
+    cl = R.Clearance(M.stack_designs([d]))
+    psi = R.sweep_grid(cl.period, 721)
+    step = psi[1] - psi[0]
+    x = psi[663] + np.arange(0, 21 * 16 + 1) * step / 16        # columns 663 … 684
+    g = cl.gap(x[None, :])[0]
+    j = int(np.argmin(g))
+    polish = minimize_scalar(lambda t: float(cl.gap(np.array([[t]]))[0, 0]),
+                             bounds=(x[j] - step / 16, x[j] + step / 16), method="bounded",
+                             options=dict(xatol=1e-10))
+    brute = min(float(g[j]), float(polish.fun))
+    lip = R.psi_lipschitz(M.stack_designs([d])).reshape(-1, 1)
+    tol = R.Options().psi_tol
+    assert 0.0 <= float(res["min_gap"][0]) - brute < float(lip[0, 0]) * tol
+    assert abs(float(res["psi_gap"][0]) - float(polish.x)) < 1e-5
+    # the lowest swept sample's bracket (± DEEP_STRIDE steps about column 669) alone
+    iters = R.golden_iterations(step, tol)
+    _, alone = R.golden_section(cl.gap, np.array([[psi[669] - 6 * step]]), np.array([[psi[669] + 6 * step]]),
+                                iters=iters, lip=lip)
+    assert float(alone[0, 0]) - brute > 0.3 / 1000.0
+    # and the two candidates are the ones named
+    res_c = R.pruned_sweep(cl, psi[360:], np.arange(360, 721), (), None, step)
+    assert int(np.argmin(res_c[3][0])) + 360 == 669
+    deep = np.arange(360, 721, R.DEEP_STRIDE)
+    assert deep[int(np.argmin(res_c[3][0, deep - 360]))] == 678
+
+
 @pytest.mark.parametrize("samples", [2, 3, 4, 5])
 def test_half_sweep_with_the_fewest_samples(samples, kin):
     """The half sweep's ends with two to five samples (the half then holds one to three): the same
