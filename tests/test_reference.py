@@ -427,7 +427,6 @@ def test_an_overlap_between_deep_samples_is_a_gap_candidate():
     assert f0[0] > 0.049
 
 
-@pytest.mark.parametrize("kin", KIN)
 def two_minima_valley():
     """A design of the benchmark grid (200/202, m 0.2, ξ_R 0.6522, ξ_G −0.1304, w0 = m; exact
     kinematics, cosine cam), interfering by 137 µm, whose gap(ψ) has two local minima one step and a
@@ -473,6 +472,7 @@ def test_a_valley_with_two_local_minima_is_refined_from_both_candidates():
     assert deep[int(np.argmin(res_c[3][0, deep - 360]))] == 678
 
 
+@pytest.mark.parametrize("kin", KIN)
 @pytest.mark.parametrize("samples", [2, 3, 4, 5])
 def test_half_sweep_with_the_fewest_samples(samples, kin):
     """The half sweep's ends with two to five samples (the half then holds one to three): the same
