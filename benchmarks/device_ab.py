@@ -4,6 +4,11 @@ the whole sweep), Warp float32 on cuda:0, for this checkout and for every other 
 of two commits in one lease; each in its own process, its kernels from its own source).
 
     python benchmarks/device_ab.py [OTHER_CHECKOUT ...]
+    SWG_WARP_FAST_MATH=1 python benchmarks/device_ab.py     (this checkout with CUDA's fast math)
+    python benchmarks/device_ab.py --compare     (every run's results in $OUT against this checkout's)
+
+Each run's half-sweep results go to $OUT/ab_<k>_<label>.npz; the runs of one call are compared at its
+end, --compare compares those of earlier calls (max |difference| per key).
 
 On the device machine, after the unpacking that benchmarks/device_run.sh does (PYTHONPATH with Warp,
 WARP_CACHE_PATH with the cubins of every checkout, built here by each one's aot_build.py).
@@ -35,14 +40,47 @@ for mirror in (True, False):
     t0 = time.perf_counter(); r = be.evaluate(d, opts); be.synchronize(); dt = time.perf_counter() - t0
     print(f"{label}: full grid, {'half' if mirror else 'whole'} sweep {dt:.3f} s "
           f"(sum of min gap {float(r['min_gap'].sum()):.6f} mm)", flush=True)
+    if mirror and len(sys.argv) > 4:
+        import numpy as np
+        np.savez(sys.argv[4], **{k: np.asarray(v) for k, v in r.items()})
 '''
+
+
+def compare(base, others):
+    """The largest |difference| per key of every (label, path) in ``others`` against ``base``."""
+    import numpy as np
+    first = np.load(base[1])
+    for label, path in others:
+        if os.path.exists(path):
+            other = np.load(path)
+            diff = {k: float(np.max(np.abs(first[k].astype(float) - other[k].astype(float))))
+                    for k in first.files if k in other.files}
+            print(f"{base[0]} vs {label}: max |diff| " + ", ".join(f"{k} {v:.3g}" for k, v in diff.items()),
+                  flush=True)
 
 
 def main():
     here = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+    out = os.environ.get("OUT", "/tmp/out")
+    os.makedirs(out, exist_ok=True)
+    if sys.argv[1:] == ["--compare"]:
+        import glob
+        runs = [(os.path.basename(p)[:-4], p) for p in sorted(glob.glob(os.path.join(out, "ab_*.npz")))]
+        base = [r for r in runs if r[0] == "ab_0_" + os.path.basename(here)]
+        if base:
+            compare(base[0], [r for r in runs if r != base[0]])
+        return
+    tag = "fast-math " if os.environ.get("SWG_WARP_FAST_MATH") == "1" else ""
+    saved = []
     for k, root in enumerate([here] + [os.path.abspath(p) for p in sys.argv[1:]]):
-        subprocess.run([sys.executable, "-c", CODE, root, os.path.basename(root) or root, "1" if k == 0 else "0"],
+        label = tag + (os.path.basename(root) or root)
+        path = os.path.join(out, f"ab_{len(saved)}_{label.replace(' ', '_')}.npz")
+        subprocess.run([sys.executable, "-c", CODE, root, label, "1" if k == 0 else "0", path],
                        timeout=150, check=False)
+        saved.append((label, path))
+    # every checkout's half-sweep results against the first's: the largest difference per key
+    if os.path.exists(saved[0][1]):
+        compare(saved[0], saved[1:])
 
 
 if __name__ == "__main__":

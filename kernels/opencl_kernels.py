@@ -40,6 +40,12 @@ first-order kinematics places the tooth by (``tooth_placement``). Exact kinemati
 kernels.inputs.kinematics_inputs: solved on the host in float64 once per distinct wave generator of
 the launch (one row each, the designs' row indices beside it), uploaded once per launch (per block
 of ``evaluate``); every kernel takes both and builds the design's ``Wave`` (placement.cl) from them.
+The evaluation shares the kinematics of designs with one motion (kernels.pipeline.motions: a grid over
+the profile shifts): placement_table_kernel computes each motion's placement at every sample of the
+sweep once, and the deep samples and the sweep read it (sample_placement; the table rides in the Wave).
+PoCL compiles that kernel apart from the others, so its float32 numbers may differ from those the
+other kernels would compute inline in the last bits (measured on the 12 × 12 × 4 grid: min h_RG by
+4e-8 mm, within the float32 bound; float64 equal to 1e-15 mm).
 One launch covers a whole batch of designs × ψ samples (2-D NDRange).
 
 Accuracy against the float64 reference, measured by tests/test_opencl_kernels.py (2000 random valid
@@ -206,9 +212,38 @@ def _wave_args(ctx, geo, order, a, b, exact, step, terms, kin, wg):
     # an empty array cannot back a buffer: pad to one element (never read when nh = 0)
     pad = lambda x: x if x.size else np.zeros(1, dtype=x.dtype)
     bufs = [cl.Buffer(ctx, ro, hostbuf=pad(np.ascontiguousarray(x))) for x in (geo, order, a, b, kin, wg)]
+    # no placement table (evaluate_launch makes one where it pays: placement_table)
+    none = cl.Buffer(ctx, ro, hostbuf=np.zeros(1, dtype=kin.dtype))
+    bufs.append(none)
     args = (bufs[0], np.int32(order.size), bufs[1], bufs[2], bufs[3],
-            np.int32(exact), np.int32(step), np.int32(terms), bufs[4], bufs[5])
+            np.int32(exact), np.int32(step), np.int32(terms), bufs[4], bufs[5], np.int32(0), none, none)
     return args, bufs
+
+
+def placement_table(ctx, queue, prg, host, wave, n_psi: int, period):
+    """Shared kinematics (issue 20): where the block's designs share motions (kernels.pipeline.motions),
+    the placement table made on the device (placement_table_kernel) and the kernels' wave arguments
+    with it; returns (arguments, buffers to keep alive): ``wave`` and none where no table is made (or
+    kernels.pipeline.SHARE_KINEMATICS is off)."""
+    import pyopencl as cl
+    geo, _, a, b, *kinematics = host
+    found = None
+    if P.SHARE_KINEMATICS:
+        rm = geo[:, len(M.Geometry._fields)]
+        found = P.motions(geo, rm, a, b, tuple(kinematics), n_psi, geo.dtype.itemsize)
+    if found is None:
+        return wave, []
+    first, index = found
+    mf = cl.mem_flags
+    ro = mf.READ_ONLY | mf.COPY_HOST_PTR
+    first_b = cl.Buffer(ctx, ro, hostbuf=first)
+    motion_b = cl.Buffer(ctx, ro, hostbuf=index)
+    stride = n_psi * P.PLACEMENT_VALUES
+    table = cl.Buffer(ctx, mf.READ_WRITE, first.size * stride * geo.dtype.itemsize)
+    knl = cl.Kernel(prg, "placement_table_kernel")
+    knl.set_args(np.int32(first.size), *wave, first_b, np.int32(n_psi), period, table)
+    cl.enqueue_nd_range_kernel(queue, knl, (n_psi, first.size), None)
+    return wave[:10] + (np.int32(stride), table, motion_b), [first_b, motion_b, table]
 
 
 def sweep(design: M.Design, psi: np.ndarray, device=None, precision: str = "float64"):
@@ -345,6 +380,8 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         prune = np.int32(bool(opts.prune))
         ceiling = cl.Buffer(ctx, mf.READ_WRITE, n * item)   # the deep searches' ceilings
         clock("upload")
+        wave, shared = placement_table(ctx, queue, prg, host, wave, k, period)
+        clock("kinematics")
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
         knl.set_args(np.int32(n), *wave, half, np.int32(k), period, np.int32(cols), deep, counts, listed)
         cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
@@ -376,7 +413,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         if eng.size:
             events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
         keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed,
-                lip, ceiling]   # alive until read
+                lip, ceiling, shared]   # alive until read
     return out, eng, events, clock, keep
 
 

@@ -251,6 +251,37 @@ def deep_samples(half, n_psi: int) -> int:
     return total
 
 
+# ---------------------------------------------------------------------- shared kinematics
+
+PLACEMENT_VALUES = 10      # a placement table entry: reference.Placement's fields in their order
+SHARE_KINEMATICS = True    # False: every design places its own teeth at every sample (for comparisons)
+TABLE_BYTES = 1 << 26      # the largest placement table a block makes (else each design places its own)
+
+
+def motions(geo, rm, a, b, kinematics, n_psi: int, itemsize: int):
+    """The motions of a block for the kernels' placement table (issue 20, shared kinematics): what
+    reference.Clearance.motions finds, from the kernels' own inputs (kernels.inputs: ``geo`` (n, ≥ 27),
+    ``rm`` (n,), the harmonics ``a``, ``b`` (n, t), the ``kinematics`` tuple of kinematics_inputs):
+    designs with the same wave generator (its row of the series, exact kinematics; its harmonics,
+    first-order), r_m, Z_R, Z_G and ψ_centre place their teeth alike at every ψ. Compared in the
+    kernels' dtype, so designs of one motion have the same inputs to the placement, bit for bit.
+
+    Returns (first, index): ``first`` (u,) int32 the first design of each motion, ``index`` (n,) int32
+    each design's motion; or None where a table would not pay: fewer than two designs a motion on
+    average (a Monte Carlo batch, whose engagements each have their own ψ_centre), or a table of
+    u × n_psi × PLACEMENT_VALUES entries of ``itemsize`` bytes over TABLE_BYTES."""
+    n = geo.shape[0]
+    f = M.Geometry._fields
+    exact, _, _, _, wg = kinematics
+    cols = [geo[:, f.index("z_r")], geo[:, f.index("z_g")], geo[:, f.index("psi_c")], rm]
+    key = np.column_stack(cols + ([wg.astype(geo.dtype)] if exact else [a, b]))
+    _, first, index = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    u = first.size
+    if 2 * u > n or u * int(n_psi) * PLACEMENT_VALUES * int(itemsize) > TABLE_BYTES:
+        return None
+    return first.astype(np.int32), np.asarray(index, dtype=np.int32).reshape(-1)
+
+
 # ---------------------------------------------------------------------- stage timer
 
 class StageClock:
@@ -258,8 +289,8 @@ class StageClock:
 
         stages = {}
         warp_kernels.evaluate(design, opts, device, precision, stages=stages)
-        # stages == {"inputs": s, "upload": s, "deep": s, "sweep": s, "refine": s, "finish": s,
-        #            "read": s}
+        # stages == {"inputs": s, "upload": s, "kinematics": s, "deep": s, "sweep": s, "refine": s,
+        #            "finish": s, "read": s}        ("kinematics": the placement table, if any)
 
     With ``into`` None (the default everywhere) the clock does nothing and the launches stay
     asynchronous; with a dict, each mark waits for the device (``sync``) and adds the seconds since

@@ -178,6 +178,10 @@ class Placement:
         """The same placement with a trailing axis (for candidate points)."""
         return Placement(*[np.asarray(getattr(self, f))[..., None] for f in self.__dataclass_fields__])
 
+    def take(self, idx) -> "Placement":
+        """The placement of the entries ``idx`` (any NumPy index of its arrays)."""
+        return Placement(*[np.asarray(getattr(self, f))[idx] for f in self.__dataclass_fields__])
+
 
 def tooth_placement(psi, terms, r_m, z_r, z_g):
     """Tooth frame of tooth 0 at cycle position ψ (circular spline fixed): ρ, θ and ψ_t of MODEL.md §2."""
@@ -491,14 +495,48 @@ class Clearance:
         """Tooth frame at ψ: exact_placement (or, for first-order kinematics, tooth_placement) at
         ψ_centre + ψ, turned and moved where the design's engagement is off its nominal place
         (MODEL.md §2; kernels.model.Design)."""
+        return self._shifted(self._motion_placement(psi, self.kin, self.terms, self.r_m, self.g))
+
+    @staticmethod
+    def _motion_placement(psi, kin, terms, r_m, g):
+        """The placement before the engagement's shift: what a design's motion fixes."""
+        if kin is not None:
+            return exact_placement(psi + g.psi_c, kin, r_m, g.z_r, g.z_g)
+        return tooth_placement(psi + g.psi_c, terms, r_m, g.z_r, g.z_g)
+
+    def _shifted(self, pl):
         g = self.g
+        return shift_placement(pl, g.turn, g.sx, g.sy, self.r_m) if self.shifted else pl
+
+    def motions(self):
+        """The distinct motions of the batch: (first, index), ``first`` (u,) the first design of each,
+        ``index`` (n,) each design's motion. A motion is what the unshifted placement depends on: the
+        wave generator (its exact series, or the harmonics of first-order kinematics), r_m, Z_R, Z_G and
+        ψ_centre, never the profile shifts nor the tooth shapes (issue 20: a grid over (ξ_R, ξ_G) with 13
+        wave generators has 13). Designs of one motion have bit-identical unshifted placements."""
+        g = self.g
+        cols = [self.r_m, g.z_r, g.z_g, g.psi_c]
         if self.kin is not None:
-            pl = exact_placement(psi + g.psi_c, self.kin, self.r_m, g.z_r, g.z_g)
+            k = self.kin
+            cols += [k.r_cos, k.r_sin, k.t_cos, k.t_sin, k.n_cos, k.n_sin]
         else:
-            pl = tooth_placement(psi + g.psi_c, self.terms, self.r_m, g.z_r, g.z_g)
-        if self.shifted:
-            pl = shift_placement(pl, g.turn, g.sx, g.sy, self.r_m)
-        return pl
+            cols += [x for _, a, b in self.terms for x in (a, b)]
+        key = np.concatenate([np.broadcast_to(c, (self.n, np.shape(c)[-1])) for c in cols], axis=1)
+        _, first, index = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        return first, np.asarray(index).reshape(-1)
+
+    def sample_placements(self, psi):
+        """Placements at the ψ samples ``psi`` (k,) [rad] that every design shares (the sweep's), shape
+        (n, k): the unshifted placement computed once per motion (:meth:`motions`) and sample, then
+        each design's shift. Equal to :meth:`placement` on the broadcast grid (the same arithmetic on
+        the same numbers); the kernels' placement tables are this (issue 20, shared kinematics)."""
+        psi = np.asarray(psi, dtype=float).reshape(1, -1)
+        first, index = self.motions()
+        rep = self.take(first)
+        base = self._motion_placement(psi, rep.kin, rep.terms, rep.r_m, rep.g)
+        base = Placement(*[np.broadcast_to(getattr(base, f), (first.size, psi.shape[1]))
+                           for f in base.__dataclass_fields__])
+        return self._shifted(base.take(index))
 
     @staticmethod
     def _ex(x):
@@ -514,22 +552,23 @@ class Clearance:
         d, ph = circ_to_flex(r, a, pl.expand(), self._ex(self.r_m))
         return sd_flex(d, ph, M.Geometry(*[self._ex(f) for f in self.g]))
 
-    def h_rg(self, psi):
-        """h_RG(ψ) [mm]: flexspline tip corners to the circular spline."""
-        pl = self.placement(psi)
+    def h_rg(self, psi, pl=None):
+        """h_RG(ψ) [mm]: flexspline tip corners to the circular spline (``pl``: the placement at ψ,
+        if known; every method taking ψ takes it)."""
+        pl = self.placement(psi) if pl is None else pl
         r, a, _ = flex_tip_corners(self.g)
         return self._flex_points_sd(pl, r, a).min(axis=-1)
 
-    def h_gr(self, psi):
+    def h_gr(self, psi, pl=None):
         """h_GR(ψ) [mm]: circular spline tip corners (spaces −1, 0, +1) to flexspline tooth 0."""
-        pl = self.placement(psi)
+        pl = self.placement(psi) if pl is None else pl
         r, a, _ = circ_tip_corners(self.g)
         return self._circ_points_sd(pl, r, a).min(axis=-1)
 
-    def gap_candidates(self, psi):
+    def gap_candidates(self, psi, pl=None):
         """Signed distances at every candidate point of both outlines, with sides: returns
         (values_flex, side_flex, values_circ, side_circ); invalid candidates are +inf."""
-        g, pl = self.g, self.placement(psi)
+        g, pl = self.g, (self.placement(psi) if pl is None else pl)
         shape = np.broadcast_shapes(np.shape(psi), (self.n, 1))
         ex = self._ex
         # flexspline points: corners
@@ -588,16 +627,16 @@ class Clearance:
         full = lambda parts: np.concatenate([np.broadcast_to(x, shape + (np.shape(x)[-1],)) for x in parts], -1)
         return vf, full(fside), vc, full(cside)
 
-    def sweep(self, psi):
+    def sweep(self, psi, pl=None):
         """(h_RG, h_GR, gap_c) [mm] from one evaluation of every candidate point. gap_c is exact where
         the bodies are apart and negative where they overlap, but there it may understate the depth:
         :meth:`gap` adds the search for the deepest point."""
-        vf, _, vc, _ = self.gap_candidates(psi)
+        vf, _, vc, _ = self.gap_candidates(psi, pl)
         h_rg = vf[..., FLEX_TIP_CANDIDATES].min(axis=-1)
         h_gr = vc[..., CIRC_TIP_CANDIDATES].min(axis=-1)
         return h_rg, h_gr, np.minimum(vf.min(axis=-1), vc.min(axis=-1))
 
-    def deepen(self, psi, val, ceiling=None):
+    def deepen(self, psi, val, ceiling=None, pl=None):
         """Where ``val`` (a candidate gap at ``psi``) is negative, lower it to the deepest overlap.
 
         ``ceiling`` (broadcast against ``val``; None: +inf): the search starts from min(val,
@@ -608,18 +647,21 @@ class Clearance:
         rows, cols = np.nonzero(val < 0.0)
         if rows.size:
             start = val if ceiling is None else np.minimum(val, np.broadcast_to(ceiling, val.shape))
-            deep = self.take(rows).deepest_overlap(psi_b[rows, cols][:, None], start[rows, cols][:, None])
+            sub_pl = None if pl is None else Placement(
+                *[np.broadcast_to(getattr(pl, f), val.shape)[rows, cols][:, None] for f in pl.__dataclass_fields__])
+            deep = self.take(rows).deepest_overlap(psi_b[rows, cols][:, None], start[rows, cols][:, None],
+                                                   sub_pl)
             val = val.copy()
             val[rows, cols] = deep[:, 0]
         return val
 
-    def gap(self, psi, ceiling=None):
+    def gap(self, psi, ceiling=None, pl=None):
         """gap(ψ) [mm]: signed distance between the two bodies over their whole outlines. Where the
         bodies overlap, the deepest point of each outline piece is also searched for (it can lie where
         the nearest boundary of the other body switches from one piece to another). ``ceiling``: as
         :meth:`deepen` (min(gap, ceiling) where the bodies overlap; None: the gap)."""
-        vf, _, vc, _ = self.gap_candidates(psi)
-        return self.deepen(psi, np.minimum(vf.min(axis=-1), vc.min(axis=-1)), ceiling)
+        vf, _, vc, _ = self.gap_candidates(psi, pl)
+        return self.deepen(psi, np.minimum(vf.min(axis=-1), vc.min(axis=-1)), ceiling, pl)
 
     def outline_pieces(self):
         """Parameter ranges of every piece of both outlines (flexspline tooth 0 out to ± half a pitch;
@@ -675,7 +717,7 @@ class Clearance:
         vc = self._circ_points_sd(pl, *circ_outline_corners(g)[:2])
         return np.concatenate([vf, vc], axis=-1)
 
-    def deepest_overlap(self, psi, best=None):
+    def deepest_overlap(self, psi, best=None, pl=None):
         """min(``best``, min over every outline piece of the signed distance of its points to the
         other body), each piece searched by golden section over its whole length (used where the
         bodies overlap); ``best`` (default +inf) is a value already reached at ψ (the candidate gap).
@@ -691,7 +733,7 @@ class Clearance:
         A piece whose bound over its whole length, and a search whose bound over its current bracket,
         is not below ``best`` + PRUNE_MARGIN (which covers rounding) cannot lower the result and
         stops (:func:`pruned_golden`): the result equals that of searching every piece to the end."""
-        pl = self.placement(psi)
+        pl = self.placement(psi) if pl is None else pl
         shape = np.broadcast_shapes(np.shape(psi), (self.n, 1))
         best = np.full(shape, INF) if best is None else np.broadcast_to(best, shape).astype(float)
         verts = np.broadcast_to(self.outline_vertices(pl), shape + (20,))
@@ -714,7 +756,8 @@ class Clearance:
             # the rows with a piece of this group to search (the others of the group are searched
             # too, and stop at their first bound)
             sub = self.take(rows)
-            sub_pl = sub.placement(np.broadcast_to(psi, shape)[rows, cols][:, None])
+            sub_pl = Placement(*[np.broadcast_to(getattr(pl, f), shape)[rows, cols][:, None]
+                                 for f in pl.__dataclass_fields__])
             sub_grp = {k: (v[rows] if np.ndim(v) == 3 else v) for k, v in grp.items()}
             sub_sd = sub._flex_points_sd if name.startswith("flex") else sub._circ_points_sd
             f = lambda t: sub_sd(sub_pl, *sub._piece_point(name, sub_grp, t))
@@ -818,9 +861,10 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
         lip = lipschitz_of(cl)
         h_rg, h_gr, gap_c, gap_s, _ = pruned_sweep(cl, psi[cols], cols, opts.engaged_thresholds, lip, step)
     else:
-        h_rg, h_gr, gap_c = cl.sweep(grid)
+        table = cl.sample_placements(psi[cols])
+        h_rg, h_gr, gap_c = cl.sweep(grid, table)
         gap_s = gap_c.copy()
-        gap_s[:, deep] = cl.deepen(grid[:, deep], gap_c[:, deep])
+        gap_s[:, deep] = cl.deepen(grid[:, deep], gap_c[:, deep], pl=table.take((slice(None), deep)))
     overlapping = gap_c.min(axis=1) < 0.0
     iters = golden_iterations(step, opts.psi_tol)
     for name, vals in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s)):
@@ -895,7 +939,10 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):
     The deep samples are deepened from the ceiling :func:`deep_ceiling` (``step`` [rad]: the sweep's
     ψ step, default psi[1] − psi[0]; none for a single column): a deepened gap g at least that
     ceiling T is min(g, T) ≤ g, which cannot be the gap's minimum nor change which samples below T
-    refine_gap takes as candidates, and which the bounds above use as a lower bound, as they may."""
+    refine_gap takes as candidates, and which the bounds above use as a lower bound, as they may.
+
+    The placements at the samples are computed once per motion (Clearance.sample_placements: the
+    kinematics depend on the wave generator and ψ, not on the profile shifts), as in the kernels."""
     from .psi_bound import lipschitz_of
     n, k = cl.n, len(cols)
     cols = np.asarray(cols)
@@ -908,14 +955,17 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):
     deep = np.flatnonzero(cols % DEEP_STRIDE == 0)
     need = {name: np.ones((n, k), bool) for name in METRICS}
     below = np.zeros((n, k), bool)
+    # the placements at every sample, once per motion (shared kinematics)
+    table = cl.sample_placements(psi)
     if deep.size:
         grid = np.broadcast_to(psi[deep], (n, deep.size))
-        for o, v in zip(out, cl.sweep(grid)):
+        table_d = table.take((slice(None), deep))
+        for o, v in zip(out, cl.sweep(grid, table_d)):
             o[:, deep] = v
         if step is None and k >= 2:
             step = psi[1] - psi[0]
         ceiling = None if step is None else deep_ceiling(out[2][:, deep], L, DEEP_STRIDE * step)[:, None]
-        gap_s[:, deep] = cl.deepen(grid, out[2][:, deep], ceiling)
+        gap_s[:, deep] = cl.deepen(grid, out[2][:, deep], ceiling, table_d)
     if deep.size >= 2:
         width = L[:, None] * (psi[deep[1]] - psi[deep[0]])            # L Δψ of every interval
         inner = np.zeros(k, int) - 1                                    # the interval of a column
@@ -945,14 +995,14 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):
         need[name][:, deep] = False                  # the coarse pass has them
     rows, cc = np.nonzero(need["gap"])
     if rows.size:
-        vals3 = cl.take(rows).sweep(psi[cc][:, None])
+        vals3 = cl.take(rows).sweep(psi[cc][:, None], table.take((rows, cc)).expand())
         for o, v in zip(out, vals3):
             o[rows, cc] = v[:, 0]
         gap_s[rows, cc] = vals3[2][:, 0]
     for o, name in zip(out[:2], METRICS[:2]):
         rows, cc = np.nonzero(need[name] & ~need["gap"])
         if rows.size:
-            o[rows, cc] = cl.take(rows).metric(name)(psi[cc][:, None])[:, 0]
+            o[rows, cc] = cl.take(rows).metric(name)(psi[cc][:, None], pl=table.take((rows, cc)).expand())[:, 0]
     out[2][below] = -INF
     skipped = {name: ~np.isfinite(o) for o, name in zip(out, METRICS)}
     return out[0], out[1], out[2], gap_s, skipped

@@ -26,7 +26,11 @@ struct. So the tooth counts are per design. Also per design: the neutral radius 
 struct (kernels/warp/placement.py): for first-order kinematics the harmonics, orders (n_terms,) int32
 and a, b (n, n_terms); for exact kinematics (the default, MODEL.md §2.1) the Fourier series of
 kernels.inputs.kinematics_inputs, solved on the host once per distinct wave generator of the launch
-(one for a grid over the profile shifts) and indexed per design. Outputs: three (n, k) arrays.
+(one for a grid over the profile shifts) and indexed per design. Outputs: three (n, k) arrays. The
+evaluation shares the kinematics of designs with one motion (kernels.pipeline.motions: the same wave
+generator, r_m, tooth counts and ψ_centre; a grid over the profile shifts): placement_table_kernel
+computes each motion's placement at every sample of the sweep once, and the deep samples and the sweep
+read it (sample_placement), each design adding its own shift.
 
 Precision. The device code is built once per scalar type (float32, float64) by factories closed over
 that type (Warp closures; every literal is cast to the scalar type). The float32 build keeps the
@@ -120,6 +124,12 @@ def build(precision: str = "float64"):
     else:
         raise ValueError(f"precision must be 'float32' or 'float64' (got {precision!r})")
     ns = _make(wp, real)
+    if os.environ.get("SWG_WARP_FAST_MATH") == "1":
+        # a knob for benchmarks: CUDA's fast math (approximate sin, cos, division and square root,
+        # denormals flushed) in every kernel; Warp hashes the option, so its cache keeps both builds
+        for name, obj in vars(ns).items():
+            if name.endswith("_kernel"):
+                obj.module.options["fast_math"] = True
     _BUILT[precision] = ns
     return ns
 
@@ -195,7 +205,31 @@ def _upload(host, wp, ns, npt, device):
     wave.terms = int(terms)
     wave.kin = arr(kin)
     wave.wg = wp.array(wg, dtype=wp.int32, device=device)
+    wave.tabled = 0             # no placement table (evaluate_launch makes one where it pays)
+    wave.table = wp.zeros((1, 1, P.PLACEMENT_VALUES), dtype=ns.real, device=device)
+    wave.motion = wp.zeros(1, dtype=wp.int32, device=device)
     return [arr(geo), arr(rm), wave]
+
+
+def placement_table(host, inputs, n_psi: int, period: float, wp, ns, npt, device):
+    """Shared kinematics (issue 20): where the block's designs share motions (kernels.pipeline.motions),
+    the placement table of ``inputs``' Wave made on the device (placement_table_kernel) and switched
+    on; returns the arrays to keep alive (none where no table is made, or kernels.pipeline.SHARE_KINEMATICS
+    is off)."""
+    geo, rm, _, a, b, kinematics = host
+    found = P.motions(geo, rm, a, b, kinematics, n_psi, np.dtype(npt).itemsize) if P.SHARE_KINEMATICS else None
+    if found is None:
+        return {}
+    first, index = found
+    wave = inputs[2]
+    first_w = wp.array(first, dtype=wp.int32, device=device)
+    wave.table = wp.empty((first.size, n_psi, P.PLACEMENT_VALUES), dtype=ns.real, device=device)
+    wave.motion = wp.array(index, dtype=wp.int32, device=device)
+    wp.launch(ns.placement_table_kernel, dim=(first.size, n_psi),
+              inputs=[inputs[0], inputs[1], wave, first_w, n_psi, ns.real(period)],
+              outputs=[wave.table], device=device)
+    wave.tabled = 1
+    return dict(first=first_w, table=wave.table, motion=wave.motion)
 
 
 def _launch_inputs(design: M.Design, wp, ns, npt, device):
@@ -306,6 +340,8 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         lip_w = wp.array(P.psi_bounds(design, opts, npt), dtype=ns.real, device=device)
         ceiling = wp.empty(n, dtype=ns.real, device=device)
         clock("upload")
+        shared = placement_table(host, inputs, k, period, wp, ns, npt, device)
+        clock("kinematics")
         wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half_w, k, ns.real(period)],
                   outputs=[deep, counts, listed], device=device)
         wp.launch(ns.evaluate_ceiling_kernel, dim=n,
@@ -334,7 +370,7 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         # stream, which is not ordered after kernels queued on another stream
         keep = dict(inputs=inputs, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
                     half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed, ceiling=ceiling,
-                    n_psi=k, period=period, iters=iters)
+                    n_psi=k, period=period, iters=iters, **shared)
     else:
         keep = dict(inputs=inputs)
     return out, eng, clock, keep

@@ -67,3 +67,18 @@ def to_design(des):
     if "cs_shift" in des:
         kw["cs_shift_x"], kw["cs_shift_y"] = (float(v) for v in des["cs_shift"])
     return M.Design(**kw, harmonics=tuple(des.get("harmonics", ())))
+
+
+def shared_motion_batch(kinematics="exact"):
+    """A batch whose designs share motions (kernels.pipeline.motions; reference.Clearance.motions), for
+    the tests of the shared kinematics: five groups of the same 4 × 4 grid of profile shifts (200/202,
+    m 0.2), in this order: w0 = 0.2 mm; w0 = 0.22 mm; w0 = 0.2 mm with a harmonic (4, 0.004 mm, 0);
+    w0 = 0.2 mm centred at ψ_centre = 0.3 rad; w0 = 0.2 mm with its circular spline turned by 2e-4 rad
+    and moved by (3, −2) µm. The last group shares the first one's motion (the shift comes after the
+    placement), so the 80 designs have 4 motions; the motion varies slowest."""
+    base = dict(z_flex=200, z_circ=202, module=0.2, w0=0.2, kinematics=kinematics)
+    groups = [{}, dict(w0=0.22), dict(harmonics=((4, 0.004, 0.0),)), dict(psi_centre=0.3),
+              dict(cs_turn=2e-4, cs_shift_x=0.003, cs_shift_y=-0.002)]
+    designs = [M.Design(**{**base, **extra}, x_flex=float(xr), x_circ=float(xg))
+               for extra in groups for xr in np.linspace(0.2, 1.0, 4) for xg in np.linspace(0.4, 1.4, 4)]
+    return M.stack_designs(designs)

@@ -37,7 +37,7 @@ import pytest
 
 from kernels import model as M
 from kernels import reference as R
-from designs import mixed_symmetry_batch, random_designs, to_design
+from designs import mixed_symmetry_batch, random_designs, shared_motion_batch, to_design
 
 ROOT = Path(__file__).resolve().parents[1]
 UM = 1000.0                   # µm per mm
@@ -53,7 +53,7 @@ LENGTH_KEYS = ("min_h_rg", "min_h_gr", "min_gap", "backlash", "radial_major_tip"
                "radial_major_root", "radial_minor_tip")
 METRIC_KEYS = ("h_rg", "h_gr", "gap")
 EVAL_OPTS = R.Options(psi_samples=181, engaged_thresholds=(0.005, 0.02))
-STAGES = ["inputs", "upload", "deep", "sweep", "refine", "finish", "read"]
+STAGES = ["inputs", "upload", "kinematics", "deep", "sweep", "refine", "finish", "read"]
 
 
 def checked_keys(engine) -> tuple:
@@ -538,6 +538,35 @@ def test_pruned_evaluation_equals_the_full_sweep(engine):
         lim = limit[:, None] if err.ndim == 2 else limit
         assert not (err > lim).any(), (k, err.max() * UM)
     np.testing.assert_array_equal(pr["feasible"], full["feasible"])
+
+
+@pytest.mark.parametrize("kinematics", ["exact", "first-order"])
+def test_shared_kinematics_change_no_result(engine, kinematics, monkeypatch):
+    """Shared kinematics (issue 20): on tests/designs.shared_motion_batch (4 motions, 80 designs, one
+    group shifted off its motion's placement) every block the engine evaluates makes a placement table
+    (kernels.pipeline.motions: at most 4 rows), and its results equal those with every design placing
+    its own teeth (SHARE_KINEMATICS off) and the reference: float64 to 1e-9 mm, float32 to its evaluate
+    bound; feasible equal."""
+    batch = shared_motion_batch(kinematics)
+    opts = R.Options(psi_samples=181, engaged_thresholds=(0.005, 0.02))
+    from kernels import pipeline as P
+    found = []
+    real = P.motions
+    monkeypatch.setattr(P, "motions", lambda *a, **k: found.append(real(*a, **k)) or found[-1])
+    shared = engine.evaluate(batch, opts)
+    assert found and all(f is not None and f[0].size <= 4 for f in found), found
+    monkeypatch.setattr(P, "SHARE_KINEMATICS", False)
+    own = engine.evaluate(batch, opts)
+    ref = R.evaluate(batch, opts)
+    r_g, _ = pitch_radii(batch)
+    limit = np.full(r_g.size, 1e-9) if engine.f64 else EVAL_TOL32 + EVAL_TOL32_PER_R * r_g
+    assert (ref["min_gap"] < 0).sum() > 5 and (ref["min_gap"] > 0).sum() > 5
+    for other in (own, ref):
+        for k in checked_keys(engine):
+            err = np.abs(shared[k] - other[k])
+            lim = limit[:, None] if err.ndim == 2 else limit
+            assert not (err > lim).any(), (k, err.max() * UM)
+        np.testing.assert_array_equal(shared["feasible"], other["feasible"])
 
 
 def test_a_valley_with_two_local_minima_is_refined_from_both_candidates(engine):

@@ -13,7 +13,7 @@ from kernels import pipeline as P
 from kernels import reference as R
 from kernels import warp_kernels as WK
 
-from designs import mixed_symmetry_batch
+from designs import mixed_symmetry_batch, shared_motion_batch
 
 
 BAD_OPTIONS = [(dict(psi_samples=1), "psi_samples"), (dict(psi_samples=0), "psi_samples"),
@@ -148,8 +148,32 @@ def test_opencl_program_is_its_listed_files():
     kernels = set(re.findall(r"__kernel void (\w+)\(", src))
     assert kernels == {"sweep_kernel", "evaluate_deep_kernel", "evaluate_ceiling_kernel", "evaluate_overlap_kernel",
                        "evaluate_sweep_kernel", "evaluate_refine_kernel", "evaluate_finish_kernel",
-                       "sweep_min_kernel", "sweep_tips_kernel"}
+                       "sweep_min_kernel", "sweep_tips_kernel", "placement_table_kernel"}
     define = lambda name: int(re.search(rf"#define {name} (\d+)", src).group(1))
     assert define("EVAL_COLUMNS") == len(P.RESULT_COLUMNS)
     assert define("N_CAND") == P.CANDIDATE_SLOTS
+    assert define("PLACEMENT_VALUES") == P.PLACEMENT_VALUES == len(R.Placement.__dataclass_fields__)
     assert define("GEO_FIELDS") == len(M.Geometry._fields) and define("GEO_STRIDE") == CK.GEO_STRIDE
+
+
+@pytest.mark.parametrize("kinematics", ["exact", "first-order"])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_motions_from_the_kernel_inputs_are_the_references(kinematics, dtype, monkeypatch):
+    """kernels.pipeline.motions, from the kernels' inputs, groups the designs of
+    tests/designs.shared_motion_batch as reference.Clearance.motions does from the Design (4 motions);
+    it makes no table where each design has its own motion (the Monte Carlo's engagements: ψ_centre
+    differs) nor where the table would pass TABLE_BYTES."""
+    from kernels import inputs as I
+    batch = shared_motion_batch(kinematics)
+    geo, rm, _, a, b = I.kernel_inputs(batch, dtype)
+    kin = I.kinematics_inputs(batch, dtype)
+    first, index = P.motions(geo, rm, a, b, kin, 181, np.dtype(dtype).itemsize)
+    r_first, r_index = R.Clearance(batch).motions()
+    assert first.size == r_first.size == 4
+    np.testing.assert_array_equal(first[index], r_first[r_index])     # the same partition
+    # every design its own ψ_centre: no sharing
+    alone = batch.with_(psi_centre=np.linspace(0.0, 0.1, M.batch_size(batch)))
+    geo2, rm2, _, a2, b2 = I.kernel_inputs(alone, dtype)
+    assert P.motions(geo2, rm2, a2, b2, I.kinematics_inputs(alone, dtype), 181, 8) is None
+    monkeypatch.setattr(P, "TABLE_BYTES", 4 * 181 * P.PLACEMENT_VALUES * 8 - 1)
+    assert P.motions(geo, rm, a, b, kin, 181, 8) is None

@@ -27,7 +27,7 @@ from kernels import model as M
 from kernels import reference as R
 
 import polygon_reference as P
-from designs import random_designs, to_design  # noqa: F401
+from designs import random_designs, shared_motion_batch, to_design  # noqa: F401
 
 UM = 1000.0
 TOL = 0.01 / UM          # 0.01 µm
@@ -952,3 +952,27 @@ def test_no_engaged_threshold_gives_an_empty_column_and_the_same_minima():
     for k in one:
         if k != "engaged_teeth":
             np.testing.assert_array_equal(none[k], one[k], err_msg=k)
+
+
+@pytest.mark.parametrize("kinematics", ["exact", "first-order"])
+def test_sample_placements_are_each_designs_own(kinematics):
+    """Shared kinematics (issue 20): Clearance.motions finds the 4 motions of
+    tests/designs.shared_motion_batch (counted by hand: the wave generator, r_m, Z_R, Z_G and ψ_centre,
+    not the profile shifts nor the engagement's shift), and sample_placements (one placement per motion
+    and sample, then each design's shift) equals every design's own placement on the broadcast grid bit
+    for bit, shifted group included."""
+    batch = shared_motion_batch(kinematics)
+    cl = R.Clearance(batch)
+    first, index = cl.motions()
+    assert first.size == 4
+    groups = index.reshape(5, 16)
+    assert (groups == groups[:, :1]).all()                 # one motion per group of profile shifts
+    assert len(set(groups[:4, 0])) == 4 and groups[4, 0] == groups[0, 0]
+    psi = R.sweep_grid(cl.period, 37)
+    shared = cl.sample_placements(psi)
+    own = cl.placement(np.broadcast_to(psi, (cl.n, psi.size)))
+    for f in R.Placement.__dataclass_fields__:
+        np.testing.assert_array_equal(np.broadcast_to(getattr(shared, f), (cl.n, psi.size)),
+                                      np.broadcast_to(getattr(own, f), (cl.n, psi.size)), err_msg=f)
+    # the shifted group: its motion's frame turned by cs_turn = 2e-4 rad (shift_placement)
+    np.testing.assert_allclose(shared.psi_t[64:80] - shared.psi_t[0:16], 2e-4, rtol=0, atol=1e-15)

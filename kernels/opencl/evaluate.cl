@@ -231,7 +231,7 @@ void sample_values(real psi, int s, const Wave *wv, real r_m, const Geometry *g,
         *c_tip = d[2];
         *gc = d[3];
     } else if (flags.z == 0 || flags.x != 0 || flags.y != 0) {
-        const Placement pl = placement(psi, wv, r_m, g);
+        const Placement pl = sample_placement(s, psi, wv, r_m, g);
         if (flags.z == 0) {
             candidate_minima(&pl, g, r_m, f_tip, c_tip, gc);
             *gs = *gc;

@@ -6,6 +6,7 @@
 
 /* ------------------------------------------------------------------------ kinematics */
 
+#define PLACEMENT_VALUES 10  /* kernels.pipeline.PLACEMENT_VALUES: a placement table entry, Placement's fields */
 #define KIN_VALUES 6      /* kernels.inputs.KIN_VALUES: per order r_cos, r_sin, t_cos, t_sin, n_cos, n_sin */
 
 /* The wave generator of one design, built at the top of each kernel by load_wave from the kernel's
@@ -14,7 +15,10 @@
  * (order[h], wa[h], wb[h]) of w(ψ) [mm], wa, wb this design's row. Exact kinematics (exact = 1): the
  * series of order step·j, j < terms, of this design's wave generator: kin[KIN_VALUES·j + c] the c-th
  * of r_cos, r_sin [mm], t_cos, t_sin, n_cos, n_sin [rad] (kernels.inputs.kinematics_inputs, one row
- * per wave generator, the design's row wg[e]). */
+ * per wave generator, the design's row wg[e]). Shared kinematics (issue 20; tabled ≠ 0): table points
+ * at the design's motion in the launch's placement table (kernels.pipeline.motions), n_psi entries of
+ * PLACEMENT_VALUES (the unshifted placement at each sample of the sweep, placement_table_kernel),
+ * which sample_placement reads. */
 typedef struct {
     int nh;
     __global const int *order;
@@ -22,14 +26,18 @@ typedef struct {
     __global const real *wb;
     int exact, step, terms;
     __global const real *kin;
+    int tabled;
+    __global const real *table;
 } Wave;
 
 /* The Wave of design e from a kernel's arguments: order (nh,) shared, wa_all / wb_all (n, nh); exact,
  * step, terms, kin_all (u, terms·KIN_VALUES) and wg (n,) of kernels.inputs.kinematics_inputs (wg is
- * read only for exact kinematics). */
+ * read only for exact kinematics); table_stride (n_psi · PLACEMENT_VALUES, 0 for no table), the
+ * placement table (u, n_psi, PLACEMENT_VALUES) and motion (n,) (read only with a table). */
 Wave load_wave(int e, int nh, __global const int *order, __global const real *wa_all,
                __global const real *wb_all, int exact, int step, int terms,
-               __global const real *kin_all, __global const int *wg)
+               __global const real *kin_all, __global const int *wg, int table_stride,
+               __global const real *table, __global const int *motion)
 {
     Wave wv;
     wv.nh = nh;
@@ -40,6 +48,8 @@ Wave load_wave(int e, int nh, __global const int *order, __global const real *wa
     wv.step = step;
     wv.terms = terms;
     wv.kin = kin_all + (exact ? (size_t)wg[e] * (size_t)(terms * KIN_VALUES) : (size_t)0);
+    wv.tabled = table_stride != 0;
+    wv.table = table + (table_stride != 0 ? (size_t)motion[e] * (size_t)table_stride : (size_t)0);
     return wv;
 }
 
@@ -158,16 +168,51 @@ Placement shift_placement(const Placement *p0, real turn, real sx, real sy, real
     return pl;
 }
 
-/* reference.Clearance.placement: the tooth frame at ψ_centre + ψ by exact_placement (or, for
- * first-order kinematics, tooth_placement), turned and moved where the engagement is off its nominal
- * place. */
+/* reference.Clearance._motion_placement: the placement before the engagement's shift, at ψ_centre + ψ
+ * by exact_placement (or, for first-order kinematics, tooth_placement). */
+Placement motion_placement(real psi, const Wave *wv, real r_m, const Geometry *g)
+{
+    return wv->exact ? exact_placement(psi + g->psi_c, wv, r_m, g->z_r, g->z_g)
+                     : tooth_placement(psi + g->psi_c, wv, r_m, g->z_r, g->z_g);
+}
+
+/* reference.Clearance._shifted: turned and moved where the engagement is off its nominal place. */
+Placement shifted(const Placement *p0, real r_m, const Geometry *g)
+{
+    if (g->turn != (real)0.0 || g->sx != (real)0.0 || g->sy != (real)0.0)
+        return shift_placement(p0, g->turn, g->sx, g->sy, r_m);
+    return *p0;
+}
+
+/* reference.Clearance.placement: the tooth frame at ψ_centre + ψ, turned and moved where the
+ * engagement is off its nominal place. */
 Placement placement(real psi, const Wave *wv, real r_m, const Geometry *g)
 {
-    Placement pl = wv->exact ? exact_placement(psi + g->psi_c, wv, r_m, g->z_r, g->z_g)
-                             : tooth_placement(psi + g->psi_c, wv, r_m, g->z_r, g->z_g);
-    if (g->turn != (real)0.0 || g->sx != (real)0.0 || g->sy != (real)0.0)
-        pl = shift_placement(&pl, g->turn, g->sx, g->sy, r_m);
-    return pl;
+    const Placement pl = motion_placement(psi, wv, r_m, g);
+    return shifted(&pl, r_m, g);
+}
+
+/* reference.Clearance.sample_placements at the sweep's sample s (ψ = −P/2 + s · P/(n_psi − 1), formed as
+ * the kernels form it): from the placement table where the launch has one (the unshifted placement of
+ * the design's motion, computed once per motion and sample by placement_table_kernel with
+ * motion_placement: the same numbers), then the design's shift; else placement(). */
+Placement sample_placement(int s, real psi, const Wave *wv, real r_m, const Geometry *g)
+{
+    if (!wv->tabled)
+        return placement(psi, wv, r_m, g);
+    __global const real *q = wv->table + (size_t)PLACEMENT_VALUES * s;
+    Placement pl;
+    pl.ox = q[0];
+    pl.oy = q[1];
+    pl.ct = q[2];
+    pl.st = q[3];
+    pl.psi_t = q[4];
+    pl.rho_off = q[5];
+    pl.th = q[6];
+    pl.dl = q[7];
+    pl.cd = q[8];
+    pl.sd = q[9];
+    return shifted(&pl, r_m, g);
 }
 
 /* Polar (r, ang) in the flexspline gear frame -> polar (*d, *theta) in the circular spline frame.

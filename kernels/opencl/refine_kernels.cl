@@ -17,6 +17,7 @@
 __kernel void evaluate_refine_kernel(const int n, __global const real *geo, const int nh,
                                      __global const int *order, __global const real *wa_all,
                                      __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
                                      __global const int *cand_k,
                                      __global const real *cand_v, __global const real *gmin,
                                      __global const real *lip, const int prune, const int n_psi, const real period, const int iters,
@@ -29,7 +30,8 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
+                              motion);
     const real start = (real)-0.5 * period;
     const real step = period / (real)(n_psi - 1);
     const int col = 3 * m + rank;
@@ -75,6 +77,7 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
 __kernel void evaluate_finish_kernel(const int n, __global const real *geo, const int nh,
                                      __global const int *order, __global const real *wa_all,
                                      __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
                                      __global const int *symmetric,
                                      __global const real *ref_x, __global const real *ref_f,
                                      const real period, const int candidates, const real margin_rg,
@@ -86,7 +89,8 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
+                              motion);
     __global const real *rx = ref_x + (size_t)e * N_CAND;
     __global const real *rf = ref_f + (size_t)e * N_CAND;
     real x0 = rx[0], f0 = rf[0], x1 = rx[3], f1 = rf[3], x2 = rx[6], f2 = rf[6];
@@ -173,11 +177,13 @@ void sweep_minima_row(const int e, __global const real *geo, const Wave *wv, con
 __kernel void sweep_min_kernel(const int n, __global const real *geo, const int nh,
                                __global const int *order, __global const real *wa_all,
                                __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
                                const int n_psi, const real period, __global real *out)
 {
     const int e = get_global_id(0);
     if (e < n) {
-        const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+        const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
+                              motion);
         sweep_minima_row(e, geo, &wv, n_psi, period, 1, out);
     }
 }
@@ -187,11 +193,13 @@ __kernel void sweep_min_kernel(const int n, __global const real *geo, const int 
 __kernel void sweep_tips_kernel(const int n, __global const real *geo, const int nh,
                                 __global const int *order, __global const real *wa_all,
                                 __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
                                 const int n_psi, const real period, __global real *out)
 {
     const int e = get_global_id(0);
     if (e < n) {
-        const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+        const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
+                              motion);
         sweep_minima_row(e, geo, &wv, n_psi, period, 0, out);
     }
 }

@@ -13,6 +13,7 @@
 __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
                            const int nh, __global const int *order, __global const real *wa_all,
                            __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
                            __global const real *psi, const int psi_stride,
                            __global real *h_rg, __global real *h_gr, __global real *gap_c)
 {
@@ -23,7 +24,8 @@ __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real r_m = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
     const real ps = psi[(size_t)e * psi_stride + i];
-    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
+                              motion);
     const Placement pl = placement(ps, &wv, r_m, &g);
     real hrg, hgr, gap;
     candidate_minima(&pl, &g, r_m, &hrg, &hgr, &gap);
@@ -47,6 +49,42 @@ __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
 #define EVAL_COLUMNS 11
 #define N_CAND 9
 
+/* The shared kinematics of a launch (reference.Clearance.sample_placements), one work-item per
+ * (sample s, motion m): 2-D NDRange, global id 0 = s < n_psi, 1 = m < u. out (u, n_psi,
+ * PLACEMENT_VALUES): the unshifted placement (motion_placement) of design first[m], the first of motion
+ * m (kernels.pipeline.motions), at the sweep's sample s, ψ formed as the evaluation kernels form it, so
+ * that sample_placement reads the numbers they would compute. The Wave's own table is not read. */
+__kernel void placement_table_kernel(const int u, __global const real *geo, const int nh,
+                                     __global const int *order, __global const real *wa_all,
+                                     __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
+                                     __global const int *first, const int n_psi, const real period,
+                                     __global real *out)
+{
+    const int s = get_global_id(0);
+    const int m = get_global_id(1);
+    if (s >= n_psi || m >= u)
+        return;
+    const int e = first[m];
+    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
+    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, 0, table,
+                              motion);
+    const real step = period / (real)(n_psi - 1);
+    const Placement pl = motion_placement((real)-0.5 * period + (real)s * step, &wv, rm, &g);
+    __global real *q = out + ((size_t)m * n_psi + s) * PLACEMENT_VALUES;
+    q[0] = pl.ox;
+    q[1] = pl.oy;
+    q[2] = pl.ct;
+    q[3] = pl.st;
+    q[4] = pl.psi_t;
+    q[5] = pl.rho_off;
+    q[6] = pl.th;
+    q[7] = pl.dl;
+    q[8] = pl.cd;
+    q[9] = pl.sd;
+}
+
 /* The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one work-item per
  * (design e, column j: sample DEEP_STRIDE·j): 2-D NDRange, global id 0 = j < cols (the columns of
  * one design side by side), 1 = e < n. deep (n, cols, 4): the candidate gap (which
@@ -57,6 +95,7 @@ __kernel void sweep_kernel(const int n, const int k, __global const real *geo,
 __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const int nh,
                                    __global const int *order, __global const real *wa_all,
                                    __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
                                    __global const int *mirrored,
                                    const int n_psi, const real period, const int cols,
                                    __global real *deep, __global int *counts, __global int *listed)
@@ -71,9 +110,10 @@ __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const 
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
+                              motion);
     const real step = period / (real)(n_psi - 1);
-    const Placement pl = placement((real)-0.5 * period + (real)s * step, &wv, rm, &g);
+    const Placement pl = sample_placement(s, (real)-0.5 * period + (real)s * step, &wv, rm, &g);
     real f_tip, c_tip, gc;
     candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
     __global real *d = deep + ((size_t)e * cols + j) * 4;
@@ -112,6 +152,7 @@ __kernel void evaluate_ceiling_kernel(const int n, __global const int *mirrored,
 __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
                                       __global const int *order, __global const real *wa_all,
                                       __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
                                       const int n_psi, const real period,
                                       const int cols, __global const int *counts,
                                       __global const int *listed, __global const real *ceiling,
@@ -125,9 +166,11 @@ __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
     const int j = idx - e * cols;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
+                              motion);
     const real step = period / (real)(n_psi - 1);
-    const Placement pl = placement((real)-0.5 * period + (real)(DEEP_STRIDE * j) * step, &wv, rm, &g);
+    const int s = DEEP_STRIDE * j;
+    const Placement pl = sample_placement(s, (real)-0.5 * period + (real)s * step, &wv, rm, &g);
     __global real *d = deep + ((size_t)e * cols + j) * 4;
     real verts[N_VERTICES];
     outline_vertices(&pl, &g, rm, verts);
@@ -143,6 +186,7 @@ __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
 __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
                                     __global const int *order, __global const real *wa_all,
                                     __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
+                                     const int table_stride, __global const real *table, __global const int *motion,
                                     __global const int *mirrored,
                                     __global const real *deep_all, const int cols,
                                     const int n_thr, __global const real *thresholds,
@@ -156,7 +200,8 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
         return;
     const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
     const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg);
+    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
+                              motion);
     __global const real *deep = deep_all + (size_t)e * cols * 4;
     __global real *eng = engaged + (size_t)e * n_thr;
     const real start = (real)-0.5 * period;

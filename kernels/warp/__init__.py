@@ -4,16 +4,16 @@ and builds it: ``warp_kernels.build(precision)``). One ``@wp.func`` per function
 side. Lengths in mm, angles in rad, as in the reference. The modules, in the order they are built:
 
     geometry        the structs Geometry and Placement, polar-distance helpers, sd_circ, sd_flex
-    placement       wave-generator kinematics: the struct Wave (the launch's wave generators),
-                    tooth_placement (first-order), exact_placement (exact), placement, the frame
-                    transforms
+    placement       wave-generator kinematics: the struct Wave (the launch's wave generators and
+                    its placement table), tooth_placement (first-order), exact_placement (exact),
+                    placement, sample_placement (shared kinematics), the frame transforms
     distances       candidate points, gap_candidates and the corner clearances h_rg, h_gr
     deep            the deepest-overlap search over the outline pieces, gap
     backlash        the flank side gaps (flank_side_gap)
     minima          metric_at, golden_section; the structs Best3 (insert3) and Sample
                     (sample_values); ψ as reported
     sweep           sweep_kernel, sweep_min_kernel, sweep_tips_kernel
-    evaluate        evaluate_deep_kernel, evaluate_ceiling_kernel, evaluate_overlap_kernel, evaluate_refine_kernel,
+    evaluate        placement_table_kernel, evaluate_deep_kernel, evaluate_ceiling_kernel, evaluate_overlap_kernel, evaluate_refine_kernel,
                     evaluate_finish_kernel
     evaluate_sweep  evaluate_sweep_kernel
 

@@ -13,6 +13,7 @@ def make(wp, real, ns):
     deepest_overlap, flank_side_gap, flex_to_circ = ns.deepest_overlap, ns.flank_side_gap, ns.flex_to_circ
     gap_candidates, golden_section, load_geometry = ns.gap_candidates, ns.golden_section, ns.load_geometry
     metric_at, placement, report_psi, Wave = ns.metric_at, ns.placement, ns.report_psi, ns.Wave
+    motion_placement, sample_placement = ns.motion_placement, ns.sample_placement
     outline_vertices = ns.outline_vertices
 
     # The evaluation is six kernels, so that no one kernel holds the live state of every phase
@@ -28,6 +29,31 @@ def make(wp, real, ns):
     # changes no result: each writes its own cell. (The refinement tasks of overlapping designs,
     # listed the same way, ran slower: 0.471 -> 0.538 s; a warp of neighbouring designs' tasks of one
     # candidate rank holds searches of like cost, a list in atomic order does not.)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def placement_table_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real), wave: Wave,
+                               first: wp.array(dtype=wp.int32), n_psi: int, period: real,
+                               table: wp.array3d(dtype=real)):
+        """The shared kinematics of a launch (reference.Clearance.sample_placements), one thread per
+        (motion m, sample s): table[m, s] = the unshifted placement (motion_placement) of design
+        first[m], the first of motion m (kernels.pipeline.motions), at the sweep's sample s, ψ formed
+        as the evaluation kernels form it, so that sample_placement reads the numbers they would
+        compute."""
+        m, s = wp.tid()
+        i = first[m]
+        g = load_geometry(geo, i)
+        step = period / real(float(n_psi - 1))
+        pl = motion_placement(-HALF * period + real(float(s)) * step, wave, i, r_m[i], g)
+        table[m, s, 0] = pl.ox
+        table[m, s, 1] = pl.oy
+        table[m, s, 2] = pl.ct
+        table[m, s, 3] = pl.st
+        table[m, s, 4] = pl.psi_t
+        table[m, s, 5] = pl.rho_off
+        table[m, s, 6] = pl.th
+        table[m, s, 7] = pl.dl
+        table[m, s, 8] = pl.cd
+        table[m, s, 9] = pl.sd
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_deep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
@@ -48,7 +74,7 @@ def make(wp, real, ns):
             g = load_geometry(geo, i)
             rm = r_m[i]
             step = period / real(float(n_psi - 1))
-            pl = placement(-HALF * period + real(float(s)) * step, wave, i, rm, g)
+            pl = sample_placement(s, -HALF * period + real(float(s)) * step, wave, i, rm, g)
             f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
             gc = wp.min(vf, vc)
             deep[i, j, 0] = gc
@@ -98,7 +124,8 @@ def make(wp, real, ns):
             g = load_geometry(geo, i)
             rm = r_m[i]
             step = period / real(float(n_psi - 1))
-            pl = placement(-HALF * period + real(float(DEEP_STRIDE * j)) * step, wave, i, rm, g)
+            s = DEEP_STRIDE * j
+            pl = sample_placement(s, -HALF * period + real(float(s)) * step, wave, i, rm, g)
             deep[i, j, 0] = deepest_overlap(pl, g, rm, wp.min(deep[i, j, 3], ceiling[i]),
                                             outline_vertices(pl, g, rm))
 

@@ -12,6 +12,7 @@ def make(wp, real, ns):
     PRUNE_MARGIN = ns.PRUNE_MARGIN
     Geometry, Wave = ns.Geometry, ns.Wave
     gap, gap_candidates, h_gr, h_rg, placement = ns.gap, ns.gap_candidates, ns.h_gr, ns.h_rg, ns.placement
+    sample_placement = ns.sample_placement
 
     @wp.func
     def metric_at(m: int, psi: real, wave: Wave, i: int, r_m: real, g: Geometry, ceiling: real):
@@ -234,7 +235,7 @@ def make(wp, real, ns):
             c_tip = deep[i, j, 2]
             gc = deep[i, j, 3]
         elif (flags[2] == 0) or (flags[0] != 0) or (flags[1] != 0):
-            pl = placement(psi, wave, i, r_m, g)
+            pl = sample_placement(s, psi, wave, i, r_m, g)
             if flags[2] == 0:
                 f_tip, c_tip, vf, vc = gap_candidates(pl, g, r_m)
                 gc = wp.min(vf, vc)

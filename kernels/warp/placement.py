@@ -2,8 +2,10 @@
 generator's radial displacement and rim rotation (first-order kinematics, MODEL.md §2.2), the tooth frame
 of tooth 0 at cycle position ψ (``tooth_placement``: reference.tooth_placement, first-order;
 ``exact_placement``: reference.exact_placement, exact inextensible kinematics, MODEL.md §2.1, with the
-series of kernels.kinematics.placement_terms; ``placement``: reference.Clearance.placement, which picks
-one of them and adds the engagement's shift), and the polar transforms between the flexspline gear frame
+series of kernels.kinematics.placement_terms; ``motion_placement``, ``shifted`` and ``placement``:
+reference.Clearance's, which pick one of them and add the engagement's shift; ``sample_placement``: the
+placement at a sample of the sweep, read from the launch's placement table where the designs share
+motions, reference.Clearance.sample_placements), and the polar transforms between the flexspline gear frame
 and the circular spline frame (flex_to_circ, circ_to_flex, flex_centre), written without cancellation as
 in the reference. Lengths in mm, angles in rad."""
 # (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
@@ -23,7 +25,10 @@ def make(wp, real, ns):
         of each design; exact kinematics (``exact`` ≠ 0) the series of kernels.inputs.kinematics_inputs,
         once per wave generator: orders step·j, j < ``terms``; row ``wg[i]`` of ``kin`` (u, terms · 6)
         holds design i's coefficients, column 6j + c the c-th of r_cos, r_sin [mm], t_cos, t_sin,
-        n_cos, n_sin [rad] of order step·j."""
+        n_cos, n_sin [rad] of order step·j. Shared kinematics (``tabled`` ≠ 0, issue 20): ``table``
+        (u, n_psi, PLACEMENT_VALUES) holds the unshifted placement of each of the launch's u motions
+        (kernels.pipeline.motions) at every sample of the sweep, written by placement_table_kernel,
+        and ``motion[i]`` design i's row (sample_placement reads them)."""
         orders: wp.array(dtype=wp.int32)
         a_n: wp.array2d(dtype=real)
         b_n: wp.array2d(dtype=real)
@@ -32,6 +37,9 @@ def make(wp, real, ns):
         terms: int
         kin: wp.array2d(dtype=real)
         wg: wp.array(dtype=wp.int32)
+        tabled: int
+        table: wp.array3d(dtype=real)
+        motion: wp.array(dtype=wp.int32)
 
     # ------------------------------------------------------------------ kinematics
 
@@ -152,17 +160,54 @@ def make(wp, real, ns):
         return pl
 
     @wp.func
-    def placement(psi: real, wave: Wave, i: int, r_m: real, g: Geometry):
-        """reference.Clearance.placement: the tooth frame at ψ_centre + ψ (exact_placement, or
-        tooth_placement for first-order kinematics), turned and moved where the engagement is off its
-        nominal place."""
+    def motion_placement(psi: real, wave: Wave, i: int, r_m: real, g: Geometry):
+        """reference.Clearance._motion_placement: the placement before the engagement's shift, at
+        ψ_centre + ψ (exact_placement, or tooth_placement for first-order kinematics)."""
         pl = Placement()
         if wave.exact != 0:
             pl = exact_placement(psi + g.psi_c, wave, i, r_m, g.z_r, g.z_g)
         else:
             pl = tooth_placement(psi + g.psi_c, wave.orders, wave.a_n, wave.b_n, i, r_m, g.z_r, g.z_g)
+        return pl
+
+    @wp.func
+    def shifted(p0: Placement, r_m: real, g: Geometry):
+        """reference.Clearance._shifted: turned and moved where the engagement is off its place."""
+        pl = p0
         if g.turn != ZERO or g.sx != ZERO or g.sy != ZERO:
-            pl = shift_placement(pl, g.turn, g.sx, g.sy, r_m)
+            pl = shift_placement(p0, g.turn, g.sx, g.sy, r_m)
+        return pl
+
+    @wp.func
+    def placement(psi: real, wave: Wave, i: int, r_m: real, g: Geometry):
+        """reference.Clearance.placement: the tooth frame at ψ_centre + ψ (exact_placement, or
+        tooth_placement for first-order kinematics), turned and moved where the engagement is off its
+        nominal place."""
+        return shifted(motion_placement(psi, wave, i, r_m, g), r_m, g)
+
+    @wp.func
+    def sample_placement(s: int, psi: real, wave: Wave, i: int, r_m: real, g: Geometry):
+        """reference.Clearance.sample_placements at the sweep's sample s (ψ = −P/2 + s · P/(n_psi − 1),
+        formed as the kernels form it): from the launch's placement table where it has one (the
+        unshifted placement of design i's motion, computed once per motion and sample by
+        placement_table_kernel with motion_placement: the same numbers), then the design's shift;
+        else :func:`placement`."""
+        pl = Placement()
+        if wave.tabled != 0:
+            m = wave.motion[i]
+            pl.ox = wave.table[m, s, 0]
+            pl.oy = wave.table[m, s, 1]
+            pl.ct = wave.table[m, s, 2]
+            pl.st = wave.table[m, s, 3]
+            pl.psi_t = wave.table[m, s, 4]
+            pl.rho_off = wave.table[m, s, 5]
+            pl.th = wave.table[m, s, 6]
+            pl.dl = wave.table[m, s, 7]
+            pl.cd = wave.table[m, s, 8]
+            pl.sd = wave.table[m, s, 9]
+            pl = shifted(pl, r_m, g)
+        else:
+            pl = placement(psi, wave, i, r_m, g)
         return pl
 
     @wp.func
