@@ -206,6 +206,31 @@ def wave_harmonics(d: Design):
     return terms
 
 
+def unique_rows(table):
+    """The distinct rows of a 2-D array ``table`` (n, c): (first, index), ``first`` (u,) the first row
+    of each distinct one, in the lexicographic order of their values (that of np.unique(axis=0)),
+    ``index`` (n,) each row's. Rows are equal where every column compares equal (so 0.0 and −0.0 are
+    one value). Column by column: a constant column costs one comparison, another one np.unique of its
+    values, the codes combined in mixed radix and made dense again: on 131 072 designs of a grid,
+    milliseconds where np.unique(axis=0) took 0.2–0.3 s (issue 20: the host side of a GPU evaluation)."""
+    table = np.asarray(table)
+    n = table.shape[0]
+    code = np.zeros(n, dtype=np.int64)
+    size = 1                                    # the codes are < size
+    for j in range(table.shape[1] if table.ndim == 2 else 0):
+        col = table[:, j]
+        if n == 0 or bool((col == col[0]).all()):
+            continue
+        values, inv = np.unique(col, return_inverse=True)
+        if size * values.size >= 1 << 62:       # keep the mixed radix inside int64: make it dense
+            _, code = np.unique(code, return_inverse=True)
+            size = int(code.max()) + 1
+        code = code * values.size + inv.reshape(-1)
+        size *= values.size
+    _, first, index = np.unique(code, return_index=True, return_inverse=True)
+    return first, np.asarray(index).reshape(-1)
+
+
 def exact_kinematics_unique(d: Design, cam=None, cam_offset=None, tol=K.SERIES_TOL):
     """kernels.kinematics.solve for the distinct wave generators of a (batch) ``model.Design``, with which of them
     each design has: returns (kin, index), ``kin`` of the u distinct wave generators (the kinematics do
@@ -223,8 +248,8 @@ def exact_kinematics_unique(d: Design, cam=None, cam_offset=None, tol=K.SERIES_T
     cols = [vec(terms[0][1]), vec(neutral_radius(d)), vec(t) * s]
     cols += [vec(a) for _, a, _ in terms[1:]] + [vec(b) for _, _, b in terms[1:]]
     table = np.stack(cols, axis=1)
-    uniq, index = np.unique(table, axis=0, return_inverse=True)
-    index = np.asarray(index).reshape(-1)
+    first, index = unique_rows(table)
+    uniq = table[first]
     h = len(terms) - 1
     harm = None
     if h:

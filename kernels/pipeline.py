@@ -27,17 +27,19 @@ results (:func:`concat_results`), the bound on the overlapping deep samples a bl
 (:func:`deep_samples`) and the stage timer of benchmarks (:class:`StageClock`). None of them ever makes
 an empty block (the kernels' host code needs at least one design).
 
-Imports NumPy and kernels.model / reference / backends.base only.
+Imports NumPy and kernels.inputs / model / reference / backends.base only.
 """
 from __future__ import annotations
 
 import contextlib
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import inputs as I
 from . import model as M
 from . import reference as R
 from .backends.base import DTYPES
@@ -141,7 +143,16 @@ def psi_bounds(design: M.Design, opts: R.Options, dtype=np.float64) -> np.ndarra
     n = M.batch_size(design)
     if not opts.prune or n == 0:
         return np.zeros(n, dtype=dtype)
-    lip = R.psi_lipschitz(design, opts.period)
+    blocks = even_blocks(n, -(-n // I.BLOCK_DESIGNS))
+    threads = min(I.host_threads(), len(blocks))
+    if threads > 1:
+        # in blocks on the host's cores (NumPy releases the GIL; the host side of a GPU evaluation):
+        # each L is an upper bound whichever designs share its block, and no result depends on it
+        with ThreadPoolExecutor(threads) as ex:
+            lip = np.concatenate(list(ex.map(
+                lambda s: R.psi_lipschitz(M.take_designs(design, s), opts.period), blocks)))
+    else:
+        lip = R.psi_lipschitz(design, opts.period)
     out = lip.astype(dtype)
     low = out.astype(np.float64) < lip
     out[low] = np.nextafter(out[low], dtype(np.inf))
@@ -275,7 +286,7 @@ def motions(geo, rm, a, b, kinematics, n_psi: int, itemsize: int):
     exact, _, _, _, wg = kinematics
     cols = [geo[:, f.index("z_r")], geo[:, f.index("z_g")], geo[:, f.index("psi_c")], rm]
     key = np.column_stack(cols + ([wg.astype(geo.dtype)] if exact else [a, b]))
-    _, first, index = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    first, index = M.unique_rows(key)
     u = first.size
     if 2 * u > n or u * int(n_psi) * PLACEMENT_VALUES * int(itemsize) > TABLE_BYTES:
         return None

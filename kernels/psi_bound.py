@@ -64,6 +64,8 @@ import math
 
 import numpy as np
 
+from . import model as M
+
 GRID = 2048      # dense grid points per period for the maximum of F
 
 
@@ -143,17 +145,13 @@ def _motion_key(cl):
     generator series or harmonics): |O′| and |ψ_t′| are computed once per label."""
     g = cl.g
     cols = [cl.r_m, (g.z_g - g.z_r) / g.z_g]
-    if cl.kin is not None:
-        k = cl.kin
-        cols += [k.r_cos, k.r_sin, k.t_cos, k.t_sin, k.n_cos, k.n_sin]
+    if cl.wg is not None:
+        cols.append(cl.wg[:, None])            # its distinct wave generator (the same series)
     else:
         cols += [np.broadcast_to(a, (cl.n, 1)) for _, a, _ in cl.terms]
         cols += [np.broadcast_to(b, (cl.n, 1)) for _, _, b in cl.terms]
-    key = np.ascontiguousarray(np.concatenate([np.broadcast_to(c, (cl.n, np.shape(c)[-1]))
-                                               for c in cols], axis=1), dtype=np.float64)
-    rows = key.view(np.dtype((np.void, key.dtype.itemsize * key.shape[1]))).ravel()
-    _, first, label = np.unique(rows, return_index=True, return_inverse=True)
-    return first, np.asarray(label).reshape(-1)
+    key = np.concatenate([np.broadcast_to(c, (cl.n, np.shape(c)[-1])) for c in cols], axis=1)
+    return M.unique_rows(key)
 
 
 def _amplitudes(cl, period):
@@ -165,14 +163,17 @@ def _amplitudes(cl, period):
     dphi = ((g.z_g - g.z_r) / g.z_g)[:, 0]
     psi_c = np.abs(g.psi_c[:, 0])
     shift = np.hypot(g.sx[:, 0], g.sy[:, 0])
-    if cl.kin is not None:
-        kin = cl.kin
+    if cl.wg is not None:
+        # the series' amplitudes once per distinct wave generator (row by row: the same numbers)
+        wgs, inv = np.unique(cl.wg, return_inverse=True)
+        kin = cl.kin_unique.take(wgs)
         om = np.asarray(kin.orders, dtype=float)
-        amp = lambda a, b, j: (_amp(a, b) * om ** j).sum(axis=1)
+        amp = lambda a, b, j: (_amp(a, b) * om ** j).sum(axis=1)[inv]
         rc, rs, tc, ts, nc, ns = kin.r_cos, kin.r_sin, kin.t_cos, kin.t_sin, kin.n_cos, kin.n_sin
-        r_amp0 = _amp(rc[:, 1:], rs[:, 1:]).sum(axis=1)
-        rho_lo = r_m + rc[:, 0] - r_amp0 - shift
-        rho_hi = r_m + rc[:, 0] + r_amp0 + shift
+        r_amp0 = _amp(rc[:, 1:], rs[:, 1:]).sum(axis=1)[inv]
+        rc0 = rc[inv, 0]
+        rho_lo = r_m + rc0 - r_amp0 - shift
+        rho_hi = r_m + rc0 + r_amp0 + shift
         tilt_max = amp(tc, ts, 0)
         rho_max = r_m + amp(rc, rs, 0)
         lip_o = amp(rc, rs, 2) + amp(rc, rs, 1) * (dphi + amp(tc, ts, 1)) + rho_max * amp(tc, ts, 2)
@@ -234,7 +235,7 @@ def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):
     if at is not None:
         o1, pt1 = _speeds(cl, np.asarray(at, dtype=float) + g.psi_c)
         return o1 + dist[:, None] * pt1, lip_o + dist * lip_t
-    span = 2 * math.pi / cl.kin.step if cl.kin is not None else 2 * math.pi
+    span = 2 * math.pi / cl.kin_unique.step if cl.wg is not None else 2 * math.pi
     x = np.linspace(0.0, span, grid, endpoint=False)
     h = x[1] - x[0]
     first, label = _motion_key(cl)

@@ -471,7 +471,11 @@ class Clearance:
         self.terms = [(k, col(np.broadcast_to(a, (n,))), col(np.broadcast_to(b, (n,))))
                       for k, a, b in M.wave_harmonics(design)]
         # exact kinematics (MODEL.md §2.1): the wave generator's series, solved once per wave generator
-        self.kin = M.exact_kinematics(design) if design.kinematics == "exact" else None
+        # exact kinematics: the series of the batch's distinct wave generators (``kin_unique``) and each
+        # design's (``wg``); ``kin``, each design's row, is made when first asked for
+        self.kin_unique = self.wg = self._kin = None
+        if design.kinematics == "exact":
+            self.kin_unique, self.wg = M.exact_kinematics_unique(design)
         self.period = M.cycle_period(design)
         self.waves = int(design.waves)
         # an engagement off the nominal place (kernels.teeth): its tooth frame is turned and moved
@@ -486,10 +490,19 @@ class Clearance:
         new.n = len(new.g.r_r)
         new.r_m = self.r_m[idx]
         new.terms = [(k, a[idx], b[idx]) for k, a, b in self.terms]
-        new.kin = None if self.kin is None else self.kin.take(idx)
+        new.kin_unique, new._kin = self.kin_unique, None
+        new.wg = None if self.wg is None else np.atleast_1d(self.wg[idx])
         new.period, new.waves, new.shifted = self.period, self.waves, self.shifted
         new.symmetric = self.symmetric[idx]
         return new
+
+    @property
+    def kin(self):
+        """The exact kinematics' series of each design (kernels.kinematics.ExactKinematics, n rows; the
+        rows of ``kin_unique`` by ``wg``), None for first-order kinematics."""
+        if self._kin is None and self.kin_unique is not None:
+            self._kin = self.kin_unique.take(self.wg)
+        return self._kin
 
     def placement(self, psi):
         """Tooth frame at ψ: exact_placement (or, for first-order kinematics, tooth_placement) at
@@ -516,14 +529,12 @@ class Clearance:
         wave generators has 13). Designs of one motion have bit-identical unshifted placements."""
         g = self.g
         cols = [self.r_m, g.z_r, g.z_g, g.psi_c]
-        if self.kin is not None:
-            k = self.kin
-            cols += [k.r_cos, k.r_sin, k.t_cos, k.t_sin, k.n_cos, k.n_sin]
+        if self.wg is not None:
+            cols.append(self.wg[:, None])      # the batch's distinct wave generators (exact_kinematics_unique)
         else:
             cols += [x for _, a, b in self.terms for x in (a, b)]
         key = np.concatenate([np.broadcast_to(c, (self.n, np.shape(c)[-1])) for c in cols], axis=1)
-        _, first, index = np.unique(key, axis=0, return_index=True, return_inverse=True)
-        return first, np.asarray(index).reshape(-1)
+        return M.unique_rows(key)
 
     def sample_placements(self, psi):
         """Placements at the ψ samples ``psi`` (k,) [rad] that every design shares (the sweep's), shape

@@ -710,3 +710,21 @@ def test_stack_take_and_batch_size_keep_the_model(model):
         kin, index = M.exact_kinematics_unique(sub)
         assert kin.n == 2 and sorted(kin.w0) == [0.2, 0.22] and list(kin.w0[index]) == [0.22, 0.2]
         assert np.all(kin.cam_offset == batch.cam_offset)
+
+
+def test_unique_rows_is_numpys_unique_over_rows():
+    """model.unique_rows (column codes in mixed radix) groups and orders rows as np.unique(axis=0):
+    random rows with repeats, constant columns among them, many columns of many values (the radix made
+    dense on the way), one column, no rows."""
+    rng = np.random.default_rng(5)
+    cases = [rng.integers(0, 3, (500, 6)).astype(float),
+             np.column_stack([np.full(400, 2.5), rng.integers(0, 4, 400) * 0.1, np.zeros(400)]),
+             rng.integers(0, 400, (400, 12)).astype(float)[rng.integers(0, 40, 400)],
+             rng.normal(size=(50, 1))[rng.integers(0, 10, 300)],
+             np.zeros((0, 3))]
+    for table in cases:
+        first, index = M.unique_rows(table)
+        values, r_first, r_index = np.unique(table, axis=0, return_index=True, return_inverse=True)
+        np.testing.assert_array_equal(first, r_first)
+        np.testing.assert_array_equal(index, np.asarray(r_index).reshape(-1))
+        np.testing.assert_array_equal(table[first], values)

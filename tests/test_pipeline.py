@@ -177,3 +177,26 @@ def test_motions_from_the_kernel_inputs_are_the_references(kinematics, dtype, mo
     assert P.motions(geo2, rm2, a2, b2, I.kinematics_inputs(alone, dtype), 181, 8) is None
     monkeypatch.setattr(P, "TABLE_BYTES", 4 * 181 * P.PLACEMENT_VALUES * 8 - 1)
     assert P.motions(geo, rm, a, b, kin, 181, 8) is None
+
+
+def test_psi_bounds_in_threaded_blocks_bound_each_design(monkeypatch):
+    """kernels.pipeline.psi_bounds of a batch of several host blocks (BLOCK_DESIGNS made small), on
+    two threads: every L is at least the design's own (reference.psi_lipschitz of the design alone,
+    its exact maximum speed, no interpolation between designs; to 1e-12 relative, rounding) and within
+    5 % of it, rounded up into float32 where asked."""
+    from kernels import inputs as I
+    xr, xg, w = np.meshgrid(np.linspace(-0.2, 1.2, 12), np.linspace(-0.2, 1.4, 10), [0.16, 0.2, 0.24],
+                            indexing="ij")
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr.ravel(), x_circ=xg.ravel(), w0=w.ravel())
+    n = M.batch_size(d)
+    monkeypatch.setattr(I, "BLOCK_DESIGNS", 50)
+    monkeypatch.setenv("SWG_HOST_THREADS", "2")
+    opts = R.Options()
+    lip64 = P.psi_bounds(d, opts, np.float64)
+    lip32 = P.psi_bounds(d, opts, np.float32)
+    assert lip64.shape == lip32.shape == (n,)
+    assert (lip32.astype(np.float64) >= lip64).all()
+    for i in range(0, n, 7):
+        alone = R.psi_lipschitz(M.take_designs(d, slice(i, i + 1)))[0]
+        # the chord of a convex function is above it; at a node they agree up to rounding
+        assert alone * (1 - 1e-12) <= lip64[i] <= 1.05 * alone, (i, lip64[i], alone)
