@@ -127,9 +127,11 @@ def build(precision: str = "float64"):
     if os.environ.get("SWG_WARP_FAST_MATH") == "1":
         # a knob for benchmarks: CUDA's fast math (approximate sin, cos, division and square root,
         # denormals flushed) in every kernel; Warp hashes the option, so its cache keeps both builds
+        # (set_module_options drops the module's hash computed when the kernel was made; an option
+        # written into the module's dict alone left the default build running, measured 2026-12-23)
         for name, obj in vars(ns).items():
             if name.endswith("_kernel"):
-                obj.module.options["fast_math"] = True
+                wp.set_module_options({"fast_math": True}, module=obj.module)
     _BUILT[precision] = ns
     return ns
 
