@@ -27,28 +27,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [HERE, os.path.join(HERE, "..")]
 import numpy as np
 from kernels import reference as R
-from kernels_speed import grid_design, subset
-rng = np.random.default_rng(1)
+from deep_search_record import record
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 40
-batch = subset(grid_design(201, 201, 13), np.sort(rng.choice(201 * 201 * 13, n, replace=False)))
-rec = []
-stage = ["other"]
+batch, rec = record(n)
 f0 = R.Clearance.deepest_overlap
-def dd(self, psi, best=None):
-    rec.append((stage[0], self, np.broadcast_to(psi, (self.n, 1)).copy(),
-                None if best is None else np.broadcast_to(best, (self.n, 1)).copy()))
-    return f0(self, psi, best)
-R.Clearance.deepest_overlap = dd
-def tag(obj, name, label):
-    f = getattr(obj, name)
-    def g(*a, **k):
-        old = stage[0]; stage[0] = label
-        try: return f(*a, **k)
-        finally: stage[0] = old
-    setattr(obj, name, g)
-tag(R, "refine_gap", "refine"); tag(R, "pruned_sweep", "sweep")
-R.evaluate(batch)
-R.Clearance.deepest_overlap = f0
 M = R.PRUNE_MARGIN
 CAP = int(sys.argv[2]) if len(sys.argv) > 2 else 24
 ORDER = ["flex_inv", "flex_arc", "flex_line", "circ_inv", "circ_arc"]
