@@ -544,9 +544,10 @@ def test_pruned_evaluation_equals_the_full_sweep(engine):
 def test_shared_kinematics_change_no_result(engine, kinematics, monkeypatch):
     """Shared kinematics (issue 20): on tests/designs.shared_motion_batch (4 motions, 80 designs, one
     group shifted off its motion's placement) every block the engine evaluates makes a placement table
-    (kernels.pipeline.motions: at most 4 rows), and its results equal those with every design placing
-    its own teeth (SHARE_KINEMATICS off) and the reference: float64 to 1e-9 mm, float32 to its evaluate
-    bound; feasible equal."""
+    (kernels.pipeline.motions: at most 4 rows; in blocks of 20, four tables of 1 or 2 and the same
+    results bit for bit), and its results equal those with every design placing its own teeth
+    (SHARE_KINEMATICS off) and the reference: float64 to 1e-9 mm, float32 to its evaluate bound;
+    feasible equal."""
     batch = shared_motion_batch(kinematics)
     opts = R.Options(psi_samples=181, engaged_thresholds=(0.005, 0.02))
     from kernels import pipeline as P
@@ -555,6 +556,12 @@ def test_shared_kinematics_change_no_result(engine, kinematics, monkeypatch):
     monkeypatch.setattr(P, "motions", lambda *a, **k: found.append(real(*a, **k)) or found[-1])
     shared = engine.evaluate(batch, opts)
     assert found and all(f is not None and f[0].size <= 4 for f in found), found
+    # in blocks of 20 (each with its rows of the batch's series and its own table of 1 or 2 motions)
+    found.clear()
+    blocks = engine.evaluate(batch, opts, block=20)
+    assert len(found) == 4 and all(f is not None and f[0].size <= 2 for f in found), found
+    for k in shared:
+        np.testing.assert_array_equal(blocks[k], shared[k], err_msg=k)
     monkeypatch.setattr(P, "SHARE_KINEMATICS", False)
     own = engine.evaluate(batch, opts)
     ref = R.evaluate(batch, opts)
