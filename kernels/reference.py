@@ -470,9 +470,9 @@ class Clearance:
         self.r_m = col(np.broadcast_to(M.neutral_radius(design), (n,)))
         self.terms = [(k, col(np.broadcast_to(a, (n,))), col(np.broadcast_to(b, (n,))))
                       for k, a, b in M.wave_harmonics(design)]
-        # exact kinematics (MODEL.md §2.1): the wave generator's series, solved once per wave generator
-        # exact kinematics: the series of the batch's distinct wave generators (``kin_unique``) and each
-        # design's (``wg``); ``kin``, each design's row, is made when first asked for
+        # exact kinematics (MODEL.md §2.1): the series of the batch's distinct wave generators, solved once
+        # each (``kin_unique``), and each design's (``wg``); ``kin``, each design's row, is made when first
+        # asked for
         self.kin_unique = self.wg = self._kin = None
         if design.kinematics == "exact":
             self.kin_unique, self.wg = M.exact_kinematics_unique(design)

@@ -177,13 +177,13 @@ void sweep_minima_row(const int e, __global const real *geo, const Wave *wv, con
 __kernel void sweep_min_kernel(const int n, __global const real *geo, const int nh,
                                __global const int *order, __global const real *wa_all,
                                __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
-                                     const int table_stride, __global const real *table, __global const int *motion,
+                               const int table_stride, __global const real *table, __global const int *motion,
                                const int n_psi, const real period, __global real *out)
 {
     const int e = get_global_id(0);
     if (e < n) {
         const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
-                              motion);
+                                  motion);
         sweep_minima_row(e, geo, &wv, n_psi, period, 1, out);
     }
 }
@@ -193,13 +193,13 @@ __kernel void sweep_min_kernel(const int n, __global const real *geo, const int 
 __kernel void sweep_tips_kernel(const int n, __global const real *geo, const int nh,
                                 __global const int *order, __global const real *wa_all,
                                 __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
-                                     const int table_stride, __global const real *table, __global const int *motion,
+                                const int table_stride, __global const real *table, __global const int *motion,
                                 const int n_psi, const real period, __global real *out)
 {
     const int e = get_global_id(0);
     if (e < n) {
         const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
-                              motion);
+                                  motion);
         sweep_minima_row(e, geo, &wv, n_psi, period, 0, out);
     }
 }
