@@ -86,7 +86,14 @@ def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, t
 KIN_VALUES = 6     # per order of a wave generator's series: R cos, R sin, T cos, T sin, N cos, N sin
 
 
-def kinematics_inputs(design: M.Design, dtype=np.float64):
+def solve_kinematics(design: M.Design):
+    """The batch's exact kinematics solved in float64 once per distinct wave generator: (kin, index) of
+    kernels.model.exact_kinematics_unique; None for first-order kinematics. The host side solves them
+    once and hands them to :func:`kinematics_inputs` and kernels.pipeline.psi_bounds."""
+    return M.exact_kinematics_unique(design) if design.kinematics == "exact" else None
+
+
+def kinematics_inputs(design: M.Design, dtype=np.float64, solved=None):
     """The exact kinematics (MODEL.md §2.1) of the batch for the kernels, once per wave generator:
     (exact, step, terms, kin, wg).
 
@@ -99,11 +106,12 @@ def kinematics_inputs(design: M.Design, dtype=np.float64):
     * ``wg`` (n,) int32: each design's wave generator (a row of ``kin``).
 
     The u distinct wave generators of the batch are solved once each (kernels.model.exact_kinematics_unique):
-    a grid over the profile shifts has one."""
+    a grid over the profile shifts has one. ``solved``: :func:`solve_kinematics` of this batch, if
+    already made."""
     n = M.batch_size(design)
     if design.kinematics != "exact":
         return 0, 1, 1, np.zeros((1, KIN_VALUES), dtype=dtype), np.zeros(n, dtype=np.int32)
-    kin, index = M.exact_kinematics_unique(design)
+    kin, index = M.exact_kinematics_unique(design) if solved is None else solved
     table = np.stack([kin.r_cos, kin.r_sin, kin.t_cos, kin.t_sin, kin.n_cos, kin.n_sin], axis=2)
     table = np.ascontiguousarray(table.reshape(kin.n, -1), dtype=dtype)
     return 1, int(kin.step), len(kin.orders), table, np.ascontiguousarray(index, dtype=np.int32)
@@ -120,3 +128,12 @@ def kinematics_rows(kinematics, rows: slice):
     used, local = np.unique(wg[rows], return_inverse=True)
     return exact, step, terms, np.ascontiguousarray(table[used]), np.ascontiguousarray(
         local.reshape(-1), dtype=np.int32)
+
+
+def solved_rows(solved, rows: slice):
+    """A batch's :func:`solve_kinematics` for its designs ``rows``: the same series (every wave generator
+    of the batch), each design's index into them; None stays None."""
+    if solved is None:
+        return None
+    kin, index = solved
+    return kin, np.asarray(index)[rows]

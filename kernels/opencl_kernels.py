@@ -184,13 +184,14 @@ def kernel_inputs(design: M.Design, dtype=np.float64):
     return geo, order, a, b
 
 
-def wave_inputs(design: M.Design, dtype=np.float64, kinematics=None):
+def wave_inputs(design: M.Design, dtype=np.float64, kinematics=None, solved=None):
     """Every host array of one batch's wave generators and geometry, in the order the kernels take
     them: (geo, order, a, b) of :func:`kernel_inputs`, then (exact, step, terms, kin, wg) of
     kernels.inputs.kinematics_inputs (the exact kinematics' series, one row of ``kin`` per distinct
     wave generator, ``wg`` (n,) each design's row; for first-order kinematics exact = 0 and dummies),
-    or ``kinematics`` where given (kernels.inputs.kinematics_rows of a larger batch's)."""
-    kin = inputs.kinematics_inputs(design, dtype) if kinematics is None else kinematics
+    or ``kinematics`` where given (kernels.inputs.kinematics_rows of a larger batch's); ``solved``: the
+    float64 series (kernels.inputs.solve_kinematics), if made."""
+    kin = inputs.kinematics_inputs(design, dtype, solved) if kinematics is None else kinematics
     return kernel_inputs(design, dtype) + tuple(kin)
 
 
@@ -320,18 +321,20 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         # blocks come in order; one of several gets its rows of the whole batch's series, solved once
         rows = slice(start[0], start[0] + M.batch_size(part))
         start[0] = rows.stop
-        kin = None
+        kin = solved = None
         if rows != slice(0, n):
             if not whole:
-                whole.append(inputs.kinematics_inputs(design, dtype))
-            kin = inputs.kinematics_rows(whole[0], rows)
-        return evaluate_launch(part, opts, device, precision, st, kin)
+                s = inputs.solve_kinematics(design)
+                whole.append((inputs.kinematics_inputs(design, dtype, s), s))
+            kin = inputs.kinematics_rows(whole[0][0], rows)
+            solved = inputs.solved_rows(whole[0][1], rows)
+        return evaluate_launch(part, opts, device, precision, st, kin, solved)
 
     return P.evaluate_in_blocks(design, launch, evaluate_collect, block, gpu, stages)
 
 
 def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None,
-                    kinematics=None):
+                    kinematics=None, solved=None):
     """One block's inputs built and its buffers made, its six kernels and the reads of its results
     queued without waiting (see :func:`evaluate`); returns the handle that :func:`evaluate_collect`
     finishes. ``kinematics``: the block's kernels.inputs.kinematics_inputs (kinematics_rows of the
@@ -340,7 +343,9 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
     device, dtype = _prepare(device, precision)
     clock = P.StageClock(stages, lambda: _queue(device)[1].finish())
     plan = P.launch_plan(design, opts)
-    host = wave_inputs(design, dtype, kinematics)   # geometry, harmonics, the exact kinematics' series
+    if kinematics is None:
+        solved = inputs.solve_kinematics(design)
+    host = wave_inputs(design, dtype, kinematics, solved)   # geometry, harmonics, the exact kinematics' series
     clock("inputs")
     n, k, cand, cols = plan.n, plan.n_psi, plan.candidates, plan.deep_columns
     period = dtype(plan.period)
@@ -376,7 +381,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         listed = cl.Buffer(ctx, mf.READ_WRITE, max(1, active) * 4)
         # the ψ-Lipschitz bound of each design for the pruned sweep and refinement (zeros, unread,
         # when opts.prune is off)
-        lip = cl.Buffer(ctx, ro, hostbuf=P.psi_bounds(design, opts, dtype))
+        lip = cl.Buffer(ctx, ro, hostbuf=P.psi_bounds(design, opts, dtype, solved))
         prune = np.int32(bool(opts.prune))
         ceiling = cl.Buffer(ctx, mf.READ_WRITE, n * item)   # the deep searches' ceilings
         clock("upload")

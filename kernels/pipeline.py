@@ -136,23 +136,26 @@ def launch_plan(design: M.Design, opts: R.Options | None) -> LaunchPlan:
         margins=(opts.margin_h_rg, opts.margin_h_gr, opts.margin_gap))
 
 
-def psi_bounds(design: M.Design, opts: R.Options, dtype=np.float64) -> np.ndarray:
+def psi_bounds(design: M.Design, opts: R.Options, dtype=np.float64, solved=None) -> np.ndarray:
     """The ψ-Lipschitz bound L [mm/rad] (n,) of each design for a pruned sweep (reference.psi_lipschitz,
     computed in float64 and rounded up into ``dtype``, so that a float32 L is never below it); zeros
-    when ``opts.prune`` is off (the kernels then read none)."""
+    when ``opts.prune`` is off (the kernels then read none). ``solved``: the batch's exact kinematics
+    (kernels.inputs.solve_kinematics), if already solved (None: solved here)."""
     n = M.batch_size(design)
     if not opts.prune or n == 0:
         return np.zeros(n, dtype=dtype)
+    if solved is None:
+        solved = I.solve_kinematics(design)
     blocks = even_blocks(n, -(-n // I.BLOCK_DESIGNS))
     threads = min(I.host_threads(), len(blocks))
+    one = lambda s: R.psi_lipschitz(M.take_designs(design, s), opts.period, I.solved_rows(solved, s))
     if threads > 1:
         # in blocks on the host's cores (NumPy releases the GIL; the host side of a GPU evaluation):
         # each L is an upper bound whichever designs share its block, and no result depends on it
         with ThreadPoolExecutor(threads) as ex:
-            lip = np.concatenate(list(ex.map(
-                lambda s: R.psi_lipschitz(M.take_designs(design, s), opts.period), blocks)))
+            lip = np.concatenate(list(ex.map(one, blocks)))
     else:
-        lip = R.psi_lipschitz(design, opts.period)
+        lip = R.psi_lipschitz(design, opts.period, solved)
     out = lip.astype(dtype)
     low = out.astype(np.float64) < lip
     out[low] = np.nextafter(out[low], dtype(np.inf))

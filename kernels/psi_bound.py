@@ -204,20 +204,72 @@ def _max_speed(o1, pt1, label, dist):
     """(n,): an upper bound of max over the grid of F = |O′| + D |ψ_t′| for each design, from the
     speeds (u, G) of its motion ``label`` and its D ``dist``. max_g (o1_g + D pt1_g) is convex in D
     (a maximum of lines), so between nodes its chord bounds it from above: a motion shared by several
-    designs gets it at NODES values of D over their range, interpolated; a motion of one design,
-    exactly."""
-    counts = np.bincount(label, minlength=o1.shape[0])
+    designs gets it at NODES values of D over their range (np.linspace), interpolated as np.interp
+    does (the same numbers); a motion of one design, exactly. The maximum at the nodes runs over the
+    lines that can be the largest somewhere in the motion's range of D (:func:`_envelope_lines`: the
+    same maximum), a few where the range is narrow (a Monte Carlo batch: one motion per sample,
+    its engagements' D within a few per cent)."""
+    u = o1.shape[0]
+    counts = np.bincount(label, minlength=u)
     out = np.empty(dist.shape)
     one = counts[label] == 1
     if one.any():
         out[one] = (o1[label[one]] + dist[one, None] * pt1[label[one]]).max(axis=1)
-    for u in np.flatnonzero(counts > 1):
-        rows = np.flatnonzero(label == u)
-        d = dist[rows]
-        nodes = np.linspace(d.min(), d.max(), NODES)
-        f = (o1[u][None, :] + nodes[:, None] * pt1[u][None, :]).max(axis=1)
-        out[rows] = np.interp(d, nodes, f)
+    many = ~one
+    if not many.any():
+        return out
+    lab, d = label[many], dist[many]
+    lo = np.full(u, np.inf)
+    hi = np.full(u, -np.inf)
+    np.minimum.at(lo, lab, d)
+    np.maximum.at(hi, lab, d)
+    shared = np.flatnonzero(counts > 1)
+    nodes = np.linspace(lo[shared], hi[shared], NODES, axis=1)              # (c, NODES)
+    o_k, p_k = _envelope_lines(o1[shared], pt1[shared], lo[shared], hi[shared])
+    f = np.empty(nodes.shape)
+    chunk = max(1, MAX_SPEED_ELEMENTS // (NODES * o_k.shape[1]))
+    for j in range(0, shared.size, chunk):
+        q = slice(j, j + chunk)
+        f[q] = (o_k[q, None, :] + nodes[q, :, None] * p_k[q, None, :]).max(axis=2)
+    r = np.empty(u, dtype=np.int64)
+    r[shared] = np.arange(shared.size)
+    r = r[lab]
+    # np.interp, design by design: j the last node ≤ d (first guessed from the even spacing, then
+    # moved to the nodes as computed); at a node its value, else the chord from node j
+    node = lambda k: nodes[r, k]
+    width = hi[lab] - lo[lab]
+    guess = np.floor((d - lo[lab]) / np.where(width > 0, width, 1.0) * (NODES - 1))
+    j = np.where(width > 0, np.clip(guess, 0, NODES - 1), NODES - 1).astype(np.int64)
+    while True:
+        down = (j > 0) & (node(j) > d)
+        up = (j < NODES - 1) & (node(np.minimum(j + 1, NODES - 1)) <= d)
+        if not (down.any() or up.any()):
+            break
+        j = j - down + up
+    jj = np.minimum(j, NODES - 2)
+    x0, x1, f0, f1 = node(jj), node(jj + 1), f[r, jj], f[r, jj + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        chord = (f1 - f0) / (x1 - x0) * (d - x0) + f0
+    out[many] = np.where((j == NODES - 1) | (x0 == d), f[r, j], chord)
     return out
+
+
+MAX_SPEED_ELEMENTS = 1 << 16     # values of o1 + D pt1 formed at once in _max_speed (they stay in cache)
+
+
+def _envelope_lines(o1, pt1, lo, hi):
+    """(o1, pt1) (c, K) of the lines g (o1_g + D pt1_g, (c, G) per motion) that can be the largest at
+    some D ∈ [lo, hi] (c,), with K ≤ G: those whose value at lo is at least F(lo) − (hi − lo)(max pt1 −
+    min pt1) (a line below that at lo stays below the line largest at lo over the whole range), with a
+    slack of 1e-9 F(lo) for rounding; every motion keeps its K largest at lo, K the most any needs."""
+    at_lo = o1 + lo[:, None] * pt1
+    top = at_lo.max(axis=1)
+    floor = top - (hi - lo) * (pt1.max(axis=1) - pt1.min(axis=1)) - 1e-9 * np.abs(top)
+    k = int((at_lo >= floor[:, None]).sum(axis=1).max())
+    if k >= o1.shape[1]:
+        return o1, pt1
+    idx = np.argpartition(-at_lo, k - 1, axis=1)[:, :k]
+    return np.take_along_axis(o1, idx, axis=1), np.take_along_axis(pt1, idx, axis=1)
 
 
 def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):

@@ -461,7 +461,9 @@ def flank_side_gap(pl, g, r_m, s):
 class Clearance:
     """The clearance functions of one batch of designs. Per-design arrays have shape (n, 1)."""
 
-    def __init__(self, design: M.Design):
+    def __init__(self, design: M.Design, kinematics=None):
+        """``kinematics``: (kin, index) of kernels.model.exact_kinematics_unique for these designs, if
+        already solved (``kin`` may hold more wave generators than they use; exact kinematics only)."""
         col = lambda x: np.asarray(x, dtype=float).reshape(-1, 1)
         g = M.geometry(design)
         n = M.batch_size(design)
@@ -475,7 +477,8 @@ class Clearance:
         # asked for
         self.kin_unique = self.wg = self._kin = None
         if design.kinematics == "exact":
-            self.kin_unique, self.wg = M.exact_kinematics_unique(design)
+            self.kin_unique, self.wg = M.exact_kinematics_unique(design) if kinematics is None else kinematics
+            self.wg = np.asarray(self.wg).reshape(-1)
         self.period = M.cycle_period(design)
         self.waves = int(design.waves)
         # an engagement off the nominal place (kernels.teeth): its tooth frame is turned and moved
@@ -1019,12 +1022,12 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):
     return out[0], out[1], out[2], gap_s, skipped
 
 
-def psi_lipschitz(design: M.Design, period=None) -> np.ndarray:
+def psi_lipschitz(design: M.Design, period=None, kinematics=None) -> np.ndarray:
     """(n,) [mm/rad]: an upper bound L of |d gap/dψ|, |d h_RG/dψ| and |d h_GR/dψ| for each design of a
     (batch) Design (kernels.psi_bound.lipschitz_of, whose module docstring derives it). ``period``: the
-    sweep's ψ span [rad] (default kernels.model.cycle_period)."""
+    sweep's ψ span [rad] (default kernels.model.cycle_period); ``kinematics``: as :class:`Clearance`."""
     from .psi_bound import lipschitz_of
-    return lipschitz_of(Clearance(design), period)
+    return lipschitz_of(Clearance(design, kinematics), period)
 
 
 def curves(design: M.Design, psi) -> dict:

@@ -53,7 +53,7 @@ import tempfile
 import numpy as np
 
 from . import model as M
-from .inputs import kernel_inputs, kinematics_inputs, kinematics_rows
+from .inputs import kernel_inputs, kinematics_inputs, kinematics_rows, solve_kinematics, solved_rows
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
 
@@ -163,12 +163,12 @@ def _make(wp, real):
 from . import pipeline as P  # noqa: E402  (the host side shared with the OpenCL kernels)
 
 
-def design_arrays(design: M.Design, dtype=np.float64):
+def design_arrays(design: M.Design, dtype=np.float64, solved=None):
     """The inputs of the kernels in ``dtype``: geometry (n, 27), r_m (n,), orders (t,), a, b (n, t)
     (kernels.inputs.kernel_inputs), and the kinematics (exact, step, terms, kin, wg) of the wave
     generators (kernels.inputs.kinematics_inputs: the series once per wave generator, exact kinematics;
-    first-order reads orders, a, b only)."""
-    return kernel_inputs(design, dtype) + (kinematics_inputs(design, dtype),)
+    first-order reads orders, a, b only; ``solved``: kernels.inputs.solve_kinematics, if made)."""
+    return kernel_inputs(design, dtype) + (kinematics_inputs(design, dtype, solved),)
 
 
 def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str = "float64"):
@@ -292,30 +292,34 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
         if m == n:                  # one block: solved in evaluate_launch (its "inputs" stage)
             return evaluate_launch(part, opts, device, precision, st)
         if not kin:
-            kin.append(kinematics_inputs(design, npt))
+            solved = solve_kinematics(design)
+            kin.append((kinematics_inputs(design, npt, solved), solved))
         rows = slice(done[0], done[0] + m)
         done[0] += m
-        return evaluate_launch(part, opts, device, precision, st, kinematics_rows(kin[0], rows))
+        return evaluate_launch(part, opts, device, precision, st, kinematics_rows(kin[0][0], rows),
+                               solved_rows(kin[0][1], rows))
 
     return P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
                                 on_stream if cuda else None)
 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None,
-                    kinematics=None):
+                    kinematics=None, solved=None):
     """The inputs of one block built and uploaded and its six kernels queued (see :func:`evaluate`);
     returns the handle (out, eng, clock, keep) that :func:`evaluate_collect` reads back. ``keep``
     names every device array of the block (alive until it is read; benchmarks relaunch a kernel on
     them) and the launch parameters n_psi, period, iters. ``kinematics``: the block's
     kernels.inputs.kinematics_inputs tuple in the kernels' dtype, if already solved (None: solved
-    here for ``design``)."""
+    here for ``design``); ``solved``: the float64 series they came from (kernels.inputs.solve_kinematics,
+    the rows of this block), which the ψ-Lipschitz bounds read (None: solved again for them)."""
     ns = build(precision)
     wp = _warp()
     clock = P.StageClock(stages, lambda: wp.synchronize_device(device))
     npt = P.dtype(precision)
     plan = P.launch_plan(design, opts)
     if kinematics is None:
-        host = design_arrays(design, npt)
+        solved = solve_kinematics(design)
+        host = design_arrays(design, npt, solved)
     else:
         host = kernel_inputs(design, npt) + (kinematics,)
     n, k, cand, cols, period, iters = plan.n, plan.n_psi, plan.candidates, plan.deep_columns, \
@@ -339,7 +343,7 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         counts = wp.zeros(1, dtype=wp.int32, device=device)    # overlapping deep samples listed
         active = plan.deep_active
         listed = wp.empty(max(1, active), dtype=wp.int32, device=device)
-        lip_w = wp.array(P.psi_bounds(design, opts, npt), dtype=ns.real, device=device)
+        lip_w = wp.array(P.psi_bounds(design, opts, npt, solved), dtype=ns.real, device=device)
         ceiling = wp.empty(n, dtype=ns.real, device=device)
         clock("upload")
         shared = placement_table(host, inputs, k, period, wp, ns, npt, device)

@@ -200,3 +200,24 @@ def test_psi_bounds_in_threaded_blocks_bound_each_design(monkeypatch):
         alone = R.psi_lipschitz(M.take_designs(d, slice(i, i + 1)))[0]
         # the chord of a convex function is above it; at a node they agree up to rounding
         assert alone * (1 - 1e-12) <= lip64[i] <= 1.05 * alone, (i, lip64[i], alone)
+
+
+def test_psi_bounds_from_the_kinematics_already_solved_are_the_same():
+    """psi_bounds given the batch's solved series (kernels.inputs.solve_kinematics, as the kernels'
+    host side passes them: each block its rows of the whole batch's, solved_rows) = psi_bounds solving
+    them itself, bit for bit, in one block and in threaded blocks; first-order kinematics pass None."""
+    from kernels import inputs as I
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=np.linspace(-0.2, 1.2, 90),
+                 x_circ=np.linspace(1.4, -0.2, 90), w0=np.repeat([0.17, 0.2, 0.23], 30))
+    opts = R.Options()
+    solved = I.solve_kinematics(d)
+    assert solved[0].n == 3 and solved[1].shape == (90,)
+    alone = P.psi_bounds(d, opts, np.float64)
+    assert np.array_equal(P.psi_bounds(d, opts, np.float64, solved), alone)
+    rows = slice(30, 75)
+    part = M.take_designs(d, rows)
+    assert np.array_equal(P.psi_bounds(part, opts, np.float64, I.solved_rows(solved, rows)),
+                          P.psi_bounds(part, opts, np.float64))
+    first = d.with_(kinematics="first-order")
+    assert I.solve_kinematics(first) is None and I.solved_rows(None, rows) is None
+    assert np.array_equal(P.psi_bounds(first, opts, np.float32, None), P.psi_bounds(first, opts, np.float32))
