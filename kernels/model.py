@@ -212,9 +212,19 @@ def unique_rows(table):
     ``index`` (n,) each row's. Rows are equal where every column compares equal (so 0.0 and −0.0 are
     one value). Column by column: a constant column costs one comparison, another one np.unique of its
     values, the codes combined in mixed radix and made dense again: on 131 072 designs of a grid,
-    milliseconds where np.unique(axis=0) took 0.2–0.3 s (issue 20: the host side of a GPU evaluation)."""
+    milliseconds where np.unique(axis=0) took 0.2–0.3 s (issue 20: the host side of a GPU evaluation).
+    Where most rows repeat the one before, only the first row of each run is sorted."""
     table = np.asarray(table)
     n = table.shape[0]
+    if n > 2 and table.ndim == 2:
+        # runs of equal consecutive rows (a Monte Carlo batch: each sample's engagements) are found
+        # by one comparison and sorted once, by their first rows
+        new = np.ones(n, dtype=bool)
+        new[1:] = (table[1:] != table[:-1]).any(axis=1)
+        heads = np.flatnonzero(new)
+        if 2 * heads.size <= n:
+            first, index = unique_rows(table[heads])
+            return heads[first], index[np.cumsum(new) - 1]
     code = np.zeros(n, dtype=np.int64)
     size = 1                                    # the codes are < size
     for j in range(table.shape[1] if table.ndim == 2 else 0):

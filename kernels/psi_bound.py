@@ -258,17 +258,26 @@ MAX_SPEED_ELEMENTS = 1 << 16     # values of o1 + D pt1 formed at once in _max_s
 
 
 def _envelope_lines(o1, pt1, lo, hi):
-    """(o1, pt1) (c, K) of the lines g (o1_g + D pt1_g, (c, G) per motion) that can be the largest at
-    some D ∈ [lo, hi] (c,), with K ≤ G: those whose value at lo is at least F(lo) − (hi − lo)(max pt1 −
-    min pt1) (a line below that at lo stays below the line largest at lo over the whole range), with a
-    slack of 1e-9 F(lo) for rounding; every motion keeps its K largest at lo, K the most any needs."""
+    """(o1, pt1) (c, K) of the lines g (value o1_g + D pt1_g; (c, G) per motion) that can be the largest
+    at some D ∈ [lo, hi] (c,), K ≤ G. Line g can be the largest at D only if it is there at least the
+    line g_lo largest at lo and the line g_hi largest at hi; a line gains on another over the range at
+    most (hi − lo) times their difference in slope, so it is kept where
+    g(lo) + (hi − lo)(pt1_g − pt1_{g_lo}) ≥ F(lo) and g(hi) + (hi − lo)(pt1_{g_hi} − pt1_g) ≥ F(hi),
+    with a slack of 1e-9 F for rounding; every motion keeps its K largest at lo by that test's
+    order (kept ones first), K the most any motion needs (the others' extra lines change no
+    maximum)."""
     at_lo = o1 + lo[:, None] * pt1
-    top = at_lo.max(axis=1)
-    floor = top - (hi - lo) * (pt1.max(axis=1) - pt1.min(axis=1)) - 1e-9 * np.abs(top)
-    k = int((at_lo >= floor[:, None]).sum(axis=1).max())
+    at_hi = o1 + hi[:, None] * pt1
+    rows = np.arange(o1.shape[0])
+    g_lo, g_hi = at_lo.argmax(axis=1), at_hi.argmax(axis=1)
+    f_lo, f_hi = at_lo[rows, g_lo], at_hi[rows, g_hi]
+    span = (hi - lo)[:, None]
+    keep = ((at_lo + span * (pt1 - pt1[rows, g_lo][:, None]) >= (f_lo - 1e-9 * np.abs(f_lo))[:, None])
+            & (at_hi + span * (pt1[rows, g_hi][:, None] - pt1) >= (f_hi - 1e-9 * np.abs(f_hi))[:, None]))
+    k = int(keep.sum(axis=1).max())
     if k >= o1.shape[1]:
         return o1, pt1
-    idx = np.argpartition(-at_lo, k - 1, axis=1)[:, :k]
+    idx = np.argpartition(~keep, k - 1, axis=1)[:, :k]
     return np.take_along_axis(o1, idx, axis=1), np.take_along_axis(pt1, idx, axis=1)
 
 

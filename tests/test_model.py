@@ -715,9 +715,13 @@ def test_stack_take_and_batch_size_keep_the_model(model):
 def test_unique_rows_is_numpys_unique_over_rows():
     """model.unique_rows (column codes in mixed radix) groups and orders rows as np.unique(axis=0):
     random rows with repeats, constant columns among them, many columns of many values (the radix made
-    dense on the way), one column, no rows."""
+    dense on the way), one column, no rows; and runs of equal consecutive rows (a Monte Carlo batch's
+    engagements of one sample: only the runs' first rows are sorted), a value coming back in a later
+    run, one run."""
     rng = np.random.default_rng(5)
-    cases = [rng.integers(0, 3, (500, 6)).astype(float),
+    runs = np.repeat(rng.integers(0, 5, (40, 3)).astype(float), rng.integers(1, 9, 40), axis=0)
+    cases = [runs, np.repeat(rng.normal(size=(1, 4)), 30, axis=0), runs[::-1],
+             rng.integers(0, 3, (500, 6)).astype(float),
              np.column_stack([np.full(400, 2.5), rng.integers(0, 4, 400) * 0.1, np.zeros(400)]),
              rng.integers(0, 400, (400, 12)).astype(float)[rng.integers(0, 40, 400)],
              rng.normal(size=(50, 1))[rng.integers(0, 10, 300)],
