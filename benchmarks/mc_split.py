@@ -14,6 +14,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 sys.path.insert(0, os.path.dirname(__file__))
 
 from explorer import montecarlo as MC       # noqa: E402
+from kernels import inputs as I             # noqa: E402
 from kernels import model as M              # noqa: E402
 from kernels import pipeline as P           # noqa: E402
 from kernels import reference as R          # noqa: E402
@@ -40,10 +41,13 @@ def main():
     t_rows = time.perf_counter() - t
     n = M.batch_size(rows)
     t = time.perf_counter()
-    P.psi_bounds(rows, o, P.dtype(a.precision))
+    solved = I.solve_kinematics(rows)
+    t_kin = time.perf_counter() - t
+    t = time.perf_counter()
+    P.psi_bounds(rows, o, P.dtype(a.precision), solved)
     t_lip = time.perf_counter() - t
     print(f"{a.batch} samples = {n} engagements × {o.psi_samples} ψ on {a.device} {a.precision}: "
-          f"rows {t_rows:.3f} s, psi_bounds {t_lip:.3f} s", flush=True)
+          f"rows {t_rows:.3f} s, exact kinematics {t_kin:.3f} s, psi_bounds {t_lip:.3f} s", flush=True)
     WK.evaluate(rows, o, a.device, a.precision)                       # warm-up (kernels loaded)
     for _ in range(2):
         st = {}
