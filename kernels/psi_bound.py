@@ -104,7 +104,7 @@ def _speeds(cl, x):
         om = np.asarray(kin.orders, dtype=float)
         if shared:
             c, s = np.cos(np.outer(om, x)), np.sin(np.outer(om, x))                  # (t, c)
-            mul = lambda a, t: a @ t
+            mul = lambda a, t: np.einsum("nt,tc->nc", a, t)      # not BLAS: no threads of its own
         else:
             c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
             mul = lambda a, t: np.einsum("nt,ntc->nc", a, t)
