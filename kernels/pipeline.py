@@ -282,8 +282,9 @@ def motions(geo, rm, a, b, kinematics, n_psi: int, itemsize: int):
 
     Returns (first, index): ``first`` (u,) int32 the first design of each motion, ``index`` (n,) int32
     each design's motion; or None where a table would not pay: fewer than two designs a motion on
-    average (a Monte Carlo batch, whose engagements each have their own ψ_centre), or a table of
-    u × n_psi × PLACEMENT_VALUES entries of ``itemsize`` bytes over TABLE_BYTES."""
+    average (a batch of random designs; a Monte Carlo batch has two motions a sample, one per lobe,
+    for its Z_G · n_w engagements), or a table of u × n_psi × PLACEMENT_VALUES entries of
+    ``itemsize`` bytes over TABLE_BYTES."""
     n = geo.shape[0]
     f = M.Geometry._fields
     exact, _, _, _, wg = kinematics

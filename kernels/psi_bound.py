@@ -208,7 +208,7 @@ def _max_speed(o1, pt1, label, dist):
     does (the same numbers); a motion of one design, exactly. The maximum at the nodes runs over the
     lines that can be the largest somewhere in the motion's range of D (:func:`_envelope_lines`: the
     same maximum), a few where the range is narrow (a Monte Carlo batch: one motion per sample,
-    its engagements' D within a few per cent)."""
+    its engagements' D of two values, one per lobe: 161 of 2048 lines kept)."""
     u = o1.shape[0]
     counts = np.bincount(label, minlength=u)
     out = np.empty(dist.shape)
