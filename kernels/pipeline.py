@@ -112,11 +112,6 @@ class LaunchPlan:
     minor: float
     margins: tuple
 
-    @property
-    def refine_tasks(self) -> int:
-        """Refinement tasks per design: every candidate of every metric."""
-        return len(R.METRICS) * self.candidates
-
 
 def launch_plan(design: M.Design, opts: R.Options | None) -> LaunchPlan:
     """The :class:`LaunchPlan` of the batch ``design`` under ``opts`` (checked: :func:`check_options`)."""

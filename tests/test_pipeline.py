@@ -65,7 +65,7 @@ def test_launch_plan_against_the_reference(mirror, n_psi, period):
     first = [R.mirror_half(n_psi)[0] if h else 0 for h in plan.half]
     assert plan.deep_active == sum(1 for f in first for s in range(0, n_psi, R.DEEP_STRIDE) if s >= f)
     assert plan.minor == math.pi / int(d.waves)
-    assert plan.candidates == 2 and plan.refine_tasks == len(R.METRICS) * 2
+    assert plan.candidates == 2
     assert plan.thresholds.tolist() == [0.002, 0.01] and plan.margins == (0.0, 0.0, 0.001)
 
 
