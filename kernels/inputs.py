@@ -130,9 +130,9 @@ def kinematics_rows(kinematics, rows: slice):
         local.reshape(-1), dtype=np.int32)
 
 
-def solved_rows(solved, rows: slice):
-    """A batch's :func:`solve_kinematics` for its designs ``rows``: the same series (every wave generator
-    of the batch), each design's index into them; None stays None."""
+def solved_rows(solved, rows):
+    """A batch's :func:`solve_kinematics` for its designs ``rows`` (a slice, or indices): the same
+    series (every wave generator of the batch), each design's index into them; None stays None."""
     if solved is None:
         return None
     kin, index = solved

@@ -225,6 +225,11 @@ def unique_rows(table):
         if 2 * heads.size <= n:
             first, index = unique_rows(table[heads])
             return heads[first], index[np.cumsum(new) - 1]
+    varying = [j for j in range(table.shape[1] if table.ndim == 2 else 0)
+               if n and not bool((table[:, j] == table[0, j]).all())]
+    if len(varying) == 1:                       # one column's values are the rows' order
+        _, first, index = np.unique(table[:, varying[0]], return_index=True, return_inverse=True)
+        return first, np.asarray(index).reshape(-1)
     code = np.zeros(n, dtype=np.int64)
     size = 1                                    # the codes are < size
     for j in range(table.shape[1] if table.ndim == 2 else 0):

@@ -309,11 +309,18 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     the device runs the one before; a design's result does not depend on its block (the exact
     kinematics' series are solved once for the batch: kernels.inputs.kinematics_rows). ``stages``: a
     dict to receive the seconds of each stage of a one-block evaluation (kernels.pipeline.StageClock;
-    the queue is then finished between them)."""
+    the queue is then finished between them). On a GPU the designs of one motion are evaluated side by
+    side (kernels.pipeline.motion_order; the results in the batch's order)."""
     import pyopencl as cl
     opts = P.check_options(opts)
     device, dtype = _prepare(device, precision)
     gpu = not (device.type & cl.device_type.CPU)
+    first = order = None
+    if P.group_motions(gpu):        # designs of one motion side by side (kernels.pipeline.motion_order)
+        first = inputs.solve_kinematics(design)
+        order = P.motion_order(design, first)
+        if order is not None:
+            design, first = M.take_designs(design, order), inputs.solved_rows(first, order)
     n = M.batch_size(design)
     whole, start = [], [0]
 
@@ -322,15 +329,16 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         rows = slice(start[0], start[0] + M.batch_size(part))
         start[0] = rows.stop
         kin = solved = None
-        if rows != slice(0, n):
+        if rows != slice(0, n) or first is not None:
             if not whole:
-                s = inputs.solve_kinematics(design)
+                s = inputs.solve_kinematics(design) if first is None else first
                 whole.append((inputs.kinematics_inputs(design, dtype, s), s))
             kin = inputs.kinematics_rows(whole[0][0], rows)
             solved = inputs.solved_rows(whole[0][1], rows)
         return evaluate_launch(part, opts, device, precision, st, kin, solved)
 
-    return P.evaluate_in_blocks(design, launch, evaluate_collect, block, gpu, stages)
+    res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, gpu, stages)
+    return res if order is None else P.in_order(res, order)
 
 
 def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None,

@@ -270,10 +270,17 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     synchronised between them).
 
     Exact kinematics are solved once for the whole batch, and each block gets its designs' rows of
-    them (kernels.inputs.kinematics_rows)."""
+    them (kernels.inputs.kinematics_rows). On a GPU the designs of one motion are evaluated side by
+    side (kernels.pipeline.motion_order; the results in the batch's order)."""
     opts = P.check_options(opts)
     npt = P.dtype(precision)
     cuda = str(device).startswith("cuda")
+    solved = order = None
+    if P.group_motions(cuda):       # designs of one motion side by side (kernels.pipeline.motion_order)
+        solved = solve_kinematics(design)
+        order = P.motion_order(design, solved)
+        if order is not None:
+            design, solved = M.take_designs(design, order), solved_rows(solved, order)
     queues = []
     n = M.batch_size(design)
     kin = []            # the batch's kinematics, solved on the first of several blocks
@@ -289,18 +296,19 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
 
     def launch(part, st):
         m = M.batch_size(part)
-        if m == n:                  # one block: solved in evaluate_launch (its "inputs" stage)
+        if m == n and solved is None:   # one block: solved in evaluate_launch (its "inputs" stage)
             return evaluate_launch(part, opts, device, precision, st)
         if not kin:
-            solved = solve_kinematics(design)
-            kin.append((kinematics_inputs(design, npt, solved), solved))
+            whole = solve_kinematics(design) if solved is None else solved
+            kin.append((kinematics_inputs(design, npt, whole), whole))
         rows = slice(done[0], done[0] + m)
         done[0] += m
         return evaluate_launch(part, opts, device, precision, st, kinematics_rows(kin[0][0], rows),
                                solved_rows(kin[0][1], rows))
 
-    return P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
-                                on_stream if cuda else None)
+    res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
+                               on_stream if cuda else None)
+    return res if order is None else P.in_order(res, order)
 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None,

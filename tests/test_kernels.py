@@ -576,6 +576,30 @@ def test_shared_kinematics_change_no_result(engine, kinematics, monkeypatch):
         np.testing.assert_array_equal(shared["feasible"], other["feasible"])
 
 
+def test_designs_grouped_by_motion_give_the_same_results(engine, monkeypatch):
+    """kernels.pipeline.motion_order (on a GPU by default: a warp holds designs of one wave
+    generator), made to run on this engine: a grid of 5 × 4 profile shifts × 3 w0 in a study's C order
+    (w0 fastest) evaluated grouped equals the batch evaluated as given, bit for bit in every key, in
+    one block and in blocks of 7."""
+    from kernels import pipeline as P
+    xr, xg, w = np.meshgrid(np.linspace(-0.2, 1.2, 5), np.linspace(-0.2, 1.4, 4), [0.17, 0.2, 0.23],
+                            indexing="ij")
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr.ravel(), x_circ=xg.ravel(), w0=w.ravel())
+    opts = R.Options(psi_samples=121, engaged_thresholds=(0.005,))
+    monkeypatch.setattr(P, "GROUP_MOTIONS", False)
+    plain = engine.evaluate(d, opts)
+    monkeypatch.setattr(P, "GROUP_MOTIONS", True)
+    seen = []
+    real = P.in_order
+    monkeypatch.setattr(P, "in_order", lambda r, o: seen.append(o) or real(r, o))
+    for block in (None, 7):
+        grouped = engine.evaluate(d, opts) if block is None else engine.evaluate(d, opts, block=block)
+        assert len(seen) == 1 and seen.pop() is not None
+        assert (plain["min_gap"] < 0).any() and (plain["min_gap"] > 0).any()
+        for k in plain:
+            np.testing.assert_array_equal(grouped[k], plain[k], err_msg=k)
+
+
 def test_a_valley_with_two_local_minima_is_refined_from_both_candidates(engine):
     """The design of tests/test_reference.py's test of that name (200/202, m 0.2, ξ_R 0.6522,
     ξ_G −0.1304, w0 = m; two local minima of gap(ψ) in one valley, −136.65 and −137.03 µm, found from
