@@ -67,6 +67,7 @@ import numpy as np
 from . import model as M
 
 GRID = 2048      # dense grid points per period for the maximum of F
+BLAS_PRODUCT = 1 << 23   # multiply-adds above which _speeds' shared series go through BLAS
 
 
 def _amp(a, b):
@@ -104,7 +105,9 @@ def _speeds(cl, x):
         om = np.asarray(kin.orders, dtype=float)
         if shared:
             c, s = np.cos(np.outer(om, x)), np.sin(np.outer(om, x))                  # (t, c)
-            mul = lambda a, t: np.einsum("nt,tc->nc", a, t)      # not BLAS: no threads of its own
+            # a small product by einsum, not BLAS: OpenBLAS's own threads inside the host threads of
+            # psi_bounds oversubscribe the cores; a large one (many motions) by BLAS
+            mul = lambda a, t: a @ t if a.size * t.shape[1] > BLAS_PRODUCT else np.einsum("nt,tc->nc", a, t)
         else:
             c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
             mul = lambda a, t: np.einsum("nt,ntc->nc", a, t)
