@@ -307,8 +307,9 @@ def motion_order(design: M.Design, solved=None):
     Z_G, ψ_centre: reference.Clearance.motions' key, from the design's fields; ``solved``, the batch's
     kernels.inputs.solve_kinematics, names the wave generators of exact kinematics) next to each
     other, the motions in the order of their first design and the designs of one motion in their
-    order; None where they already are so (a Monte Carlo batch; a grid whose w0 varies slowest) or
-    n < 3.
+    order; None where they already are so (a grid whose w0 varies slowest) or n < 3. (A Monte Carlo
+    batch's engagements take turns between the lobes: grouped, each sample's engagements of one lobe
+    come together.)
 
     A GPU runs 32 neighbouring designs in lockstep, as long as the slowest: a study's grid in C order
     has w0 varying fastest, so each warp mixed every wave generator (and their different overlaps,

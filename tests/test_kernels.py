@@ -580,7 +580,7 @@ def test_designs_grouped_by_motion_give_the_same_results(engine, monkeypatch):
     """kernels.pipeline.motion_order (on a GPU by default: a warp holds designs of one wave
     generator), made to run on this engine: a grid of 5 × 4 profile shifts × 3 w0 in a study's C order
     (w0 fastest) evaluated grouped equals the batch evaluated as given, bit for bit in every key, in
-    one block and in blocks of 7."""
+    one block and in blocks of 7; the grouped batch itself, given as it is, the same rows."""
     from kernels import pipeline as P
     xr, xg, w = np.meshgrid(np.linspace(-0.2, 1.2, 5), np.linspace(-0.2, 1.4, 4), [0.17, 0.2, 0.23],
                             indexing="ij")
@@ -598,6 +598,12 @@ def test_designs_grouped_by_motion_give_the_same_results(engine, monkeypatch):
         assert (plain["min_gap"] < 0).any() and (plain["min_gap"] > 0).any()
         for k in plain:
             np.testing.assert_array_equal(grouped[k], plain[k], err_msg=k)
+    # a batch already in that order is evaluated as it is (its series solved once, handed on)
+    order = P.motion_order(d)
+    ordered = engine.evaluate(M.take_designs(d, order), opts)
+    assert not seen
+    for k in plain:
+        np.testing.assert_array_equal(ordered[k], plain[k][order], err_msg=k)
 
 
 def test_a_valley_with_two_local_minima_is_refined_from_both_candidates(engine):

@@ -228,7 +228,7 @@ def test_motion_order_groups_each_motion_in_the_order_of_its_first_design():
     w0 together, the groups in the order of their first design, each group's designs in their order;
     in_order puts results back (the inverse permutation); the same from the solved wave generators
     (with ψ_centre varying too); None for the grouped batch itself, for
-    runs of one motion (a Monte Carlo batch's engagements), for one motion and for 2 designs."""
+    runs of one motion each, for one motion and for 2 designs."""
     xr, xg, w = np.meshgrid([0.1, 0.3, 0.5], [0.2, 0.6], [0.22, 0.18, 0.2], indexing="ij")
     d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr.ravel(), x_circ=xg.ravel(), w0=w.ravel())
     from kernels import inputs as I
