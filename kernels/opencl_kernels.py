@@ -309,16 +309,16 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     the device runs the one before; a design's result does not depend on its block (the exact
     kinematics' series are solved once for the batch: kernels.inputs.kinematics_rows). ``stages``: a
     dict to receive the seconds of each stage of a one-block evaluation (kernels.pipeline.StageClock;
-    the queue is then finished between them). On a GPU the designs of one motion are evaluated side by
-    side (kernels.pipeline.motion_order; the results in the batch's order)."""
+    the queue is then finished between them). On a GPU the designs of one wave generator are evaluated
+    side by side (kernels.pipeline.wave_order; the results in the batch's order)."""
     import pyopencl as cl
     opts = P.check_options(opts)
     device, dtype = _prepare(device, precision)
     gpu = not (device.type & cl.device_type.CPU)
     first = order = None
-    if P.group_motions(gpu):        # designs of one motion side by side (kernels.pipeline.motion_order)
+    if P.group_waves(gpu):        # designs of one wave generator side by side (pipeline.wave_order)
         first = inputs.solve_kinematics(design)
-        order = P.motion_order(design, first)
+        order = P.wave_order(design, first)
         if order is not None:
             design, first = M.take_designs(design, order), inputs.solved_rows(first, order)
     n = M.batch_size(design)

@@ -292,48 +292,44 @@ def motions(geo, rm, a, b, kinematics, n_psi: int, itemsize: int):
     return first.astype(np.int32), np.asarray(index, dtype=np.int32).reshape(-1)
 
 
-# ---------------------------------------------------------------------- designs of one motion side by side
+# ---------------------------------------------------------------------- designs of one wave generator side by side
 
-GROUP_MOTIONS = "gpu"      # "gpu": a GPU evaluates a batch in motion_order; True: every device; False: none
-
-
-def group_motions(gpu: bool) -> bool:
-    """Whether a dialect's evaluate puts the batch in :func:`motion_order` first (GROUP_MOTIONS)."""
-    return GROUP_MOTIONS is True or (GROUP_MOTIONS == "gpu" and bool(gpu))
+GROUP_WAVES = "gpu"      # "gpu": a GPU evaluates a batch in wave_order; True: every device; False: none
 
 
-def motion_order(design: M.Design, solved=None):
-    """A permutation (n,) of the batch that puts the designs of each motion (wave generator, r_m, Z_R,
-    Z_G, ψ_centre: reference.Clearance.motions' key, from the design's fields; ``solved``, the batch's
-    kernels.inputs.solve_kinematics, names the wave generators of exact kinematics) next to each
-    other, the motions in the order of their first design and the designs of one motion in their
-    order; None where they already are so (a grid whose w0 varies slowest) or n < 3. (A Monte Carlo
-    batch's engagements take turns between the lobes: grouped, each sample's engagements of one lobe
-    come together.)
+def group_waves(gpu: bool) -> bool:
+    """Whether a dialect's evaluate puts the batch in :func:`wave_order` first (GROUP_WAVES)."""
+    return GROUP_WAVES is True or (GROUP_WAVES == "gpu" and bool(gpu))
+
+
+def wave_order(design: M.Design, solved=None):
+    """A permutation (n,) of the batch that puts the designs of each wave generator next to each
+    other (exact kinematics: the batch's kernels.inputs.solve_kinematics ``solved``, its index; else
+    r_m and the harmonics of kernels.model.wave_harmonics), the wave generators in the order of their
+    first design and the designs of one in their order; None where they already are so (a grid whose
+    w0 varies slowest; a Monte Carlo batch, each sample's engagements one after the other) or n < 3.
 
     A GPU runs 32 neighbouring designs in lockstep, as long as the slowest: a study's grid in C order
     has w0 varying fastest, so each warp mixed every wave generator (and their different overlaps,
     prunings and searches); grouped, a warp holds neighbouring profile shifts of one wave generator.
     No result depends on the order (each design's evaluation is its own; the motions' tables, the
-    ψ-Lipschitz bounds and the listed searches are upper bounds or cells of their own)."""
+    ψ-Lipschitz bounds and the listed searches are upper bounds or cells of their own). (Grouping a
+    Monte Carlo batch's engagements by lobe as well ran 10 % slower on an H200: its host work.)"""
     n = M.batch_size(design)
     if n < 3:
         return None
-    vec = lambda x: np.broadcast_to(np.asarray(x, dtype=float), (n,))
-    cols = [vec(design.z_flex), vec(design.z_circ), vec(design.psi_centre)]
-    if solved is None:
-        cols.append(vec(M.neutral_radius(design)))
-        for _, a, b in M.wave_harmonics(design):
-            cols += [vec(a), vec(b)]
-    if solved is not None and all(bool((c == c[0]).all()) for c in cols):
-        index = np.asarray(solved[1]).reshape(-1)       # one motion per wave generator (a grid)
+    if solved is not None:
+        index = np.asarray(solved[1]).reshape(-1)
         first = np.full(int(index.max()) + 1, n)
         np.minimum.at(first, index, np.arange(n))
         index = np.cumsum(first < n)[index] - 1           # the wave generators present, densely
         first = first[first < n]
     else:
-        first, index = M.unique_rows(np.column_stack(cols + ([] if solved is None else
-                                                             [np.asarray(solved[1], dtype=float)])))
+        vec = lambda x: np.broadcast_to(np.asarray(x, dtype=float), (n,))
+        cols = [vec(M.neutral_radius(design))]
+        for _, a, b in M.wave_harmonics(design):
+            cols += [vec(a), vec(b)]
+        first, index = M.unique_rows(np.column_stack(cols))
     if first.size < 2:
         return None
     rank = np.empty(first.size, dtype=np.int64)
@@ -346,7 +342,7 @@ def motion_order(design: M.Design, solved=None):
 
 
 def in_order(result: dict, order) -> dict:
-    """The results of the batch taken in ``order`` (:func:`motion_order`), put back in the batch's order."""
+    """The results of the batch taken in ``order`` (:func:`wave_order`), put back in the batch's order."""
     out = {}
     for k, v in result.items():
         w = np.empty_like(v)

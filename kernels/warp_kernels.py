@@ -270,15 +270,15 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     synchronised between them).
 
     Exact kinematics are solved once for the whole batch, and each block gets its designs' rows of
-    them (kernels.inputs.kinematics_rows). On a GPU the designs of one motion are evaluated side by
-    side (kernels.pipeline.motion_order; the results in the batch's order)."""
+    them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave generator are evaluated
+    side by side (kernels.pipeline.wave_order; the results in the batch's order)."""
     opts = P.check_options(opts)
     npt = P.dtype(precision)
     cuda = str(device).startswith("cuda")
     solved = order = None
-    if P.group_motions(cuda):       # designs of one motion side by side (kernels.pipeline.motion_order)
+    if P.group_waves(cuda):       # designs of one wave generator side by side (pipeline.wave_order)
         solved = solve_kinematics(design)
-        order = P.motion_order(design, solved)
+        order = P.wave_order(design, solved)
         if order is not None:
             design, solved = M.take_designs(design, order), solved_rows(solved, order)
     queues = []

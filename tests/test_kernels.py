@@ -576,8 +576,8 @@ def test_shared_kinematics_change_no_result(engine, kinematics, monkeypatch):
         np.testing.assert_array_equal(shared["feasible"], other["feasible"])
 
 
-def test_designs_grouped_by_motion_give_the_same_results(engine, monkeypatch):
-    """kernels.pipeline.motion_order (on a GPU by default: a warp holds designs of one wave
+def test_designs_grouped_by_wave_generator_give_the_same_results(engine, monkeypatch):
+    """kernels.pipeline.wave_order (on a GPU by default: a warp holds designs of one wave
     generator), made to run on this engine: a grid of 5 × 4 profile shifts × 3 w0 in a study's C order
     (w0 fastest) evaluated grouped equals the batch evaluated as given, bit for bit in every key, in
     one block and in blocks of 7; the grouped batch itself, given as it is, the same rows."""
@@ -586,9 +586,9 @@ def test_designs_grouped_by_motion_give_the_same_results(engine, monkeypatch):
                             indexing="ij")
     d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr.ravel(), x_circ=xg.ravel(), w0=w.ravel())
     opts = R.Options(psi_samples=121, engaged_thresholds=(0.005,))
-    monkeypatch.setattr(P, "GROUP_MOTIONS", False)
+    monkeypatch.setattr(P, "GROUP_WAVES", False)
     plain = engine.evaluate(d, opts)
-    monkeypatch.setattr(P, "GROUP_MOTIONS", True)
+    monkeypatch.setattr(P, "GROUP_WAVES", True)
     seen = []
     real = P.in_order
     monkeypatch.setattr(P, "in_order", lambda r, o: seen.append(o) or real(r, o))
@@ -599,7 +599,7 @@ def test_designs_grouped_by_motion_give_the_same_results(engine, monkeypatch):
         for k in plain:
             np.testing.assert_array_equal(grouped[k], plain[k], err_msg=k)
     # a batch already in that order is evaluated as it is (its series solved once, handed on)
-    order = P.motion_order(d)
+    order = P.wave_order(d)
     ordered = engine.evaluate(M.take_designs(d, order), opts)
     assert not seen
     for k in plain:

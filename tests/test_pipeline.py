@@ -223,32 +223,33 @@ def test_psi_bounds_from_the_kinematics_already_solved_are_the_same():
     assert np.array_equal(P.psi_bounds(first, opts, np.float32, None), P.psi_bounds(first, opts, np.float32))
 
 
-def test_motion_order_groups_each_motion_in_the_order_of_its_first_design():
-    """motion_order of a grid in C order whose w0 varies fastest (as a study's): the designs of each
+def test_wave_order_groups_each_wave_generator_in_the_order_of_its_first_design():
+    """wave_order of a grid in C order whose w0 varies fastest (as a study's): the designs of each
     w0 together, the groups in the order of their first design, each group's designs in their order;
     in_order puts results back (the inverse permutation); the same from the solved wave generators
-    (with ψ_centre varying too); None for the grouped batch itself, for
-    runs of one motion each, for one motion and for 2 designs."""
+    (exact kinematics) as from the harmonics (first order). None for the grouped batch itself, for
+    runs of one wave generator each, whatever their ψ_centre (a Monte Carlo batch's lobes), for one
+    wave generator and for 2 designs."""
     xr, xg, w = np.meshgrid([0.1, 0.3, 0.5], [0.2, 0.6], [0.22, 0.18, 0.2], indexing="ij")
     d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr.ravel(), x_circ=xg.ravel(), w0=w.ravel())
     from kernels import inputs as I
-    order = P.motion_order(d)
-    np.testing.assert_array_equal(P.motion_order(d, I.solve_kinematics(d)), order)   # by wave generator
+    order = P.wave_order(d)
+    np.testing.assert_array_equal(P.wave_order(d, I.solve_kinematics(d)), order)
+    np.testing.assert_array_equal(P.wave_order(d.with_(kinematics="first-order")), order)
     w0 = np.asarray(d.w0)[order]
     assert w0.tolist() == [0.22] * 6 + [0.18] * 6 + [0.2] * 6
     assert all(np.all(np.diff(order[k:k + 6]) > 0) for k in (0, 6, 12))
     grouped = M.take_designs(d, order)
-    assert P.motion_order(grouped) is None
+    assert P.wave_order(grouped) is None
     res = {"x": np.asarray(grouped.x_flex) * 10, "y": np.asarray(grouped.w0)[:, None] * [1, 2]}
     back = P.in_order(res, order)
     np.testing.assert_array_equal(back["x"], np.asarray(d.x_flex) * 10)
     np.testing.assert_array_equal(back["y"], np.asarray(d.w0)[:, None] * [1, 2])
-    runs = d.with_(w0=np.repeat([0.2, 0.18, 0.2], 6))       # a later run repeats the first motion
-    assert P.motion_order(runs) is not None
-    np.testing.assert_array_equal(P.motion_order(runs, I.solve_kinematics(runs)), P.motion_order(runs))
-    two_lobes = runs.with_(psi_centre=np.tile([0.0, np.pi], 9))     # a motion per (w0, lobe)
-    np.testing.assert_array_equal(P.motion_order(two_lobes, I.solve_kinematics(two_lobes)),
-                                  P.motion_order(two_lobes))
-    assert P.motion_order(d.with_(w0=np.repeat([0.2, 0.18, 0.22], 6))) is None
-    assert P.motion_order(d.with_(w0=0.2)) is None
-    assert P.motion_order(M.take_designs(d, slice(0, 2))) is None
+    runs = d.with_(w0=np.repeat([0.2, 0.18, 0.2], 6))       # a later run repeats the first one
+    expect = np.r_[0:6, 12:18, 6:12]
+    np.testing.assert_array_equal(P.wave_order(runs), expect)
+    np.testing.assert_array_equal(P.wave_order(runs, I.solve_kinematics(runs)), expect)
+    lobes = d.with_(w0=np.repeat([0.2, 0.18, 0.22], 6), psi_centre=np.tile([0.0, np.pi], 9))
+    assert P.wave_order(lobes) is None and P.wave_order(lobes, I.solve_kinematics(lobes)) is None
+    assert P.wave_order(d.with_(w0=0.2)) is None
+    assert P.wave_order(M.take_designs(d, slice(0, 2))) is None
