@@ -232,11 +232,8 @@ def unique_rows(table):
         return first, np.asarray(index).reshape(-1)
     code = np.zeros(n, dtype=np.int64)
     size = 1                                    # the codes are < size
-    for j in range(table.shape[1] if table.ndim == 2 else 0):
-        col = table[:, j]
-        if n == 0 or bool((col == col[0]).all()):
-            continue
-        values, inv = np.unique(col, return_inverse=True)
+    for j in varying:                           # a constant column adds nothing to the codes
+        values, inv = np.unique(table[:, j], return_inverse=True)
         if size * values.size >= 1 << 62:       # keep the mixed radix inside int64: make it dense
             _, code = np.unique(code, return_inverse=True)
             size = int(code.max()) + 1

@@ -207,8 +207,8 @@ def _max_speed(o1, pt1, label, dist):
     """(n,): an upper bound of max over the grid of F = |O′| + D |ψ_t′| for each design, from the
     speeds (u, G) of its motion ``label`` and its D ``dist``. max_g (o1_g + D pt1_g) is convex in D
     (a maximum of lines), so between nodes its chord bounds it from above: a motion shared by several
-    designs gets it at NODES values of D over their range (np.linspace), interpolated as np.interp
-    does (the same numbers); a motion of one design, exactly. The maximum at the nodes runs over the
+    designs gets it at NODES values of D over their range (np.linspace), interpolated (np.interp); a
+    motion of one design, exactly. The maximum at the nodes runs over the
     lines that can be the largest somewhere in the motion's range of D (:func:`_envelope_lines`: the
     same maximum), a few where the range is narrow (a Monte Carlo batch: one motion per sample,
     its engagements' D of two values, one per lobe: 161 of 2048 lines kept)."""
@@ -234,26 +234,15 @@ def _max_speed(o1, pt1, label, dist):
     for j in range(0, shared.size, chunk):
         q = slice(j, j + chunk)
         f[q] = (o_k[q, None, :] + nodes[q, :, None] * p_k[q, None, :]).max(axis=2)
-    r = np.empty(u, dtype=np.int64)
-    r[shared] = np.arange(shared.size)
-    r = r[lab]
-    # np.interp, design by design: j the last node ≤ d (first guessed from the even spacing, then
-    # moved to the nodes as computed); at a node its value, else the chord from node j
-    node = lambda k: nodes[r, k]
-    width = hi[lab] - lo[lab]
-    guess = np.floor((d - lo[lab]) / np.where(width > 0, width, 1.0) * (NODES - 1))
-    j = np.where(width > 0, np.clip(guess, 0, NODES - 1), NODES - 1).astype(np.int64)
-    while True:
-        down = (j > 0) & (node(j) > d)
-        up = (j < NODES - 1) & (node(np.minimum(j + 1, NODES - 1)) <= d)
-        if not (down.any() or up.any()):
-            break
-        j = j - down + up
-    jj = np.minimum(j, NODES - 2)
-    x0, x1, f0, f1 = node(jj), node(jj + 1), f[r, jj], f[r, jj + 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        chord = (f1 - f0) / (x1 - x0) * (d - x0) + f0
-    out[many] = np.where((j == NODES - 1) | (x0 == d), f[r, j], chord)
+    row = np.empty(u, dtype=np.int64)
+    row[shared] = np.arange(shared.size)
+    # np.interp per motion, its designs taken together by one stable sort
+    order = np.argsort(lab, kind="stable")
+    vals = np.empty(lab.size)
+    for rows in np.split(order, np.flatnonzero(np.diff(lab[order])) + 1):
+        q = row[lab[rows[0]]]
+        vals[rows] = np.interp(d[rows], nodes[q], f[q])
+    out[many] = vals
     return out
 
 
