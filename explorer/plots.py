@@ -49,7 +49,7 @@ class PlotInputError(ValueError):
 
 def load_study(path: str) -> dict:
     """Axes, min_gap [µm] (x_flex, x_circ, w0) and the attributes of a study's HDF5 file."""
-    from .store import DamagedData, Reader
+    from .store import DamagedData, Reader, why_unreadable
     if not os.path.exists(path):
         raise PlotInputError(path, "no such file")
     try:
@@ -65,7 +65,7 @@ def load_study(path: str) -> dict:
     except (OSError, KeyError, ValueError, TypeError) as e:
         if isinstance(e, (PlotInputError, DamagedData)):     # DamagedData names the dataset itself
             raise
-        raise PlotInputError(path, f"not a swg study file ({e})".splitlines()[0]) from None
+        raise PlotInputError(path, why_unreadable(e)) from None
     out["path"] = str(path)
     return out
 

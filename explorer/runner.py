@@ -34,6 +34,8 @@ def _existing(path: str):
         return None
     try:
         return S.read_attrs(path)
+    except S.MarkedOpen:
+        raise
     except OSError:
         return {}
 

@@ -196,6 +196,26 @@ class StoreFailure(OSError):
     """A run that cannot go on for a reason outside the input (exit code 1, one line naming the file)."""
 
 
+class MarkedOpen(StoreFailure):
+    """An HDF5 file that its header marks as open for plain (not SWMR) writing, by a program that
+    was killed or still runs without SWMR: HDF5 opens it in no mode. swg's own writers open in SWMR
+    mode (:func:`open_write`), so only another program or a swg before 2026-12-23 leaves one.
+    ``reason``: the message without the file's name."""
+
+    def __init__(self, path: str):
+        self.reason = ("HDF5 marks it open for writing by a program that did not close it (killed, or "
+                       "still running); once none writes it, clear the mark with `h5clear -s FILE` "
+                       "(HDF5's tools) and run again")
+        super().__init__(f"{path}: {self.reason}")
+
+
+def why_unreadable(e: BaseException) -> str:
+    """The one-line reason an HDF5 file ``e`` was raised for cannot be read as a swg file."""
+    if isinstance(e, MarkedOpen):
+        return e.reason
+    return f"not a swg study file ({e})".splitlines()[0]
+
+
 class StoreLocked(StoreFailure):
     """The store stays locked by another process (a reader holding it open) past LOCK_WAIT_S."""
 
@@ -404,13 +424,33 @@ def attr(attrs, name: str, kind, path: str, default=None):
                          "(changed by another program?); use --overwrite to compute the file again") from None
 
 
+def _open_swmr_write(path: str) -> h5py.File:
+    """An existing file opened read-write in SWMR mode from its first instant (libver latest).
+    h5py's File(path, "r+") followed by ``swmr_mode = True`` marks the file open for plain writing in
+    between: a kill there (or while attributes are written) leaves a file HDF5 refuses to open at
+    all, SWMR reading included ("file is not already open for SWMR writing")."""
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_libver_bounds(h5py.h5f.LIBVER_LATEST, h5py.h5f.LIBVER_LATEST)
+    fid = h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDWR | h5py.h5f.ACC_SWMR_WRITE, fapl=fapl)
+    return h5py.File(fid)
+
+
 def open_write(path: str, mode: str = "r+") -> h5py.File:
     """h5py.File(path, mode, libver="latest"), waiting up to LOCK_WAIT_S while another process holds
     the file's HDF5 lock (a reader such as `swg info` or a progress poller opening it at that
-    moment); then StoreLocked, one line naming the file."""
+    moment); then StoreLocked, one line naming the file. Mode "r+" opens the file in SWMR mode
+    (:func:`_open_swmr_write`), so that a writer killed at any moment leaves a file that SWMR
+    readers open and :func:`recover` rebuilds (a file whose superblock predates SWMR, which swg never
+    writes, is opened plainly); mode "w" creates a file (a sidecar, renamed only once closed)."""
     deadline = time.monotonic() + LOCK_WAIT_S
     while True:
         try:
+            if mode == "r+":
+                try:
+                    return _open_swmr_write(path)
+                except OSError as e:      # a file made without libver latest: SWMR impossible
+                    if "superblock version for SWMR" not in str(e):
+                        raise
             return h5py.File(path, mode, libver="latest")
         except OSError as e:
             if "unable to lock file" not in str(e):
@@ -422,13 +462,19 @@ def open_write(path: str, mode: str = "r+") -> h5py.File:
 
 
 def open_read(path: str) -> h5py.File:
-    """Open a store for reading, also one whose writer was killed."""
+    """Open a store for reading, also one whose writer was killed (SWMR); MarkedOpen for a file
+    marked open for plain writing."""
     try:
         return h5py.File(path, "r")
     except OSError as e:
         if "already open for write" not in str(e):
             raise
+    try:
         return h5py.File(path, "r", swmr=True)
+    except OSError as e:
+        if "not already open for SWMR writing" in str(e):
+            raise MarkedOpen(path) from None
+        raise
 
 
 class Reader:
@@ -650,8 +696,7 @@ class Writer:
             if "already open for write" not in str(e):
                 raise
             recover(path, study)
-            self.f = open_write(path)
-        self.f.swmr_mode = True
+            self.f = open_write(path)       # in SWMR mode (open_write)
         self.done = self.f["done"]
         # opened once and kept: a dataset closed after a failed write would retry it (and print);
         # DATASETS are in every store, the strength datasets only where the file has them (a file

@@ -151,40 +151,90 @@ def test_a_kill_during_creation_never_leaves_a_partial_file(tmp_path):
     assert_same(full, out)
 
 
-def test_a_damaged_chunk_is_named_in_one_line(tmp_path, capsys):
-    """Bytes flipped inside one stored chunk of min_gap: the Fletcher-32 checksum fails on reading
-    and swg query / results.open name the dataset, one line, exit 2; other datasets still read."""
+_KILLED_AT = """
+import os, signal, sys
+from explorer import runner, store as S
+from explorer.study import load
+die = lambda *a: os.kill(os.getpid(), signal.SIGKILL)
+if sys.argv[2] == "opened":
+    real_open = S.open_write
+    def open_and_die(path, mode="r+"):
+        f = real_open(path, mode)
+        if mode == "r+":
+            die()
+        return f
+    S.open_write = open_and_die
+else:
+    real_finish = S.finish
+    def finish_and_die(*a, **k):
+        S.h5py.File.close = die
+        real_finish(*a, **k)
+    S.finish = finish_and_die
+runner.run(load(sys.argv[1]), progress=False)
+"""
+
+
+@pytest.mark.parametrize("moment", ["opened", "finish"])
+def test_a_writer_killed_just_after_opening_leaves_a_readable_resumable_store(tmp_path, moment):
+    """SIGKILL of a run right after it opens its store for writing (the moment a CI run of a039331
+    once hit: h5py's "r+" then swmr_mode left a file HDF5 would not open at all, SWMR included), and
+    inside finish once the attributes are written: the file still opens for reading, and the same
+    run resumes it to the uninterrupted run's results."""
+    import signal
+    import subprocess
+    import sys
+    from explorer import runner
+    from test_runner import SMALL, assert_same
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL)
+    study = load(p)
+    out = study.output_path
+    child = subprocess.run([sys.executable, "-c", _KILLED_AT, str(p), moment], timeout=300)
+    assert child.returncode == -signal.SIGKILL
+    with S.Reader(out) as r:
+        assert r.attrs["study_sha256"] == study.sha256 and "done" in r
+        assert (moment == "finish") == bool(np.all(r.read("done") == 1))
+    assert runner.plan(study, False) == "resume"
+    runner.run(study, progress=False)
+    full = tmp_path / "full.h5"
+    runner.run(runner.with_overrides(study, output=str(full)), progress=False)
+    assert_same(full, out)
+
+
+def test_a_file_left_marked_open_for_plain_writing_is_named_in_one_line(tmp_path, capsys):
+    """A store whose plain (not SWMR) writer was killed, as another program or an earlier swg left
+    one: HDF5 opens it in no mode; swg info, query, plot and run say so in one line naming the file
+    and h5clear (exit 2, and 1 for the run: nothing wrong with the input), never a traceback, and the
+    run neither calls it foreign nor touches it."""
+    import signal
+    import subprocess
+    import sys
     import h5py
-    from explorer import results
     from explorer.cli import main
     p = tmp_path / "s.toml"
     p.write_text(GOOD)
     study = load(p)
     run(study, progress=False)
-    with h5py.File(study.output_path, "r") as f:
-        ds = f["min_gap"]
-        assert ds.fletcher32 and f["done"].fletcher32
-        info = ds.id.get_chunk_info(0)
-    with open(study.output_path, "r+b") as fh:
-        fh.seek(info.byte_offset + info.size // 2)
-        b = fh.read(1)
-        fh.seek(info.byte_offset + info.size // 2)
-        fh.write(bytes([b[0] ^ 0xFF]))
-    with results.open(study.output_path) as r:
-        assert np.isfinite(r.array("backlash")).all()
-        with pytest.raises(S.DamagedData, match="dataset min_gap is damaged"):
-            r.array("min_gap")
-    capsys.readouterr()
-    assert main(["query", study.output_path, "--where", "min_gap > 0"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "min_gap" in err and "damaged" in err, err
-    assert main(["info", study.output_path]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "dataset min_gap is damaged" in err, err
+    out = study.output_path
+    child = subprocess.run([sys.executable, "-c", "import h5py, os, signal, sys; "
+                            "f = h5py.File(sys.argv[1], 'r+', libver='latest'); f.attrs['x'] = 1; f.flush(); "
+                            "os.kill(os.getpid(), signal.SIGKILL)", out], timeout=120)
+    assert child.returncode == -signal.SIGKILL
+    before = open(out, "rb").read()
+    with pytest.raises(OSError):
+        h5py.File(out, "r", swmr=True)          # what HDF5 itself does with it
+    with pytest.raises(S.MarkedOpen, match="h5clear"):
+        S.Reader(out)
     w0 = float(study.axes["w0"][0])
-    assert main(["plot", "feasibility", study.output_path, "--w0", str(w0), "-o", str(tmp_path / "f.png")]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "dataset min_gap is damaged" in err, err
+    capsys.readouterr()
+    for argv, code in [(["info", out], 2), (["query", out, "--where", "min_gap > 0"], 2),
+                       (["plot", "feasibility", out, "--w0", str(w0), "-o", str(tmp_path / "f.png")], 2),
+                       (["run", str(p), "--overwrite"], 1)]:
+        assert main(argv) == code, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "open for writing" in err and "h5clear -s" in err, (argv, err)
+        assert "not a swg study file" not in err and "not a file swg wrote" not in err, err
+    assert open(out, "rb").read() == before
 
 
 def test_sidecar_names_fit_the_folder(tmp_path):

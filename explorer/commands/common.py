@@ -108,6 +108,7 @@ def open_results(args):
     ``--limit`` and ``--csv`` (refused before any work); one line naming the file when it is missing
     or no study store."""
     from .. import results
+    from ..store import why_unreadable
     if args.limit < 0:
         raise UsageError("--limit", f"must be ≥ 0, got {args.limit}")
     if args.csv:
@@ -119,7 +120,7 @@ def open_results(args):
     except KeyError as e:                   # explorer.results: what the file lacks, in words
         raise UsageError(args.file, str(e.args[0] if e.args else e).splitlines()[0]) from None
     except OSError as e:
-        raise UsageError(args.file, f"not a swg study file ({e})".splitlines()[0]) from None
+        raise UsageError(args.file, why_unreadable(e)) from None
 
 
 def _select(r, text):

@@ -31,7 +31,7 @@ def _info(args) -> int:
     try:
         text = describe(args.file)
     except (OSError, KeyError) as e:
-        raise UsageError(args.file, f"not a swg study file ({e})".splitlines()[0]) from None
+        raise UsageError(args.file, S.why_unreadable(e)) from None
     print(text)                       # outside the try: a closed pipe is not a bad file
     return 0
 

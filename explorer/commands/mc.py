@@ -107,7 +107,7 @@ def _from_results(args):
     try:
         r = open_results(args.source)
     except (OSError, KeyError) as e:
-        raise UsageError(args.source, f"not a swg study file ({e})".splitlines()[0]) from None
+        raise UsageError(args.source, S.why_unreadable(e)) from None
     with r:
         text = str(r.attrs.get("study_text", ""))
         if not text:
