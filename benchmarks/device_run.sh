@@ -39,7 +39,7 @@ for part in ${PARTS:-warp opencl}; do
   timeout ${T_CHECK:-120} python3 benchmarks/check_device.py --backend $be --designs ${CHECK:-200} --precisions $prec 2>&1 | tee "$OUT/check_$part.txt"
   timeout ${T_BENCH:-200} python3 benchmarks/kernels_speed.py --grid ${GRID:-201x201x13} --psi ${PSI:-721} --backends $be --precisions $prec \
     --repeat ${REPEAT:-2} --numpy-designs 96 --json-out "$OUT/bench_$part.json" 2>&1 | tee "$OUT/bench_$part.txt"
-  timeout ${T_MC:-150} python3 benchmarks/mc_speed.py --backends $be --precisions $prec --samples ${MC_SAMPLES:-2048} --batch 256 \
+  timeout ${T_MC:-150} python3 benchmarks/mc_speed.py --backends $be --precisions $prec --samples ${MC_SAMPLES:-2048} --batch ${MC_BATCH:-0} \
     --numpy-samples 1 2>&1 | tee "$OUT/mc_$part.txt"
 done
 # THEN="python3 benchmarks/full_split.py ..." runs one more command in the same environment

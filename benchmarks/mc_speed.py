@@ -4,6 +4,9 @@ their refinement), against the NumPy reference run in the same process.
 
     python benchmarks/mc_speed.py [--backends warp:cpu,opencl] [--samples 64] [--psi 361] [--batch 64]
 
+``--batch 0`` (the default): each backend's own (explorer.montecarlo.batch_size: 2048 samples a call
+on a GPU, 64 on a CPU).
+
 The gear: Z 200/202, m = 0.2 mm, α0 = 20°, ξ_R = 0.3, ξ_G = 0.75, w0 = 0.2 mm, every tolerance of
 explorer.montecarlo active (studies/tolerance-mc.toml's values). NumPy runs ``--numpy-samples``.
 """
@@ -40,21 +43,21 @@ def main():
     ap.add_argument("--samples", type=int, default=64)
     ap.add_argument("--numpy-samples", type=int, default=2)
     ap.add_argument("--psi", type=int, default=361)
-    ap.add_argument("--batch", type=int, default=64)
+    ap.add_argument("--batch", type=int, default=0, help="samples per backend call (0: the backend's)")
     a = ap.parse_args()
     nominal = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
     M.validate(nominal)
-    settings = MC.parse_settings({"samples": a.samples, "batch": a.batch, "tolerances": TOLERANCES,
+    settings = MC.parse_settings({"samples": a.samples, **({"batch": a.batch} if a.batch else {}), "tolerances": TOLERANCES,
                                   "sensitivity": "none"})
     opts = R.Options(psi_samples=a.psi)
     points = 202 * 2 * a.psi
     print(f"# {platform.node()} {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"NumPy {np.__version__}; {points} engagement·ψ points per sample ({a.psi} ψ per lobe), batch {a.batch}")
+          f"NumPy {np.__version__}; {points} engagement·ψ points per sample ({a.psi} ψ per lobe), batch {a.batch or 'per backend'}")
     t = time.perf_counter()
     ref = MC.evaluate_rows("mc", nominal, settings, 0, a.numpy_samples, None, opts)
     t_np = (time.perf_counter() - t) / a.numpy_samples
-    print(f"{'backend':<34}{'samples/s':>12}{'points/s':>12}{'×NumPy':>9}{'max |Δ min gap| µm':>20}")
-    print(f"{'numpy (reference), float64':<34}{1 / t_np:>12.3g}{points / t_np:>12.3g}{1.0:>9.1f}{'':>20}")
+    print(f"{'backend':<34}{'batch':>6}{'samples/s':>12}{'points/s':>12}{'×NumPy':>9}{'max |Δ min gap| µm':>20}")
+    print(f"{'numpy (reference), float64':<34}{MC.batch_size(settings, None):>6}{1 / t_np:>12.3g}{points / t_np:>12.3g}{1.0:>9.1f}{'':>20}")
     for spec in a.backends.split(","):
         for prec in a.precisions.split(","):
             try:
@@ -62,12 +65,13 @@ def main():
             except BackendError as e:
                 print(f"{spec} {prec}: skipped: {e}")
                 continue
-            MC.evaluate_rows("mc", nominal, settings, 0, min(a.batch, a.samples), be, opts)   # warm-up
+            size = MC.batch_size(settings, be)
+            MC.evaluate_rows("mc", nominal, settings, 0, min(size, a.samples), be, opts)   # warm-up
             t = time.perf_counter()
             out = MC.evaluate_rows("mc", nominal, settings, 0, a.samples, be, opts)
             dt = (time.perf_counter() - t) / a.samples
             err = float(np.max(np.abs(out["min_gap"][:a.numpy_samples] - ref["min_gap"]))) * 1000
-            print(f"{be.describe():<34}{1 / dt:>12.3g}{points / dt:>12.3g}{t_np / dt:>9.1f}{err:>20.2e}",
+            print(f"{be.describe():<34}{size:>6}{1 / dt:>12.3g}{points / dt:>12.3g}{t_np / dt:>9.1f}{err:>20.2e}",
                   flush=True)
 
 

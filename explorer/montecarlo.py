@@ -67,7 +67,7 @@ HARMONIC_ORDER = {"wg_eccentricity_um": 1, "wg_harmonic3_um": 3, "wg_harmonic4_u
 QUANTILES = (0.001, 0.01, 0.05, 0.5, 0.95, 0.99)
 SCHEMA = {
     "samples": ("int", 1000), "ci_width": ("float", None), "max_samples": ("int", 100000),
-    "seed": ("int", 0), "batch": ("int", 64), "confidence": ("float", 0.95),
+    "seed": ("int", 0), "batch": ("int", None), "confidence": ("float", 0.95),
     "sensitivity": ("str", "sobol"), "sensitivity_samples": ("int", 64),
     "expansion_flex_per_K": ("float", 11.5e-6), "expansion_circ_per_K": ("float", 11.5e-6),
     "output": ("str", None), "nominal": ("table", None), "tolerances": ("table", {}),
@@ -113,7 +113,7 @@ class Settings:
     ci_width: float | None
     max_samples: int
     seed: int
-    batch: int
+    batch: int | None          # None: the backend's (batch_size)
     confidence: float
     sensitivity: str
     sensitivity_samples: int
@@ -156,7 +156,7 @@ def parse_settings(table) -> Settings:
         raise StudyError("montecarlo.samples", f"must be ≤ max_samples = {v['max_samples']}")
     if v["seed"] < 0:
         raise StudyError("montecarlo.seed", f"must be ≥ 0 (got {v['seed']})")
-    if v["batch"] < 1:
+    if v["batch"] is not None and v["batch"] < 1:
         raise StudyError("montecarlo.batch", f"must be at least 1 (got {v['batch']})")
     if not 0.5 <= v["confidence"] < 1:
         raise StudyError("montecarlo.confidence", f"must lie in [0.5, 1) (got {v['confidence']:g})")
@@ -442,6 +442,20 @@ def saltelli(settings: Settings, z_circ: int) -> np.ndarray:
     return _SALTELLI[key]
 
 
+CPU_BATCH = 64       # samples a backend call when the study gives no batch: a CPU backend, or a cluster
+GPU_BATCH = 2048     # a GPU backend here (each sample Z_G · n_w engagements: ≈ 800 000 designs a call)
+
+
+def batch_size(settings: Settings, backend, cluster=None) -> int:
+    """Samples per backend call: the study's ``batch``, else GPU_BATCH where this process's backend
+    runs on a GPU (``backend.gpu``; a smaller batch leaves most of the GPU idle: BENCHMARKS.md), else
+    CPU_BATCH (also on a cluster, whose workers choose their own backends: give ``batch`` there).
+    The samples and every number do not depend on it."""
+    if settings.batch is not None:
+        return settings.batch
+    return GPU_BATCH if cluster is None and getattr(backend, "gpu", False) else CPU_BATCH
+
+
 def evaluate_batch(kind: str, nominal: M.Design, settings: Settings, start: int, stop: int, backend,
                    opts: R.Options) -> dict:
     """Per-sample metrics (kernels.teeth.reduce_rows keys) of rows start..stop, in one backend call."""
@@ -453,7 +467,7 @@ def batch_task(start: int, job: dict) -> dict:
     """One batch on a Dask worker (explorer.cluster), with that worker's backend."""
     from .cluster import worker_backend
     backend = worker_backend(job["backend"], job["precision"])
-    stop = min(start + job["settings"].batch, job["stop"])
+    stop = min(start + job["batch"], job["stop"])
     return evaluate_batch(job["kind"], job["nominal"], job["settings"], start, stop, backend, job["opts"])
 
 
@@ -465,25 +479,26 @@ def nominal_task(_, job: dict) -> dict:
 
 def evaluate_rows(kind: str, nominal: M.Design, settings: Settings, start: int, stop: int, backend,
                   opts: R.Options, on_batch=None, cluster=None) -> dict:
-    """Per-sample metrics of rows start..stop in batches of ``settings.batch``: here, or as tasks on a
-    cluster (``cluster``: (explorer.cluster.Pool, backend spec, precision, resources)); the batches are
-    the same either way, so are the numbers."""
-    starts = list(range(start, stop, settings.batch))
+    """Per-sample metrics of rows start..stop in batches of :func:`batch_size`: here, or as tasks on a
+    cluster (``cluster``: (explorer.cluster.Pool, backend spec, precision, resources)); the numbers
+    are the same either way and for every batch size."""
+    size = batch_size(settings, backend, cluster)
+    starts = list(range(start, stop, size))
     parts = {}
     if cluster is None:
         for a in starts:
-            parts[a] = evaluate_batch(kind, nominal, settings, a, min(a + settings.batch, stop), backend, opts)
+            parts[a] = evaluate_batch(kind, nominal, settings, a, min(a + size, stop), backend, opts)
             if on_batch:
-                on_batch(min(settings.batch, stop - a))
+                on_batch(min(size, stop - a))
     else:
         pool, spec, precision, resources = cluster
         job = {"kind": kind, "nominal": nominal, "settings": settings, "stop": stop, "opts": opts,
-               "backend": spec, "precision": precision}
+               "backend": spec, "precision": precision, "batch": size}
         for a, done in pool.imap_unordered(batch_task, starts, args=(job,), resources=resources,
                                            prefix=f"swg-mc-{kind}"):
             parts[a] = done.result
             if on_batch:
-                on_batch(min(settings.batch, stop - a))
+                on_batch(min(size, stop - a))
     return {k: np.concatenate([parts[a][k] for a in starts]) for k in parts[starts[0]]}
 
 
@@ -548,7 +563,7 @@ def run_design(nominal: M.Design, settings: Settings, backend, opts: R.Options, 
     t0 = time.perf_counter()
     parts_x, parts_m = [], []
     n = k = 0
-    step = settings.samples if settings.ci_width is None else max(settings.batch, 256)
+    step = settings.samples if settings.ci_width is None else max(settings.batch or CPU_BATCH, 256)
     while True:
         stop = min(n + step, settings.samples if settings.ci_width is None else settings.max_samples)
         X = draw(settings, z_g, n, stop)

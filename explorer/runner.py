@@ -3,6 +3,8 @@
 A chunk is a block of ``chunk_designs`` consecutive designs of the flattened (x_flex, x_circ, w0) grid
 (C order). Each chunk is written, flushed, then marked done and flushed again, so a run killed at any
 moment resumes without recomputing finished chunks, and gives the same file as an uninterrupted run.
+On a GPU, consecutive pending chunks are evaluated together, up to GPU_DESIGNS designs a backend call
+(:func:`chunk_groups`), and written chunk by chunk: a design's result does not depend on its batch.
 """
 from __future__ import annotations
 
@@ -256,11 +258,43 @@ def strength_of_chunk(study: Study, backend, design: M.Design, res: dict) -> dic
     return out
 
 
-def evaluate_chunk(study: Study, backend, k: int):
-    """(results, curves or None) of chunk k: the one computation of a chunk, serial or on a worker.
+GPU_DESIGNS = 1 << 17    # designs a backend call on a GPU (about 10^5 fill it: kernels.pipeline.PIPELINE_DESIGNS)
+
+
+def chunk_groups(study: Study, pending, gpu: bool) -> list:
+    """The pending chunks (ascending) as the lists evaluated in one backend call each: one chunk a
+    call, or on a GPU (``gpu``) runs of consecutive chunks of at most GPU_DESIGNS designs in all
+    (at least one chunk: a chunk larger than that is one call)."""
+    groups = []
+    for k in pending:
+        if groups and gpu:
+            last = groups[-1]
+            if k == last[-1] + 1 and chunk_bounds(study, k)[1] - chunk_bounds(study, last[0])[0] <= GPU_DESIGNS:
+                last.append(k)
+                continue
+        groups.append([k])
+    return groups
+
+
+def evaluate_chunks(study: Study, backend, ks) -> list:
+    """(results, curves or None) of each of the consecutive chunks ``ks``, from one
+    :func:`evaluate_chunk` of the designs they span, split at the chunks' bounds."""
+    a, b = chunk_bounds(study, ks[0])[0], chunk_bounds(study, ks[-1])[1]
+    res, curves = evaluate_chunk(study, backend, ks[0], (a, b))
+    out = []
+    for k in ks:
+        lo, hi = (x - a for x in chunk_bounds(study, k))
+        cut = lambda d: None if d is None else {name: v[lo:hi] for name, v in d.items()}
+        out.append((cut(res), cut(curves)))
+    return out
+
+
+def evaluate_chunk(study: Study, backend, k: int, span=None):
+    """(results, curves or None) of chunk k: the one computation of a chunk, serial or on a worker
+    (``span``: the designs a..b to evaluate instead, :func:`evaluate_chunks`).
     The results are ``backend.evaluate``'s with the tooth-strength metrics of :func:`strength_of_chunk`
     added; with constraints, ``feasible`` is the clearance verdict AND ``constraints_met``."""
-    a, b = chunk_bounds(study, k)
+    a, b = chunk_bounds(study, k) if span is None else span
     design = study.design(a, b)
     with np.errstate(all="ignore"):
         res = backend.evaluate(design, study.options())
@@ -291,10 +325,14 @@ class _Serial:
         self.describe = self.backend.describe()
 
     def chunks(self, pending):
-        for k in pending:
+        for ks in chunk_groups(self.study, sorted(pending), bool(getattr(self.backend, "gpu", False))):
             t0 = time.perf_counter()
-            res, curves = evaluate_chunk(self.study, self.backend, k)
-            yield k, res, curves, None, time.perf_counter() - t0
+            done = evaluate_chunks(self.study, self.backend, ks)
+            seconds = time.perf_counter() - t0
+            n = chunk_bounds(self.study, ks[-1])[1] - chunk_bounds(self.study, ks[0])[0]
+            for k, (res, curves) in zip(ks, done):
+                a, b = chunk_bounds(self.study, k)
+                yield k, res, curves, None, seconds * (b - a) / n      # the call's time, by designs
 
 
 class Distributed:

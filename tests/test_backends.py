@@ -82,6 +82,17 @@ def test_swg_check_agrees_across_backends(capsys, spec, precision):
     assert abs(got["engaged_teeth"] - ref["engaged_teeth"]) < 0.01
 
 
+@pytest.mark.parametrize("spec", ["warp:cpu", "opencl"])
+def test_a_cpu_device_is_no_gpu(spec):
+    """Backend.gpu (what swg mc sizes its batches by) is False on the CPU devices here."""
+    from kernels.backends import BackendError, get_backend
+    try:
+        be = get_backend(spec, "float32")
+    except BackendError as e:
+        pytest.skip(str(e))
+    assert be.gpu is False, be.describe()
+
+
 def test_swg_check_bad_backend_exit_2_one_line(capsys):
     assert main(DESIGN + ["--backend", "numpy", "--precision", "float32"]) == 2
     err = capsys.readouterr().err

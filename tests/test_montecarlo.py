@@ -190,6 +190,35 @@ def test_same_seed_same_numbers_on_every_backend(spec):
             assert np.max(np.abs(out["metrics"][k] - ref["metrics"][k])) < tol, (spec, prec, k)
 
 
+def test_the_batch_is_the_backends_when_the_study_gives_none(monkeypatch):
+    """No ``batch``: GPU_BATCH samples a call on a backend that runs on a GPU (a stand-in: the
+    reference flagged ``gpu``), CPU_BATCH on a CPU backend and on a cluster; a given batch is kept.
+    The numbers are the same for every batch size."""
+    import dataclasses
+    from kernels.backends import get_backend
+    monkeypatch.setattr(MC, "GPU_BATCH", 4)
+    monkeypatch.setattr(MC, "CPU_BATCH", 2)
+    calls = []
+    real = MC.evaluate_batch
+    monkeypatch.setattr(MC, "evaluate_batch", lambda kind, nom, st, a, b, *r: calls.append(b - a) or real(kind, nom, st, a, b, *r))
+    cpu = get_backend("numpy")
+    gpu = type("OnGpu", (type(cpu),), {"gpu": True})()
+    assert not cpu.gpu and gpu.gpu
+    d = nominal()
+    auto = settings(samples=5, seed=3, tolerances={k: ALL[k] for k in ("x_flex", "cs_pitch_um")})
+    assert auto.batch is None
+    runs = {}
+    for name, be, st in [("gpu", gpu, auto), ("cpu", cpu, auto), ("given", gpu, dataclasses.replace(auto, batch=3))]:
+        calls.clear()
+        runs[name] = MC.run_design(d, st, be, OPTS)
+        runs[name]["calls"] = list(calls)
+    assert runs["gpu"]["calls"] == [4, 1] and runs["cpu"]["calls"] == [2, 2, 1] and runs["given"]["calls"] == [3, 2]
+    assert MC.batch_size(auto, gpu, cluster=object()) == 2 and MC.batch_size(auto, None) == 2
+    for name in ("cpu", "given"):
+        for k, v in runs["gpu"]["metrics"].items():
+            assert np.array_equal(v, runs[name]["metrics"][k]), (name, k)
+
+
 def test_an_input_without_effect_has_no_sobol_index():
     d = nominal()
     s = MC.parse_settings({"samples": 4, "sensitivity_samples": 16, "expansion_flex_per_K": 0.0,

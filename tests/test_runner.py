@@ -17,6 +17,8 @@ import pytest
 
 from explorer import store as S
 from explorer.cli import main
+from explorer.study import load
+from kernels import model as M
 from test_study import GOOD
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -249,6 +251,35 @@ def test_second_run_on_one_output_is_refused_and_the_first_finishes(small, tmp_p
     assert first.wait(timeout=120) == 0, first.stderr.read()
     assert_same(full, out)
     assert not os.path.exists(str(out) + ".lock")
+
+
+def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(small, tmp_path, full, monkeypatch):
+    """A backend on a GPU (a stand-in: the reference flagged ``gpu``) gets runs of consecutive
+    pending chunks, at most GPU_DESIGNS designs a call; the file equals the run of one chunk a call.
+    A resumed run groups only chunks that follow each other; a CPU backend gets one chunk a call."""
+    from explorer import runner
+    from kernels.backends import get_backend
+    cpu = get_backend("numpy")
+    calls = []
+
+    class OnGpu(type(cpu)):
+        gpu = True
+
+        def evaluate(self, design, opts=None):
+            calls.append(M.batch_size(design))
+            return super().evaluate(design, opts)
+    monkeypatch.setattr(runner, "get_backend", lambda *a: OnGpu())
+    monkeypatch.setattr(runner, "GPU_DESIGNS", 3)
+    study = load(small)
+    out = tmp_path / "gpu.h5"
+    runner.run(runner.with_overrides(study, output=str(out)), progress=False)
+    assert calls == [3, 3, 2]          # 8 chunks of one design
+    assert_same(full, out)
+    st = runner.with_overrides(study, output=str(out))
+    assert runner.chunk_groups(st, [0, 1, 2, 4, 5, 7], True) == [[0, 1, 2], [4, 5], [7]]
+    assert runner.chunk_groups(st, [0, 1, 2, 4], False) == [[0], [1], [2], [4]]
+    monkeypatch.setattr(runner, "GPU_DESIGNS", 0)     # a chunk larger than the limit: one call
+    assert runner.chunk_groups(st, [3, 4], True) == [[3], [4]]
 
 
 def test_ctrl_c_ends_the_run_with_130_and_the_file_resumes(small, tmp_path, full):

@@ -4,7 +4,7 @@ A backend evaluates the model of MODEL.md on some device; the explorer sees only
 
     be.evaluate(design, options) -> dict     # same keys, units and shapes as reference.evaluate
     be.sweep(design, psi) -> (h_rg, h_gr, gap_c)   # (n, k) arrays, mm
-    be.name, be.device, be.precision, be.describe()
+    be.name, be.device, be.precision, be.gpu, be.describe()
 """
 from __future__ import annotations
 
@@ -32,10 +32,12 @@ def cache_dir() -> str:
 
 
 class Backend:
-    """The interface: ``name``, ``device``, ``precision``; :meth:`sweep`, :meth:`evaluate`."""
+    """The interface: ``name``, ``device``, ``precision``, ``gpu`` (whether it runs on a GPU: callers
+    size their batches by it); :meth:`sweep`, :meth:`evaluate`."""
     name = "?"
     device = "?"
     precision = "float64"
+    gpu = False
 
     def sweep(self, design: M.Design, psi):  # pragma: no cover - interface
         raise NotImplementedError

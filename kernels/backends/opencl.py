@@ -43,6 +43,7 @@ class OpenCLBackend(Backend):
         self._device = pick[2]
         self.device = f"{pick[0]}:{pick[1]} {pick[2].name.strip()}"
         self.device_name = pick[2].name.strip()
+        self.gpu = not (pick[2].type & cl.device_type.CPU)      # as kernels.opencl_kernels decides
         if precision == "float64" and not self._K.has_fp64(pick[2]):
             raise BackendError(f"backend opencl: device {self.device_name!r} has no float64; "
                                "use --precision float32")

@@ -43,6 +43,7 @@ class WarpBackend(Backend):
         if device not in names:
             raise BackendError(f"backend warp: no device {device} here (Warp sees: {', '.join(names)})")
         self.device = device
+        self.gpu = device.startswith("cuda")
         self.precision = precision
         self.device_name = wp.get_device(device).name
         self._loaded = set()
