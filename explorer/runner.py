@@ -4,7 +4,8 @@ A chunk is a block of ``chunk_designs`` consecutive designs of the flattened (x_
 (C order). Each chunk is written, flushed, then marked done and flushed again, so a run killed at any
 moment resumes without recomputing finished chunks, and gives the same file as an uninterrupted run.
 On a GPU, consecutive pending chunks are evaluated together, up to GPU_DESIGNS designs a backend call
-(:func:`chunk_groups`), and written chunk by chunk: a design's result does not depend on its batch.
+(:func:`chunk_groups`), and written together (store.Writer.write: done once their data is flushed);
+a design's result does not depend on its batch.
 """
 from __future__ import annotations
 
@@ -276,22 +277,14 @@ def chunk_groups(study: Study, pending, gpu: bool) -> list:
     return groups
 
 
-def evaluate_chunks(study: Study, backend, ks) -> list:
-    """(results, curves or None) of each of the consecutive chunks ``ks``, from one
-    :func:`evaluate_chunk` of the designs they span, split at the chunks' bounds."""
-    a, b = chunk_bounds(study, ks[0])[0], chunk_bounds(study, ks[-1])[1]
-    res, curves = evaluate_chunk(study, backend, ks[0], (a, b))
-    out = []
-    for k in ks:
-        lo, hi = (x - a for x in chunk_bounds(study, k))
-        cut = lambda d: None if d is None else {name: v[lo:hi] for name, v in d.items()}
-        out.append((cut(res), cut(curves)))
-    return out
+def group_bounds(study: Study, ks) -> tuple[int, int]:
+    """Flat design indices a..b of the consecutive chunks ``ks``."""
+    return chunk_bounds(study, ks[0])[0], chunk_bounds(study, ks[-1])[1]
 
 
 def evaluate_chunk(study: Study, backend, k: int, span=None):
     """(results, curves or None) of chunk k: the one computation of a chunk, serial or on a worker
-    (``span``: the designs a..b to evaluate instead, :func:`evaluate_chunks`).
+    (``span``: the designs a..b to evaluate instead, those of a group of :func:`chunk_groups`).
     The results are ``backend.evaluate``'s with the tooth-strength metrics of :func:`strength_of_chunk`
     added; with constraints, ``feasible`` is the clearance verdict AND ``constraints_met``."""
     a, b = chunk_bounds(study, k) if span is None else span
@@ -325,14 +318,11 @@ class _Serial:
         self.describe = self.backend.describe()
 
     def chunks(self, pending):
+        """(chunks, results, curves, None, seconds) of each backend call (:func:`chunk_groups`)."""
         for ks in chunk_groups(self.study, sorted(pending), bool(getattr(self.backend, "gpu", False))):
             t0 = time.perf_counter()
-            done = evaluate_chunks(self.study, self.backend, ks)
-            seconds = time.perf_counter() - t0
-            n = chunk_bounds(self.study, ks[-1])[1] - chunk_bounds(self.study, ks[0])[0]
-            for k, (res, curves) in zip(ks, done):
-                a, b = chunk_bounds(self.study, k)
-                yield k, res, curves, None, seconds * (b - a) / n      # the call's time, by designs
+            res, curves = evaluate_chunk(self.study, self.backend, ks[0], group_bounds(self.study, ks))
+            yield ks, res, curves, None, time.perf_counter() - t0
 
 
 class Distributed:
@@ -372,10 +362,11 @@ class Distributed:
         self.describe = f"{len(probes)} worker{'s' if len(probes) != 1 else ''} ({'; '.join(kinds)})"
 
     def chunks(self, pending):
+        """([chunk], results, curves, the task, seconds) of each task as it completes."""
         for k, done in self.pool.imap_unordered(chunk_task, pending, args=(self.study,),
                                                 resources=self.resources, prefix="swg-chunk"):
             res, curves = done.result
-            yield k, res, curves, done, done.seconds
+            yield [k], res, curves, done, done.seconds
 
 
 def run(study: Study, overwrite: bool = False, progress: bool | None = None, log=None,
@@ -441,10 +432,10 @@ def run(study: Study, overwrite: bool = False, progress: bool | None = None, log
         try:
             if stop.requested:
                 raise interrupted()
-            for k, res, curves, done, seconds in ev.chunks(pending):
-                w.write(k, res, curves)
-                written += 1
-                a, b = chunk_bounds(study, k)
+            for ks, res, curves, done, seconds in ev.chunks(pending):
+                w.write(ks, res, curves)
+                written += len(ks)
+                a, b = group_bounds(study, ks)
                 bar.update(b - a)
                 compute += seconds
                 if done is not None:

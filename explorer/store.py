@@ -704,13 +704,18 @@ class Writer:
         self.ds = {name: self.f[name] for name in DATASETS + (tuple(CURVES) if study.psi_resolved else ())}
         self.ds.update({name: self.f[name] for name in ALL_DATASETS if name not in self.ds and name in self.f})
 
-    def room_needed(self, k: int) -> int:
-        """An upper bound [bytes] of what writing chunk k can add to the file: every HDF5 chunk it
-        touches, raw (a rewritten chunk moves to the end of the file; gzip never grows it by more than
-        the allowance), and METADATA_ROOM for the index and the flushes."""
+    def _span(self, k: int, last: int | None = None) -> tuple[int, int]:
+        """Flat design indices a..b of chunks k..last (default: chunk k alone)."""
         s = self.study
-        a = k * s.chunk_designs
-        b = min(a + s.chunk_designs, s.n_designs)
+        last = k if last is None else last
+        return k * s.chunk_designs, min((last + 1) * s.chunk_designs, s.n_designs)
+
+    def room_needed(self, k: int, last: int | None = None) -> int:
+        """An upper bound [bytes] of what writing chunks k..last (default: chunk k) can add to the
+        file: every HDF5 chunk they touch, raw (a rewritten chunk moves to the end of the file; gzip
+        never grows it by more than the allowance), and METADATA_ROOM for the index and the flushes."""
+        s = self.study
+        a, b = self._span(k, last)
         total = METADATA_ROOM
         for ds in self.ds.values():
             c = ds.chunks
@@ -722,11 +727,12 @@ class Writer:
                 total += n * (per_chunk + per_chunk // 100 + 64)
         return total
 
-    def ensure_room(self, k: int) -> None:
-        """NoSpace (the file left as it is, closed normally) when writing chunk k might not fit: the
-        free space of the file system or the process's file size limit (ulimit -f). A write that
-        then fails anyway (another program filled the disk) gives NoSpace(abandoned=True)."""
-        need = self.room_needed(k)
+    def ensure_room(self, k: int, last: int | None = None) -> None:
+        """NoSpace (the file left as it is, closed normally) when writing chunks k..last (default:
+        chunk k) might not fit: the free space of the file system or the process's file size limit
+        (ulimit -f). A write that then fails anyway (another program filled the disk) gives
+        NoSpace(abandoned=True)."""
+        need = self.room_needed(k, last)
         try:
             size = os.path.getsize(self.path)
             st = os.statvfs(os.path.dirname(os.path.abspath(self.path)))
@@ -746,13 +752,26 @@ class Writer:
     def pending(self) -> list[int]:
         return [int(k) for k in np.flatnonzero(read(self.f, "done") == 0)]
 
-    def write(self, k: int, res: dict, curves: dict | None = None) -> None:
-        """Chunk k's results (kernel units: mm, rad; the strength metrics as kernels.strength.metrics
-        gives them, ``constraints_met`` bool), then flush, then mark it done, flush. Only the datasets
+    def write(self, ks, res: dict, curves: dict | None = None) -> None:
+        """The results of chunk ``ks`` (an int) or of the consecutive chunks ``ks`` (a list; ``res``
+        and ``curves`` then hold their designs in order): kernel units, mm, rad, the strength metrics as
+        kernels.strength.metrics gives them, ``constraints_met`` bool. Written, then flushed, then
+        marked done, flushed: a kill leaves every chunk either done with its data or not done. Chunks
+        that together might not fit (:meth:`ensure_room`) are written one by one. Only the datasets
         of the file are written (KeyError when ``res`` lacks one of them)."""
+        ks = [ks] if isinstance(ks, (int, np.integer)) else [int(k) for k in ks]
+        if len(ks) > 1:
+            try:
+                self.ensure_room(ks[0], ks[-1])
+            except NoSpace:
+                a0 = self._span(ks[0])[0]
+                for k in ks:
+                    a, b = self._span(k)
+                    cut = lambda d: None if d is None else {name: v[a - a0:b - a0] for name, v in d.items()}
+                    self.write(k, cut(res), cut(curves))
+                return
         s = self.study
-        a = k * s.chunk_designs
-        b = min(a + s.chunk_designs, s.n_designs)
+        a, b = self._span(ks[0], ks[-1])
         arrays = {name: np.asarray(res[name], dtype=float) * fac for name, (_, _, fac) in METRICS.items()}
         arrays["engaged_teeth"] = np.asarray(res["engaged_teeth"], dtype=float)
         arrays["feasible"] = np.asarray(res["feasible"]).astype(np.int8)
@@ -765,7 +784,8 @@ class Writer:
             arrays[CONSTRAINTS_MET] = np.asarray(res[CONSTRAINTS_MET]).astype(np.int8)
         if curves:
             arrays.update({name: np.asarray(v, dtype=float) * UM for name, v in curves.items()})
-        self.ensure_room(k)
+        if len(ks) == 1:
+            self.ensure_room(ks[0])
         try:
             for sl in slabs(s.shape, a, b):
                 lo = int(np.ravel_multi_index(tuple(x.start for x in sl), s.shape)) - a
@@ -775,7 +795,7 @@ class Writer:
                     ds = self.ds[name]
                     ds[sl] = v[lo:lo + n].reshape(blk + v.shape[1:]).astype(ds.dtype)
             self.f.flush()
-            self.done[k] = 1
+            self.done[ks[0]:ks[-1] + 1] = 1
             self.f.flush()
         except (OSError, RuntimeError) as e:
             err = no_space(self.path, e, abandoned=True)

@@ -201,6 +201,42 @@ def test_a_writer_killed_just_after_opening_leaves_a_readable_resumable_store(tm
     assert_same(full, out)
 
 
+def test_a_damaged_chunk_is_named_in_one_line(tmp_path, capsys):
+    """Bytes flipped inside one stored chunk of min_gap: the Fletcher-32 checksum fails on reading
+    and swg query / results.open name the dataset, one line, exit 2; other datasets still read."""
+    import h5py
+    from explorer import results
+    from explorer.cli import main
+    p = tmp_path / "s.toml"
+    p.write_text(GOOD)
+    study = load(p)
+    run(study, progress=False)
+    with h5py.File(study.output_path, "r") as f:
+        ds = f["min_gap"]
+        assert ds.fletcher32 and f["done"].fletcher32
+        info = ds.id.get_chunk_info(0)
+    with open(study.output_path, "r+b") as fh:
+        fh.seek(info.byte_offset + info.size // 2)
+        b = fh.read(1)
+        fh.seek(info.byte_offset + info.size // 2)
+        fh.write(bytes([b[0] ^ 0xFF]))
+    with results.open(study.output_path) as r:
+        assert np.isfinite(r.array("backlash")).all()
+        with pytest.raises(S.DamagedData, match="dataset min_gap is damaged"):
+            r.array("min_gap")
+    capsys.readouterr()
+    assert main(["query", study.output_path, "--where", "min_gap > 0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "min_gap" in err and "damaged" in err, err
+    assert main(["info", study.output_path]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "dataset min_gap is damaged" in err, err
+    w0 = float(study.axes["w0"][0])
+    assert main(["plot", "feasibility", study.output_path, "--w0", str(w0), "-o", str(tmp_path / "f.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "dataset min_gap is damaged" in err, err
+
+
 def test_a_file_left_marked_open_for_plain_writing_is_named_in_one_line(tmp_path, capsys):
     """A store whose plain (not SWMR) writer was killed, as another program or an earlier swg left
     one: HDF5 opens it in no mode; swg info, query, plot and run say so in one line naming the file
@@ -235,6 +271,47 @@ def test_a_file_left_marked_open_for_plain_writing_is_named_in_one_line(tmp_path
         assert err.count("\n") == 1 and "open for writing" in err and "h5clear -s" in err, (argv, err)
         assert "not a swg study file" not in err and "not a file swg wrote" not in err, err
     assert open(out, "rb").read() == before
+
+
+def test_consecutive_chunks_written_together_equal_one_by_one(tmp_path, monkeypatch):
+    """Writer.write of a list of consecutive chunks (what a GPU run writes) gives the file that
+    writing them one by one gives, every chunk done; when the group might not fit (ensure_room) it
+    writes them one by one, each checked on its own."""
+    from explorer import runner
+    from kernels.backends import get_backend
+    from test_runner import SMALL, assert_same
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL)
+    study = load(p)
+    ks = list(range(study.n_chunks))
+    res, curves = runner.evaluate_chunk(study, get_backend("numpy"), 0, (0, study.n_designs))
+    files = {}
+    checked = []
+    real = S.Writer.ensure_room
+
+    def ensure_room(self, k, last=None):
+        checked.append((k, last))
+        if last is not None and last != k:
+            raise S.NoSpace("no room for the group")
+        return real(self, k, last)
+    for how in ("together", "one by one", "no room for the group"):
+        out = str(tmp_path / f"{how}.h5")
+        S.create(out, study, {})
+        w = S.Writer(out, study)
+        if how == "one by one":
+            for k in ks:
+                a, b = runner.chunk_bounds(study, k)
+                w.write(k, {n: v[a:b] for n, v in res.items()}, {n: v[a:b] for n, v in curves.items()})
+        else:
+            if how == "no room for the group":
+                monkeypatch.setattr(S.Writer, "ensure_room", ensure_room)
+            w.write(ks, res, curves)
+        assert w.pending() == []
+        w.close()
+        files[how] = out
+    assert checked == [(0, ks[-1])] + [(k, None) for k in ks]
+    assert_same(files["one by one"], files["together"])
+    assert_same(files["one by one"], files["no room for the group"])
 
 
 def test_sidecar_names_fit_the_folder(tmp_path):
