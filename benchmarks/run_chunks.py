@@ -3,6 +3,10 @@ grouped up to ``explorer.runner.GPU_DESIGNS`` designs a call (what a GPU backend
 process on the same backend, alternating; then the two files compared dataset by dataset.
 
     python benchmarks/run_chunks.py [--grid 201x201x1] [--chunk 256] [--backend auto] [--repeat 2]
+                                    [--limits 0,1048576]
+
+``--limits``: the values of runner.GPU_DESIGNS to compare (0: one chunk a call; default 0 and the
+current value).
 
 The study: studies/exhaustive-map.toml with its grid cut to ``--grid`` (x_flex × x_circ × w0 points
 over the same ranges; one w0 = 0.2 mm) and ``chunk_designs = --chunk``, HDF5 writing included.
@@ -45,30 +49,35 @@ def main():
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--precision", default="float32")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--limits", default=f"0,{runner.GPU_DESIGNS}")
     a = ap.parse_args()
     grouped = runner.GPU_DESIGNS
+    limits = [int(v) for v in a.limits.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "s.toml")
         with open(path, "w") as f:
             f.write(study_text(a.grid, a.chunk, a.backend, a.precision))
         study = load(path)
         runner.run(runner.with_overrides(study, output=os.path.join(tmp, "warm.h5")), progress=False)
-        times = {"one chunk a call": [], f"grouped (≤ {grouped} designs a call)": []}
+        times = {(limit, "one chunk a call" if limit == 0 else f"grouped (≤ {limit} designs a call)"): []
+                 for limit in limits}
         for r in range(a.repeat):
-            for name, limit in zip(times, (0, grouped)):
+            for (limit, name) in times:
                 runner.GPU_DESIGNS = limit
                 out = os.path.join(tmp, f"{limit}-{r}.h5")
                 t = time.perf_counter()
                 s = runner.run(runner.with_overrides(study, output=out), progress=False)
-                times[name].append(time.perf_counter() - t)
+                times[(limit, name)].append(time.perf_counter() - t)
         runner.GPU_DESIGNS = grouped
         print(f"# {platform.node()}, {s['backend']}: {study.n_designs} designs in {study.n_chunks} chunks of "
               f"{a.chunk}, {study.psi_samples} ψ")
-        for name, ts in times.items():
-            print(f"{name:<36} " + "  ".join(f"{t:.2f} s" for t in ts))
-        with h5py.File(os.path.join(tmp, "0-0.h5"), "r") as f, h5py.File(os.path.join(tmp, f"{grouped}-0.h5"), "r") as g:
-            same = all(np.array_equal(f[k][...], g[k][...], equal_nan=f[k].dtype.kind == "f") for k in f)
-        print("files equal dataset by dataset:", same)
+        for (limit, name), ts in times.items():
+            print(f"{name:<40} " + "  ".join(f"{t:.2f} s" for t in ts))
+        with h5py.File(os.path.join(tmp, f"{limits[0]}-0.h5"), "r") as f:
+            for limit in limits[1:]:
+                with h5py.File(os.path.join(tmp, f"{limit}-0.h5"), "r") as g:
+                    same = all(np.array_equal(f[k][...], g[k][...], equal_nan=f[k].dtype.kind == "f") for k in f)
+                print(f"files of {limits[0]} and {limit} equal dataset by dataset:", same)
 
 
 if __name__ == "__main__":

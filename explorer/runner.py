@@ -259,18 +259,36 @@ def strength_of_chunk(study: Study, backend, design: M.Design, res: dict) -> dic
     return out
 
 
-GPU_DESIGNS = 1 << 17    # designs a backend call on a GPU (about 10^5 fill it: kernels.pipeline.PIPELINE_DESIGNS)
+GPU_DESIGNS = 1 << 20    # designs a backend call on a GPU: several of the GPU pipeline's blocks
+#                          (kernels.pipeline.PIPELINE_DESIGNS, 2^17), so that the host prepares one
+#                          block while the GPU runs another
+
+
+def group_designs(study: Study) -> int:
+    """The most designs :func:`chunk_groups` puts in one backend call on a GPU: GPU_DESIGNS, halved
+    while one call's memory (kernels.model.estimate_resources) would exceed half of what a chunk may
+    take (MEMORY_FRACTION of the physical memory); one chunk (no grouping) for a study that stores
+    the curves over ψ (they are computed by the reference, (n, ψ samples) arrays each)."""
+    if study.psi_resolved:
+        return study.chunk_designs
+    limit = GPU_DESIGNS
+    phys = M.physical_memory()
+    while phys is not None and limit > study.chunk_designs and \
+            M.estimate_resources(study.psi_samples, study.n_designs, limit)[0] > M.MEMORY_FRACTION * phys / 2:
+        limit //= 2
+    return limit
 
 
 def chunk_groups(study: Study, pending, gpu: bool) -> list:
     """The pending chunks (ascending) as the lists evaluated in one backend call each: one chunk a
-    call, or on a GPU (``gpu``) runs of consecutive chunks of at most GPU_DESIGNS designs in all
-    (at least one chunk: a chunk larger than that is one call)."""
+    call, or on a GPU (``gpu``) runs of consecutive chunks of at most :func:`group_designs` designs
+    in all (at least one chunk: a chunk larger than that is one call)."""
     groups = []
+    limit = group_designs(study) if gpu else 0
     for k in pending:
         if groups and gpu:
             last = groups[-1]
-            if k == last[-1] + 1 and chunk_bounds(study, k)[1] - chunk_bounds(study, last[0])[0] <= GPU_DESIGNS:
+            if k == last[-1] + 1 and chunk_bounds(study, k)[1] - chunk_bounds(study, last[0])[0] <= limit:
                 last.append(k)
                 continue
         groups.append([k])

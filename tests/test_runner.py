@@ -253,10 +253,11 @@ def test_second_run_on_one_output_is_refused_and_the_first_finishes(small, tmp_p
     assert not os.path.exists(str(out) + ".lock")
 
 
-def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(small, tmp_path, full, monkeypatch):
+def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(tmp_path, monkeypatch):
     """A backend on a GPU (a stand-in: the reference flagged ``gpu``) gets runs of consecutive
-    pending chunks, at most GPU_DESIGNS designs a call; the file equals the run of one chunk a call.
-    A resumed run groups only chunks that follow each other; a CPU backend gets one chunk a call."""
+    pending chunks, at most group_designs designs a call; the file equals the run of one chunk a
+    call on the CPU backend. A resumed run groups only chunks that follow each other; a CPU backend
+    gets one chunk a call, and so does a study that stores the curves over ψ."""
     from explorer import runner
     from kernels.backends import get_backend
     cpu = get_backend("numpy")
@@ -268,18 +269,34 @@ def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(small
         def evaluate(self, design, opts=None):
             calls.append(M.batch_size(design))
             return super().evaluate(design, opts)
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL.replace("psi_resolved = true", "psi_resolved = false"))
+    study = load(p)
+    assert not study.psi_resolved and study.n_chunks == 8
+    one = tmp_path / "one.h5"
+    runner.run(runner.with_overrides(study, output=str(one)), progress=False)
     monkeypatch.setattr(runner, "get_backend", lambda *a: OnGpu())
     monkeypatch.setattr(runner, "GPU_DESIGNS", 3)
-    study = load(small)
     out = tmp_path / "gpu.h5"
     runner.run(runner.with_overrides(study, output=str(out)), progress=False)
     assert calls == [3, 3, 2]          # 8 chunks of one design
-    assert_same(full, out)
-    st = runner.with_overrides(study, output=str(out))
-    assert runner.chunk_groups(st, [0, 1, 2, 4, 5, 7], True) == [[0, 1, 2], [4, 5], [7]]
-    assert runner.chunk_groups(st, [0, 1, 2, 4], False) == [[0], [1], [2], [4]]
+    assert_same(one, out)
+    assert runner.chunk_groups(study, [0, 1, 2, 4, 5, 7], True) == [[0, 1, 2], [4, 5], [7]]
+    assert runner.chunk_groups(study, [0, 1, 2, 4], False) == [[0], [1], [2], [4]]
+    assert runner.chunk_groups(load_text(tmp_path, SMALL), [0, 1, 2], True) == [[0], [1], [2]]   # curves
     monkeypatch.setattr(runner, "GPU_DESIGNS", 0)     # a chunk larger than the limit: one call
-    assert runner.chunk_groups(st, [3, 4], True) == [[3], [4]]
+    assert runner.chunk_groups(study, [3, 4], True) == [[3], [4]]
+    monkeypatch.setattr(runner, "GPU_DESIGNS", 64)    # the memory caps a call, down to one chunk
+    monkeypatch.setattr(M, "physical_memory", lambda: None)
+    assert runner.group_designs(study) == 64
+    monkeypatch.setattr(M, "physical_memory", lambda: 1)
+    assert runner.group_designs(study) == study.chunk_designs == 1
+
+
+def load_text(tmp_path, text):
+    p = tmp_path / "other.toml"
+    p.write_text(text)
+    return load(p)
 
 
 def test_ctrl_c_ends_the_run_with_130_and_the_file_resumes(small, tmp_path, full):
