@@ -82,6 +82,41 @@ def test_swg_check_agrees_across_backends(capsys, spec, precision):
     assert abs(got["engaged_teeth"] - ref["engaged_teeth"]) < 0.01
 
 
+def test_auto_times_whole_evaluations_and_remeasures_another_probes_choice(tmp_path, monkeypatch):
+    """auto's CPU choice (registry._cpu_choice) times backend.evaluate, not the sweep: stand-ins
+    whose sweeps rank one way and evaluations the other give the evaluation's winner; a choice
+    remembered by another probe (the sweep's, before 2026-12-23) is measured again, and this
+    probe's remembered choice is used without measuring."""
+    import json
+    import time as _time
+    from kernels.backends import registry
+
+    class Stand:
+        def __init__(self, sweep_s, evaluate_s):
+            self.sweep_s, self.evaluate_s = sweep_s, evaluate_s
+
+        def sweep(self, design, psi):
+            _time.sleep(self.sweep_s)
+
+        def evaluate(self, design, opts=None):
+            assert M.batch_size(design) == 512 and opts.psi_samples == 181
+            _time.sleep(self.evaluate_s)
+    made = []
+
+    def stand_in(spec, precision):
+        made.append(spec)
+        return {"opencl": Stand(0.0, 0.06), "warp:cpu": Stand(0.06, 0.01)}[spec]
+    monkeypatch.setattr(registry, "cache_dir", lambda: str(tmp_path))
+    monkeypatch.setattr(registry, "get_backend", stand_in)
+    path = tmp_path / "auto-backend.json"
+    path.write_text(json.dumps({"cpu_backend": "opencl", "seconds": {"opencl": 0.03, "warp:cpu": 0.04}}))
+    assert registry._cpu_choice() == "warp:cpu" and made == ["opencl", "warp:cpu"]
+    saved = json.loads(path.read_text())
+    assert saved["probe"] == registry.CPU_PROBE and saved["seconds"]["warp:cpu"] < saved["seconds"]["opencl"]
+    made.clear()
+    assert registry._cpu_choice() == "warp:cpu" and made == []
+
+
 @pytest.mark.parametrize("spec", ["warp:cpu", "opencl"])
 def test_a_cpu_device_is_no_gpu(spec):
     """Backend.gpu (what swg mc sizes its batches by) is False on the CPU devices here."""

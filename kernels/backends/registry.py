@@ -89,26 +89,43 @@ def _auto(precision: str) -> Backend:
     raise BackendError("no backend can run here")  # pragma: no cover - numpy always can
 
 
+CPU_PROBE = "evaluate: 512 designs x 181 psi, float32"   # what _cpu_choice times (a remembered choice
+#                                                         made by another probe is measured again)
+
+
 def _cpu_choice():
-    """The faster CPU backend on this machine (opencl or warp:cpu), measured once on a small fixed grid
-    and remembered in the cache directory; None if neither runs."""
+    """The faster CPU backend on this machine (opencl or warp:cpu), measured once and remembered in
+    the cache directory; None if neither runs. What is timed is the whole evaluation that studies and
+    the Monte Carlo run, on a batch as large as theirs (CPU_PROBE: 512 designs of the 200/202 gear
+    across ξ_R, some interfering, so that the refinement and the deepest-overlap searches count;
+    a study chunk is 256 designs by default, a Monte Carlo batch 64 × 404 engagements), the best of
+    two runs after a warm-up. (Until 2026-12-23 the probe timed the sweep of 64 designs, on which PoCL
+    and Warp's CPU device are level here, 0.037 s against 0.040 s, and chose PoCL: on whole
+    evaluations of 1024 designs or more PoCL takes 2.1–2.9× Warp's time on this 2-core machine, and
+    the Monte Carlo ran 5.1 samples/s against 16.6; on 64 designs PoCL is the faster, 0.09 against
+    0.25 s, Warp's per-block overheads, hence a probe of batch size.)"""
     path = os.path.join(cache_dir(), "auto-backend.json")
     try:
         with open(path) as fh:
-            return json.load(fh)["cpu_backend"]
-    except (OSError, ValueError, KeyError):
+            saved = json.load(fh)
+        if saved.get("probe") == CPU_PROBE:
+            return saved["cpu_backend"]
+    except (OSError, ValueError, KeyError, AttributeError):
         pass
-    design = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=np.linspace(0.0, 1.0, 64),
+    design = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=np.linspace(0.0, 1.0, 512),
                       x_circ=0.7, w0=0.2)
-    psi = R.sweep_grid(M.cycle_period(design), 181)
+    opts = R.Options(psi_samples=181)
     times = {}
     for spec in ("opencl", "warp:cpu"):
         try:
             be = get_backend(spec, "float32")
-            be.sweep(design, psi)               # compile / warm up
-            t = time.perf_counter()
-            be.sweep(design, psi)
-            times[spec] = time.perf_counter() - t
+            be.evaluate(design, opts)           # compile / warm up
+            runs = []
+            for _ in range(2):
+                t = time.perf_counter()
+                be.evaluate(design, opts)
+                runs.append(time.perf_counter() - t)
+            times[spec] = min(runs)
         except BackendError:
             continue
     if not times:
@@ -116,7 +133,7 @@ def _cpu_choice():
     best = min(times, key=times.get)
     try:
         with open(path, "w") as fh:
-            json.dump({"cpu_backend": best, "seconds": times}, fh)
+            json.dump({"cpu_backend": best, "probe": CPU_PROBE, "seconds": times}, fh)
     except OSError:
         pass
     return best
