@@ -296,16 +296,18 @@ def chunk_groups(study: Study, pending, gpu: bool) -> list:
 
 
 def group_bounds(study: Study, ks) -> tuple[int, int]:
-    """Flat design indices a..b of the consecutive chunks ``ks``."""
+    """Flat design indices a..b of chunk ``ks`` (an int) or of the consecutive chunks ``ks``."""
+    ks = [ks] if isinstance(ks, (int, np.integer)) else ks
     return chunk_bounds(study, ks[0])[0], chunk_bounds(study, ks[-1])[1]
 
 
-def evaluate_chunk(study: Study, backend, k: int, span=None):
-    """(results, curves or None) of chunk k: the one computation of a chunk, serial or on a worker
-    (``span``: the designs a..b to evaluate instead, those of a group of :func:`chunk_groups`).
-    The results are ``backend.evaluate``'s with the tooth-strength metrics of :func:`strength_of_chunk`
-    added; with constraints, ``feasible`` is the clearance verdict AND ``constraints_met``."""
-    a, b = chunk_bounds(study, k) if span is None else span
+def evaluate_chunk(study: Study, backend, ks):
+    """(results, curves or None) of chunk ``ks`` (an int), or of the consecutive chunks ``ks`` (a
+    group of :func:`chunk_groups`) in one backend call: the one computation of chunks, serial or on a
+    worker. The results are ``backend.evaluate``'s with the tooth-strength metrics of
+    :func:`strength_of_chunk` added; with constraints, ``feasible`` is the clearance verdict AND
+    ``constraints_met``."""
+    a, b = group_bounds(study, ks)
     design = study.design(a, b)
     with np.errstate(all="ignore"):
         res = backend.evaluate(design, study.options())
@@ -337,9 +339,9 @@ class _Serial:
 
     def chunks(self, pending):
         """(chunks, results, curves, None, seconds) of each backend call (:func:`chunk_groups`)."""
-        for ks in chunk_groups(self.study, sorted(pending), bool(getattr(self.backend, "gpu", False))):
+        for ks in chunk_groups(self.study, sorted(pending), self.backend.gpu):
             t0 = time.perf_counter()
-            res, curves = evaluate_chunk(self.study, self.backend, ks[0], group_bounds(self.study, ks))
+            res, curves = evaluate_chunk(self.study, self.backend, ks)
             yield ks, res, curves, None, time.perf_counter() - t0
 
 

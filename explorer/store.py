@@ -760,16 +760,17 @@ class Writer:
         that together might not fit (:meth:`ensure_room`) are written one by one. Only the datasets
         of the file are written (KeyError when ``res`` lacks one of them)."""
         ks = [ks] if isinstance(ks, (int, np.integer)) else [int(k) for k in ks]
-        if len(ks) > 1:
-            try:
-                self.ensure_room(ks[0], ks[-1])
-            except NoSpace:
-                a0 = self._span(ks[0])[0]
-                for k in ks:
-                    a, b = self._span(k)
-                    cut = lambda d: None if d is None else {name: v[a - a0:b - a0] for name, v in d.items()}
-                    self.write(k, cut(res), cut(curves))
-                return
+        try:
+            self.ensure_room(ks[0], ks[-1] if len(ks) > 1 else None)
+        except NoSpace:
+            if len(ks) == 1:
+                raise
+            a0 = self._span(ks[0])[0]
+            for k in ks:
+                a, b = self._span(k)
+                cut = lambda d: None if d is None else {name: v[a - a0:b - a0] for name, v in d.items()}
+                self.write(k, cut(res), cut(curves))
+            return
         s = self.study
         a, b = self._span(ks[0], ks[-1])
         arrays = {name: np.asarray(res[name], dtype=float) * fac for name, (_, _, fac) in METRICS.items()}
@@ -784,8 +785,6 @@ class Writer:
             arrays[CONSTRAINTS_MET] = np.asarray(res[CONSTRAINTS_MET]).astype(np.int8)
         if curves:
             arrays.update({name: np.asarray(v, dtype=float) * UM for name, v in curves.items()})
-        if len(ks) == 1:
-            self.ensure_room(ks[0])
         try:
             for sl in slabs(s.shape, a, b):
                 lo = int(np.ravel_multi_index(tuple(x.start for x in sl), s.shape)) - a

@@ -284,7 +284,7 @@ def test_consecutive_chunks_written_together_equal_one_by_one(tmp_path, monkeypa
     p.write_text(SMALL)
     study = load(p)
     ks = list(range(study.n_chunks))
-    res, curves = runner.evaluate_chunk(study, get_backend("numpy"), 0, (0, study.n_designs))
+    res, curves = runner.evaluate_chunk(study, get_backend("numpy"), ks)
     files = {}
     checked = []
     real = S.Writer.ensure_room
