@@ -31,7 +31,7 @@ from kernels import model as M
 
 from . import montecarlo as MC
 from .schema import UM
-from .store import HDF5_SIGNATURE, open_read
+from .store import COMPRESSION, HDF5_SIGNATURE, open_read
 from .version import __version__
 
 KIND = "swg montecarlo"         # the root attribute ``kind`` of every file written here
@@ -117,17 +117,17 @@ def _write(tmp, study, settings, results, backend, precision, elapsed, described
                 scale = UM if key in LENGTHS else (math.degrees(1.0) if key in ANGLES else 1.0)
                 g.attrs[f"nominal_{key}"] = v * scale
             cols = MC.columns(settings, int(study.gear["z_circ"]))
-            ds = g.create_dataset("inputs", data=res["X"], compression="gzip")
+            ds = g.create_dataset("inputs", data=res["X"], **COMPRESSION)
             ds.attrs["columns"] = json.dumps([f"{n}.{v}" for n, v in cols])
             ds.attrs["units"] = json.dumps([("rad" if v == "phase" else MC.TOLERANCES[n][0] or "1") for n, v in cols])
             for key, v in res["metrics"].items():
                 v = np.asarray(v)
                 if key in LENGTHS:
-                    d = g.create_dataset(key, data=v * UM, compression="gzip"); d.attrs["units"] = "um"
+                    d = g.create_dataset(key, data=v * UM, **COMPRESSION); d.attrs["units"] = "um"
                 elif key in ANGLES:
-                    d = g.create_dataset(key, data=np.degrees(v), compression="gzip"); d.attrs["units"] = "degree"
+                    d = g.create_dataset(key, data=np.degrees(v), **COMPRESSION); d.attrs["units"] = "degree"
                 else:
-                    g.create_dataset(key, data=v.astype(np.int32) if v.dtype == bool else v, compression="gzip")
+                    g.create_dataset(key, data=v.astype(np.int32) if v.dtype == bool else v, **COMPRESSION)
             q = g.create_dataset("quantiles", data=s["quantiles"])
             q.attrs["min_samples"] = s["quantile_min_samples"]     # resolved when samples ≥ this
             g.create_dataset("min_gap_quantiles", data=s["min_gap_quantiles"] * UM).attrs["units"] = "um"

@@ -190,6 +190,11 @@ def model_recorded(attrs) -> bool:
 LOCK_WAIT_S = 10.0     # how long a writer waits for a reader's HDF5 file lock to go
 METADATA_ROOM = 16384  # bytes a chunk's write may add to the file besides its data chunks (index, flushes)
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+# the filters of every result dataset: HDF5's byte shuffle, then gzip at level 1 (both built into every
+# HDF5 library: any reader opens the file without a plugin). Against plain gzip at h5py's default level
+# 4 the 201 x 201 x 13 float32 map writes in 0.35 s instead of 0.77 s and takes 11.0 MB instead of
+# 14.5 (BENCHMARKS.md, 2026-12-23 20:40); a file written before keeps its own filters when resumed.
+COMPRESSION = dict(compression="gzip", compression_opts=1, shuffle=True)
 
 
 class StoreFailure(OSError):
@@ -611,7 +616,7 @@ def _build(f: h5py.File, study: Study, meta: dict, datasets=None) -> None:
 
     def make(name, extra_shape=(), extra_dims=(), dt=dtype, fill=np.nan):
         d = f.create_dataset(name, shape=shape + extra_shape, dtype=dt, chunks=True,
-                             compression="gzip", fletcher32=True, fillvalue=fill)
+                             fletcher32=True, fillvalue=fill, **COMPRESSION)
         for i, ax in enumerate(AXES):
             d.dims[i].attach_scale(coords[ax])
         for j, sc in enumerate(extra_dims):

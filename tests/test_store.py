@@ -72,6 +72,8 @@ def test_new_file_is_nan_filled(tmp_path):
         assert np.isnan(f["min_gap"][...]).all() and (f["feasible"][...] == -1).all()
         assert f["done"][...].sum() == 0 and f.attrs["complete"] == 0
         assert f["min_gap"].compression == "gzip" and f["min_gap"].chunks is not None
+        # byte shuffle before gzip level 1 (store.COMPRESSION): every HDF5 library has both filters
+        assert f["min_gap"].shuffle and f["min_gap"].compression_opts == 1 and f["feasible"].shuffle
 
 
 def test_writer_waits_for_a_reader_holding_the_file_lock(tmp_path, monkeypatch):
