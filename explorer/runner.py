@@ -4,8 +4,9 @@ A chunk is a block of ``chunk_designs`` consecutive designs of the flattened (x_
 (C order). Each chunk is written, flushed, then marked done and flushed again, so a run killed at any
 moment resumes without recomputing finished chunks, and gives the same file as an uninterrupted run.
 On a GPU, consecutive pending chunks are evaluated together, up to GPU_DESIGNS designs a backend call
-(:func:`chunk_groups`), and written together (store.Writer.write: done once their data is flushed);
-a design's result does not depend on its batch.
+(:func:`chunk_groups`), and written together (store.Writer.write: done once their data is flushed)
+by a thread of their own while the next group computes (:class:`_WriteBehind`); a design's result
+does not depend on its batch.
 """
 from __future__ import annotations
 
@@ -264,6 +265,51 @@ GPU_DESIGNS = 1 << 20    # designs a backend call on a GPU: several of the GPU p
 #                          block while the GPU runs another
 
 
+WRITE_BEHIND = True      # on a GPU, write a group while the next one computes (_WriteBehind)
+
+
+class _WriteBehind:
+    """The writes of a run on a GPU, each in a thread of its own while the main thread computes the
+    next group: the HDF5 store's compression (about as long as the kernels of the whole exhaustive
+    map on an H200) then overlaps the GPU's work; h5py releases the GIL while it writes a dataset.
+    One write at a time, in the order given, with the same sequence as a write in the main thread
+    (data, flush, done marks, flush: a kill leaves every chunk done with its data or not done); only
+    the write's thread touches the file while it runs. :meth:`wait` returns what the last write was
+    given once it is written, and raises its error (store.NoSpace, …) there."""
+
+    def __init__(self, writer):
+        self.writer = writer
+        self.thread = None
+        self.item = None
+        self.error = None
+
+    def start(self, ks, res, curves, extra) -> None:
+        """Write chunks ``ks`` (Writer.write) in a new thread; the previous write must be waited for."""
+        assert self.thread is None
+        self.item = (ks, extra)
+        self.thread = threading.Thread(target=self._write, args=(ks, res, curves), name="swg-write",
+                                       daemon=True)
+        self.thread.start()
+
+    def _write(self, ks, res, curves) -> None:
+        try:
+            self.writer.write(ks, res, curves)
+        except BaseException as e:      # noqa: BLE001 — raised in the main thread by wait()
+            self.error = e
+
+    def wait(self):
+        """(ks, extra) of the write in flight once it is written; None when there is none."""
+        if self.thread is None:
+            return None
+        self.thread.join()
+        self.thread = None
+        item, self.item = self.item, None
+        if self.error is not None:
+            e, self.error = self.error, None
+            raise e
+        return item
+
+
 def group_designs(study: Study) -> int:
     """The most designs :func:`chunk_groups` puts in one backend call on a GPU: GPU_DESIGNS, halved
     while one call's memory (kernels.model.estimate_resources) would exceed half of what a chunk may
@@ -449,30 +495,51 @@ def run(study: Study, overwrite: bool = False, progress: bool | None = None, log
             left = len(pending) - written
             return Interrupted(f"interrupted; {left} of {study.n_chunks} chunk{'s' if study.n_chunks != 1 else ''} "
                                f"of {target} left to compute: run the same command to resume")
+        behind = _WriteBehind(w) if WRITE_BEHIND and pool is None and ev.backend.gpu else None
+
+        def account(ks, done, seconds):
+            nonlocal written, compute
+            written += len(ks)
+            a, b = group_bounds(study, ks)
+            bar.update(b - a)
+            compute += seconds
+            if done is not None:
+                s = workers.setdefault(done.worker, {"chunks": 0, "designs": 0, "compute_s": 0.0,
+                                                     "addresses": []})
+                s["chunks"] += 1
+                s["designs"] += b - a
+                s["compute_s"] += seconds
+                if done.address not in s["addresses"]:
+                    s["addresses"].append(done.address)
+
+        def written_behind():
+            """Wait for the write in flight (if any) and count it."""
+            item = behind.wait()
+            if item is not None:
+                account(item[0], *item[1])
         try:
             if stop.requested:
                 raise interrupted()
             for ks, res, curves, done, seconds in ev.chunks(pending):
-                w.write(ks, res, curves)
-                written += len(ks)
-                a, b = group_bounds(study, ks)
-                bar.update(b - a)
-                compute += seconds
-                if done is not None:
-                    s = workers.setdefault(done.worker, {"chunks": 0, "designs": 0, "compute_s": 0.0,
-                                                         "addresses": []})
-                    s["chunks"] += 1
-                    s["designs"] += b - a
-                    s["compute_s"] += seconds
-                    if done.address not in s["addresses"]:
-                        s["addresses"].append(done.address)
+                if behind is None:
+                    w.write(ks, res, curves)
+                    account(ks, done, seconds)
+                else:
+                    written_behind()
+                    behind.start(ks, res, curves, (done, seconds))
+                    if stop.requested:
+                        written_behind()
                 if stop.requested and written < len(pending):
                     raise interrupted()
+            if behind is not None:
+                written_behind()
         except Exception:
             if stop.requested:          # a Ctrl-C also reached the cluster's workers: say why
                 raise interrupted() from None
             raise
         finally:
+            if behind is not None and behind.thread is not None:
+                behind.thread.join()    # an error here: the file is left as a kill would leave it
             bar.close()
             w.close()
         elapsed = time.perf_counter() - t_start

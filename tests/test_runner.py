@@ -293,6 +293,89 @@ def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(tmp_p
     assert runner.group_designs(study) == study.chunk_designs == 1
 
 
+def _gpu_standin(calls, hook=None):
+    """The numpy backend flagged ``gpu`` (explorer.runner then groups chunks and writes behind);
+    ``hook(call number)`` runs before each evaluation."""
+    from kernels.backends import get_backend
+    cpu = get_backend("numpy")
+
+    class OnGpu(type(cpu)):
+        gpu = True
+
+        def evaluate(self, design, opts=None):
+            calls.append(M.batch_size(design))
+            if hook is not None:
+                hook(len(calls))
+            return super().evaluate(design, opts)
+    return OnGpu()
+
+
+def test_on_a_gpu_a_group_is_written_while_the_next_computes(tmp_path, monkeypatch):
+    """runner._WriteBehind: the write of a group is still running when the next group's evaluation
+    starts (the write waits, up to 60 s, for that evaluation to begin: without the overlap it would
+    time out); the file equals the one written in the main thread (WRITE_BEHIND off)."""
+    import threading
+    from explorer import runner
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL.replace("psi_resolved = true", "psi_resolved = false"))
+    study = load(p)
+    calls, began, overlapped = [], threading.Event(), []
+    monkeypatch.setattr(runner, "get_backend", lambda *a: _gpu_standin(calls, lambda n: n == 2 and began.set()))
+    monkeypatch.setattr(runner, "GPU_DESIGNS", 4)
+    write = S.Writer.write
+
+    def slow_write(self, ks, res, curves=None):
+        if ks[0] == 0:
+            overlapped.append(threading.current_thread() is not threading.main_thread() and began.wait(60))
+        return write(self, ks, res, curves)
+    monkeypatch.setattr(S.Writer, "write", slow_write)
+    out = tmp_path / "behind.h5"
+    runner.run(runner.with_overrides(study, output=str(out)), progress=False)
+    assert calls == [4, 4] and overlapped == [True]
+    monkeypatch.setattr(runner, "WRITE_BEHIND", False)
+    plain = tmp_path / "plain.h5"
+    runner.run(runner.with_overrides(study, output=str(plain)), progress=False)
+    assert_same(plain, out)
+
+
+def test_on_a_gpu_a_failed_write_or_a_ctrl_c_keeps_the_file_resumable(tmp_path, monkeypatch):
+    """A write that fails in its thread (here: no room for the second group) is raised by the run,
+    and a Ctrl-C during the second group's evaluation stops once that group is written; each file
+    resumes to the uninterrupted run's."""
+    from explorer import runner
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL.replace("psi_resolved = true", "psi_resolved = false"))
+    study = load(p)
+    whole = tmp_path / "whole.h5"
+    runner.run(runner.with_overrides(study, output=str(whole)), progress=False)
+    monkeypatch.setattr(runner, "GPU_DESIGNS", 3)
+    calls = []
+    monkeypatch.setattr(runner, "get_backend", lambda *a: _gpu_standin(calls))
+    room = S.Writer.ensure_room
+
+    def full_at_3(self, k, last=None):
+        if k == 3:
+            raise S.NoSpace("no room for chunk 3")
+        return room(self, k, last)
+    monkeypatch.setattr(S.Writer, "ensure_room", full_at_3)
+    out = tmp_path / "full.h5"
+    with pytest.raises(S.NoSpace, match="chunk 3"):
+        runner.run(runner.with_overrides(study, output=str(out)), progress=False)
+    assert done_count(out) == 3
+    monkeypatch.setattr(S.Writer, "ensure_room", room)
+    runner.run(runner.with_overrides(study, output=str(out)), progress=False)
+    assert_same(whole, out)
+    calls.clear()
+    monkeypatch.setattr(runner, "get_backend",
+                        lambda *a: _gpu_standin(calls, lambda n: n == 2 and os.kill(os.getpid(), signal.SIGINT)))
+    out = tmp_path / "stopped.h5"
+    with pytest.raises(runner.Interrupted, match="2 of 8 chunks"):
+        runner.run(runner.with_overrides(study, output=str(out)), progress=False)
+    assert calls == [3, 3] and done_count(out) == 6
+    runner.run(runner.with_overrides(study, output=str(out)), progress=False)
+    assert_same(whole, out)
+
+
 def load_text(tmp_path, text):
     p = tmp_path / "other.toml"
     p.write_text(text)
