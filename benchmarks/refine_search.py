@@ -34,8 +34,8 @@ TOL = 1e-6
 
 
 def v_secant(f, a, b, tol=TOL, cap=40):
-    """(min value, evaluations) of the V-secant search of f over (a, b); the ends are evaluated for the
-    models but are no candidates (as golden section's)."""
+    """(min value, evaluations) of the V-secant search of f over (a, b); the ends are evaluated (and
+    counted) for the models but are no candidates (as golden section's)."""
     pts = {a: f(a), b: f(b)}
     for x in (b - GOLDEN * (b - a), a + GOLDEN * (b - a)):
         pts[x] = f(x)
@@ -87,7 +87,7 @@ def v_secant(f, a, b, tol=TOL, cap=40):
             x = xm + (1 - GOLDEN) * (hi - xm) if hi - xm > xm - lo else xm - (1 - GOLDEN) * (xm - lo)
         pts[x] = f(x)
         n += 1
-    return min(v for x, v in pts.items() if x not in (a, b)), n
+    return min(v for x, v in pts.items() if x not in (a, b)), n + 2
 
 
 def main():
