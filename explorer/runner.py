@@ -539,7 +539,7 @@ def run(study: Study, overwrite: bool = False, progress: bool | None = None, log
             raise
         finally:
             if behind is not None and behind.thread is not None:
-                behind.thread.join()    # an error here: the file is left as a kill would leave it
+                behind.thread.join()    # the write in flight ends first (its own error gives way)
             bar.close()
             w.close()
         elapsed = time.perf_counter() - t_start
