@@ -14,7 +14,7 @@ the date (ISO) and the backend.
 
 Units as in ``swg check``: clearances and backlash in µm, angles in degrees, radii, tip lands and
 thicknesses in mm (and in units of the module, ``m``), stress in MPa. Every number is printed with the
-digits ``swg check`` prints (:func:`explorer.commands.check.num`).
+digits ``swg check`` prints (:func:`explorer.verdicts.num`).
 """
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from kernels import model as M  # noqa: E402
 
 from . import plots  # noqa: E402
-from .commands.check import model_words, num, strength_verdict_line, verdict_line  # noqa: E402
+from .verdicts import model_words, num, strength_verdict_line, verdict_line  # noqa: E402
 from .version import __version__  # noqa: E402
 
 A4_IN = (8.27, 11.69)           # A4 portrait [in]
@@ -172,7 +172,7 @@ def mc_rows(mc: dict, path: str, index: int) -> list:
 
 
 def verdict_text(r: dict) -> str:
-    """The verdict of ``swg check`` (:func:`explorer.commands.check.verdict_line`) and, when some
+    """The verdict of ``swg check`` (:func:`explorer.verdicts.verdict_line`) and, when some
     limit is given, its strength verdict."""
     text = "verdict: " + verdict_line(r)
     if len(r.get("constraints", {})) > 2:

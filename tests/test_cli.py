@@ -480,7 +480,8 @@ def test_inputs_echoed_as_given(capsys):
 
 
 def test_no_negative_zero_in_the_table():
-    from explorer.commands.check import format_table, num
+    from explorer.commands.check import format_table
+    from explorer.verdicts import num
     assert num(-0.0004, 3) == "0.000" and num(-0.0, 3, 9) == "    0.000" and num(-0.0006, 3) == "-0.001"
     r = {"min_h_rg_um": -1e-5, "psi_h_rg_deg": -1e-7, "min_h_gr_um": 2.0, "psi_h_gr_deg": 1.0,
          "min_gap_um": -1e-5, "psi_gap_deg": -1e-7, "backlash_um": -1e-9, "backlash_arcmin": -1e-9,

@@ -23,7 +23,7 @@ import pytest  # noqa: E402
 
 from explorer import report as REP  # noqa: E402
 from explorer.cli import main  # noqa: E402
-from explorer.commands.check import num, verdict_line  # noqa: E402
+from explorer.verdicts import num, verdict_line  # noqa: E402
 from explorer.version import __version__  # noqa: E402
 from kernels.model import MODEL_VERSION  # noqa: E402
 from cli_errors import one_line_error  # noqa: E402

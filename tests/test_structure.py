@@ -4,7 +4,8 @@
 ``explorer/`` has none either: the study file's errors, typed readers and units live in
 explorer.schema (study and montecarlo both build on it), the version in explorer.version, RunFailure
 in explorer.errors and the Monte Carlo file's layout check in explorer.mcstore (with its writing and
-readers; the subcommands, ``swg info`` among them, in explorer.commands).
+readers; the subcommands, ``swg info`` among them, in explorer.commands, which only explorer.cli
+imports).
 """
 from __future__ import annotations
 
@@ -92,6 +93,15 @@ def test_kernels_have_no_import_cycles():
 
 def test_explorer_has_no_import_cycles():
     assert import_cycles("explorer") == []
+
+
+def test_only_the_command_line_imports_the_subcommands():
+    """explorer.commands (the subcommands) sit on top of explorer: a library module (the report, the
+    runner, …) never imports one; the words a check result shares live in explorer.verdicts."""
+    graph = import_graph("explorer")
+    users = sorted(m for m, deps in graph.items() if not m.startswith("explorer.commands")
+                   and any(d.startswith("explorer.commands") for d in deps))
+    assert users == ["explorer.cli"]
 
 
 def test_backends_package_example_runs():

@@ -17,7 +17,8 @@ from kernels import strength as S
 from kernels.backends import PRECISIONS, BackendError, get_backend
 
 from ..errors import UsageError
-from ..schema import DEFAULT_PSI_SAMPLES, check_psi_samples, describe_model
+from ..schema import DEFAULT_PSI_SAMPLES, check_psi_samples
+from ..verdicts import model_words, num, strength_verdict_line, verdict_line
 from .options import add_design_options, add_strength_options, design_from_args, number, strength_from_args
 
 UM = 1000.0  # µm per mm
@@ -236,49 +237,6 @@ def write_curve(path: str, design: M.Design, opts: R.Options, overwrite: bool) -
             w.writerow([f"{math.degrees(p):.6f}"] + [f"{c[k][0, i] * UM:.6f}" for k in R.METRICS])
 
 
-def num(x: float, digits: int, width: int = 0) -> str:
-    """``x`` to ``digits`` decimals, right-aligned in ``width``; a value that rounds to zero prints
-    as 0.000, never -0.000."""
-    text = f"{x:.{digits}f}"
-    if float(text) == 0.0:
-        text = text.lstrip("-")
-    return text.rjust(width)
-
-
-_METRIC_NAMES = {"h_rg": "min h_RG", "h_gr": "min h_GR", "gap": "min gap"}
-
-
-def verdict_line(r: dict) -> str:
-    """The table's verdict: INTERFERES / CLEAR BUT WITHIN THE MARGIN / FEASIBLE, with the reason."""
-    mins = {k: r[f"min_{k}_um"] for k in _METRIC_NAMES}
-    margins = r["margins_um"]
-    if r["verdict"] == "interferes":
-        k = min(mins, key=mins.get)
-        return f"INTERFERES ({_METRIC_NAMES[k]} {num(mins[k], 3)} µm < 0)"
-    if r["verdict"] == "within_margin":
-        below = [f"{_METRIC_NAMES[k]} {_beside(mins[k], margins[k])} µm ≤ {margins[k]:g} µm"
-                 for k in _METRIC_NAMES if not mins[k] > margins[k]]
-        return "CLEAR BUT WITHIN THE MARGIN (no interference; " + ", ".join(below) + ")"
-    margin = max(margins.values())
-    return "FEASIBLE (no interference" + (f", every minimum above the {margin:g} µm margin" if margin else "") + ")"
-
-
-def _beside(value: float, margin: float) -> str:
-    """``value`` [µm] to 3 decimals, or to as many more (up to 9) as it takes not to read as equal
-    to, or on the other side of, ``margin`` as printed with :g."""
-    for digits in range(3, 10):
-        text = num(value, digits)
-        if float(text) != float(f"{margin:g}") and (float(text) < float(f"{margin:g}")) == (value < margin):
-            return text
-    return num(value, 9)
-
-
-def model_words(r: dict) -> str:
-    """The model of a result in words: ``exact, cosine cam``, ``exact, ellipse cam, offset 0.5 mm``,
-    ``first-order, cosine cam``."""
-    return describe_model(r["kinematics"], r["cam"], r["cam_offset_mm"]).replace(" kinematics", "", 1)
-
-
 def strength_lines(r: dict) -> list:
     """The table's tooth strength and contact block: tip lands and root thickness (mm and units of m),
     the rim's bending strain (peak, outer-fibre extremes and their ψ) and stress when their inputs
@@ -308,12 +266,6 @@ def strength_lines(r: dict) -> list:
         lines.append(f"  {'teeth within ' + format(e['threshold_um'], 'g') + ' µm of the closest approach':<40} "
                      f"{num(e['teeth'], 2, 12)}")
     return lines
-
-
-def strength_verdict_line(r: dict) -> str:
-    """``strength: OK`` or ``strength: FAILS (reasons)`` for the constraints given."""
-    v = r["constraints"]["violations"]
-    return "  strength: " + ("OK" if not v else "FAILS (" + "; ".join(v) + ")")
 
 
 def format_table(r: dict) -> str:

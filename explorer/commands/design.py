@@ -19,7 +19,8 @@ from kernels.backends import PRECISIONS, BackendError, get_backend
 from .. import design as D
 from ..errors import UsageError
 from ..schema import DEFAULT_PSI_SAMPLES
-from .check import echo, num, options_from_args
+from ..verdicts import num
+from .check import echo, options_from_args
 from .common import check_new_file, write_new_file
 from .options import add_design_options, add_strength_options, design_from_args, number, strength_from_args
 
