@@ -270,8 +270,8 @@ WRITE_BEHIND = True      # on a GPU, write a group while the next one computes (
 
 class _WriteBehind:
     """The writes of a run on a GPU, each in a thread of its own while the main thread computes the
-    next group: the HDF5 store's compression (about as long as the kernels of the whole exhaustive
-    map on an H200) then overlaps the GPU's work; h5py releases the GIL while it writes a dataset.
+    next group, so that the HDF5 store's compression overlaps the GPU's work (h5py releases the GIL
+    while it writes a dataset).
     One write at a time, in the order given, with the same sequence as a write in the main thread
     (data, flush, done marks, flush: a kill leaves every chunk done with its data or not done); only
     the write's thread touches the file while it runs. :meth:`wait` returns what the last write was

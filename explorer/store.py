@@ -191,9 +191,8 @@ LOCK_WAIT_S = 10.0     # how long a writer waits for a reader's HDF5 file lock t
 METADATA_ROOM = 16384  # bytes a chunk's write may add to the file besides its data chunks (index, flushes)
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # the filters of every result dataset: HDF5's byte shuffle, then gzip at level 1 (both built into every
-# HDF5 library: any reader opens the file without a plugin). Against plain gzip at h5py's default level
-# 4 the 201 x 201 x 13 float32 map writes in 0.35 s instead of 0.77 s and takes 11.0 MB instead of
-# 14.5 (BENCHMARKS.md, 2026-12-23 20:40); a file written before keeps its own filters when resumed.
+# HDF5 library: any reader opens the file without a plugin; faster and smaller than plain gzip at level
+# 4, BENCHMARKS.md); a file written before keeps its own filters when resumed.
 COMPRESSION = dict(compression="gzip", compression_opts=1, shuffle=True)
 
 
@@ -766,7 +765,7 @@ class Writer:
         of the file are written (KeyError when ``res`` lacks one of them)."""
         ks = [ks] if isinstance(ks, (int, np.integer)) else [int(k) for k in ks]
         try:
-            self.ensure_room(ks[0], ks[-1] if len(ks) > 1 else None)
+            self.ensure_room(ks[0], ks[-1])
         except NoSpace:
             if len(ks) == 1:
                 raise

@@ -99,11 +99,8 @@ def _cpu_choice():
     the Monte Carlo run, on a batch as large as theirs (CPU_PROBE: 512 designs of the 200/202 gear
     across ξ_R, some interfering, so that the refinement and the deepest-overlap searches count;
     a study chunk is 256 designs by default, a Monte Carlo batch 64 × 404 engagements), the best of
-    two runs after a warm-up. (Until 2026-12-23 the probe timed the sweep of 64 designs, on which PoCL
-    and Warp's CPU device are level here, 0.037 s against 0.040 s, and chose PoCL: on whole
-    evaluations of 1024 designs or more PoCL takes 2.1–2.9× Warp's time on this 2-core machine, and
-    the Monte Carlo ran 5.1 samples/s against 16.6; on 64 designs PoCL is the faster, 0.09 against
-    0.25 s, Warp's per-block overheads, hence a probe of batch size.)"""
+    two runs after a warm-up. The two rank differently on small batches and on sweeps alone than on
+    such evaluations (BENCHMARKS.md, 2026-12-23 18:40), hence a probe of batch size."""
     path = os.path.join(cache_dir(), "auto-backend.json")
     try:
         with open(path) as fh:
