@@ -765,7 +765,7 @@ class Writer:
         of the file are written (KeyError when ``res`` lacks one of them)."""
         ks = [ks] if isinstance(ks, (int, np.integer)) else [int(k) for k in ks]
         try:
-            self.ensure_room(ks[0], ks[-1])
+            self.ensure_room(ks[0], ks[-1] if len(ks) > 1 else None)
         except NoSpace:
             if len(ks) == 1:
                 raise
