@@ -20,8 +20,9 @@ demo: $(STAMP)
 	$(VENV)/bin/swg plot feasibility studies/quickstart.h5 --w0 0.2 --margin 2 --mark 0.3,0.7 \
 	    -o studies/quickstart-feasibility.png --overwrite
 
+# on two processes (pytest-xdist), a test file to a process: a file's fixtures (the kernels' builds) once
 test: $(STAMP)
-	$(VENV)/bin/python -m pytest -q tests
+	$(VENV)/bin/python -m pytest -q -n 2 --dist loadfile tests
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/kernels_speed.py

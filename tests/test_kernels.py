@@ -265,7 +265,7 @@ def test_sweep_matches_reference(engine, sweep_sets, set_name, record_property):
     print(f"\n{engine.dialect} {engine.device_name} {engine.precision} sweep {set_name}: max |error| "
           f"[µm] h_RG, h_GR, gap_c {worst}; r_G <= 50 mm: {err[r_g <= 50].max() * UM:.4f}; "
           f"r_R < 128 mm: {err[r_r < 128].max() * UM:.4f}", file=sys.stderr)
-    record_property("sweep_max_error_um", err.max() * UM)
+    record_property("sweep_max_error_um", float(err.max() * UM))
     limit = TOL64 if engine.f64 else sweep_bound32(r_g, r_r, large_set=set_name == "2000x40-batch")
     bad = np.flatnonzero(err > limit)
     assert bad.size == 0, [(int(i), err[i] * UM, r_g[i]) for i in bad[:5]]

@@ -5,6 +5,7 @@ tolerance with a locally linear effect: P = Φ(−g0 / (|k| σ)) with the slope 
 difference of the reference), the closed-form Wilson interval, another backend with the same seed,
 an input with no effect at all (its Sobol' total index is 0), and the files written.
 """
+import functools
 import json
 import math
 import os
@@ -134,8 +135,10 @@ def test_wilson_interval_closed_form():
         assert hi == pytest.approx(min(1.0, centre + half), abs=1e-12)
 
 
+@functools.lru_cache(maxsize=None)
 def _design_with_gap(target_um):
-    """x_circ (bisection on the reference) where the 40/42-tooth design's min gap is ``target_um``."""
+    """x_circ (bisection on the reference) where the 40/42-tooth design's min gap is ``target_um``
+    (found once per target: several tests start from it)."""
     lo, hi = 0.3, 1.2
     f = lambda xc: R.evaluate(nominal(0.3, xc), OPTS)["min_gap"][0] * UM - target_um
     assert f(lo) < 0 < f(hi)
@@ -280,7 +283,7 @@ def test_ci_width_target_stops_when_reached():
     d = _design_with_gap(2.0)
     s = MC.parse_settings({"ci_width": 0.1, "max_samples": 4000, "batch": 128, "sensitivity": "none",
                            "tolerances": {"x_flex": {"dist": "normal", "sigma": 0.01}}})
-    res = MC.run_design(d, s, _fast_backend(), OPTS)
+    res = MC.run_design(d, s, _fast_backend(), R.Options(psi_samples=61))     # scaled: any ψ grid will do
     summ = res["summary"]
     assert summ["p_interference_high"] - summ["p_interference_low"] <= 0.1
     assert summ["samples"] % 256 == 0 and 256 < summ["samples"] < 4000
@@ -311,7 +314,7 @@ x_flex = {{ values = [0.3] }}
 x_circ = {{ values = [0.8] }}
 w0_mm = {{ values = [0.5] }}
 [psi]
-samples = 121
+samples = 61
 [evaluation]
 backend = "numpy"
 [montecarlo]
@@ -322,6 +325,9 @@ sensitivity_samples = 2
 x_flex = {{ dist = "normal", sigma = 0.01 }}
 cs_eccentricity_um = {{ dist = "normal", sigma = 5.0 }}
 """
+
+
+STUDY_OPTS = R.Options(psi_samples=61)     # STUDY's ψ grid (scaled down: these tests are of the command line)
 
 
 def swg(*args, cwd=None):
@@ -720,7 +726,7 @@ def test_cli_pareto_takes_the_results_file_model(tmp_path, capsys):
     assert rc == 0, err
     d0 = json.loads(out)["designs"][0]
     d = M.Design(**GEAR, x_flex=d0["x_flex"], x_circ=d0["x_circ"], kinematics="first-order")
-    assert d0["nominal_min_gap_um"] == pytest.approx(R.evaluate(d, OPTS)["min_gap"][0] * UM, abs=1e-6)
+    assert d0["nominal_min_gap_um"] == pytest.approx(R.evaluate(d, STUDY_OPTS)["min_gap"][0] * UM, abs=1e-6)
     with h5py.File(tmp_path / "p.h5", "r") as f:
         assert f.attrs["kinematics"] == "first-order"
     x = tmp_path / "x.toml"
