@@ -194,6 +194,34 @@ HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 # HDF5 library: any reader opens the file without a plugin; faster and smaller than plain gzip at level
 # 4, BENCHMARKS.md); a file written before keeps its own filters when resumed.
 COMPRESSION = dict(compression="gzip", compression_opts=1, shuffle=True)
+CHUNK_VALUES = 1 << 18        # values of one HDF5 chunk at most (1 MB of float32)
+MIN_CHUNK_DESIGNS = 1024      # designs of one HDF5 chunk at least (where the values allow)
+
+
+def chunk_shape(shape, chunk_designs: int, extra=()) -> tuple:
+    """The HDF5 chunk shape of a result dataset over the grid ``shape`` (x_flex, x_circ, w0) with
+    trailing dimensions ``extra`` (thresholds, ψ samples), whole in every chunk: a block of
+    consecutive designs of the flattened C order, (c, n_circ, n_w0), (1, c, n_w0) or (1, 1, c), of
+    about ``chunk_designs`` designs (at least MIN_CHUNK_DESIGNS, at most CHUNK_VALUES values).
+
+    The runner writes a chunk of the study (chunk_designs consecutive designs) at a time and flushes
+    it; an HDF5 chunk is compressed and written whole each time a write touches it, and in SWMR mode
+    the old copy's space is never reused. A block of consecutive designs is touched by the writes of
+    its own designs only (those of about 1 + its size / chunk_designs writes), where h5py's own
+    chunk shape, a box across the grid, is touched by many more (BENCHMARKS.md: tens of rewrites of
+    each chunk, a file many times its size). MIN_CHUNK_DESIGNS keeps a study's one large write (a
+    GPU's group) from paying for many small chunks."""
+    per = int(np.prod(extra)) if len(extra) else 1
+    want = max(1, min(max(int(chunk_designs), MIN_CHUNK_DESIGNS), CHUNK_VALUES // per))
+    c = [1] * len(shape)
+    for i in reversed(range(len(shape))):
+        if want >= shape[i]:
+            c[i] = int(shape[i])
+            want //= int(shape[i])
+        else:
+            c[i] = max(1, want)
+            break
+    return tuple(max(1, x) for x in c) + tuple(int(e) for e in extra)
 
 
 class StoreFailure(OSError):
@@ -614,7 +642,8 @@ def _build(f: h5py.File, study: Study, meta: dict, datasets=None) -> None:
     ch.make_scale("chunk")
 
     def make(name, extra_shape=(), extra_dims=(), dt=dtype, fill=np.nan):
-        d = f.create_dataset(name, shape=shape + extra_shape, dtype=dt, chunks=True,
+        d = f.create_dataset(name, shape=shape + extra_shape, dtype=dt,
+                             chunks=chunk_shape(shape, study.chunk_designs, extra_shape),
                              fletcher32=True, fillvalue=fill, **COMPRESSION)
         for i, ax in enumerate(AXES):
             d.dims[i].attach_scale(coords[ax])

@@ -548,3 +548,97 @@ def test_recover_keeps_the_datasets_and_attributes_of_the_file(first_order_run, 
         assert np.array_equal(v, before[name], equal_nan=True), name
     with h5py.File(old, "r") as f:
         assert (f["done"][...] == [1, 1, 0, 0, 0, 0]).all()
+
+
+# --------------------------------------------------------------------------- the HDF5 chunk shape
+
+GRID_STUDY = GOOD.replace("x_flex = {start = 0.0, stop = 0.6, num = 4}", "x_flex = {start = 0.0, stop = 0.6, num = 201}") \
+    .replace("x_circ = {start = 0.4, stop = 1.0, num = 3}", "x_circ = {start = 0.4, stop = 1.0, num = 201}") \
+    .replace("w0_mm = {values = [0.19, 0.2]}", "w0_mm = {start = 0.16, stop = 0.24, num = 13}") \
+    .replace("chunk_designs = 5", "chunk_designs = 256")
+
+
+def _chunk_touches(shape, chunk, chunk_designs):
+    """How many of the runner's chunks (chunk_designs consecutive designs of the flattened C order)
+    touch each HDF5 chunk of shape ``chunk`` over the grid ``shape``: counted design by design."""
+    n = int(np.prod(shape))
+    grid = np.array(shape[:3]) // np.array(chunk[:3]) + (np.array(shape[:3]) % np.array(chunk[:3]) > 0)
+    idx = np.array(np.unravel_index(np.arange(n), shape[:3]))
+    hdf5 = np.ravel_multi_index(tuple(idx // np.array(chunk[:3])[:, None]), tuple(grid))
+    pairs = np.unique(np.stack([hdf5, np.arange(n) // chunk_designs]), axis=1)
+    return np.bincount(pairs[0])
+
+
+@pytest.mark.parametrize("shape,designs,extra", [((201, 201, 13), 256, ()), ((201, 201, 13), 131072, ()),
+                                                ((201, 201, 13), 256, (721,)), ((7, 5, 3), 2, (2,)),
+                                                ((3, 40, 1), 100000, ()), ((1, 1, 1), 256, ())])
+def test_an_hdf5_chunk_is_a_block_of_consecutive_designs(shape, designs, extra):
+    """store.chunk_shape: the designs of an HDF5 chunk are consecutive in the flattened C order (the
+    first chunk's flat indices are 0 … c − 1), about chunk_designs of them (at least
+    MIN_CHUNK_DESIGNS or the whole grid, at most CHUNK_VALUES values, extra dimensions whole)."""
+    c = S.chunk_shape(shape, designs, extra)
+    assert len(c) == len(shape) + len(extra) and c[len(shape):] == extra
+    assert all(1 <= ci <= n for ci, n in zip(c, shape))
+    idx = np.indices(c[:3]).reshape(3, -1)
+    flat = np.sort(np.ravel_multi_index(tuple(idx), shape))
+    per_chunk = int(np.prod(c[:3]))
+    assert np.array_equal(flat, np.arange(per_chunk))
+    n = int(np.prod(shape))
+    values = per_chunk * int(np.prod(extra))
+    assert values <= S.CHUNK_VALUES
+    want = min(max(designs, S.MIN_CHUNK_DESIGNS), n, S.CHUNK_VALUES // int(np.prod(extra)))
+    assert want / 2 < per_chunk <= want or per_chunk == int(np.prod(shape[1:])) * c[0] >= want / 2
+
+
+def test_writing_chunk_by_chunk_rewrites_no_hdf5_chunk_often(tmp_path):
+    """A 201 × 201 × 13 study written chunk by chunk (256 designs, what a CPU run writes): every result
+    dataset's HDF5 chunk is touched by at most 1 + its designs / 256 of the runner's chunks (h5py's
+    own chunk shape: by tens; each touch compresses and writes the whole chunk again, and in SWMR
+    mode the old copy stays in the file)."""
+    import h5py
+    study = load(write_study(tmp_path, GRID_STUDY))
+    S.create(study.output_path, study, {})
+    with h5py.File(study.output_path, "r") as f:
+        names = [n for n in S.DATASETS if n in f]
+        assert len(names) >= 10
+        for name in names:
+            c = f[name].chunks
+            touches = _chunk_touches(study.shape, c, study.chunk_designs)
+            assert touches.max() <= 1 + -(-int(np.prod(c[:3])) // study.chunk_designs), (name, c, touches.max())
+
+
+def test_a_file_written_chunk_by_chunk_is_not_much_larger(tmp_path):
+    """The same results written chunk by chunk (256 designs a write, what a CPU run writes, 82 writes)
+    and in one write: each HDF5 chunk is written at most 1 + ⌈520 / 256⌉ = 4 times (an HDF5 chunk is
+    a 1 × 40 × 13 block), so the first file is at most 4 times the second's size (h5py's own chunk
+    shape: more than 10 times; measured 2.1 and 10.7)."""
+    text = GRID_STUDY.replace("num = 201}", "num = 40}")
+    study = load(write_study(tmp_path, text))
+    n = study.n_designs
+    rng = np.random.default_rng(3)
+    res = {name: rng.normal(size=n) * 0.01 for name in list(S.METRICS) + list(S.STRENGTH)}
+    res["engaged_teeth"] = rng.integers(0, 9, size=(n, 2)).astype(float)
+    res[S.NEAR_MIN] = rng.integers(0, 9, size=(n, 2)).astype(float)
+    res[S.CONSTRAINTS_MET] = rng.integers(0, 2, size=n).astype(bool)
+    res["feasible"] = rng.integers(0, 2, size=n).astype(bool)
+    sizes = {}
+    for how in ("one write", "chunk by chunk"):
+        out = str(tmp_path / f"{how}.h5")
+        S.create(out, study, {})
+        w = S.Writer(out, study)
+        if how == "one write":
+            w.write(list(range(study.n_chunks)), res)
+        else:
+            for k in range(study.n_chunks):
+                a, b = k * study.chunk_designs, min((k + 1) * study.chunk_designs, n)
+                w.write(k, {name: v[a:b] for name, v in res.items()})
+        assert w.pending() == []
+        w.close()
+        sizes[how] = os.path.getsize(out)
+    assert sizes["chunk by chunk"] <= 4 * sizes["one write"], sizes
+
+
+def write_study(tmp_path, text):
+    p = tmp_path / "grid.toml"
+    p.write_text(text)
+    return p
