@@ -149,18 +149,31 @@ def test_backend_evaluate_equals_reference_on_a_batch():
                                    err_msg=k)
 
 
-def test_warp_cpu_blocks_on_threads_equal_one_launch():
-    """On Warp's CPU device the backend hands blocks of designs to one thread per core; every value
-    equals the single launch's, bit for bit."""
+@pytest.mark.parametrize("block_designs", [None, 1])
+def test_warp_cpu_blocks_on_threads_equal_one_launch(block_designs, monkeypatch):
+    """On Warp's CPU device the backend hands blocks of designs to one thread per core (at least one
+    block per core, of at least CPU_BLOCK_DESIGNS designs, at most CPU_BLOCKS_PER_THREAD per core:
+    here 2, and with CPU_BLOCK_DESIGNS = 1 as many as allowed); every value equals the single
+    launch's, bit for bit."""
     if not _available("warp:cpu"):
         pytest.skip("warp not available")
     from kernels import warp_kernels as W
+    from kernels.backends import warp as WB
+    if block_designs is not None:
+        monkeypatch.setattr(WB, "CPU_BLOCK_DESIGNS", block_designs)
     d = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=np.linspace(0.0, 1.2, 40),
                  x_circ=np.linspace(1.0, 0.2, 40), w0=0.2)
     opts = R.Options(psi_samples=121)
     be = get_backend("warp:cpu", "float64")
+    blocks = []
+    real = WB.even_blocks
+    monkeypatch.setattr(WB, "even_blocks", lambda n, parts: blocks.append(real(n, parts)) or blocks[-1])
     one = W.evaluate(d, opts, device="cpu", precision="float64")
     split = be.evaluate(d, opts)
+    threads = be._threads(40)
+    if threads > 1:
+        want = min(WB.CPU_BLOCKS_PER_THREAD * threads, max(threads, 40 // WB.CPU_BLOCK_DESIGNS))
+        assert len(blocks[-1]) == want, (len(blocks[-1]), want)
     for k in one:
         np.testing.assert_array_equal(split[k], one[k], err_msg=k)
     np.testing.assert_array_equal(be.sweep_minima(d, 121), W.sweep_minima(d, 121, precision="float64"))

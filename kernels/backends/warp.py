@@ -12,6 +12,8 @@ from ..pipeline import concat_results, even_blocks
 from .base import Backend, BackendError
 
 CHUNK_DESIGNS = 1 << 20   # designs per launch (one thread each)
+CPU_BLOCKS_PER_THREAD = 8  # on the CPU, up to this many blocks of designs per core (load balance) ...
+CPU_BLOCK_DESIGNS = 256    # ... of at least this many designs each (a block's launches cost ~10 ms)
 
 
 def _wp():
@@ -60,7 +62,8 @@ class WarpBackend(Backend):
         threads = self._threads(n)
         if threads == 1:
             return fn(design)
-        blocks = even_blocks(n, 8 * threads)             # never an empty block
+        blocks = even_blocks(n, max(threads, min(CPU_BLOCKS_PER_THREAD * threads,
+                                                 n // CPU_BLOCK_DESIGNS)))   # never an empty block
         if kind not in self._loaded:                    # load each kernel's module once, before threads
             fn(M.take_designs(design, slice(0, 1)))
             self._loaded.add(kind)
