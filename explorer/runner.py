@@ -5,7 +5,8 @@ A chunk is a block of ``chunk_designs`` consecutive designs of the flattened (x_
 moment resumes without recomputing finished chunks, and gives the same file as an uninterrupted run.
 On a GPU, consecutive pending chunks are evaluated together, up to GPU_DESIGNS designs a backend call
 (:func:`chunk_groups`), and written together (store.Writer.write: done once their data is flushed)
-by a thread of their own while the next group computes (:class:`_WriteBehind`); a design's result
+by a thread of their own while the next group computes (:class:`_WriteBehind`); a kernel backend on
+the CPU gets them together too, up to CPU_DESIGNS a call (:func:`call_designs`); a design's result
 does not depend on its batch.
 """
 from __future__ import annotations
@@ -265,6 +266,9 @@ GPU_DESIGNS = 1 << 20    # designs a backend call on a GPU: several of the GPU p
 #                          block while the GPU runs another
 
 
+CPU_DESIGNS = 4096       # designs a call of a kernel backend on the CPU (Warp, OpenCL): each call costs
+#                          its host preparation and launches, ≈ 10 ms a block (BENCHMARKS.md); a
+#                          group takes a few seconds, so Ctrl-C still stops soon
 WRITE_BEHIND = True      # on a GPU, write a group while the next one computes (_WriteBehind)
 
 
@@ -325,14 +329,24 @@ def group_designs(study: Study) -> int:
     return limit
 
 
-def chunk_groups(study: Study, pending, gpu: bool) -> list:
-    """The pending chunks (ascending) as the lists evaluated in one backend call each: one chunk a
-    call, or on a GPU (``gpu``) runs of consecutive chunks of at most :func:`group_designs` designs
-    in all (at least one chunk: a chunk larger than that is one call)."""
+def call_designs(study: Study, backend) -> int:
+    """The most designs :func:`chunk_groups` puts in one call of ``backend``: on a GPU
+    :func:`group_designs`; a kernel backend on the CPU at most CPU_DESIGNS of those; the reference
+    (numpy), whose call costs little beside its designs, 0 (one chunk a call, as Ctrl-C finds it)."""
+    if backend.gpu:
+        return group_designs(study)
+    if backend.name == "numpy":
+        return 0
+    return min(CPU_DESIGNS, group_designs(study))
+
+
+def chunk_groups(study: Study, pending, limit: int) -> list:
+    """The pending chunks (ascending) as the lists evaluated in one backend call each: runs of
+    consecutive chunks of at most ``limit`` designs in all (:func:`call_designs`; at least one chunk:
+    a chunk larger than that is one call; 0: one chunk a call)."""
     groups = []
-    limit = group_designs(study) if gpu else 0
     for k in pending:
-        if groups and gpu:
+        if groups and limit > 0:
             last = groups[-1]
             if k == last[-1] + 1 and chunk_bounds(study, k)[1] - chunk_bounds(study, last[0])[0] <= limit:
                 last.append(k)
@@ -385,7 +399,7 @@ class _Serial:
 
     def chunks(self, pending):
         """(chunks, results, curves, None, seconds) of each backend call (:func:`chunk_groups`)."""
-        for ks in chunk_groups(self.study, sorted(pending), self.backend.gpu):
+        for ks in chunk_groups(self.study, sorted(pending), call_designs(self.study, self.backend)):
             t0 = time.perf_counter()
             res, curves = evaluate_chunk(self.study, self.backend, ks)
             yield ks, res, curves, None, time.perf_counter() - t0

@@ -256,7 +256,7 @@ def test_second_run_on_one_output_is_refused_and_the_first_finishes(small, tmp_p
 def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(tmp_path, monkeypatch):
     """A backend on a GPU (a stand-in: the reference flagged ``gpu``) gets runs of consecutive
     pending chunks, at most group_designs designs a call; the file equals the run of one chunk a
-    call on the CPU backend. A resumed run groups only chunks that follow each other; a CPU backend
+    call on the CPU backend. A resumed run groups only chunks that follow each other; the reference
     gets one chunk a call, and so does a study that stores the curves over ψ."""
     from explorer import runner
     from kernels.backends import get_backend
@@ -281,16 +281,53 @@ def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(tmp_p
     runner.run(runner.with_overrides(study, output=str(out)), progress=False)
     assert calls == [3, 3, 2]          # 8 chunks of one design
     assert_same(one, out)
-    assert runner.chunk_groups(study, [0, 1, 2, 4, 5, 7], True) == [[0, 1, 2], [4, 5], [7]]
-    assert runner.chunk_groups(study, [0, 1, 2, 4], False) == [[0], [1], [2], [4]]
-    assert runner.chunk_groups(load_text(tmp_path, SMALL), [0, 1, 2], True) == [[0], [1], [2]]   # curves
+    gpu = runner.call_designs(study, OnGpu())
+    assert gpu == 3 and runner.call_designs(study, cpu) == 0
+    assert runner.chunk_groups(study, [0, 1, 2, 4, 5, 7], gpu) == [[0, 1, 2], [4, 5], [7]]
+    assert runner.chunk_groups(study, [0, 1, 2, 4], 0) == [[0], [1], [2], [4]]
+    curves = load_text(tmp_path, SMALL)
+    assert runner.chunk_groups(curves, [0, 1, 2], runner.call_designs(curves, OnGpu())) == [[0], [1], [2]]
     monkeypatch.setattr(runner, "GPU_DESIGNS", 0)     # a chunk larger than the limit: one call
-    assert runner.chunk_groups(study, [3, 4], True) == [[3], [4]]
+    assert runner.chunk_groups(study, [3, 4], runner.call_designs(study, OnGpu())) == [[3], [4]]
     monkeypatch.setattr(runner, "GPU_DESIGNS", 64)    # the memory caps a call, down to one chunk
     monkeypatch.setattr(M, "physical_memory", lambda: None)
     assert runner.group_designs(study) == 64
     monkeypatch.setattr(M, "physical_memory", lambda: 1)
     assert runner.group_designs(study) == study.chunk_designs == 1
+
+
+def test_a_kernel_backend_on_the_cpu_gets_consecutive_chunks_together(tmp_path, monkeypatch):
+    """A kernel backend on the CPU (a stand-in: the reference named ``warp``) gets runs of consecutive
+    pending chunks, at most CPU_DESIGNS designs a call (nor more than group_designs), written with
+    the file of one chunk a call; the reference itself one chunk a call."""
+    from explorer import runner
+    from kernels.backends import get_backend
+    cpu = get_backend("numpy")
+    calls = []
+
+    class KernelsOnCpu(type(cpu)):
+        name = "warp"
+
+        def evaluate(self, design, opts=None):
+            calls.append(M.batch_size(design))
+            return super().evaluate(design, opts)
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL.replace("psi_resolved = true", "psi_resolved = false"))
+    study = load(p)
+    one = tmp_path / "one.h5"
+    monkeypatch.setattr(runner, "get_backend", lambda *a: KernelsOnCpu())
+    monkeypatch.setattr(runner, "CPU_DESIGNS", 0)        # one chunk a call
+    runner.run(runner.with_overrides(study, output=str(one)), progress=False)
+    assert calls == [1] * 8
+    calls.clear()
+    monkeypatch.setattr(runner, "CPU_DESIGNS", 3)
+    out = tmp_path / "grouped.h5"
+    runner.run(runner.with_overrides(study, output=str(out)), progress=False)
+    assert calls == [3, 3, 2]
+    assert_same(one, out)
+    monkeypatch.setattr(runner, "GPU_DESIGNS", 2)        # group_designs caps it too
+    assert runner.call_designs(study, KernelsOnCpu()) == 2
+    assert runner.call_designs(study, cpu) == 0
 
 
 def _gpu_standin(calls, hook=None):
