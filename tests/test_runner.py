@@ -253,6 +253,29 @@ def test_second_run_on_one_output_is_refused_and_the_first_finishes(small, tmp_p
     assert not os.path.exists(str(out) + ".lock")
 
 
+def _standin(calls, hook=None, **flags):
+    """The numpy backend with the class attributes ``flags`` (gpu=True: on a GPU, explorer.runner then
+    groups chunks and writes behind; name="warp": a kernel backend on the CPU, which gets groups),
+    each evaluation's batch size appended to ``calls``; ``hook(call number)`` runs before each."""
+    from kernels.backends import get_backend
+    cpu = get_backend("numpy")
+
+    class StandIn(type(cpu)):
+        def evaluate(self, design, opts=None):
+            calls.append(M.batch_size(design))
+            if hook is not None:
+                hook(len(calls))
+            return super().evaluate(design, opts)
+    for k, v in flags.items():
+        setattr(StandIn, k, v)
+    return StandIn()
+
+
+def _gpu_standin(calls, hook=None):
+    """:func:`_standin` flagged ``gpu``."""
+    return _standin(calls, hook, gpu=True)
+
+
 def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(tmp_path, monkeypatch):
     """A backend on a GPU (a stand-in: the reference flagged ``gpu``) gets runs of consecutive
     pending chunks, at most group_designs designs a call; the file equals the run of one chunk a
@@ -262,33 +285,27 @@ def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(tmp_p
     from kernels.backends import get_backend
     cpu = get_backend("numpy")
     calls = []
-
-    class OnGpu(type(cpu)):
-        gpu = True
-
-        def evaluate(self, design, opts=None):
-            calls.append(M.batch_size(design))
-            return super().evaluate(design, opts)
+    on_gpu = _gpu_standin(calls)
     p = tmp_path / "s.toml"
     p.write_text(SMALL.replace("psi_resolved = true", "psi_resolved = false"))
     study = load(p)
     assert not study.psi_resolved and study.n_chunks == 8
     one = tmp_path / "one.h5"
     runner.run(runner.with_overrides(study, output=str(one)), progress=False)
-    monkeypatch.setattr(runner, "get_backend", lambda *a: OnGpu())
+    monkeypatch.setattr(runner, "get_backend", lambda *a: on_gpu)
     monkeypatch.setattr(runner, "GPU_DESIGNS", 3)
     out = tmp_path / "gpu.h5"
     runner.run(runner.with_overrides(study, output=str(out)), progress=False)
     assert calls == [3, 3, 2]          # 8 chunks of one design
     assert_same(one, out)
-    gpu = runner.call_designs(study, OnGpu())
+    gpu = runner.call_designs(study, on_gpu)
     assert gpu == 3 and runner.call_designs(study, cpu) == 0
     assert runner.chunk_groups(study, [0, 1, 2, 4, 5, 7], gpu) == [[0, 1, 2], [4, 5], [7]]
     assert runner.chunk_groups(study, [0, 1, 2, 4], 0) == [[0], [1], [2], [4]]
     curves = load_text(tmp_path, SMALL)
-    assert runner.chunk_groups(curves, [0, 1, 2], runner.call_designs(curves, OnGpu())) == [[0], [1], [2]]
+    assert runner.chunk_groups(curves, [0, 1, 2], runner.call_designs(curves, on_gpu)) == [[0], [1], [2]]
     monkeypatch.setattr(runner, "GPU_DESIGNS", 0)     # a chunk larger than the limit: one call
-    assert runner.chunk_groups(study, [3, 4], runner.call_designs(study, OnGpu())) == [[3], [4]]
+    assert runner.chunk_groups(study, [3, 4], runner.call_designs(study, on_gpu)) == [[3], [4]]
     monkeypatch.setattr(runner, "GPU_DESIGNS", 64)    # the memory caps a call, down to one chunk
     monkeypatch.setattr(M, "physical_memory", lambda: None)
     assert runner.group_designs(study) == 64
@@ -304,18 +321,12 @@ def test_a_kernel_backend_on_the_cpu_gets_consecutive_chunks_together(tmp_path, 
     from kernels.backends import get_backend
     cpu = get_backend("numpy")
     calls = []
-
-    class KernelsOnCpu(type(cpu)):
-        name = "warp"
-
-        def evaluate(self, design, opts=None):
-            calls.append(M.batch_size(design))
-            return super().evaluate(design, opts)
+    kernels_on_cpu = _standin(calls, name="warp")
     p = tmp_path / "s.toml"
     p.write_text(SMALL.replace("psi_resolved = true", "psi_resolved = false"))
     study = load(p)
     one = tmp_path / "one.h5"
-    monkeypatch.setattr(runner, "get_backend", lambda *a: KernelsOnCpu())
+    monkeypatch.setattr(runner, "get_backend", lambda *a: kernels_on_cpu)
     monkeypatch.setattr(runner, "CPU_DESIGNS", 0)        # one chunk a call
     runner.run(runner.with_overrides(study, output=str(one)), progress=False)
     assert calls == [1] * 8
@@ -326,25 +337,8 @@ def test_a_kernel_backend_on_the_cpu_gets_consecutive_chunks_together(tmp_path, 
     assert calls == [3, 3, 2]
     assert_same(one, out)
     monkeypatch.setattr(runner, "GPU_DESIGNS", 2)        # group_designs caps it too
-    assert runner.call_designs(study, KernelsOnCpu()) == 2
+    assert runner.call_designs(study, kernels_on_cpu) == 2
     assert runner.call_designs(study, cpu) == 0
-
-
-def _gpu_standin(calls, hook=None):
-    """The numpy backend flagged ``gpu`` (explorer.runner then groups chunks and writes behind);
-    ``hook(call number)`` runs before each evaluation."""
-    from kernels.backends import get_backend
-    cpu = get_backend("numpy")
-
-    class OnGpu(type(cpu)):
-        gpu = True
-
-        def evaluate(self, design, opts=None):
-            calls.append(M.batch_size(design))
-            if hook is not None:
-                hook(len(calls))
-            return super().evaluate(design, opts)
-    return OnGpu()
 
 
 def test_on_a_gpu_a_group_is_written_while_the_next_computes(tmp_path, monkeypatch):
