@@ -130,6 +130,12 @@ def _workers_ignore_sigint():
         signal.signal(signal.SIGINT, old)
 
 
+def _quiet_logs() -> None:
+    """Only CRITICAL log records of distributed (and tornado) from now on in this process."""
+    for name in ("distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 class Pool:
     """A client on a cluster: an existing scheduler (``scheduler=ADDRESS``) or a LocalCluster of
     ``local_workers`` processes of one thread each, started here and closed on exit."""
@@ -195,6 +201,15 @@ class Pool:
                                f"{self.wait_workers:g} s (start one: dask worker {self.scheduler})") from None
 
     def close(self) -> None:
+        if self.cluster is not None and self.client is not None:
+            # the local workers' and nannies' logs quiet before the scheduler goes: a worker whose
+            # heartbeat meets the closed scheduler logs an ERROR with a traceback (a race of the
+            # shutdown, seen after a Ctrl-C), which is no news to the user
+            for nanny in (False, True):
+                try:
+                    self.client.run(_quiet_logs, nanny=nanny)
+                except Exception:       # noqa: BLE001 - a worker already gone
+                    pass
         if self.client is not None:
             try:
                 self.client.close(timeout=10)
