@@ -331,11 +331,11 @@ def group_designs(study: Study) -> int:
 
 def call_designs(study: Study, backend) -> int:
     """The most designs :func:`chunk_groups` puts in one call of ``backend``: on a GPU
-    :func:`group_designs`; a kernel backend on the CPU at most CPU_DESIGNS of those; the reference
-    (numpy), whose call costs little beside its designs, 0 (one chunk a call, as Ctrl-C finds it)."""
+    :func:`group_designs`; on the CPU, a backend whose call has a cost of its own (``call_overhead``:
+    the kernels) at most CPU_DESIGNS of those, the reference 0 (one chunk a call, as Ctrl-C finds it)."""
     if backend.gpu:
         return group_designs(study)
-    if backend.name == "numpy":
+    if not backend.call_overhead:
         return 0
     return min(CPU_DESIGNS, group_designs(study))
 

@@ -211,17 +211,14 @@ def chunk_shape(shape, chunk_designs: int, extra=()) -> tuple:
     chunk shape, a box across the grid, is touched by many more (BENCHMARKS.md: tens of rewrites of
     each chunk, a file many times its size). MIN_CHUNK_DESIGNS keeps a study's one large write (a
     GPU's group) from paying for many small chunks."""
-    per = int(np.prod(extra)) if len(extra) else 1
-    want = max(1, min(max(int(chunk_designs), MIN_CHUNK_DESIGNS), CHUNK_VALUES // per))
+    want = max(1, min(max(int(chunk_designs), MIN_CHUNK_DESIGNS), CHUNK_VALUES // int(np.prod(extra))))
     c = [1] * len(shape)
-    for i in reversed(range(len(shape))):
-        if want >= shape[i]:
-            c[i] = int(shape[i])
-            want //= int(shape[i])
-        else:
-            c[i] = max(1, want)
+    for i in reversed(range(len(shape))):       # whole trailing axes, then part of one
+        c[i] = min(want, int(shape[i]))
+        if want < shape[i]:
             break
-    return tuple(max(1, x) for x in c) + tuple(int(e) for e in extra)
+        want //= int(shape[i])
+    return tuple(c) + tuple(int(e) for e in extra)
 
 
 class StoreFailure(OSError):

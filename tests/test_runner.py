@@ -255,7 +255,7 @@ def test_second_run_on_one_output_is_refused_and_the_first_finishes(small, tmp_p
 
 def _standin(calls, hook=None, **flags):
     """The numpy backend with the class attributes ``flags`` (gpu=True: on a GPU, explorer.runner then
-    groups chunks and writes behind; name="warp": a kernel backend on the CPU, which gets groups),
+    groups chunks and writes behind; call_overhead=True: a kernel backend on the CPU, which gets groups),
     each evaluation's batch size appended to ``calls``; ``hook(call number)`` runs before each."""
     from kernels.backends import get_backend
     cpu = get_backend("numpy")
@@ -314,14 +314,14 @@ def test_on_a_gpu_consecutive_chunks_are_one_call_and_the_file_is_the_same(tmp_p
 
 
 def test_a_kernel_backend_on_the_cpu_gets_consecutive_chunks_together(tmp_path, monkeypatch):
-    """A kernel backend on the CPU (a stand-in: the reference named ``warp``) gets runs of consecutive
+    """A kernel backend on the CPU (a stand-in: the reference flagged ``call_overhead``) gets runs of consecutive
     pending chunks, at most CPU_DESIGNS designs a call (nor more than group_designs), written with
     the file of one chunk a call; the reference itself one chunk a call."""
     from explorer import runner
     from kernels.backends import get_backend
     cpu = get_backend("numpy")
     calls = []
-    kernels_on_cpu = _standin(calls, name="warp")
+    kernels_on_cpu = _standin(calls, call_overhead=True)
     p = tmp_path / "s.toml"
     p.write_text(SMALL.replace("psi_resolved = true", "psi_resolved = false"))
     study = load(p)

@@ -4,7 +4,7 @@ A backend evaluates the model of MODEL.md on some device; the explorer sees only
 
     be.evaluate(design, options) -> dict     # same keys, units and shapes as reference.evaluate
     be.sweep(design, psi) -> (h_rg, h_gr, gap_c)   # (n, k) arrays, mm
-    be.name, be.device, be.precision, be.gpu, be.describe()
+    be.name, be.device, be.precision, be.gpu, be.call_overhead, be.describe()
 """
 from __future__ import annotations
 
@@ -33,11 +33,14 @@ def cache_dir() -> str:
 
 class Backend:
     """The interface: ``name``, ``device``, ``precision``, ``gpu`` (whether it runs on a GPU: callers
-    size their batches by it); :meth:`sweep`, :meth:`evaluate`."""
+    size their batches by it), ``call_overhead`` (whether a call costs host preparation and launches
+    beside its designs, as the kernels' do: callers on a CPU then give it several chunks at once);
+    :meth:`sweep`, :meth:`evaluate`."""
     name = "?"
     device = "?"
     precision = "float64"
     gpu = False
+    call_overhead = False
 
     def sweep(self, design: M.Design, psi):  # pragma: no cover - interface
         raise NotImplementedError

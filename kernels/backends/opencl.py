@@ -19,6 +19,7 @@ def _cl():
 
 class OpenCLBackend(Backend):
     name = "opencl"
+    call_overhead = True
 
     def __init__(self, device: str | None = None, precision: str = "float64"):
         cl, self._K = _cl()

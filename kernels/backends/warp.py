@@ -36,6 +36,7 @@ def cuda_available() -> bool:
 
 class WarpBackend(Backend):
     name = "warp"
+    call_overhead = True
 
     def __init__(self, device: str | None = None, precision: str = "float64"):
         self._W, wp = _wp()
