@@ -59,7 +59,8 @@ def refine_by_metric(be, d, opts):
             for rank in range(3):
                 wp.launch(ns.evaluate_refine_kernel, dim=(3, n),
                           inputs=h["inputs"] + [cw, h["cand_v"], h["gmin"], h["lip"], int(bool(opts.prune)),
-                                                h["n_psi"], ns.real(h["period"]), h["iters"], rank],
+                                                h["n_psi"], ns.real(h["period"]), h["iters"], rank,
+                                                h["grouped"], h["run"], h["bound"]],
                           outputs=[h["ref_x"], h["ref_f"]], device=dev)
             wp.synchronize_device(dev)
         out.append(f"{name} {timed(run)[0]:.3f}")

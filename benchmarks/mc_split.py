@@ -3,7 +3,10 @@ of samples (benchmarks/mc_speed.py's gear and nine tolerances), their host side 
 the ψ-Lipschitz bounds) and the Warp evaluation stage by stage (kernels.pipeline.StageClock,
 synchronised), then unsynchronised as the Monte Carlo runs it.
 
-    python benchmarks/mc_split.py [--device cuda:0] [--batch 256] [--psi 361] [--precision float32]
+    python benchmarks/mc_split.py [--device cuda:0] [--batch 256] [--psi 361] [--precision float32] [--before]
+
+The batch is evaluated with kernels.teeth.gear_options (as the Monte Carlo runs it), with --before
+with kernels.teeth.lobe_options and the default options (every engagement refined).
 """
 import argparse
 import os
@@ -29,6 +32,8 @@ def main():
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--psi", type=int, default=361)
     ap.add_argument("--precision", default="float32")
+    ap.add_argument("--before", action="store_true",
+                    help="the options before gear groups (kernels.teeth.lobe_options: every row refined)")
     a = ap.parse_args()
     nominal = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
     settings = MC.parse_settings({"samples": a.batch, "batch": a.batch, "tolerances": TOLERANCES,
@@ -37,7 +42,7 @@ def main():
     t = time.perf_counter()
     design, errors = MC.gears(nominal, settings, MC.rows("mc", settings, 202, 0, a.batch))
     rows = T.engagement_rows(design, errors)
-    o = T.lobe_options(design, opts)
+    o = T.lobe_options(design, opts) if a.before else T.gear_options(design, opts)
     t_rows = time.perf_counter() - t
     n = M.batch_size(rows)
     t = time.perf_counter()

@@ -159,17 +159,19 @@ def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
     return np.where(alive, f(0.5 * (a + b)), INF)
 
 
-def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None, mirror=None, lip=None):
+def refine_minimum(f, psi, values, candidates=3, half_width=None, iters=None, mirror=None, lip=None,
+                   best=None):
     """From a sweep ``values`` (n, k) over ``psi`` (k,), refine the best ``candidates`` local minima of
     each row (periodic neighbours) by golden section over ± ``half_width`` (default one sample step;
     may be per row, (n, 1)) for ``iters`` steps; returns (ψ_min, f_min) per row. A refined value never
     replaces a lower sample. ``mirror`` (a column index; None: periodic): the sweep is the half ψ ≥ 0
     of a mirror-symmetric one (:func:`mirror_half`), whose neighbours beyond its ends are their mirror
     images: column ``mirror`` left of the first, the last itself right of the last. ``lip``: as
-    :func:`golden_section` (f a gap called with ceilings)."""
+    :func:`golden_section` (f a gap called with ceilings); ``best``: as :func:`refine_candidates`."""
     step = psi[1] - psi[0] if half_width is None else half_width
     masked = local_minima(values, mirror)
-    return refine_candidates(f, np.broadcast_to(psi, values.shape), masked, candidates, step, iters, lip)
+    return refine_candidates(f, np.broadcast_to(psi, values.shape), masked, candidates, step, iters, lip,
+                             best)
 
 
 def local_minima(values, mirror=None):
@@ -184,11 +186,14 @@ def local_minima(values, mirror=None):
     return np.where((values <= left) & (values <= right), values, INF)
 
 
-def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None):
+def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None, best=None):
     """The best ``candidates`` finite entries of each row of ``masked`` (n, c) (earlier column first on
     ties), at ψ ``psi`` (n, c), refined by golden section over ± ``half_width``; a refined value never
     replaces a lower sample. (ψ_min, f_min) per row. ``lip`` (n,) or None: :func:`golden_section`'s
-    (f a gap called with ceilings).
+    (f a gap called with ceilings). ``best`` (n,) or None (with ``lip``): a value each row's result
+    need not go below to be of use (its group's bound, :func:`group_bounds`): a candidate whose
+    search's bracket bound is not below best + PRUNE_MARGIN stops and keeps its sample
+    (golden_section's ``best``).
 
     Every candidate is refined here. The kernels refine a metric's candidates in turn and stop a later
     one that cannot be the best (its bound over its bracket, sample − L · half width, or its search's
@@ -201,16 +206,32 @@ def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None):
     centre = np.take_along_axis(psi, idx, axis=1)
     sampled = np.take_along_axis(masked, idx, axis=1)
     x, fx = golden_section(f, centre - half_width, centre + half_width, iters=iters,
-                           lip=None if lip is None else np.asarray(lip, dtype=float).reshape(-1, 1))
+                           lip=None if lip is None else np.asarray(lip, dtype=float).reshape(-1, 1),
+                           best=None if (best is None or lip is None)
+                           else np.asarray(best, dtype=float).reshape(-1, 1))
     better = (fx <= sampled) & np.isfinite(sampled)
     x = np.where(better, x, centre)
     fx = np.where(better, fx, sampled)
-    best = np.argmin(fx, axis=1)
-    return x[np.arange(n), best], fx[np.arange(n), best]
+    pick = np.argmin(fx, axis=1)
+    return x[np.arange(n), pick], fx[np.arange(n), pick]
+
+
+def group_bounds(values, group):
+    """Each row's group bound: the least of ``values`` (n,) over the rows of its group, ``group`` (n,)
+    the group of each row, equal groups in runs of consecutive rows (a run is a group or a part of
+    one: every bound it gives is still the least over rows of the row's group, so an upper bound of
+    the group's minimum wherever ``values`` bounds each row's minimum). Returns (n,)."""
+    values = np.asarray(values, dtype=float).reshape(-1)
+    group = np.asarray(group).reshape(-1)
+    if values.size == 0:
+        return values.copy()
+    first = np.flatnonzero(np.concatenate([[True], group[1:] != group[:-1]]))
+    least = np.minimum.reduceat(values, first)
+    return np.repeat(least, np.diff(np.append(first, values.size)))
 
 
 def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters, step, mirror=None,
-               lip=None):
+               lip=None, group=None):
     """refine_minimum of the swept gap ``gap_s`` (n, k) over ``psi`` (k,), samples ``step`` apart:
     (ψ_min, gap_min) per row.
 
@@ -229,18 +250,31 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
     5 samples) refines every row's fine sequence, overlapping rows over ± DEEP_STRIDE steps.
     ``lip`` (n,) [mm/rad] or None: the designs' ψ-Lipschitz bounds, with which each golden-section
     search starts its deepest-overlap searches from a ceiling (:func:`golden_section`; the same
-    results)."""
+    results).
+
+    ``group`` (n,) or None (with ``lip``): the rows' groups (reference.Options.group_size), of which
+    only each group's least gap is of use. Every row's refinement then stops where it cannot go below
+    its group's bound, the least of the lowest swept gap of the group's rows (:func:`group_bounds`;
+    each row's result is at most its lowest sample, so the group's least result is at most the bound):
+    a candidate whose search's bracket bound is not below bound + PRUNE_MARGIN keeps its sample
+    (refine_candidates' ``best``). The row that holds its group's least result and every candidate
+    that gives it are never stopped (their bracket bound is at most that result), so the group's
+    least gap and the ψ of its first row holding it are those without groups; every other row's
+    result is its own or a sample above the bound + PRUNE_MARGIN, so it stays above (or, after the
+    first such row, at least) the group's least."""
     n = gap_s.shape[0]
     sub = lambda rows: None if lip is None else np.asarray(lip, dtype=float).reshape(-1)[rows]
+    bound = None if (group is None or lip is None) else group_bounds(gap_s.min(axis=1), group)
+    part = lambda rows: None if bound is None else bound[rows]
     if np.size(deep) == 0:
         width = np.where(overlapping, DEEP_STRIDE, 1)[:, None] * step
-        return refine_minimum(_gap_of(cl, lip), psi, gap_s, candidates, width, iters, mirror, lip)
+        return refine_minimum(_gap_of(cl, lip), psi, gap_s, candidates, width, iters, mirror, lip, bound)
     x = np.zeros(n)
     fx = np.full(n, INF)
     rows = np.flatnonzero(~overlapping)
     if rows.size:
         x[rows], fx[rows] = refine_minimum(_gap_of(cl.take(rows), lip), psi, gap_s[rows], candidates,
-                                           step, iters, mirror, sub(rows))
+                                           step, iters, mirror, sub(rows), part(rows))
     rows = np.flatnonzero(overlapping)
     if rows.size:
         vals = gap_s[rows]
@@ -252,7 +286,7 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
         masked = np.concatenate([masked, extra[:, None]], axis=1)
         at = np.concatenate([np.broadcast_to(psi[deep], coarse.shape), psi[lowest][:, None]], axis=1)
         x[rows], fx[rows] = refine_candidates(_gap_of(cl.take(rows), lip), at, masked, candidates,
-                                              DEEP_STRIDE * step, iters, sub(rows))
+                                              DEEP_STRIDE * step, iters, sub(rows), part(rows))
     return x, fx
 
 

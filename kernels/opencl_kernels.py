@@ -316,11 +316,13 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     device, dtype = _prepare(device, precision)
     gpu = not (device.type & cl.device_type.CPU)
     first = order = None
+    group = P.row_groups(design, opts)
     if P.group_waves(gpu):        # designs of one wave generator side by side (pipeline.wave_order)
         first = inputs.solve_kinematics(design)
         order = P.wave_order(design, first)
         if order is not None:
             design, first = M.take_designs(design, order), inputs.solved_rows(first, order)
+            group = None if group is None else group[order]
     n = M.batch_size(design)
     whole, start = [], [0]
 
@@ -335,18 +337,21 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
                 whole.append((inputs.kinematics_inputs(design, dtype, s), s))
             kin = inputs.kinematics_rows(whole[0][0], rows)
             solved = inputs.solved_rows(whole[0][1], rows)
-        return evaluate_launch(part, opts, device, precision, st, kin, solved)
+        return evaluate_launch(part, opts, device, precision, st, kin, solved,
+                               None if group is None else group[rows])
 
     res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, gpu, stages)
     return res if order is None else P.in_order(res, order)
 
 
 def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None,
-                    kinematics=None, solved=None):
+                    kinematics=None, solved=None, group=None):
     """One block's inputs built and its buffers made, its six kernels and the reads of its results
     queued without waiting (see :func:`evaluate`); returns the handle that :func:`evaluate_collect`
     finishes. ``kinematics``: the block's kernels.inputs.kinematics_inputs (kinematics_rows of the
-    whole batch's); None: solved here for ``design``."""
+    whole batch's); None: solved here for ``design``. ``group``: the block's rows' groups (rows of
+    kernels.pipeline.row_groups of the whole batch; None: row_groups of ``design`` as a batch of its
+    own, which is None for opts.group_size 1)."""
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
     clock = P.StageClock(stages, lambda: _queue(device)[1].finish())
@@ -392,6 +397,13 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         lip = cl.Buffer(ctx, ro, hostbuf=P.psi_bounds(design, opts, dtype, solved))
         prune = np.int32(bool(opts.prune))
         ceiling = cl.Buffer(ctx, mf.READ_WRITE, n * item)   # the deep searches' ceilings
+        # the gap's group bounds (evaluate_group_kernel)
+        runs = P.group_runs(P.row_groups(design, opts) if group is None else group) if opts.prune else None
+        grouped = np.int32(runs is not None)
+        run_first = cl.Buffer(ctx, ro, hostbuf=runs[0] if grouped else np.zeros(2, np.int32))
+        run = cl.Buffer(ctx, ro, hostbuf=runs[1] if grouped else np.zeros(1, np.int32))
+        n_runs = runs[0].size - 1 if grouped else 1
+        bound = cl.Buffer(ctx, mf.READ_WRITE, n_runs * item)
         clock("upload")
         wave, shared = placement_table(ctx, queue, prg, host, wave, k, period)
         clock("kinematics")
@@ -412,9 +424,14 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         clock("sweep")
         knl = cl.Kernel(prg, "evaluate_refine_kernel")
+        grp = cl.Kernel(prg, "evaluate_group_kernel")
         for rank in range(cand):        # in order: each rank's pruning reads the results before it
+            if grouped:                 # the gap's group bounds: its rank-0 samples, then each rank's results
+                values, col = (rf, 3 * 2 + rank - 1) if rank else (cv, 3 * 2)
+                grp.set_args(np.int32(n_runs), run_first, values, np.int32(col), np.int32(rank == 0), bound)
+                cl.enqueue_nd_range_kernel(queue, grp, (n_runs,), None)
             knl.set_args(np.int32(n), *wave, ck, cv, gm, lip, prune, np.int32(k), period,
-                         np.int32(plan.iters), np.int32(rank), rx, rf)
+                         np.int32(plan.iters), np.int32(rank), grouped, run, bound, rx, rf)
             cl.enqueue_nd_range_kernel(queue, knl, (n, 3), None if local is None else (1, 1))
         clock("refine")
         knl = cl.Kernel(prg, "evaluate_finish_kernel")
@@ -426,7 +443,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         if eng.size:
             events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
         keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed,
-                lip, ceiling, shared]   # alive until read
+                lip, ceiling, shared, run_first, run, bound]   # alive until read
     return out, eng, events, clock, keep
 
 

@@ -74,7 +74,7 @@ def check_psi_samples(k, name: str = "psi_samples") -> int:
 def check_options(opts: R.Options | None) -> R.Options:
     """``opts`` (None: reference.Options()) if the kernels can evaluate with it, else ValueError naming
     the option: ``psi_samples`` at least MIN_PSI_SAMPLES, ``refine_candidates`` 1 … MAX_CANDIDATES,
-    ``psi_tol`` [rad] positive and finite."""
+    ``psi_tol`` [rad] positive and finite, ``group_size`` a whole number ≥ 1."""
     opts = opts or R.Options()
     check_psi_samples(opts.psi_samples)
     cand = int(opts.refine_candidates)
@@ -83,6 +83,7 @@ def check_options(opts: R.Options | None) -> R.Options:
     tol = float(opts.psi_tol)
     if not (math.isfinite(tol) and tol > 0):
         raise ValueError(f"psi_tol must be a positive number of radians (got {opts.psi_tol!r})")
+    R.check_group_size(opts.group_size)
     return opts
 
 
@@ -300,6 +301,29 @@ GROUP_WAVES = "gpu"      # "gpu": a GPU evaluates a batch in wave_order; True: e
 def group_waves(gpu: bool) -> bool:
     """Whether a dialect's evaluate puts the batch in :func:`wave_order` first (GROUP_WAVES)."""
     return GROUP_WAVES is True or (GROUP_WAVES == "gpu" and bool(gpu))
+
+
+def row_groups(design: M.Design, opts: R.Options):
+    """The group of each row of the batch (n,) int64 under ``opts.group_size`` g (reference.evaluate:
+    g consecutive rows a group), None for g = 1 or without ``opts.prune`` (no group bounds).
+    ValueError naming ``group_size`` unless g is a whole number ≥ 1."""
+    g = R.check_group_size(opts.group_size)
+    if g == 1 or not opts.prune:
+        return None
+    return np.arange(M.batch_size(design)) // g
+
+
+def group_runs(group):
+    """The runs of equal consecutive entries of a block's ``group`` (None: no groups): (run_first
+    (r + 1,) int32, the first row of each run then the row count; run (n,) int32, each row's run),
+    which evaluate_group_kernel and evaluate_refine_kernel read; None for None or an empty block."""
+    if group is None or np.size(group) == 0:
+        return None
+    group = np.asarray(group).reshape(-1)
+    starts = np.flatnonzero(np.concatenate([[True], group[1:] != group[:-1]]))
+    run_first = np.append(starts, group.size).astype(np.int32)
+    run = (np.cumsum(np.concatenate([[True], group[1:] != group[:-1]])) - 1).astype(np.int32)
+    return run_first, run
 
 
 def wave_order(design: M.Design, solved=None):

@@ -831,23 +831,46 @@ class Options:
     mirror: bool = True             # sweep a mirror-symmetric cycle over its half ψ ≥ 0 only
     prune: bool = True              # skip the fine ψ samples a Lipschitz bound shows cannot change a
                                     # result (pruned_sweep; every backend); False: sweep every sample
+    group_size: int = 1             # the rows come in groups of this many consecutive rows, of which
+                                    # only each group's least gap is of use (with prune; check_group_size)
+
+
+def check_group_size(k) -> int:
+    """``k`` as an int if it is a whole number ≥ 1, else ValueError naming ``group_size``."""
+    try:
+        ok = int(k) == k and int(k) >= 1
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok or isinstance(k, bool):
+        raise ValueError(f"group_size must be a whole number of rows, at least 1 (got {k!r})")
+    return int(k)
 
 
 def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 1 << 17) -> dict:
     """Every metric of MODEL.md §3 for a design or a batch (arrays of shape (n,)); lengths in mm,
     angles in rad. Designs are processed in chunks of about ``chunk_points`` design·ψ points. A
     mirror-symmetric cycle (``Clearance.symmetric``) is swept over its half ψ ≥ 0 only
-    (``opts.mirror``): the other half holds the same values at −ψ."""
+    (``opts.mirror``): the other half holds the same values at −ψ.
+
+    ``opts.group_size`` g > 1 (with ``opts.prune``): the batch is groups of g consecutive rows of
+    which only each group's least gap is of use (the engagements of one gear, kernels.teeth). The
+    gap's refinement of a row then stops where it cannot go below its group's bound (refine_gap's
+    ``group``): per group, the least min_gap, the ψ of its first row holding it and whether every row
+    is feasible are those of g = 1, every other row's min_gap is at least that least one (above it
+    before that first row), and every other key is that of g = 1."""
     opts = opts or Options()
+    g_size = check_group_size(opts.group_size)
     full = Clearance(design)
     if opts.period is not None:
         full.period = float(opts.period)
     psi = sweep_grid(full.period, opts.psi_samples)
     per = max(1, chunk_points // opts.psi_samples)
     half = full.symmetric & bool(opts.mirror)
+    group = np.arange(full.n) // g_size if g_size > 1 else None
     out = None
     for rows in (np.flatnonzero(half), np.flatnonzero(~half)):
-        parts = [_evaluate_chunk(full.take(rows[start:start + per]), psi, opts, bool(half[rows[0]]))
+        parts = [_evaluate_chunk(full.take(rows[start:start + per]), psi, opts, bool(half[rows[0]]),
+                                 None if group is None else group[rows[start:start + per]])
                  for start in range(0, rows.size, per)]
         if not parts:
             continue
@@ -859,9 +882,10 @@ def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 
     return out
 
 
-def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> dict:
+def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False, group=None) -> dict:
     """evaluate for designs of one kind: ``half`` (mirror-symmetric cycles swept over ψ ≥ 0,
-    mirror_half) or not (the whole sweep, periodic neighbours)."""
+    mirror_half) or not (the whole sweep, periodic neighbours); ``group``: the rows' groups
+    (increasing; None: each row its own), refine_gap's."""
     out = {}
     step = psi[1] - psi[0]
     first, left = mirror_half(psi.size) if half else (0, None)
@@ -887,7 +911,7 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False) -> di
                                    left)
         else:
             x, fx = refine_gap(cl, psi[cols], gap_s, deep, overlapping, opts.refine_candidates, iters,
-                               step, left, lip)
+                               step, left, lip, group)
             # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too (pruned: their
             # deepest-overlap searches start from fx + PRUNE_MARGIN, so that a gap not below fx stays
             # not below it and one below it is found whole: the same comparison)

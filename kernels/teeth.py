@@ -91,6 +91,18 @@ def lobe_options(design: M.Design, opts: R.Options | None = None) -> R.Options:
     return replace(opts, period=2 * math.pi / int(design.waves))
 
 
+def gear_options(design: M.Design, opts: R.Options | None = None) -> R.Options:
+    """The options with which :func:`evaluate_teeth` evaluates the engagements of its gears: those of
+    :func:`lobe_options`, the Z_G · n_w rows of each gear one group (reference.Options.group_size:
+    only each gear's least gap is of use to :func:`reduce_rows`, so a row's gap refinement stops
+    where it cannot go below its gear's bound; the reduced results are those without) and no
+    engaged-teeth thresholds (:func:`reduce_rows` keeps no engaged teeth; the sweep then skips more
+    samples, the minima unchanged)."""
+    from dataclasses import replace
+    z_g = int(np.asarray(design.z_circ).flat[0])
+    return replace(lobe_options(design, opts), group_size=z_g * int(design.waves), engaged_thresholds=())
+
+
 REDUCED = ("min_h_rg", "min_h_gr", "min_gap")
 
 
@@ -121,10 +133,10 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
                    opts: R.Options | None = None) -> dict:
     """Every engagement of every gear of ``design`` (a batch of n gears as made) evaluated by
     ``backend`` (a kernels.backends backend; None: the NumPy reference), reduced per gear by
-    :func:`reduce_rows`. Lengths in mm, angles in rad."""
+    :func:`reduce_rows`, evaluated with :func:`gear_options`. Lengths in mm, angles in rad."""
     n = M.batch_size(design)
     rows = engagement_rows(design, errors)
-    o = lobe_options(design, opts)
+    o = gear_options(design, opts)
     with np.errstate(all="ignore"):
         res = R.evaluate(rows, o) if backend is None else backend.evaluate(rows, o)
     z_g = int(np.asarray(design.z_circ).flat[0])

@@ -276,11 +276,13 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     npt = P.dtype(precision)
     cuda = str(device).startswith("cuda")
     solved = order = None
+    group = P.row_groups(design, opts)
     if P.group_waves(cuda):       # designs of one wave generator side by side (pipeline.wave_order)
         solved = solve_kinematics(design)
         order = P.wave_order(design, solved)
         if order is not None:
             design, solved = M.take_designs(design, order), solved_rows(solved, order)
+            group = None if group is None else group[order]
     queues = []
     n = M.batch_size(design)
     kin = []            # the batch's kinematics, solved on the first of several blocks
@@ -297,14 +299,14 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     def launch(part, st):
         m = M.batch_size(part)
         if m == n and solved is None:   # one block: solved in evaluate_launch (its "inputs" stage)
-            return evaluate_launch(part, opts, device, precision, st)
+            return evaluate_launch(part, opts, device, precision, st, group=group)
         if not kin:
             whole = solve_kinematics(design) if solved is None else solved
             kin.append((kinematics_inputs(design, npt, whole), whole))
         rows = slice(done[0], done[0] + m)
         done[0] += m
         return evaluate_launch(part, opts, device, precision, st, kinematics_rows(kin[0][0], rows),
-                               solved_rows(kin[0][1], rows))
+                               solved_rows(kin[0][1], rows), None if group is None else group[rows])
 
     res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
                                on_stream if cuda else None)
@@ -312,14 +314,16 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None,
-                    kinematics=None, solved=None):
+                    kinematics=None, solved=None, group=None):
     """The inputs of one block built and uploaded and its six kernels queued (see :func:`evaluate`);
     returns the handle (out, eng, clock, keep) that :func:`evaluate_collect` reads back. ``keep``
     names every device array of the block (alive until it is read; benchmarks relaunch a kernel on
     them) and the launch parameters n_psi, period, iters. ``kinematics``: the block's
     kernels.inputs.kinematics_inputs tuple in the kernels' dtype, if already solved (None: solved
     here for ``design``); ``solved``: the float64 series they came from (kernels.inputs.solve_kinematics,
-    the rows of this block), which the ψ-Lipschitz bounds read (None: solved again for them)."""
+    the rows of this block), which the ψ-Lipschitz bounds read (None: solved again for them);
+    ``group``: the block's rows' groups (rows of kernels.pipeline.row_groups of the whole batch; None:
+    row_groups of ``design`` as a batch of its own, which is None for opts.group_size 1)."""
     ns = build(precision)
     wp = _warp()
     clock = P.StageClock(stages, lambda: wp.synchronize_device(device))
@@ -353,6 +357,11 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         listed = wp.empty(max(1, active), dtype=wp.int32, device=device)
         lip_w = wp.array(P.psi_bounds(design, opts, npt, solved), dtype=ns.real, device=device)
         ceiling = wp.empty(n, dtype=ns.real, device=device)
+        runs = P.group_runs(P.row_groups(design, opts) if group is None else group) if opts.prune else None
+        grouped = runs is not None
+        run_first = wp.array(runs[0] if grouped else np.zeros(2, np.int32), dtype=wp.int32, device=device)
+        run_w = wp.array(runs[1] if grouped else np.zeros(1, np.int32), dtype=wp.int32, device=device)
+        bound = wp.empty(run_first.shape[0] - 1, dtype=ns.real, device=device)
         clock("upload")
         shared = placement_table(host, inputs, k, period, wp, ns, npt, device)
         clock("kinematics")
@@ -369,9 +378,13 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
         clock("sweep")
         for rank in range(cand):        # in order: each rank's pruning reads the results before it
+            if grouped:                 # the gap's group bounds: its rank-0 samples, then each rank's results
+                values, col = (ref_f, 3 * 2 + rank - 1) if rank else (cand_v, 3 * 2)
+                wp.launch(ns.evaluate_group_kernel, dim=bound.shape[0],
+                          inputs=[run_first, values, col, int(rank == 0)], outputs=[bound], device=device)
             wp.launch(ns.evaluate_refine_kernel, dim=(3, n),
                       inputs=inputs + [cand_k, cand_v, gmin, lip_w, int(bool(opts.prune)), k, ns.real(period),
-                                       iters, rank],
+                                       iters, rank, int(grouped), run_w, bound],
                       outputs=[ref_x, ref_f], device=device)
         clock("refine")
         wp.launch(ns.evaluate_finish_kernel, dim=n,
@@ -384,6 +397,7 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         # stream, which is not ordered after kernels queued on another stream
         keep = dict(inputs=inputs, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
                     half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed, ceiling=ceiling,
+                    run_first=run_first, run=run_w, bound=bound, grouped=int(grouped),
                     n_psi=k, period=period, iters=iters, **shared)
     else:
         keep = dict(inputs=inputs)

@@ -666,6 +666,33 @@ def test_evaluate_in_pipelined_blocks_equals_one_launch(engine):
     assert all(v >= 0 for v in stages.values())
 
 
+def test_group_bounds_in_blocks_and_in_wave_order_keep_each_groups_least_gap(engine):
+    """Groups of rows (reference.Options.group_size: kernels.teeth's gears) split across blocks, and
+    on a GPU in wave order: each block's bound is over its part of a group, so each group's least
+    gap, the ψ of its first row holding it and every other key are those without groups, bit for bit
+    (two interfering gears with eccentric circular splines, 84 rows each, in blocks of 50)."""
+    from kernels import teeth as T
+    rng = np.random.default_rng(77)
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(2),
+                 x_circ=0.5 + 0.01 * rng.standard_normal(2), w0=0.5 + 0.002 * rng.standard_normal(2))
+    err = T.CircularSplineErrors(0.003 * rng.standard_normal(2), 0.003 * rng.standard_normal(2),
+                                 0.003 * rng.standard_normal((2, 42)))
+    rows = T.engagement_rows(d, err)
+    grouped = T.gear_options(d, R.Options(psi_samples=121))
+    plain = engine.evaluate(rows, replace(grouped, group_size=1))
+    reduce = lambda res: T.reduce_rows(res, 2, 42, 2)
+    want = reduce(plain)
+    assert want["min_gap"].max() < 0
+    for got in (engine.evaluate(rows, grouped, block=50), engine.evaluate(rows, grouped)):
+        red = reduce(got)
+        for k in want:
+            np.testing.assert_array_equal(red[k], want[k], err_msg=k)
+        for k in plain:
+            if k not in ("min_gap", "psi_gap"):
+                np.testing.assert_array_equal(got[k], plain[k], err_msg=k)
+        assert np.all(got["min_gap"].reshape(2, -1) >= want["min_gap"][:, None])
+
+
 def test_flank_backlash_by_hand(engine):
     """Backlash from the flanks only (MODEL.md §3): 2 m (ξ_G − ξ_R) sin α0 at w0 = m, case C
     (−177.85 µm) and the other pairs of polygon_reference.hand_pairs, to 0.01 µm."""

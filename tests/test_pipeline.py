@@ -18,7 +18,9 @@ from designs import mixed_symmetry_batch, shared_motion_batch
 
 BAD_OPTIONS = [(dict(psi_samples=1), "psi_samples"), (dict(psi_samples=0), "psi_samples"),
                (dict(refine_candidates=0), "refine_candidates"), (dict(refine_candidates=4), "refine_candidates"),
-               (dict(psi_tol=0.0), "psi_tol"), (dict(psi_tol=math.nan), "psi_tol")]
+               (dict(psi_tol=0.0), "psi_tol"), (dict(psi_tol=math.nan), "psi_tol"),
+               (dict(group_size=0), "group_size"), (dict(group_size=2.5), "group_size"),
+               (dict(group_size=True), "group_size")]
 
 
 @pytest.mark.parametrize("kw, name", BAD_OPTIONS)
@@ -42,6 +44,20 @@ def test_check_options_defaults_and_the_psi_samples_rule():
     assert P.check_psi_samples(P.MIN_PSI_SAMPLES) == 2
     with pytest.raises(ValueError, match="n_psi"):
         P.check_psi_samples(1, "n_psi")
+
+
+def test_row_groups_and_their_runs_by_hand():
+    """Groups of g consecutive rows (None for g = 1 or without pruning), and a block's runs of equal
+    groups, also where wave order splits a group into several runs."""
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=np.zeros(7), x_circ=0.5, w0=0.5)
+    assert P.row_groups(d, R.Options()) is None
+    assert P.row_groups(d, R.Options(group_size=3, prune=False)) is None
+    np.testing.assert_array_equal(P.row_groups(d, R.Options(group_size=3)), [0, 0, 0, 1, 1, 1, 2])
+    first, run = P.group_runs(np.array([0, 0, 1, 1, 1, 0]))
+    np.testing.assert_array_equal(first, [0, 2, 5, 6])
+    np.testing.assert_array_equal(run, [0, 0, 1, 1, 1, 2])
+    assert first.dtype == run.dtype == np.int32
+    assert P.group_runs(None) is None and P.group_runs(np.zeros(0, int)) is None
 
 
 @pytest.mark.parametrize("mirror", [True, False])
@@ -148,7 +164,7 @@ def test_opencl_program_is_its_listed_files():
     kernels = set(re.findall(r"__kernel void (\w+)\(", src))
     assert kernels == {"sweep_kernel", "evaluate_deep_kernel", "evaluate_ceiling_kernel", "evaluate_overlap_kernel",
                        "evaluate_sweep_kernel", "evaluate_refine_kernel", "evaluate_finish_kernel",
-                       "sweep_min_kernel", "sweep_tips_kernel", "placement_table_kernel"}
+                       "sweep_min_kernel", "sweep_tips_kernel", "placement_table_kernel", "evaluate_group_kernel"}
     define = lambda name: int(re.search(rf"#define {name} (\d+)", src).group(1))
     assert define("EVAL_COLUMNS") == len(P.RESULT_COLUMNS)
     assert define("N_CAND") == P.CANDIDATE_SLOTS

@@ -976,3 +976,20 @@ def test_sample_placements_are_each_designs_own(kinematics):
                                       np.broadcast_to(getattr(own, f), (cl.n, psi.size)), err_msg=f)
     # the shifted group: its motion's frame turned by cs_turn = 2e-4 rad (shift_placement)
     np.testing.assert_allclose(shared.psi_t[64:80] - shared.psi_t[0:16], 2e-4, rtol=0, atol=1e-15)
+
+
+def test_group_bounds_by_hand():
+    """The least value of each run of equal groups; a group split into runs (wave order) gets the
+    least over each run, still at least the group's least."""
+    from kernels import cycle as C
+    np.testing.assert_array_equal(C.group_bounds([3.0, 1.0, 2.0, 5.0, 4.0], [0, 0, 0, 1, 1]),
+                                  [1.0, 1.0, 1.0, 4.0, 4.0])
+    np.testing.assert_array_equal(C.group_bounds([5.0, 1.0, 7.0, 2.0], [0, 1, 1, 0]), [5.0, 1.0, 1.0, 2.0])
+    assert C.group_bounds([], []).size == 0
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, True, "84", None])
+def test_a_bad_group_size_is_named(bad):
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.6, w0=0.5)
+    with pytest.raises(ValueError, match="group_size"):
+        R.evaluate(d, R.Options(psi_samples=31, group_size=bad))

@@ -219,9 +219,8 @@ def _bound(cl, des, psi, psi_c, turn, sx, sy):
                              (pl.ox[0, 0], pl.oy[0, 0]), pl.psi_t[0, 0])
 
 
-def _perturbed_batch(seed, kinematics="exact"):
+def _perturbed_batch(seed, kinematics="exact", n=3):
     rng = np.random.default_rng(seed)
-    n = 3
     d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(n),
                  x_circ=0.8 + 0.01 * rng.standard_normal(n), w0=0.5 + 0.002 * rng.standard_normal(n),
                  harmonics=((1, 0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n)),
@@ -264,3 +263,63 @@ def test_every_engagement_has_the_flank_backlash_by_hand(xr, xg, model):
     left, right = cl.side_gaps(np.zeros((cl.n, 1)))
     np.testing.assert_allclose((left + right)[:, 0], hand, rtol=0, atol=1e-8)
     assert T.evaluate_teeth(d, None, None, R.Options(psi_samples=31))["backlash"][0] == pytest.approx(hand, abs=1e-8)
+
+
+def _grouped_pair(spec, prec, kin, x_circ):
+    """The engagement rows of a perturbed batch (its circular splines' shifts about ``x_circ``: 0.8
+    clear, 0.5 interfering by 25–45 µm) evaluated by ``spec`` without groups and with gear_options'
+    (each gear's rows one group, no engaged-teeth thresholds in both)."""
+    from dataclasses import replace
+    from kernels.backends import BackendError, get_backend
+    n = 3 if spec == "numpy" else 6         # the reference is slow
+    d, err = _perturbed_batch(6, kin, n=n)
+    d = d.with_(x_circ=np.asarray(d.x_circ) - 0.8 + x_circ)
+    rows = T.engagement_rows(d, err)
+    grouped = T.gear_options(d, R.Options(psi_samples=121))
+    assert grouped.group_size == 42 * 2 and grouped.engaged_thresholds == ()
+    if spec == "numpy":
+        ev = R.evaluate
+    else:
+        try:
+            ev = get_backend(spec, prec).evaluate
+        except BackendError as e:
+            pytest.skip(str(e))
+    plain = ev(rows, replace(grouped, group_size=1))
+    # a gap margin between the gears' least gaps, so that some gears are feasible and some are not
+    least = plain["min_gap"].reshape(n, -1).min(axis=1)
+    margin = float(np.median(least))
+    with_margin = lambda o: replace(o, margin_gap=margin, margin_h_rg=-1.0, margin_h_gr=-1.0)
+    return (ev(rows, with_margin(replace(grouped, group_size=1))), ev(rows, with_margin(grouped)), n, 84)
+
+
+GROUP_CASES = ([("numpy", "float64", kin, 0.8) for kin in KIN] + [("numpy", "float64", "exact", 0.5)]
+               + [(spec, prec, kin, x) for spec in ("warp:cpu", "opencl") for prec in ("float64", "float32")
+                  for kin in KIN for x in (0.8, 0.5)])
+
+
+@pytest.mark.parametrize("spec, prec, kin, x_circ", GROUP_CASES)
+def test_gear_groups_keep_each_gears_least_gap_and_its_place(spec, prec, kin, x_circ):
+    """Each gear's rows one group (reference.Options.group_size): per gear the least min_gap, the ψ,
+    space and lobe of its first row holding it, and whether every row is feasible are those of the
+    evaluation without groups, bit for bit, on every backend; every other key of every row too; a
+    row's min_gap is never below its gear's least, and above it before that first row. The bound
+    acts: where the gears interfere, some rows keep a deep sample above their refined gap (where
+    they are apart, the gap at the corner minima's ψ mostly gives the row its own value back)."""
+    plain, grouped, n, per = _grouped_pair(spec, prec, kin, x_circ)
+    a, b = T.reduce_rows(plain, n, 42, 2), T.reduce_rows(grouped, n, 42, 2)
+    assert set(a) == set(b)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    assert 0 < a["feasible"].sum() < n              # the margin splits the gears
+    for k in plain:
+        if k not in ("min_gap", "psi_gap"):
+            assert np.array_equal(plain[k], grouped[k]), k
+    g0, g1 = plain["min_gap"].reshape(n, per), grouped["min_gap"].reshape(n, per)
+    least, first = g0.min(axis=1), np.argmin(g0, axis=1)
+    assert np.all(g1 >= least[:, None])
+    for i in range(n):
+        assert np.all(g1[i, :first[i]] > least[i])
+    if x_circ < 0.8:
+        assert least.max() < 0 and np.any(g1 > g0)
+    assert np.all(np.asarray(grouped["feasible"]).reshape(n, per).all(axis=1) == a["feasible"])
+

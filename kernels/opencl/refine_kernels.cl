@@ -13,7 +13,28 @@
  * sampled − L · half width (L = lip[e], the design's ψ-Lipschitz bound [mm/rad]), is not below
  * best + PRUNE_MARGIN, and the gap's search stops once its bracket's bound comes to that
  * (golden_section's best): such a candidate cannot be the best, and the results are those of
- * refining every candidate. The gap's searches start their deepest-overlap searches from ceilings. */
+ * refining every candidate. The gap's searches start their deepest-overlap searches from ceilings.
+ * grouped ≠ 0 (with prune; reference.refine_gap's group): the gap's best is also the bound of its
+ * row's run (bound[run[e]], evaluate_group_kernel), at every rank. */
+/* reference.group_bounds of the gap (reference.Options.group_size), one work-item per run r of rows
+ * of one group (rows run_first[r] … run_first[r + 1] − 1; 1-D NDRange of runs): bound[r] = the least
+ * of values[i · N_CAND + col] over its rows, and of bound[r] unless first ≠ 0. Enqueued on the gap's
+ * rank-0 candidate samples (cand_v) before the refinement (first ≠ 0), then on each rank's refined
+ * results (ref_f) before the next: each row's result is at most both, so the bound stays at least
+ * its group's least result. */
+__kernel void evaluate_group_kernel(const int runs, __global const int *run_first,
+                                    __global const real *values, const int col, const int first,
+                                    __global real *bound)
+{
+    const int r = get_global_id(0);
+    if (r >= runs)
+        return;
+    real b = first ? SWG_INF : bound[r];
+    for (int i = run_first[r]; i < run_first[r + 1]; ++i)
+        b = fmin(b, values[(size_t)i * N_CAND + col]);
+    bound[r] = b;
+}
+
 __kernel void evaluate_refine_kernel(const int n, __global const real *geo, const int nh,
                                      __global const int *order, __global const real *wa_all,
                                      __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
@@ -21,7 +42,8 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
                                      __global const int *cand_k,
                                      __global const real *cand_v, __global const real *gmin,
                                      __global const real *lip, const int prune, const int n_psi, const real period, const int iters,
-                                     const int rank, __global real *ref_x,
+                                     const int rank, const int grouped, __global const int *run,
+                                     __global const real *bound, __global real *ref_x,
                                      __global real *ref_f)
 {
     const int e = get_global_id(0);
@@ -41,9 +63,12 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
     real best = SWG_INF;                            /* the best result of the ranks before */
     for (int r = 0; r < rank; ++r)
         best = fmin(best, ref_f[(size_t)e * N_CAND + 3 * m + r]);
+    const int bounded = prune != 0 && grouped != 0 && m == 2;
+    if (bounded)
+        best = fmin(best, bound[run[e]]);
     real x = (real)0.0, fx = SWG_INF;
     int skip = 0;
-    if (prune != 0 && rank > 0)
+    if (prune != 0 && (rank > 0 || bounded))
         skip = sampled - lip[e] * hw >= best + SWG_PRUNE_MARGIN;
     if (k >= 0 && skip) {
         x = start + (real)k * step;

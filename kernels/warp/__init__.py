@@ -13,8 +13,8 @@ side. Lengths in mm, angles in rad, as in the reference. The modules, in the ord
     minima          metric_at, golden_section; the structs Best3 (insert3) and Sample
                     (sample_values); ψ as reported
     sweep           sweep_kernel, sweep_min_kernel, sweep_tips_kernel
-    evaluate        placement_table_kernel, evaluate_deep_kernel, evaluate_ceiling_kernel, evaluate_overlap_kernel, evaluate_refine_kernel,
-                    evaluate_finish_kernel
+    evaluate        placement_table_kernel, evaluate_deep_kernel, evaluate_ceiling_kernel, evaluate_overlap_kernel,
+                    evaluate_group_kernel, evaluate_refine_kernel, evaluate_finish_kernel
     evaluate_sweep  evaluate_sweep_kernel
 
 Per precision. The code is built once per scalar type ``real`` (wp.float32 or wp.float64): each

@@ -130,12 +130,31 @@ def make(wp, real, ns):
                                             outline_vertices(pl, g, rm))
 
 
+    @wp.kernel(module="unique", enable_backward=False)
+    def evaluate_group_kernel(run_first: wp.array(dtype=wp.int32), values: wp.array2d(dtype=real),
+                              col: int, first: int, bound: wp.array(dtype=real)):
+        """reference.group_bounds of the gap (reference.Options.group_size), one thread per run r of
+        rows of one group (rows run_first[r] … run_first[r + 1] − 1): bound[r] = the least of
+        values[i, col] over its rows, and of bound[r] unless ``first`` ≠ 0. Launched on the gap's
+        rank-0 candidate samples (cand_v) before the refinement (first ≠ 0), then on each rank's
+        refined results (ref_f) before the next: each row's result is at most both, so the bound stays
+        at least its group's least result."""
+        inf_ = real(INF)
+        r = wp.tid()
+        b = real(INF)
+        if first == 0:
+            b = bound[r]
+        for i in range(run_first[r], run_first[r + 1]):
+            b = wp.min(b, values[i, col])
+        bound[r] = b
+
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_refine_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                                wave: Wave, cand_k: wp.array2d(dtype=wp.int32),
                                cand_v: wp.array2d(dtype=real), gmin: wp.array(dtype=real),
                                lip: wp.array(dtype=real), prune: int, n_psi: int,
-                               period: real, iters: int, rank: int,
+                               period: real, iters: int, rank: int, grouped: int,
+                               run: wp.array(dtype=wp.int32), bound: wp.array(dtype=real),
                                ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real)):
         """Candidate ``rank`` of refine_minimum of each metric, one thread per (metric m, design i),
         launched once per rank in order (designs vary fastest, so a GPU warp holds one metric):
@@ -147,7 +166,9 @@ def make(wp, real, ns):
         width (L = lip[i], the design's ψ-Lipschitz bound), is not below best + PRUNE_MARGIN, and the
         gap's search stops once its bracket's bound comes to that (golden_section's ``best``): such
         a candidate cannot be the best, and the results are those of refining every candidate. The
-        gap's searches start their deepest-overlap searches from ceilings (golden_section's lip)."""
+        gap's searches start their deepest-overlap searches from ceilings (golden_section's lip).
+        grouped ≠ 0 (with prune; reference.refine_gap's ``group``): the gap's best is also the bound
+        of its row's run (bound[run[i]], evaluate_group_kernel), at every rank."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -167,10 +188,13 @@ def make(wp, real, ns):
         best = real(INF)                       # the best result of the ranks before
         for r in range(rank):
             best = wp.min(best, ref_f[i, 3 * m + r])
+        bounded = (prune != 0) and (grouped != 0) and (m == 2)
+        if bounded:
+            best = wp.min(best, bound[run[i]])
         x = real(ZERO)
         fx = real(INF)
         skip = bool(False)
-        if (prune != 0) and (rank > 0):
+        if (prune != 0) and ((rank > 0) or bounded):
             skip = sampled - lip[i] * hw >= best + PRUNE_MARGIN
         if (k >= 0) and skip:
             x = start + real(float(k)) * step
