@@ -61,7 +61,7 @@ def refine_by_metric(be, d, opts):
                           inputs=h["inputs"] + [cw, h["cand_v"], h["gmin"], h["lip"], int(bool(opts.prune)),
                                                 h["n_psi"], ns.real(h["period"]), h["iters"], rank,
                                                 h["grouped"], h["run"], h["bound"]],
-                          outputs=[h["ref_x"], h["ref_f"]], device=dev)
+                          outputs=[h["ref_x"], h["ref_f"], h["away"]], device=dev)
             wp.synchronize_device(dev)
         out.append(f"{name} {timed(run)[0]:.3f}")
     return ", ".join(out)

@@ -217,10 +217,10 @@ def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None, b
 
 
 def group_bounds(values, group):
-    """Each row's group bound: the least of ``values`` (n,) over the rows of its group, ``group`` (n,)
-    the group of each row, equal groups in runs of consecutive rows (a run is a group or a part of
-    one: every bound it gives is still the least over rows of the row's group, so an upper bound of
-    the group's minimum wherever ``values`` bounds each row's minimum). Returns (n,)."""
+    """Each row's group bound (n,): the least of ``values`` (n,) over the run of consecutive rows of
+    equal ``group`` (n,) that holds the row. A run is a group or a part of one (wave order may split a
+    group), so its least is over rows of the row's group: wherever ``values`` bounds each row's result
+    from above, the bound is at least the group's least result."""
     values = np.asarray(values, dtype=float).reshape(-1)
     group = np.asarray(group).reshape(-1)
     if values.size == 0:

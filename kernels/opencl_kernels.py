@@ -403,7 +403,8 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         run_first = cl.Buffer(ctx, ro, hostbuf=runs[0] if grouped else np.zeros(2, np.int32))
         run = cl.Buffer(ctx, ro, hostbuf=runs[1] if grouped else np.zeros(1, np.int32))
         n_runs = runs[0].size - 1 if grouped else 1
-        bound = cl.Buffer(ctx, mf.READ_WRITE, n_runs * item)
+        bound = cl.Buffer(ctx, mf.READ_WRITE, 3 * n_runs * item)       # per run and metric
+        away = cl.Buffer(ctx, mf.READ_WRITE, (n if grouped else 1) * 4)  # rows out of play
         clock("upload")
         wave, shared = placement_table(ctx, queue, prg, host, wave, k, period)
         clock("kinematics")
@@ -426,24 +427,24 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         knl = cl.Kernel(prg, "evaluate_refine_kernel")
         grp = cl.Kernel(prg, "evaluate_group_kernel")
         for rank in range(cand):        # in order: each rank's pruning reads the results before it
-            if grouped:                 # the gap's group bounds: its rank-0 samples, then each rank's results
-                values, col = (rf, 3 * 2 + rank - 1) if rank else (cv, 3 * 2)
+            if grouped:                 # the group bounds: the rank-0 samples, then each rank's results
+                values, col = (rf, rank - 1) if rank else (cv, 0)
                 grp.set_args(np.int32(n_runs), run_first, values, np.int32(col), np.int32(rank == 0), bound)
                 cl.enqueue_nd_range_kernel(queue, grp, (n_runs,), None)
             knl.set_args(np.int32(n), *wave, ck, cv, gm, lip, prune, np.int32(k), period,
-                         np.int32(plan.iters), np.int32(rank), grouped, run, bound, rx, rf)
+                         np.int32(plan.iters), np.int32(rank), grouped, run, bound, rx, rf, away)
             cl.enqueue_nd_range_kernel(queue, knl, (n, 3), None if local is None else (1, 1))
         clock("refine")
         knl = cl.Kernel(prg, "evaluate_finish_kernel")
         knl.set_args(np.int32(n), *wave, sym, rx, rf, period, np.int32(cand),
-                     *(dtype(m) for m in plan.margins), dtype(plan.minor), prune, obuf)
+                     *(dtype(m) for m in plan.margins), dtype(plan.minor), prune, grouped, away, obuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         clock("finish")
         events.append(cl.enqueue_copy(queue, out, obuf, is_blocking=False))
         if eng.size:
             events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
         keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed,
-                lip, ceiling, shared, run_first, run, bound]   # alive until read
+                lip, ceiling, shared, run_first, run, bound, away]   # alive until read
     return out, eng, events, clock, keep
 
 

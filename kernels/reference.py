@@ -34,7 +34,8 @@ from . import kinematics as K
 from . import model as M
 # the reductions over the cycle (kernels/cycle.py), reference names too
 from .cycle import (DEEP_STRIDE, GOLDEN, HALF_, INF, PRUNE_MARGIN, engaged_measure,  # noqa: F401
-                    deep_ceiling, golden_iterations, golden_section, lipschitz_bound, local_minima, mirror_half,
+                    deep_ceiling, golden_iterations, golden_section, group_bounds, lipschitz_bound, local_minima,
+                    mirror_half,
                     pruned_golden, refine_candidates, refine_gap, refine_minimum, sweep_grid,
                     wrap_angle_period)
 from .cycle import interval_bounds  # noqa: F401
@@ -853,11 +854,14 @@ def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 
     (``opts.mirror``): the other half holds the same values at −ψ.
 
     ``opts.group_size`` g > 1 (with ``opts.prune``): the batch is groups of g consecutive rows of
-    which only each group's least gap is of use (the engagements of one gear, kernels.teeth). The
+    which only each group's least values are of use (the engagements of one gear, kernels.teeth). The
     gap's refinement of a row then stops where it cannot go below its group's bound (refine_gap's
-    ``group``): per group, the least min_gap, the ψ of its first row holding it and whether every row
-    is feasible are those of g = 1, every other row's min_gap is at least that least one (above it
-    before that first row), and every other key is that of g = 1."""
+    ``group``), and on a row whose gap cannot be its group's least at any ψ ("out of play",
+    _evaluate_chunk) the corner clearances' refinements stop likewise and the gap at their minima's
+    ψ is not searched: per group, each metric's least value (min_h_rg, min_h_gr, min_gap), the ψ of
+    the first row holding it and whether every row is feasible are those of g = 1; every other row's
+    value is at least that least one (above it before that first row); backlash, the radial
+    clearances and engaged teeth are those of g = 1."""
     opts = opts or Options()
     g_size = check_group_size(opts.group_size)
     full = Clearance(design)
@@ -905,19 +909,43 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False, group
         gap_s[:, deep] = cl.deepen(grid[:, deep], gap_c[:, deep], pl=table.take((slice(None), deep)))
     overlapping = gap_c.min(axis=1) < 0.0
     iters = golden_iterations(step, opts.psi_tol)
+    bounds, out_of_play = None, np.zeros(cl.n, bool)
+    if group is not None and lip is not None:
+        # groups (evaluate's group_size): each metric's group bound, the least lowest swept sample of
+        # the group's rows (each row's result is at most its own: an upper bound of the group's least);
+        # a row is out of play where its bodies never overlap and every Lipschitz bound of its gap
+        # between swept samples, at least its lowest sample − L · step / 2 (pruned samples: at least
+        # the lowest coarse one + PRUNE_MARGIN), is not below the gap's bound + PRUNE_MARGIN: no gap of
+        # the row, at any ψ, can be its group's least
+        bounds = {name: group_bounds(v.min(axis=1), group)
+                  for name, v in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s))}
+        out_of_play = ~overlapping & (gap_s.min(axis=1) - HALF_ * lip * step >= bounds["gap"] + PRUNE_MARGIN)
     for name, vals in (("h_rg", h_rg), ("h_gr", h_gr), ("gap", gap_s)):
-        if name != "gap":
+        if name != "gap" and bounds is None:
             x, fx = refine_minimum(cl.metric(name), psi[cols], vals, opts.refine_candidates, step, iters,
                                    left)
+        elif name != "gap":
+            # a row out of play: its corner clearance's refinement stops where it cannot go below the
+            # group's bound (golden_section's best; the row that holds the group's least value never
+            # stops), as no gap at its corner minima's ψ can be the group's least gap; the others as
+            # without groups (best +inf)
+            f = cl.metric(name)
+            x, fx = refine_minimum(lambda x, ceiling: f(x), psi[cols], vals, opts.refine_candidates, step,
+                                   iters, left, lip, np.where(out_of_play, bounds[name], INF))
         else:
             x, fx = refine_gap(cl, psi[cols], gap_s, deep, overlapping, opts.refine_candidates, iters,
                                step, left, lip, group)
             # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too (pruned: their
             # deepest-overlap searches start from fx + PRUNE_MARGIN, so that a gap not below fx stays
             # not below it and one below it is found whole: the same comparison)
+            # (not on a row out of play)
+            play = np.flatnonzero(~out_of_play)
+            sub = cl.take(play) if play.size < cl.n else cl
             for other in ("h_rg", "h_gr"):
                 xo = out[f"psi_{other}"]
-                fo = cl.gap(xo[:, None], None if lip is None else (fx + PRUNE_MARGIN)[:, None])[:, 0]
+                fo = np.full(cl.n, INF)
+                fo[play] = sub.gap(xo[play, None],
+                                   None if lip is None else (fx[play] + PRUNE_MARGIN)[:, None])[:, 0]
                 lower = fo < fx
                 x, fx = np.where(lower, xo, x), np.where(lower, fo, fx)
         x = wrap_angle_period(x, cl.period, cl.period / 2)

@@ -94,10 +94,10 @@ def lobe_options(design: M.Design, opts: R.Options | None = None) -> R.Options:
 def gear_options(design: M.Design, opts: R.Options | None = None) -> R.Options:
     """The options with which :func:`evaluate_teeth` evaluates the engagements of its gears: those of
     :func:`lobe_options`, the Z_G · n_w rows of each gear one group (reference.Options.group_size:
-    only each gear's least gap is of use to :func:`reduce_rows`, so a row's gap refinement stops
-    where it cannot go below its gear's bound; the reduced results are those without) and no
-    engaged-teeth thresholds (:func:`reduce_rows` keeps no engaged teeth; the sweep then skips more
-    samples, the minima unchanged)."""
+    only each gear's least values are of use to :func:`reduce_rows`, so a row's refinements stop
+    where they cannot go below its gear's bounds; the reduced results are those without, bit for bit)
+    and no engaged-teeth thresholds (:func:`reduce_rows` keeps no engaged teeth; the sweep then skips
+    more samples, the minima unchanged)."""
     from dataclasses import replace
     z_g = int(np.asarray(design.z_circ).flat[0])
     return replace(lobe_options(design, opts), group_size=z_g * int(design.waves), engaged_thresholds=())

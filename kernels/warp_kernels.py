@@ -361,7 +361,8 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         grouped = runs is not None
         run_first = wp.array(runs[0] if grouped else np.zeros(2, np.int32), dtype=wp.int32, device=device)
         run_w = wp.array(runs[1] if grouped else np.zeros(1, np.int32), dtype=wp.int32, device=device)
-        bound = wp.empty(run_first.shape[0] - 1, dtype=ns.real, device=device)
+        bound = wp.empty((run_first.shape[0] - 1, 3), dtype=ns.real, device=device)   # per run and metric
+        away = wp.zeros(n if grouped else 1, dtype=wp.int32, device=device)            # rows out of play
         clock("upload")
         shared = placement_table(host, inputs, k, period, wp, ns, npt, device)
         clock("kinematics")
@@ -378,26 +379,26 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
         clock("sweep")
         for rank in range(cand):        # in order: each rank's pruning reads the results before it
-            if grouped:                 # the gap's group bounds: its rank-0 samples, then each rank's results
-                values, col = (ref_f, 3 * 2 + rank - 1) if rank else (cand_v, 3 * 2)
+            if grouped:                 # the group bounds: the rank-0 samples, then each rank's results
+                values, col = (ref_f, rank - 1) if rank else (cand_v, 0)
                 wp.launch(ns.evaluate_group_kernel, dim=bound.shape[0],
                           inputs=[run_first, values, col, int(rank == 0)], outputs=[bound], device=device)
             wp.launch(ns.evaluate_refine_kernel, dim=(3, n),
                       inputs=inputs + [cand_k, cand_v, gmin, lip_w, int(bool(opts.prune)), k, ns.real(period),
                                        iters, rank, int(grouped), run_w, bound],
-                      outputs=[ref_x, ref_f], device=device)
+                      outputs=[ref_x, ref_f, away], device=device)
         clock("refine")
         wp.launch(ns.evaluate_finish_kernel, dim=n,
                   inputs=inputs + [sym_w, ref_x, ref_f, ns.real(period), cand,
                                    *(ns.real(m) for m in plan.margins), ns.real(plan.minor),
-                                   int(bool(opts.prune))],
+                                   int(bool(opts.prune)), int(grouped), away],
                   outputs=[out], device=device)
         clock("finish")
         # every array lives until the results are read: Warp frees device memory on the null
         # stream, which is not ordered after kernels queued on another stream
         keep = dict(inputs=inputs, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
                     half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed, ceiling=ceiling,
-                    run_first=run_first, run=run_w, bound=bound, grouped=int(grouped),
+                    run_first=run_first, run=run_w, bound=bound, grouped=int(grouped), away=away,
                     n_psi=k, period=period, iters=iters, **shared)
     else:
         keep = dict(inputs=inputs)

@@ -668,9 +668,9 @@ def test_evaluate_in_pipelined_blocks_equals_one_launch(engine):
 
 def test_group_bounds_in_blocks_and_in_wave_order_keep_each_groups_least_gap(engine):
     """Groups of rows (reference.Options.group_size: kernels.teeth's gears) split across blocks, and
-    on a GPU in wave order: each block's bound is over its part of a group, so each group's least
-    gap, the ψ of its first row holding it and every other key are those without groups, bit for bit
-    (two interfering gears with eccentric circular splines, 84 rows each, in blocks of 50)."""
+    on a GPU in wave order: each block's bounds are over its part of a group, so each group's least
+    values, the ψ of their first rows and the other keys are those without groups, bit for bit (two
+    interfering gears with eccentric circular splines, 84 rows each, in blocks of 50)."""
     from kernels import teeth as T
     rng = np.random.default_rng(77)
     d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(2),
@@ -687,10 +687,10 @@ def test_group_bounds_in_blocks_and_in_wave_order_keep_each_groups_least_gap(eng
         red = reduce(got)
         for k in want:
             np.testing.assert_array_equal(red[k], want[k], err_msg=k)
-        for k in plain:
-            if k not in ("min_gap", "psi_gap"):
-                np.testing.assert_array_equal(got[k], plain[k], err_msg=k)
-        assert np.all(got["min_gap"].reshape(2, -1) >= want["min_gap"][:, None])
+        for k in ("backlash", "radial_major_tip", "radial_major_root", "radial_minor_tip", "engaged_teeth"):
+            np.testing.assert_array_equal(got[k], plain[k], err_msg=k)
+        for k in ("min_h_rg", "min_h_gr", "min_gap"):
+            assert np.all(got[k].reshape(2, -1) >= want[k][:, None]), k
 
 
 def test_flank_backlash_by_hand(engine):

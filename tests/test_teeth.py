@@ -298,28 +298,30 @@ GROUP_CASES = ([("numpy", "float64", kin, 0.8) for kin in KIN] + [("numpy", "flo
 
 
 @pytest.mark.parametrize("spec, prec, kin, x_circ", GROUP_CASES)
-def test_gear_groups_keep_each_gears_least_gap_and_its_place(spec, prec, kin, x_circ):
-    """Each gear's rows one group (reference.Options.group_size): per gear the least min_gap, the ψ,
-    space and lobe of its first row holding it, and whether every row is feasible are those of the
-    evaluation without groups, bit for bit, on every backend; every other key of every row too; a
-    row's min_gap is never below its gear's least, and above it before that first row. The bound
-    acts: where the gears interfere, some rows keep a deep sample above their refined gap (where
-    they are apart, the gap at the corner minima's ψ mostly gives the row its own value back)."""
+def test_gear_groups_keep_each_gears_least_values_and_their_place(spec, prec, kin, x_circ):
+    """Each gear's rows one group (reference.Options.group_size): per gear each metric's least value,
+    the ψ, space and lobe of its first row holding it, and whether every row is feasible are those of
+    the evaluation without groups, bit for bit, on every backend; backlash, the radial clearances and
+    engaged teeth of every row too; a row's value of each metric is never below its gear's least, and
+    above it before that first row. The bounds act: rows keep samples above their refined values."""
     plain, grouped, n, per = _grouped_pair(spec, prec, kin, x_circ)
     a, b = T.reduce_rows(plain, n, 42, 2), T.reduce_rows(grouped, n, 42, 2)
     assert set(a) == set(b)
     for k in a:
         assert np.array_equal(a[k], b[k]), k
     assert 0 < a["feasible"].sum() < n              # the margin splits the gears
-    for k in plain:
-        if k not in ("min_gap", "psi_gap"):
-            assert np.array_equal(plain[k], grouped[k]), k
-    g0, g1 = plain["min_gap"].reshape(n, per), grouped["min_gap"].reshape(n, per)
-    least, first = g0.min(axis=1), np.argmin(g0, axis=1)
-    assert np.all(g1 >= least[:, None])
-    for i in range(n):
-        assert np.all(g1[i, :first[i]] > least[i])
+    assert set(plain) == set(grouped)
+    for k in ("backlash", "radial_major_tip", "radial_major_root", "radial_minor_tip", "engaged_teeth"):
+        assert np.array_equal(plain[k], grouped[k]), k
+    acted = False
+    for k in ("min_h_rg", "min_h_gr", "min_gap"):
+        v0, v1 = plain[k].reshape(n, per), grouped[k].reshape(n, per)
+        least, first = v0.min(axis=1), np.argmin(v0, axis=1)
+        assert np.all(v1 >= least[:, None]), k
+        for i in range(n):
+            assert np.all(v1[i, :first[i]] > least[i]), k
+        acted |= bool(np.any(v1 > v0))
+    assert acted
     if x_circ < 0.8:
-        assert least.max() < 0 and np.any(g1 > g0)
+        assert a["min_gap"].max() < 0
     assert np.all(np.asarray(grouped["feasible"]).reshape(n, per).all(axis=1) == a["feasible"])
-

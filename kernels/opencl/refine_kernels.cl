@@ -15,13 +15,16 @@
  * (golden_section's best): such a candidate cannot be the best, and the results are those of
  * refining every candidate. The gap's searches start their deepest-overlap searches from ceilings.
  * grouped ≠ 0 (with prune; reference.refine_gap's group): the gap's best is also the bound of its
- * row's run (bound[run[e]], evaluate_group_kernel), at every rank. */
-/* reference.group_bounds of the gap (reference.Options.group_size), one work-item per run r of rows
- * of one group (rows run_first[r] … run_first[r + 1] − 1; 1-D NDRange of runs): bound[r] = the least
- * of values[i · N_CAND + col] over its rows, and of bound[r] unless first ≠ 0. Enqueued on the gap's
- * rank-0 candidate samples (cand_v) before the refinement (first ≠ 0), then on each rank's refined
- * results (ref_f) before the next: each row's result is at most both, so the bound stays at least
- * its group's least result. */
+ * row's run (bound[3 run[e] + 2], evaluate_group_kernel), at every rank; a row out of play
+ * (reference._evaluate_chunk: its bodies apart, its lowest gap sample − L · step / 2 not below the
+ * gap's bound + PRUNE_MARGIN; written to out_of_play[e] for the finish) keeps its gap samples, and
+ * its corner clearances' candidates are held to their bounds (bound[3 run[e] + m]) as the gap's. */
+/* reference.group_bounds of each metric m (reference.Options.group_size), one work-item per run r
+ * of rows of one group (rows run_first[r] … run_first[r + 1] − 1; 1-D NDRange of runs): bound[3 r + m]
+ * = the least of values[i · N_CAND + 3 m + col] over its rows, and of bound[3 r + m] unless
+ * first ≠ 0. Enqueued on the rank-0 candidate samples (cand_v, col 0) before the refinement
+ * (first ≠ 0), then on each rank's refined results (ref_f, col the rank) before the next: each row's
+ * result is at most both, so a bound stays at least its group's least result. */
 __kernel void evaluate_group_kernel(const int runs, __global const int *run_first,
                                     __global const real *values, const int col, const int first,
                                     __global real *bound)
@@ -29,10 +32,12 @@ __kernel void evaluate_group_kernel(const int runs, __global const int *run_firs
     const int r = get_global_id(0);
     if (r >= runs)
         return;
-    real b = first ? SWG_INF : bound[r];
-    for (int i = run_first[r]; i < run_first[r + 1]; ++i)
-        b = fmin(b, values[(size_t)i * N_CAND + col]);
-    bound[r] = b;
+    for (int m = 0; m < 3; ++m) {
+        real b = first ? SWG_INF : bound[3 * r + m];
+        for (int i = run_first[r]; i < run_first[r + 1]; ++i)
+            b = fmin(b, values[(size_t)i * N_CAND + 3 * m + col]);
+        bound[3 * r + m] = b;
+    }
 }
 
 __kernel void evaluate_refine_kernel(const int n, __global const real *geo, const int nh,
@@ -44,7 +49,7 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
                                      __global const real *lip, const int prune, const int n_psi, const real period, const int iters,
                                      const int rank, const int grouped, __global const int *run,
                                      __global const real *bound, __global real *ref_x,
-                                     __global real *ref_f)
+                                     __global real *ref_f, __global int *out_of_play)
 {
     const int e = get_global_id(0);
     const int m = get_global_id(1);
@@ -63,13 +68,22 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
     real best = SWG_INF;                            /* the best result of the ranks before */
     for (int r = 0; r < rank; ++r)
         best = fmin(best, ref_f[(size_t)e * N_CAND + 3 * m + r]);
-    const int bounded = prune != 0 && grouped != 0 && m == 2;
+    int bounded = 0, away = 0;                      /* away: the row out of play */
+    if (prune != 0 && grouped != 0) {
+        away = gmin[e] >= (real)0.0
+               && cand_v[(size_t)e * N_CAND + 6] - (real)0.5 * lip[e] * step >= bound[3 * run[e] + 2] + SWG_PRUNE_MARGIN;
+        bounded = m == 2 || away;
+        if (m == 2)
+            out_of_play[e] = away;
+    }
     if (bounded)
-        best = fmin(best, bound[run[e]]);
+        best = fmin(best, bound[3 * run[e] + m]);
     real x = (real)0.0, fx = SWG_INF;
     int skip = 0;
     if (prune != 0 && (rank > 0 || bounded))
         skip = sampled - lip[e] * hw >= best + SWG_PRUNE_MARGIN;
+    if (away && m == 2)
+        skip = 1;
     if (k >= 0 && skip) {
         x = start + (real)k * step;
         fx = sampled;
@@ -98,7 +112,8 @@ __kernel void evaluate_refine_kernel(const int n, __global const real *geo, cons
  * reference._evaluate_chunk), backlash, radial clearances, feasible. symmetric[e] ≠ 0: mirror-symmetric
  * cycle (report +|ψ|). minor: ψ of the minor axis (π / waves). out (n, EVAL_COLUMNS): min_h_rg,
  * psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip, radial_major_root,
- * radial_minor_tip, feasible (1 or 0). */
+ * radial_minor_tip, feasible (1 or 0). grouped ≠ 0: a row out of play (out_of_play[e],
+ * evaluate_refine_kernel) has no gap search at the corner minima's ψ. */
 __kernel void evaluate_finish_kernel(const int n, __global const real *geo, const int nh,
                                      __global const int *order, __global const real *wa_all,
                                      __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
@@ -107,7 +122,8 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
                                      __global const real *ref_x, __global const real *ref_f,
                                      const real period, const int candidates, const real margin_rg,
                                      const real margin_gr, const real margin_gap, const real minor,
-                                     const int prune, __global real *out)
+                                     const int prune, const int grouped, __global const int *out_of_play,
+                                     __global real *out)
 {
     const int e = get_global_id(0);
     if (e >= n)
@@ -133,8 +149,9 @@ __kernel void evaluate_finish_kernel(const int n, __global const real *geo, cons
             x2 = rx[6 + cq];
         }
     }
+    const int corners = (grouped != 0 && out_of_play[e] != 0) ? 0 : 2;  /* none on a row out of play */
 #pragma unroll 1
-    for (int q = 0; q < 2; ++q) {                   /* a loop (not unrolled): one call site */
+    for (int q = 0; q < corners; ++q) {             /* a loop (not unrolled): one call site */
         const real xe = q == 0 ? x0 : x1;
         const real fo = metric_at(2, xe, &wv, rm, &g, prune != 0 ? f2 + SWG_PRUNE_MARGIN : SWG_INF);
         if (fo < f2) {

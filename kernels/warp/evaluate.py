@@ -132,21 +132,22 @@ def make(wp, real, ns):
 
     @wp.kernel(module="unique", enable_backward=False)
     def evaluate_group_kernel(run_first: wp.array(dtype=wp.int32), values: wp.array2d(dtype=real),
-                              col: int, first: int, bound: wp.array(dtype=real)):
-        """reference.group_bounds of the gap (reference.Options.group_size), one thread per run r of
-        rows of one group (rows run_first[r] … run_first[r + 1] − 1): bound[r] = the least of
-        values[i, col] over its rows, and of bound[r] unless ``first`` ≠ 0. Launched on the gap's
-        rank-0 candidate samples (cand_v) before the refinement (first ≠ 0), then on each rank's
-        refined results (ref_f) before the next: each row's result is at most both, so the bound stays
-        at least its group's least result."""
+                              col: int, first: int, bound: wp.array2d(dtype=real)):
+        """reference.group_bounds of each metric m (reference.Options.group_size), one thread per run r
+        of rows of one group (rows run_first[r] … run_first[r + 1] − 1): bound[r, m] = the least of
+        values[i, 3 m + col] over its rows, and of bound[r, m] unless ``first`` ≠ 0. Launched on the
+        rank-0 candidate samples (cand_v, col 0) before the refinement (first ≠ 0), then on each rank's
+        refined results (ref_f, col the rank) before the next: each row's result is at most both, so
+        a bound stays at least its group's least result."""
         inf_ = real(INF)
         r = wp.tid()
-        b = real(INF)
-        if first == 0:
-            b = bound[r]
-        for i in range(run_first[r], run_first[r + 1]):
-            b = wp.min(b, values[i, col])
-        bound[r] = b
+        for m in range(3):
+            b = real(INF)
+            if first == 0:
+                b = bound[r, m]
+            for i in range(run_first[r], run_first[r + 1]):
+                b = wp.min(b, values[i, 3 * m + col])
+            bound[r, m] = b
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_refine_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
@@ -154,8 +155,9 @@ def make(wp, real, ns):
                                cand_v: wp.array2d(dtype=real), gmin: wp.array(dtype=real),
                                lip: wp.array(dtype=real), prune: int, n_psi: int,
                                period: real, iters: int, rank: int, grouped: int,
-                               run: wp.array(dtype=wp.int32), bound: wp.array(dtype=real),
-                               ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real)):
+                               run: wp.array(dtype=wp.int32), bound: wp.array2d(dtype=real),
+                               ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real),
+                               out_of_play: wp.array(dtype=wp.int32)):
         """Candidate ``rank`` of refine_minimum of each metric, one thread per (metric m, design i),
         launched once per rank in order (designs vary fastest, so a GPU warp holds one metric):
         golden section around its sample (± one step, ± DEEP_STRIDE steps for the gap of a design
@@ -168,7 +170,11 @@ def make(wp, real, ns):
         a candidate cannot be the best, and the results are those of refining every candidate. The
         gap's searches start their deepest-overlap searches from ceilings (golden_section's lip).
         grouped ≠ 0 (with prune; reference.refine_gap's ``group``): the gap's best is also the bound
-        of its row's run (bound[run[i]], evaluate_group_kernel), at every rank."""
+        of its row's run (bound[run[i], 2], evaluate_group_kernel), at every rank; a row out of play
+        (reference._evaluate_chunk: its bodies apart, its lowest gap sample − L · step / 2 not below
+        the gap's bound + PRUNE_MARGIN; written to out_of_play[i] for the finish) keeps its gap
+        samples, and its corner clearances' candidates are held to their bounds (bound[run[i], m]) as
+        the gap's."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -188,14 +194,22 @@ def make(wp, real, ns):
         best = real(INF)                       # the best result of the ranks before
         for r in range(rank):
             best = wp.min(best, ref_f[i, 3 * m + r])
-        bounded = (prune != 0) and (grouped != 0) and (m == 2)
+        bounded = bool(False)
+        away = bool(False)                     # the row out of play
+        if (prune != 0) and (grouped != 0):
+            away = (gmin[i] >= ZERO) and (cand_v[i, 6] - HALF * lip[i] * step >= bound[run[i], 2] + PRUNE_MARGIN)
+            bounded = (m == 2) or away
+            if m == 2:
+                out_of_play[i] = wp.where(away, 1, 0)
         if bounded:
-            best = wp.min(best, bound[run[i]])
+            best = wp.min(best, bound[run[i], m])
         x = real(ZERO)
         fx = real(INF)
         skip = bool(False)
         if (prune != 0) and ((rank > 0) or bounded):
             skip = sampled - lip[i] * hw >= best + PRUNE_MARGIN
+        if away and (m == 2):
+            skip = bool(True)
         if (k >= 0) and skip:
             x = start + real(float(k)) * step
             fx = sampled
@@ -221,13 +235,15 @@ def make(wp, real, ns):
                                wave: Wave, symmetric: wp.array(dtype=wp.int32),
                                ref_x: wp.array2d(dtype=real), ref_f: wp.array2d(dtype=real),
                                period: real, candidates: int, margin_rg: real, margin_gr: real,
-                               margin_gap: real, minor: real, prune: int, out: wp.array2d(dtype=real)):
+                               margin_gap: real, minor: real, prune: int, grouped: int,
+                               out_of_play: wp.array(dtype=wp.int32), out: wp.array2d(dtype=real)):
         """The rest of reference._evaluate_chunk for design i: the best refined candidate of each
         metric (the first wins ties, as np.argmin), the gap at the corner minima's ψ (gap ≤ h_RG and
         ≤ h_GR everywhere; prune ≠ 0: searched from the best gap + PRUNE_MARGIN, as
         reference._evaluate_chunk), backlash, radial clearances, feasible. ``out`` columns: min_h_rg,
         psi_h_rg, min_h_gr, psi_h_gr, min_gap, psi_gap, backlash, radial_major_tip,
-        radial_major_root, radial_minor_tip, feasible."""
+        radial_major_root, radial_minor_tip, feasible. grouped ≠ 0: a row out of play
+        (out_of_play[i], evaluate_refine_kernel) has no gap search at the corner minima's ψ."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -252,7 +268,10 @@ def make(wp, real, ns):
             if ref_f[i, 6 + cq] < f2:
                 f2 = ref_f[i, 6 + cq]
                 x2 = ref_x[i, 6 + cq]
-        for e in range(candidates - candidates + 2):     # a loop (not unrolled): one call site
+        corners = 2
+        if (grouped != 0) and (out_of_play[i] != 0):
+            corners = 0
+        for e in range(corners):                        # a loop (not unrolled): one call site
             xe = wp.where(e == 0, x0, x1)
             ceil = real(INF)
             if prune != 0:
