@@ -8,7 +8,6 @@ The gear and tolerances of benchmarks/mc_speed.py.
     python benchmarks/mc_groups.py [--backends warp:cpu] [--precisions float32,float64]
         [--samples 256] [--batch 64] [--psi 361] [--repeat 2]
 """
-import argparse
 import os
 import platform
 import sys
@@ -23,8 +22,7 @@ from explorer import montecarlo as MC        # noqa: E402
 from kernels import model as M               # noqa: E402
 from kernels import reference as R           # noqa: E402
 from kernels import teeth as T               # noqa: E402
-from kernels.backends import BackendError, get_backend   # noqa: E402
-from mc_speed import TOLERANCES              # noqa: E402
+from mc_speed import NOMINAL, TOLERANCES, each_backend, mc_parser   # noqa: E402
 
 
 def before(design, errors, backend, opts):
@@ -42,15 +40,10 @@ def run(fn, batches, backend, opts):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--backends", default="warp:cpu")
-    ap.add_argument("--precisions", default="float32,float64")
-    ap.add_argument("--samples", type=int, default=256)
-    ap.add_argument("--batch", type=int, default=64)
-    ap.add_argument("--psi", type=int, default=361)
+    ap = mc_parser("warp:cpu", 256, 64)
     ap.add_argument("--repeat", type=int, default=2)
     a = ap.parse_args()
-    nominal = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
+    nominal = NOMINAL
     settings = MC.parse_settings({"samples": a.samples, "batch": a.batch, "tolerances": TOLERANCES,
                                   "sensitivity": "none"})
     opts = R.Options(psi_samples=a.psi)
@@ -58,32 +51,26 @@ def main():
                for s in range(0, a.samples, a.batch)]
     print(f"# {platform.node()}, Python {platform.python_version()}, NumPy {np.__version__}; 200/202, nine "
           f"tolerances, {a.samples} samples in batches of {a.batch}, {a.psi} ψ per lobe", flush=True)
-    for spec in a.backends.split(","):
-        for prec in a.precisions.split(","):
-            try:
-                be = get_backend(spec, prec)
-            except BackendError as e:
-                print(f"{spec} {prec}: skipped: {e}")
-                continue
-            T.evaluate_teeth(*batches[0], be, opts)          # warm-up (builds, caches)
-            before(*batches[0], be, opts)
-            times = {"before": [], "groups": []}
-            for _ in range(a.repeat):
-                dt, old = run(before, batches, be, opts)
-                times["before"].append(dt)
-                dt, new = run(T.evaluate_teeth, batches, be, opts)
-                times["groups"].append(dt)
-            rate = {k: ", ".join(f"{a.samples / t:.4g}" for t in v) for k, v in times.items()}
-            ratio = min(times["before"]) / min(times["groups"])
-            print(f"{be.describe()}: samples/s before {rate['before']}; groups {rate['groups']}; "
-                  f"{ratio:.2f}x", flush=True)
-            for k in old:
-                x, y = np.asarray(old[k], dtype=float), np.asarray(new[k], dtype=float)
-                differ = int(np.sum(x != y))
-                delta = float(np.max(np.abs(x - y))) if differ else 0.0
-                unit = 1000.0 if k.startswith(("min_", "backlash", "radial")) else 1.0
-                print(f"  {k:<18} samples differing {differ:>6} of {x.size}, max |Δ| {delta * unit:.3g}"
-                      f"{' µm' if unit != 1.0 else ''}")
+    for be in each_backend(a.backends, a.precisions):
+        T.evaluate_teeth(*batches[0], be, opts)          # warm-up (builds, caches)
+        before(*batches[0], be, opts)
+        times = {"before": [], "groups": []}
+        for _ in range(a.repeat):
+            dt, old = run(before, batches, be, opts)
+            times["before"].append(dt)
+            dt, new = run(T.evaluate_teeth, batches, be, opts)
+            times["groups"].append(dt)
+        rate = {k: ", ".join(f"{a.samples / t:.4g}" for t in v) for k, v in times.items()}
+        ratio = min(times["before"]) / min(times["groups"])
+        print(f"{be.describe()}: samples/s before {rate['before']}; groups {rate['groups']}; "
+              f"{ratio:.2f}x", flush=True)
+        for k in old:
+            x, y = np.asarray(old[k], dtype=float), np.asarray(new[k], dtype=float)
+            differ = int(np.sum(x != y))
+            delta = float(np.max(np.abs(x - y))) if differ else 0.0
+            unit = 1000.0 if k.startswith(("min_", "backlash", "radial")) else 1.0
+            print(f"  {k:<18} samples differing {differ:>6} of {x.size}, max |Δ| {delta * unit:.3g}"
+                  f"{' µm' if unit != 1.0 else ''}")
 
 
 if __name__ == "__main__":

@@ -36,16 +36,36 @@ TOLERANCES = {
 }
 
 
-def main():
+NOMINAL = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)   # the benchmark gear
+
+
+def mc_parser(backends: str, samples: int, batch: int) -> argparse.ArgumentParser:
+    """The arguments the Monte Carlo benchmarks share, with their defaults."""
     ap = argparse.ArgumentParser()
-    ap.add_argument("--backends", default="warp:cpu,opencl")
+    ap.add_argument("--backends", default=backends)
     ap.add_argument("--precisions", default="float32,float64")
-    ap.add_argument("--samples", type=int, default=64)
-    ap.add_argument("--numpy-samples", type=int, default=2)
+    ap.add_argument("--samples", type=int, default=samples)
     ap.add_argument("--psi", type=int, default=361)
-    ap.add_argument("--batch", type=int, default=0, help="samples per backend call (0: the backend's)")
+    ap.add_argument("--batch", type=int, default=batch, help="samples per backend call (0: the backend's)")
+    return ap
+
+
+def each_backend(specs: str, precisions: str):
+    """Every backend of the comma lists ``specs`` × ``precisions`` that starts (a line for each that
+    does not)."""
+    for spec in specs.split(","):
+        for prec in precisions.split(","):
+            try:
+                yield get_backend(spec, prec)
+            except BackendError as e:
+                print(f"{spec} {prec}: skipped: {e}")
+
+
+def main():
+    ap = mc_parser("warp:cpu,opencl", 64, 0)
+    ap.add_argument("--numpy-samples", type=int, default=2)
     a = ap.parse_args()
-    nominal = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
+    nominal = NOMINAL
     M.validate(nominal)
     settings = MC.parse_settings({"samples": a.samples, **({"batch": a.batch} if a.batch else {}), "tolerances": TOLERANCES,
                                   "sensitivity": "none"})
@@ -58,21 +78,15 @@ def main():
     t_np = (time.perf_counter() - t) / a.numpy_samples
     print(f"{'backend':<34}{'batch':>6}{'samples/s':>12}{'points/s':>12}{'×NumPy':>9}{'max |Δ min gap| µm':>20}")
     print(f"{'numpy (reference), float64':<34}{MC.batch_size(settings, None):>6}{1 / t_np:>12.3g}{points / t_np:>12.3g}{1.0:>9.1f}{'':>20}")
-    for spec in a.backends.split(","):
-        for prec in a.precisions.split(","):
-            try:
-                be = get_backend(spec, prec)
-            except BackendError as e:
-                print(f"{spec} {prec}: skipped: {e}")
-                continue
-            size = MC.batch_size(settings, be)
-            MC.evaluate_rows("mc", nominal, settings, 0, min(size, a.samples), be, opts)   # warm-up
-            t = time.perf_counter()
-            out = MC.evaluate_rows("mc", nominal, settings, 0, a.samples, be, opts)
-            dt = (time.perf_counter() - t) / a.samples
-            err = float(np.max(np.abs(out["min_gap"][:a.numpy_samples] - ref["min_gap"]))) * 1000
-            print(f"{be.describe():<34}{size:>6}{1 / dt:>12.3g}{points / dt:>12.3g}{t_np / dt:>9.1f}{err:>20.2e}",
-                  flush=True)
+    for be in each_backend(a.backends, a.precisions):
+        size = MC.batch_size(settings, be)
+        MC.evaluate_rows("mc", nominal, settings, 0, min(size, a.samples), be, opts)   # warm-up
+        t = time.perf_counter()
+        out = MC.evaluate_rows("mc", nominal, settings, 0, a.samples, be, opts)
+        dt = (time.perf_counter() - t) / a.samples
+        err = float(np.max(np.abs(out["min_gap"][:a.numpy_samples] - ref["min_gap"]))) * 1000
+        print(f"{be.describe():<34}{size:>6}{1 / dt:>12.3g}{points / dt:>12.3g}{t_np / dt:>9.1f}{err:>20.2e}",
+              flush=True)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from kernels import pipeline as P           # noqa: E402
 from kernels import reference as R          # noqa: E402
 from kernels import teeth as T              # noqa: E402
 from kernels import warp_kernels as WK      # noqa: E402
-from mc_speed import TOLERANCES             # noqa: E402
+from mc_speed import NOMINAL, TOLERANCES             # noqa: E402
 
 
 def main():
@@ -35,7 +35,7 @@ def main():
     ap.add_argument("--before", action="store_true",
                     help="the options before gear groups (kernels.teeth.lobe_options: every row refined)")
     a = ap.parse_args()
-    nominal = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=0.3, x_circ=0.75, w0=0.2)
+    nominal = NOMINAL
     settings = MC.parse_settings({"samples": a.batch, "batch": a.batch, "tolerances": TOLERANCES,
                                   "sensitivity": "none"})
     opts = R.Options(psi_samples=a.psi)
