@@ -22,6 +22,19 @@ import numpy as np
 from .errors import UsageError
 
 
+def check_rim_inputs(t, e, names, fail) -> None:
+    """The rim's inputs, each where given: thickness ``t`` [mm] and Young's modulus ``e`` [GPa] > 0,
+    the modulus only with a thickness (the strain it multiplies). ``names``: (the thickness's, the
+    modulus's) as the caller's user writes them (CLI options or study keys); ``fail(name, message)``:
+    the exception to raise (explorer.errors.UsageError, explorer.schema.StudyError)."""
+    if t is not None and not t > 0:
+        raise fail(names[0], f"must be > 0 mm (got {t:g})")
+    if e is not None and not e > 0:
+        raise fail(names[1], f"must be > 0 GPa (got {e:g})")
+    if e is not None and t is None:
+        raise fail(names[1], f"needs {names[0]} (the strain it multiplies)")
+
+
 @dataclass(frozen=True)
 class Constraints:
     """Limits: ``min_tip_land_m`` (both teeth's tip lands, in units of m), ``min_root_thickness_m``

@@ -36,7 +36,7 @@ from kernels import model as M
 from kernels import reference as R
 from kernels.backends import PRECISIONS
 
-from .constraints import Constraints
+from .constraints import Constraints, check_rim_inputs
 from .errors import UsageError
 from .schema import DEFAULT_PSI_SAMPLES, MODEL_KEYS, UM, StudyError, check_psi_samples, short, typed
 
@@ -395,12 +395,7 @@ def _strength(v: dict) -> tuple:
     inputs > 0 (Young's modulus only with a thickness, the strain it multiplies), each limit a number
     > 0 and a rim limit only with the inputs it needs (Constraints.validate, naming the study key)."""
     t, e = v["strength.rim_thickness_mm"], v["strength.youngs_modulus_gpa"]
-    if t is not None and not t > 0:
-        raise StudyError("strength.rim_thickness_mm", f"must be > 0 mm (got {t:g})")
-    if e is not None and not e > 0:
-        raise StudyError("strength.youngs_modulus_gpa", f"must be > 0 GPa (got {e:g})")
-    if e is not None and t is None:
-        raise StudyError("strength.youngs_modulus_gpa", "needs strength.rim_thickness_mm (the strain it multiplies)")
+    check_rim_inputs(t, e, ("strength.rim_thickness_mm", "strength.youngs_modulus_gpa"), StudyError)
     c = Constraints(**{f: v[key] for f, key in CONSTRAINT_KEYS.items()})
     try:
         c.validate(CONSTRAINT_KEYS, t, e)

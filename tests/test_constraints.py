@@ -132,3 +132,17 @@ def test_validate_rim_limits_need_their_inputs():
 def test_valid_limits_pass():
     Constraints(min_tip_land_m=0.25, min_root_thickness_m=1, max_rim_strain=np.float64(2e-3),
                 max_rim_stress_mpa=500).validate(CONSTRAINT_OPTIONS, 0.5, 206.0)
+
+
+@pytest.mark.parametrize("t, e, name, words", [
+    (0.0, None, "T", "must be > 0 mm (got 0)"), (-0.5, None, "T", "must be > 0 mm (got -0.5)"),
+    (0.5, 0.0, "E", "must be > 0 GPa (got 0)"), (None, 206.0, "E", "needs T (the strain it multiplies)")])
+def test_the_rim_inputs_rules_name_the_callers_parameter(t, e, name, words):
+    """One set of rules for the CLI options and the study keys (check_rim_inputs), each failure raised
+    as the caller's exception naming the caller's name for the input."""
+    from explorer.constraints import check_rim_inputs
+    with pytest.raises(UsageError) as err:
+        check_rim_inputs(t, e, ("T", "E"), UsageError)
+    assert err.value.param == name and words in str(err.value)
+    check_rim_inputs(0.5, 206.0, ("T", "E"), UsageError)
+    check_rim_inputs(None, None, ("T", "E"), UsageError)

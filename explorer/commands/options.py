@@ -133,14 +133,9 @@ CONSTRAINT_OPTIONS = {"min_tip_land_m": "--min-tip-land", "min_root_thickness_m"
 def strength_from_args(a):
     """(rim_thickness_mm or None, youngs_modulus_gpa or None, explorer.constraints.Constraints) from
     the options of :func:`add_strength_options`; bad values are a UsageError naming the option."""
-    from ..constraints import Constraints
+    from ..constraints import Constraints, check_rim_inputs
     t, e = getattr(a, "rim_thickness", None), getattr(a, "youngs_modulus", None)
-    if t is not None and not t > 0:
-        raise UsageError("--rim-thickness", f"must be > 0 mm (got {t:g})")
-    if e is not None and not e > 0:
-        raise UsageError("--youngs-modulus", f"must be > 0 GPa (got {e:g})")
-    if e is not None and t is None:
-        raise UsageError("--youngs-modulus", "needs --rim-thickness (the strain it multiplies)")
+    check_rim_inputs(t, e, ("--rim-thickness", "--youngs-modulus"), UsageError)
     c = Constraints(**{f: getattr(a, opt[2:].replace("-", "_"), None) for f, opt in CONSTRAINT_OPTIONS.items()})
     c.validate(CONSTRAINT_OPTIONS, t, e)
     return t, e, c
