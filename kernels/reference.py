@@ -833,7 +833,7 @@ class Options:
     prune: bool = True              # skip the fine ψ samples a Lipschitz bound shows cannot change a
                                     # result (pruned_sweep; every backend); False: sweep every sample
     group_size: int = 1             # the rows come in groups of this many consecutive rows, of which
-                                    # only each group's least gap is of use (with prune; check_group_size)
+                                    # only each group's least values are of use (with prune; evaluate)
 
 
 def check_group_size(k) -> int:
@@ -889,7 +889,7 @@ def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 
 def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False, group=None) -> dict:
     """evaluate for designs of one kind: ``half`` (mirror-symmetric cycles swept over ψ ≥ 0,
     mirror_half) or not (the whole sweep, periodic neighbours); ``group``: the rows' groups
-    (increasing; None: each row its own), refine_gap's."""
+    (increasing; None: each row its own), of which evaluate's group_size speaks."""
     out = {}
     step = psi[1] - psi[0]
     first, left = mirror_half(psi.size) if half else (0, None)
