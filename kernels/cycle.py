@@ -216,22 +216,32 @@ def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None, b
     return x[np.arange(n), pick], fx[np.arange(n), pick]
 
 
+def group_runs(group):
+    """The runs of equal consecutive entries of ``group`` (n,) (None: no groups): (run_first (r + 1,)
+    int32, the first row of each run then n; run (n,) int32, each row's run); None for None or n = 0.
+    The kernels' evaluate_group_kernel and evaluate_refine_kernel read them."""
+    if group is None or np.size(group) == 0:
+        return None
+    group = np.asarray(group).reshape(-1)
+    new_run = np.concatenate([[True], group[1:] != group[:-1]])
+    run_first = np.append(np.flatnonzero(new_run), group.size).astype(np.int32)
+    return run_first, (np.cumsum(new_run) - 1).astype(np.int32)
+
+
 def group_bounds(values, group):
     """Each row's group bound (n,): the least of ``values`` (n,) over the run of consecutive rows of
-    equal ``group`` (n,) that holds the row. A run is a group or a part of one (wave order may split a
-    group), so its least is over rows of the row's group: wherever ``values`` bounds each row's result
-    from above, the bound is at least the group's least result."""
+    equal ``group`` (n,) that holds the row (:func:`group_runs`). A run is a group or a part of one
+    (wave order may split a group), so its least is over rows of the row's group: wherever ``values``
+    bounds each row's result from above, the bound is at least the group's least result."""
     values = np.asarray(values, dtype=float).reshape(-1)
-    group = np.asarray(group).reshape(-1)
-    if values.size == 0:
+    runs = group_runs(group)
+    if runs is None:
         return values.copy()
-    first = np.flatnonzero(np.concatenate([[True], group[1:] != group[:-1]]))
-    least = np.minimum.reduceat(values, first)
-    return np.repeat(least, np.diff(np.append(first, values.size)))
+    return np.minimum.reduceat(values, runs[0][:-1])[runs[1]]
 
 
 def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters, step, mirror=None,
-               lip=None, group=None):
+               lip=None, bound=None):
     """refine_minimum of the swept gap ``gap_s`` (n, k) over ``psi`` (k,), samples ``step`` apart:
     (ψ_min, gap_min) per row.
 
@@ -252,10 +262,11 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
     search starts its deepest-overlap searches from a ceiling (:func:`golden_section`; the same
     results).
 
-    ``group`` (n,) or None (with ``lip``): the rows' groups (reference.Options.group_size), of which
-    only each group's least gap is of use. Every row's refinement then stops where it cannot go below
-    its group's bound, the least of the lowest swept gap of the group's rows (:func:`group_bounds`;
-    each row's result is at most its lowest sample, so the group's least result is at most the bound):
+    ``bound`` (n,) or None (with ``lip``): each row's group bound where the rows come in groups
+    (reference.Options.group_size) of which only each group's least gap is of use: the least of the
+    lowest swept gap of the group's rows (:func:`group_bounds`; each row's result is at most its
+    lowest sample, so the group's least result is at most the bound). Every row's refinement then
+    stops where it cannot go below it:
     a candidate whose search's bracket bound is not below bound + PRUNE_MARGIN keeps its sample
     (refine_candidates' ``best``). The row that holds its group's least result and every candidate
     that gives it are never stopped (their bracket bound is at most that result), so the group's
@@ -264,7 +275,7 @@ def refine_gap(cl: "Clearance", psi, gap_s, deep, overlapping, candidates, iters
     first such row, at least) the group's least."""
     n = gap_s.shape[0]
     sub = lambda rows: None if lip is None else np.asarray(lip, dtype=float).reshape(-1)[rows]
-    bound = None if (group is None or lip is None) else group_bounds(gap_s.min(axis=1), group)
+    bound = None if lip is None else bound
     part = lambda rows: None if bound is None else bound[rows]
     if np.size(deep) == 0:
         width = np.where(overlapping, DEEP_STRIDE, 1)[:, None] * step

@@ -398,7 +398,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         prune = np.int32(bool(opts.prune))
         ceiling = cl.Buffer(ctx, mf.READ_WRITE, n * item)   # the deep searches' ceilings
         # the gap's group bounds (evaluate_group_kernel)
-        runs = P.group_runs(P.row_groups(design, opts) if group is None else group) if opts.prune else None
+        runs = P.block_runs(design, opts, group)
         grouped = np.int32(runs is not None)
         run_first = cl.Buffer(ctx, ro, hostbuf=runs[0] if grouped else np.zeros(2, np.int32))
         run = cl.Buffer(ctx, ro, hostbuf=runs[1] if grouped else np.zeros(1, np.int32))

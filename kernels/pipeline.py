@@ -313,17 +313,11 @@ def row_groups(design: M.Design, opts: R.Options):
     return np.arange(M.batch_size(design)) // g
 
 
-def group_runs(group):
-    """The runs of equal consecutive entries of a block's ``group`` (None: no groups): (run_first
-    (r + 1,) int32, the first row of each run then the row count; run (n,) int32, each row's run),
-    which evaluate_group_kernel and evaluate_refine_kernel read; None for None or an empty block."""
-    if group is None or np.size(group) == 0:
-        return None
-    group = np.asarray(group).reshape(-1)
-    starts = np.flatnonzero(np.concatenate([[True], group[1:] != group[:-1]]))
-    run_first = np.append(starts, group.size).astype(np.int32)
-    run = (np.cumsum(np.concatenate([[True], group[1:] != group[:-1]])) - 1).astype(np.int32)
-    return run_first, run
+def block_runs(design: M.Design, opts: R.Options, group=None):
+    """The runs of a block's groups (reference.group_runs: (run_first, run), or None without groups):
+    ``group`` the block's rows of :func:`row_groups` of the whole batch, None for the block taken as
+    a batch of its own (``design`` under ``opts``)."""
+    return R.group_runs(row_groups(design, opts) if group is None else group)
 
 
 def wave_order(design: M.Design, solved=None):

@@ -34,10 +34,9 @@ from . import kinematics as K
 from . import model as M
 # the reductions over the cycle (kernels/cycle.py), reference names too
 from .cycle import (DEEP_STRIDE, GOLDEN, HALF_, INF, PRUNE_MARGIN, engaged_measure,  # noqa: F401
-                    deep_ceiling, golden_iterations, golden_section, group_bounds, lipschitz_bound, local_minima,
-                    mirror_half,
-                    pruned_golden, refine_candidates, refine_gap, refine_minimum, sweep_grid,
-                    wrap_angle_period)
+                    deep_ceiling, golden_iterations, golden_section, group_bounds, group_runs,
+                    lipschitz_bound, local_minima, mirror_half, pruned_golden, refine_candidates,
+                    refine_gap, refine_minimum, sweep_grid, wrap_angle_period)
 from .cycle import interval_bounds  # noqa: F401
 
 TWO_PI = 2.0 * math.pi
@@ -934,7 +933,7 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False, group
                                    iters, left, lip, np.where(out_of_play, bounds[name], INF))
         else:
             x, fx = refine_gap(cl, psi[cols], gap_s, deep, overlapping, opts.refine_candidates, iters,
-                               step, left, lip, group)
+                               step, left, lip, None if bounds is None else bounds["gap"])
             # gap ≤ h_RG and ≤ h_GR everywhere: the corner minima's ψ are candidates too (pruned: their
             # deepest-overlap searches start from fx + PRUNE_MARGIN, so that a gap not below fx stays
             # not below it and one below it is found whole: the same comparison)

@@ -357,7 +357,7 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         listed = wp.empty(max(1, active), dtype=wp.int32, device=device)
         lip_w = wp.array(P.psi_bounds(design, opts, npt, solved), dtype=ns.real, device=device)
         ceiling = wp.empty(n, dtype=ns.real, device=device)
-        runs = P.group_runs(P.row_groups(design, opts) if group is None else group) if opts.prune else None
+        runs = P.block_runs(design, opts, group)
         grouped = runs is not None
         run_first = wp.array(runs[0] if grouped else np.zeros(2, np.int32), dtype=wp.int32, device=device)
         run_w = wp.array(runs[1] if grouped else np.zeros(1, np.int32), dtype=wp.int32, device=device)

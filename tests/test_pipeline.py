@@ -53,11 +53,13 @@ def test_row_groups_and_their_runs_by_hand():
     assert P.row_groups(d, R.Options()) is None
     assert P.row_groups(d, R.Options(group_size=3, prune=False)) is None
     np.testing.assert_array_equal(P.row_groups(d, R.Options(group_size=3)), [0, 0, 0, 1, 1, 1, 2])
-    first, run = P.group_runs(np.array([0, 0, 1, 1, 1, 0]))
+    first, run = R.group_runs(np.array([0, 0, 1, 1, 1, 0]))
     np.testing.assert_array_equal(first, [0, 2, 5, 6])
     np.testing.assert_array_equal(run, [0, 0, 1, 1, 1, 2])
     assert first.dtype == run.dtype == np.int32
-    assert P.group_runs(None) is None and P.group_runs(np.zeros(0, int)) is None
+    assert R.group_runs(None) is None and R.group_runs(np.zeros(0, int)) is None
+    assert P.block_runs(d, R.Options(group_size=3, prune=False)) is None
+    np.testing.assert_array_equal(P.block_runs(d, R.Options(group_size=3))[1], [0, 0, 0, 1, 1, 1, 2])
 
 
 @pytest.mark.parametrize("mirror", [True, False])
