@@ -35,7 +35,7 @@ import contextlib
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -74,7 +74,7 @@ def check_psi_samples(k, name: str = "psi_samples") -> int:
 def check_options(opts: R.Options | None) -> R.Options:
     """``opts`` (None: reference.Options()) if the kernels can evaluate with it, else ValueError naming
     the option: ``psi_samples`` at least MIN_PSI_SAMPLES, ``refine_candidates`` 1 … MAX_CANDIDATES,
-    ``psi_tol`` [rad] positive and finite, ``group_size`` a whole number ≥ 1."""
+    ``psi_tol`` [rad] positive and finite, ``group_size`` a whole number ≥ 1 or a sequence of such."""
     opts = opts or R.Options()
     check_psi_samples(opts.psi_samples)
     cand = int(opts.refine_candidates)
@@ -304,13 +304,27 @@ def group_waves(gpu: bool) -> bool:
 
 
 def row_groups(design: M.Design, opts: R.Options):
-    """The group of each row of the batch (n,) int64 under ``opts.group_size`` g (reference.evaluate:
-    g consecutive rows a group), None for g = 1 or without ``opts.prune`` (no group bounds).
-    ValueError naming ``group_size`` unless g is a whole number ≥ 1."""
-    g = R.check_group_size(opts.group_size)
-    if g == 1 or not opts.prune:
-        return None
-    return np.arange(M.batch_size(design)) // g
+    """The group of each row of the batch (n,) int64 under ``opts.group_size`` (reference.group_labels:
+    g consecutive rows a group, or groups of the sizes given), None for groups of one or without
+    ``opts.prune`` (no group bounds). ValueError naming ``group_size`` for a bad one."""
+    group = R.group_labels(opts.group_size, M.batch_size(design))
+    return group if opts.prune else None
+
+
+def block_options(opts: R.Options, n: int, rows: slice) -> R.Options:
+    """The options for the rows ``rows`` (a slice) of a batch of ``n`` evaluated as a batch of their
+    own: ``opts`` with its group_size (reference.group_labels of the batch) given as the sizes of
+    the runs of groups among those rows, so that a block never joins rows of two groups (a group that
+    the block cuts is two groups, each part's bounds valid for it); ``opts`` itself without groups."""
+    group = R.group_labels(opts.group_size, n)
+    if group is None:
+        return opts
+    part = group[rows]
+    if part.size == 0:
+        return opts
+    new_run = np.concatenate([[True], part[1:] != part[:-1]])
+    sizes = np.diff(np.append(np.flatnonzero(new_run), part.size))
+    return replace(opts, group_size=tuple(int(v) for v in sizes))
 
 
 def block_runs(design: M.Design, opts: R.Options, group=None):

@@ -831,19 +831,37 @@ class Options:
     mirror: bool = True             # sweep a mirror-symmetric cycle over its half ψ ≥ 0 only
     prune: bool = True              # skip the fine ψ samples a Lipschitz bound shows cannot change a
                                     # result (pruned_sweep; every backend); False: sweep every sample
-    group_size: int = 1             # the rows come in groups of this many consecutive rows, of which
-                                    # only each group's least values are of use (with prune; evaluate)
+    group_size: int | tuple = 1     # the rows come in groups of this many consecutive rows (or of these
+                                    # sizes), of which only each group's least values are of use (with
+                                    # prune; evaluate, group_labels)
 
 
-def check_group_size(k) -> int:
-    """``k`` as an int if it is a whole number ≥ 1, else ValueError naming ``group_size``."""
+def check_group_size(k):
+    """``k`` as an int if it is a whole number ≥ 1, or as a tuple of ints if it is a sequence of such
+    (the sizes of consecutive groups), else ValueError naming ``group_size``."""
+    seq = isinstance(k, (tuple, list, np.ndarray))
+    items = (list(k) if isinstance(k, (tuple, list)) else list(np.asarray(k).reshape(-1))) if seq else [k]
     try:
-        ok = int(k) == k and int(k) >= 1
+        ok = bool(items) and all(int(v) == v and int(v) >= 1 and not isinstance(v, (bool, np.bool_))
+                                 for v in items)
     except (TypeError, ValueError, OverflowError):
         ok = False
-    if not ok or isinstance(k, bool):
-        raise ValueError(f"group_size must be a whole number of rows, at least 1 (got {k!r})")
-    return int(k)
+    if not ok:
+        raise ValueError("group_size must be a whole number of rows, at least 1, or a sequence of such "
+                         f"(got {k!r})")
+    return tuple(int(v) for v in items) if seq else int(items[0])
+
+
+def group_labels(group_size, n: int):
+    """The group of each of ``n`` rows (n,) int64 under ``group_size`` (:func:`check_group_size`): g
+    consecutive rows a group for an int g (the last group may be shorter), consecutive groups of the
+    given sizes for a sequence (ValueError naming ``group_size`` unless they add up to n); None for 1."""
+    size = check_group_size(group_size)
+    if isinstance(size, tuple):
+        if sum(size) != n:
+            raise ValueError(f"group_size: the group sizes must add up to the rows, {n} (got {sum(size)})")
+        return None if all(v == 1 for v in size) else np.repeat(np.arange(len(size)), size)
+    return None if size == 1 else np.arange(n) // size
 
 
 def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 1 << 17) -> dict:
@@ -860,16 +878,16 @@ def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 
     ψ is not searched: per group, each metric's least value (min_h_rg, min_h_gr, min_gap), the ψ of
     the first row holding it and whether every row is feasible are those of g = 1; every other row's
     value is at least that least one (above it before that first row); backlash, the radial
-    clearances and engaged teeth are those of g = 1."""
+    clearances and engaged teeth are those of g = 1. ``opts.group_size`` may also be the sizes of
+    consecutive groups (:func:`group_labels`)."""
     opts = opts or Options()
-    g_size = check_group_size(opts.group_size)
     full = Clearance(design)
+    group = group_labels(opts.group_size, full.n)
     if opts.period is not None:
         full.period = float(opts.period)
     psi = sweep_grid(full.period, opts.psi_samples)
     per = max(1, chunk_points // opts.psi_samples)
     half = full.symmetric & bool(opts.mirror)
-    group = np.arange(full.n) // g_size if g_size > 1 else None
     out = None
     for rows in (np.flatnonzero(half), np.flatnonzero(~half)):
         parts = [_evaluate_chunk(full.take(rows[start:start + per]), psi, opts, bool(half[rows[0]]),

@@ -62,6 +62,24 @@ def test_row_groups_and_their_runs_by_hand():
     np.testing.assert_array_equal(P.block_runs(d, R.Options(group_size=3))[1], [0, 0, 0, 1, 1, 1, 2])
 
 
+def test_groups_of_given_sizes_and_a_blocks_own_groups_by_hand():
+    """group_size as the sizes of consecutive groups (reference.group_labels), which must add up to
+    the rows; block_options gives a block of rows the sizes of its runs of groups, so that a group
+    the block cuts becomes its own part and no two groups join."""
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=np.zeros(7), x_circ=0.5, w0=0.5)
+    np.testing.assert_array_equal(P.row_groups(d, R.Options(group_size=(2, 4, 1))), [0, 0, 1, 1, 1, 1, 2])
+    assert P.row_groups(d, R.Options(group_size=(1,) * 7)) is None
+    with pytest.raises(ValueError, match="group_size"):
+        P.row_groups(d, R.Options(group_size=(2, 4)))
+    for bad in [(2, 0, 5), (2.5, 4.5), (), (True, 6)]:
+        with pytest.raises(ValueError, match="group_size"):
+            R.check_group_size(bad)
+    o = R.Options(group_size=3)
+    assert P.block_options(o, 7, slice(2, 7)).group_size == (1, 3, 1)
+    assert P.block_options(R.Options(group_size=(2, 4, 1)), 7, slice(1, 4)).group_size == (1, 2)
+    assert P.block_options(R.Options(), 7, slice(1, 4)) == R.Options()
+
+
 @pytest.mark.parametrize("mirror", [True, False])
 @pytest.mark.parametrize("n_psi, period", [(721, None), (64, None), (7, 1.25)])
 def test_launch_plan_against_the_reference(mirror, n_psi, period):

@@ -325,3 +325,33 @@ def test_gear_groups_keep_each_gears_least_values_and_their_place(spec, prec, ki
     if x_circ < 0.8:
         assert a["min_gap"].max() < 0
     assert np.all(np.asarray(grouped["feasible"]).reshape(n, per).all(axis=1) == a["feasible"])
+
+
+def test_gear_groups_in_the_warp_backends_cpu_blocks():
+    """The Warp backend on the CPU hands blocks of rows to its threads; a block that cuts a gear's
+    rows (here 3 gears of 84 rows in 2 blocks of 126) keeps each gear's groups apart
+    (kernels.pipeline.block_options): the reduced results equal those without groups, bit for bit.
+    (Each block numbering its rows' groups from its own first row joined the end of one gear and the
+    start of the next, so that one gear's least values stopped another's refinements.)"""
+    import os
+    from dataclasses import replace
+    from kernels.backends import BackendError, get_backend
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one core: the Warp backend makes one block")
+    try:
+        be = get_backend("warp:cpu", "float32")
+    except BackendError as e:
+        pytest.skip(str(e))
+    d, err = _perturbed_batch(6, "exact", n=3)
+    # the middle gear clear by more than the last, its worst spaces in its second half of rows
+    d = d.with_(x_circ=np.asarray(d.x_circ) + np.array([0.0, 0.2, -0.2]))
+    pos = err.position.copy()
+    pos[1, 25:35] += 0.01 * np.hanning(10)
+    err = T.CircularSplineErrors(err.ecc_x, err.ecc_y, pos)
+    rows = T.engagement_rows(d, err)
+    grouped = T.gear_options(d, R.Options(psi_samples=121))
+    assert be._threads(M.batch_size(rows)) >= 2
+    a = T.reduce_rows(be.evaluate(rows, grouped), 3, 42, 2)
+    b = T.reduce_rows(be.evaluate(rows, replace(grouped, group_size=1)), 3, 42, 2)
+    for k in b:
+        assert np.array_equal(a[k], b[k]), k

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import model as M
 from .. import reference as R
-from ..pipeline import concat_results, even_blocks
+from ..pipeline import block_options, concat_results, even_blocks
 from .base import Backend, BackendError
 
 CHUNK_DESIGNS = 1 << 20   # designs per launch (one thread each)
@@ -55,21 +55,25 @@ class WarpBackend(Backend):
         threads = os.cpu_count() or 1
         return threads if (self.device == "cpu" and threads > 1 and n >= 4 * threads) else 1
 
-    def _split(self, fn, design: M.Design, kind: str):
+    def _split(self, fn, design: M.Design, kind: str, opts: R.Options | None = None):
         """fn(design) on one launch, or — on Warp's CPU device, whose launches run on one thread and
         release the GIL — on blocks of designs handed out to one Python thread per core. A design's
-        result does not depend on its block, so the answer is the same as one launch."""
+        result does not depend on its block, so the answer is the same as one launch. With ``opts``,
+        fn(design, opts) with each block's own (kernels.pipeline.block_options: the groups of its rows)."""
         n = M.batch_size(design)
         threads = self._threads(n)
+        call = fn if opts is None else (lambda d, s: fn(d, block_options(opts, n, s)))
         if threads == 1:
-            return fn(design)
+            return fn(design) if opts is None else fn(design, opts)
         blocks = even_blocks(n, max(threads, min(CPU_BLOCKS_PER_THREAD * threads,
                                                  n // CPU_BLOCK_DESIGNS)))   # never an empty block
+        one = (lambda s: fn(M.take_designs(design, s))) if opts is None else \
+            (lambda s: call(M.take_designs(design, s), s))
         if kind not in self._loaded:                    # load each kernel's module once, before threads
-            fn(M.take_designs(design, slice(0, 1)))
+            one(slice(0, 1))
             self._loaded.add(kind)
         with ThreadPoolExecutor(threads) as ex:
-            parts = list(ex.map(lambda s: fn(M.take_designs(design, s)), blocks))
+            parts = list(ex.map(one, blocks))
         return concat_results(parts)
 
     def sweep(self, design: M.Design, psi):
@@ -80,8 +84,8 @@ class WarpBackend(Backend):
                            design, "sweep")
 
     def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:
-        return self._split(lambda d: self._W.evaluate(d, opts, device=self.device,
-                                                      precision=self.precision), design, "evaluate")
+        return self._split(lambda d, o: self._W.evaluate(d, o, device=self.device, precision=self.precision),
+                           design, "evaluate", opts or R.Options())
 
     def sweep_minima(self, design: M.Design, n_psi: int, with_gap: bool = True):
         return self._split(lambda d: self._W.sweep_minima(d, n_psi, device=self.device,
