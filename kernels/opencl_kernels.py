@@ -366,7 +366,29 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
     out = np.zeros((n, len(P.RESULT_COLUMNS)), dtype=dtype)
     eng = np.zeros((n, thr.size), dtype=dtype)
     events, keep = [], []
-    if n:
+    if n and not opts.minima:
+        # no sweep (reference.Options.minima): the finish kernel alone, on no candidate (+inf at ψ 0)
+        # and every row out of play (no gap at the corner minima's ψ)
+        ctx, queue = _queue(device)
+        prg = _program(device, precision)
+        mf = cl.mem_flags
+        ro = mf.READ_ONLY | mf.COPY_HOST_PTR
+        wave, bufs = _wave_args(ctx, *host)
+        sym = cl.Buffer(ctx, ro, hostbuf=plan.symmetric)
+        rx = cl.Buffer(ctx, ro, hostbuf=np.zeros(n * P.CANDIDATE_SLOTS, dtype=dtype))
+        rf = cl.Buffer(ctx, ro, hostbuf=np.full(n * P.CANDIDATE_SLOTS, np.inf, dtype=dtype))
+        away = cl.Buffer(ctx, ro, hostbuf=np.ones(n, dtype=np.int32))
+        obuf = cl.Buffer(ctx, mf.WRITE_ONLY, out.nbytes)
+        clock("upload")
+        knl = cl.Kernel(prg, "evaluate_finish_kernel")
+        knl.set_args(np.int32(n), *wave, sym, rx, rf, period, np.int32(cand),
+                     *(dtype(m) for m in plan.margins), dtype(plan.minor), np.int32(bool(opts.prune)),
+                     np.int32(1), away, obuf)
+        cl.enqueue_nd_range_kernel(queue, knl, (n,), _design_local_size(device))
+        clock("finish")
+        events.append(cl.enqueue_copy(queue, out, obuf, is_blocking=False))
+        keep = [bufs, sym, rx, rf, away, obuf]
+    elif n:
         ctx, queue = _queue(device)
         prg = _program(device, precision)
         mf = cl.mem_flags

@@ -834,6 +834,8 @@ class Options:
     group_size: int | tuple = 1     # the rows come in groups of this many consecutive rows (or of these
                                     # sizes), of which only each group's least values are of use (with
                                     # prune; evaluate, group_labels)
+    minima: bool = True             # False: only the metrics at fixed ψ (backlash, radial clearances);
+                                    # min_* +inf, psi_* 0, feasible True, engaged teeth 0 (evaluate)
 
 
 def check_group_size(k):
@@ -879,12 +881,18 @@ def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 
     the first row holding it and whether every row is feasible are those of g = 1; every other row's
     value is at least that least one (above it before that first row); backlash, the radial
     clearances and engaged teeth are those of g = 1. ``opts.group_size`` may also be the sizes of
-    consecutive groups (:func:`group_labels`)."""
+    consecutive groups (:func:`group_labels`).
+
+    ``opts.minima`` False: no sweep; only the metrics at fixed ψ (backlash, the radial clearances,
+    the same numbers as the full evaluation's), min_* +inf at ψ 0, feasible True, no engaged teeth
+    (kernels.teeth's engagements whose minima cannot be their gear's least)."""
     opts = opts or Options()
     full = Clearance(design)
     group = group_labels(opts.group_size, full.n)
     if opts.period is not None:
         full.period = float(opts.period)
+    if not opts.minima:
+        return _fixed_only(full, opts)
     psi = sweep_grid(full.period, opts.psi_samples)
     per = max(1, chunk_points // opts.psi_samples)
     half = full.symmetric & bool(opts.mirror)
@@ -969,14 +977,21 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False, group
         # a mirror-symmetric cycle has each minimum at ±ψ: report +|ψ|
         out[f"psi_{name}"] = np.where(cl.symmetric, np.abs(x), x)
         out[f"min_{name}"] = fx
+    # gap_c < ε ⇔ gap < ε for every ε ≥ 0 (gap_c is exact where ≥ 0 and negative where gap is)
+    scale = cl.g.z_r[:, 0] / cl.period
+    engaged = np.stack([scale * engaged_measure(gap_c, psi[cols], t, half)
+                        for t in opts.engaged_thresholds] or [np.zeros((cl.n, 0))], axis=-1).reshape(cl.n, -1)
+    return _fixed_metrics(cl, out, opts, engaged)
+
+
+def _fixed_metrics(cl: Clearance, out: dict, opts: Options, engaged) -> dict:
+    """``out`` (min_* set) with the metrics at fixed ψ added: backlash at ψ = 0, ``engaged`` (the
+    engaged teeth, (n, thresholds)), the radial clearances at the major (ψ = 0) and minor (ψ = π / n_w)
+    axes, and feasible from the minima."""
     zero = np.zeros((cl.n, 1))
     left_gap, right_gap = cl.side_gaps(zero)
     out["backlash"] = (left_gap + right_gap)[:, 0]
-    # gap_c < ε ⇔ gap < ε for every ε ≥ 0 (gap_c is exact where ≥ 0 and negative where gap is)
-    scale = cl.g.z_r[:, 0] / cl.period
-    out["engaged_teeth"] = np.stack([scale * engaged_measure(gap_c, psi[cols], t, half)
-                                     for t in opts.engaged_thresholds] or [np.zeros((cl.n, 0))],
-                                    axis=-1).reshape(cl.n, -1)
+    out["engaged_teeth"] = engaged
     minor = np.full((cl.n, 1), math.pi / cl.waves)
     out["radial_major_tip"] = (cl.g.r_fg - cl.tip_radius(zero, cl.g.r_ar))[:, 0]
     out["radial_major_root"] = (cl.g.r_ag - cl.tip_radius(zero, cl.g.r_fr))[:, 0]
@@ -984,6 +999,16 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False, group
     out["feasible"] = ((out["min_h_rg"] > opts.margin_h_rg) & (out["min_h_gr"] > opts.margin_h_gr)
                        & (out["min_gap"] > opts.margin_gap))
     return out
+
+
+def _fixed_only(cl: Clearance, opts: Options) -> dict:
+    """evaluate with ``opts.minima`` False: no sweep; min_* +inf, psi_* 0 (so feasible True), engaged
+    teeth 0; backlash and the radial clearances as evaluate computes them (:func:`_fixed_metrics`)."""
+    out = {}
+    for name in METRICS:
+        out[f"psi_{name}"] = np.zeros(cl.n)
+        out[f"min_{name}"] = np.full(cl.n, INF)
+    return _fixed_metrics(cl, out, opts, np.zeros((cl.n, np.size(opts.engaged_thresholds))))
 
 
 def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):

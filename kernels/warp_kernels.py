@@ -341,6 +341,23 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
     thr = plan.thresholds.astype(npt)
     out = wp.zeros((n, len(P.RESULT_COLUMNS)), dtype=ns.real, device=device)
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
+    if n and not opts.minima:
+        # no sweep (reference.Options.minima): the finish kernel alone, on no candidate (+inf at ψ 0)
+        # and every row out of play (no gap at the corner minima's ψ)
+        slots = (n, P.CANDIDATE_SLOTS)
+        ref_x = wp.zeros(slots, dtype=ns.real, device=device)
+        ref_f = wp.full(slots, value=float("inf"), dtype=ns.real, device=device)
+        sym_w = wp.array(plan.symmetric, dtype=wp.int32, device=device)
+        away = wp.full(n, value=1, dtype=wp.int32, device=device)
+        clock("upload")
+        wp.launch(ns.evaluate_finish_kernel, dim=n,
+                  inputs=inputs + [sym_w, ref_x, ref_f, ns.real(period), cand,
+                                   *(ns.real(m) for m in plan.margins), ns.real(plan.minor),
+                                   int(bool(opts.prune)), 1, away],
+                  outputs=[out], device=device)
+        clock("finish")
+        return out, eng, clock, dict(inputs=inputs, ref_x=ref_x, ref_f=ref_f, symmetric=sym_w, away=away,
+                                     n_psi=k, period=period, iters=iters)
     if n:
         slots = (n, P.CANDIDATE_SLOTS)
         cand_k = wp.empty(slots, dtype=wp.int32, device=device)

@@ -915,3 +915,23 @@ def test_kernel_function_names_match_across_dialects():
         assert sorted(listed & ref) == [], f"{dialect}: reference names cannot be dialect-only"
         assert sorted(listed - own) == [], f"{dialect}: DIALECT_ONLY names no longer defined there"
         assert sorted(listed & other) == [], f"{dialect}: DIALECT_ONLY names now in both dialects"
+
+
+def test_fixed_psi_only_evaluation_gives_the_full_evaluations_fixed_metrics(engine):
+    """reference.Options.minima False (kernels.teeth's engagements whose minima cannot matter): the
+    finish alone, whose backlash and radial clearances are the full evaluation's bit for bit (and
+    the reference's to its tolerance), min_* +inf, psi_* 0, feasible, engaged teeth 0."""
+    from designs import mixed_symmetry_batch
+    d = mixed_symmetry_batch()
+    full = engine.evaluate(d, R.Options(psi_samples=61))
+    fixed = engine.evaluate(d, replace(R.Options(psi_samples=61), minima=False))
+    ref = R.evaluate(d, replace(R.Options(psi_samples=61), minima=False))
+    assert list(fixed) == list(full) and set(ref) == set(full)
+    tol = TOL64 if engine.f64 else 0.05 / 1000
+    for k in ("backlash", "radial_major_tip", "radial_major_root", "radial_minor_tip"):
+        np.testing.assert_array_equal(fixed[k], full[k], err_msg=k)
+        np.testing.assert_allclose(fixed[k], ref[k], rtol=0, atol=tol, err_msg=k)
+    for m in R.METRICS:
+        assert np.all(np.isinf(fixed[f"min_{m}"])) and np.all(fixed[f"psi_{m}"] == 0.0), m
+    assert fixed["feasible"].all() and not np.any(fixed["engaged_teeth"])
+    assert fixed["engaged_teeth"].shape == full["engaged_teeth"].shape

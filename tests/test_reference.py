@@ -993,3 +993,20 @@ def test_a_bad_group_size_is_named(bad):
     d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3, x_circ=0.6, w0=0.5)
     with pytest.raises(ValueError, match="group_size"):
         R.evaluate(d, R.Options(psi_samples=31, group_size=bad))
+
+
+def test_fixed_psi_only_evaluation_is_the_full_ones_at_fixed_psi():
+    """Options.minima False: backlash and the radial clearances of the full evaluation, bit for bit,
+    the same keys in the same order, min_* +inf at ψ 0, feasible, no engaged teeth."""
+    from dataclasses import replace
+    from designs import mixed_symmetry_batch
+    d = mixed_symmetry_batch()
+    full = R.evaluate(d, R.Options(psi_samples=61))
+    fixed = R.evaluate(d, replace(R.Options(psi_samples=61), minima=False))
+    assert list(fixed) == list(full)
+    for k in ("backlash", "radial_major_tip", "radial_major_root", "radial_minor_tip"):
+        np.testing.assert_array_equal(fixed[k], full[k], err_msg=k)
+    for m in R.METRICS:
+        assert np.all(np.isinf(fixed[f"min_{m}"])) and np.all(fixed[f"psi_{m}"] == 0.0), m
+    assert fixed["feasible"].all() and fixed["engaged_teeth"].shape == full["engaged_teeth"].shape
+    assert not np.any(fixed["engaged_teeth"])
