@@ -39,30 +39,32 @@ def run(fn, batches, backend, opts):
     return dt, {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
-def main():
-    ap = mc_parser("warp:cpu", 256, 64)
-    ap.add_argument("--repeat", type=int, default=2)
-    a = ap.parse_args()
-    nominal = NOMINAL
+def side_by_side(a, fns, names):
+    """Each backend of ``a`` (mc_parser's arguments and --repeat): the batches of a.samples evaluated
+    by ``fns`` (before, after: (design, errors, backend, opts) → reduced dict) alternating, their
+    samples/s, the ratio and how many of each reduced key differ and by how much."""
     settings = MC.parse_settings({"samples": a.samples, "batch": a.batch, "tolerances": TOLERANCES,
                                   "sensitivity": "none"})
     opts = R.Options(psi_samples=a.psi)
-    batches = [MC.gears(nominal, settings, MC.rows("mc", settings, 202, s, min(s + a.batch, a.samples)))
+    batches = [MC.gears(NOMINAL, settings, MC.rows("mc", settings, 202, s, min(s + a.batch, a.samples)))
                for s in range(0, a.samples, a.batch)]
     print(f"# {platform.node()}, Python {platform.python_version()}, NumPy {np.__version__}; 200/202, nine "
           f"tolerances, {a.samples} samples in batches of {a.batch}, {a.psi} ψ per lobe", flush=True)
     for be in each_backend(a.backends, a.precisions):
-        T.evaluate_teeth(*batches[0], be, opts)          # warm-up (builds, caches)
-        before(*batches[0], be, opts)
-        times = {"before": [], "groups": []}
+        for fn in fns:
+            fn(*batches[0], be, opts)                    # warm-up (builds, caches)
+        times = {k: [] for k in names}
         for _ in range(a.repeat):
-            dt, old = run(before, batches, be, opts)
-            times["before"].append(dt)
-            dt, new = run(T.evaluate_teeth, batches, be, opts)
-            times["groups"].append(dt)
+            for fn, k in zip(fns, names):
+                dt, out = run(fn, batches, be, opts)
+                times[k].append(dt)
+                if k == names[0]:
+                    old = out
+                else:
+                    new = out
         rate = {k: ", ".join(f"{a.samples / t:.4g}" for t in v) for k, v in times.items()}
-        ratio = min(times["before"]) / min(times["groups"])
-        print(f"{be.describe()}: samples/s before {rate['before']}; groups {rate['groups']}; "
+        ratio = min(times[names[0]]) / min(times[names[1]])
+        print(f"{be.describe()}: samples/s {names[0]} {rate[names[0]]}; {names[1]} {rate[names[1]]}; "
               f"{ratio:.2f}x", flush=True)
         for k in old:
             x, y = np.asarray(old[k], dtype=float), np.asarray(new[k], dtype=float)
@@ -71,6 +73,14 @@ def main():
             unit = 1000.0 if k.startswith(("min_", "backlash", "radial")) else 1.0
             print(f"  {k:<18} samples differing {differ:>6} of {x.size}, max |Δ| {delta * unit:.3g}"
                   f"{' µm' if unit != 1.0 else ''}")
+
+
+def main():
+    ap = mc_parser("warp:cpu", 256, 64)
+    ap.add_argument("--repeat", type=int, default=2)
+    a = ap.parse_args()
+    grouped = lambda d, e, be, opts: T.evaluate_teeth(d, e, be, opts, rigid=False)
+    side_by_side(a, (before, grouped), ("before", "groups"))
 
 
 if __name__ == "__main__":

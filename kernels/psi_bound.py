@@ -74,14 +74,21 @@ def _amp(a, b):
     return np.hypot(a, b)
 
 
-def _dist_bounds(cl, rho_lo, rho_hi, theta_max):
-    """D (n,) [mm]: the largest distance from the tooth frame origin O to a point the metrics use."""
+def _flex_radius(cl):
+    """R_flex (n,) [mm]: the largest distance from the tooth frame origin O to a flexspline point the
+    metrics use (the module docstring, 1.)."""
     g = cl.g
     r_m = cl.r_m[:, 0]
     hp = g.hp_r[:, 0]
-    r_flex = np.sqrt(np.maximum(
+    return np.sqrt(np.maximum(
         (g.r_fr[:, 0] - r_m) ** 2 + 4 * g.r_fr[:, 0] * r_m * np.sin(hp / 2) ** 2,
         (g.r_ar[:, 0] - r_m) ** 2 + 4 * g.r_ar[:, 0] * r_m * np.sin(hp / 2) ** 2))
+
+
+def _dist_bounds(cl, rho_lo, rho_hi, theta_max):
+    """D (n,) [mm]: the largest distance from the tooth frame origin O to a point the metrics use."""
+    g = cl.g
+    r_flex = _flex_radius(cl)
     r_ag, r_fg, p = g.r_ag[:, 0], g.r_fg[:, 0], g.pitch_g[:, 0]
     dr = np.maximum(np.abs(r_fg - rho_lo), np.abs(rho_hi - r_ag))
     ang = np.minimum(math.pi, 1.5 * p + theta_max)
@@ -311,3 +318,13 @@ def interval_lipschitz(cl, psi, period=None):
     psi = np.asarray(psi, dtype=float)
     f, lam = lipschitz_of(cl, period, at=np.broadcast_to(psi, (cl.n, psi.size)))
     return 0.5 * (f[:, :-1] + f[:, 1:] + lam[:, None] * np.diff(psi))
+
+
+def point_radius(cl, period=None):
+    """(n,) [mm]: an upper bound of the distance from the circular spline's centre, at any ψ, of every
+    point the metrics use in the circular spline frame: a flexspline point lies within R_flex of the
+    tooth frame origin O, which is at most ρ_hi from the centre (:func:`_amplitudes`, over every ψ);
+    a circular spline point is at a radius of at most r_fG. (kernels.teeth bounds by it how far a
+    rigid motion of the circular spline moves these points.)"""
+    _, rho_hi, _, _, _ = _amplitudes(cl, cl.period if period is None else float(period))
+    return np.maximum(rho_hi + _flex_radius(cl), cl.g.r_fg[:, 0])

@@ -129,15 +129,207 @@ def reduce_rows(res: dict, n: int, z_g: int, waves: int) -> dict:
     return out
 
 
+# ------------------------------------------------------------------ engagements bounded by a rigid motion
+
+RIGID_DENSITY = 8       # the nominal engagement's samples per step of the engagements' sweep
+RIGID_ANCHORS = 6       # engagements of each gear evaluated first, whose least values bound the gear's
+RIGID_MIN_ROWS = 4096   # engagements of a batch from which evaluate_teeth bounds them (its extra calls' cost)
+SWEEP_VALUES = 1 << 20  # nominal samples (rows × ψ) a sweep call takes at most
+
+
+def nominal_rows(design: M.Design) -> M.Design:
+    """The engagements of a perfect circular spline (no errors) of each gear and lobe: n · n_w rows in
+    the order (gear, lobe), each as :func:`engagement_rows` gives space 0 of that lobe without errors."""
+    n = M.batch_size(design)
+    nw = int(design.waves)
+    z_g = int(np.asarray(design.z_circ).flat[0])
+    lobes = np.tile(np.arange(nw, dtype=float), n)
+    return M.take_designs(design, np.repeat(np.arange(n), nw)).with_(
+        psi_centre=2 * math.pi * lobes / nw, cs_turn=-lobes * (2 * math.pi / z_g),
+        cs_shift_x=np.zeros(n * nw), cs_shift_y=np.zeros(n * nw))
+
+
+def rigid_offsets(design: M.Design, errors: CircularSplineErrors, r_max) -> np.ndarray:
+    """ε (n · Z_G · n_w,) [mm], in the order of :func:`engagement_rows`: how far the circular spline's
+    errors move, against the engagement of a perfect circular spline of the same lobe
+    (:func:`nominal_rows`), any point the metrics use; ``r_max`` (n · n_w,): kernels.psi_bound.
+    point_radius of the nominal rows.
+
+    Engagement (j, l) places the tooth by G_j(x) = R(−l p − δθ_j) x + R(−β_j) e, the perfect one by
+    G_0(x) = R(−l p) x (x = P(ψ) of a point of the tooth: the same for both). So a flexspline point
+    moves by |G_j(x) − G_0(x)| ≤ |δθ_j| |x| + |e|, and a circular spline point q seen from the tooth
+    by |G_j⁻¹(q) − G_0⁻¹(q)| = |R(δθ_j)(q − R(−β_j) e) − q| ≤ |δθ_j| |q| + |e|; |x|, |q| ≤ r_max at
+    every ψ.
+    Each metric is a signed distance of moved points to a fixed body (or the least of such), so it
+    is 1-Lipschitz in their displacement: |h_jl(ψ) − h_0l(ψ)| ≤ ε_jl at every ψ. (With a margin for
+    rounding: ε (1 + 1e-9) + 1e-12.)"""
+    n = M.batch_size(design)
+    z_g = int(np.asarray(design.z_circ).flat[0])
+    nw = int(design.waves)
+    r_g = np.broadcast_to(np.asarray(M.geometry(design).r_g, dtype=float), (n,))
+    if errors.position is None:
+        dth = np.zeros((n, z_g))
+    else:
+        dth = np.asarray(errors.position, dtype=float) / r_g[:, None]
+    e = np.hypot(np.broadcast_to(np.asarray(errors.ecc_x, dtype=float), (n,)),
+                 np.broadcast_to(np.asarray(errors.ecc_y, dtype=float), (n,)))
+    r = np.asarray(r_max, dtype=float).reshape(n, 1, nw)
+    eps = np.abs(dth)[:, :, None] * r + e[:, None, None]
+    return (eps * (1 + 1e-9) + 1e-12).reshape(-1)
+
+
+def _sweep(backend, design: M.Design, psi):
+    """(h_RG, h_GR, gap_c) [mm] (n, k) float64 at ``psi``, by ``backend`` (None: the NumPy reference)."""
+    if backend is None:
+        cl = R.Clearance(design)
+        psi = np.asarray(psi, dtype=float)
+        return cl.sweep(np.broadcast_to(psi, (cl.n, psi.shape[-1])))
+    return tuple(np.asarray(v, dtype=float) for v in backend.sweep(design, psi))
+
+
+def nominal_bounds(nominal: M.Design, opts: R.Options, backend=None):
+    """Lower bounds (m, 3) [mm] of h_RG, h_GR and gap of each nominal row (:func:`nominal_rows`) at
+    every ψ that an evaluation of its lobe's engagements with ``opts`` (its period P, k samples of
+    step s) reads: [−P/2 − DEEP_STRIDE s, P/2 + DEEP_STRIDE s] (its sweep and its refinements' brackets,
+    at most ± DEEP_STRIDE steps about a sample); and the ψ (m,) of the lowest sampled gap.
+
+    Each metric is L-Lipschitz in ψ (L: kernels.pipeline.psi_bounds, valid at any ψ), so over an
+    interval between samples a, b it is at least (f_a + f_b − L |b − a|)/2. The rows are sampled by
+    ``backend``'s sweep at step s over that span, then RIGID_DENSITY times finer in every interval
+    whose bound is below the metric's lowest sample (the others' bounds are not below it); the
+    bound is the least over the intervals, less PRUNE_MARGIN for the samples' rounding. The gap is
+    bounded so only where no sample's bodies overlap (there gap_c is the gap); elsewhere −inf."""
+    from . import pipeline as P
+    m = M.batch_size(nominal)
+    period = float(opts.period)
+    step = period / (int(opts.psi_samples) - 1)
+    reach = R.DEEP_STRIDE * step
+    k = int(opts.psi_samples) + 2 * R.DEEP_STRIDE
+    psi = np.linspace(-period / 2 - reach, period / 2 + reach, k)
+    h = psi[1] - psi[0]
+    lip = P.psi_bounds(nominal, opts, np.float64)[:, None]
+    vals = np.stack(_sweep(backend, nominal, psi), axis=-1)                    # (m, k, 3)
+    bound = 0.5 * (vals[:, :-1] + vals[:, 1:] - (lip * h)[..., None])          # (m, k − 1, 3)
+    low = vals.min(axis=1)                                                     # (m, 3)
+    at = psi[np.argmin(vals[:, :, 2], axis=1)]
+    apart = low[:, 2] >= 0.0
+    fine = (bound < low[:, None, :]).any(axis=2)                               # intervals to sample finer
+    rows, iv = np.nonzero(fine)
+    if rows.size:
+        d = RIGID_DENSITY
+        t = np.arange(1, d) / d
+        sub_psi = psi[iv][:, None] + h * t[None, :]                            # (p, d − 1)
+        sub = np.empty((rows.size, d - 1, 3))
+        per = max(1, SWEEP_VALUES // (d - 1))
+        for start in range(0, rows.size, per):
+            q = slice(start, start + per)
+            sub[q] = np.stack(_sweep(backend, M.take_designs(nominal, rows[q]), sub_psi[q]), axis=-1)
+        pts = np.concatenate([vals[rows, iv][:, None], sub, vals[rows, iv + 1][:, None]], axis=1)
+        refined = (0.5 * (pts[:, :-1] + pts[:, 1:] - (lip[rows] * (h / d))[:, :, None])).min(axis=1)
+        bound[rows, iv] = np.maximum(bound[rows, iv], refined)   # both are bounds: the finer is higher
+        # the finer samples' gaps: the ψ of the lowest, and bodies overlapping there
+        j = np.argmin(sub[:, :, 2], axis=1)
+        cand = sub[np.arange(rows.size), j, 2]
+        least = low[:, 2].copy()
+        np.minimum.at(least, rows, cand)
+        pick = (cand < low[rows, 2]) & (cand == least[rows])
+        at[rows[pick]] = sub_psi[pick, j[pick]]
+        apart &= least >= 0.0
+    out = bound.min(axis=1) - R.PRUNE_MARGIN
+    out[:, 2] = np.where(apart, out[:, 2], -np.inf)
+    return out, at
+
+
 def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None, backend=None,
-                   opts: R.Options | None = None) -> dict:
+                   opts: R.Options | None = None, rigid: bool | None = None) -> dict:
     """Every engagement of every gear of ``design`` (a batch of n gears as made) evaluated by
     ``backend`` (a kernels.backends backend; None: the NumPy reference), reduced per gear by
-    :func:`reduce_rows`, evaluated with :func:`gear_options`. Lengths in mm, angles in rad."""
+    :func:`reduce_rows`, evaluated with :func:`gear_options`. Lengths in mm, angles in rad.
+
+    ``rigid`` (with errors and opts.prune; None: off on a GPU, whose Monte Carlo the host's work per
+    call sets the pace of (the extra calls cost more than they save there), else for batches of
+    RIGID_MIN_ROWS engagements or more): an engagement whose minima cannot be its gear's least is
+    evaluated at its fixed ψ only (backlash, radial clearances; reference.Options.minima False). Its
+    circular spline errors are a rigid motion of the perfect engagement of its lobe (nominal_rows),
+    which moves no point the metrics use farther than ε_jl (:func:`rigid_offsets`), so each of its
+    metrics is at least the perfect one's lower bound (:func:`nominal_bounds`) − ε_jl at every ψ it
+    reads.
+
+    1. RIGID_ANCHORS engagements of each gear are evaluated, as one group (those lowest in any metric
+       at the ψ of the perfect engagement's lowest gap, sampled by the backend's sweep: a guess,
+       which only the speed depends on): U, each metric's least result of them, is at least the
+       gear's least.
+    2. Every other engagement whose bound is below U + PRUNE_MARGIN in some metric is evaluated, each
+       gear's one group led by the anchors that hold U (evaluated again, their results dropped: the
+       group's bounds are then at most U).
+    3. The rest have every minimum above U + PRUNE_MARGIN, so above the gear's least (a float32
+       result is within PRUNE_MARGIN of the exact value): they are evaluated at fixed ψ only.
+
+    So per gear every result of reduce_rows, the least values with their ψ, space and lobe, backlash,
+    the radial clearances and feasible, is that of evaluating every engagement. A gear whose perfect
+    engagement's bodies overlap at some sample has every engagement evaluated."""
     n = M.batch_size(design)
+    z_g = int(np.asarray(design.z_circ).flat[0])
+    nw = int(design.waves)
     rows = engagement_rows(design, errors)
     o = gear_options(design, opts)
+    call = (lambda d, oo: R.evaluate(d, oo)) if backend is None else (lambda d, oo: backend.evaluate(d, oo))
+    per_gear = z_g * nw
+    if rigid is None:
+        rigid = n * per_gear >= RIGID_MIN_ROWS and not getattr(backend, "gpu", False)
+    if not (rigid and errors is not None and o.prune and per_gear > RIGID_ANCHORS and n):
+        with np.errstate(all="ignore"):
+            res = call(rows, o)
+        return reduce_rows(res, n, z_g, nw)
+    from dataclasses import replace
+    from . import psi_bound as PB
     with np.errstate(all="ignore"):
-        res = R.evaluate(rows, o) if backend is None else backend.evaluate(rows, o)
-    z_g = int(np.asarray(design.z_circ).flat[0])
-    return reduce_rows(res, n, z_g, int(design.waves))
+        nominal = nominal_rows(design)
+        bound0, at = nominal_bounds(nominal, o, backend)              # (n · n_w, 3)
+        r_max = PB.point_radius(R.Clearance(nominal), o.period)
+        eps = rigid_offsets(design, errors, r_max).reshape(n, z_g, nw)
+        low = bound0.reshape(n, 1, nw, 3) - eps[..., None]           # each row's lower bounds
+        low = low.reshape(n, per_gear, 3)
+        # the anchors: each metric's lowest rows at the perfect engagement's lowest gap's ψ, ranks merged
+        lobe = np.tile(np.arange(nw), n * z_g)
+        gear = np.repeat(np.arange(n), per_gear)
+        guess = _sweep(backend, rows, at.reshape(n, nw)[gear, lobe][:, None])   # (rows, 1) each
+        score = np.stack([v[:, 0] for v in guess], axis=-1).reshape(n, per_gear, 3)
+        rank = np.argsort(np.argsort(score, axis=1, kind="stable"), axis=1, kind="stable").min(axis=2)
+        anchor = np.sort(np.argsort(rank, axis=1, kind="stable")[:, :RIGID_ANCHORS], axis=1)
+        first = (anchor + per_gear * np.arange(n)[:, None]).reshape(-1)
+        res1 = call(M.take_designs(rows, first), replace(o, group_size=RIGID_ANCHORS))
+        mins = np.stack([np.asarray(res1[f"min_{m}"], dtype=float).reshape(n, RIGID_ANCHORS)
+                         for m in R.METRICS], axis=-1)                        # (n, A, 3)
+        upper = mins.min(axis=1)                                              # (n, 3)
+        need = (low < upper[:, None, :] + R.PRUNE_MARGIN).any(axis=2).reshape(-1)
+        need[first] = False
+        third = np.flatnonzero(~need)
+        third = third[~np.isin(third, first)]
+        parts = [(first, res1)]
+        counts = need.reshape(n, per_gear).sum(axis=1)
+        if counts.any():
+            # each gear's needed rows one group, after its anchors that hold a least value (evaluated
+            # again, their results dropped): the group's bounds are then at most the anchors' least
+            holders = np.argmin(mins, axis=1)                                 # (n, 3) anchor of each least
+            order, sizes, keep = [], [], []
+            for q in np.flatnonzero(counts):
+                lead = first[q * RIGID_ANCHORS + np.unique(holders[q])]
+                body = q * per_gear + np.flatnonzero(need[q * per_gear:(q + 1) * per_gear])
+                order += [lead, body]
+                keep.append(np.concatenate([np.zeros(lead.size, bool), np.ones(body.size, bool)]))
+                sizes.append(lead.size + body.size)
+            order = np.concatenate(order)
+            keep = np.concatenate(keep)
+            res2 = call(M.take_designs(rows, order), replace(o, group_size=tuple(sizes)))
+            parts.append((order[keep], {k_: np.asarray(v)[keep] for k_, v in res2.items()}))
+        if third.size:
+            parts.append((third, call(M.take_designs(rows, third), replace(o, minima=False))))
+    res = {}
+    for idx, part in parts:
+        for key, v in part.items():
+            v = np.asarray(v)
+            if key not in res:
+                res[key] = np.zeros((n * per_gear,) + v.shape[1:], dtype=v.dtype)
+            res[key][idx] = v
+    return reduce_rows(res, n, z_g, nw)

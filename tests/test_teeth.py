@@ -327,6 +327,94 @@ def test_gear_groups_keep_each_gears_least_values_and_their_place(spec, prec, ki
     assert np.all(np.asarray(grouped["feasible"]).reshape(n, per).all(axis=1) == a["feasible"])
 
 
+def _counting(ev, log):
+    """``ev`` (an evaluate) that appends (rows, opts.minima) of each call to ``log``."""
+    def call(d, o):
+        log.append((M.batch_size(d), o.minima))
+        return ev(d, o)
+    return call
+
+
+@pytest.mark.parametrize("kin", KIN)
+def test_rigid_bounds_hold_on_dense_samples(kin):
+    """Each engagement's lower bounds (kernels.teeth.nominal_bounds of its lobe's perfect engagement
+    − rigid_offsets) are below every value of its h_RG, h_GR and gap, sampled by the reference four
+    times per step over the whole span its evaluation reads (the sweep ± DEEP_STRIDE steps), on
+    another grid than the bound's; and they are no looser than the sum of their parts."""
+    d, err = _perturbed_batch(8, kin, n=1)
+    o = T.gear_options(d, R.Options(psi_samples=61))
+    nominal = T.nominal_rows(d)
+    bound0, _ = T.nominal_bounds(nominal, o, None)
+    import kernels.psi_bound as PB
+    eps = T.rigid_offsets(d, err, PB.point_radius(R.Clearance(nominal), o.period)).reshape(42, 2)
+    assert np.isfinite(bound0).all()                     # the perfect engagement's bodies are apart
+    rows = T.engagement_rows(d, err)
+    cl = R.Clearance(rows)
+    step = o.period / (o.psi_samples - 1)
+    reach = R.DEEP_STRIDE * step
+    psi = np.linspace(-o.period / 2 - reach + step / 7, o.period / 2 + reach - step / 7, 4 * 72 + 1)
+    grid = np.broadcast_to(psi, (cl.n, psi.size))
+    dense = np.stack([cl.h_rg(grid).min(axis=1), cl.h_gr(grid).min(axis=1), cl.gap(grid).min(axis=1)], axis=-1)
+    low = (bound0[None, :, :] - eps[:, :, None]).reshape(-1, 3)
+    assert np.all(dense >= low), (dense - low).min()
+    # and no looser than its parts: the two engagements differ by at most ε each way, the nominal's
+    # bound is at most L Δ / 2 + PRUNE_MARGIN below its minimum (Δ its finest spacing), the dense
+    # samples at most L δ / 2 above the engagement's
+    from kernels import pipeline as P
+    lip = P.psi_bounds(nominal, o, np.float64)[None, :, None]
+    slack = (2 * eps[:, :, None] + 0.5 * lip * (step / T.RIGID_DENSITY + (psi[1] - psi[0]))
+             + R.PRUNE_MARGIN).reshape(-1, 1)
+    assert np.all(dense - low <= slack + 1e-12)
+
+
+@pytest.mark.parametrize("spec, prec", [("numpy", "float64"), ("warp:cpu", "float64"), ("warp:cpu", "float32"),
+                                        ("opencl", "float64"), ("opencl", "float32")])
+@pytest.mark.parametrize("x_circ", [0.8, 0.5])
+def test_rigid_bounds_keep_every_reduced_result(spec, prec, x_circ):
+    """evaluate_teeth with the engagements bounded by the rigid motion of their circular spline's
+    errors (``rigid``) gives every reduced result of evaluating every engagement, bit for bit, on
+    every backend: clear gears (0.8), of which some engagements are evaluated at their fixed ψ only
+    (fails where none is), and interfering ones (0.5, the perfect engagement's bodies overlap: every
+    engagement evaluated)."""
+    from kernels.backends import BackendError, get_backend
+    n = 2 if spec == "numpy" else 6
+    d, err = _perturbed_batch(6, "exact", n=n)
+    d = d.with_(x_circ=np.asarray(d.x_circ) - 0.8 + x_circ)
+    opts = R.Options(psi_samples=121)
+    if spec == "numpy":
+        backend, ev = None, R.evaluate
+        import kernels.reference as mod
+        log = []
+        orig = mod.evaluate
+        mod.evaluate = _counting(orig, log)
+        try:
+            got = T.evaluate_teeth(d, err, None, opts, rigid=True)
+        finally:
+            mod.evaluate = orig
+    else:
+        try:
+            backend = get_backend(spec, prec)
+        except BackendError as e:
+            pytest.skip(str(e))
+        log = []
+        orig = backend.evaluate
+        backend.evaluate = _counting(orig, log)
+        try:
+            got = T.evaluate_teeth(d, err, backend, opts, rigid=True)
+        finally:
+            backend.evaluate = orig
+    want = T.evaluate_teeth(d, err, backend, opts, rigid=False)
+    assert set(got) == set(want)
+    for k in want:
+        assert np.array_equal(got[k], want[k]), k
+    fixed_only = sum(rows for rows, minima in log if not minima)
+    if x_circ == 0.8:
+        assert 0 < fixed_only < n * 84
+        assert sum(rows for rows, minima in log if minima) < n * 84
+    else:
+        assert want["min_gap"].max() < 0 and fixed_only == 0
+
+
 def test_gear_groups_in_the_warp_backends_cpu_blocks():
     """The Warp backend on the CPU hands blocks of rows to its threads; a block that cuts a gear's
     rows (here 3 gears of 84 rows in 2 blocks of 126) keeps each gear's groups apart
