@@ -133,6 +133,7 @@ def reduce_rows(res: dict, n: int, z_g: int, waves: int) -> dict:
 
 RIGID_DENSITY = 8       # the nominal engagement's samples per step of the engagements' sweep
 RIGID_ANCHORS = 6       # engagements of each gear evaluated first, whose least values bound the gear's
+RIGID_GUESSES = 64      # engagements of each gear (the lowest bounds) sampled once to choose the anchors
 RIGID_MIN_ROWS = 4096   # engagements of a batch from which evaluate_teeth bounds them (its extra calls' cost)
 SWEEP_VALUES = 1 << 20  # nominal samples (rows × ψ) a sweep call takes at most
 
@@ -255,9 +256,10 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
     metrics is at least the perfect one's lower bound (:func:`nominal_bounds`) − ε_jl at every ψ it
     reads.
 
-    1. RIGID_ANCHORS engagements of each gear are evaluated, as one group (those lowest in any metric
-       at the ψ of the perfect engagement's lowest gap, sampled by the backend's sweep: a guess,
-       which only the speed depends on): U, each metric's least result of them, is at least the
+    1. RIGID_ANCHORS engagements of each gear are evaluated, as one group (of its RIGID_GUESSES
+       engagements of the lowest bounds, those lowest in any metric at the ψ of the perfect
+       engagement's lowest gap, sampled by the backend's sweep: a guess, which only the speed
+       depends on): U, each metric's least result of them, is at least the
        gear's least.
     2. Every other engagement whose bound is below U + PRUNE_MARGIN in some metric is evaluated, each
        gear's one group led by the anchors that hold U (evaluated again, their results dropped: the
@@ -290,13 +292,18 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
         eps = rigid_offsets(design, errors, r_max).reshape(n, z_g, nw)
         low = bound0.reshape(n, 1, nw, 3) - eps[..., None]           # each row's lower bounds
         low = low.reshape(n, per_gear, 3)
-        # the anchors: each metric's lowest rows at the perfect engagement's lowest gap's ψ, ranks merged
-        lobe = np.tile(np.arange(nw), n * z_g)
-        gear = np.repeat(np.arange(n), per_gear)
-        guess = _sweep(backend, rows, at.reshape(n, nw)[gear, lobe][:, None])   # (rows, 1) each
-        score = np.stack([v[:, 0] for v in guess], axis=-1).reshape(n, per_gear, 3)
+        # the anchors: of the RIGID_GUESSES engagements of each gear lowest in their bounds, the lowest
+        # of each metric at the perfect engagement's lowest gap's ψ, ranks merged
+        g_count = min(RIGID_GUESSES, per_gear)
+        cand = np.sort(np.argsort(low.min(axis=2), axis=1, kind="stable")[:, :g_count], axis=1)   # (n, G)
+        picked = (cand + per_gear * np.arange(n)[:, None]).reshape(-1)
+        lobe = picked % nw
+        gear = picked // per_gear
+        guess = _sweep(backend, M.take_designs(rows, picked), at.reshape(n, nw)[gear, lobe][:, None])
+        score = np.stack([v[:, 0] for v in guess], axis=-1).reshape(n, g_count, 3)
         rank = np.argsort(np.argsort(score, axis=1, kind="stable"), axis=1, kind="stable").min(axis=2)
-        anchor = np.sort(np.argsort(rank, axis=1, kind="stable")[:, :RIGID_ANCHORS], axis=1)
+        anchor = np.sort(np.take_along_axis(cand, np.argsort(rank, axis=1, kind="stable")[:, :RIGID_ANCHORS],
+                                            axis=1), axis=1)
         first = (anchor + per_gear * np.arange(n)[:, None]).reshape(-1)
         res1 = call(M.take_designs(rows, first), replace(o, group_size=RIGID_ANCHORS))
         mins = np.stack([np.asarray(res1[f"min_{m}"], dtype=float).reshape(n, RIGID_ANCHORS)
