@@ -381,28 +381,16 @@ def test_rigid_bounds_keep_every_reduced_result(spec, prec, x_circ):
     d, err = _perturbed_batch(6, "exact", n=n)
     d = d.with_(x_circ=np.asarray(d.x_circ) - 0.8 + x_circ)
     opts = R.Options(psi_samples=121)
-    if spec == "numpy":
-        backend, ev = None, R.evaluate
-        import kernels.reference as mod
-        log = []
-        orig = mod.evaluate
-        mod.evaluate = _counting(orig, log)
+    backend, owner = None, R                    # the reference's evaluate is counted on its module
+    if spec != "numpy":
         try:
-            got = T.evaluate_teeth(d, err, None, opts, rigid=True)
-        finally:
-            mod.evaluate = orig
-    else:
-        try:
-            backend = get_backend(spec, prec)
+            backend = owner = get_backend(spec, prec)
         except BackendError as e:
             pytest.skip(str(e))
-        log = []
-        orig = backend.evaluate
-        backend.evaluate = _counting(orig, log)
-        try:
-            got = T.evaluate_teeth(d, err, backend, opts, rigid=True)
-        finally:
-            backend.evaluate = orig
+    log = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(owner, "evaluate", _counting(owner.evaluate, log))
+        got = T.evaluate_teeth(d, err, backend, opts, rigid=True)
     want = T.evaluate_teeth(d, err, backend, opts, rigid=False)
     assert set(got) == set(want)
     for k in want:
