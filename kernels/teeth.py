@@ -247,7 +247,7 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
     ``backend`` (a kernels.backends backend; None: the NumPy reference), reduced per gear by
     :func:`reduce_rows`, evaluated with :func:`gear_options`. Lengths in mm, angles in rad.
 
-    ``rigid`` (with errors and opts.prune; None: off on a GPU, whose Monte Carlo the host's work per
+    ``rigid`` (with circular spline errors and opts.prune; None: off on a GPU, whose Monte Carlo the host's work per
     call sets the pace of (the extra calls cost more than they save there), else for batches of
     RIGID_MIN_ROWS engagements or more): an engagement whose minima cannot be its gear's least is
     evaluated at its fixed ψ only (backlash, radial clearances; reference.Options.minima False). Its
@@ -279,7 +279,9 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
     per_gear = z_g * nw
     if rigid is None:
         rigid = n * per_gear >= RIGID_MIN_ROWS and not getattr(backend, "gpu", False)
-    if not (rigid and errors is not None and o.prune and per_gear > RIGID_ANCHORS and n):
+    moved = errors is not None and (errors.position is not None and np.any(errors.position)
+                                    or np.any(errors.ecc_x) or np.any(errors.ecc_y))
+    if not (rigid and moved and o.prune and per_gear > RIGID_ANCHORS and n):
         with np.errstate(all="ignore"):
             res = call(rows, o)
         return reduce_rows(res, n, z_g, nw)

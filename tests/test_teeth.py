@@ -396,6 +396,13 @@ def test_rigid_bounds_keep_every_reduced_result(spec, prec, x_circ):
     for k in want:
         assert np.array_equal(got[k], want[k]), k
     fixed_only = sum(rows for rows, minima in log if not minima)
+    # without circular spline errors every engagement of a lobe is alike: one evaluation of them all
+    none = T.CircularSplineErrors.none(n)
+    with pytest.MonkeyPatch.context() as mp:
+        calls = []
+        mp.setattr(owner, "evaluate", _counting(owner.evaluate, calls))
+        T.evaluate_teeth(d, none, backend, opts, rigid=True)
+    assert calls == [(n * 84, True)]
     if x_circ == 0.8:
         assert 0 < fixed_only < n * 84
         assert sum(rows for rows, minima in log if minima) < n * 84
