@@ -135,6 +135,7 @@ RIGID_DENSITY = 8       # the nominal engagement's samples per step of the engag
 RIGID_ANCHORS = 6       # engagements of each gear evaluated first, whose least values bound the gear's
 RIGID_GUESSES = 64      # engagements of each gear (the lowest bounds) sampled once to choose the anchors
 RIGID_MIN_ROWS = 4096   # engagements of a batch from which evaluate_teeth bounds them (its extra calls' cost)
+RIGID_BLOCKS = 8        # blocks of spaces whose perfect engagement is moved by the eccentricity (valleys)
 SWEEP_VALUES = 1 << 20  # nominal samples (rows × ψ) a sweep call takes at most
 
 
@@ -188,7 +189,7 @@ def _sweep(backend, design: M.Design, psi):
     return tuple(np.asarray(v, dtype=float) for v in backend.sweep(design, psi))
 
 
-def nominal_bounds(nominal: M.Design, opts: R.Options, backend=None):
+def nominal_bounds(nominal: M.Design, opts: R.Options, backend=None, intervals: bool = False):
     """Lower bounds (m, 3) [mm] of h_RG, h_GR and gap of each nominal row (:func:`nominal_rows`) at
     every ψ that an evaluation of its lobe's engagements with ``opts`` (its period P, k samples of
     step s) reads: [−P/2 − DEEP_STRIDE s, P/2 + DEEP_STRIDE s] (its sweep and its refinements' brackets,
@@ -199,7 +200,9 @@ def nominal_bounds(nominal: M.Design, opts: R.Options, backend=None):
     ``backend``'s sweep at step s over that span, then RIGID_DENSITY times finer in every interval
     whose bound is below the metric's lowest sample (the others' bounds are not below it); the
     bound is the least over the intervals, less PRUNE_MARGIN for the samples' rounding. The gap is
-    bounded so only where no sample's bodies overlap (there gap_c is the gap); elsewhere −inf."""
+    bounded so only where no sample's bodies overlap (there gap_c is the gap); elsewhere −inf.
+    ``intervals``: also the ψ samples (k,) and every interval's bound (m, k − 1, 3), PRUNE_MARGIN
+    subtracted, the gap's −inf where the row's is."""
     from . import pipeline as P
     m = M.batch_size(nominal)
     period = float(opts.period)
@@ -236,9 +239,83 @@ def nominal_bounds(nominal: M.Design, opts: R.Options, backend=None):
         pick = (cand < low[rows, 2]) & (cand == least[rows])
         at[rows[pick]] = sub_psi[pick, j[pick]]
         apart &= least >= 0.0
-    out = bound.min(axis=1) - R.PRUNE_MARGIN
-    out[:, 2] = np.where(apart, out[:, 2], -np.inf)
-    return out, at
+    bound -= R.PRUNE_MARGIN
+    bound[:, :, 2] = np.where(apart[:, None], bound[:, :, 2], -np.inf)
+    out = bound.min(axis=1)
+    return (out, at, psi, bound) if intervals else (out, at)
+
+
+def _interval_bounds(backend, design: M.Design, rows, psi, iv, lip):
+    """Lower bounds (p, 3) [mm] of h_RG, h_GR and gap of the rows ``rows`` (p,) of ``design`` over the
+    intervals [psi[iv], psi[iv + 1]] (p,), from RIGID_DENSITY + 1 samples of each by ``backend``'s
+    sweep and their ψ-Lipschitz bounds ``lip`` (p,), less PRUNE_MARGIN; the gap's −inf where a
+    sample's bodies overlap."""
+    d = RIGID_DENSITY
+    h = psi[1] - psi[0]
+    pts = psi[iv][:, None] + h * (np.arange(d + 1) / d)[None, :]
+    vals = np.empty((rows.size, d + 1, 3))
+    per = max(1, SWEEP_VALUES // (d + 1))
+    for start in range(0, rows.size, per):
+        q = slice(start, start + per)
+        vals[q] = np.stack(_sweep(backend, M.take_designs(design, rows[q]), pts[q]), axis=-1)
+    out = (0.5 * (vals[:, :-1] + vals[:, 1:] - (lip * (h / d))[:, None, None])).min(axis=1) - R.PRUNE_MARGIN
+    out[:, 2] = np.where(vals[:, :, 2].min(axis=1) >= 0.0, out[:, 2], -np.inf)
+    return out
+
+
+def moved_bounds(design, errors, backend, opts, eps, r_max, upper, bound0, psi, iv_bound):
+    """A second lower bound of every engagement (evaluate_teeth, step 2), over the valley of its
+    perfect engagement: (low (n, Z_G, n_w, 3) [mm], valley (n · n_w, k − 1) bool, apart (n · n_w,)).
+
+    The valley of a perfect engagement (its intervals of ``psi`` whose bound ``iv_bound`` is below
+    ``upper`` (U, per gear) + PRUNE_MARGIN + the largest ε_jl (``eps``) of its gear and lobe) is where
+    an engagement's first bound can be below U + PRUNE_MARGIN: elsewhere each one's values are at
+    least iv_bound − ε_jl, above it. There the perfect engagement moved by the eccentricity as seen
+    from the middle of each of RIGID_BLOCKS blocks of spaces, s_b = R(−β̄_b) e, is bounded like the
+    perfect one (:func:`_interval_bounds`); engagement j of block b differs from it by
+    |G_j(x) − G_b(x)| ≤ |δθ_j| |x| + |s_j − s_b| at a flexspline point x and by
+    |R(δθ_j)(q − s_j) − (q − s_b)| ≤ |δθ_j| (|q| + |e|) + |s_j − s_b| at a circular spline point q
+    (s_j = R(−β_j) e; |x|, |q| ≤ ``r_max``), far below |e| for spaces of one block. So over the valley
+    engagement j's metrics are at least ``low`` (+inf where the valley is empty). Gears whose perfect
+    engagement overlaps (``apart`` False) get no valley; their engagements are all needed."""
+    from . import pipeline as P
+    n, z_g, nw = eps.shape
+    K = min(RIGID_BLOCKS, z_g)
+    p = 2 * math.pi / z_g
+    ex = np.broadcast_to(np.asarray(errors.ecc_x, dtype=float), (n,))
+    ey = np.broadcast_to(np.asarray(errors.ecc_y, dtype=float), (n,))
+    e = np.hypot(ex, ey)
+    emax = eps.max(axis=1).reshape(-1)                                        # (n · n_w,)
+    thr = np.repeat(upper, nw, axis=0) + R.PRUNE_MARGIN + emax[:, None]
+    apart = np.isfinite(bound0[:, 2])
+    valley = (iv_bound < thr[:, None, :]).any(axis=2) & apart[:, None]     # (n · n_w, k − 1)
+    if not valley.any():
+        return np.full((n, z_g, nw, 3), np.inf), valley, apart
+    block = (np.arange(z_g) * K) // z_g
+    centre = np.array([np.flatnonzero(block == b).mean() for b in range(K)]) * p
+    cb, sb = np.cos(centre)[None, :], np.sin(centre)[None, :]
+    sx_b, sy_b = cb * ex[:, None] + sb * ey[:, None], cb * ey[:, None] - sb * ex[:, None]   # (n, K)
+    lobes = np.arange(nw, dtype=float)
+    refs = M.take_designs(design, np.repeat(np.arange(n), K * nw)).with_(
+        psi_centre=np.tile(2 * math.pi * lobes / nw, n * K), cs_turn=np.tile(-lobes * p, n * K),
+        cs_shift_x=np.repeat(sx_b.reshape(-1), nw), cs_shift_y=np.repeat(sy_b.reshape(-1), nw))
+    of_ref = (np.repeat(np.arange(n), K * nw) * nw + np.tile(np.arange(nw), n * K))  # its perfect row
+    rows, iv = np.nonzero(valley[of_ref])
+    lip = P.psi_bounds(refs, opts, np.float64)
+    vb = np.full((n * K * nw, 3), np.inf)
+    np.minimum.at(vb, rows, _interval_bounds(backend, refs, rows, psi, iv, lip[rows]))
+    vb = vb.reshape(n, K, nw, 3)
+    # each engagement against its block's moved perfect one
+    r_g = np.broadcast_to(np.asarray(M.geometry(design).r_g, dtype=float), (n,))
+    dth = (np.zeros((n, z_g)) if errors.position is None
+           else np.asarray(errors.position, dtype=float) / r_g[:, None])
+    beta = np.arange(z_g)[None, :] * p + dth
+    sx_j = np.cos(beta) * ex[:, None] + np.sin(beta) * ey[:, None]
+    sy_j = np.cos(beta) * ey[:, None] - np.sin(beta) * ex[:, None]
+    off = np.hypot(sx_j - sx_b[:, block], sy_j - sy_b[:, block])           # (n, Z_G)
+    r = np.asarray(r_max, dtype=float).reshape(n, 1, nw)
+    eps_b = (np.abs(dth)[:, :, None] * (r + e[:, None, None]) + off[:, :, None]) * (1 + 1e-9) + 1e-12
+    return vb[:, block] - eps_b[..., None], valley, apart                   # (n, Z_G, n_w, 3)
 
 
 def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None, backend=None,
@@ -247,9 +324,9 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
     ``backend`` (a kernels.backends backend; None: the NumPy reference), reduced per gear by
     :func:`reduce_rows`, evaluated with :func:`gear_options`. Lengths in mm, angles in rad.
 
-    ``rigid`` (with circular spline errors and opts.prune; None: off on a GPU, whose Monte Carlo the host's work per
-    call sets the pace of (the extra calls cost more than they save there), else for batches of
-    RIGID_MIN_ROWS engagements or more): an engagement whose minima cannot be its gear's least is
+    ``rigid`` (with circular spline errors and opts.prune; None: off on a GPU, whose Monte Carlo the
+    host's work per call sets the pace of (the extra calls cost more than they save there), else for
+    batches of RIGID_MIN_ROWS engagements or more): an engagement whose minima cannot be its gear's least is
     evaluated at its fixed ψ only (backlash, radial clearances; reference.Options.minima False). Its
     circular spline errors are a rigid motion of the perfect engagement of its lobe (nominal_rows),
     which moves no point the metrics use farther than ε_jl (:func:`rigid_offsets`), so each of its
@@ -261,9 +338,11 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
        engagement's lowest gap, sampled by the backend's sweep: a guess, which only the speed
        depends on): U, each metric's least result of them, is at least the
        gear's least.
-    2. Every other engagement whose bound is below U + PRUNE_MARGIN in some metric is evaluated, each
-       gear's one group led by the anchors that hold U (evaluated again, their results dropped: the
-       group's bounds are then at most U).
+    2. Every other engagement whose bound is below U + PRUNE_MARGIN in some metric, and also its
+       second bound where the perfect engagement's can be that low (:func:`moved_bounds`: the
+       perfect engagement moved by the eccentricity as seen from its block of spaces), is evaluated,
+       each gear's one group led by the anchors that hold U (evaluated again, their results dropped:
+       the group's bounds are then at most U).
     3. The rest have every minimum above U + PRUNE_MARGIN, so above the gear's least (a float32
        result is within PRUNE_MARGIN of the exact value): they are evaluated at fixed ψ only.
 
@@ -289,7 +368,7 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
     from . import psi_bound as PB
     with np.errstate(all="ignore"):
         nominal = nominal_rows(design)
-        bound0, at = nominal_bounds(nominal, o, backend)              # (n · n_w, 3)
+        bound0, at, psi_n, iv_bound = nominal_bounds(nominal, o, backend, intervals=True)  # (n · n_w, 3)
         r_max = PB.point_radius(R.Clearance(nominal), o.period)
         eps = rigid_offsets(design, errors, r_max).reshape(n, z_g, nw)
         low = bound0.reshape(n, 1, nw, 3) - eps[..., None]           # each row's lower bounds
@@ -312,6 +391,10 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
                          for m in R.METRICS], axis=-1)                        # (n, A, 3)
         upper = mins.min(axis=1)                                              # (n, 3)
         need = (low < upper[:, None, :] + R.PRUNE_MARGIN).any(axis=2).reshape(-1)
+        # and the second bound, of the perfect engagement moved by the eccentricity, in its valley
+        low2, _, apart = moved_bounds(design, errors, backend, o, eps, r_max, upper, bound0, psi_n, iv_bound)
+        need &= ((low2 < upper[:, None, None, :] + R.PRUNE_MARGIN).any(axis=-1)
+                 | ~apart.reshape(n, 1, nw)).reshape(-1)
         need[first] = False
         third = np.flatnonzero(~need)
         third = third[~np.isin(third, first)]

@@ -367,6 +367,43 @@ def test_rigid_bounds_hold_on_dense_samples(kin):
     assert np.all(dense - low <= slack + 1e-12)
 
 
+@pytest.mark.parametrize("kin", KIN)
+def test_moved_bounds_hold_on_dense_samples_in_their_valleys(kin):
+    """Over every interval of its perfect engagement's sweep each engagement's values are at least
+    that interval's bound − ε (so outside the valley at least U + PRUNE_MARGIN), and over the valley
+    at least its second bound (kernels.teeth.moved_bounds: the perfect engagement moved by the
+    eccentricity of its block of spaces), sampled by the reference four times per step on another
+    grid; the second bound is tighter than the first for most engagements (a larger eccentricity than
+    pitch error here, as in the Monte Carlo study)."""
+    import kernels.psi_bound as PB
+    d, err = _perturbed_batch(9, kin, n=1)
+    err = T.CircularSplineErrors(np.array([0.02]), np.array([-0.012]), err.position / 3)
+    o = T.gear_options(d, R.Options(psi_samples=241))
+    nominal = T.nominal_rows(d)
+    bound0, _, psi, iv = T.nominal_bounds(nominal, o, None, intervals=True)
+    r_max = PB.point_radius(R.Clearance(nominal), o.period)
+    eps = T.rigid_offsets(d, err, r_max).reshape(1, 42, 2)
+    rows = T.engagement_rows(d, err)
+    cl = R.Clearance(rows)
+    dense = np.linspace(psi[0] + (psi[1] - psi[0]) / 9, psi[-1] - (psi[1] - psi[0]) / 9, 4 * (psi.size - 1) + 1)
+    grid = np.broadcast_to(dense, (cl.n, dense.size))
+    vals = np.stack([cl.h_rg(grid), cl.h_gr(grid), cl.gap(grid)], axis=-1).reshape(42, 2, dense.size, 3)
+    at = np.clip(np.searchsorted(psi, dense) - 1, 0, psi.size - 2)                # each sample's interval
+    for lobe in range(2):
+        first = iv[lobe][at][None, :, :] - eps[0, :, lobe][:, None, None]
+        assert np.all(vals[:, lobe] >= first), (vals[:, lobe] - first).min()
+    upper = vals.min(axis=(0, 1, 2))[None, :] + 0.002                            # a U above the least
+    low2, valley, apart = T.moved_bounds(d, err, None, o, eps, r_max, upper, bound0, psi, iv)
+    assert apart.all() and valley.any() and not valley.all()
+    tighter = 0
+    for lobe in range(2):
+        inside = valley[lobe][at]
+        sub = vals[:, lobe][:, inside]                                            # (42, samples, 3)
+        assert np.all(sub >= low2[0, :, lobe][:, None, :]), (sub - low2[0, :, lobe][:, None, :]).min()
+        tighter += int(np.sum(low2[0, :, lobe, 2] > bound0[lobe, 2] - eps[0, :, lobe]))
+    assert tighter > 42
+
+
 @pytest.mark.parametrize("spec, prec", [("numpy", "float64"), ("warp:cpu", "float64"), ("warp:cpu", "float32"),
                                         ("opencl", "float64"), ("opencl", "float32")])
 @pytest.mark.parametrize("x_circ", [0.8, 0.5])
