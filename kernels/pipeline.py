@@ -317,14 +317,8 @@ def block_options(opts: R.Options, n: int, rows: slice) -> R.Options:
     the runs of groups among those rows, so that a block never joins rows of two groups (a group that
     the block cuts is two groups, each part's bounds valid for it); ``opts`` itself without groups."""
     group = R.group_labels(opts.group_size, n)
-    if group is None:
-        return opts
-    part = group[rows]
-    if part.size == 0:
-        return opts
-    new_run = np.concatenate([[True], part[1:] != part[:-1]])
-    sizes = np.diff(np.append(np.flatnonzero(new_run), part.size))
-    return replace(opts, group_size=tuple(int(v) for v in sizes))
+    runs = None if group is None else R.group_runs(group[rows])
+    return opts if runs is None else replace(opts, group_size=tuple(int(v) for v in np.diff(runs[0])))
 
 
 def block_runs(design: M.Design, opts: R.Options, group=None):

@@ -1002,7 +1002,7 @@ def _fixed_metrics(cl: Clearance, out: dict, opts: Options, engaged) -> dict:
 
 
 def _fixed_only(cl: Clearance, opts: Options) -> dict:
-    """evaluate with ``opts.minima`` False: no sweep; min_* +inf, psi_* 0 (so feasible True), engaged
+    """evaluate with ``opts.minima`` False: no sweep; min_* +inf at psi_* 0 (so feasible True), engaged
     teeth 0; backlash and the radial clearances as evaluate computes them (:func:`_fixed_metrics`)."""
     out = {}
     for name in METRICS:

@@ -48,6 +48,31 @@ class CircularSplineErrors:
         return CircularSplineErrors(np.zeros(n), np.zeros(n), None)
 
 
+def space_errors(design: M.Design, errors: CircularSplineErrors | None):
+    """(δθ (n, Z_G) [rad], e_x (n,), e_y (n,) [mm]): each space's angular position error δ_j / r_G and
+    the eccentricity of each gear of the batch ``design`` (zeros without ``errors``); ValueError for a
+    ``position`` of the wrong shape."""
+    n = M.batch_size(design)
+    z_g = int(np.asarray(design.z_circ).flat[0])
+    errors = errors or CircularSplineErrors.none(n)
+    ex = np.broadcast_to(np.asarray(errors.ecc_x, dtype=float), (n,))
+    ey = np.broadcast_to(np.asarray(errors.ecc_y, dtype=float), (n,))
+    if errors.position is None:
+        return np.zeros((n, z_g)), ex, ey
+    pos = np.asarray(errors.position, dtype=float)
+    if pos.shape != (n, z_g):
+        raise ValueError(f"errors.position must have shape ({n}, {z_g}) (got {pos.shape})")
+    r_g = np.broadcast_to(np.asarray(M.geometry(design).r_g, dtype=float), (n,))
+    return pos / r_g[:, None], ex, ey
+
+
+def turned(ex, ey, beta):
+    """R(−β) e [mm] of eccentricities ``ex``, ``ey`` (n,) at angles ``beta`` (n, c): the eccentricity
+    seen from a space at β, (x, y) each (n, c)."""
+    cb, sb = np.cos(beta), np.sin(beta)
+    return cb * ex[:, None] + sb * ey[:, None], cb * ey[:, None] - sb * ex[:, None]
+
+
 def engagement_rows(design: M.Design, errors: CircularSplineErrors | None = None) -> M.Design:
     """The batch Design of every engagement of every gear: n · Z_G · n_w rows in the order (gear,
     space j, lobe l). ``design`` is a batch of n gears with one tooth count (fields (n,) or scalars)."""
@@ -57,26 +82,12 @@ def engagement_rows(design: M.Design, errors: CircularSplineErrors | None = None
         raise ValueError("engagement_rows: every gear of a batch must have the same z_circ")
     z_g = int(z_g[0])
     nw = int(design.waves)
-    errors = errors or CircularSplineErrors.none(n)
-    ex = np.broadcast_to(np.asarray(errors.ecc_x, dtype=float), (n,))
-    ey = np.broadcast_to(np.asarray(errors.ecc_y, dtype=float), (n,))
-    g = M.geometry(design)
-    r_g = np.broadcast_to(g.r_g, (n,))
-    if errors.position is None:
-        dth = np.zeros((n, z_g))
-    else:
-        pos = np.asarray(errors.position, dtype=float)
-        if pos.shape != (n, z_g):
-            raise ValueError(f"errors.position must have shape ({n}, {z_g}) (got {pos.shape})")
-        dth = pos / r_g[:, None]
+    dth, ex, ey = space_errors(design, errors)
     p = 2 * math.pi / z_g
     j = np.arange(z_g, dtype=float)
     lobes = np.arange(nw, dtype=float)
     shape = (n, z_g, nw)
-    beta = j[None, :] * p + dth                                     # (n, Z_G)
-    cb, sb = np.cos(beta), np.sin(beta)
-    sx = cb * ex[:, None] + sb * ey[:, None]                        # R(−β_j) e
-    sy = cb * ey[:, None] - sb * ex[:, None]
+    sx, sy = turned(ex, ey, j[None, :] * p + dth)                   # R(−β_j) e, (n, Z_G)
     turn = -(lobes[None, None, :] * p + dth[:, :, None])
     rows = lambda a: np.broadcast_to(a, shape).reshape(-1)
     idx = np.repeat(np.arange(n), z_g * nw)
@@ -166,15 +177,9 @@ def rigid_offsets(design: M.Design, errors: CircularSplineErrors, r_max) -> np.n
     is 1-Lipschitz in their displacement: |h_jl(ψ) − h_0l(ψ)| ≤ ε_jl at every ψ. (With a margin for
     rounding: ε (1 + 1e-9) + 1e-12.)"""
     n = M.batch_size(design)
-    z_g = int(np.asarray(design.z_circ).flat[0])
     nw = int(design.waves)
-    r_g = np.broadcast_to(np.asarray(M.geometry(design).r_g, dtype=float), (n,))
-    if errors.position is None:
-        dth = np.zeros((n, z_g))
-    else:
-        dth = np.asarray(errors.position, dtype=float) / r_g[:, None]
-    e = np.hypot(np.broadcast_to(np.asarray(errors.ecc_x, dtype=float), (n,)),
-                 np.broadcast_to(np.asarray(errors.ecc_y, dtype=float), (n,)))
+    dth, ex, ey = space_errors(design, errors)
+    e = np.hypot(ex, ey)
     r = np.asarray(r_max, dtype=float).reshape(n, 1, nw)
     eps = np.abs(dth)[:, :, None] * r + e[:, None, None]
     return (eps * (1 + 1e-9) + 1e-12).reshape(-1)
@@ -204,7 +209,6 @@ def nominal_bounds(nominal: M.Design, opts: R.Options, backend=None, intervals: 
     ``intervals``: also the ψ samples (k,) and every interval's bound (m, k − 1, 3), PRUNE_MARGIN
     subtracted, the gap's −inf where the row's is."""
     from . import pipeline as P
-    m = M.batch_size(nominal)
     period = float(opts.period)
     step = period / (int(opts.psi_samples) - 1)
     reach = R.DEEP_STRIDE * step
@@ -282,8 +286,7 @@ def moved_bounds(design, errors, backend, opts, eps, r_max, upper, bound0, psi, 
     n, z_g, nw = eps.shape
     K = min(RIGID_BLOCKS, z_g)
     p = 2 * math.pi / z_g
-    ex = np.broadcast_to(np.asarray(errors.ecc_x, dtype=float), (n,))
-    ey = np.broadcast_to(np.asarray(errors.ecc_y, dtype=float), (n,))
+    dth, ex, ey = space_errors(design, errors)
     e = np.hypot(ex, ey)
     emax = eps.max(axis=1).reshape(-1)                                        # (n · n_w,)
     thr = np.repeat(upper, nw, axis=0) + R.PRUNE_MARGIN + emax[:, None]
@@ -293,8 +296,7 @@ def moved_bounds(design, errors, backend, opts, eps, r_max, upper, bound0, psi, 
         return np.full((n, z_g, nw, 3), np.inf), valley, apart
     block = (np.arange(z_g) * K) // z_g
     centre = np.array([np.flatnonzero(block == b).mean() for b in range(K)]) * p
-    cb, sb = np.cos(centre)[None, :], np.sin(centre)[None, :]
-    sx_b, sy_b = cb * ex[:, None] + sb * ey[:, None], cb * ey[:, None] - sb * ex[:, None]   # (n, K)
+    sx_b, sy_b = turned(ex, ey, np.broadcast_to(centre, (n, K)))                # (n, K)
     lobes = np.arange(nw, dtype=float)
     refs = M.take_designs(design, np.repeat(np.arange(n), K * nw)).with_(
         psi_centre=np.tile(2 * math.pi * lobes / nw, n * K), cs_turn=np.tile(-lobes * p, n * K),
@@ -306,12 +308,7 @@ def moved_bounds(design, errors, backend, opts, eps, r_max, upper, bound0, psi, 
     np.minimum.at(vb, rows, _interval_bounds(backend, refs, rows, psi, iv, lip[rows]))
     vb = vb.reshape(n, K, nw, 3)
     # each engagement against its block's moved perfect one
-    r_g = np.broadcast_to(np.asarray(M.geometry(design).r_g, dtype=float), (n,))
-    dth = (np.zeros((n, z_g)) if errors.position is None
-           else np.asarray(errors.position, dtype=float) / r_g[:, None])
-    beta = np.arange(z_g)[None, :] * p + dth
-    sx_j = np.cos(beta) * ex[:, None] + np.sin(beta) * ey[:, None]
-    sy_j = np.cos(beta) * ey[:, None] - np.sin(beta) * ex[:, None]
+    sx_j, sy_j = turned(ex, ey, np.arange(z_g)[None, :] * p + dth)           # as engagement_rows
     off = np.hypot(sx_j - sx_b[:, block], sy_j - sy_b[:, block])           # (n, Z_G)
     r = np.asarray(r_max, dtype=float).reshape(n, 1, nw)
     eps_b = (np.abs(dth)[:, :, None] * (r + e[:, None, None]) + off[:, :, None]) * (1 + 1e-9) + 1e-12
@@ -396,8 +393,9 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
         need &= ((low2 < upper[:, None, None, :] + R.PRUNE_MARGIN).any(axis=-1)
                  | ~apart.reshape(n, 1, nw)).reshape(-1)
         need[first] = False
-        third = np.flatnonzero(~need)
-        third = third[~np.isin(third, first)]
+        rest = ~need
+        rest[first] = False
+        third = np.flatnonzero(rest)
         parts = [(first, res1)]
         counts = need.reshape(n, per_gear).sum(axis=1)
         if counts.any():
