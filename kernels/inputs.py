@@ -64,6 +64,20 @@ def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, t
     orders = np.array([int(k) for k, _, _ in terms], dtype=np.int32)
     a = np.empty((n, len(terms)), dtype=dtype)
     b = np.empty((n, len(terms)), dtype=dtype)
+    runs = M.offset_runs(design)
+    if runs is not None:
+        # the engagements of one gear (kernels.teeth): its geometry, r_m and wave generator once a
+        # run, the engagement's place (Geometry's last four fields, M.OFFSET_FIELDS) row by row
+        heads, run = runs
+        g, r, _, x, y = kernel_inputs(M.take_designs(design, heads), dtype, rm_column, threads)
+        np.take(g, run, axis=0, out=geo)
+        np.take(r, run, out=rm)
+        np.take(x, run, axis=0, out=a)
+        np.take(y, run, axis=0, out=b)
+        last = len(M.Geometry._fields)
+        for j, name in zip(range(last - len(M.OFFSET_FIELDS), last), M.OFFSET_FIELDS):
+            geo[:, j] = np.broadcast_to(np.asarray(getattr(design, name), dtype=float), (n,))
+        return geo, rm, orders, a, b
     threads = host_threads() if threads is None else max(1, int(threads))
     blocks = -(-n // BLOCK_DESIGNS)
     if blocks <= 1:

@@ -251,6 +251,10 @@ def exact_kinematics_unique(d: Design, cam=None, cam_offset=None, tol=K.SERIES_T
     w0 cos n_wψ, separated from the extra harmonics), r_m from ``model.neutral_radius``, the cam and its
     offset from the design (or the arguments); every length times scale_flex (the wave generator
     expands with the flexspline), the offset included."""
+    runs = offset_runs(d)
+    if runs is not None:        # one wave generator a run (a gear's engagements): compared once
+        kin, index = exact_kinematics_unique(take_designs(d, runs[0]), cam, cam_offset, tol)
+        return kin, index[runs[1]]
     cam = getattr(d, "cam", "cosine") if cam is None else cam
     t = getattr(d, "cam_offset", 0.0) if cam_offset is None else cam_offset
     n = batch_size(d)
@@ -600,6 +604,58 @@ def take_designs(d: Design, idx) -> Design:
     kw["harmonics"] = tuple((k, pick(a), pick(b)) for k, a, b in d.harmonics)
     return replace(d, **kw)
 
+
+
+OFFSET_FIELDS = ("psi_centre", "cs_turn", "cs_shift_x", "cs_shift_y")   # where one engagement sits
+
+
+def offset_runs(d: Design):
+    """The runs of consecutive designs of a batch that differ at most in OFFSET_FIELDS (the place of
+    one engagement: a Monte Carlo batch's Z_G · n_w engagements of one gear, kernels.teeth): (heads,
+    run), ``heads`` (r,) the first design of each run, ``run`` (n,) int64 each design's run; None where
+    that saves little (more than half the designs start a run, or fewer than four designs). Designs of
+    one run have, bit for bit, the same geometry but its last four fields (Geometry: psi_c … sy), r_m,
+    wave generator and kinematics, so the host side computes those once per run. Fields compare as
+    float64 values (a NaN starts a run of its own)."""
+    n = batch_size(d)
+    if n < 4:
+        return None
+    new = np.zeros(n, dtype=bool)
+    new[0] = True
+    values = [getattr(d, f.name) for f in fields(d) if f.name not in MODEL_FIELDS + OFFSET_FIELDS]
+    values += [v for _, a, b in d.harmonics for v in (a, b)]
+    for v in values:
+        if v is None or np.ndim(v) == 0:
+            continue
+        v = np.broadcast_to(np.asarray(v), (n,))
+        new[1:] |= v[1:] != v[:-1]
+    heads = np.flatnonzero(new)
+    if 2 * heads.size > n:
+        return None
+    return heads, np.cumsum(new) - 1
+
+
+def run_labels(run, values):
+    """(first, label): the distinct pairs (run, value) of ``run`` (n,) ints in 0 … r − 1 (offset_runs)
+    and ``values`` (n,) floats, densely numbered: ``label`` (n,) int64 each design's pair, in the order
+    of (run, value's rank), ``first`` the first design of each. Linear in n where ``values`` take few
+    values (one ψ_centre per lobe), else one sort."""
+    run = np.asarray(run, dtype=np.int64)
+    values = np.asarray(values, dtype=float)
+    n = run.size
+    distinct = np.unique(values[:4096])
+    code = np.searchsorted(distinct, values)
+    code = np.minimum(code, distinct.size - 1)
+    if not bool((distinct[code] == values).all()):
+        distinct, code = np.unique(values, return_inverse=True)
+        code = np.asarray(code).reshape(-1)
+    label = run * distinct.size + code
+    present = np.zeros(int(run.max()) + 1 if n else 0, dtype=bool).repeat(distinct.size)
+    present[label] = True
+    label = (np.cumsum(present) - 1)[label]
+    first = np.empty(int(present.sum()), dtype=np.int64)
+    first[label[::-1]] = np.arange(n - 1, -1, -1)
+    return first, label
 
 # --------------------------------------------------------------------------- resource estimates
 

@@ -136,26 +136,63 @@ def psi_bounds(design: M.Design, opts: R.Options, dtype=np.float64, solved=None)
     """The ψ-Lipschitz bound L [mm/rad] (n,) of each design for a pruned sweep (reference.psi_lipschitz,
     computed in float64 and rounded up into ``dtype``, so that a float32 L is never below it); zeros
     when ``opts.prune`` is off (the kernels then read none). ``solved``: the batch's exact kinematics
-    (kernels.inputs.solve_kinematics), if already solved (None: solved here)."""
+    (kernels.inputs.solve_kinematics), if already solved (None: solved here).
+
+    The engagements of one gear (kernels.model.offset_runs: designs that differ only in their place)
+    with one ψ_centre share one L, that of the gear at the largest |cs_turn| and |cs_shift| of
+    them (:func:`worst_places`): L depends on the place through those two and |ψ_centre| alone, and
+    grows with each (kernels.psi_bound, D), so it bounds every one of them."""
     n = M.batch_size(design)
     if not opts.prune or n == 0:
         return np.zeros(n, dtype=dtype)
     if solved is None:
         solved = I.solve_kinematics(design)
-    blocks = even_blocks(n, -(-n // I.BLOCK_DESIGNS))
-    threads = min(I.host_threads(), len(blocks))
-    one = lambda s: R.psi_lipschitz(M.take_designs(design, s), opts.period, I.solved_rows(solved, s))
-    if threads > 1:
-        # in blocks on the host's cores (NumPy releases the GIL; the host side of a GPU evaluation):
-        # each L is an upper bound whichever designs share its block, and no result depends on it
-        with ThreadPoolExecutor(threads) as ex:
-            lip = np.concatenate(list(ex.map(one, blocks)))
+    worst = worst_places(design)
+    if worst is not None:
+        rep, first, label = worst
+        lip = _lipschitz(rep, opts.period, I.solved_rows(solved, first))[label]
     else:
-        lip = R.psi_lipschitz(design, opts.period, solved)
+        lip = _lipschitz(design, opts.period, solved)
     out = lip.astype(dtype)
     low = out.astype(np.float64) < lip
     out[low] = np.nextafter(out[low], dtype(np.inf))
     return np.ascontiguousarray(out)
+
+
+def _lipschitz(design: M.Design, period, solved) -> np.ndarray:
+    """reference.psi_lipschitz (n,) float64 of a batch, in blocks on the host's cores (NumPy releases
+    the GIL; the host side of a GPU evaluation): each L is an upper bound whichever designs share
+    its block, and no result depends on it."""
+    n = M.batch_size(design)
+    blocks = even_blocks(n, -(-n // I.BLOCK_DESIGNS))
+    threads = min(I.host_threads(), len(blocks))
+    one = lambda s: R.psi_lipschitz(M.take_designs(design, s), period, I.solved_rows(solved, s))
+    if threads > 1:
+        with ThreadPoolExecutor(threads) as ex:
+            return np.concatenate(list(ex.map(one, blocks)))
+    return R.psi_lipschitz(design, period, solved)
+
+
+def worst_places(design: M.Design):
+    """(rep, first, label): one design per (run of kernels.model.offset_runs, ψ_centre) of the batch,
+    ``rep`` (u designs: the first of each, ``first`` (u,), its cs_turn the largest |cs_turn| and its
+    cs_shift_x the largest |(cs_shift_x, cs_shift_y)| of the pair's designs, cs_shift_y 0), ``label``
+    (n,) each design's; None where the batch has no such runs or that would not halve it."""
+    runs = M.offset_runs(design)
+    if runs is None:
+        return None
+    n = M.batch_size(design)
+    vec = lambda name: np.broadcast_to(np.asarray(getattr(design, name), dtype=float), (n,))
+    first, label = M.run_labels(runs[1], vec("psi_centre"))
+    u = first.size
+    if 2 * u > n:
+        return None
+    turn = np.zeros(u)
+    np.maximum.at(turn, label, np.abs(vec("cs_turn")))
+    shift = np.zeros(u)
+    np.maximum.at(shift, label, np.hypot(vec("cs_shift_x"), vec("cs_shift_y")))
+    rep = M.take_designs(design, first).with_(cs_turn=turn, cs_shift_x=shift, cs_shift_y=np.zeros(u))
+    return rep, first, label
 
 
 def psi_rows(psi, n: int) -> np.ndarray:
@@ -284,9 +321,21 @@ def motions(geo, rm, a, b, kinematics, n_psi: int, itemsize: int):
     n = geo.shape[0]
     f = M.Geometry._fields
     exact, _, _, _, wg = kinematics
-    cols = [geo[:, f.index("z_r")], geo[:, f.index("z_g")], geo[:, f.index("psi_c")], rm]
-    key = np.column_stack(cols + ([wg.astype(geo.dtype)] if exact else [a, b]))
-    first, index = M.unique_rows(key)
+    key = np.column_stack([geo[:, f.index("z_r")], geo[:, f.index("z_g")], rm]
+                          + ([wg.astype(geo.dtype)] if exact else [a, b]))
+    psi_c = geo[:, f.index("psi_c")]
+    new = np.ones(n, dtype=bool)
+    new[1:] = (key[1:] != key[:-1]).any(axis=1)
+    if n > 3 and 2 * np.count_nonzero(new) <= n:
+        # runs of one gear's engagements (a Monte Carlo batch): the pairs (run, ψ_centre), then
+        # those of equal keys as one motion
+        pair_first, pair = M.run_labels(np.cumsum(new) - 1, psi_c)
+        same, pair_motion = M.unique_rows(np.column_stack([key[pair_first], psi_c[pair_first]]))
+        first = np.full(same.size, n, dtype=np.int64)
+        np.minimum.at(first, pair_motion, pair_first)
+        index = pair_motion[pair]
+    else:
+        first, index = M.unique_rows(np.column_stack([key, psi_c]))
     u = first.size
     if 2 * u > n or u * int(n_psi) * PLACEMENT_VALUES * int(itemsize) > TABLE_BYTES:
         return None

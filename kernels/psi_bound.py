@@ -213,19 +213,21 @@ NODES = 33       # values of D at which max_ψ F is computed for a motion shared
 def _max_speed(o1, pt1, label, dist):
     """(n,): an upper bound of max over the grid of F = |O′| + D |ψ_t′| for each design, from the
     speeds (u, G) of its motion ``label`` and its D ``dist``. max_g (o1_g + D pt1_g) is convex in D
-    (a maximum of lines), so between nodes its chord bounds it from above: a motion shared by several
-    designs gets it at NODES values of D over their range (np.linspace), interpolated (np.interp); a
-    motion of one design, exactly. The maximum at the nodes runs over the
+    (a maximum of lines), so between nodes its chord bounds it from above: a motion shared by more
+    than EXACT_SHARED designs gets it at NODES values of D over their range (np.linspace),
+    interpolated (np.interp). The maximum at the nodes runs over the
     lines that can be the largest somewhere in the motion's range of D (:func:`_envelope_lines`: the
-    same maximum), a few where the range is narrow (a Monte Carlo batch: one motion per sample,
-    its engagements' D of two values, one per lobe: 161 of 2048 lines kept)."""
+    same maximum), a few where the range is narrow. A motion of at most EXACT_SHARED designs (a
+    Monte Carlo batch's gear, one design a lobe: kernels.pipeline.worst_places) gets each exactly."""
     u = o1.shape[0]
     counts = np.bincount(label, minlength=u)
     out = np.empty(dist.shape)
-    one = counts[label] == 1
-    if one.any():
-        out[one] = (o1[label[one]] + dist[one, None] * pt1[label[one]]).max(axis=1)
-    many = ~one
+    few = np.flatnonzero(counts[label] <= EXACT_SHARED)
+    chunk = max(1, MAX_SPEED_ELEMENTS // o1.shape[1])
+    for j in range(0, few.size, chunk):
+        q = few[j:j + chunk]
+        out[q] = (o1[label[q]] + dist[q, None] * pt1[label[q]]).max(axis=1)
+    many = counts[label] > EXACT_SHARED
     if not many.any():
         return out
     lab, d = label[many], dist[many]
@@ -253,6 +255,7 @@ def _max_speed(o1, pt1, label, dist):
     return out
 
 
+EXACT_SHARED = 8     # a motion of at most this many designs gets max F of each exactly (cheaper than NODES)
 MAX_SPEED_ELEMENTS = 1 << 16     # values of o1 + D pt1 formed at once in _max_speed (they stay in cache)
 
 

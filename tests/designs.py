@@ -82,3 +82,21 @@ def shared_motion_batch(kinematics="exact"):
     designs = [M.Design(**{**base, **extra}, x_flex=float(xr), x_circ=float(xg))
                for extra in groups for xr in np.linspace(0.2, 1.0, 4) for xg in np.linspace(0.4, 1.4, 4)]
     return M.stack_designs(designs)
+
+
+def perturbed_gears(seed, kinematics="exact", n=3):
+    """(design, errors): ``n`` gears 40/42 (m 0.5) as made, every field a tolerance moves perturbed
+    (profile shifts, w0, two harmonics, both thermal scales), with their circular spline errors
+    (kernels.teeth.CircularSplineErrors: eccentricity and 42 pitch errors, each ≈ 3 µm)."""
+    from kernels import teeth as T
+    rng = np.random.default_rng(seed)
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(n),
+                 x_circ=0.8 + 0.01 * rng.standard_normal(n), w0=0.5 + 0.002 * rng.standard_normal(n),
+                 harmonics=((1, 0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n)),
+                            (3, 0.002 * rng.standard_normal(n), 0.001 * rng.standard_normal(n))),
+                 scale_flex=1 + 2e-4 * rng.standard_normal(n), scale_circ=1 + 2e-4 * rng.standard_normal(n),
+                 kinematics=kinematics)
+    M.validate(d)
+    err = T.CircularSplineErrors(0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n),
+                                 0.003 * rng.standard_normal((n, 42)))
+    return d, err

@@ -89,3 +89,25 @@ def test_design_blocks_and_concat_results_round_trip():
         np.testing.assert_array_equal(x, np.broadcast_to(d.x_flex, (40,)))
     with pytest.raises(ValueError):
         list(P.design_blocks(d, 0))
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_a_gears_engagements_get_the_model_geometry_row_by_row(dtype):
+    """kernel_inputs of engagement rows (kernels.teeth.engagement_rows: the geometry once a gear, its
+    rows' places written row by row) = kernels.model's geometry, r_m and wave terms of every row
+    computed in one piece, in ``dtype``, bit for bit."""
+    from kernels import teeth as T
+    from designs import perturbed_gears
+    d, err = perturbed_gears(7, n=4)
+    rows = T.engagement_rows(d, err)
+    assert M.offset_runs(rows) is not None
+    n = M.batch_size(rows)
+    geo, rm, _, a, b = I.kernel_inputs(rows, dtype, rm_column=True)
+    for j, f in enumerate(M.geometry(rows)):
+        np.testing.assert_array_equal(geo[:, j], np.broadcast_to(f, (n,)).astype(dtype))
+    r_m = np.broadcast_to(M.neutral_radius(rows), (n,)).astype(dtype)
+    np.testing.assert_array_equal(rm, r_m)
+    np.testing.assert_array_equal(geo[:, -1], r_m)
+    for j, (_, x, y) in enumerate(M.wave_harmonics(rows)):
+        np.testing.assert_array_equal(a[:, j], np.broadcast_to(x, (n,)).astype(dtype))
+        np.testing.assert_array_equal(b[:, j], np.broadcast_to(y, (n,)).astype(dtype))

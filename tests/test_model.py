@@ -732,3 +732,54 @@ def test_unique_rows_is_numpys_unique_over_rows():
         np.testing.assert_array_equal(first, r_first)
         np.testing.assert_array_equal(index, np.asarray(r_index).reshape(-1))
         np.testing.assert_array_equal(table[first], values)
+
+
+def test_offset_runs_of_a_gears_engagements_and_their_labels_by_hand():
+    """model.offset_runs: the engagements of each gear (kernels.teeth.engagement_rows: 42 · 2 rows a
+    gear, differing only in psi_centre, cs_turn, cs_shift_*) are one run each, a gear repeated next to
+    itself joins its run, a NaN starts runs of its own; a grid (every design differs) has none.
+    run_labels: the distinct (run, value) pairs, numbered as np.unique orders them, each with its
+    first design, where the values are few and where they are many (the sort)."""
+    from kernels import teeth as T
+    from designs import perturbed_gears
+    d, err = perturbed_gears(3, n=3)
+    rows = T.engagement_rows(d, err)
+    heads, run = M.offset_runs(rows)
+    np.testing.assert_array_equal(heads, [0, 84, 168])
+    np.testing.assert_array_equal(run, np.repeat([0, 1, 2], 84))
+    twice = T.engagement_rows(M.take_designs(d, [0, 0, 1]), None)
+    np.testing.assert_array_equal(M.offset_runs(twice)[0], [0, 168])
+    x = np.asarray(rows.x_flex, dtype=float).copy()
+    x[100:110] = np.nan
+    heads, _ = M.offset_runs(rows.with_(x_flex=x))
+    assert heads.tolist() == [0, 84, 100] + list(range(101, 110)) + [110, 168]
+    grid = M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=np.linspace(0, 1, 50), x_circ=0.5, w0=0.2)
+    assert M.offset_runs(grid) is None and M.offset_runs(M.take_designs(rows, slice(0, 3))) is None
+    rng = np.random.default_rng(2)
+    run = np.repeat(np.arange(30), rng.integers(1, 20, 30))
+    for values in (rng.integers(0, 3, run.size) * 0.5, rng.normal(size=run.size)):
+        first, label = M.run_labels(run, values)
+        pairs, r_first, r_label = np.unique(np.column_stack([run, values]), axis=0, return_index=True,
+                                            return_inverse=True)
+        np.testing.assert_array_equal(label, np.asarray(r_label).reshape(-1))
+        np.testing.assert_array_equal(first, r_first)
+
+
+@pytest.mark.parametrize("cam", ["cosine", "ellipse"])
+def test_exact_kinematics_of_a_gears_engagements_are_those_of_each_row(cam, monkeypatch):
+    """exact_kinematics_unique of engagement rows (a wave generator a run of model.offset_runs, compared
+    once) = the same solved with every row compared (offset_runs off): the same series, bit for bit,
+    and the same index."""
+    from kernels import teeth as T
+    from designs import perturbed_gears
+    d, err = perturbed_gears(4, n=3)
+    if cam == "ellipse":
+        d = d.with_(cam="ellipse", cam_offset=0.4, harmonics=())
+    rows = T.engagement_rows(d, err)
+    kin, index = M.exact_kinematics_unique(rows)
+    monkeypatch.setattr(M, "offset_runs", lambda design: None)
+    r_kin, r_index = M.exact_kinematics_unique(rows)
+    assert kin.n == r_kin.n == 3
+    np.testing.assert_array_equal(index, r_index)
+    for name in ("r_cos", "r_sin", "t_cos", "t_sin", "n_cos", "n_sin"):
+        np.testing.assert_array_equal(getattr(kin, name), getattr(r_kin, name))

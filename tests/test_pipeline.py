@@ -238,6 +238,31 @@ def test_psi_bounds_in_threaded_blocks_bound_each_design(monkeypatch):
         assert alone * (1 - 1e-12) <= lip64[i] <= 1.05 * alone, (i, lip64[i], alone)
 
 
+@pytest.mark.parametrize("kinematics", ["exact", "first-order"])
+def test_psi_bounds_of_a_gears_engagements_bound_each_engagement(kinematics):
+    """psi_bounds of engagement rows (one L a gear and ψ_centre, at their largest |cs_turn| and
+    |cs_shift|: pipeline.worst_places) is at least each engagement's own (reference.psi_lipschitz of
+    the row alone) and within 0.5 % of it (the pitch errors turn the spaces by ≈ 1e-4 rad), the
+    gear's two lobes each their own; and each gear's motion (pipeline.motions) one per lobe."""
+    from kernels import inputs as I
+    from kernels import teeth as T
+    from designs import perturbed_gears
+    d, err = perturbed_gears(9, kinematics, n=3)
+    rows = T.engagement_rows(d, err)
+    o = T.gear_options(d, R.Options(psi_samples=61))
+    rep, heads, label = P.worst_places(rows)
+    assert M.batch_size(rep) == 6 and heads.tolist() == [0, 1, 84, 85, 168, 169] and label.tolist() == [0, 1] * 42 + [2, 3] * 42 + [4, 5] * 42
+    lip = P.psi_bounds(rows, o, np.float64)
+    for i in range(0, M.batch_size(rows), 5):
+        alone = R.psi_lipschitz(M.take_designs(rows, slice(i, i + 1)), o.period)[0]
+        assert alone * (1 - 1e-12) <= lip[i] <= 1.005 * alone, (i, lip[i], alone)
+    assert lip[0] != lip[1]
+    geo, rm, _, a, b = I.kernel_inputs(rows, np.float32)
+    first, index = P.motions(geo, rm, a, b, I.kinematics_inputs(rows, np.float32), 61, 4)
+    assert first.size == 6
+    np.testing.assert_array_equal(first[index], heads[label])     # the first design of each
+
+
 def test_psi_bounds_from_the_kinematics_already_solved_are_the_same():
     """psi_bounds given the batch's solved series (kernels.inputs.solve_kinematics, as the kernels'
     host side passes them: each block its rows of the whole batch's, solved_rows) = psi_bounds solving

@@ -22,7 +22,7 @@ import pytest
 from kernels import model as M
 from kernels import reference as R
 from kernels import teeth as T
-from designs import random_designs
+from designs import perturbed_gears, random_designs
 
 UM = 1000.0
 OPTS = R.Options(psi_samples=121)
@@ -219,18 +219,7 @@ def _bound(cl, des, psi, psi_c, turn, sx, sy):
                              (pl.ox[0, 0], pl.oy[0, 0]), pl.psi_t[0, 0])
 
 
-def _perturbed_batch(seed, kinematics="exact", n=3):
-    rng = np.random.default_rng(seed)
-    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(n),
-                 x_circ=0.8 + 0.01 * rng.standard_normal(n), w0=0.5 + 0.002 * rng.standard_normal(n),
-                 harmonics=((1, 0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n)),
-                            (3, 0.002 * rng.standard_normal(n), 0.001 * rng.standard_normal(n))),
-                 scale_flex=1 + 2e-4 * rng.standard_normal(n), scale_circ=1 + 2e-4 * rng.standard_normal(n),
-                 kinematics=kinematics)
-    M.validate(d)
-    err = T.CircularSplineErrors(0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n),
-                                 0.003 * rng.standard_normal((n, 42)))
-    return d, err
+_perturbed_batch = perturbed_gears      # n gears 40/42 as made, with their circular spline errors
 
 
 @pytest.mark.parametrize("kin", KIN)

@@ -1,0 +1,87 @@
+"""The tolerance Monte Carlo of two checkouts side by side (this one and ``--other``, e.g. an earlier
+commit unpacked beside it): samples per second of kernels.teeth.evaluate_teeth on the gear and nine
+tolerances of benchmarks/mc_speed.py, each checkout in its own process, alternating ``--repeat``
+times, and whether every reduced result of every sample is the same, bit for bit.
+
+    python benchmarks/mc_ab.py --other ../old [--backend warp:cuda:0] [--precision float32]
+        [--samples 8192] [--batch 2048] [--psi 361] [--rigid auto] [--repeat 2]
+
+``--rigid``: auto (evaluate_teeth's default), on or off (its ``rigid`` argument). A run's first batch
+is evaluated once more before the clock starts (kernels loaded, caches warm).
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def worker(a):
+    sys.path.insert(0, os.getcwd())
+    sys.path.insert(1, os.path.join(os.getcwd(), "benchmarks"))
+    import numpy as np
+    from explorer import montecarlo as MC
+    from kernels import reference as R
+    from kernels import teeth as T
+    from kernels.backends import get_backend
+    from mc_speed import NOMINAL, TOLERANCES
+    be = get_backend(a.backend, a.precision)
+    settings = MC.parse_settings({"samples": a.samples, "batch": a.batch, "tolerances": TOLERANCES,
+                                  "sensitivity": "none"})
+    opts = R.Options(psi_samples=a.psi)
+    rigid = {"auto": None, "on": True, "off": False}[a.rigid]
+    z_g = int(NOMINAL.z_circ)
+    batches = [MC.gears(NOMINAL, settings, MC.rows("mc", settings, z_g, j, min(j + a.batch, a.samples)))
+               for j in range(0, a.samples, a.batch)]
+    T.evaluate_teeth(*batches[0], be, opts, rigid=rigid)
+    out = []
+    t = time.perf_counter()
+    for design, errors in batches:
+        out.append(T.evaluate_teeth(design, errors, be, opts, rigid=rigid))
+    dt = time.perf_counter() - t
+    np.savez(a.dump, **{k: np.concatenate([o[k] for o in out]) for k in out[0]})
+    print(json.dumps({"tree": os.getcwd(), "seconds": dt, "samples_per_s": a.samples / dt}), flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--other", help="the other checkout's root")
+    ap.add_argument("--backend", default="warp:cuda:0")
+    ap.add_argument("--precision", default="float32")
+    ap.add_argument("--samples", type=int, default=8192)
+    ap.add_argument("--batch", type=int, default=2048)
+    ap.add_argument("--psi", type=int, default=361)
+    ap.add_argument("--rigid", choices=("auto", "on", "off"), default="auto")
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--dump", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.worker:
+        return worker(a)
+    import numpy as np
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    trees = {"this": here, "other": os.path.abspath(a.other)}
+    tmp = tempfile.mkdtemp()
+    rates = {name: [] for name in trees}
+    args = [f"--{k}={getattr(a, k)}" for k in ("backend", "precision", "samples", "batch", "psi", "rigid")]
+    for _ in range(a.repeat):
+        for name, tree in trees.items():
+            dump = os.path.join(tmp, f"{name}.npz")
+            p = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", f"--dump={dump}", *args],
+                               cwd=tree, capture_output=True, text=True)
+            if p.returncode:
+                sys.exit(f"{name} ({tree}) failed:\n{p.stderr[-3000:]}")
+            rates[name].append(json.loads(p.stdout.strip().splitlines()[-1])["samples_per_s"])
+    x, y = np.load(os.path.join(tmp, "this.npz")), np.load(os.path.join(tmp, "other.npz"))
+    differ = {k: int(np.count_nonzero(x[k] != y[k])) for k in x.files if k in y.files}
+    print(f"{a.backend} {a.precision}, {a.samples} samples in batches of {a.batch}, {a.psi} ψ, rigid {a.rigid}:")
+    for name in trees:
+        print(f"  {name:5s} {trees[name]}: " + ", ".join(f"{r:.0f}" for r in rates[name]) + " samples/s")
+    print(f"  ratio this/other (best of each): {max(rates['this']) / max(rates['other']):.2f}; samples "
+          f"differing per key: {sum(differ.values())} in all" + ("" if not any(differ.values()) else f" {differ}"))
+
+
+if __name__ == "__main__":
+    main()
