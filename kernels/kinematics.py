@@ -120,6 +120,7 @@ class ExactKinematics:
         return ExactKinematics(**kw)
 
 
+SERIES_FIELDS = ("r_cos", "r_sin", "t_cos", "t_sin", "n_cos", "n_sin")   # (n, t) each, orders[j] per column
 _PER_DESIGN = ("r_m", "w0", "cam_offset", "h_a", "h_b", "c", "a_c", "b_c", "delta", "length_error",
                "r_cos", "r_sin", "t_cos", "t_sin", "n_cos", "n_sin")
 

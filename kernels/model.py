@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from dataclasses import dataclass, field, fields, replace
 from typing import NamedTuple
 
@@ -271,8 +272,55 @@ def exact_kinematics_unique(d: Design, cam=None, cam_offset=None, tol=K.SERIES_T
     if h:
         orders = np.array([k for k, _, _ in terms[1:]], dtype=int)
         harm = (orders, uniq[:, 3:3 + h], uniq[:, 3 + h:])
-    kin = K.solve(cam, int(d.waves), uniq[:, 0], uniq[:, 1], harm, uniq[:, 2], tol=tol)
+    key = (cam, int(d.waves), float(tol), tuple(int(k) for k, _, _ in terms[1:]))
+    kin = _solved(key, uniq)
+    if kin is None:
+        kin = K.solve(cam, int(d.waves), uniq[:, 0], uniq[:, 1], harm, uniq[:, 2], tol=tol)
+        _keep_solved(key, uniq, kin)
     return kin, index
+
+
+KIN_CACHE_BATCHES = 4      # batches of solved wave generators kept (a Monte Carlo batch's: ≈ 4 MB each) ...
+KIN_CACHE_ROWS = 8192      # ... of at most this many wave generators each
+_kin_cache: list = []      # (key, {row bytes: index}, kin, last term of each), the newest last
+_kin_lock = threading.Lock()
+
+
+def _solved(key, uniq):
+    """The kinematics of the wave generators ``uniq`` (u, c) (exact_kinematics_unique's table rows under
+    ``key``: cam, n_w, tolerance, harmonic orders) if a batch solved lately holds every one of them:
+    its rows taken and cut to their own last term (each wave generator's series are its own, zero
+    above its last term: kernels.kinematics.solve; so these are the numbers a solve of ``uniq`` gives,
+    ``grid`` that of the batch they came from); else None. A Monte Carlo batch's wave generators are
+    asked for by every backend call of kernels.teeth.evaluate_teeth, each a part of the batch."""
+    rows = [r.tobytes() for r in np.ascontiguousarray(uniq)]
+    with _kin_lock:
+        for k, where, kin, last in reversed(_kin_cache):
+            if k == key and all(r in where for r in rows):
+                idx = np.array([where[r] for r in rows], dtype=np.int64)
+                break
+        else:
+            return None
+    top = int(last[idx].max()) if idx.size else 0
+    part = kin.take(idx)
+    cut = {name: getattr(part, name)[:, :top + 1] for name in K.SERIES_FIELDS}
+    return replace(part, orders=part.orders[:top + 1], **cut)
+
+
+def _keep_solved(key, uniq, kin):
+    """Keep the solved batch for :func:`_solved` (the last KIN_CACHE_BATCHES batches of at most
+    KIN_CACHE_ROWS wave generators)."""
+    if kin.n > KIN_CACHE_ROWS:
+        return
+    nonzero = np.zeros(kin.r_cos.shape, dtype=bool)
+    for name in K.SERIES_FIELDS:
+        nonzero |= getattr(kin, name) != 0
+    last = nonzero.shape[1] - 1 - np.argmax(nonzero[:, ::-1], axis=1)
+    last[~nonzero.any(axis=1)] = 0
+    where = {r.tobytes(): i for i, r in enumerate(np.ascontiguousarray(uniq))}
+    with _kin_lock:
+        _kin_cache.append((key, where, kin, last))
+        del _kin_cache[:-KIN_CACHE_BATCHES]
 
 
 def exact_kinematics(d: Design, cam=None, cam_offset=None, tol=K.SERIES_TOL) -> K.ExactKinematics:

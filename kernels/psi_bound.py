@@ -235,7 +235,7 @@ def _max_speed(o1, pt1, label, dist):
     hi = np.full(u, -np.inf)
     np.minimum.at(lo, lab, d)
     np.maximum.at(hi, lab, d)
-    shared = np.flatnonzero(counts > 1)
+    shared = np.flatnonzero(counts > EXACT_SHARED)
     nodes = np.linspace(lo[shared], hi[shared], NODES, axis=1)              # (c, NODES)
     o_k, p_k = _envelope_lines(o1[shared], pt1[shared], lo[shared], hi[shared])
     f = np.empty(nodes.shape)

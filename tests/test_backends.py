@@ -153,8 +153,8 @@ def test_backend_evaluate_equals_reference_on_a_batch():
 def test_warp_cpu_blocks_on_threads_equal_one_launch(block_designs, monkeypatch):
     """On Warp's CPU device the backend hands blocks of designs to one thread per core (at least one
     block per core, of at least CPU_BLOCK_DESIGNS designs, at most CPU_BLOCKS_PER_THREAD per core:
-    here 2, and with CPU_BLOCK_DESIGNS = 1 as many as allowed); every value equals the single
-    launch's, bit for bit."""
+    here 2, and with CPU_BLOCK_DESIGNS = 1 as many as allowed; one per core for sweeps and
+    evaluations at fixed ψ); every value equals the single launch's, bit for bit."""
     if not _available("warp:cpu"):
         pytest.skip("warp not available")
     from kernels import warp_kernels as W
@@ -180,6 +180,21 @@ def test_warp_cpu_blocks_on_threads_equal_one_launch(block_designs, monkeypatch)
     psi = np.linspace(-1.0, 1.0, 7)
     for a, b in zip(be.sweep(d, psi), W.sweep(d, psi, precision="float64")):
         np.testing.assert_array_equal(a, b)
+    # where every design costs alike (a sweep, its ψ shared or a row per design; an evaluation at
+    # fixed ψ only): a block a core
+    rows = np.random.default_rng(3).uniform(-1.0, 1.0, (40, 5))
+    for a, b in zip(be.sweep(d, rows), W.sweep(d, rows, precision="float64")):
+        np.testing.assert_array_equal(a, b)
+    if threads > 1:
+        assert len(blocks[-1]) == threads
+    from dataclasses import replace
+    fixed = replace(opts, minima=False)
+    one = W.evaluate(d, fixed, device="cpu", precision="float64")
+    split = be.evaluate(d, fixed)
+    if threads > 1:
+        assert len(blocks[-1]) == threads
+    for k in one:
+        np.testing.assert_array_equal(split[k], one[k], err_msg=k)
 
 
 # ------------------------------------------------------------------ every backend against the polygons

@@ -783,3 +783,38 @@ def test_exact_kinematics_of_a_gears_engagements_are_those_of_each_row(cam, monk
     np.testing.assert_array_equal(index, r_index)
     for name in ("r_cos", "r_sin", "t_cos", "t_sin", "n_cos", "n_sin"):
         np.testing.assert_array_equal(getattr(kin, name), getattr(r_kin, name))
+
+
+@pytest.mark.parametrize("cam", ["cosine", "ellipse"])
+def test_wave_generators_solved_lately_are_taken_not_solved_again(cam, monkeypatch):
+    """exact_kinematics_unique of some of the wave generators of a batch solved before (a Monte Carlo
+    batch's later backend calls) takes them from that solve, without solving (kinematics.solve not
+    called): the same numbers, bit for bit (NaN where NaN), and the same series orders, as solving
+    them alone; a wave generator not among them is solved."""
+    from dataclasses import fields
+    from kernels import kinematics as K
+    from kernels.kinematics import ExactKinematics
+    rng = np.random.default_rng(8)
+    n = 40
+    h = () if cam == "ellipse" else ((4, 0.004 * rng.standard_normal(n), 0.002 * rng.standard_normal(n)),)
+    d = M.Design(z_flex=200, z_circ=202, module=0.2, w0=0.2 + 0.01 * rng.standard_normal(n), harmonics=h,
+                 cam=cam, cam_offset=0.3 if cam == "ellipse" else 0.0)
+    M._kin_cache.clear()
+    M.exact_kinematics_unique(d)
+    part = M.take_designs(d, np.arange(3, 40, 4))
+    monkeypatch.setattr(M, "_kin_cache", [])
+    alone, alone_index = M.exact_kinematics_unique(part)          # solved, with nothing kept
+    monkeypatch.undo()
+
+    def solve_again(*args, **kw):
+        raise AssertionError("solved again")
+
+    monkeypatch.setattr(K, "solve", solve_again)
+    kin, index = M.exact_kinematics_unique(part)
+    np.testing.assert_array_equal(index, alone_index)
+    np.testing.assert_array_equal(kin.orders, alone.orders)
+    for f in fields(ExactKinematics):
+        if f.name != "grid":
+            np.testing.assert_array_equal(getattr(kin, f.name), getattr(alone, f.name), err_msg=f.name)
+    with pytest.raises(AssertionError, match="solved again"):        # a new one is solved
+        M.exact_kinematics_unique(part.with_(w0=0.25))

@@ -194,20 +194,22 @@ def test_shared_motion_bound_is_the_per_design_bound_or_above_by_little():
 def test_max_speed_is_each_motions_chord_of_the_envelope():
     """_max_speed, vectorised over the motions (the lines that can be largest kept, np.interp
     written out), against the plain formulation it replaces (per motion: np.linspace nodes, max over
-    every line, np.interp): equal bit for bit on random speeds with motions of one design, of equal D,
-    of narrow and of wide D ranges; and never below the exact max F of a design (to rounding)."""
+    every line, np.interp; a motion of at most EXACT_SHARED designs: each one's max F exactly): equal
+    bit for bit on random speeds with motions of one design, of a few, of equal D, of narrow and of
+    wide D ranges; and never below the exact max F of a design (to rounding)."""
     rng = np.random.default_rng(7)
     u, grid = 30, 512
     psi = np.linspace(0, 2 * np.pi, grid, endpoint=False)
     o1 = 1 + 0.3 * rng.random((u, 1)) * np.cos(psi + rng.random((u, 1)) * 6) + 0.01 * rng.random((u, grid))
     pt1 = 0.02 + 0.01 * rng.random((u, 1)) * np.sin(2 * psi + rng.random((u, 1)) * 6)
-    label = np.concatenate([rng.integers(0, u - 3, 2000), [u - 3, u - 2, u - 2, u - 1, u - 1, u - 1]])
+    label = np.concatenate([rng.integers(0, u - 4, 2000), [u - 3, u - 2, u - 2, u - 1, u - 1, u - 1],
+                            np.full(PB.EXACT_SHARED, u - 4)])
     dist = 40 + rng.random(label.size) * np.where(label % 3 == 0, 20.0, 0.2)    # wide and narrow ranges
     dist[label == u - 1] = 41.5                                                   # one D for the motion
     plain = np.empty(label.size)
     for m in range(u):
         rows = np.flatnonzero(label == m)
-        if rows.size == 1:
+        if rows.size <= PB.EXACT_SHARED:
             plain[rows] = (o1[m] + dist[rows, None] * pt1[m]).max(axis=1)
         elif rows.size:
             nodes = np.linspace(dist[rows].min(), dist[rows].max(), PB.NODES)

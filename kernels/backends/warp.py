@@ -55,20 +55,29 @@ class WarpBackend(Backend):
         threads = os.cpu_count() or 1
         return threads if (self.device == "cpu" and threads > 1 and n >= 4 * threads) else 1
 
-    def _split(self, fn, design: M.Design, kind: str, opts: R.Options | None = None):
+    def _split(self, fn, design: M.Design, kind: str, opts: R.Options | None = None, even: bool = False,
+               sliced: bool = False):
         """fn(design) on one launch, or — on Warp's CPU device, whose launches run on one thread and
-        release the GIL — on blocks of designs handed out to one Python thread per core. A design's
-        result does not depend on its block, so the answer is the same as one launch. With ``opts``,
-        fn(design, opts) with each block's own (kernels.pipeline.block_options: the groups of its rows)."""
+        release the GIL — on blocks of designs handed out to one Python thread per core (up to
+        CPU_BLOCKS_PER_THREAD a core, for designs whose searches differ in length; one a core where
+        each costs alike, ``even``: a block's launches cost ≈ 10 ms). A design's result does not
+        depend on its block, so the answer is the same as one launch. With ``opts``, fn(design, opts)
+        with each block's own (kernels.pipeline.block_options: the groups of its rows); ``sliced``:
+        fn(design, rows), the block's slice of the batch (per-design inputs cut alike)."""
         n = M.batch_size(design)
         threads = self._threads(n)
-        call = fn if opts is None else (lambda d, s: fn(d, block_options(opts, n, s)))
+        if opts is not None:
+            call = lambda d, s: fn(d, opts if s is None else block_options(opts, n, s))
+        elif sliced:
+            call = lambda d, s: fn(d, slice(0, n) if s is None else s)
+        else:
+            call = lambda d, s: fn(d)
         if threads == 1:
-            return fn(design) if opts is None else fn(design, opts)
-        blocks = even_blocks(n, max(threads, min(CPU_BLOCKS_PER_THREAD * threads,
+            return call(design, None)
+        per_thread = 1 if even else CPU_BLOCKS_PER_THREAD
+        blocks = even_blocks(n, max(threads, min(per_thread * threads,
                                                  n // CPU_BLOCK_DESIGNS)))   # never an empty block
-        one = (lambda s: fn(M.take_designs(design, s))) if opts is None else \
-            (lambda s: call(M.take_designs(design, s), s))
+        one = lambda s: call(M.take_designs(design, s), s)
         if kind not in self._loaded:                    # load each kernel's module once, before threads
             one(slice(0, 1))
             self._loaded.add(kind)
@@ -78,14 +87,16 @@ class WarpBackend(Backend):
 
     def sweep(self, design: M.Design, psi):
         psi = np.asarray(psi, dtype=float)
-        if psi.ndim == 2 and psi.shape[0] > 1:       # per-design ψ rows: one launch
-            return self._W.sweep(design, psi, device=self.device, precision=self.precision)
+        if psi.ndim == 2 and psi.shape[0] > 1:       # per-design ψ rows: each block its own
+            return self._split(lambda d, s: self._W.sweep(d, psi[s], device=self.device, precision=self.precision),
+                               design, "sweep", even=True, sliced=True)
         return self._split(lambda d: self._W.sweep(d, psi, device=self.device, precision=self.precision),
-                           design, "sweep")
+                           design, "sweep", even=True)
 
     def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:
+        opts = opts or R.Options()
         return self._split(lambda d, o: self._W.evaluate(d, o, device=self.device, precision=self.precision),
-                           design, "evaluate", opts or R.Options())
+                           design, "evaluate", opts, even=not opts.minima)   # at fixed ψ: alike
 
     def sweep_minima(self, design: M.Design, n_psi: int, with_gap: bool = True):
         return self._split(lambda d: self._W.sweep_minima(d, n_psi, device=self.device,
