@@ -41,7 +41,9 @@ Derivation (MODEL.md §2, §3).
    * exact: |d|O′|/dψ| ≤ |(ρ″, (ρθ′)′)| ≤ |R″| + |R′| |θ′| + ρ |T″|; |d|ψ_t′|/dψ| ≤ |N″|;
    * first order: |d|O′|/dψ| ≤ |A′| + |B′| with A′ = w″ + Φ′ w, B′ = (Φ′ − 1) w′;
      |μ″| ≤ |u″| + u′² (u″ = (w‴ + w′)/r_m; 2|u|/(1 + u²) ≤ 1).
-   With G = 2048 the added term is below 1 % of L on random designs (0.3 % exact, 0.6 % first order):
+   With G = 2048 the added term is below 1 % of L on random designs (0.3 % exact, 0.6 % first order;
+   :func:`motion_grid` takes 1024 for a batch of more than 256 motions, such as a GPU's block of a
+   Monte Carlo batch: about 0.5 % exact, 1.3 % first order):
    the bound is the dense maximum to that, not a term-by-term sum of the series (which is looser,
    ≈ √(8/5) at w0 = m, because R′ and ρθ′ peak at different ψ).
    :func:`interval_lipschitz` gives a bound per interval of a sweep (F at its ends plus Λ); it is
@@ -66,7 +68,9 @@ import numpy as np
 
 from . import model as M
 
-GRID = 2048      # dense grid points per period for the maximum of F
+GRID = 2048      # dense grid points per period for the maximum of F ...
+GRID_POINTS = 1 << 19    # ... halved (to GRID_LEAST at least) while the motions times it are above this
+GRID_LEAST = 1024
 BLAS_PRODUCT = 1 << 23   # multiply-adds above which _speeds' shared series go through BLAS
 
 
@@ -283,9 +287,21 @@ def _envelope_lines(o1, pt1, lo, hi):
     return np.take_along_axis(o1, idx, axis=1), np.take_along_axis(pt1, idx, axis=1)
 
 
-def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):
+def motion_grid(motions: int) -> int:
+    """The grid points per period for ``motions`` distinct motions: GRID, halved while motions × grid
+    is above GRID_POINTS, down to GRID_LEAST: more than 256 motions (a GPU's block of a Monte Carlo
+    batch, one motion a gear) get 1024 points, the rigour term then ≈ 0.5 % of L instead of ≈ 0.2 %
+    (exact kinematics), the speeds 2 to 4 times faster."""
+    grid = GRID
+    while grid > GRID_LEAST and motions * grid > GRID_POINTS:
+        grid //= 2
+    return grid
+
+
+def lipschitz_of(cl, period=None, grid=None, parts=False, at=None):
     """psi_lipschitz for a kernels.reference.Clearance ``cl`` (n designs): (n,) [mm/rad],
-    L = max F + (Λ_O + D Λ_t) h/2 with F = |O′| + D |ψ_t′| on a periodic grid of ``grid`` points (spacing
+    L = max F + (Λ_O + D Λ_t) h/2 with F = |O′| + D |ψ_t′| on a periodic grid of ``grid`` points (None:
+    :func:`motion_grid` of the batch's motions; spacing
     h), the speeds computed once per distinct motion of the batch (a grid over the profile shifts has
     one per wave generator; :func:`_max_speed`). ``period``: the sweep's ψ span [rad] (default cl.period).
     ``parts``: also return a dict of the pieces (max |O′|, max |ψ_t′|, D, the rigour term). ``at``
@@ -299,9 +315,9 @@ def lipschitz_of(cl, period=None, grid=GRID, parts=False, at=None):
         o1, pt1 = _speeds(cl, np.asarray(at, dtype=float) + g.psi_c)
         return o1 + dist[:, None] * pt1, lip_o + dist * lip_t
     span = 2 * math.pi / cl.kin_unique.step if cl.wg is not None else 2 * math.pi
-    x = np.linspace(0.0, span, grid, endpoint=False)
-    h = x[1] - x[0]
     first, label = _motion_key(cl)
+    x = np.linspace(0.0, span, motion_grid(first.size) if grid is None else int(grid), endpoint=False)
+    h = x[1] - x[0]
     o1, pt1 = _speeds(cl.take(first), x)                   # (u, G): once per distinct motion
     top = _max_speed(o1, pt1, label, dist)
     extra = 0.5 * h * (lip_o + dist * lip_t)

@@ -191,6 +191,21 @@ def test_shared_motion_bound_is_the_per_design_bound_or_above_by_little():
         assert np.all(ratio >= 1 - 1e-12) and np.all(ratio <= 1.005), (kin, ratio.min(), ratio.max())
 
 
+@pytest.mark.parametrize("kinematics", ["exact", "first-order"])
+def test_a_coarser_grid_still_bounds_the_dense_maximum(kinematics):
+    """motion_grid by hand (2048 points up to 256 motions, then halved to 1024 at least); and L on
+    that coarsest grid (1024 points, the rigour term h/2 · Λ larger) is still at least the maximum
+    of F on a grid 32 times finer, on random designs, and at most 2 % above it (about 0.5 % under
+    exact kinematics, 1.3 % under first-order)."""
+    assert [PB.motion_grid(u) for u in (1, 256, 257, 2048, 100000)] == [2048, 2048, 1024, 1024, 1024]
+    d = M.stack_designs([x for _, x in random_designs(17, 12, kinematics=kinematics)])
+    cl = R.Clearance(d)
+    coarse = PB.lipschitz_of(cl, grid=1024)
+    fine, parts = PB.lipschitz_of(cl, grid=32768, parts=True)
+    dense_max = fine - parts["extra"]
+    assert np.all(coarse >= dense_max) and np.all(coarse <= 1.02 * dense_max), (coarse / dense_max)
+
+
 def test_max_speed_is_each_motions_chord_of_the_envelope():
     """_max_speed, vectorised over the motions (the lines that can be largest kept, np.interp
     written out), against the plain formulation it replaces (per motion: np.linspace nodes, max over
