@@ -330,28 +330,31 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
         # blocks come in order; one of several gets its rows of the whole batch's series, solved once
         rows = slice(start[0], start[0] + M.batch_size(part))
         start[0] = rows.stop
-        kin = solved = None
+        kin = solved = lip = None
         if rows != slice(0, n) or first is not None:
             if not whole:
                 s = inputs.solve_kinematics(design) if first is None else first
-                whole.append((inputs.kinematics_inputs(design, dtype, s), s))
+                whole.append((inputs.kinematics_inputs(design, dtype, s), s,
+                              P.psi_bounds(design, opts, dtype, s) if opts.minima else None))
             kin = inputs.kinematics_rows(whole[0][0], rows)
             solved = inputs.solved_rows(whole[0][1], rows)
+            lip = None if whole[0][2] is None else whole[0][2][rows]
         return evaluate_launch(part, opts, device, precision, st, kin, solved,
-                               None if group is None else group[rows])
+                               None if group is None else group[rows], lip)
 
     res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, gpu, stages)
     return res if order is None else P.in_order(res, order)
 
 
 def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict | None = None,
-                    kinematics=None, solved=None, group=None):
+                    kinematics=None, solved=None, group=None, lip=None):
     """One block's inputs built and its buffers made, its six kernels and the reads of its results
     queued without waiting (see :func:`evaluate`); returns the handle that :func:`evaluate_collect`
     finishes. ``kinematics``: the block's kernels.inputs.kinematics_inputs (kinematics_rows of the
     whole batch's); None: solved here for ``design``. ``group``: the block's rows' groups (rows of
     kernels.pipeline.row_groups of the whole batch; None: row_groups of ``design`` as a batch of its
-    own, which is None for opts.group_size 1)."""
+    own, which is None for opts.group_size 1); ``lip``: the block's rows of kernels.pipeline.psi_bounds
+    of the whole batch (None: computed for ``design``)."""
     import pyopencl as cl
     device, dtype = _prepare(device, precision)
     clock = P.StageClock(stages, lambda: _queue(device)[1].finish())
@@ -416,7 +419,8 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         listed = cl.Buffer(ctx, mf.READ_WRITE, max(1, active) * 4)
         # the ψ-Lipschitz bound of each design for the pruned sweep and refinement (zeros, unread,
         # when opts.prune is off)
-        lip = cl.Buffer(ctx, ro, hostbuf=P.psi_bounds(design, opts, dtype, solved))
+        lip = cl.Buffer(ctx, ro, hostbuf=P.psi_bounds(design, opts, dtype, solved) if lip is None else
+                        np.ascontiguousarray(lip))
         prune = np.int32(bool(opts.prune))
         ceiling = cl.Buffer(ctx, mf.READ_WRITE, n * item)   # the deep searches' ceilings
         # the gap's group bounds (evaluate_group_kernel)

@@ -269,8 +269,8 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     each stage of a one-block evaluation (kernels.pipeline.StageClock; the device is then
     synchronised between them).
 
-    Exact kinematics are solved once for the whole batch, and each block gets its designs' rows of
-    them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave generator are evaluated
+    Exact kinematics and the ψ-Lipschitz bounds are computed once for the whole batch, and each block
+    gets its designs' rows of them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave generator are evaluated
     side by side (kernels.pipeline.wave_order; the results in the batch's order)."""
     opts = P.check_options(opts)
     npt = P.dtype(precision)
@@ -302,11 +302,13 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
             return evaluate_launch(part, opts, device, precision, st, group=group)
         if not kin:
             whole = solve_kinematics(design) if solved is None else solved
-            kin.append((kinematics_inputs(design, npt, whole), whole))
+            kin.append((kinematics_inputs(design, npt, whole), whole,
+                        P.psi_bounds(design, opts, npt, whole) if opts.minima else None))
         rows = slice(done[0], done[0] + m)
         done[0] += m
         return evaluate_launch(part, opts, device, precision, st, kinematics_rows(kin[0][0], rows),
-                               solved_rows(kin[0][1], rows), None if group is None else group[rows])
+                               solved_rows(kin[0][1], rows), None if group is None else group[rows],
+                               None if kin[0][2] is None else kin[0][2][rows])
 
     res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
                                on_stream if cuda else None)
@@ -314,7 +316,7 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None,
-                    kinematics=None, solved=None, group=None):
+                    kinematics=None, solved=None, group=None, lip=None):
     """The inputs of one block built and uploaded and its six kernels queued (see :func:`evaluate`);
     returns the handle (out, eng, clock, keep) that :func:`evaluate_collect` reads back. ``keep``
     names every device array of the block (alive until it is read; benchmarks relaunch a kernel on
@@ -323,7 +325,8 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
     here for ``design``); ``solved``: the float64 series they came from (kernels.inputs.solve_kinematics,
     the rows of this block), which the ψ-Lipschitz bounds read (None: solved again for them);
     ``group``: the block's rows' groups (rows of kernels.pipeline.row_groups of the whole batch; None:
-    row_groups of ``design`` as a batch of its own, which is None for opts.group_size 1)."""
+    row_groups of ``design`` as a batch of its own, which is None for opts.group_size 1); ``lip``: the
+    block's rows of kernels.pipeline.psi_bounds of the whole batch (None: computed for ``design``)."""
     ns = build(precision)
     wp = _warp()
     clock = P.StageClock(stages, lambda: wp.synchronize_device(device))
@@ -372,7 +375,8 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         counts = wp.zeros(1, dtype=wp.int32, device=device)    # overlapping deep samples listed
         active = plan.deep_active
         listed = wp.empty(max(1, active), dtype=wp.int32, device=device)
-        lip_w = wp.array(P.psi_bounds(design, opts, npt, solved), dtype=ns.real, device=device)
+        lip_w = wp.array(P.psi_bounds(design, opts, npt, solved) if lip is None else lip, dtype=ns.real,
+                         device=device)
         ceiling = wp.empty(n, dtype=ns.real, device=device)
         runs = P.block_runs(design, opts, group)
         grouped = runs is not None
