@@ -312,6 +312,9 @@ def _keep_solved(key, uniq, kin):
     KIN_CACHE_ROWS wave generators)."""
     if kin.n > KIN_CACHE_ROWS:
         return
+    for name in K.SERIES_FIELDS + ("r_m", "w0", "cam_offset", "h_a", "h_b", "c", "a_c", "b_c", "delta",
+                                   "length_error"):
+        getattr(kin, name).flags.writeable = False      # kept: never changed in place by a caller
     nonzero = np.zeros(kin.r_cos.shape, dtype=bool)
     for name in K.SERIES_FIELDS:
         nonzero |= getattr(kin, name) != 0
