@@ -50,6 +50,7 @@ class WarpBackend(Backend):
         self.precision = precision
         self.device_name = wp.get_device(device).name
         self._loaded = set()
+        self._pool = None           # (threads, executor): the CPU blocks' threads, started once
 
     def _threads(self, n: int) -> int:
         threads = os.cpu_count() or 1
@@ -81,9 +82,9 @@ class WarpBackend(Backend):
         if kind not in self._loaded:                    # load each kernel's module once, before threads
             one(slice(0, 1))
             self._loaded.add(kind)
-        with ThreadPoolExecutor(threads) as ex:
-            parts = list(ex.map(one, blocks))
-        return concat_results(parts)
+        if self._pool is None or self._pool[0] != threads:
+            self._pool = (threads, ThreadPoolExecutor(threads, thread_name_prefix="swg-warp-cpu"))
+        return concat_results(list(self._pool[1].map(one, blocks)))
 
     def sweep(self, design: M.Design, psi):
         psi = np.asarray(psi, dtype=float)
