@@ -656,7 +656,6 @@ def take_designs(d: Design, idx) -> Design:
     return replace(d, **kw)
 
 
-
 OFFSET_FIELDS = ("psi_centre", "cs_turn", "cs_shift_x", "cs_shift_y")   # where one engagement sits
 
 
@@ -694,6 +693,8 @@ def run_labels(run, values):
     run = np.asarray(run, dtype=np.int64)
     values = np.asarray(values, dtype=float)
     n = run.size
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     distinct = np.unique(values[:4096])
     code = np.searchsorted(distinct, values)
     code = np.minimum(code, distinct.size - 1)
@@ -701,12 +702,13 @@ def run_labels(run, values):
         distinct, code = np.unique(values, return_inverse=True)
         code = np.asarray(code).reshape(-1)
     label = run * distinct.size + code
-    present = np.zeros(int(run.max()) + 1 if n else 0, dtype=bool).repeat(distinct.size)
+    present = np.zeros((int(run.max()) + 1) * distinct.size, dtype=bool)
     present[label] = True
     label = (np.cumsum(present) - 1)[label]
     first = np.empty(int(present.sum()), dtype=np.int64)
     first[label[::-1]] = np.arange(n - 1, -1, -1)
     return first, label
+
 
 # --------------------------------------------------------------------------- resource estimates
 

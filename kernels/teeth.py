@@ -26,11 +26,13 @@ of an engagement except near the minor axis, where the tooth is far below the ci
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import model as M
+from . import pipeline as P
+from . import psi_bound as PB
 from . import reference as R
 
 
@@ -97,7 +99,6 @@ def engagement_rows(design: M.Design, errors: CircularSplineErrors | None = None
 
 def lobe_options(design: M.Design, opts: R.Options | None = None) -> R.Options:
     """The evaluation options of one engagement: the sweep spans one lobe window, 2π/n_w."""
-    from dataclasses import replace
     opts = opts or R.Options()
     return replace(opts, period=2 * math.pi / int(design.waves))
 
@@ -109,7 +110,6 @@ def gear_options(design: M.Design, opts: R.Options | None = None) -> R.Options:
     where they cannot go below its gear's bounds; the reduced results are those without, bit for bit)
     and no engaged-teeth thresholds (:func:`reduce_rows` keeps no engaged teeth; the sweep then skips
     more samples, the minima unchanged)."""
-    from dataclasses import replace
     z_g = int(np.asarray(design.z_circ).flat[0])
     return replace(lobe_options(design, opts), group_size=z_g * int(design.waves), engaged_thresholds=())
 
@@ -208,7 +208,6 @@ def nominal_bounds(nominal: M.Design, opts: R.Options, backend=None, intervals: 
     bounded so only where no sample's bodies overlap (there gap_c is the gap); elsewhere −inf.
     ``intervals``: also the ψ samples (k,) and every interval's bound (m, k − 1, 3), PRUNE_MARGIN
     subtracted, the gap's −inf where the row's is."""
-    from . import pipeline as P
     period = float(opts.period)
     step = period / (int(opts.psi_samples) - 1)
     reach = R.DEEP_STRIDE * step
@@ -282,7 +281,6 @@ def moved_bounds(design, errors, backend, opts, eps, r_max, upper, bound0, psi, 
     (s_j = R(−β_j) e; |x|, |q| ≤ ``r_max``), far below |e| for spaces of one block. So over the valley
     engagement j's metrics are at least ``low`` (+inf where the valley is empty). Gears whose perfect
     engagement overlaps (``apart`` False) get no valley; their engagements are all needed."""
-    from . import pipeline as P
     n, z_g, nw = eps.shape
     K = min(RIGID_BLOCKS, z_g)
     p = 2 * math.pi / z_g
@@ -361,8 +359,6 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
         with np.errstate(all="ignore"):
             res = call(rows, o)
         return reduce_rows(res, n, z_g, nw)
-    from dataclasses import replace
-    from . import psi_bound as PB
     with np.errstate(all="ignore"):
         nominal = nominal_rows(design)
         bound0, at, psi_n, iv_bound = nominal_bounds(nominal, o, backend, intervals=True)  # (n · n_w, 3)

@@ -270,8 +270,9 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     synchronised between them).
 
     Exact kinematics and the ψ-Lipschitz bounds are computed once for the whole batch, and each block
-    gets its designs' rows of them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave generator are evaluated
-    side by side (kernels.pipeline.wave_order; the results in the batch's order)."""
+    gets its designs' rows of them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave
+    generator are evaluated side by side (kernels.pipeline.wave_order; the results in the batch's
+    order)."""
     opts = P.check_options(opts)
     npt = P.dtype(precision)
     cuda = str(device).startswith("cuda")

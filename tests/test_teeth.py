@@ -219,14 +219,11 @@ def _bound(cl, des, psi, psi_c, turn, sx, sy):
                              (pl.ox[0, 0], pl.oy[0, 0]), pl.psi_t[0, 0])
 
 
-_perturbed_batch = perturbed_gears      # n gears 40/42 as made, with their circular spline errors
-
-
 @pytest.mark.parametrize("kin", KIN)
 @pytest.mark.parametrize("spec", ["warp:cpu", "opencl"])
 def test_kernels_match_the_reference_tooth_by_tooth(spec, kin):
     from kernels.backends import BackendError, get_backend
-    d, err = _perturbed_batch(5, kin)
+    d, err = perturbed_gears(5, kin)
     ref = T.evaluate_teeth(d, err, None, OPTS)
     for prec, tol in (("float64", 1e-3 / UM), ("float32", 0.02 / UM)):
         try:
@@ -261,7 +258,7 @@ def _grouped_pair(spec, prec, kin, x_circ):
     from dataclasses import replace
     from kernels.backends import BackendError, get_backend
     n = 3 if spec == "numpy" else 6         # the reference is slow
-    d, err = _perturbed_batch(6, kin, n=n)
+    d, err = perturbed_gears(6, kin, n=n)
     d = d.with_(x_circ=np.asarray(d.x_circ) - 0.8 + x_circ)
     rows = T.engagement_rows(d, err)
     grouped = T.gear_options(d, R.Options(psi_samples=121))
@@ -330,7 +327,7 @@ def test_rigid_bounds_hold_on_dense_samples(kin):
     − rigid_offsets) are below every value of its h_RG, h_GR and gap, sampled by the reference four
     times per step over the whole span its evaluation reads (the sweep ± DEEP_STRIDE steps), on
     another grid than the bound's; and they are no looser than the sum of their parts."""
-    d, err = _perturbed_batch(8, kin, n=1)
+    d, err = perturbed_gears(8, kin, n=1)
     o = T.gear_options(d, R.Options(psi_samples=61))
     nominal = T.nominal_rows(d)
     bound0, _ = T.nominal_bounds(nominal, o, None)
@@ -365,7 +362,7 @@ def test_moved_bounds_hold_on_dense_samples_in_their_valleys(kin):
     grid; the second bound is tighter than the first for most engagements (a larger eccentricity than
     pitch error here, as in the Monte Carlo study)."""
     import kernels.psi_bound as PB
-    d, err = _perturbed_batch(9, kin, n=1)
+    d, err = perturbed_gears(9, kin, n=1)
     err = T.CircularSplineErrors(np.array([0.02]), np.array([-0.012]), err.position / 3)
     o = T.gear_options(d, R.Options(psi_samples=241))
     nominal = T.nominal_rows(d)
@@ -404,7 +401,7 @@ def test_rigid_bounds_keep_every_reduced_result(spec, prec, x_circ):
     engagement evaluated)."""
     from kernels.backends import BackendError, get_backend
     n = 2 if spec == "numpy" else 6
-    d, err = _perturbed_batch(6, "exact", n=n)
+    d, err = perturbed_gears(6, "exact", n=n)
     d = d.with_(x_circ=np.asarray(d.x_circ) - 0.8 + x_circ)
     opts = R.Options(psi_samples=121)
     backend, owner = None, R                    # the reference's evaluate is counted on its module
@@ -451,7 +448,7 @@ def test_gear_groups_in_the_warp_backends_cpu_blocks():
         be = get_backend("warp:cpu", "float32")
     except BackendError as e:
         pytest.skip(str(e))
-    d, err = _perturbed_batch(6, "exact", n=3)
+    d, err = perturbed_gears(6, "exact", n=3)
     # the middle gear clear by more than the last, its worst spaces in its second half of rows
     d = d.with_(x_circ=np.asarray(d.x_circ) + np.array([0.0, 0.2, -0.2]))
     pos = err.position.copy()
