@@ -7,7 +7,10 @@ times, and whether every reduced result of every sample is the same, bit for bit
         [--samples 8192] [--batch 2048] [--psi 361] [--rigid auto] [--repeat 2]
 
 ``--rigid``: auto (evaluate_teeth's default), on or off (its ``rigid`` argument). A run's first batch
-is evaluated once more before the clock starts (kernels loaded, caches warm).
+is evaluated once more before the clock starts (kernels loaded, caches warm). ``--via rows``: the
+batches as ``swg mc`` runs them (explorer.montecarlo.evaluate_rows: the samples drawn inside the
+clock; on a GPU the next batches' host side made ahead where the checkout does so; rigid auto only)
+instead of evaluate_teeth on batches drawn before the clock.
 """
 import argparse
 import json
@@ -35,11 +38,16 @@ def worker(a):
     z_g = int(NOMINAL.z_circ)
     batches = [MC.gears(NOMINAL, settings, MC.rows("mc", settings, z_g, j, min(j + a.batch, a.samples)))
                for j in range(0, a.samples, a.batch)]
+    if a.ahead is not None and hasattr(MC, "PREPARE_AHEAD"):
+        MC.PREPARE_AHEAD = a.ahead
     T.evaluate_teeth(*batches[0], be, opts, rigid=rigid)
     out = []
     t = time.perf_counter()
-    for design, errors in batches:
-        out.append(T.evaluate_teeth(design, errors, be, opts, rigid=rigid))
+    if a.via == "rows":
+        out.append(MC.evaluate_rows("mc", NOMINAL, settings, 0, a.samples, be, opts))
+    else:
+        for design, errors in batches:
+            out.append(T.evaluate_teeth(design, errors, be, opts, rigid=rigid))
     dt = time.perf_counter() - t
     np.savez(a.dump, **{k: np.concatenate([o[k] for o in out]) for k in out[0]})
     print(json.dumps({"tree": os.getcwd(), "seconds": dt, "samples_per_s": a.samples / dt}), flush=True)
@@ -55,6 +63,8 @@ def main():
     ap.add_argument("--psi", type=int, default=361)
     ap.add_argument("--rigid", choices=("auto", "on", "off"), default="auto")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--via", choices=("teeth", "rows"), default="teeth")
+    ap.add_argument("--ahead", type=int, help="explorer.montecarlo.PREPARE_AHEAD (--via rows; where it exists)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--dump", help=argparse.SUPPRESS)
     a = ap.parse_args()
@@ -65,7 +75,8 @@ def main():
     trees = {"this": here, "other": os.path.abspath(a.other)}
     tmp = tempfile.mkdtemp()
     rates = {name: [] for name in trees}
-    args = [f"--{k}={getattr(a, k)}" for k in ("backend", "precision", "samples", "batch", "psi", "rigid")]
+    args = [f"--{k}={getattr(a, k)}" for k in ("backend", "precision", "samples", "batch", "psi", "rigid", "via")]
+    args += [f"--ahead={a.ahead}"] if a.ahead is not None else []
     for _ in range(a.repeat):
         for name, tree in trees.items():
             dump = os.path.join(tmp, f"{name}.npz")
@@ -76,7 +87,8 @@ def main():
             rates[name].append(json.loads(p.stdout.strip().splitlines()[-1])["samples_per_s"])
     x, y = np.load(os.path.join(tmp, "this.npz")), np.load(os.path.join(tmp, "other.npz"))
     differ = {k: int(np.count_nonzero(x[k] != y[k])) for k in x.files if k in y.files}
-    print(f"{a.backend} {a.precision}, {a.samples} samples in batches of {a.batch}, {a.psi} ψ, rigid {a.rigid}:")
+    print(f"{a.backend} {a.precision}, {a.samples} samples in batches of {a.batch}, {a.psi} ψ, rigid {a.rigid}, "
+          f"via {a.via}:")
     for name in trees:
         print(f"  {name:5s} {trees[name]}: " + ", ".join(f"{r:.0f}" for r in rates[name]) + " samples/s")
     print(f"  ratio this/other (best of each): {max(rates['this']) / max(rates['other']):.2f}; samples "

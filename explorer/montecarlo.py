@@ -40,6 +40,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -463,6 +465,41 @@ def evaluate_batch(kind: str, nominal: M.Design, settings: Settings, start: int,
     return T.evaluate_teeth(design, errors, backend, opts)
 
 
+PREPARE_AHEAD = 2    # on a GPU, batches whose host side is made on threads of their own meanwhile
+
+
+def prepare_batch(kind: str, nominal: M.Design, settings: Settings, start: int, stop: int, backend,
+                  opts: R.Options):
+    """(design, errors, prepared) of rows start..stop: the gears and kernels.teeth.prepare_teeth's host
+    side of their evaluation (None where the backend makes nothing ahead); NumPy only, any thread."""
+    design, errors = gears(nominal, settings, rows(kind, settings, int(nominal.z_circ), start, stop))
+    return design, errors, T.prepare_teeth(design, errors, backend, opts)
+
+
+def _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
+    """(start, metrics) of each batch in order, the host side of the next PREPARE_AHEAD batches made on
+    threads meanwhile (NumPy releases the GIL), so that a GPU's kernels of one batch run while the
+    host makes the next ones' inputs; the same numbers as :func:`evaluate_batch` one after another
+    (kernels.backends.base.Backend.prepare)."""
+    with ThreadPoolExecutor(PREPARE_AHEAD, thread_name_prefix="swg-mc-prepare") as ex:
+        todo = iter(starts)
+        queue = deque()
+
+        def submit():
+            a = next(todo, None)
+            if a is not None:
+                queue.append((a, ex.submit(prepare_batch, kind, nominal, settings, a, min(a + size, stop),
+                                           backend, opts)))
+
+        for _ in range(PREPARE_AHEAD):
+            submit()
+        while queue:
+            a, fut = queue.popleft()
+            design, errors, prepared = fut.result()
+            submit()
+            yield a, T.evaluate_teeth(design, errors, backend, opts, prepared=prepared)
+
+
 def batch_task(start: int, job: dict) -> dict:
     """One batch on a Dask worker (explorer.cluster), with that worker's backend."""
     from .cluster import worker_backend
@@ -485,7 +522,12 @@ def evaluate_rows(kind: str, nominal: M.Design, settings: Settings, start: int, 
     size = batch_size(settings, backend, cluster)
     starts = list(range(start, stop, size))
     parts = {}
-    if cluster is None:
+    if cluster is None and getattr(backend, "gpu", False) and len(starts) > 1:
+        for a, part in _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
+            parts[a] = part
+            if on_batch:
+                on_batch(min(size, stop - a))
+    elif cluster is None:
         for a in starts:
             parts[a] = evaluate_batch(kind, nominal, settings, a, min(a + size, stop), backend, opts)
             if on_batch:

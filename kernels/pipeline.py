@@ -35,7 +35,7 @@ import contextlib
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -85,6 +85,20 @@ def check_options(opts: R.Options | None) -> R.Options:
         raise ValueError(f"psi_tol must be a positive number of radians (got {opts.psi_tol!r})")
     R.check_group_size(opts.group_size)
     return opts
+
+
+def same_options(a: R.Options, b: R.Options) -> bool:
+    """Whether two reference.Options ask for the same evaluation (field by field; arrays by value)."""
+    if a is b:
+        return True
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not np.array_equal(np.asarray(x), np.asarray(y)):
+                return False
+        elif x != y:
+            return False
+    return True
 
 
 @dataclass(frozen=True)

@@ -313,8 +313,47 @@ def moved_bounds(design, errors, backend, opts, eps, r_max, upper, bound0, psi, 
     return vb[:, block] - eps_b[..., None], valley, apart                   # (n, Z_G, n_w, 3)
 
 
+def _one_call(design: M.Design, errors, backend, o: R.Options, rigid) -> bool:
+    """Whether :func:`evaluate_teeth` evaluates every engagement in one backend call (no rigid
+    bounds: ``rigid`` off or not asked for, no circular spline errors, no pruning, few engagements)."""
+    n = M.batch_size(design)
+    per_gear = int(np.asarray(design.z_circ).flat[0]) * int(design.waves)
+    if rigid is None:
+        rigid = n * per_gear >= RIGID_MIN_ROWS and not getattr(backend, "gpu", False)
+    moved = errors is not None and (errors.position is not None and np.any(errors.position)
+                                    or np.any(errors.ecc_x) or np.any(errors.ecc_y))
+    return not (rigid and moved and o.prune and per_gear > RIGID_ANCHORS and n)
+
+
+class PreparedTeeth:
+    """:func:`prepare_teeth`'s result: the engagement rows, their options and the backend's prepared
+    host side (kernels.backends.base.Backend.prepare)."""
+    __slots__ = ("rows", "opts", "backend")
+
+    def __init__(self, rows, opts, backend):
+        self.rows, self.opts, self.backend = rows, opts, backend
+
+
+def prepare_teeth(design: M.Design, errors: CircularSplineErrors | None = None, backend=None,
+                  opts: R.Options | None = None, rigid: bool | None = None) -> PreparedTeeth | None:
+    """The host side of ``evaluate_teeth(design, errors, backend, opts, rigid)`` made now, on the
+    calling thread (NumPy only; explorer.montecarlo makes the next batch's while a GPU runs this
+    one's): the engagement rows and the backend's ``prepare`` of them, where evaluate_teeth makes one
+    backend call and the backend has something to make ahead (Warp on a GPU); else None. Pass it as
+    ``evaluate_teeth(design, errors, backend, opts, rigid, prepared=...)``: the same results."""
+    ahead = getattr(backend, "prepare", None)
+    o = gear_options(design, opts)
+    if ahead is None or not _one_call(design, errors, backend, o, rigid):
+        return None
+    rows = engagement_rows(design, errors)
+    with np.errstate(all="ignore"):
+        made = ahead(rows, o)
+    return None if made is None else PreparedTeeth(rows, o, made)
+
+
 def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None, backend=None,
-                   opts: R.Options | None = None, rigid: bool | None = None) -> dict:
+                   opts: R.Options | None = None, rigid: bool | None = None,
+                   prepared: PreparedTeeth | None = None) -> dict:
     """Every engagement of every gear of ``design`` (a batch of n gears as made) evaluated by
     ``backend`` (a kernels.backends backend; None: the NumPy reference), reduced per gear by
     :func:`reduce_rows`, evaluated with :func:`gear_options`. Lengths in mm, angles in rad.
@@ -343,19 +382,22 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
 
     So per gear every result of reduce_rows, the least values with their ψ, space and lobe, backlash,
     the radial clearances and feasible, is that of evaluating every engagement. A gear whose perfect
-    engagement's bodies overlap at some sample has every engagement evaluated."""
+    engagement's bodies overlap at some sample has every engagement evaluated.
+
+    ``prepared``: :func:`prepare_teeth` of the same arguments (its rows and the backend's host side
+    taken, not made again)."""
     n = M.batch_size(design)
     z_g = int(np.asarray(design.z_circ).flat[0])
     nw = int(design.waves)
+    if prepared is not None:
+        with np.errstate(all="ignore"):
+            res = backend.evaluate(prepared.rows, prepared.opts, prepared=prepared.backend)
+        return reduce_rows(res, n, z_g, nw)
     rows = engagement_rows(design, errors)
     o = gear_options(design, opts)
     call = (lambda d, oo: R.evaluate(d, oo)) if backend is None else (lambda d, oo: backend.evaluate(d, oo))
     per_gear = z_g * nw
-    if rigid is None:
-        rigid = n * per_gear >= RIGID_MIN_ROWS and not getattr(backend, "gpu", False)
-    moved = errors is not None and (errors.position is not None and np.any(errors.position)
-                                    or np.any(errors.ecc_x) or np.any(errors.ecc_y))
-    if not (rigid and moved and o.prune and per_gear > RIGID_ANCHORS and n):
+    if _one_call(design, errors, backend, o, rigid):
         with np.errstate(all="ignore"):
             res = call(rows, o)
         return reduce_rows(res, n, z_g, nw)

@@ -213,13 +213,12 @@ def _upload(host, wp, ns, npt, device):
     return [arr(geo), arr(rm), wave]
 
 
-def placement_table(host, inputs, n_psi: int, period: float, wp, ns, npt, device):
-    """Shared kinematics (issue 20): where the block's designs share motions (kernels.pipeline.motions),
-    the placement table of ``inputs``' Wave made on the device (placement_table_kernel) and switched
-    on; returns the arrays to keep alive (none where no table is made, or kernels.pipeline.SHARE_KINEMATICS
-    is off)."""
-    geo, rm, _, a, b, kinematics = host
-    found = P.motions(geo, rm, a, b, kinematics, n_psi, np.dtype(npt).itemsize) if P.SHARE_KINEMATICS else None
+def placement_table(found, inputs, n_psi: int, period: float, wp, ns, device):
+    """Shared kinematics (issue 20): where the block's designs share motions (``found``: the block's
+    kernels.pipeline.motions, made by host_block; None where no table pays or
+    kernels.pipeline.SHARE_KINEMATICS is off), the placement table of ``inputs``' Wave made on the
+    device (placement_table_kernel) and switched on; returns the arrays to keep alive (none without
+    a table)."""
     if found is None:
         return {}
     first, index = found
@@ -251,8 +250,106 @@ def _pipeline_streams(wp, device: str, count: int):
     return [wp.get_stream(device)] + extra[:count - 1]
 
 
+class HostBlock:
+    """The host side of one block of :func:`evaluate`, made before its launches (by :func:`host_block`;
+    ahead of time by :func:`prepare`, on any thread: NumPy only, no device): ``design`` the block,
+    ``plan`` its kernels.pipeline.LaunchPlan, ``host`` its design_arrays tuple, ``lip`` its
+    ψ-Lipschitz bounds (kernels.pipeline.psi_bounds in the kernels' dtype; None at fixed ψ),
+    ``runs`` its groups' runs (kernels.pipeline.block_runs) and ``motions`` its placement table's
+    motions (kernels.pipeline.motions; None: no table)."""
+    __slots__ = ("design", "plan", "host", "lip", "runs", "motions")
+
+    def __init__(self, design, plan, host, lip, runs, motions):
+        self.design, self.plan, self.host, self.lip, self.runs, self.motions = design, plan, host, lip, runs, motions
+
+
+def host_block(design: M.Design, opts, precision: str, kinematics=None, solved=None, group=None,
+               lip=None) -> HostBlock:
+    """The :class:`HostBlock` of ``design`` evaluated as one block (the arguments as
+    :func:`evaluate_launch`'s)."""
+    npt = P.dtype(precision)
+    plan = P.launch_plan(design, opts)
+    if kinematics is None:
+        solved = solve_kinematics(design)
+        host = design_arrays(design, npt, solved)
+    else:
+        host = kernel_inputs(design, npt) + (kinematics,)
+    runs = found = None
+    if plan.n and opts.minima:
+        if lip is None:
+            lip = P.psi_bounds(design, opts, npt, solved)
+        runs = P.block_runs(design, opts, group)
+        if P.SHARE_KINEMATICS:
+            geo, rm, _, a, b, kin = host
+            found = P.motions(geo, rm, a, b, kin, plan.n_psi, np.dtype(npt).itemsize)
+    return HostBlock(design, plan, host, lip, runs, found)
+
+
+class Prepared:
+    """The host side of a whole :func:`evaluate` of a batch, made ahead (:func:`prepare`): the batch
+    in the order it is evaluated (``design``; ``order`` the permutation, or None), the block size
+    and every block's :class:`HostBlock` (``blocks``), for the precision and options it was made for."""
+    __slots__ = ("design", "order", "block", "blocks", "opts", "precision", "n")
+
+    def __init__(self, design, order, block, blocks, opts, precision, n):
+        self.design, self.order, self.block, self.blocks = design, order, block, blocks
+        self.opts, self.precision, self.n = opts, precision, n
+
+
+def _host_side(design: M.Design, opts, precision: str, cuda: bool, block, stages):
+    """(design in evaluation order, order, block, a function part -> HostBlock for the blocks in turn):
+    the host side of :func:`evaluate`, shared by it and :func:`prepare`."""
+    npt = P.dtype(precision)
+    solved = order = None
+    group = P.row_groups(design, opts)
+    if P.group_waves(cuda):       # designs of one wave generator side by side (pipeline.wave_order)
+        solved = solve_kinematics(design)
+        order = P.wave_order(design, solved)
+        if order is not None:
+            design, solved = M.take_designs(design, order), solved_rows(solved, order)
+            group = None if group is None else group[order]
+    n = M.batch_size(design)
+    if block is None:
+        block = P.PIPELINE_DESIGNS if (cuda and stages is None) else n
+    block = max(1, int(block))
+    kin = []            # the batch's kinematics, solved on the first of several blocks
+    done = [0]          # designs made so far (the blocks come in order, consecutive)
+
+    def make(part):
+        m = M.batch_size(part)
+        if m == n and solved is None:   # one block: solved in host_block
+            return host_block(part, opts, precision, group=group)
+        if not kin:
+            whole = solve_kinematics(design) if solved is None else solved
+            kin.append((kinematics_inputs(design, npt, whole), whole,
+                        P.psi_bounds(design, opts, npt, whole) if opts.minima else None))
+        rows = slice(done[0], done[0] + m)
+        done[0] += m
+        return host_block(part, opts, precision, kinematics_rows(kin[0][0], rows),
+                          solved_rows(kin[0][1], rows), None if group is None else group[rows],
+                          None if kin[0][2] is None else kin[0][2][rows])
+
+    return design, order, block, make
+
+
+def prepare(design: M.Design, opts=None, precision: str = "float64", cuda: bool = True,
+            block: int | None = None) -> Prepared:
+    """The host side of ``evaluate(design, opts, device, precision, block=block)`` on a CUDA device
+    (``cuda``) or the CPU, made now, on this thread (NumPy only: a caller may make the next batch's
+    while the device runs this one's; kernels.backends.warp's ``prepare``). Pass it as
+    ``evaluate(design, opts, device, precision, prepared=...)``: the same results bit for bit,
+    the host side not made again. ``opts`` checked (kernels.pipeline.check_options)."""
+    opts = P.check_options(opts)
+    P.dtype(precision)
+    n = M.batch_size(design)
+    ordered, order, block, make = _host_side(design, opts, precision, cuda, block, None)
+    blocks = [make(part) for part in P.design_blocks(ordered, block)] if n else [make(ordered)]
+    return Prepared(ordered, order, block, blocks, opts, precision, n)
+
+
 def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64",
-             stages: dict | None = None, block: int | None = None, streams: int | None = None) -> dict:
+             stages: dict | None = None, block: int | None = None, streams: int | None = None,
+             prepared: Prepared | None = None) -> dict:
     """reference.evaluate computed by six kernels: ``evaluate_deep_kernel`` (one thread per (design,
     DEEP_STRIDE-th sample): the candidates there, the overlapping ones listed),
     ``evaluate_ceiling_kernel`` (one per design: reference.deep_ceiling), ``evaluate_overlap_kernel`` (one thread per listed sample: Clearance.deepen, so that a GPU warp
@@ -267,27 +364,25 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     host builds a block's inputs while the GPU runs the blocks before, and one block's kernels fill
     the SMs that another's last threads leave idle. ``stages``: a dict to receive the seconds of
     each stage of a one-block evaluation (kernels.pipeline.StageClock; the device is then
-    synchronised between them).
+    synchronised between them). ``prepared``: :func:`prepare` of this design, opts and precision
+    (its block size taken; ValueError if made for another batch size, precision or options).
 
     Exact kinematics and the ψ-Lipschitz bounds are computed once for the whole batch, and each block
     gets its designs' rows of them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave
     generator are evaluated side by side (kernels.pipeline.wave_order; the results in the batch's
     order)."""
     opts = P.check_options(opts)
-    npt = P.dtype(precision)
     cuda = str(device).startswith("cuda")
-    solved = order = None
-    group = P.row_groups(design, opts)
-    if P.group_waves(cuda):       # designs of one wave generator side by side (pipeline.wave_order)
-        solved = solve_kinematics(design)
-        order = P.wave_order(design, solved)
-        if order is not None:
-            design, solved = M.take_designs(design, order), solved_rows(solved, order)
-            group = None if group is None else group[order]
+    if prepared is None:
+        design, order, block, make = _host_side(design, opts, precision, cuda, block, stages)
+    else:
+        if (prepared.n != M.batch_size(design) or prepared.precision != precision
+                or not P.same_options(prepared.opts, opts)):
+            raise ValueError("prepared: made for another batch, precision or options than this evaluate")
+        design, order, block = prepared.design, prepared.order, prepared.block
+        made = iter(prepared.blocks)
+        make = lambda part: next(made)
     queues = []
-    n = M.batch_size(design)
-    kin = []            # the batch's kinematics, solved on the first of several blocks
-    done = [0]          # designs launched so far (the blocks come in order, consecutive)
 
     def on_stream(q):
         """Block q's launches and reads on CUDA stream q mod streams (made on the first block)."""
@@ -298,18 +393,10 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
         return wp.ScopedStream(queues[q % len(queues)], sync_enter=False)
 
     def launch(part, st):
-        m = M.batch_size(part)
-        if m == n and solved is None:   # one block: solved in evaluate_launch (its "inputs" stage)
-            return evaluate_launch(part, opts, device, precision, st, group=group)
-        if not kin:
-            whole = solve_kinematics(design) if solved is None else solved
-            kin.append((kinematics_inputs(design, npt, whole), whole,
-                        P.psi_bounds(design, opts, npt, whole) if opts.minima else None))
-        rows = slice(done[0], done[0] + m)
-        done[0] += m
-        return evaluate_launch(part, opts, device, precision, st, kinematics_rows(kin[0][0], rows),
-                               solved_rows(kin[0][1], rows), None if group is None else group[rows],
-                               None if kin[0][2] is None else kin[0][2][rows])
+        clock = P.StageClock(st, lambda: _warp().synchronize_device(device))
+        hb = make(part)
+        clock("inputs")
+        return launch_block(hb, opts, device, precision, clock)
 
     res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
                                on_stream if cuda else None)
@@ -328,19 +415,21 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
     ``group``: the block's rows' groups (rows of kernels.pipeline.row_groups of the whole batch; None:
     row_groups of ``design`` as a batch of its own, which is None for opts.group_size 1); ``lip``: the
     block's rows of kernels.pipeline.psi_bounds of the whole batch (None: computed for ``design``)."""
+    clock = P.StageClock(stages, lambda: _warp().synchronize_device(device))
+    hb = host_block(design, opts, precision, kinematics, solved, group, lip)
+    clock("inputs")
+    return launch_block(hb, opts, device, precision, clock)
+
+
+def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
+    """The device side of one block: :func:`host_block`'s arrays uploaded and the six kernels queued;
+    the handle of :func:`evaluate_launch`. ``clock``: its kernels.pipeline.StageClock."""
     ns = build(precision)
     wp = _warp()
-    clock = P.StageClock(stages, lambda: wp.synchronize_device(device))
     npt = P.dtype(precision)
-    plan = P.launch_plan(design, opts)
-    if kinematics is None:
-        solved = solve_kinematics(design)
-        host = design_arrays(design, npt, solved)
-    else:
-        host = kernel_inputs(design, npt) + (kinematics,)
+    plan, host, lip, runs = hb.plan, hb.host, hb.lip, hb.runs
     n, k, cand, cols, period, iters = plan.n, plan.n_psi, plan.candidates, plan.deep_columns, \
         plan.period, plan.iters
-    clock("inputs")
     inputs = _upload(host, wp, ns, npt, device)
     thr = plan.thresholds.astype(npt)
     out = wp.zeros((n, len(P.RESULT_COLUMNS)), dtype=ns.real, device=device)
@@ -376,17 +465,15 @@ def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages:
         counts = wp.zeros(1, dtype=wp.int32, device=device)    # overlapping deep samples listed
         active = plan.deep_active
         listed = wp.empty(max(1, active), dtype=wp.int32, device=device)
-        lip_w = wp.array(P.psi_bounds(design, opts, npt, solved) if lip is None else lip, dtype=ns.real,
-                         device=device)
+        lip_w = wp.array(lip, dtype=ns.real, device=device)
         ceiling = wp.empty(n, dtype=ns.real, device=device)
-        runs = P.block_runs(design, opts, group)
         grouped = runs is not None
         run_first = wp.array(runs[0] if grouped else np.zeros(2, np.int32), dtype=wp.int32, device=device)
         run_w = wp.array(runs[1] if grouped else np.zeros(1, np.int32), dtype=wp.int32, device=device)
         bound = wp.empty((run_first.shape[0] - 1, 3), dtype=ns.real, device=device)   # per run and metric
         away = wp.zeros(n if grouped else 1, dtype=wp.int32, device=device)            # rows out of play
         clock("upload")
-        shared = placement_table(host, inputs, k, period, wp, ns, npt, device)
+        shared = placement_table(hb.motions, inputs, k, period, wp, ns, device)
         clock("kinematics")
         wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half_w, k, ns.real(period)],
                   outputs=[deep, counts, listed], device=device)

@@ -770,6 +770,42 @@ class TestWarpDialect:
         _same_results(WK.evaluate(d, opts), WK.evaluate(d, opts, device="cpu", precision="float64"))
         _same_results(WK.sweep_minima(d, 61), WK.sweep_minima(d, 61, device="cpu", precision="float32"))
 
+    @pytest.mark.parametrize("precision", ["float32", "float64"])
+    def test_a_batch_prepared_ahead_gives_the_same_results(self, precision):
+        """warp_kernels.prepare (the host side made ahead, as on a GPU: wave order, blocks, the batch's
+        kinematics and ψ bounds; here on the CPU device in blocks of 50) then evaluate(prepared=):
+        every result equal bit for bit to evaluate's own in the same blocks (gear groups, which the
+        blocks cut: two eccentric gears, 84 rows each; without groups, their rows interleaved so
+        that the wave order moves them; at fixed ψ only); prepared for other options, precision or
+        batch size is refused (ValueError)."""
+        WK, why = _warp_devices()
+        if WK is None:
+            pytest.skip(why)
+        from kernels import teeth as T
+        rng = np.random.default_rng(78)
+        d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(2),
+                     x_circ=0.5 + 0.01 * rng.standard_normal(2), w0=0.5 + 0.002 * rng.standard_normal(2))
+        err = T.CircularSplineErrors(0.003 * rng.standard_normal(2), 0.003 * rng.standard_normal(2),
+                                     0.003 * rng.standard_normal((2, 42)))
+        rows = T.engagement_rows(d, err)
+        grouped = T.gear_options(d, R.Options(psi_samples=121))
+        mixed = M.take_designs(rows, np.arange(168).reshape(2, 84).T.reshape(-1))   # gears alternate
+        for batch, opts in ((rows, grouped), (mixed, R.Options(psi_samples=121)),
+                            (rows, replace(grouped, minima=False))):
+            want = WK.evaluate(batch, opts, device="cpu", precision=precision, block=50)
+            prep = WK.prepare(batch, opts, precision, cuda=True, block=50)
+            assert len(prep.blocks) == 4
+            if batch is mixed:
+                assert prep.order is not None
+            got = WK.evaluate(batch, opts, device="cpu", precision=precision, prepared=prep)
+            _same_results(got, want)
+        prep = WK.prepare(rows, grouped, precision, cuda=True, block=50)
+        other = "float64" if precision == "float32" else "float32"
+        for args in ((rows, replace(grouped, psi_samples=61), precision), (rows, grouped, other),
+                     (M.take_designs(rows, slice(0, 84)), grouped, precision)):
+            with pytest.raises(ValueError, match="prepared"):
+                WK.evaluate(args[0], args[1], device="cpu", precision=args[2], prepared=prep)
+
     def test_import_does_not_import_warp(self):
         code = "import sys, kernels.warp_kernels; assert 'warp' not in sys.modules, 'warp imported'"
         res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)

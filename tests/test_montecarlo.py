@@ -202,8 +202,10 @@ def test_the_batch_is_the_backends_when_the_study_gives_none(monkeypatch):
     monkeypatch.setattr(MC, "GPU_BATCH", 4)
     monkeypatch.setattr(MC, "CPU_BATCH", 2)
     calls = []
-    real = MC.evaluate_batch
-    monkeypatch.setattr(MC, "evaluate_batch", lambda kind, nom, st, a, b, *r: calls.append(b - a) or real(kind, nom, st, a, b, *r))
+    for name in ("evaluate_batch", "prepare_batch"):      # a batch here, or made ahead (a GPU's)
+        real = getattr(MC, name)
+        monkeypatch.setattr(MC, name, functools.partial(
+            lambda real, kind, nom, st, a, b, *r: calls.append(b - a) or real(kind, nom, st, a, b, *r), real))
     cpu = get_backend("numpy")
     gpu = type("OnGpu", (type(cpu),), {"gpu": True})()
     assert not cpu.gpu and gpu.gpu
@@ -220,6 +222,44 @@ def test_the_batch_is_the_backends_when_the_study_gives_none(monkeypatch):
     for name in ("cpu", "given"):
         for k, v in runs["gpu"]["metrics"].items():
             assert np.array_equal(v, runs[name]["metrics"][k]), (name, k)
+
+
+def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers():
+    """On a GPU backend (a stand-in: Warp's CPU device flagged ``gpu``, preparing as on a GPU in
+    blocks of 100 rows, kernels.warp_kernels.prepare) the batches' host side is made ahead on other
+    threads (explorer.montecarlo._ahead) and every batch is evaluated from it; every per-sample
+    number equals Warp's CPU backend's batch after batch. kernels.teeth.prepare_teeth makes nothing
+    for the reference or a CPU backend."""
+    import threading
+    pytest.importorskip("warp")
+    from kernels import warp_kernels as WK
+    from kernels.backends import get_backend
+    cpu = get_backend("warp:cpu", "float64")
+    seen = {"threads": set(), "prepared": 0, "calls": 0}
+
+    class OnGpu:
+        gpu, name, device, precision = True, "warp", "cpu", "float64"
+
+        def prepare(self, design, opts=None):
+            seen["threads"].add(threading.current_thread().name)
+            return WK.prepare(design, opts, "float64", cuda=True, block=100)
+
+        def evaluate(self, design, opts=None, prepared=None):
+            seen["calls"] += 1
+            seen["prepared"] += prepared is not None
+            return WK.evaluate(design, opts, device="cpu", precision="float64", prepared=prepared)
+
+    d = nominal()
+    s = settings(samples=10, batch=4, seed=11, tolerances=ALL)
+    want = MC.run_design(d, s, cpu, OPTS)
+    got = MC.run_design(d, s, OnGpu(), OPTS)
+    assert np.array_equal(got["X"], want["X"])
+    for k, v in want["metrics"].items():
+        assert np.array_equal(got["metrics"][k], v, equal_nan=True), k
+    assert seen["prepared"] == 3 and seen["calls"] == 4      # 3 batches ahead; the nominal in place
+    assert seen["threads"] and all(t.startswith("swg-mc-prepare") for t in seen["threads"])
+    gear, err = MC.gears(d, s, MC.rows("mc", s, 42, 0, 4))
+    assert T.prepare_teeth(gear, err, None, OPTS) is None and T.prepare_teeth(gear, err, cpu, OPTS) is None
 
 
 def test_an_input_without_effect_has_no_sobol_index():

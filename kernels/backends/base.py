@@ -3,6 +3,8 @@
 A backend evaluates the model of MODEL.md on some device; the explorer sees only this interface:
 
     be.evaluate(design, options) -> dict     # same keys, units and shapes as reference.evaluate
+    be.prepare(design, options) -> object | None   # its host side made ahead (None: nothing to make)
+    be.evaluate(design, options, prepared=p)        # ... then the same results
     be.sweep(design, psi) -> (h_rg, h_gr, gap_c)   # (n, k) arrays, mm
     be.name, be.device, be.precision, be.gpu, be.call_overhead, be.describe()
 """
@@ -45,7 +47,7 @@ class Backend:
     def sweep(self, design: M.Design, psi):  # pragma: no cover - interface
         raise NotImplementedError
 
-    def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:  # pragma: no cover
+    def evaluate(self, design: M.Design, opts: R.Options | None = None, prepared=None) -> dict:  # pragma: no cover
         """Every metric of MODEL.md §3 for a design or a batch, as ``kernels.reference.evaluate``.
 
         Parameters
@@ -54,6 +56,8 @@ class Backend:
             One design, or a batch (fields of shape (n,)); validated first (kernels.model.validate).
         opts : kernels.reference.Options, optional
             ψ samples, refinement, margins [mm], engaged-teeth thresholds [mm].
+        prepared : object, optional
+            What :meth:`prepare` returned for this design and opts (None: made here if needed).
 
         Returns
         -------
@@ -71,6 +75,14 @@ class Backend:
         3.777
         """
         raise NotImplementedError
+
+    def prepare(self, design: M.Design, opts: R.Options | None = None):
+        """The host side of ``evaluate(design, opts)`` made now, on the calling thread (any thread: it
+        touches no device), for ``evaluate(design, opts, prepared=...)``, which then gives the same
+        results without making it again; None where a backend has nothing worth making ahead (the
+        default: every backend but Warp on a GPU). A caller on a GPU makes the next batch's while the
+        device runs this one's (explorer.montecarlo)."""
+        return None
 
     def describe(self) -> str:
         return f"{self.name} ({self.device}, {self.precision})"

@@ -21,5 +21,5 @@ class NumpyBackend(Backend):
         cl = R.Clearance(design)
         return cl.sweep(np.broadcast_to(np.asarray(psi, dtype=float), (cl.n, np.shape(psi)[-1])))
 
-    def evaluate(self, design, opts=None):
-        return R.evaluate(design, opts)
+    def evaluate(self, design, opts=None, prepared=None):
+        return R.evaluate(design, opts)        # prepare() makes nothing here: prepared is None

@@ -53,7 +53,8 @@ class OpenCLBackend(Backend):
     def sweep(self, design: M.Design, psi):
         return self._K.sweep(design, psi, device=self._device, precision=self.precision)
 
-    def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:
+    def evaluate(self, design: M.Design, opts: R.Options | None = None, prepared=None) -> dict:
+        # prepare() makes nothing here (base.Backend): prepared is None
         return self._K.evaluate(design, opts, device=self._device, precision=self.precision)
 
     def sweep_minima(self, design: M.Design, n_psi: int, with_gap: bool = True):

@@ -94,8 +94,19 @@ class WarpBackend(Backend):
         return self._split(lambda d: self._W.sweep(d, psi, device=self.device, precision=self.precision),
                            design, "sweep", even=True)
 
-    def evaluate(self, design: M.Design, opts: R.Options | None = None) -> dict:
+    def prepare(self, design: M.Design, opts: R.Options | None = None):
+        """On a GPU, the host side of ``evaluate(design, opts)`` made now (kernels.warp_kernels.prepare;
+        NumPy only, so another thread may make the next batch's while the GPU runs this one's); None
+        on the CPU (its blocks run on the cores already)."""
+        if not self.gpu:
+            return None
+        return self._W.prepare(design, opts or R.Options(), self.precision, cuda=True)
+
+    def evaluate(self, design: M.Design, opts: R.Options | None = None, prepared=None) -> dict:
         opts = opts or R.Options()
+        if prepared is not None:
+            return self._W.evaluate(design, opts, device=self.device, precision=self.precision,
+                                    prepared=prepared)
         return self._split(lambda d, o: self._W.evaluate(d, o, device=self.device, precision=self.precision),
                            design, "evaluate", opts, even=not opts.minima)   # at fixed ψ: alike
 
