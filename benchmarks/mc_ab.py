@@ -3,8 +3,9 @@ commit unpacked beside it): samples per second of kernels.teeth.evaluate_teeth o
 tolerances of benchmarks/mc_speed.py, each checkout in its own process, alternating ``--repeat``
 times, and whether every reduced result of every sample is the same, bit for bit.
 
-    python benchmarks/mc_ab.py --other ../old [--backend warp:cuda:0] [--precision float32]
-        [--samples 8192] [--batch 2048] [--psi 361] [--rigid auto] [--repeat 2]
+    python benchmarks/mc_ab.py [--other ../old] [--backend warp:cuda:0] [--precision float32]
+        [--samples 8192] [--batch 2048] [--psi 361] [--rigid auto] [--repeat 2] [--via rows]
+        [--ahead N] [--procs N]      (no --other: this checkout alone)
 
 ``--rigid``: auto (evaluate_teeth's default), on or off (its ``rigid`` argument). A run's first batch
 is evaluated once more before the clock starts (kernels loaded, caches warm). ``--via rows``: the
@@ -40,6 +41,8 @@ def worker(a):
                for j in range(0, a.samples, a.batch)]
     if a.ahead is not None and hasattr(MC, "PREPARE_AHEAD"):
         MC.PREPARE_AHEAD = a.ahead
+    if a.procs is not None and hasattr(MC, "PREPARE_PROCESSES"):
+        MC.PREPARE_PROCESSES = a.procs
     T.evaluate_teeth(*batches[0], be, opts, rigid=rigid)
     out = []
     t = time.perf_counter()
@@ -65,6 +68,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--via", choices=("teeth", "rows"), default="teeth")
     ap.add_argument("--ahead", type=int, help="explorer.montecarlo.PREPARE_AHEAD (--via rows; where it exists)")
+    ap.add_argument("--procs", type=int, help="explorer.montecarlo.PREPARE_PROCESSES (--via rows; where it exists)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--dump", help=argparse.SUPPRESS)
     a = ap.parse_args()
@@ -72,11 +76,11 @@ def main():
         return worker(a)
     import numpy as np
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    trees = {"this": here, "other": os.path.abspath(a.other)}
+    trees = {"this": here, "other": os.path.abspath(a.other)} if a.other else {"this": here}
     tmp = tempfile.mkdtemp()
     rates = {name: [] for name in trees}
     args = [f"--{k}={getattr(a, k)}" for k in ("backend", "precision", "samples", "batch", "psi", "rigid", "via")]
-    args += [f"--ahead={a.ahead}"] if a.ahead is not None else []
+    args += [f"--{k}={getattr(a, k)}" for k in ("ahead", "procs") if getattr(a, k) is not None]
     for _ in range(a.repeat):
         for name, tree in trees.items():
             dump = os.path.join(tmp, f"{name}.npz")
@@ -85,14 +89,16 @@ def main():
             if p.returncode:
                 sys.exit(f"{name} ({tree}) failed:\n{p.stderr[-3000:]}")
             rates[name].append(json.loads(p.stdout.strip().splitlines()[-1])["samples_per_s"])
-    x, y = np.load(os.path.join(tmp, "this.npz")), np.load(os.path.join(tmp, "other.npz"))
-    differ = {k: int(np.count_nonzero(x[k] != y[k])) for k in x.files if k in y.files}
     print(f"{a.backend} {a.precision}, {a.samples} samples in batches of {a.batch}, {a.psi} ψ, rigid {a.rigid}, "
-          f"via {a.via}:")
+          f"via {a.via}" + "".join(f", {k} {getattr(a, k)}" for k in ("ahead", "procs") if getattr(a, k) is not None)
+          + ":")
     for name in trees:
         print(f"  {name:5s} {trees[name]}: " + ", ".join(f"{r:.0f}" for r in rates[name]) + " samples/s")
-    print(f"  ratio this/other (best of each): {max(rates['this']) / max(rates['other']):.2f}; samples "
-          f"differing per key: {sum(differ.values())} in all" + ("" if not any(differ.values()) else f" {differ}"))
+    if "other" in trees:
+        x, y = np.load(os.path.join(tmp, "this.npz")), np.load(os.path.join(tmp, "other.npz"))
+        differ = {k: int(np.count_nonzero(x[k] != y[k])) for k in x.files if k in y.files}
+        print(f"  ratio this/other (best of each): {max(rates['this']) / max(rates['other']):.2f}; samples "
+              f"differing per key: {sum(differ.values())} in all" + ("" if not any(differ.values()) else f" {differ}"))
 
 
 if __name__ == "__main__":

@@ -38,7 +38,9 @@ bootstrap uncertainty, or a bootstrap half width exceeds 0.1, with a sensitivity
 """
 from __future__ import annotations
 
+import itertools
 import math
+import os
 import time
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
@@ -46,6 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from kernels import inputs as I
 from kernels import model as M
 from kernels import reference as R
 from kernels import teeth as T
@@ -465,7 +468,17 @@ def evaluate_batch(kind: str, nominal: M.Design, settings: Settings, start: int,
     return T.evaluate_teeth(design, errors, backend, opts)
 
 
-PREPARE_AHEAD = 2    # on a GPU, batches whose host side is made on threads of their own meanwhile
+PREPARE_AHEAD = 2         # on a GPU, batches whose host side is made meanwhile, at least
+PREPARE_PROCESSES = None  # ... by this many processes (None: prepare_processes(); 0: threads of this one)
+
+
+def prepare_processes() -> int:
+    """Processes that make a GPU Monte Carlo's batches ahead: PREPARE_PROCESSES, else a quarter of
+    the host's CPUs, at most 4 (0 below 8 CPUs: threads of this process then, whose NumPy shares
+    one interpreter lock; a batch's host side is ≈ 1 s of one core for 2048 samples)."""
+    if PREPARE_PROCESSES is not None:
+        return int(PREPARE_PROCESSES)
+    return min(4, I.host_threads() // 4) if I.host_threads() >= 8 else 0
 
 
 def prepare_batch(kind: str, nominal: M.Design, settings: Settings, start: int, stop: int, backend,
@@ -476,28 +489,75 @@ def prepare_batch(kind: str, nominal: M.Design, settings: Settings, start: int, 
     return design, errors, T.prepare_teeth(design, errors, backend, opts)
 
 
+class _Preparing:
+    """A backend's stand-in in a worker process: ``gpu`` and ``prepare`` (its preparer), all that
+    kernels.teeth.prepare_teeth reads."""
+    gpu = True
+
+    def __init__(self, make):
+        self.prepare = make
+
+
+def prepare_elsewhere(kind: str, nominal: M.Design, settings: Settings, start: int, stop: int, make,
+                      opts: R.Options):
+    """:func:`prepare_batch` in a worker process, with the backend's ``preparer()`` function ``make``:
+    the prepared host side without the engagement rows (evaluate reads only the blocks' arrays)."""
+    design, errors, made = prepare_batch(kind, nominal, settings, start, stop, _Preparing(make), opts)
+    if made is not None:
+        made = T.PreparedTeeth(None, made.opts, made.backend)
+    return design, errors, made
+
+
+_workers: dict = {}       # processes -> ProcessPoolExecutor, started once per process
+
+
+def _worker_start(threads: int):
+    os.environ["SWG_HOST_THREADS"] = str(threads)
+
+
+def _process_pool(count: int):
+    """A ProcessPoolExecutor of ``count`` spawned workers (no CUDA context or thread is forked), kept
+    for later runs of this process; each builds inputs on its share of the host's cores."""
+    if count not in _workers:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        _workers[count] = ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("spawn"),
+                                              initializer=_worker_start,
+                                              initargs=(max(1, I.host_threads() // (count + 1)),))
+    return _workers[count]
+
+
 def _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
-    """(start, metrics) of each batch in order, the host side of the next PREPARE_AHEAD batches made on
-    threads meanwhile (NumPy releases the GIL), so that a GPU's kernels of one batch run while the
-    host makes the next ones' inputs; the same numbers as :func:`evaluate_batch` one after another
-    (kernels.backends.base.Backend.prepare)."""
-    with ThreadPoolExecutor(PREPARE_AHEAD, thread_name_prefix="swg-mc-prepare") as ex:
-        todo = iter(starts)
-        queue = deque()
-
-        def submit():
-            a = next(todo, None)
-            if a is not None:
-                queue.append((a, ex.submit(prepare_batch, kind, nominal, settings, a, min(a + size, stop),
-                                           backend, opts)))
-
-        for _ in range(PREPARE_AHEAD):
-            submit()
+    """(start, metrics) of each batch in order, the host side of the next batches made meanwhile, so
+    that a GPU's kernels of one batch run while the host makes the next ones' inputs: by
+    :func:`prepare_processes` worker processes (the backend's ``preparer``), else on PREPARE_AHEAD
+    threads of this process (NumPy releases the interpreter lock in its loops, not between them).
+    The same numbers as :func:`evaluate_batch` one after another (kernels.backends.base.Backend.prepare)."""
+    make = getattr(backend, "preparer", lambda: None)()
+    count = prepare_processes() if make is not None else 0
+    if count > 0:
+        pool, local, depth = _process_pool(count), None, max(PREPARE_AHEAD, count + 1)
+        task = lambda a: pool.submit(prepare_elsewhere, kind, nominal, settings, a, min(a + size, stop), make, opts)
+    else:
+        local = pool = ThreadPoolExecutor(PREPARE_AHEAD, thread_name_prefix="swg-mc-prepare")
+        depth = PREPARE_AHEAD
+        task = lambda a: pool.submit(prepare_batch, kind, nominal, settings, a, min(a + size, stop), backend, opts)
+    todo = iter(starts)
+    queue = deque()
+    try:
+        for a in itertools.islice(todo, depth):
+            queue.append((a, task(a)))
         while queue:
             a, fut = queue.popleft()
             design, errors, prepared = fut.result()
-            submit()
+            for b in itertools.islice(todo, 1):
+                queue.append((b, task(b)))
             yield a, T.evaluate_teeth(design, errors, backend, opts, prepared=prepared)
+    finally:
+        for _, fut in queue:
+            fut.cancel()
+        if local is not None:
+            local.shutdown(wait=True, cancel_futures=True)
 
 
 def batch_task(start: int, job: dict) -> dict:

@@ -231,7 +231,7 @@ def collect(out: np.ndarray, engaged: np.ndarray) -> dict:
 
 
 def evaluate_in_blocks(design: M.Design, launch, collect_block, block: int | None = None,
-                       gpu: bool = False, stages: dict | None = None, scope=None) -> dict:
+                       gpu: bool = False, stages: dict | None = None, scope=None, parts=None) -> dict:
     """reference.evaluate's dict of the batch ``design``, from a dialect's ``launch(part, stages)`` (one
     block's work queued; returns a handle) and ``collect_block(handle)`` (waits for it; its dict).
 
@@ -240,16 +240,22 @@ def evaluate_in_blocks(design: M.Design, launch, collect_block, block: int | Non
     the host builds a block's inputs while the device runs the ones before; a design's result does
     not depend on its block. ``stages`` (a dict, kernels.pipeline.StageClock) is timed on a one-block
     evaluation only. ``scope``: None, or a function q → context manager under which block q is
-    launched and collected (Warp's CUDA streams), called only when there are several blocks."""
-    n = M.batch_size(design)
-    if block is None:
-        block = PIPELINE_DESIGNS if (gpu and stages is None) else n
-    block = max(1, int(block))
-    if n <= block:
-        return collect_block(launch(design, stages))
+    launched and collected (Warp's CUDA streams), called only when there are several blocks.
+    ``parts``: the blocks already made (a list; each handed to ``launch`` in turn), instead of
+    ``design``'s blocks of ``block`` designs (``design`` and ``block`` are then not read)."""
+    if parts is None:
+        n = M.batch_size(design)
+        if block is None:
+            block = PIPELINE_DESIGNS if (gpu and stages is None) else n
+        block = max(1, int(block))
+        if n <= block:
+            return collect_block(launch(design, stages))
+        parts = design_blocks(design, block)
+    elif len(parts) == 1:
+        return collect_block(launch(parts[0], stages))
     within = scope or (lambda q: contextlib.nullcontext())
     pending = []
-    for q, part in enumerate(design_blocks(design, block)):
+    for q, part in enumerate(parts):
         with within(q):
             pending.append(launch(part, None))
     parts = []

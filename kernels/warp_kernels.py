@@ -262,6 +262,13 @@ class HostBlock:
     def __init__(self, design, plan, host, lip, runs, motions):
         self.design, self.plan, self.host, self.lip, self.runs, self.motions = design, plan, host, lip, runs, motions
 
+    def __getstate__(self):
+        return {k: getattr(self, k) for k in self.__slots__}
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            setattr(self, k, v)
+
 
 def host_block(design: M.Design, opts, precision: str, kinematics=None, solved=None, group=None,
                lip=None) -> HostBlock:
@@ -294,6 +301,19 @@ class Prepared:
     def __init__(self, design, order, block, blocks, opts, precision, n):
         self.design, self.order, self.block, self.blocks = design, order, block, blocks
         self.opts, self.precision, self.n = opts, precision, n
+
+    def portable(self) -> "Prepared":
+        """The same without its designs (which evaluate does not read), to send between processes:
+        the blocks' arrays only (≈ 140 MB for a 2048-sample Monte Carlo batch in float32)."""
+        blocks = [HostBlock(None, b.plan, b.host, b.lip, b.runs, b.motions) for b in self.blocks]
+        return Prepared(None, self.order, self.block, blocks, self.opts, self.precision, self.n)
+
+    def __getstate__(self):
+        return {k: getattr(self, k) for k in self.__slots__}
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            setattr(self, k, v)
 
 
 def _host_side(design: M.Design, opts, precision: str, cuda: bool, block, stages):
@@ -365,7 +385,8 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     the SMs that another's last threads leave idle. ``stages``: a dict to receive the seconds of
     each stage of a one-block evaluation (kernels.pipeline.StageClock; the device is then
     synchronised between them). ``prepared``: :func:`prepare` of this design, opts and precision
-    (its block size taken; ValueError if made for another batch size, precision or options).
+    (its blocks taken; ``design`` may then be None, as for a :meth:`Prepared.portable` one made in
+    another process; ValueError if made for another batch size, precision or options).
 
     Exact kinematics and the ψ-Lipschitz bounds are computed once for the whole batch, and each block
     gets its designs' rows of them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave
@@ -373,15 +394,14 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     order)."""
     opts = P.check_options(opts)
     cuda = str(device).startswith("cuda")
+    parts = None
     if prepared is None:
         design, order, block, make = _host_side(design, opts, precision, cuda, block, stages)
     else:
-        if (prepared.n != M.batch_size(design) or prepared.precision != precision
+        if ((design is not None and prepared.n != M.batch_size(design)) or prepared.precision != precision
                 or not P.same_options(prepared.opts, opts)):
             raise ValueError("prepared: made for another batch, precision or options than this evaluate")
-        design, order, block = prepared.design, prepared.order, prepared.block
-        made = iter(prepared.blocks)
-        make = lambda part: next(made)
+        order, parts, make = prepared.order, prepared.blocks, (lambda hb: hb)
     queues = []
 
     def on_stream(q):
@@ -399,7 +419,7 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
         return launch_block(hb, opts, device, precision, clock)
 
     res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
-                               on_stream if cuda else None)
+                               on_stream if cuda else None, parts=parts)
     return res if order is None else P.in_order(res, order)
 
 

@@ -224,18 +224,22 @@ def test_the_batch_is_the_backends_when_the_study_gives_none(monkeypatch):
             assert np.array_equal(v, runs[name]["metrics"][k]), (name, k)
 
 
-def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers():
-    """On a GPU backend (a stand-in: Warp's CPU device flagged ``gpu``, preparing as on a GPU in
-    blocks of 100 rows, kernels.warp_kernels.prepare) the batches' host side is made ahead on other
-    threads (explorer.montecarlo._ahead) and every batch is evaluated from it; every per-sample
-    number equals Warp's CPU backend's batch after batch. kernels.teeth.prepare_teeth makes nothing
-    for the reference or a CPU backend."""
+@pytest.mark.parametrize("processes", [0, 2])
+def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkeypatch):
+    """On a GPU backend (a stand-in: Warp's CPU device flagged ``gpu``, preparing as on a GPU,
+    kernels.warp_kernels.prepare) the batches' host side is made ahead (explorer.montecarlo._ahead),
+    on threads of this process (in blocks of 100 rows) or in 2 worker processes (the backend's
+    ``preparer``: kernels.backends.warp.prepare_portable, sent back without the rows), and every
+    batch is evaluated from it; every per-sample number equals Warp's CPU backend's batch after
+    batch. kernels.teeth.prepare_teeth makes nothing for the reference or a CPU backend."""
     import threading
     pytest.importorskip("warp")
     from kernels import warp_kernels as WK
     from kernels.backends import get_backend
+    from kernels.backends import warp as BW
     cpu = get_backend("warp:cpu", "float64")
-    seen = {"threads": set(), "prepared": 0, "calls": 0}
+    seen = {"threads": set(), "prepared": 0, "calls": 0, "rows": 0}
+    monkeypatch.setattr(MC, "PREPARE_PROCESSES", processes)
 
     class OnGpu:
         gpu, name, device, precision = True, "warp", "cpu", "float64"
@@ -244,9 +248,13 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers():
             seen["threads"].add(threading.current_thread().name)
             return WK.prepare(design, opts, "float64", cuda=True, block=100)
 
+        def preparer(self):
+            return functools.partial(BW.prepare_portable, precision="float64")
+
         def evaluate(self, design, opts=None, prepared=None):
             seen["calls"] += 1
             seen["prepared"] += prepared is not None
+            seen["rows"] += design is not None
             return WK.evaluate(design, opts, device="cpu", precision="float64", prepared=prepared)
 
     d = nominal()
@@ -257,9 +265,13 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers():
     for k, v in want["metrics"].items():
         assert np.array_equal(got["metrics"][k], v, equal_nan=True), k
     assert seen["prepared"] == 3 and seen["calls"] == 4      # 3 batches ahead; the nominal in place
-    assert seen["threads"] and all(t.startswith("swg-mc-prepare") for t in seen["threads"])
+    if processes:
+        assert not seen["threads"] and seen["rows"] == 1      # made elsewhere, sent without rows
+    else:
+        assert seen["threads"] and all(t.startswith("swg-mc-prepare") for t in seen["threads"])
     gear, err = MC.gears(d, s, MC.rows("mc", s, 42, 0, 4))
     assert T.prepare_teeth(gear, err, None, OPTS) is None and T.prepare_teeth(gear, err, cpu, OPTS) is None
+    assert cpu.preparer() is None
 
 
 def test_an_input_without_effect_has_no_sobol_index():

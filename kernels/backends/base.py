@@ -5,6 +5,7 @@ A backend evaluates the model of MODEL.md on some device; the explorer sees only
     be.evaluate(design, options) -> dict     # same keys, units and shapes as reference.evaluate
     be.prepare(design, options) -> object | None   # its host side made ahead (None: nothing to make)
     be.evaluate(design, options, prepared=p)        # ... then the same results
+    be.preparer() -> f | None                       # f(design, options): prepare in another process
     be.sweep(design, psi) -> (h_rg, h_gr, gap_c)   # (n, k) arrays, mm
     be.name, be.device, be.precision, be.gpu, be.call_overhead, be.describe()
 """
@@ -82,6 +83,12 @@ class Backend:
         results without making it again; None where a backend has nothing worth making ahead (the
         default: every backend but Warp on a GPU). A caller on a GPU makes the next batch's while the
         device runs this one's (explorer.montecarlo)."""
+        return None
+
+    def preparer(self):
+        """A picklable function ``f(design, opts)`` that makes what :meth:`prepare` makes, in another
+        process (without the designs: only what evaluate reads, to send back), or None where prepare
+        makes nothing (the default)."""
         return None
 
     def describe(self) -> str:

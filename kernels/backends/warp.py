@@ -1,6 +1,7 @@
 """The ``warp`` backend: kernels/warp_kernels.py on ``cuda:N`` or ``cpu`` (Warp imported on first use)."""
 from __future__ import annotations
 
+import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 
@@ -23,6 +24,13 @@ def _wp():
     except ImportError:
         raise BackendError("backend warp: warp-lang is not installed (pip install warp-lang)") from None
     return W, wp
+
+
+def prepare_portable(design: M.Design, opts: R.Options, precision: str):
+    """kernels.warp_kernels.prepare for a CUDA device, without its designs (Prepared.portable): what
+    WarpBackend.preparer's function does in another process (imports NumPy and the host side only)."""
+    from .. import warp_kernels as W
+    return W.prepare(design, opts, precision, cuda=True).portable()
 
 
 def cuda_available() -> bool:
@@ -101,6 +109,13 @@ class WarpBackend(Backend):
         if not self.gpu:
             return None
         return self._W.prepare(design, opts or R.Options(), self.precision, cuda=True)
+
+    def preparer(self):
+        """On a GPU, :func:`prepare_portable` for this precision (picklable: made in another process
+        and sent back without its designs); None on the CPU."""
+        if not self.gpu:
+            return None
+        return functools.partial(prepare_portable, precision=self.precision)
 
     def evaluate(self, design: M.Design, opts: R.Options | None = None, prepared=None) -> dict:
         opts = opts or R.Options()
