@@ -8,7 +8,8 @@ times, and whether every reduced result of every sample is the same, bit for bit
         [--ahead N] [--procs N]      (no --other: this checkout alone)
 
 ``--rigid``: auto (evaluate_teeth's default), on or off (its ``rigid`` argument). A run's first batch
-is evaluated once more before the clock starts (kernels loaded, caches warm). ``--via rows``: the
+is evaluated once more before the clock starts (kernels loaded, caches warm; via rows, the first
+two batches, so that the processes that make batches ahead are started). ``--via rows``: the
 batches as ``swg mc`` runs them (explorer.montecarlo.evaluate_rows: the samples drawn inside the
 clock; on a GPU the next batches' host side made ahead where the checkout does so; rigid auto only)
 instead of evaluate_teeth on batches drawn before the clock.
@@ -44,6 +45,8 @@ def worker(a):
     if a.procs is not None and hasattr(MC, "PREPARE_PROCESSES"):
         MC.PREPARE_PROCESSES = a.procs
     T.evaluate_teeth(*batches[0], be, opts, rigid=rigid)
+    if a.via == "rows":          # two batches: also the worker processes that make batches ahead started
+        MC.evaluate_rows("mc", NOMINAL, settings, 0, min(2 * a.batch, a.samples), be, opts)
     out = []
     t = time.perf_counter()
     if a.via == "rows":
