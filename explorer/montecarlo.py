@@ -44,6 +44,7 @@ import os
 import time
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -532,7 +533,9 @@ def _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
     that a GPU's kernels of one batch run while the host makes the next ones' inputs: by
     :func:`prepare_processes` worker processes (the backend's ``preparer``), else on PREPARE_AHEAD
     threads of this process (NumPy releases the interpreter lock in its loops, not between them).
-    The same numbers as :func:`evaluate_batch` one after another (kernels.backends.base.Backend.prepare)."""
+    The same numbers as :func:`evaluate_batch` one after another (kernels.backends.base.Backend.prepare).
+    Should a worker process die, the rest is evaluated here, batch after batch (the next run starts
+    new workers)."""
     make = getattr(backend, "preparer", lambda: None)()
     count = prepare_processes() if make is not None else 0
     if count > 0:
@@ -544,18 +547,34 @@ def _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
         task = lambda a: pool.submit(prepare_batch, kind, nominal, settings, a, min(a + size, stop), backend, opts)
     todo = iter(starts)
     queue = deque()
+    broken = False
     try:
         for a in itertools.islice(todo, depth):
             queue.append((a, task(a)))
         while queue:
             a, fut = queue.popleft()
-            design, errors, prepared = fut.result()
-            for b in itertools.islice(todo, 1):
-                queue.append((b, task(b)))
-            yield a, T.evaluate_teeth(design, errors, backend, opts, prepared=prepared)
+            made = None
+            if not broken:
+                try:
+                    made = fut.result()
+                except BrokenProcessPool:       # a worker died (killed, out of memory): the rest here
+                    broken = True
+                    _workers.pop(count, None)
+                    for _, f in queue:
+                        f.cancel()
+            if not broken:
+                for b in itertools.islice(todo, 1):
+                    queue.append((b, task(b)))
+            elif not queue:
+                queue.extend((b, None) for b in itertools.islice(todo, 1))
+            if made is None:
+                yield a, evaluate_batch(kind, nominal, settings, a, min(a + size, stop), backend, opts)
+            else:
+                yield a, T.evaluate_teeth(made[0], made[1], backend, opts, prepared=made[2])
     finally:
         for _, fut in queue:
-            fut.cancel()
+            if fut is not None:
+                fut.cancel()
         if local is not None:
             local.shutdown(wait=True, cancel_futures=True)
 

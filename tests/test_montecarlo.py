@@ -274,6 +274,42 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkey
     assert cpu.preparer() is None
 
 
+def _die_in_worker(design, opts):
+    """A preparer whose worker process dies (test_a_dead_preparing_process_...)."""
+    os._exit(3)
+
+
+def test_a_dead_preparing_process_leaves_the_run_to_this_one(monkeypatch):
+    """A worker process that makes batches ahead dies (here: its preparer exits): the batches are
+    evaluated in this process instead, with the same numbers as a CPU backend's; the broken pool is
+    dropped (the next run starts a new one)."""
+    pytest.importorskip("warp")
+    from kernels.backends import get_backend
+    cpu = get_backend("warp:cpu", "float64")
+    monkeypatch.setattr(MC, "PREPARE_PROCESSES", 3)
+
+    class OnGpu:
+        gpu, name, device, precision = True, "warp", "cpu", "float64"
+
+        def prepare(self, design, opts=None):
+            return None
+
+        def preparer(self):
+            return _die_in_worker
+
+        def evaluate(self, design, opts=None, prepared=None):
+            assert prepared is None
+            return cpu.evaluate(design, opts)
+
+    d = nominal()
+    s = settings(samples=10, batch=4, seed=12, tolerances=ALL)
+    want = MC.run_design(d, s, cpu, OPTS)
+    got = MC.run_design(d, s, OnGpu(), OPTS)
+    for k, v in want["metrics"].items():
+        assert np.array_equal(got["metrics"][k], v, equal_nan=True), k
+    assert 3 not in MC._workers
+
+
 def test_an_input_without_effect_has_no_sobol_index():
     d = nominal()
     s = MC.parse_settings({"samples": 4, "sensitivity_samples": 16, "expansion_flex_per_K": 0.0,
