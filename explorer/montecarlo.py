@@ -512,6 +512,14 @@ def prepare_elsewhere(kind: str, nominal: M.Design, settings: Settings, start: i
 _workers: dict = {}       # processes -> ProcessPoolExecutor, started once per process
 
 
+def _stop_workers():
+    """At exit: the workers stopped and dropped while the interpreter is whole (an executor collected
+    during its teardown reports an ignored AttributeError)."""
+    while _workers:
+        _, pool = _workers.popitem()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def _worker_start(threads: int):
     os.environ["SWG_HOST_THREADS"] = str(threads)
 
@@ -520,8 +528,11 @@ def _process_pool(count: int):
     """A ProcessPoolExecutor of ``count`` spawned workers (no CUDA context or thread is forked), kept
     for later runs of this process; each builds inputs on its share of the host's cores."""
     if count not in _workers:
+        import atexit
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
+        if not _workers:
+            atexit.register(_stop_workers)
         _workers[count] = ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("spawn"),
                                               initializer=_worker_start,
                                               initargs=(max(1, I.host_threads() // (count + 1)),))
