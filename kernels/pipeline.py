@@ -233,7 +233,8 @@ def collect(out: np.ndarray, engaged: np.ndarray) -> dict:
 def evaluate_in_blocks(design: M.Design, launch, collect_block, block: int | None = None,
                        gpu: bool = False, stages: dict | None = None, scope=None, parts=None) -> dict:
     """reference.evaluate's dict of the batch ``design``, from a dialect's ``launch(part, stages)`` (one
-    block's work queued; returns a handle) and ``collect_block(handle)`` (waits for it; its dict).
+    block's work queued; returns a handle) and ``collect_block(handle)`` (waits for it; its dict, or
+    a tuple of arrays, joined item by item: :func:`concat_results`).
 
     A batch larger than ``block`` designs (None: PIPELINE_DESIGNS on a GPU unless ``stages`` are
     timed, else the whole batch) is launched block after block, then collected in order, so that

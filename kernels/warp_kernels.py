@@ -418,8 +418,8 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
         clock("inputs")
         return launch_block(hb, opts, device, precision, clock)
 
-    res = P.evaluate_in_blocks(design, launch, evaluate_collect, block, cuda, stages,
-                               on_stream if cuda else None, parts=parts)
+    res = P.collect(*P.evaluate_in_blocks(design, launch, _read, block, cuda, stages,
+                                          on_stream if cuda else None, parts=parts))
     return res if order is None else P.in_order(res, order)
 
 
@@ -534,12 +534,18 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
     return out, eng, clock, keep
 
 
+def _read(handle):
+    """The arrays (out, eng) an :func:`evaluate_launch` wrote, read back (waits for its kernels, on
+    the current stream): a batch's blocks are joined as these, then made a dict once."""
+    out, eng, clock, _ = handle
+    arrays = (out.numpy(), eng.numpy())
+    clock("read")
+    return arrays
+
+
 def evaluate_collect(handle) -> dict:
     """The results of an :func:`evaluate_launch` (waits for its kernels, on the current stream)."""
-    out, eng, clock, _ = handle
-    res = P.collect(out.numpy(), eng.numpy())
-    clock("read")
-    return res
+    return P.collect(*_read(handle))
 
 
 def sweep_minima(design: M.Design, n_psi: int, device: str = "cpu", precision: str = "float32",
