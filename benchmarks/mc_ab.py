@@ -43,7 +43,7 @@ def worker(a):
     if a.ahead is not None and hasattr(MC, "PREPARE_AHEAD"):
         MC.PREPARE_AHEAD = a.ahead
     if a.procs is not None and hasattr(MC, "PREPARE_PROCESSES"):
-        MC.PREPARE_PROCESSES = a.procs
+        MC.PREPARE_PROCESSES = None if a.procs < 0 else a.procs
     T.evaluate_teeth(*batches[0], be, opts, rigid=rigid)
     if a.via == "rows":          # two batches: also the worker processes that make batches ahead started
         MC.evaluate_rows("mc", NOMINAL, settings, 0, min(2 * a.batch, a.samples), be, opts)
@@ -71,7 +71,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--via", choices=("teeth", "rows"), default="teeth")
     ap.add_argument("--ahead", type=int, help="explorer.montecarlo.PREPARE_AHEAD (--via rows; where it exists)")
-    ap.add_argument("--procs", type=int, help="explorer.montecarlo.PREPARE_PROCESSES (--via rows; where it exists)")
+    ap.add_argument("--procs", type=int, help="explorer.montecarlo.PREPARE_PROCESSES (--via rows; where it exists; -1: automatic)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--dump", help=argparse.SUPPRESS)
     a = ap.parse_args()

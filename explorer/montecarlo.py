@@ -470,13 +470,15 @@ def evaluate_batch(kind: str, nominal: M.Design, settings: Settings, start: int,
 
 
 PREPARE_AHEAD = 2         # on a GPU, batches whose host side is made meanwhile, at least
-PREPARE_PROCESSES = None  # ... by this many processes (None: prepare_processes(); 0: threads of this one)
+PREPARE_PROCESSES = 0     # ... by this many worker processes (0: threads of this one; None: automatic)
 
 
 def prepare_processes() -> int:
-    """Processes that make a GPU Monte Carlo's batches ahead: PREPARE_PROCESSES, else a quarter of
-    the host's CPUs, at most 4 (0 below 8 CPUs: threads of this process then, whose NumPy shares
-    one interpreter lock; a batch's host side is ≈ 1 s of one core for 2048 samples)."""
+    """Processes that make a GPU Monte Carlo's batches ahead: PREPARE_PROCESSES, or where that is
+    None a quarter of the host's CPUs, at most 4 (0 below 8 CPUs). 0 (the default): threads of this
+    process, whose NumPy shares one interpreter lock. Workers are spawned, and a spawned worker
+    imports the main script again: a script that sets this needs the ``if __name__ == "__main__":``
+    guard (Python's multiprocessing); should a worker die, this process evaluates the rest."""
     if PREPARE_PROCESSES is not None:
         return int(PREPARE_PROCESSES)
     return min(4, I.host_threads() // 4) if I.host_threads() >= 8 else 0
