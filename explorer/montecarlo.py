@@ -469,7 +469,7 @@ def evaluate_batch(kind: str, nominal: M.Design, settings: Settings, start: int,
     return T.evaluate_teeth(design, errors, backend, opts)
 
 
-PREPARE_AHEAD = 2         # on a GPU, batches whose host side is made meanwhile, at least
+PREPARE_AHEAD = 2         # on a GPU, batches whose host side is made meanwhile, at least (0: none)
 PREPARE_PROCESSES = 0     # ... by this many worker processes (0: threads of this one; None: automatic)
 
 
@@ -614,7 +614,7 @@ def evaluate_rows(kind: str, nominal: M.Design, settings: Settings, start: int, 
     size = batch_size(settings, backend, cluster)
     starts = list(range(start, stop, size))
     parts = {}
-    if cluster is None and getattr(backend, "gpu", False) and len(starts) > 1:
+    if cluster is None and getattr(backend, "gpu", False) and len(starts) > 1 and PREPARE_AHEAD > 0:
         for a, part in _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
             parts[a] = part
             if on_batch:

@@ -272,6 +272,12 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkey
     gear, err = MC.gears(d, s, MC.rows("mc", s, 42, 0, 4))
     assert T.prepare_teeth(gear, err, None, OPTS) is None and T.prepare_teeth(gear, err, cpu, OPTS) is None
     assert cpu.preparer() is None
+    monkeypatch.setattr(MC, "PREPARE_AHEAD", 0)               # none ahead: batch after batch
+    seen["prepared"] = 0
+    again = MC.run_design(d, s, OnGpu(), OPTS)
+    assert seen["prepared"] == 0
+    for k, v in want["metrics"].items():
+        assert np.array_equal(again["metrics"][k], v, equal_nan=True), k
 
 
 def _die_in_worker(design, opts):
