@@ -6,7 +6,7 @@ benchmarks/mc_speed.py's gear and nine tolerances through explorer.montecarlo.ev
 each mode: ``seq`` (PREPARE_AHEAD 0: one batch after another), ``0`` (made ahead on threads, the
 default) or a number of worker processes (PREPARE_PROCESSES). Two batches first (workers started).
 
-    python benchmarks/mc_ahead.py [--batches 6] [--batch 2048] [--gpu-s 0.39] seq 0 2
+    python benchmarks/mc_ahead.py [--batches 6] [--batch 2048] [--gpu-s 0.39] [--calls 700] seq 0 2
 """
 import argparse
 import functools
@@ -31,8 +31,8 @@ class StandIn:
     """A GPU stand-in: Warp's host side, the kernels a sleep (results zeros: timing only)."""
     gpu, name, device, precision = True, "stand-in", "none", "float32"
 
-    def __init__(self, gpu_s):
-        self.gpu_s = gpu_s
+    def __init__(self, gpu_s, calls):
+        self.gpu_s, self.calls = gpu_s, calls
 
     def prepare(self, design, opts=None):
         return W.prepare(design, opts, self.precision, cuda=True)
@@ -43,6 +43,8 @@ class StandIn:
     def evaluate(self, design, opts=None, prepared=None):
         if prepared is None:
             prepared = self.prepare(design, opts)
+        for _ in range(self.calls):        # the launches' calls into the driver: each gives the lock up
+            time.sleep(0)                  # and takes it back (ctypes), behind any thread holding it
         time.sleep(self.gpu_s)
         n = prepared.n
         res = {k: np.zeros(n) for k in P.RESULT_COLUMNS[:-1]}
@@ -56,12 +58,14 @@ def main():
     ap.add_argument("--batch", type=int, default=2048)
     ap.add_argument("--psi", type=int, default=361)
     ap.add_argument("--gpu-s", type=float, default=0.39)
+    ap.add_argument("--calls", type=int, default=0, help="calls that give the interpreter lock up and take "
+                    "it back, a batch, before the sleep (a batch's launches and uploads: ≈ 700)")
     a = ap.parse_args()
     n = a.batches * a.batch
     settings = MC.parse_settings({"samples": n, "batch": a.batch, "tolerances": TOLERANCES,
                                   "sensitivity": "none"})
     opts = R.Options(psi_samples=a.psi)
-    be = StandIn(a.gpu_s)
+    be = StandIn(a.gpu_s, a.calls)
     for mode in a.modes:
         MC.PREPARE_AHEAD = 0 if mode == "seq" else 2
         MC.PREPARE_PROCESSES = 0 if mode == "seq" else int(mode)
@@ -70,7 +74,7 @@ def main():
         MC.evaluate_rows("mc", NOMINAL, settings, 0, n, be, opts)
         dt = time.perf_counter() - t
         print(f"{mode}: {dt / a.batches:.3f} s a batch, {n / dt:.0f} samples/s "
-              f"(kernels a sleep of {a.gpu_s} s a batch)", flush=True)
+              f"(kernels a sleep of {a.gpu_s} s a batch after {a.calls} calls)", flush=True)
 
 
 if __name__ == "__main__":
