@@ -38,7 +38,7 @@ class StandIn:
         return W.prepare(design, opts, self.precision, cuda=True)
 
     def preparer(self):
-        return functools.partial(BW.prepare_portable, precision=self.precision)
+        return functools.partial(BW.prepare_cuda, precision=self.precision)
 
     def evaluate(self, design, opts=None, prepared=None):
         if prepared is None:

@@ -503,12 +503,8 @@ class _Preparing:
 
 def prepare_elsewhere(kind: str, nominal: M.Design, settings: Settings, start: int, stop: int, make,
                       opts: R.Options):
-    """:func:`prepare_batch` in a worker process, with the backend's ``preparer()`` function ``make``:
-    the prepared host side without the engagement rows (evaluate reads only the blocks' arrays)."""
-    design, errors, made = prepare_batch(kind, nominal, settings, start, stop, _Preparing(make), opts)
-    if made is not None:
-        made = T.PreparedTeeth(None, made.opts, made.backend)
-    return design, errors, made
+    """:func:`prepare_batch` in a worker process, with the backend's ``preparer()`` function ``make``."""
+    return prepare_batch(kind, nominal, settings, start, stop, _Preparing(make), opts)
 
 
 _workers: dict = {}       # processes -> ProcessPoolExecutor, started once per process

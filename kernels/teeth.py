@@ -325,30 +325,28 @@ def _one_call(design: M.Design, errors, backend, o: R.Options, rigid) -> bool:
     return not (rigid and moved and o.prune and per_gear > RIGID_ANCHORS and n)
 
 
+@dataclass
 class PreparedTeeth:
-    """:func:`prepare_teeth`'s result: the engagement rows, their options and the backend's prepared
-    host side (kernels.backends.base.Backend.prepare)."""
-    __slots__ = ("rows", "opts", "backend")
-
-    def __init__(self, rows, opts, backend):
-        self.rows, self.opts, self.backend = rows, opts, backend
+    """:func:`prepare_teeth`'s result: the engagement rows' options and the backend's prepared host
+    side of them (kernels.backends.base.Backend.prepare; the rows themselves are not kept)."""
+    opts: R.Options
+    backend: object
 
 
 def prepare_teeth(design: M.Design, errors: CircularSplineErrors | None = None, backend=None,
                   opts: R.Options | None = None, rigid: bool | None = None) -> PreparedTeeth | None:
     """The host side of ``evaluate_teeth(design, errors, backend, opts, rigid)`` made now, on the
     calling thread (NumPy only; explorer.montecarlo makes the next batch's while a GPU runs this
-    one's): the engagement rows and the backend's ``prepare`` of them, where evaluate_teeth makes one
+    one's): the backend's ``prepare`` of the engagement rows, where evaluate_teeth makes one
     backend call and the backend has something to make ahead (Warp on a GPU); else None. Pass it as
     ``evaluate_teeth(design, errors, backend, opts, rigid, prepared=...)``: the same results."""
     ahead = getattr(backend, "prepare", None)
     o = gear_options(design, opts)
     if ahead is None or not _one_call(design, errors, backend, o, rigid):
         return None
-    rows = engagement_rows(design, errors)
     with np.errstate(all="ignore"):
-        made = ahead(rows, o)
-    return None if made is None else PreparedTeeth(rows, o, made)
+        made = ahead(engagement_rows(design, errors), o)
+    return None if made is None else PreparedTeeth(o, made)
 
 
 def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None, backend=None,
@@ -384,14 +382,14 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
     the radial clearances and feasible, is that of evaluating every engagement. A gear whose perfect
     engagement's bodies overlap at some sample has every engagement evaluated.
 
-    ``prepared``: :func:`prepare_teeth` of the same arguments (its rows and the backend's host side
-    taken, not made again)."""
+    ``prepared``: :func:`prepare_teeth` of the same arguments (the backend's host side taken, not
+    made again; the backend is called with no design, its prepared blocks holding every input)."""
     n = M.batch_size(design)
     z_g = int(np.asarray(design.z_circ).flat[0])
     nw = int(design.waves)
     if prepared is not None:
         with np.errstate(all="ignore"):
-            res = backend.evaluate(prepared.rows, prepared.opts, prepared=prepared.backend)
+            res = backend.evaluate(None, prepared.opts, prepared=prepared.backend)
         return reduce_rows(res, n, z_g, nw)
     rows = engagement_rows(design, errors)
     o = gear_options(design, opts)

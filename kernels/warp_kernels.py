@@ -48,6 +48,7 @@ only. If WARP_CACHE_PATH is not set, the kernel cache goes to the project's cach
 """
 # (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
 import os
+from dataclasses import dataclass
 import tempfile
 
 import numpy as np
@@ -250,24 +251,19 @@ def _pipeline_streams(wp, device: str, count: int):
     return [wp.get_stream(device)] + extra[:count - 1]
 
 
+@dataclass
 class HostBlock:
     """The host side of one block of :func:`evaluate`, made before its launches (by :func:`host_block`;
-    ahead of time by :func:`prepare`, on any thread: NumPy only, no device): ``design`` the block,
-    ``plan`` its kernels.pipeline.LaunchPlan, ``host`` its design_arrays tuple, ``lip`` its
-    ψ-Lipschitz bounds (kernels.pipeline.psi_bounds in the kernels' dtype; None at fixed ψ),
-    ``runs`` its groups' runs (kernels.pipeline.block_runs) and ``motions`` its placement table's
-    motions (kernels.pipeline.motions; None: no table)."""
-    __slots__ = ("design", "plan", "host", "lip", "runs", "motions")
-
-    def __init__(self, design, plan, host, lip, runs, motions):
-        self.design, self.plan, self.host, self.lip, self.runs, self.motions = design, plan, host, lip, runs, motions
-
-    def __getstate__(self):
-        return {k: getattr(self, k) for k in self.__slots__}
-
-    def __setstate__(self, state):
-        for k, v in state.items():
-            setattr(self, k, v)
+    ahead of time by :func:`prepare`, on any thread: NumPy only, no device): ``plan`` its
+    kernels.pipeline.LaunchPlan, ``host`` its design_arrays tuple, ``lip`` its ψ-Lipschitz bounds
+    (kernels.pipeline.psi_bounds in the kernels' dtype; None at fixed ψ), ``runs`` its groups' runs
+    (kernels.pipeline.block_runs) and ``motions`` its placement table's motions
+    (kernels.pipeline.motions; None: no table)."""
+    plan: object
+    host: tuple
+    lip: object
+    runs: object
+    motions: object
 
 
 def host_block(design: M.Design, opts, precision: str, kinematics=None, solved=None, group=None,
@@ -289,31 +285,20 @@ def host_block(design: M.Design, opts, precision: str, kinematics=None, solved=N
         if P.SHARE_KINEMATICS:
             geo, rm, _, a, b, kin = host
             found = P.motions(geo, rm, a, b, kin, plan.n_psi, np.dtype(npt).itemsize)
-    return HostBlock(design, plan, host, lip, runs, found)
+    return HostBlock(plan, host, lip, runs, found)
 
 
+@dataclass
 class Prepared:
-    """The host side of a whole :func:`evaluate` of a batch, made ahead (:func:`prepare`): the batch
-    in the order it is evaluated (``design``; ``order`` the permutation, or None), the block size
-    and every block's :class:`HostBlock` (``blocks``), for the precision and options it was made for."""
-    __slots__ = ("design", "order", "block", "blocks", "opts", "precision", "n")
-
-    def __init__(self, design, order, block, blocks, opts, precision, n):
-        self.design, self.order, self.block, self.blocks = design, order, block, blocks
-        self.opts, self.precision, self.n = opts, precision, n
-
-    def portable(self) -> "Prepared":
-        """The same without its designs (which evaluate does not read), to send between processes:
-        the blocks' arrays only (≈ 140 MB for a 2048-sample Monte Carlo batch in float32)."""
-        blocks = [HostBlock(None, b.plan, b.host, b.lip, b.runs, b.motions) for b in self.blocks]
-        return Prepared(None, self.order, self.block, blocks, self.opts, self.precision, self.n)
-
-    def __getstate__(self):
-        return {k: getattr(self, k) for k in self.__slots__}
-
-    def __setstate__(self, state):
-        for k, v in state.items():
-            setattr(self, k, v)
+    """The host side of a whole :func:`evaluate` of a batch, made ahead (:func:`prepare`): ``order``
+    the permutation the batch is evaluated in (None: its own), every block's :class:`HostBlock`
+    (``blocks``), and the options, precision and batch size it was made for. No design in it: it
+    pickles as its arrays (≈ 140 MB for a 2048-sample Monte Carlo batch in float32)."""
+    order: object
+    blocks: list
+    opts: object
+    precision: str
+    n: int
 
 
 def _host_side(design: M.Design, opts, precision: str, cuda: bool, block, stages):
@@ -364,7 +349,7 @@ def prepare(design: M.Design, opts=None, precision: str = "float64", cuda: bool 
     n = M.batch_size(design)
     ordered, order, block, make = _host_side(design, opts, precision, cuda, block, None)
     blocks = [make(part) for part in P.design_blocks(ordered, block)] if n else [make(ordered)]
-    return Prepared(ordered, order, block, blocks, opts, precision, n)
+    return Prepared(order, blocks, opts, precision, n)
 
 
 def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64",
@@ -385,8 +370,8 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     the SMs that another's last threads leave idle. ``stages``: a dict to receive the seconds of
     each stage of a one-block evaluation (kernels.pipeline.StageClock; the device is then
     synchronised between them). ``prepared``: :func:`prepare` of this design, opts and precision
-    (its blocks taken; ``design`` may then be None, as for a :meth:`Prepared.portable` one made in
-    another process; ValueError if made for another batch size, precision or options).
+    (its blocks taken; ``design`` may then be None; ValueError if made for another batch size,
+    precision or options).
 
     Exact kinematics and the ψ-Lipschitz bounds are computed once for the whole batch, and each block
     gets its designs' rows of them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave

@@ -229,7 +229,7 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkey
     """On a GPU backend (a stand-in: Warp's CPU device flagged ``gpu``, preparing as on a GPU,
     kernels.warp_kernels.prepare) the batches' host side is made ahead (explorer.montecarlo._ahead),
     on threads of this process (in blocks of 100 rows) or in 2 worker processes (the backend's
-    ``preparer``: kernels.backends.warp.prepare_portable, sent back without the rows), and every
+    ``preparer``: kernels.backends.warp.prepare_cuda, sent back without the rows), and every
     batch is evaluated from it; every per-sample number equals Warp's CPU backend's batch after
     batch. kernels.teeth.prepare_teeth makes nothing for the reference or a CPU backend."""
     import threading
@@ -249,7 +249,7 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkey
             return WK.prepare(design, opts, "float64", cuda=True, block=100)
 
         def preparer(self):
-            return functools.partial(BW.prepare_portable, precision="float64")
+            return functools.partial(BW.prepare_cuda, precision="float64")
 
         def evaluate(self, design, opts=None, prepared=None):
             seen["calls"] += 1

@@ -26,11 +26,11 @@ def _wp():
     return W, wp
 
 
-def prepare_portable(design: M.Design, opts: R.Options, precision: str):
-    """kernels.warp_kernels.prepare for a CUDA device, without its designs (Prepared.portable): what
-    WarpBackend.preparer's function does in another process (imports NumPy and the host side only)."""
+def prepare_cuda(design: M.Design, opts: R.Options, precision: str):
+    """kernels.warp_kernels.prepare for a CUDA device: what WarpBackend.preparer's function does in
+    another process (imports NumPy and the host side only; the result holds no design)."""
     from .. import warp_kernels as W
-    return W.prepare(design, opts, precision, cuda=True).portable()
+    return W.prepare(design, opts, precision, cuda=True)
 
 
 def cuda_available() -> bool:
@@ -111,11 +111,11 @@ class WarpBackend(Backend):
         return self._W.prepare(design, opts or R.Options(), self.precision, cuda=True)
 
     def preparer(self):
-        """On a GPU, :func:`prepare_portable` for this precision (picklable: made in another process
-        and sent back without its designs); None on the CPU."""
+        """On a GPU, :func:`prepare_cuda` for this precision (picklable: made in another process
+        and sent back); None on the CPU."""
         if not self.gpu:
             return None
-        return functools.partial(prepare_portable, precision=self.precision)
+        return functools.partial(prepare_cuda, precision=self.precision)
 
     def evaluate(self, design: M.Design, opts: R.Options | None = None, prepared=None) -> dict:
         opts = opts or R.Options()
