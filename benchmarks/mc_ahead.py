@@ -6,7 +6,7 @@ benchmarks/mc_speed.py's gear and nine tolerances through explorer.montecarlo.ev
 each mode: ``seq`` (PREPARE_AHEAD 0: one batch after another), ``0`` (made ahead on threads, the
 default) or a number of worker processes (PREPARE_PROCESSES). Two batches first (workers started).
 
-    python benchmarks/mc_ahead.py [--batches 6] [--batch 2048] [--gpu-s 0.39] [--calls 700] seq 0 2
+    python benchmarks/mc_ahead.py [--batches 6] [--batch 2048] [--gpu-s 0.39] [--calls 700] [--ahead 2] seq 0 2
 """
 import argparse
 import functools
@@ -20,6 +20,7 @@ sys.path.insert(1, os.path.join(os.getcwd(), "benchmarks"))
 import numpy as np  # noqa: E402
 
 from explorer import montecarlo as MC            # noqa: E402
+from kernels import inputs as I                  # noqa: E402
 from kernels import pipeline as P                # noqa: E402
 from kernels import reference as R               # noqa: E402
 from kernels import warp_kernels as W            # noqa: E402
@@ -43,6 +44,8 @@ class StandIn:
     def evaluate(self, design, opts=None, prepared=None):
         if prepared is None:
             prepared = self.prepare(design, opts)
+        for hb in prepared.blocks:         # the upload's host side: compact rows expanded
+            I.expanded(hb.host)
         for _ in range(self.calls):        # the launches' calls into the driver: each gives the lock up
             time.sleep(0)                  # and takes it back (ctypes), behind any thread holding it
         time.sleep(self.gpu_s)
@@ -58,6 +61,8 @@ def main():
     ap.add_argument("--batch", type=int, default=2048)
     ap.add_argument("--psi", type=int, default=361)
     ap.add_argument("--gpu-s", type=float, default=0.39)
+    ap.add_argument("--ahead", type=int, default=2, help="PREPARE_AHEAD where not seq (threads)")
+    ap.add_argument("--switch", type=float, help="sys.setswitchinterval [s] for the run (default Python's)")
     ap.add_argument("--calls", type=int, default=0, help="calls that give the interpreter lock up and take "
                     "it back, a batch, before the sleep (a batch's launches and uploads: ≈ 700)")
     a = ap.parse_args()
@@ -66,15 +71,17 @@ def main():
                                   "sensitivity": "none"})
     opts = R.Options(psi_samples=a.psi)
     be = StandIn(a.gpu_s, a.calls)
+    if a.switch:
+        sys.setswitchinterval(a.switch)
     for mode in a.modes:
-        MC.PREPARE_AHEAD = 0 if mode == "seq" else 2
+        MC.PREPARE_AHEAD = 0 if mode == "seq" else a.ahead
         MC.PREPARE_PROCESSES = 0 if mode == "seq" else int(mode)
         MC.evaluate_rows("mc", NOMINAL, settings, 0, 2 * a.batch, be, opts)
         t = time.perf_counter()
         MC.evaluate_rows("mc", NOMINAL, settings, 0, n, be, opts)
         dt = time.perf_counter() - t
         print(f"{mode}: {dt / a.batches:.3f} s a batch, {n / dt:.0f} samples/s "
-              f"(kernels a sleep of {a.gpu_s} s a batch after {a.calls} calls)", flush=True)
+              f"(kernels a sleep of {a.gpu_s} s a batch after {a.calls} calls; ahead {a.ahead})", flush=True)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,11 @@
 * ``orders`` (t,) int32 — the orders n of the wave-generator terms, the cam a_{n_w} = w0 first;
 * ``a``, ``b`` (n, t) — their cosine and sine amplitudes [mm].
 
+Where a batch's rows are runs of one gear's engagements (kernels.model.offset_runs: a Monte Carlo
+batch, kernels.teeth), ``kernel_inputs(..., compact=True)`` returns them as a :class:`RowRuns`
+instead: the arrays once a run and each row's place, which ``RowRuns.expand()`` makes into the tuple
+above, bit for bit (a batch made ahead on another thread or process carries a ninth of the bytes).
+
 The rest of the kernels' host side (option checks, launch parameters, result columns, blocks of a
 batch and the join of their results) is kernels.pipeline.
 
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -54,9 +60,75 @@ def _fill(design: M.Design, geo, rm, a, b, rm_column: bool):
         b[:, j] = y
 
 
-def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, threads: int | None = None):
-    """(geo, rm, orders, a, b) of the batch ``design`` in ``dtype`` (see the module docstring)."""
+@dataclass
+class RowRuns:
+    """:func:`kernel_inputs` of a batch of runs (kernels.model.offset_runs: designs that differ only in
+    their place, OFFSET_FIELDS), kept once a run: ``geo`` (r, ncol), ``rm`` (r,), ``a``, ``b`` (r, t)
+    the runs' rows (those of each run's first design), ``counts`` (r,) int64 the designs of each run
+    (consecutive), ``places`` (n, 4) each design's OFFSET_FIELDS (Geometry's four columns before the
+    optional r_m column), ``orders`` (t,) int32; all in the kernels' dtype."""
+    geo: np.ndarray
+    rm: np.ndarray
+    orders: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    counts: np.ndarray
+    places: np.ndarray
+    _run: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def n(self) -> int:
+        return self.places.shape[0]
+
+    @property
+    def run(self):
+        """(n,) int32: each design's run (made once; np.take with it, unlike np.repeat, lets other
+        threads run)."""
+        if self._run is None:
+            self._run = np.repeat(np.arange(self.counts.size, dtype=np.int32), self.counts)
+        return self._run
+
+    def rows(self, values):
+        """A run's values (r, ...) given to each of its designs: (n, ...)."""
+        return np.take(values, self.run, axis=0)
+
+    def column(self, name: str):
+        """Geometry column ``name`` (a kernels.model.Geometry field) of every design, (n,)."""
+        j = M.Geometry._fields.index(name)
+        last = len(M.Geometry._fields) - len(M.OFFSET_FIELDS)
+        return self.places[:, j - last] if j >= last else self.rows(self.geo[:, j])
+
+    def expand(self):
+        """(geo, rm, orders, a, b) of every design: kernel_inputs(..., compact=False), bit for bit."""
+        geo = self.rows(self.geo)
+        last = len(M.Geometry._fields)
+        geo[:, last - len(M.OFFSET_FIELDS):last] = self.places
+        return geo, self.rows(self.rm), self.orders, self.rows(self.a), self.rows(self.b)
+
+
+def expanded(host):
+    """A host tuple (geo, rm, orders, a, b, …) whose first entry may be a :class:`RowRuns` standing
+    for the first five (then followed by the rest): the tuple with them expanded."""
+    return host[0].expand() + tuple(host[1:]) if isinstance(host[0], RowRuns) else host
+
+
+def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, threads: int | None = None,
+                  compact: bool = False):
+    """(geo, rm, orders, a, b) of the batch ``design`` in ``dtype`` (see the module docstring);
+    ``compact``: a :class:`RowRuns` instead where the batch is runs of one gear's engagements."""
     n = M.batch_size(design)
+    runs = M.offset_runs(design)
+    if runs is not None:
+        # the engagements of one gear (kernels.teeth): its geometry, r_m and wave generator once a
+        # run, the engagement's place (Geometry's last four fields, M.OFFSET_FIELDS) row by row
+        heads, _ = runs
+        g, r, orders, x, y = kernel_inputs(M.take_designs(design, heads), dtype, rm_column, threads)
+        places = np.empty((n, len(M.OFFSET_FIELDS)), dtype=dtype)
+        for j, name in enumerate(M.OFFSET_FIELDS):
+            places[:, j] = np.broadcast_to(np.asarray(getattr(design, name), dtype=float), (n,))
+        counts = np.diff(np.append(heads, n))
+        found = RowRuns(g, r, orders, x, y, counts, places)
+        return found if compact else found.expand()
     terms = M.wave_harmonics(design)
     ncol = len(M.Geometry._fields) + int(rm_column)
     geo = np.empty((n, ncol), dtype=dtype)
@@ -64,20 +136,6 @@ def kernel_inputs(design: M.Design, dtype=np.float64, rm_column: bool = False, t
     orders = np.array([int(k) for k, _, _ in terms], dtype=np.int32)
     a = np.empty((n, len(terms)), dtype=dtype)
     b = np.empty((n, len(terms)), dtype=dtype)
-    runs = M.offset_runs(design)
-    if runs is not None:
-        # the engagements of one gear (kernels.teeth): its geometry, r_m and wave generator once a
-        # run, the engagement's place (Geometry's last four fields, M.OFFSET_FIELDS) row by row
-        heads, run = runs
-        g, r, _, x, y = kernel_inputs(M.take_designs(design, heads), dtype, rm_column, threads)
-        np.take(g, run, axis=0, out=geo)
-        np.take(r, run, out=rm)
-        np.take(x, run, axis=0, out=a)
-        np.take(y, run, axis=0, out=b)
-        last = len(M.Geometry._fields)
-        for j, name in zip(range(last - len(M.OFFSET_FIELDS), last), M.OFFSET_FIELDS):
-            geo[:, j] = np.broadcast_to(np.asarray(getattr(design, name), dtype=float), (n,))
-        return geo, rm, orders, a, b
     threads = host_threads() if threads is None else max(1, int(threads))
     blocks = -(-n // BLOCK_DESIGNS)
     if blocks <= 1:

@@ -326,6 +326,19 @@ SHARE_KINEMATICS = True    # False: every design places its own teeth at every s
 TABLE_BYTES = 1 << 26      # the largest placement table a block makes (else each design places its own)
 
 
+def host_motions(host, n_psi: int, itemsize: int):
+    """:func:`motions` of a block's host tuple (geo, rm, orders, a, b, kinematics), or of
+    (kernels.inputs.RowRuns, kinematics): the same motions, from the runs' columns (the geometry of
+    every row not made)."""
+    if not isinstance(host[0], I.RowRuns):
+        geo, rm, _, a, b, kin = host
+        return motions(geo, rm, a, b, kin, n_psi, itemsize)
+    rr, kin = host
+    ab = (None, None) if kin[0] else (rr.rows(rr.a), rr.rows(rr.b))
+    return _motions(rr.column("z_r"), rr.column("z_g"), rr.column("psi_c"), rr.rows(rr.rm), *ab, kin,
+                    n_psi, itemsize)
+
+
 def motions(geo, rm, a, b, kinematics, n_psi: int, itemsize: int):
     """The motions of a block for the kernels' placement table (issue 20, shared kinematics): what
     reference.Clearance.motions finds, from the kernels' own inputs (kernels.inputs: ``geo`` (n, ≥ 27),
@@ -339,12 +352,16 @@ def motions(geo, rm, a, b, kinematics, n_psi: int, itemsize: int):
     average (a batch of random designs; a Monte Carlo batch has two motions a sample, one per lobe,
     for its Z_G · n_w engagements), or a table of u × n_psi × PLACEMENT_VALUES entries of
     ``itemsize`` bytes over TABLE_BYTES."""
-    n = geo.shape[0]
     f = M.Geometry._fields
+    return _motions(geo[:, f.index("z_r")], geo[:, f.index("z_g")], geo[:, f.index("psi_c")], rm, a, b,
+                    kinematics, n_psi, itemsize)
+
+
+def _motions(z_r, z_g, psi_c, rm, a, b, kinematics, n_psi: int, itemsize: int):
+    """:func:`motions` from the geometry's columns z_r, z_g, psi_c (n,) (a, b unread for exact kinematics)."""
+    n = z_r.shape[0]
     exact, _, _, _, wg = kinematics
-    key = np.column_stack([geo[:, f.index("z_r")], geo[:, f.index("z_g")], rm]
-                          + ([wg.astype(geo.dtype)] if exact else [a, b]))
-    psi_c = geo[:, f.index("psi_c")]
+    key = np.column_stack([z_r, z_g, rm] + ([wg.astype(z_r.dtype)] if exact else [a, b]))
     new = np.ones(n, dtype=bool)
     new[1:] = (key[1:] != key[:-1]).any(axis=1)
     if n > 3 and 2 * np.count_nonzero(new) <= n:

@@ -54,7 +54,8 @@ import tempfile
 import numpy as np
 
 from . import model as M
-from .inputs import kernel_inputs, kinematics_inputs, kinematics_rows, solve_kinematics, solved_rows
+from .inputs import (RowRuns, expanded, kernel_inputs, kinematics_inputs, kinematics_rows, solve_kinematics,
+                     solved_rows)
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
 
@@ -164,12 +165,16 @@ def _make(wp, real):
 from . import pipeline as P  # noqa: E402  (the host side shared with the OpenCL kernels)
 
 
-def design_arrays(design: M.Design, dtype=np.float64, solved=None):
+def design_arrays(design: M.Design, dtype=np.float64, solved=None, compact: bool = False):
     """The inputs of the kernels in ``dtype``: geometry (n, 27), r_m (n,), orders (t,), a, b (n, t)
     (kernels.inputs.kernel_inputs), and the kinematics (exact, step, terms, kin, wg) of the wave
     generators (kernels.inputs.kinematics_inputs: the series once per wave generator, exact kinematics;
-    first-order reads orders, a, b only; ``solved``: kernels.inputs.solve_kinematics, if made)."""
-    return kernel_inputs(design, dtype) + (kinematics_inputs(design, dtype, solved),)
+    first-order reads orders, a, b only; ``solved``: kernels.inputs.solve_kinematics, if made).
+    ``compact``: (RowRuns, kinematics) instead where the batch is runs of one gear's engagements
+    (kernels.inputs.RowRuns; kernels.inputs.expanded makes the six)."""
+    kin = kinematics_inputs(design, dtype, solved)
+    found = kernel_inputs(design, dtype, compact=compact)
+    return (found, kin) if isinstance(found, RowRuns) else found + (kin,)
 
 
 def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str = "float64"):
@@ -194,15 +199,29 @@ def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str
     return tuple(o.numpy().astype(np.float64) for o in outs)
 
 
-def _upload(host, wp, ns, npt, device):
+GATHER_ROWS = "cuda"     # where a compact block is expanded on the device: "cuda", True (every device), False
+
+
+def _upload(host, wp, ns, npt, device, gather=None, keep=None):
     """The host arrays of design_arrays as the kernels' first three inputs: geometry, r_m and the
-    wave generators (a ``Wave`` struct of kernels.warp.placement holding the device arrays)."""
-    geo, rm, orders, a, b, (exact, step, terms, kin, wg) = host
+    wave generators (a ``Wave`` struct of kernels.warp.placement holding the device arrays). A compact
+    host tuple (kernels.inputs.RowRuns) is expanded on the device where ``gather`` (default: GATHER_ROWS,
+    on a CUDA device; :func:`_gathered`; ``keep``: a list to hold the uploaded runs until the caller's kernels
+    have run), else on the host (kernels.inputs.expanded): the same arrays."""
     arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=ns.real, device=device)
+    if gather is None:
+        gather = GATHER_ROWS is True or (GATHER_ROWS == "cuda" and str(device).startswith("cuda"))
+    if gather and isinstance(host[0], RowRuns):
+        rr, (exact, step, terms, kin, wg) = host
+        orders = rr.orders
+        geo_w, rm_w, a_w, b_w = _gathered(rr, wp, ns, npt, device, keep)
+    else:
+        geo, rm, orders, a, b, (exact, step, terms, kin, wg) = expanded(host)
+        geo_w, rm_w, a_w, b_w = arr(geo), arr(rm), arr(a), arr(b)
     wave = ns.Wave()
     wave.orders = wp.array(orders, dtype=wp.int32, device=device)
-    wave.a_n = arr(a)
-    wave.b_n = arr(b)
+    wave.a_n = a_w
+    wave.b_n = b_w
     wave.exact = int(exact)
     wave.step = int(step)
     wave.terms = int(terms)
@@ -211,7 +230,36 @@ def _upload(host, wp, ns, npt, device):
     wave.tabled = 0             # no placement table (evaluate_launch makes one where it pays)
     wave.table = wp.zeros((1, 1, P.PLACEMENT_VALUES), dtype=ns.real, device=device)
     wave.motion = wp.zeros(1, dtype=wp.int32, device=device)
-    return [arr(geo), arr(rm), wave]
+    return [geo_w, rm_w, wave]
+
+
+def _gathered(rr: RowRuns, wp, ns, npt, device, keep=None):
+    """(geo, r_m, a, b) device arrays of every row of ``rr``: the runs' rows and the rows' places
+    uploaded, the rows made by expand_rows_kernel on the current stream (kernels.warp.rows). The
+    uploaded arrays go into ``keep`` (Warp frees device memory on the null stream, not ordered after
+    kernels queued on another); without it the stream is synchronised here."""
+    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=ns.real, device=device)
+    n = rr.n
+    run = wp.array(rr.run, dtype=wp.int32, device=device)
+    last = len(M.Geometry._fields)
+    out, temps = [], [run]
+    for heads, places, first in ((rr.geo, rr.places, last - rr.places.shape[1]),
+                                 (rr.rm[:, None], None, 0), (rr.a, None, 0), (rr.b, None, 0)):
+        rows = wp.empty((n, heads.shape[1]), dtype=ns.real, device=device)
+        none = np.zeros((1, 0), dtype=npt)
+        if n and heads.shape[1]:
+            launched = [arr(heads), arr(none if places is None else places)]
+            wp.launch(ns.expand_rows_kernel, dim=(n, heads.shape[1]),
+                      inputs=[launched[0], run, launched[1], int(first)],
+                      outputs=[rows], device=device)
+            temps.append(launched)
+        out.append(rows)
+    if keep is None:
+        wp.synchronize_stream(wp.get_stream(device))
+    else:
+        keep.extend(temps)
+    geo, rm, a, b = out
+    return geo, rm.reshape((n,)), a, b
 
 
 def placement_table(found, inputs, n_psi: int, period: float, wp, ns, device):
@@ -255,7 +303,8 @@ def _pipeline_streams(wp, device: str, count: int):
 class HostBlock:
     """The host side of one block of :func:`evaluate`, made before its launches (by :func:`host_block`;
     ahead of time by :func:`prepare`, on any thread: NumPy only, no device): ``plan`` its
-    kernels.pipeline.LaunchPlan, ``host`` its design_arrays tuple, ``lip`` its ψ-Lipschitz bounds
+    kernels.pipeline.LaunchPlan, ``host`` its design_arrays tuple (compact: runs of one gear's
+    engagements as a kernels.inputs.RowRuns, expanded at the upload), ``lip`` its ψ-Lipschitz bounds
     (kernels.pipeline.psi_bounds in the kernels' dtype; None at fixed ψ), ``runs`` its groups' runs
     (kernels.pipeline.block_runs) and ``motions`` its placement table's motions
     (kernels.pipeline.motions; None: no table)."""
@@ -274,17 +323,17 @@ def host_block(design: M.Design, opts, precision: str, kinematics=None, solved=N
     plan = P.launch_plan(design, opts)
     if kinematics is None:
         solved = solve_kinematics(design)
-        host = design_arrays(design, npt, solved)
+        host = design_arrays(design, npt, solved, compact=True)
     else:
-        host = kernel_inputs(design, npt) + (kinematics,)
+        found = kernel_inputs(design, npt, compact=True)
+        host = (found, kinematics) if isinstance(found, RowRuns) else found + (kinematics,)
     runs = found = None
     if plan.n and opts.minima:
         if lip is None:
             lip = P.psi_bounds(design, opts, npt, solved)
         runs = P.block_runs(design, opts, group)
         if P.SHARE_KINEMATICS:
-            geo, rm, _, a, b, kin = host
-            found = P.motions(geo, rm, a, b, kin, plan.n_psi, np.dtype(npt).itemsize)
+            found = P.host_motions(host, plan.n_psi, np.dtype(npt).itemsize)
     return HostBlock(plan, host, lip, runs, found)
 
 
@@ -293,7 +342,7 @@ class Prepared:
     """The host side of a whole :func:`evaluate` of a batch, made ahead (:func:`prepare`): ``order``
     the permutation the batch is evaluated in (None: its own), every block's :class:`HostBlock`
     (``blocks``), and the options, precision and batch size it was made for. No design in it: it
-    pickles as its arrays (≈ 140 MB for a 2048-sample Monte Carlo batch in float32)."""
+    pickles as its arrays."""
     order: object
     blocks: list
     opts: object
@@ -435,7 +484,8 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
     plan, host, lip, runs = hb.plan, hb.host, hb.lip, hb.runs
     n, k, cand, cols, period, iters = plan.n, plan.n_psi, plan.candidates, plan.deep_columns, \
         plan.period, plan.iters
-    inputs = _upload(host, wp, ns, npt, device)
+    uploaded = []           # a compact block's runs, uploaded for the device to expand (_gathered)
+    inputs = _upload(host, wp, ns, npt, device, keep=uploaded)
     thr = plan.thresholds.astype(npt)
     out = wp.zeros((n, len(P.RESULT_COLUMNS)), dtype=ns.real, device=device)
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
@@ -454,8 +504,8 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
                                    int(bool(opts.prune)), 1, away],
                   outputs=[out], device=device)
         clock("finish")
-        return out, eng, clock, dict(inputs=inputs, ref_x=ref_x, ref_f=ref_f, symmetric=sym_w, away=away,
-                                     n_psi=k, period=period, iters=iters)
+        return out, eng, clock, dict(inputs=inputs, uploaded=uploaded, ref_x=ref_x, ref_f=ref_f,
+                                     symmetric=sym_w, away=away, n_psi=k, period=period, iters=iters)
     if n:
         slots = (n, P.CANDIDATE_SLOTS)
         cand_k = wp.empty(slots, dtype=wp.int32, device=device)
@@ -510,12 +560,12 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
         clock("finish")
         # every array lives until the results are read: Warp frees device memory on the null
         # stream, which is not ordered after kernels queued on another stream
-        keep = dict(inputs=inputs, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
+        keep = dict(inputs=inputs, uploaded=uploaded, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
                     half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed, ceiling=ceiling,
                     run_first=run_first, run=run_w, bound=bound, grouped=int(grouped), away=away,
                     n_psi=k, period=period, iters=iters, **shared)
     else:
-        keep = dict(inputs=inputs)
+        keep = dict(inputs=inputs, uploaded=uploaded)
     return out, eng, clock, keep
 
 

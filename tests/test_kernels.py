@@ -805,6 +805,33 @@ class TestWarpDialect:
             with pytest.raises(ValueError, match="prepared"):
                 WK.evaluate(args[0], args[1], device="cpu", precision=args[2], prepared=prep)
 
+    @pytest.mark.parametrize("precision", ["float32", "float64"])
+    def test_a_gears_engagements_expanded_on_the_device_are_those_of_the_host(self, precision, monkeypatch):
+        """A compact block (kernels.inputs.RowRuns: two eccentric gears' engagements, 84 rows each) made
+        into its rows by expand_rows_kernel (warp_kernels._gathered, as on a GPU; here on the CPU
+        device): geometry, r_m and harmonics equal bit for bit to RowRuns.expand on the host; and the
+        evaluation in blocks of 50 (gears cut by them) so gives every result of the host's rows."""
+        WK, why = _warp_devices()
+        if WK is None:
+            pytest.skip(why)
+        from kernels import inputs as I
+        rows, grouped = _two_eccentric_gears(78)
+        npt = np.float32 if precision == "float32" else np.float64
+        host = WK.design_arrays(rows, npt, compact=True)
+        assert isinstance(host[0], I.RowRuns) and host[0].geo.shape[0] == 2
+        ns, wp = WK.build(precision), WK._warp()
+        keep = []
+        got = WK._upload(host, wp, ns, npt, "cpu", gather=True, keep=keep)
+        assert keep
+        geo, rm, _, a, b, _ = I.expanded(host)
+        for dev, want in ((got[0], geo), (got[1], rm), (got[2].a_n, a), (got[2].b_n, b)):
+            np.testing.assert_array_equal(dev.numpy(), want)
+        np.testing.assert_array_equal(geo, I.kernel_inputs(rows, npt)[0])
+        monkeypatch.setattr(WK, "GATHER_ROWS", False)
+        want = WK.evaluate(rows, grouped, device="cpu", precision=precision, block=50)
+        monkeypatch.setattr(WK, "GATHER_ROWS", True)
+        _same_results(WK.evaluate(rows, grouped, device="cpu", precision=precision, block=50), want)
+
     def test_import_does_not_import_warp(self):
         code = "import sys, kernels.warp_kernels; assert 'warp' not in sys.modules, 'warp imported'"
         res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
@@ -862,6 +889,8 @@ DIALECT_ONLY = {
         "sample_of",                 # the Sample struct's constructor (C initialises it in place)
         "gap_candidates_from",       # gap_candidates with the outline vertices given (C: its
                                      # vertices argument, and candidate_minima_from)
+        "expand_rows_kernel",        # a batch of one gear's engagements made into its rows on a CUDA
+                                     # device (kernels.warp.rows); the OpenCL host uploads the rows
     },
     "opencl": {
         "candidate_minima",          # gap_candidates' reductions (tip corners, every candidate) of

@@ -16,6 +16,7 @@ side. Lengths in mm, angles in rad, as in the reference. The modules, in the ord
     evaluate        placement_table_kernel, evaluate_deep_kernel, evaluate_ceiling_kernel, evaluate_overlap_kernel,
                     evaluate_group_kernel, evaluate_refine_kernel, evaluate_finish_kernel
     evaluate_sweep  evaluate_sweep_kernel
+    rows            expand_rows_kernel (a batch of one gear's engagements expanded on the device)
 
 Per precision. The code is built once per scalar type ``real`` (wp.float32 or wp.float64): each
 module's ``make(wp, real, ns)`` first binds what it uses from ``ns`` (the namespace of the modules
@@ -30,9 +31,9 @@ kernel cache built ahead of time (benchmarks/aot_build.py) matches whatever a pr
 import math
 import types
 
-from . import backlash, deep, distances, evaluate, evaluate_sweep, geometry, minima, placement, sweep
+from . import backlash, deep, distances, evaluate, evaluate_sweep, geometry, minima, placement, rows, sweep
 
-MODULES = (geometry, placement, distances, deep, backlash, minima, sweep, evaluate, evaluate_sweep)
+MODULES = (geometry, placement, distances, deep, backlash, minima, sweep, evaluate, evaluate_sweep, rows)
 
 
 def scalars(real) -> dict:
