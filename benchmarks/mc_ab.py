@@ -5,7 +5,7 @@ times, and whether every reduced result of every sample is the same, bit for bit
 
     python benchmarks/mc_ab.py [--other ../old] [--backend warp:cuda:0] [--precision float32]
         [--samples 8192] [--batch 2048] [--psi 361] [--rigid auto] [--repeat 2] [--via rows]
-        [--ahead N] [--procs N]      (no --other: this checkout alone)
+        [--ahead N] [--procs N] [--queue N]      (no --other: this checkout alone)
 
 ``--rigid``: auto (evaluate_teeth's default), on or off (its ``rigid`` argument). A run's first batch
 is evaluated once more before the clock starts (kernels loaded, caches warm; via rows, the first
@@ -44,6 +44,8 @@ def worker(a):
         MC.PREPARE_AHEAD = a.ahead
     if a.procs is not None and hasattr(MC, "PREPARE_PROCESSES"):
         MC.PREPARE_PROCESSES = None if a.procs < 0 else a.procs
+    if a.queue is not None and hasattr(MC, "QUEUE_AHEAD"):
+        MC.QUEUE_AHEAD = a.queue
     T.evaluate_teeth(*batches[0], be, opts, rigid=rigid)
     if a.via == "rows":          # two batches: also the worker processes that make batches ahead started
         MC.evaluate_rows("mc", NOMINAL, settings, 0, min(2 * a.batch, a.samples), be, opts)
@@ -72,6 +74,7 @@ def main():
     ap.add_argument("--via", choices=("teeth", "rows"), default="teeth")
     ap.add_argument("--ahead", type=int, help="explorer.montecarlo.PREPARE_AHEAD (--via rows; where it exists)")
     ap.add_argument("--procs", type=int, help="explorer.montecarlo.PREPARE_PROCESSES (--via rows; where it exists; -1: automatic)")
+    ap.add_argument("--queue", type=int, help="explorer.montecarlo.QUEUE_AHEAD (--via rows; where it exists)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--dump", help=argparse.SUPPRESS)
     a = ap.parse_args()
@@ -83,7 +86,7 @@ def main():
     tmp = tempfile.mkdtemp()
     rates = {name: [] for name in trees}
     args = [f"--{k}={getattr(a, k)}" for k in ("backend", "precision", "samples", "batch", "psi", "rigid", "via")]
-    args += [f"--{k}={getattr(a, k)}" for k in ("ahead", "procs") if getattr(a, k) is not None]
+    args += [f"--{k}={getattr(a, k)}" for k in ("ahead", "procs", "queue") if getattr(a, k) is not None]
     for _ in range(a.repeat):
         for name, tree in trees.items():
             dump = os.path.join(tmp, f"{name}.npz")
@@ -93,7 +96,7 @@ def main():
                 sys.exit(f"{name} ({tree}) failed:\n{p.stderr[-3000:]}")
             rates[name].append(json.loads(p.stdout.strip().splitlines()[-1])["samples_per_s"])
     print(f"{a.backend} {a.precision}, {a.samples} samples in batches of {a.batch}, {a.psi} ψ, rigid {a.rigid}, "
-          f"via {a.via}" + "".join(f", {k} {getattr(a, k)}" for k in ("ahead", "procs") if getattr(a, k) is not None)
+          f"via {a.via}" + "".join(f", {k} {getattr(a, k)}" for k in ("ahead", "procs", "queue") if getattr(a, k) is not None)
           + ":")
     for name in trees:
         print(f"  {name:5s} {trees[name]}: " + ", ".join(f"{r:.0f}" for r in rates[name]) + " samples/s")

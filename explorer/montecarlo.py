@@ -53,6 +53,7 @@ from kernels import inputs as I
 from kernels import model as M
 from kernels import reference as R
 from kernels import teeth as T
+from kernels.backends.base import Done
 
 from .schema import UM, StudyError, typed
 
@@ -471,6 +472,7 @@ def evaluate_batch(kind: str, nominal: M.Design, settings: Settings, start: int,
 
 PREPARE_AHEAD = 2         # on a GPU, batches whose host side is made meanwhile, at least (0: none)
 PREPARE_PROCESSES = 0     # ... by this many worker processes (0: threads of this one; None: automatic)
+QUEUE_AHEAD = 1           # batches whose kernels are queued before the one before them is read (0: none)
 
 
 def prepare_processes() -> int:
@@ -542,6 +544,8 @@ def _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
     that a GPU's kernels of one batch run while the host makes the next ones' inputs: by
     :func:`prepare_processes` worker processes (the backend's ``preparer``), else on PREPARE_AHEAD
     threads of this process (NumPy releases the interpreter lock in its loops, not between them).
+    Each batch's kernels are queued (kernels.teeth.submit_teeth) before the one before it is read
+    (QUEUE_AHEAD), so that the GPU runs them while the host reads and reduces the results before.
     The same numbers as :func:`evaluate_batch` one after another (kernels.backends.base.Backend.prepare).
     Should a worker process die, the rest is evaluated here, batch after batch (the next run starts
     new workers)."""
@@ -556,6 +560,7 @@ def _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
         task = lambda a: pool.submit(prepare_batch, kind, nominal, settings, a, min(a + size, stop), backend, opts)
     todo = iter(starts)
     queue = deque()
+    queued = deque()            # batches whose kernels are queued, not yet read (QUEUE_AHEAD at most)
     broken = False
     try:
         for a in itertools.islice(todo, depth):
@@ -577,9 +582,18 @@ def _ahead(kind, nominal, settings, starts, size, stop, backend, opts):
             elif not queue:
                 queue.extend((b, None) for b in itertools.islice(todo, 1))
             if made is None:
-                yield a, evaluate_batch(kind, nominal, settings, a, min(a + size, stop), backend, opts)
+                job = Done(evaluate_batch(kind, nominal, settings, a, min(a + size, stop), backend, opts))
+            elif made[2] is None:
+                job = Done(T.evaluate_teeth(made[0], made[1], backend, opts))
             else:
-                yield a, T.evaluate_teeth(made[0], made[1], backend, opts, prepared=made[2])
+                job = T.submit_teeth(made[0], backend, made[2])
+            queued.append((a, job))
+            while len(queued) > QUEUE_AHEAD:
+                b, job = queued.popleft()
+                yield b, job.result()
+        while queued:
+            b, job = queued.popleft()
+            yield b, job.result()
     finally:
         for _, fut in queue:
             if fut is not None:

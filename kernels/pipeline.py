@@ -7,6 +7,7 @@ and what it gets back. Each dialect keeps only its own allocate / upload / launc
     ... allocate, upload kernels.inputs.kernel_inputs(design, dtype), launch with plan's values ...
     result = collect(out, engaged)          # the read-back arrays as reference.evaluate's dict
     evaluate_in_blocks(design, launch, collect_block, block, gpu, stages)   # a batch in blocks
+    launch_in_blocks(...).result()          # the same, its reads left for later (the next batch queued first)
 
 The layout the kernels write, shared by both dialects:
 
@@ -230,6 +231,55 @@ def collect(out: np.ndarray, engaged: np.ndarray) -> dict:
     return res
 
 
+class Launched:
+    """A batch's blocks queued by :func:`launch_in_blocks`, not yet read: :meth:`result` reads them
+    back in order (waits for each, under its scope) and joins them. Read once."""
+
+    def __init__(self, pending, collect_block, within=None, join=None):
+        self._pending, self._collect, self._within, self._join = pending, collect_block, within, join
+
+    def result(self):
+        """The batch's results: ``collect_block`` of each block, joined (:func:`concat_results`; then
+        ``join`` of that, if given)."""
+        if self._pending is None:
+            raise RuntimeError("Launched.result: already read")
+        pending, self._pending = self._pending, None
+        if self._within is None:                 # one block: on the caller's stream
+            got = self._collect(pending[0])
+        else:
+            got = []
+            for q, h in enumerate(pending):
+                with self._within(q):
+                    got.append(self._collect(h))
+            got = concat_results(got)
+        return got if self._join is None else self._join(got)
+
+
+def launch_in_blocks(design: M.Design, launch, collect_block, block: int | None = None,
+                     gpu: bool = False, stages: dict | None = None, scope=None, parts=None,
+                     join=None) -> Launched:
+    """:func:`evaluate_in_blocks`' launches only: every block queued, nothing read; the
+    :class:`Launched` whose ``result()`` reads them (so that a caller can queue the next batch
+    first: explorer.montecarlo). ``join``: a function of the joined results that ``result()``
+    returns instead (kernels.pipeline.collect of the arrays, say)."""
+    if parts is None:
+        n = M.batch_size(design)
+        if block is None:
+            block = PIPELINE_DESIGNS if (gpu and stages is None) else n
+        block = max(1, int(block))
+        if n <= block:
+            return Launched([launch(design, stages)], collect_block, join=join)
+        parts = design_blocks(design, block)
+    elif len(parts) == 1:
+        return Launched([launch(parts[0], stages)], collect_block, join=join)
+    within = scope or (lambda q: contextlib.nullcontext())
+    pending = []
+    for q, part in enumerate(parts):
+        with within(q):
+            pending.append(launch(part, None))
+    return Launched(pending, collect_block, within, join)
+
+
 def evaluate_in_blocks(design: M.Design, launch, collect_block, block: int | None = None,
                        gpu: bool = False, stages: dict | None = None, scope=None, parts=None) -> dict:
     """reference.evaluate's dict of the batch ``design``, from a dialect's ``launch(part, stages)`` (one
@@ -243,27 +293,9 @@ def evaluate_in_blocks(design: M.Design, launch, collect_block, block: int | Non
     evaluation only. ``scope``: None, or a function q → context manager under which block q is
     launched and collected (Warp's CUDA streams), called only when there are several blocks.
     ``parts``: the blocks already made (a list; each handed to ``launch`` in turn), instead of
-    ``design``'s blocks of ``block`` designs (``design`` and ``block`` are then not read)."""
-    if parts is None:
-        n = M.batch_size(design)
-        if block is None:
-            block = PIPELINE_DESIGNS if (gpu and stages is None) else n
-        block = max(1, int(block))
-        if n <= block:
-            return collect_block(launch(design, stages))
-        parts = design_blocks(design, block)
-    elif len(parts) == 1:
-        return collect_block(launch(parts[0], stages))
-    within = scope or (lambda q: contextlib.nullcontext())
-    pending = []
-    for q, part in enumerate(parts):
-        with within(q):
-            pending.append(launch(part, None))
-    parts = []
-    for q, h in enumerate(pending):
-        with within(q):
-            parts.append(collect_block(h))
-    return concat_results(parts)
+    ``design``'s blocks of ``block`` designs (``design`` and ``block`` are then not read).
+    :func:`launch_in_blocks` then ``result()``."""
+    return launch_in_blocks(design, launch, collect_block, block, gpu, stages, scope, parts).result()
 
 
 # ---------------------------------------------------------------------- blocks of a batch

@@ -34,6 +34,7 @@ from . import model as M
 from . import pipeline as P
 from . import psi_bound as PB
 from . import reference as R
+from .backends.base import Done
 
 
 @dataclass(frozen=True)
@@ -349,6 +350,32 @@ def prepare_teeth(design: M.Design, errors: CircularSplineErrors | None = None, 
     return None if made is None else PreparedTeeth(o, made)
 
 
+class SubmittedTeeth:
+    """:func:`submit_teeth`'s handle: ``result()`` waits for the backend's kernels and reduces their
+    rows per gear (:func:`reduce_rows`), as evaluate_teeth returns them."""
+
+    def __init__(self, submitted, n: int, z_g: int, nw: int):
+        self._submitted, self._shape = submitted, (n, z_g, nw)
+
+    def result(self) -> dict:
+        with np.errstate(all="ignore"):
+            res = self._submitted.result()
+        return reduce_rows(res, *self._shape)
+
+
+def submit_teeth(design: M.Design, backend, prepared: PreparedTeeth) -> SubmittedTeeth:
+    """``evaluate_teeth(design, ..., prepared=prepared)`` with the backend's kernels queued only
+    (kernels.backends.base.Backend.submit): its ``result()`` is evaluate_teeth's dict, so that a
+    caller can queue the next batch before it reads this one (explorer.montecarlo on a GPU). A
+    backend without ``submit`` is evaluated now."""
+    submit = getattr(backend, "submit", None)
+    with np.errstate(all="ignore"):
+        submitted = (Done(backend.evaluate(None, prepared.opts, prepared=prepared.backend)) if submit is None
+                     else submit(None, prepared.opts, prepared=prepared.backend))
+    return SubmittedTeeth(submitted, M.batch_size(design), int(np.asarray(design.z_circ).flat[0]),
+                          int(design.waves))
+
+
 def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None, backend=None,
                    opts: R.Options | None = None, rigid: bool | None = None,
                    prepared: PreparedTeeth | None = None) -> dict:
@@ -388,9 +415,7 @@ def evaluate_teeth(design: M.Design, errors: CircularSplineErrors | None = None,
     z_g = int(np.asarray(design.z_circ).flat[0])
     nw = int(design.waves)
     if prepared is not None:
-        with np.errstate(all="ignore"):
-            res = backend.evaluate(None, prepared.opts, prepared=prepared.backend)
-        return reduce_rows(res, n, z_g, nw)
+        return submit_teeth(design, backend, prepared).result()
     rows = engagement_rows(design, errors)
     o = gear_options(design, opts)
     call = (lambda d, oo: R.evaluate(d, oo)) if backend is None else (lambda d, oo: backend.evaluate(d, oo))

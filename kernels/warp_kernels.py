@@ -47,9 +47,10 @@ only. If WARP_CACHE_PATH is not set, the kernel cache goes to the project's cach
 (kernels.cache), else to a per-user temporary directory.
 """
 # (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
+import contextlib
 import os
-from dataclasses import dataclass
 import tempfile
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -291,12 +292,15 @@ PIPELINE_STREAMS = 2           # CUDA streams the blocks take turns on
 _streams: dict = {}
 
 
-def _pipeline_streams(wp, device: str, count: int):
-    """``count`` CUDA streams of ``device``: its current stream, then streams made once per process."""
-    extra = _streams.setdefault(device, [])
-    while len(extra) < count - 1:
+def _pipeline_streams(wp, device: str, count: int, lane: int = 0):
+    """``count`` CUDA streams of ``device`` for lane ``lane``: lane 0 its current stream, then streams
+    made once per process; another lane ``count`` streams of its own, made once per process (the
+    batches of two lanes never wait on one another's streams: :func:`evaluate_submit`)."""
+    extra = _streams.setdefault((device, lane), [])
+    need = count - 1 if lane == 0 else count
+    while len(extra) < need:
         extra.append(wp.Stream(device))
-    return [wp.get_stream(device)] + extra[:count - 1]
+    return ([wp.get_stream(device)] if lane == 0 else []) + extra[:need]
 
 
 @dataclass
@@ -426,6 +430,19 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
     gets its designs' rows of them (kernels.inputs.kinematics_rows). On a GPU the designs of one wave
     generator are evaluated side by side (kernels.pipeline.wave_order; the results in the batch's
     order)."""
+    return evaluate_submit(design, opts, device, precision, stages, block, streams, prepared).result()
+
+
+def evaluate_submit(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64",
+                    stages: dict | None = None, block: int | None = None, streams: int | None = None,
+                    prepared: Prepared | None = None, lane: int = 0):
+    """:func:`evaluate`'s launches queued, its reads left for later: returns the
+    kernels.pipeline.Launched whose ``result()`` is evaluate's dict (it waits for the kernels).
+    ``lane``: the set of CUDA streams the batch's blocks take (0: the device's current stream and
+    PIPELINE_STREAMS − 1 more, as :func:`evaluate`; another: streams of its own), so that a batch
+    queued on one lane while another lane's is still running is read without waiting for it (a Monte
+    Carlo's batches alternate between lanes 0 and 1: explorer.montecarlo). On the CPU the kernels
+    run at their launch; ``lane`` is then not read."""
     opts = P.check_options(opts)
     cuda = str(device).startswith("cuda")
     parts = None
@@ -437,14 +454,14 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
             raise ValueError("prepared: made for another batch, precision or options than this evaluate")
         order, parts, make = prepared.order, prepared.blocks, (lambda hb: hb)
     queues = []
+    if cuda:
+        wp = _warp()
+        queues.extend(_pipeline_streams(wp, device, PIPELINE_STREAMS if streams is None
+                                        else max(1, int(streams)), int(lane)))
 
     def on_stream(q):
-        """Block q's launches and reads on CUDA stream q mod streams (made on the first block)."""
-        wp = _warp()
-        if not queues:
-            queues.extend(_pipeline_streams(wp, device, PIPELINE_STREAMS if streams is None
-                                            else max(1, int(streams))))
-        return wp.ScopedStream(queues[q % len(queues)], sync_enter=False)
+        """Block q's launches and reads on the lane's CUDA stream q mod streams."""
+        return _warp().ScopedStream(queues[q % len(queues)], sync_enter=False)
 
     def launch(part, st):
         clock = P.StageClock(st, lambda: _warp().synchronize_device(device))
@@ -452,9 +469,27 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
         clock("inputs")
         return launch_block(hb, opts, device, precision, clock)
 
-    res = P.collect(*P.evaluate_in_blocks(design, launch, _read, block, cuda, stages,
-                                          on_stream if cuda else None, parts=parts))
-    return res if order is None else P.in_order(res, order)
+    def join(arrays):
+        res = P.collect(*arrays)
+        return res if order is None else P.in_order(res, order)
+
+    # a one-block batch is launched and read on the lane's first stream (the caller's, on lane 0)
+    lane_scope = (lambda: on_stream(0)) if cuda else contextlib.nullcontext
+    with lane_scope():
+        launched = P.launch_in_blocks(design, launch, _read, block, cuda, stages,
+                                      on_stream if cuda else None, parts=parts, join=join)
+    return _OnLane(launched, lane_scope)
+
+
+class _OnLane:
+    """A kernels.pipeline.Launched read under its lane's first stream (:func:`evaluate_submit`)."""
+
+    def __init__(self, launched, scope):
+        self._launched, self._scope = launched, scope
+
+    def result(self) -> dict:
+        with self._scope():
+            return self._launched.result()
 
 
 def evaluate_launch(design: M.Design, opts, device: str, precision: str, stages: dict | None = None,

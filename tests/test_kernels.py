@@ -832,6 +832,25 @@ class TestWarpDialect:
         monkeypatch.setattr(WK, "GATHER_ROWS", True)
         _same_results(WK.evaluate(rows, grouped, device="cpu", precision=precision, block=50), want)
 
+    def test_a_submitted_evaluation_is_read_later_with_the_same_results(self):
+        """evaluate_submit queues a batch (here on the CPU device, whose kernels run at their launch)
+        and its result() reads it: evaluate's results bit for bit, on either lane of streams, in one
+        block or several, from a prepared batch too; read once."""
+        WK, why = _warp_devices()
+        if WK is None:
+            pytest.skip(why)
+        rows, grouped = _two_eccentric_gears(40)
+        for lane, block in ((0, None), (1, None), (0, 30), (1, 30)):
+            want = WK.evaluate(rows, grouped, device="cpu", precision="float64", block=block)
+            got = WK.evaluate_submit(rows, grouped, device="cpu", precision="float64", block=block, lane=lane)
+            _same_results(got.result(), want)
+        prep = WK.prepare(rows, grouped, "float64", cuda=True, block=30)
+        want = WK.evaluate(None, grouped, device="cpu", precision="float64", prepared=prep)
+        got = WK.evaluate_submit(None, grouped, device="cpu", precision="float64", prepared=prep, lane=1)
+        _same_results(got.result(), want)
+        with pytest.raises(RuntimeError, match="already read"):
+            got.result()
+
     def test_import_does_not_import_warp(self):
         code = "import sys, kernels.warp_kernels; assert 'warp' not in sys.modules, 'warp imported'"
         res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)

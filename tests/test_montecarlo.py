@@ -231,7 +231,8 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkey
     on threads of this process (in blocks of 100 rows) or in 2 worker processes (the backend's
     ``preparer``: kernels.backends.warp.prepare_cuda, sent back without the rows), and every
     batch is evaluated from it; every per-sample number equals Warp's CPU backend's batch after
-    batch. kernels.teeth.prepare_teeth makes nothing for the reference or a CPU backend."""
+    batch; each batch's kernels are queued (the backend's ``submit``) before the one before it is
+    read. kernels.teeth.prepare_teeth makes nothing for the reference or a CPU backend."""
     import threading
     pytest.importorskip("warp")
     from kernels import warp_kernels as WK
@@ -257,6 +258,22 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkey
             seen["rows"] += design is not None
             return WK.evaluate(design, opts, device="cpu", precision="float64", prepared=prepared)
 
+        def submit(self, design, opts=None, prepared=None):
+            """As WarpBackend.submit on a GPU: queued (kernels.warp_kernels.evaluate_submit), read later."""
+            seen["calls"] += 1
+            seen["prepared"] += prepared is not None
+            k = sum(1 for what, _ in seen["order"] if what == "queued")
+            seen["order"].append(("queued", k))
+            got = WK.evaluate_submit(design, opts, device="cpu", precision="float64", prepared=prepared,
+                                     lane=k % 2)
+
+            class Read:
+                def result(self):
+                    seen["order"].append(("read", k))
+                    return got.result()
+            return Read()
+
+    seen["order"] = []
     d = nominal()
     s = settings(samples=10, batch=4, seed=11, tolerances=ALL)
     want = MC.run_design(d, s, cpu, OPTS)
@@ -265,6 +282,8 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkey
     for k, v in want["metrics"].items():
         assert np.array_equal(got["metrics"][k], v, equal_nan=True), k
     assert seen["prepared"] == 3 and seen["calls"] == 4      # 3 batches ahead; the nominal in place
+    # each batch queued before the one before it is read (QUEUE_AHEAD 1), read in order
+    assert seen["order"] == [("queued", 0), ("queued", 1), ("read", 0), ("queued", 2), ("read", 1), ("read", 2)]
     if processes:
         assert not seen["threads"] and seen["rows"] == 1      # made elsewhere, sent without rows
     else:
@@ -272,6 +291,12 @@ def test_batches_prepared_ahead_on_a_gpu_give_the_same_numbers(processes, monkey
     gear, err = MC.gears(d, s, MC.rows("mc", s, 42, 0, 4))
     assert T.prepare_teeth(gear, err, None, OPTS) is None and T.prepare_teeth(gear, err, cpu, OPTS) is None
     assert cpu.preparer() is None
+    monkeypatch.setattr(MC, "QUEUE_AHEAD", 0)                 # each batch read before the next is queued
+    seen["order"] = []
+    again = MC.run_design(d, s, OnGpu(), OPTS)
+    assert seen["order"] == [(a, k) for k in range(3) for a in ("queued", "read")]
+    for k, v in want["metrics"].items():
+        assert np.array_equal(again["metrics"][k], v, equal_nan=True), k
     monkeypatch.setattr(MC, "PREPARE_AHEAD", 0)               # none ahead: batch after batch
     seen["prepared"] = 0
     again = MC.run_design(d, s, OnGpu(), OPTS)

@@ -164,6 +164,14 @@ def test_evaluate_in_blocks_launches_every_block_before_reading_any():
     assert [c[:2] for c in calls] == [("launch", s) for s in (7,) * 5 + (5,)] + \
         [("collect", s) for s in (7,) * 5 + (5,)]
     assert scopes == list(range(6)) * 2
+    # launch_in_blocks: every block queued, nothing read until result() (once), then the same join
+    calls.clear()
+    scopes.clear()
+    later = P.launch_in_blocks(d, launch, collect_block, block=7, scope=Scope, join=lambda r: r["x"].sum())
+    assert [c[0] for c in calls] == ["launch"] * 6 and scopes == list(range(6))
+    assert later.result() == whole.sum() and [c[0] for c in calls] == ["launch"] * 6 + ["collect"] * 6
+    with pytest.raises(RuntimeError, match="already read"):
+        later.result()
     # one block: the stages are timed, no scope; on a GPU the default block is PIPELINE_DESIGNS
     for kw in (dict(block=40), dict(block=None, gpu=True), dict(block=None, gpu=False)):
         calls.clear()

@@ -5,6 +5,7 @@ A backend evaluates the model of MODEL.md on some device; the explorer sees only
     be.evaluate(design, options) -> dict     # same keys, units and shapes as reference.evaluate
     be.prepare(design, options) -> object | None   # its host side made ahead (None: nothing to make)
     be.evaluate(design, options, prepared=p)        # ... then the same results
+    be.submit(design, options, prepared=p).result()  # the same, its kernels queued first (result waits)
     be.preparer() -> f | None                       # f(design, options): prepare in another process
     be.sweep(design, psi) -> (h_rg, h_gr, gap_c)   # (n, k) arrays, mm
     be.name, be.device, be.precision, be.gpu, be.call_overhead, be.describe()
@@ -32,6 +33,16 @@ def cache_dir() -> str:
         return _cache_dir()
     except CacheDirError as e:
         raise BackendError(str(e)) from None
+
+
+class Done:
+    """A result already made, as :meth:`Backend.submit` returns it: ``result()`` gives it."""
+
+    def __init__(self, value):
+        self._value = value
+
+    def result(self):
+        return self._value
 
 
 class Backend:
@@ -84,6 +95,13 @@ class Backend:
         default: every backend but Warp on a GPU). A caller on a GPU makes the next batch's while the
         device runs this one's (explorer.montecarlo)."""
         return None
+
+    def submit(self, design: M.Design, opts: R.Options | None = None, prepared=None):
+        """``evaluate(design, opts, prepared)`` queued on the device: an object whose ``result()`` is
+        evaluate's dict (waiting for the device then), so that a caller can queue the next batch
+        before it reads this one (explorer.montecarlo on a GPU). The default evaluates now
+        (:class:`Done`); Warp on a GPU queues the kernels and returns."""
+        return Done(self.evaluate(design, opts, prepared=prepared))
 
     def preparer(self):
         """A picklable function ``f(design, opts)`` that makes what :meth:`prepare` makes, in another

@@ -10,7 +10,7 @@ import numpy as np
 from .. import model as M
 from .. import reference as R
 from ..pipeline import block_options, concat_results, even_blocks
-from .base import Backend, BackendError
+from .base import Backend, BackendError, Done
 
 CHUNK_DESIGNS = 1 << 20   # designs per launch (one thread each)
 CPU_BLOCKS_PER_THREAD = 8  # on the CPU, up to this many blocks of designs per core (load balance) ...
@@ -59,6 +59,7 @@ class WarpBackend(Backend):
         self.device_name = wp.get_device(device).name
         self._loaded = set()
         self._pool = None           # (threads, executor): the CPU blocks' threads, started once
+        self._lane = 1              # the lane of CUDA streams the last submit took (submit alternates)
 
     def _threads(self, n: int) -> int:
         threads = os.cpu_count() or 1
@@ -124,6 +125,16 @@ class WarpBackend(Backend):
                                     prepared=prepared)
         return self._split(lambda d, o: self._W.evaluate(d, o, device=self.device, precision=self.precision),
                            design, "evaluate", opts, even=not opts.minima)   # at fixed ψ: alike
+
+    def submit(self, design: M.Design, opts: R.Options | None = None, prepared=None):
+        """On a GPU with ``prepared``: the kernels queued on the next of two lanes of CUDA streams
+        (kernels.warp_kernels.evaluate_submit; two batches in turn never wait on each other's streams),
+        ``result()`` reading them; else evaluated now (kernels.backends.base.Done)."""
+        if not (self.gpu and prepared is not None):
+            return Done(self.evaluate(design, opts, prepared))
+        self._lane = 1 - self._lane
+        return self._W.evaluate_submit(design, opts or R.Options(), device=self.device, precision=self.precision,
+                                       prepared=prepared, lane=self._lane)
 
     def sweep_minima(self, design: M.Design, n_psi: int, with_gap: bool = True):
         return self._split(lambda d: self._W.sweep_minima(d, n_psi, device=self.device,
