@@ -436,8 +436,9 @@ def evaluate(design: M.Design, opts=None, device: str = "cpu", precision: str = 
 def evaluate_submit(design: M.Design, opts=None, device: str = "cpu", precision: str = "float64",
                     stages: dict | None = None, block: int | None = None, streams: int | None = None,
                     prepared: Prepared | None = None, lane: int = 0):
-    """:func:`evaluate`'s launches queued, its reads left for later: returns the
-    kernels.pipeline.Launched whose ``result()`` is evaluate's dict (it waits for the kernels).
+    """:func:`evaluate`'s launches queued, its reads left for later: returns a handle whose
+    ``result()`` (once) is evaluate's dict (a kernels.pipeline.Launched read under the lane's first
+    stream; it waits for the kernels).
     ``lane``: the set of CUDA streams the batch's blocks take (0: the device's current stream and
     PIPELINE_STREAMS − 1 more, as :func:`evaluate`; another: streams of its own), so that a batch
     queued on one lane while another lane's is still running is read without waiting for it (a Monte
