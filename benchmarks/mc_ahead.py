@@ -20,7 +20,6 @@ sys.path.insert(1, os.path.join(os.getcwd(), "benchmarks"))
 import numpy as np  # noqa: E402
 
 from explorer import montecarlo as MC            # noqa: E402
-from kernels import inputs as I                  # noqa: E402
 from kernels import pipeline as P                # noqa: E402
 from kernels import reference as R               # noqa: E402
 from kernels import warp_kernels as W            # noqa: E402
@@ -44,8 +43,6 @@ class StandIn:
     def evaluate(self, design, opts=None, prepared=None):
         if prepared is None:
             prepared = self.prepare(design, opts)
-        for hb in prepared.blocks:         # the upload's host side: compact rows expanded
-            I.expanded(hb.host)
         for _ in range(self.calls):        # the launches' calls into the driver: each gives the lock up
             time.sleep(0)                  # and takes it back (ctypes), behind any thread holding it
         time.sleep(self.gpu_s)

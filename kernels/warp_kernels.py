@@ -166,14 +166,14 @@ def _make(wp, real):
 from . import pipeline as P  # noqa: E402  (the host side shared with the OpenCL kernels)
 
 
-def design_arrays(design: M.Design, dtype=np.float64, solved=None, compact: bool = False):
+def design_arrays(design: M.Design, dtype=np.float64, solved=None, compact: bool = False, kinematics=None):
     """The inputs of the kernels in ``dtype``: geometry (n, 27), r_m (n,), orders (t,), a, b (n, t)
     (kernels.inputs.kernel_inputs), and the kinematics (exact, step, terms, kin, wg) of the wave
     generators (kernels.inputs.kinematics_inputs: the series once per wave generator, exact kinematics;
-    first-order reads orders, a, b only; ``solved``: kernels.inputs.solve_kinematics, if made).
-    ``compact``: (RowRuns, kinematics) instead where the batch is runs of one gear's engagements
-    (kernels.inputs.RowRuns; kernels.inputs.expanded makes the six)."""
-    kin = kinematics_inputs(design, dtype, solved)
+    first-order reads orders, a, b only; ``solved``: kernels.inputs.solve_kinematics, if made;
+    ``kinematics``: that tuple, if made). ``compact``: (RowRuns, kinematics) instead where the batch
+    is runs of one gear's engagements (kernels.inputs.RowRuns; kernels.inputs.expanded makes the six)."""
+    kin = kinematics_inputs(design, dtype, solved) if kinematics is None else kinematics
     found = kernel_inputs(design, dtype, compact=compact)
     return (found, kin) if isinstance(found, RowRuns) else found + (kin,)
 
@@ -215,7 +215,7 @@ def _upload(host, wp, ns, npt, device, gather=None, keep=None):
     if gather and isinstance(host[0], RowRuns):
         rr, (exact, step, terms, kin, wg) = host
         orders = rr.orders
-        geo_w, rm_w, a_w, b_w = _gathered(rr, wp, ns, npt, device, keep)
+        geo_w, rm_w, a_w, b_w = _gathered(rr, arr, wp, ns, device, keep)
     else:
         geo, rm, orders, a, b, (exact, step, terms, kin, wg) = expanded(host)
         geo_w, rm_w, a_w, b_w = arr(geo), arr(rm), arr(a), arr(b)
@@ -234,22 +234,22 @@ def _upload(host, wp, ns, npt, device, gather=None, keep=None):
     return [geo_w, rm_w, wave]
 
 
-def _gathered(rr: RowRuns, wp, ns, npt, device, keep=None):
+def _gathered(rr: RowRuns, arr, wp, ns, device, keep=None):
     """(geo, r_m, a, b) device arrays of every row of ``rr``: the runs' rows and the rows' places
-    uploaded, the rows made by expand_rows_kernel on the current stream (kernels.warp.rows). The
-    uploaded arrays go into ``keep`` (Warp frees device memory on the null stream, not ordered after
-    kernels queued on another); without it the stream is synchronised here."""
-    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=ns.real, device=device)
+    uploaded (``arr``: _upload's host-to-device copy), the rows made by expand_rows_kernel on the
+    current stream (kernels.warp.rows). The uploaded arrays go into ``keep`` (Warp frees device
+    memory on the null stream, not ordered after kernels queued on another); without it the stream
+    is synchronised here."""
     n = rr.n
     run = wp.array(rr.run, dtype=wp.int32, device=device)
     last = len(M.Geometry._fields)
     out, temps = [], [run]
+    none = np.zeros((1, 0))                      # no place columns
     for heads, places, first in ((rr.geo, rr.places, last - rr.places.shape[1]),
-                                 (rr.rm[:, None], None, 0), (rr.a, None, 0), (rr.b, None, 0)):
+                                 (rr.rm[:, None], none, 0), (rr.a, none, 0), (rr.b, none, 0)):
         rows = wp.empty((n, heads.shape[1]), dtype=ns.real, device=device)
-        none = np.zeros((1, 0), dtype=npt)
         if n and heads.shape[1]:
-            launched = [arr(heads), arr(none if places is None else places)]
+            launched = [arr(heads), arr(places)]
             wp.launch(ns.expand_rows_kernel, dim=(n, heads.shape[1]),
                       inputs=[launched[0], run, launched[1], int(first)],
                       outputs=[rows], device=device)
@@ -327,10 +327,7 @@ def host_block(design: M.Design, opts, precision: str, kinematics=None, solved=N
     plan = P.launch_plan(design, opts)
     if kinematics is None:
         solved = solve_kinematics(design)
-        host = design_arrays(design, npt, solved, compact=True)
-    else:
-        found = kernel_inputs(design, npt, compact=True)
-        host = (found, kinematics) if isinstance(found, RowRuns) else found + (kinematics,)
+    host = design_arrays(design, npt, solved, compact=True, kinematics=kinematics)
     runs = found = None
     if plan.n and opts.minima:
         if lip is None:
