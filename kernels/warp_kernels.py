@@ -57,6 +57,7 @@ import numpy as np
 from . import model as M
 from .inputs import (RowRuns, expanded, kernel_inputs, kinematics_inputs, kinematics_rows, solve_kinematics,
                      solved_rows)
+from .warp_uploads import Uploads
 
 __all__ = ["sweep", "build", "GEOMETRY_FIELDS"]
 
@@ -203,45 +204,49 @@ def sweep(design: M.Design, psi: np.ndarray, device: str = "cpu", precision: str
 GATHER_ROWS = "cuda"     # where a compact block is expanded on the device: "cuda", True (every device), False
 
 
-def _upload(host, wp, ns, npt, device, gather=None, keep=None):
+def _upload(host, wp, ns, npt, device, gather=None, keep=None, up=None):
     """The host arrays of design_arrays as the kernels' first three inputs: geometry, r_m and the
     wave generators (a ``Wave`` struct of kernels.warp.placement holding the device arrays). A compact
     host tuple (kernels.inputs.RowRuns) is expanded on the device where ``gather`` (default: GATHER_ROWS,
     on a CUDA device; :func:`_gathered`; ``keep``: a list to hold the uploaded runs until the caller's kernels
-    have run), else on the host (kernels.inputs.expanded): the same arrays."""
-    arr = lambda x: wp.array(np.ascontiguousarray(x, dtype=npt), dtype=ns.real, device=device)
+    have run), else on the host (kernels.inputs.expanded): the same arrays. ``up``: the block's
+    kernels.warp_uploads.Uploads (None: one of its own, whose host buffers are then never given back
+    to the pool)."""
+    up = Uploads(wp, device) if up is None else up
+    arr = lambda x: up.array(x, ns.real, npt)
     if gather is None:
         gather = GATHER_ROWS is True or (GATHER_ROWS == "cuda" and str(device).startswith("cuda"))
     if gather and isinstance(host[0], RowRuns):
         rr, (exact, step, terms, kin, wg) = host
         orders = rr.orders
-        geo_w, rm_w, a_w, b_w = _gathered(rr, arr, wp, ns, device, keep)
+        geo_w, rm_w, a_w, b_w = _gathered(rr, arr, wp, ns, device, keep, up)
     else:
         geo, rm, orders, a, b, (exact, step, terms, kin, wg) = expanded(host)
         geo_w, rm_w, a_w, b_w = arr(geo), arr(rm), arr(a), arr(b)
     wave = ns.Wave()
-    wave.orders = wp.array(orders, dtype=wp.int32, device=device)
+    wave.orders = up.array(orders, wp.int32, np.int32)
     wave.a_n = a_w
     wave.b_n = b_w
     wave.exact = int(exact)
     wave.step = int(step)
     wave.terms = int(terms)
     wave.kin = arr(kin)
-    wave.wg = wp.array(wg, dtype=wp.int32, device=device)
+    wave.wg = up.array(wg, wp.int32, np.int32)
     wave.tabled = 0             # no placement table (evaluate_launch makes one where it pays)
     wave.table = wp.zeros((1, 1, P.PLACEMENT_VALUES), dtype=ns.real, device=device)
     wave.motion = wp.zeros(1, dtype=wp.int32, device=device)
     return [geo_w, rm_w, wave]
 
 
-def _gathered(rr: RowRuns, arr, wp, ns, device, keep=None):
+def _gathered(rr: RowRuns, arr, wp, ns, device, keep=None, up=None):
     """(geo, r_m, a, b) device arrays of every row of ``rr``: the runs' rows and the rows' places
     uploaded (``arr``: _upload's host-to-device copy), the rows made by expand_rows_kernel on the
     current stream (kernels.warp.rows). The uploaded arrays go into ``keep`` (Warp frees device
     memory on the null stream, not ordered after kernels queued on another); without it the stream
-    is synchronised here."""
+    is synchronised here. ``up``: the block's kernels.warp_uploads.Uploads (None: ``wp.array``)."""
     n = rr.n
-    run = wp.array(rr.run, dtype=wp.int32, device=device)
+    run = (wp.array(rr.run, dtype=wp.int32, device=device) if up is None
+           else up.array(rr.run, wp.int32, np.int32))
     last = len(M.Geometry._fields)
     out, temps = [], [run]
     none = np.zeros((1, 0))                      # no place columns
@@ -263,19 +268,20 @@ def _gathered(rr: RowRuns, arr, wp, ns, device, keep=None):
     return geo, rm.reshape((n,)), a, b
 
 
-def placement_table(found, inputs, n_psi: int, period: float, wp, ns, device):
+def placement_table(found, inputs, n_psi: int, period: float, wp, ns, device, up=None):
     """Shared kinematics (issue 20): where the block's designs share motions (``found``: the block's
     kernels.pipeline.motions, made by host_block; None where no table pays or
     kernels.pipeline.SHARE_KINEMATICS is off), the placement table of ``inputs``' Wave made on the
     device (placement_table_kernel) and switched on; returns the arrays to keep alive (none without
-    a table)."""
+    a table). ``up``: the block's kernels.warp_uploads.Uploads (None: one of its own)."""
     if found is None:
         return {}
+    up = Uploads(wp, device) if up is None else up
     first, index = found
     wave = inputs[2]
-    first_w = wp.array(first, dtype=wp.int32, device=device)
+    first_w = up.array(first, wp.int32, np.int32)
     wave.table = wp.empty((first.size, n_psi, P.PLACEMENT_VALUES), dtype=ns.real, device=device)
-    wave.motion = wp.array(index, dtype=wp.int32, device=device)
+    wave.motion = up.array(index, wp.int32, np.int32)
     wp.launch(ns.placement_table_kernel, dim=(first.size, n_psi),
               inputs=[inputs[0], inputs[1], wave, first_w, n_psi, ns.real(period)],
               outputs=[wave.table], device=device)
@@ -518,7 +524,8 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
     n, k, cand, cols, period, iters = plan.n, plan.n_psi, plan.candidates, plan.deep_columns, \
         plan.period, plan.iters
     uploaded = []           # a compact block's runs, uploaded for the device to expand (_gathered)
-    inputs = _upload(host, wp, ns, npt, device, keep=uploaded)
+    up = Uploads(wp, device)     # its host-to-device copies (pinned on a GPU; given back at _read)
+    inputs = _upload(host, wp, ns, npt, device, keep=uploaded, up=up)
     thr = plan.thresholds.astype(npt)
     out = wp.zeros((n, len(P.RESULT_COLUMNS)), dtype=ns.real, device=device)
     eng = wp.zeros((n, thr.size), dtype=ns.real, device=device)
@@ -528,7 +535,7 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
         slots = (n, P.CANDIDATE_SLOTS)
         ref_x = wp.zeros(slots, dtype=ns.real, device=device)
         ref_f = wp.full(slots, value=float("inf"), dtype=ns.real, device=device)
-        sym_w = wp.array(plan.symmetric, dtype=wp.int32, device=device)
+        sym_w = up.array(plan.symmetric, wp.int32, np.int32)
         away = wp.full(n, value=1, dtype=wp.int32, device=device)
         clock("upload")
         wp.launch(ns.evaluate_finish_kernel, dim=n,
@@ -537,7 +544,7 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
                                    int(bool(opts.prune)), 1, away],
                   outputs=[out], device=device)
         clock("finish")
-        return out, eng, clock, dict(inputs=inputs, uploaded=uploaded, ref_x=ref_x, ref_f=ref_f,
+        return out, eng, clock, dict(inputs=inputs, uploaded=uploaded, staged=up, ref_x=ref_x, ref_f=ref_f,
                                      symmetric=sym_w, away=away, n_psi=k, period=period, iters=iters)
     if n:
         slots = (n, P.CANDIDATE_SLOTS)
@@ -546,22 +553,22 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
         gmin = wp.empty(n, dtype=ns.real, device=device)
         ref_x = wp.empty(slots, dtype=ns.real, device=device)
         ref_f = wp.empty(slots, dtype=ns.real, device=device)
-        half_w = wp.array(plan.half, dtype=wp.int32, device=device)
+        half_w = up.array(plan.half, wp.int32, np.int32)
         deep = wp.empty((n, cols, P.DEEP_VALUES), dtype=ns.real, device=device)
-        thr_w = wp.array(thr, dtype=ns.real, device=device)
-        sym_w = wp.array(plan.symmetric, dtype=wp.int32, device=device)
+        thr_w = up.array(thr, ns.real, npt)
+        sym_w = up.array(plan.symmetric, wp.int32, np.int32)
         counts = wp.zeros(1, dtype=wp.int32, device=device)    # overlapping deep samples listed
         active = plan.deep_active
         listed = wp.empty(max(1, active), dtype=wp.int32, device=device)
-        lip_w = wp.array(lip, dtype=ns.real, device=device)
+        lip_w = up.array(lip, ns.real, npt)
         ceiling = wp.empty(n, dtype=ns.real, device=device)
         grouped = runs is not None
-        run_first = wp.array(runs[0] if grouped else np.zeros(2, np.int32), dtype=wp.int32, device=device)
-        run_w = wp.array(runs[1] if grouped else np.zeros(1, np.int32), dtype=wp.int32, device=device)
+        run_first = up.array(runs[0] if grouped else np.zeros(2, np.int32), wp.int32, np.int32)
+        run_w = up.array(runs[1] if grouped else np.zeros(1, np.int32), wp.int32, np.int32)
         bound = wp.empty((run_first.shape[0] - 1, 3), dtype=ns.real, device=device)   # per run and metric
         away = wp.zeros(n if grouped else 1, dtype=wp.int32, device=device)            # rows out of play
         clock("upload")
-        shared = placement_table(hb.motions, inputs, k, period, wp, ns, device)
+        shared = placement_table(hb.motions, inputs, k, period, wp, ns, device, up)
         clock("kinematics")
         wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half_w, k, ns.real(period)],
                   outputs=[deep, counts, listed], device=device)
@@ -593,20 +600,25 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
         clock("finish")
         # every array lives until the results are read: Warp frees device memory on the null
         # stream, which is not ordered after kernels queued on another stream
-        keep = dict(inputs=inputs, uploaded=uploaded, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
+        keep = dict(inputs=inputs, uploaded=uploaded, staged=up, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
                     half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed, ceiling=ceiling,
                     run_first=run_first, run=run_w, bound=bound, grouped=int(grouped), away=away,
                     n_psi=k, period=period, iters=iters, **shared)
     else:
-        keep = dict(inputs=inputs, uploaded=uploaded)
+        keep = dict(inputs=inputs, uploaded=uploaded, staged=up)
     return out, eng, clock, keep
 
 
 def _read(handle):
     """The arrays (out, eng) an :func:`evaluate_launch` wrote, read back (waits for its kernels, on
-    the current stream): a batch's blocks are joined as these, then made a dict once."""
-    out, eng, clock, _ = handle
+    the current stream): a batch's blocks are joined as these, then made a dict once. The block's
+    host upload buffers then go back to their pool (every copy queued on this stream before its
+    kernels has run)."""
+    out, eng, clock, keep = handle
     arrays = (out.numpy(), eng.numpy())
+    staged = keep.get("staged")
+    if staged is not None:
+        staged.release()
     clock("read")
     return arrays
 

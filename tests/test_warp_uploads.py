@@ -1,0 +1,110 @@
+"""kernels/warp_uploads.py: a block's host-to-device copies through reused host buffers (pinned on a
+CUDA device). Here on Warp's CPU device with STAGED on, the same code path but ordinary buffers: the
+device arrays are those of ``wp.array`` bit for bit, a block's buffers stay taken until it is read and
+are then reused, and evaluate / evaluate_submit give the same results staged or not."""
+import numpy as np
+import pytest
+
+from kernels import model as M
+from kernels import reference as R
+from kernels import warp_uploads as U
+
+
+def _warp():
+    try:
+        import warp as wp
+        from kernels import warp_kernels as WK
+        WK.build("float64")
+    except Exception as exc:  # noqa: BLE001 - any failure to import or initialise is a skip
+        pytest.skip(f"warp does not initialise ({type(exc).__name__}: {exc})")
+    return wp, WK
+
+
+def _gears(seed):
+    """The engagement rows (2 × 84) of two 40/42 gears with eccentric circular splines and pitch
+    errors, one group a gear (as tests/test_kernels.py)."""
+    from kernels import teeth as T
+    rng = np.random.default_rng(seed)
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(2),
+                 x_circ=0.5 + 0.01 * rng.standard_normal(2), w0=0.5 + 0.002 * rng.standard_normal(2))
+    err = T.CircularSplineErrors(0.003 * rng.standard_normal(2), 0.003 * rng.standard_normal(2),
+                                 0.003 * rng.standard_normal((2, 42)))
+    return T.engagement_rows(d, err), T.gear_options(d, R.Options(psi_samples=121))
+
+
+def _same(a, b):
+    assert set(a) == set(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_size_classes_are_powers_of_two_at_least_the_minimum():
+    assert U._bucket(0) == U.MIN_BYTES and U._bucket(1) == U.MIN_BYTES
+    assert U._bucket(U.MIN_BYTES) == U.MIN_BYTES and U._bucket(U.MIN_BYTES + 1) == 2 * U.MIN_BYTES
+    assert U._bucket(3_000_000) == 1 << 22
+
+
+def test_a_staged_upload_is_the_array_bit_for_bit_and_its_buffer_is_reused_after_release():
+    """float32, float64 and int32 arrays of several shapes (one empty) through a pool: the device
+    arrays equal ``wp.array``'s; the buffers are held until release, then the next block takes them
+    instead of making new ones; beyond KEEP_BYTES free a buffer is dropped."""
+    wp, _ = _warp()
+    rng = np.random.default_rng(3)
+    xs = [(rng.standard_normal((50, 27)), wp.float64, np.float64),
+          (rng.standard_normal(300), wp.float32, np.float32),
+          (rng.integers(-5, 9, size=(7, 3)), wp.int32, np.int32),
+          (np.zeros((0, 4)), wp.float64, np.float64)]
+    pool = U.Pool()
+    up = U.Uploads(wp, "cpu", staged=True, pool=pool)
+    for x, wt, nt in xs:
+        got = up.array(x, wt, nt).numpy()
+        np.testing.assert_array_equal(got, wp.array(np.asarray(x, nt), dtype=wt, device="cpu").numpy())
+        assert got.dtype == nt and got.shape == x.shape
+    assert pool.made == 3 and len(up.held) == 3 and pool.free_count() == 0
+    up.release()
+    assert pool.free_count() == 3 and up.held == []
+    again = U.Uploads(wp, "cpu", staged=True, pool=pool)
+    for x, wt, nt in xs:
+        np.testing.assert_array_equal(again.array(x, wt, nt).numpy(), np.asarray(x, nt))
+    assert pool.made == 3 and pool.free_count() == 0          # every buffer taken again, none made
+    keep = U.KEEP_BYTES
+    try:
+        U.KEEP_BYTES = U.MIN_BYTES            # room for the one smallest buffer only
+        again.release()
+        assert pool.free_count() == 1
+    finally:
+        U.KEEP_BYTES = keep
+    off = U.Uploads(wp, "cpu", staged=False, pool=pool)
+    np.testing.assert_array_equal(off.array(xs[0][0], wp.float64).numpy(), xs[0][0])
+    assert off.held == [] and pool.made == 3
+
+
+def test_only_a_cuda_device_is_staged_by_default_and_pinned():
+    wp, _ = _warp()
+    assert U.STAGED == "cuda"
+    assert not U.Uploads(wp, "cpu").staged and U.Uploads(wp, "cuda:0").staged
+    assert U.Uploads(wp, "cuda:0").pinned and not U.Uploads(wp, "cpu", staged=True).pinned
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_an_evaluation_staged_equals_one_unstaged_and_gives_its_buffers_back_when_read(monkeypatch, precision):
+    """evaluate in blocks of 50 (two gears cut by the blocks, grouped; the rows made on the device from
+    their runs) and evaluate_submit from a prepared batch: staged, every result equals the unstaged
+    evaluation bit for bit; a submitted batch holds its blocks' buffers until result() reads them,
+    then they are free; a second batch makes no new buffer."""
+    wp, WK = _warp()
+    rows, grouped = _gears(11)
+    monkeypatch.setattr(WK, "GATHER_ROWS", True)
+    monkeypatch.setattr(U, "STAGED", False)
+    want = WK.evaluate(rows, grouped, device="cpu", precision=precision, block=50)
+    pool = U.Pool()
+    monkeypatch.setattr(U, "POOL", pool)
+    monkeypatch.setattr(U, "STAGED", True)
+    _same(WK.evaluate(rows, grouped, device="cpu", precision=precision, block=50), want)
+    made = pool.made
+    assert made > 0 and pool.free_count() == made
+    prep = WK.prepare(rows, grouped, precision, cuda=True, block=50)
+    sub = WK.evaluate_submit(None, grouped, device="cpu", precision=precision, prepared=prep, lane=1)
+    assert pool.free_count() == 0 and pool.made == made        # all taken by the queued blocks, none new
+    _same(sub.result(), want)
+    assert pool.free_count() == made and pool.made == made
