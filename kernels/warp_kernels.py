@@ -393,16 +393,25 @@ def _host_side(design: M.Design, opts, precision: str, cuda: bool, block, stages
     return design, order, block, make
 
 
+PREPARED_DESIGNS = 1 << 20     # designs (rows) per block of a batch made ahead for a CUDA device
+
+
 def prepare(design: M.Design, opts=None, precision: str = "float64", cuda: bool = True,
             block: int | None = None) -> Prepared:
     """The host side of ``evaluate(design, opts, device, precision, block=block)`` on a CUDA device
     (``cuda``) or the CPU, made now, on this thread (NumPy only: a caller may make the next batch's
     while the device runs this one's; kernels.backends.warp's ``prepare``). Pass it as
     ``evaluate(design, opts, device, precision, prepared=...)``: the same results bit for bit,
-    the host side not made again. ``opts`` checked (kernels.pipeline.check_options)."""
+    the host side not made again. ``opts`` checked (kernels.pipeline.check_options).
+    ``block``: None, on a CUDA device PREPARED_DESIGNS (blocks of a batch made ahead need not
+    overlap their host side with the GPU, as evaluate's pipeline does, and fewer blocks launch
+    fewer refinement kernels: a Monte Carlo batch of the 200/202 gear, 827 392 engagements, in one
+    block, about 1.2 GB of device memory), else the whole batch."""
     opts = P.check_options(opts)
     P.dtype(precision)
     n = M.batch_size(design)
+    if block is None and cuda:
+        block = PREPARED_DESIGNS
     ordered, order, block, make = _host_side(design, opts, precision, cuda, block, None)
     blocks = [make(part) for part in P.design_blocks(ordered, block)] if n else [make(ordered)]
     return Prepared(order, blocks, opts, precision, n)
@@ -611,13 +620,16 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
 
 def _read(handle):
     """The arrays (out, eng) an :func:`evaluate_launch` wrote, read back (waits for its kernels, on
-    the current stream): a batch's blocks are joined as these, then made a dict once. The block's
-    host upload buffers then go back to their pool (every copy queued on this stream before its
+    the current stream): a batch's blocks are joined as these, then made a dict once. Read through
+    the block's kernels.warp_uploads.Uploads (pinned buffers on a GPU: only this stream waited for);
+    its upload buffers then go back to their pool (every copy queued on this stream before its
     kernels has run)."""
     out, eng, clock, keep = handle
-    arrays = (out.numpy(), eng.numpy())
     staged = keep.get("staged")
-    if staged is not None:
+    if staged is None:
+        arrays = (out.numpy(), eng.numpy())
+    else:
+        arrays = staged.read(out, eng)
         staged.release()
     clock("read")
     return arrays

@@ -9,7 +9,9 @@ idle GPU, 0.23 s behind a queued batch; BENCHMARKS.md). A copy from pinned memor
 stream orders after its earlier work: the host returns in microseconds. The pinned buffer must then
 stay untouched until the copy has run, so a block's buffers go back to the pool only once the block
 has been read (:meth:`Uploads.release`, called by kernels.warp_kernels._read after the results came
-back on the same stream: every copy queued on it before its kernels has run).
+back on the same stream: every copy queued on it before its kernels has run). The results come back
+the same way (:meth:`Uploads.read`): a copy into pageable memory waits for the whole device, so a
+batch read while the next one is queued would wait for both.
 
 A pinned allocation is dear (about 2.6 ms a 2 MB buffer on the H200's host), hence the pool: buffers
 in power-of-two sizes (at least MIN_BYTES), reused across blocks and batches, at most KEEP_BYTES kept
@@ -107,6 +109,33 @@ class Uploads:
         dst = wp.empty(x.shape, dtype=dtype, device=self.device)
         wp.copy(dst, src)
         return dst
+
+    def read(self, *arrays):
+        """Device arrays read back as NumPy arrays (copies), through pool buffers where staged: the
+        copies queued on the current stream, then that stream alone waited for (a copy into
+        pageable memory waits for the whole device instead: every batch queued behind this one too,
+        measured on an H100). Unstaged: ``a.numpy()`` of each."""
+        wp = self.wp
+        if not self.staged:
+            return tuple(a.numpy() for a in arrays)
+        taken, views = [], []
+        for a in arrays:
+            npt = np.dtype(wp.dtype_to_numpy(a.dtype))
+            nbytes = a.size * npt.itemsize
+            if nbytes == 0:
+                views.append(np.zeros(a.shape, npt))
+                continue
+            buf = self.pool.take(wp, nbytes, self.pinned)
+            taken.append(buf)
+            dst = wp.array(ptr=buf[0].ptr, dtype=a.dtype, shape=a.shape, device="cpu", copy=False)
+            wp.copy(dst, a)
+            views.append(buf[1][:nbytes].view(npt).reshape(a.shape))
+        if self.pinned:
+            wp.synchronize_stream(wp.get_stream(self.device))
+        got = tuple(v.copy() for v in views)
+        if taken:
+            self.pool.give(taken, self.pinned)
+        return got
 
     def release(self):
         """The block's host buffers back to the pool (call once its results are read)."""

@@ -91,7 +91,8 @@ def test_an_evaluation_staged_equals_one_unstaged_and_gives_its_buffers_back_whe
     """evaluate in blocks of 50 (two gears cut by the blocks, grouped; the rows made on the device from
     their runs) and evaluate_submit from a prepared batch: staged, every result equals the unstaged
     evaluation bit for bit; a submitted batch holds its blocks' buffers until result() reads them,
-    then they are free; a second batch makes no new buffer."""
+    (and reads through buffers of the same pool), then they are free; a second batch makes no new
+    buffer."""
     wp, WK = _warp()
     rows, grouped = _gears(11)
     monkeypatch.setattr(WK, "GATHER_ROWS", True)
@@ -105,6 +106,27 @@ def test_an_evaluation_staged_equals_one_unstaged_and_gives_its_buffers_back_whe
     assert made > 0 and pool.free_count() == made
     prep = WK.prepare(rows, grouped, precision, cuda=True, block=50)
     sub = WK.evaluate_submit(None, grouped, device="cpu", precision=precision, prepared=prep, lane=1)
-    assert pool.free_count() == 0 and pool.made == made        # all taken by the queued blocks, none new
+    assert pool.free_count() < made and pool.made == made     # the queued blocks' uploads held, none new
     _same(sub.result(), want)
     assert pool.free_count() == made and pool.made == made
+
+
+def test_a_staged_read_is_the_arrays_bit_for_bit_and_gives_its_buffers_back():
+    """Uploads.read of device arrays (float32 2-d, int32, an empty one): their ``numpy()`` bit for
+    bit, copies (not views of the pool's buffers, which are free again after the read)."""
+    wp, _ = _warp()
+    rng = np.random.default_rng(5)
+    arrs = [wp.array(rng.standard_normal((40, 9)).astype(np.float32), dtype=wp.float32, device="cpu"),
+            wp.array(rng.integers(0, 7, 33).astype(np.int32), dtype=wp.int32, device="cpu"),
+            wp.empty((0, 3), dtype=wp.float64, device="cpu")]
+    pool = U.Pool()
+    up = U.Uploads(wp, "cpu", staged=True, pool=pool)
+    got = up.read(*arrs)
+    for g, a in zip(got, arrs):
+        np.testing.assert_array_equal(g, a.numpy())
+        assert g.dtype == a.numpy().dtype and g.shape == a.shape
+    assert pool.made == 2 and pool.free_count() == 2
+    again = up.read(arrs[0])[0]
+    assert pool.made == 2
+    up.read(arrs[1])         # takes the buffer ``again`` was read through and writes it
+    np.testing.assert_array_equal(again, arrs[0].numpy())

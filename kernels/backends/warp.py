@@ -15,6 +15,7 @@ from .base import Backend, BackendError, Done
 CHUNK_DESIGNS = 1 << 20   # designs per launch (one thread each)
 CPU_BLOCKS_PER_THREAD = 8  # on the CPU, up to this many blocks of designs per core (load balance) ...
 CPU_BLOCK_DESIGNS = 256    # ... of at least this many designs each (a block's launches cost ~10 ms)
+SUBMIT_LANES = 2          # on a GPU, the lanes of CUDA streams that submitted batches take in turn
 
 
 def _wp():
@@ -127,12 +128,13 @@ class WarpBackend(Backend):
                            design, "evaluate", opts, even=not opts.minima)   # at fixed ψ: alike
 
     def submit(self, design: M.Design, opts: R.Options | None = None, prepared=None):
-        """On a GPU with ``prepared``: the kernels queued on the next of two lanes of CUDA streams
-        (kernels.warp_kernels.evaluate_submit; two batches in turn never wait on each other's streams),
-        ``result()`` reading them; else evaluated now (kernels.backends.base.Done)."""
+        """On a GPU with ``prepared``: the kernels queued on the next of SUBMIT_LANES lanes of CUDA
+        streams (kernels.warp_kernels.evaluate_submit; two batches in turn never wait on each other's
+        streams; one lane measured as fast on an H100), ``result()`` reading them; else evaluated
+        now (kernels.backends.base.Done)."""
         if not (self.gpu and prepared is not None):
             return Done(self.evaluate(design, opts, prepared))
-        self._lane = 1 - self._lane
+        self._lane = (self._lane + 1) % SUBMIT_LANES
         return self._W.evaluate_submit(design, opts or R.Options(), device=self.device, precision=self.precision,
                                        prepared=prepared, lane=self._lane)
 
