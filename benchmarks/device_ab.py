@@ -5,6 +5,7 @@ of two commits in one lease; each in its own process, its kernels from its own s
 
     python benchmarks/device_ab.py [OTHER_CHECKOUT ...]
     SWG_WARP_FAST_MATH=1 python benchmarks/device_ab.py     (this checkout with CUDA's fast math)
+    AB_PIPELINE_DESIGNS=524288 python benchmarks/device_ab.py   (kernels.pipeline.PIPELINE_DESIGNS set so)
     python benchmarks/device_ab.py --compare     (every run's results in $OUT against this checkout's)
 
 Each run's half-sweep results go to $OUT/ab_<k>_<label>.npz; the runs of one call are compared at its
@@ -22,6 +23,10 @@ import sys, time
 sys.path.insert(0, sys.argv[1])
 from benchmarks import kernels_speed as KS
 from kernels import backends as B, reference as R
+import os
+if os.environ.get("AB_PIPELINE_DESIGNS"):
+    from kernels import pipeline as P
+    P.PIPELINE_DESIGNS = int(os.environ["AB_PIPELINE_DESIGNS"])
 nx, ny, nw, npsi = 201, 201, 13, 721
 d = KS.grid_design(nx, ny, nw)
 n = nx * ny * nw
@@ -71,6 +76,8 @@ def main():
             compare(base[0], [r for r in runs if r != base[0]])
         return
     tag = "fast-math " if os.environ.get("SWG_WARP_FAST_MATH") == "1" else ""
+    if os.environ.get("AB_PIPELINE_DESIGNS"):
+        tag += f"blocks-{os.environ['AB_PIPELINE_DESIGNS']} "
     saved = []
     for k, root in enumerate([here] + [os.path.abspath(p) for p in sys.argv[1:]]):
         label = tag + (os.path.basename(root) or root)
