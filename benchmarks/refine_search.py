@@ -194,7 +194,9 @@ def evaluate_mode(count):
     kinds = {}
     plain_hw = [np.inf]
 
-    def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None):
+    def refine_candidates(f, psi, masked, candidates, half_width, iters, lip=None, best=None):
+        # ``best`` (a group's bound: reference.Options.group_size > 1) is not read: these designs
+        # are not grouped, so cycle.refine_candidates gets None for it too
         n = masked.shape[0]
         kk = min(candidates, masked.shape[1])
         idx = np.argsort(masked, axis=1, kind="stable")[:, :kk]
