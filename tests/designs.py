@@ -100,3 +100,16 @@ def perturbed_gears(seed, kinematics="exact", n=3):
     err = T.CircularSplineErrors(0.003 * rng.standard_normal(n), 0.003 * rng.standard_normal(n),
                                  0.003 * rng.standard_normal((n, 42)))
     return d, err
+
+
+def two_eccentric_gears(seed):
+    """The engagement rows (2 × 84) of two 40/42 gears with eccentric circular splines and pitch
+    errors (kernels.teeth), and their options (each gear one group, 121 ψ)."""
+    from kernels import reference as R
+    from kernels import teeth as T
+    rng = np.random.default_rng(seed)
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(2),
+                 x_circ=0.5 + 0.01 * rng.standard_normal(2), w0=0.5 + 0.002 * rng.standard_normal(2))
+    err = T.CircularSplineErrors(0.003 * rng.standard_normal(2), 0.003 * rng.standard_normal(2),
+                                 0.003 * rng.standard_normal((2, 42)))
+    return T.engagement_rows(d, err), T.gear_options(d, R.Options(psi_samples=121))

@@ -37,7 +37,7 @@ import pytest
 
 from kernels import model as M
 from kernels import reference as R
-from designs import mixed_symmetry_batch, random_designs, shared_motion_batch, to_design
+from designs import mixed_symmetry_batch, random_designs, shared_motion_batch, to_design, two_eccentric_gears
 
 ROOT = Path(__file__).resolve().parents[1]
 UM = 1000.0                   # µm per mm
@@ -666,25 +666,13 @@ def test_evaluate_in_pipelined_blocks_equals_one_launch(engine):
     assert all(v >= 0 for v in stages.values())
 
 
-def _two_eccentric_gears(seed):
-    """The engagement rows (2 × 84) of two 40/42 gears with eccentric circular splines and pitch
-    errors (kernels.teeth), and their options (each gear one group, 121 ψ)."""
-    from kernels import teeth as T
-    rng = np.random.default_rng(seed)
-    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(2),
-                 x_circ=0.5 + 0.01 * rng.standard_normal(2), w0=0.5 + 0.002 * rng.standard_normal(2))
-    err = T.CircularSplineErrors(0.003 * rng.standard_normal(2), 0.003 * rng.standard_normal(2),
-                                 0.003 * rng.standard_normal((2, 42)))
-    return T.engagement_rows(d, err), T.gear_options(d, R.Options(psi_samples=121))
-
-
 def test_group_bounds_in_blocks_and_in_wave_order_keep_each_groups_least_gap(engine):
     """Groups of rows (reference.Options.group_size: kernels.teeth's gears) split across blocks, and
     on a GPU in wave order: each block's bounds are over its part of a group, so each group's least
     values, the ψ of their first rows and the other keys are those without groups, bit for bit (two
     interfering gears with eccentric circular splines, 84 rows each, in blocks of 50)."""
     from kernels import teeth as T
-    rows, grouped = _two_eccentric_gears(77)
+    rows, grouped = two_eccentric_gears(77)
     plain = engine.evaluate(rows, replace(grouped, group_size=1))
     reduce = lambda res: T.reduce_rows(res, 2, 42, 2)
     want = reduce(plain)
@@ -787,7 +775,7 @@ class TestWarpDialect:
         WK, why = _warp_devices()
         if WK is None:
             pytest.skip(why)
-        rows, grouped = _two_eccentric_gears(78)
+        rows, grouped = two_eccentric_gears(78)
         mixed = M.take_designs(rows, np.arange(168).reshape(2, 84).T.reshape(-1))   # gears alternate
         for batch, opts in ((rows, grouped), (mixed, R.Options(psi_samples=121)),
                             (rows, replace(grouped, minima=False))):
@@ -815,7 +803,7 @@ class TestWarpDialect:
         if WK is None:
             pytest.skip(why)
         from kernels import inputs as I
-        rows, grouped = _two_eccentric_gears(78)
+        rows, grouped = two_eccentric_gears(78)
         npt = np.float32 if precision == "float32" else np.float64
         host = WK.design_arrays(rows, npt, compact=True)
         assert isinstance(host[0], I.RowRuns) and host[0].geo.shape[0] == 2
@@ -839,7 +827,7 @@ class TestWarpDialect:
         WK, why = _warp_devices()
         if WK is None:
             pytest.skip(why)
-        rows, grouped = _two_eccentric_gears(40)
+        rows, grouped = two_eccentric_gears(40)
         for lane, block in ((0, None), (1, None), (0, 30), (1, 30)):
             want = WK.evaluate(rows, grouped, device="cpu", precision="float64", block=block)
             got = WK.evaluate_submit(rows, grouped, device="cpu", precision="float64", block=block, lane=lane)

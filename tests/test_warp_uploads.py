@@ -5,8 +5,7 @@ are then reused, and evaluate / evaluate_submit give the same results staged or 
 import numpy as np
 import pytest
 
-from kernels import model as M
-from kernels import reference as R
+from designs import two_eccentric_gears
 from kernels import warp_uploads as U
 
 
@@ -18,18 +17,6 @@ def _warp():
     except Exception as exc:  # noqa: BLE001 - any failure to import or initialise is a skip
         pytest.skip(f"warp does not initialise ({type(exc).__name__}: {exc})")
     return wp, WK
-
-
-def _gears(seed):
-    """The engagement rows (2 × 84) of two 40/42 gears with eccentric circular splines and pitch
-    errors, one group a gear (as tests/test_kernels.py)."""
-    from kernels import teeth as T
-    rng = np.random.default_rng(seed)
-    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=0.3 + 0.01 * rng.standard_normal(2),
-                 x_circ=0.5 + 0.01 * rng.standard_normal(2), w0=0.5 + 0.002 * rng.standard_normal(2))
-    err = T.CircularSplineErrors(0.003 * rng.standard_normal(2), 0.003 * rng.standard_normal(2),
-                                 0.003 * rng.standard_normal((2, 42)))
-    return T.engagement_rows(d, err), T.gear_options(d, R.Options(psi_samples=121))
 
 
 def _same(a, b):
@@ -94,7 +81,7 @@ def test_an_evaluation_staged_equals_one_unstaged_and_gives_its_buffers_back_whe
     (and reads through buffers of the same pool), then they are free; a second batch makes no new
     buffer."""
     wp, WK = _warp()
-    rows, grouped = _gears(11)
+    rows, grouped = two_eccentric_gears(11)
     monkeypatch.setattr(WK, "GATHER_ROWS", True)
     monkeypatch.setattr(U, "STAGED", False)
     want = WK.evaluate(rows, grouped, device="cpu", precision=precision, block=50)
