@@ -37,25 +37,38 @@ def _bucket(nbytes: int) -> int:
 
 
 class Pool:
-    """Host buffers of one kind (pinned or not) kept for reuse, by size class; thread safe.
-    ``made`` counts the buffers allocated (the tests read it)."""
+    """Host buffers (pinned or not) kept for reuse, by size class; thread safe. ``made`` counts the
+    buffers allocated (the tests read it)."""
 
     def __init__(self):
         self._free: dict = {}
         self._free_bytes = 0
         self._lock = threading.Lock()
         self.made = 0
+        self.refused = False        # a pinned allocation failed: none is tried again
 
     def take(self, wp, nbytes: int, pinned: bool):
-        """A (warp uint8 array on the CPU, its NumPy view) of at least ``nbytes`` bytes, free or new."""
+        """A (warp uint8 array on the CPU, its NumPy view) of at least ``nbytes`` bytes, free or new;
+        None where a pinned buffer cannot be allocated (the driver refuses: the caller copies from
+        pageable memory instead; after one refusal the pool asks no more)."""
         size = _bucket(nbytes)
         with self._lock:
             free = self._free.get((size, pinned))
             if free:
                 self._free_bytes -= size
                 return free.pop()
+            if pinned and self.refused:
+                return None
+        try:
+            buf = wp.empty(size, dtype=wp.uint8, device="cpu", pinned=pinned)
+        except RuntimeError:            # Warp: "Failed to allocate ... bytes on device 'cpu'"
+            if not pinned:
+                raise
+            with self._lock:
+                self.refused = True
+            return None
+        with self._lock:
             self.made += 1
-        buf = wp.empty(size, dtype=wp.uint8, device="cpu", pinned=pinned)
         return buf, buf.numpy()
 
     def give(self, bufs, pinned: bool):
@@ -84,13 +97,15 @@ def staged_on(device) -> bool:
 class Uploads:
     """The host-to-device copies of one block: :meth:`array` uploads, :meth:`release` gives the
     block's host buffers back once its results have been read (on the stream its copies were queued
-    on). ``staged``: None, :func:`staged_on` the device; ``pool``: None, the process's POOL; the
-    arrays are those of ``wp.array`` either way."""
+    on). ``staged``: None, :func:`staged_on` the device; ``pool``: None, the process's POOL;
+    ``pinned``: None, on a CUDA device. Where no pinned buffer can be had (Pool.take), a copy goes
+    from pageable memory as ``wp.array``'s. The arrays are those of ``wp.array`` either way."""
 
-    def __init__(self, wp, device, staged=None, pool: Pool | None = None):
+    def __init__(self, wp, device, staged=None, pool: Pool | None = None, pinned=None):
         self.wp, self.device = wp, device
         self.staged = staged_on(device) if staged is None else bool(staged)
-        self.pinned = str(device).startswith("cuda")
+        self.cuda = str(device).startswith("cuda")
+        self.pinned = self.cuda if pinned is None else bool(pinned)
         self.pool = POOL if pool is None else pool
         self.held: list = []
 
@@ -102,6 +117,8 @@ class Uploads:
         if not self.staged or x.size == 0:
             return wp.array(x, dtype=dtype, device=self.device)
         buf = self.pool.take(wp, x.nbytes, self.pinned)
+        if buf is None:
+            return wp.array(x, dtype=dtype, device=self.device)
         self.held.append(buf)
         view = buf[1][:x.nbytes].view(x.dtype).reshape(x.shape)
         np.copyto(view, x)
@@ -126,11 +143,14 @@ class Uploads:
                 views.append(np.zeros(a.shape, npt))
                 continue
             buf = self.pool.take(wp, nbytes, self.pinned)
+            if buf is None:
+                views.append(a.numpy())
+                continue
             taken.append(buf)
             dst = wp.array(ptr=buf[0].ptr, dtype=a.dtype, shape=a.shape, device="cpu", copy=False)
             wp.copy(dst, a)
             views.append(buf[1][:nbytes].view(npt).reshape(a.shape))
-        if self.pinned:
+        if taken and self.cuda:
             wp.synchronize_stream(wp.get_stream(self.device))
         got = tuple(v.copy() for v in views)
         if taken:

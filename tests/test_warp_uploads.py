@@ -117,3 +117,25 @@ def test_a_staged_read_is_the_arrays_bit_for_bit_and_gives_its_buffers_back():
     assert pool.made == 2
     up.read(arrs[1])         # takes the buffer ``again`` was read through and writes it
     np.testing.assert_array_equal(again, arrs[0].numpy())
+
+
+def test_where_no_pinned_buffer_can_be_had_the_copies_go_from_pageable_memory():
+    """Pinned buffers asked for (as on a CUDA device) where the driver refuses them (Warp without a
+    CUDA driver: "Failed to allocate ... on device 'cpu'"): the uploads and reads equal ``wp.array``'s
+    and ``numpy()``, no buffer is held, and the pool asks no more (with a CUDA driver the buffers are
+    pinned and the same holds)."""
+    wp, _ = _warp()
+    rng = np.random.default_rng(9)
+    x = rng.standard_normal((30, 5))
+    pool = U.Pool()
+    up = U.Uploads(wp, "cpu", staged=True, pool=pool, pinned=True)
+    got = up.array(x, wp.float64, np.float64)
+    np.testing.assert_array_equal(got.numpy(), x)
+    np.testing.assert_array_equal(up.read(got)[0], x)
+    if wp.get_cuda_device_count() == 0:
+        assert pool.refused and pool.made == 0 and up.held == []
+        np.testing.assert_array_equal(up.array(x[:3], wp.float64).numpy(), x[:3])
+        assert pool.made == 0
+    else:
+        assert not pool.refused and pool.made >= 1
+    up.release()
