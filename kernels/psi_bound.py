@@ -100,6 +100,35 @@ def _dist_bounds(cl, rho_lo, rho_hi, theta_max):
     return np.maximum(r_flex, r_circ)
 
 
+def _shared_speeds(kin, om, x, n, r_m, dp):
+    """_speeds of exact kinematics at points ``x`` (c,) shared by every design: the four series
+    (ρ, ρ′, θ′ and the normal's angle′, each Σ a cos ωψ + b sin ωψ or its derivative) in one product
+    of the (4n, 2t) coefficients with the (2t, c) table of cos ωx, sin ωx (by einsum where each of
+    the four is small: OpenBLAS's own threads inside the host threads of psi_bounds oversubscribe
+    the cores; by BLAS where there are many motions), then the speeds in place."""
+    arg = np.outer(om, x)
+    table = np.concatenate([np.cos(arg), np.sin(arg)])                         # (2t, c)
+    coef = np.concatenate([np.hstack([kin.r_cos, kin.r_sin]),                  # ρ − r_m
+                           np.hstack([kin.r_sin * om, -kin.r_cos * om]),       # ρ′
+                           np.hstack([kin.t_sin * om, -kin.t_cos * om]),       # θ′ − dp
+                           np.hstack([kin.n_sin * om, -kin.n_cos * om])])      # the normal's angle′ − dp
+    if coef.size * table.shape[1] > 8 * BLAS_PRODUCT:
+        v = coef @ table
+    else:
+        v = np.einsum("nt,tc->nc", coef, table)
+    rho, d_r, th1, n1 = v[:n], v[n:2 * n], v[2 * n:3 * n], v[3 * n:]
+    rho += r_m
+    th1 += dp
+    rho *= th1
+    rho *= rho
+    d_r *= d_r
+    rho += d_r
+    np.sqrt(rho, out=rho)
+    n1 += dp
+    np.abs(n1, out=n1)
+    return rho, n1
+
+
 def _speeds(cl, x):
     """(|O′|, |ψ_t′|) (n, c) of the designs of ``cl`` at the placement arguments ``x`` [rad] (ψ +
     ψ_centre): (n, c), or (c,) the same points for every design."""
@@ -115,13 +144,9 @@ def _speeds(cl, x):
         kin = cl.kin
         om = np.asarray(kin.orders, dtype=float)
         if shared:
-            c, s = np.cos(np.outer(om, x)), np.sin(np.outer(om, x))                  # (t, c)
-            # a small product by einsum, not BLAS: OpenBLAS's own threads inside the host threads of
-            # psi_bounds oversubscribe the cores; a large one (many motions) by BLAS
-            mul = lambda a, t: a @ t if a.size * t.shape[1] > BLAS_PRODUCT else np.einsum("nt,tc->nc", a, t)
-        else:
-            c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
-            mul = lambda a, t: np.einsum("nt,ntc->nc", a, t)
+            return _shared_speeds(kin, om, x, n, r_m, dp)
+        c, s = np.cos(om[:, None] * x[:, None, :]), np.sin(om[:, None] * x[:, None, :])  # (n, t, c)
+        mul = lambda a, t: np.einsum("nt,ntc->nc", a, t)
 
         def deriv(a, b, j):
             # j-th derivative of Σ a cos ωψ + b sin ωψ at the points

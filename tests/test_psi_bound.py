@@ -89,6 +89,27 @@ def test_series_and_first_order_speed_match_the_placement():
         np.testing.assert_allclose(turn.max(axis=1), parts["pt1"], rtol=1e-4)
 
 
+def test_speeds_at_shared_points_equal_those_at_each_designs_points(monkeypatch):
+    """_speeds at points shared by every design (the four series in one stacked product,
+    _shared_speeds) against the same points given per design ((n, c): each series by its own
+    einsum), exact kinematics of perturbed gears with harmonics (every series with cosine and sine
+    parts) and of random designs with elliptical cams: equal to 1e-13
+    relative, by einsum and (BLAS_PRODUCT lowered) by BLAS."""
+    from designs import perturbed_gears
+    x = np.linspace(0.0, 2 * np.pi, 301)
+    gears, _ = perturbed_gears(63, n=8)          # harmonics of orders 1 and 3: every series has both parts
+    for batch in (gears, M.stack_designs([d for _, d in random_designs(62, 8, cam="ellipse")])):
+        cl = R.Clearance(batch)
+        assert cl.kin is not None
+        want = PB._speeds(cl, np.broadcast_to(x, (cl.n, x.size)))
+        for blas in (PB.BLAS_PRODUCT, 1):
+            monkeypatch.setattr(PB, "BLAS_PRODUCT", blas)
+            got = PB._speeds(cl, x)
+            for g, w in zip(got, want):
+                assert g.shape == w.shape == (cl.n, x.size)
+                np.testing.assert_allclose(g, w, rtol=1e-13, atol=1e-13 * np.abs(w).max())
+
+
 def prune_batches():
     # a few hundred designs of every model over both thresholds (benchmarks/psi_pruning.py: 10 000)
     return [M.stack_designs([d for _, d in random_designs(41, 70)]),
