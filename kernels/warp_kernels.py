@@ -210,9 +210,10 @@ def _upload(host, wp, ns, npt, device, gather=None, keep=None, up=None):
     host tuple (kernels.inputs.RowRuns) is expanded on the device where ``gather`` (default: GATHER_ROWS,
     on a CUDA device; :func:`_gathered`; ``keep``: a list to hold the uploaded runs until the caller's kernels
     have run), else on the host (kernels.inputs.expanded): the same arrays. ``up``: the block's
-    kernels.warp_uploads.Uploads (None: one of its own, whose host buffers are then never given back
-    to the pool)."""
-    up = Uploads(wp, device) if up is None else up
+    kernels.warp_uploads.Uploads, which holds its pinned buffers until the block is read (None:
+    copies from pageable memory, ``wp.array``'s: a pinned buffer that nothing held could be freed
+    before its copy ran)."""
+    up = Uploads(wp, device, staged=False) if up is None else up
     arr = lambda x: up.array(x, ns.real, npt)
     if gather is None:
         gather = GATHER_ROWS is True or (GATHER_ROWS == "cuda" and str(device).startswith("cuda"))
@@ -273,10 +274,11 @@ def placement_table(found, inputs, n_psi: int, period: float, wp, ns, device, up
     kernels.pipeline.motions, made by host_block; None where no table pays or
     kernels.pipeline.SHARE_KINEMATICS is off), the placement table of ``inputs``' Wave made on the
     device (placement_table_kernel) and switched on; returns the arrays to keep alive (none without
-    a table). ``up``: the block's kernels.warp_uploads.Uploads (None: one of its own)."""
+    a table). ``up``: the block's kernels.warp_uploads.Uploads (None: ``wp.array``'s copies, as
+    :func:`_upload`'s)."""
     if found is None:
         return {}
-    up = Uploads(wp, device) if up is None else up
+    up = Uploads(wp, device, staged=False) if up is None else up
     first, index = found
     wave = inputs[2]
     first_w = up.array(first, wp.int32, np.int32)

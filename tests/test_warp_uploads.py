@@ -139,3 +139,25 @@ def test_where_no_pinned_buffer_can_be_had_the_copies_go_from_pageable_memory():
     else:
         assert not pool.refused and pool.made >= 1
     up.release()
+
+
+def test_copies_no_block_keeps_take_no_pool_buffer(monkeypatch):
+    """sweep and sweep_minima upload through warp_kernels._upload with no Uploads of a block to hold
+    the buffers until the kernels have run: their copies go from pageable memory (a pinned buffer
+    freed with its Uploads could be freed before its copy ran), so the pool is not touched even
+    with STAGED on; the values are those with STAGED off."""
+    wp, WK = _warp()
+    from kernels import model as M
+    d = M.Design(z_flex=40, z_circ=42, module=0.5, x_flex=np.array([0.2, 0.3]), x_circ=np.array([0.5, 0.6]),
+                 w0=0.5)
+    psi = np.linspace(-0.5, 0.5, 21)
+    monkeypatch.setattr(U, "STAGED", False)
+    want = WK.sweep(d, psi, device="cpu"), WK.sweep_minima(d, 21, device="cpu")
+    pool = U.Pool()
+    monkeypatch.setattr(U, "POOL", pool)
+    monkeypatch.setattr(U, "STAGED", True)
+    got = WK.sweep(d, psi, device="cpu"), WK.sweep_minima(d, 21, device="cpu")
+    for g, w in zip(got[0], want[0]):
+        np.testing.assert_array_equal(g, w)
+    np.testing.assert_array_equal(got[1], want[1])
+    assert pool.made == 0
