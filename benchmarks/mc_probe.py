@@ -18,6 +18,7 @@ the device synchronised after each stage: the GPU's time by stage, summed over t
 submit_teeth and result() timed (QUEUE_AHEAD --queue): the GPU's pace with no host work beside it.
 """
 import argparse
+from collections import deque
 import os
 import sys
 import time
@@ -26,9 +27,13 @@ sys.path.insert(0, os.getcwd())
 sys.path.insert(1, os.path.join(os.getcwd(), "benchmarks"))
 
 from explorer import montecarlo as MC      # noqa: E402
+from kernels import pipeline as P          # noqa: E402
 from kernels import reference as R         # noqa: E402
 from kernels import teeth as T             # noqa: E402
+from kernels import warp_kernels as W      # noqa: E402
+from kernels import warp_uploads as U      # noqa: E402
 from kernels.backends import get_backend   # noqa: E402
+from kernels.backends import warp as BW    # noqa: E402
 from mc_speed import NOMINAL, TOLERANCES   # noqa: E402
 
 
@@ -47,19 +52,17 @@ def main():
     ap.add_argument("--made", action="store_true")
     ap.add_argument("--lanes", type=int, help="kernels.backends.warp.SUBMIT_LANES")
     ap.add_argument("--streams", type=int, help="kernels.warp_kernels.PIPELINE_STREAMS")
-    ap.add_argument("--blockrows", type=int, help="kernels.pipeline.PIPELINE_DESIGNS (rows a GPU block)")
+    ap.add_argument("--blockrows", type=int,
+                    help="rows a GPU block: kernels.warp_kernels.PREPARED_DESIGNS (a batch made ahead) and "
+                         "kernels.pipeline.PIPELINE_DESIGNS")
     a = ap.parse_args()
-    from kernels import warp_uploads as U
     U.STAGED = {"cuda": "cuda", "on": True, "off": False}[a.staged]
-    from kernels import pipeline as P
-    from kernels import warp_kernels as W
     if a.lanes:
-        from kernels.backends import warp as BW
         BW.SUBMIT_LANES = a.lanes
     if a.streams:
         W.PIPELINE_STREAMS = a.streams
     if a.blockrows:
-        P.PIPELINE_DESIGNS = a.blockrows
+        W.PREPARED_DESIGNS = P.PIPELINE_DESIGNS = a.blockrows
     MC.QUEUE_AHEAD, MC.PREPARE_PROCESSES, MC.PREPARE_AHEAD = a.queue, a.procs, a.ahead
     be = get_backend(a.backend, a.precision)
     settings = MC.parse_settings({"samples": a.samples, "batch": a.batch, "tolerances": TOLERANCES,
@@ -69,7 +72,6 @@ def main():
         return alone(a, be, settings, opts)
     if a.made:
         return made_first(a, be, settings, opts)
-    from kernels import warp_kernels as W
     spent = {"submit": 0.0, "result": 0.0, "read": 0.0, "prepare": 0.0, "prepared": 0}
     submit, read, prepare = T.submit_teeth, W._read, MC.prepare_batch
 
@@ -124,7 +126,6 @@ def main():
 
 
 def made_first(a, be, settings, opts):
-    from collections import deque
     made = [MC.prepare_batch("mc", NOMINAL, settings, j, min(j + a.batch, a.samples), be, opts)
             for j in range(0, a.samples, a.batch)]
     T.submit_teeth(made[0][0], be, made[0][2]).result()
@@ -147,7 +148,6 @@ def made_first(a, be, settings, opts):
 
 
 def alone(a, be, settings, opts):
-    from kernels import warp_kernels as W
     design, errors = MC.gears(NOMINAL, settings, MC.rows("mc", settings, int(NOMINAL.z_circ), 0,
                                                          min(a.batch, a.samples)))
     o = T.gear_options(design, opts)
