@@ -9,7 +9,9 @@ adds that search on the host).
 ``evaluate_deep_kernel``, one work-item per (design, DEEP_STRIDE-th sample): the candidate gap there,
 the overlapping samples listed; ``evaluate_ceiling_kernel``, one per design: the ceiling of its
 deepest-overlap searches (reference.deep_ceiling); ``evaluate_overlap_kernel``, one per listed sample: the deepest
-overlap there (``Clearance.deepen``);
+overlap there (``Clearance.deepen``); for grouped rows ``evaluate_low_kernel`` (one per design: its
+lowest coarse samples) and ``evaluate_group_kernel`` (one per run of a group: their least, which the
+sweep prunes against, reference.pruned_sweep's ``group``);
 ``evaluate_sweep_kernel``, one work-item per design: the streamed sweep with the three best local
 minima of each metric and the engaged teeth;
 ``evaluate_refine_kernel``, one work-item per (refinement task, design): golden section;
@@ -294,7 +296,9 @@ def evaluate(design: M.Design, opts=None, device=None, precision: str = "float64
     """``kernels.reference.evaluate`` computed by six OpenCL kernels: ``evaluate_deep_kernel`` (one
     work-item per (design, DEEP_STRIDE-th sample): the candidates there, the overlapping ones listed),
     ``evaluate_ceiling_kernel`` (one per design: reference.deep_ceiling),
-    ``evaluate_overlap_kernel`` (one per listed sample: Clearance.deepen), ``evaluate_sweep_kernel``
+    ``evaluate_overlap_kernel`` (one per listed sample: Clearance.deepen), for grouped rows
+    ``evaluate_low_kernel`` and ``evaluate_group_kernel`` (each run's lowest coarse samples, which the
+    sweep prunes against), ``evaluate_sweep_kernel``
     (one work-item per design: the sweep over ``opts.psi_samples`` ψ, its three best local minima of
     each metric, engaged teeth), ``evaluate_refine_kernel`` (one work-item per refinement task and
     design) and ``evaluate_finish_kernel`` (the best candidates, the gap at the corner minima's ψ,
@@ -431,6 +435,9 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         n_runs = runs[0].size - 1 if grouped else 1
         bound = cl.Buffer(ctx, mf.READ_WRITE, 3 * n_runs * item)       # per run and metric
         away = cl.Buffer(ctx, mf.READ_WRITE, (n if grouped else 1) * 4)  # rows out of play
+        pruned = bool(grouped) and bool(opts.prune)   # the sweep's pruning against each run's lows
+        low = cl.Buffer(ctx, mf.READ_WRITE, 3 * (n if pruned else 1) * item)             # per row
+        group_low = cl.Buffer(ctx, mf.READ_WRITE, 3 * (n_runs if pruned else 1) * item)  # per run
         clock("upload")
         wave, shared = placement_table(ctx, queue, prg, host, wave, k, period)
         clock("kinematics")
@@ -444,18 +451,26 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
             knl = cl.Kernel(prg, "evaluate_overlap_kernel")
             knl.set_args(*wave, np.int32(k), period, np.int32(cols), counts, listed, ceiling, deep)
             cl.enqueue_nd_range_kernel(queue, knl, (active,), None)
+        grp = cl.Kernel(prg, "evaluate_group_kernel")
+        if pruned:                      # each run's lowest coarse samples (pruned_sweep's group)
+            knl = cl.Kernel(prg, "evaluate_low_kernel")
+            knl.set_args(np.int32(n), half, deep, np.int32(cols), np.int32(k), low)
+            cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
+            grp.set_args(np.int32(n_runs), run_first, low, np.int32(3), np.int32(1), np.int32(0), np.int32(1),
+                         group_low)
+            cl.enqueue_nd_range_kernel(queue, grp, (n_runs,), None)
         clock("deep")
         knl = cl.Kernel(prg, "evaluate_sweep_kernel")
         knl.set_args(np.int32(n), *wave, half, deep, np.int32(cols), np.int32(thr.size), tbuf, lip, prune,
-                     np.int32(k), period, ck, cv, gm, ebuf)
+                     np.int32(k), period, np.int32(pruned), run, group_low, ck, cv, gm, ebuf)
         cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
         clock("sweep")
         knl = cl.Kernel(prg, "evaluate_refine_kernel")
-        grp = cl.Kernel(prg, "evaluate_group_kernel")
         for rank in range(cand):        # in order: each rank's pruning reads the results before it
             if grouped:                 # the group bounds: the rank-0 samples, then each rank's results
                 values, col = (rf, rank - 1) if rank else (cv, 0)
-                grp.set_args(np.int32(n_runs), run_first, values, np.int32(col), np.int32(rank == 0), bound)
+                grp.set_args(np.int32(n_runs), run_first, values, np.int32(P.CANDIDATE_SLOTS), np.int32(3),
+                             np.int32(col), np.int32(rank == 0), bound)
                 cl.enqueue_nd_range_kernel(queue, grp, (n_runs,), None)
             knl.set_args(np.int32(n), *wave, ck, cv, gm, lip, prune, np.int32(k), period,
                          np.int32(plan.iters), np.int32(rank), grouped, run, bound, rx, rf, away)
@@ -470,7 +485,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         if eng.size:
             events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
         keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed,
-                lip, ceiling, shared, run_first, run, bound, away]   # alive until read
+                lip, ceiling, shared, run_first, run, bound, away, low, group_low]   # alive until read
     return out, eng, events, clock, keep
 
 

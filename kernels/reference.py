@@ -881,7 +881,9 @@ def evaluate(design: M.Design, opts: Options | None = None, chunk_points: int = 
     the first row holding it and whether every row is feasible are those of g = 1; every other row's
     value is at least that least one (above it before that first row); backlash, the radial
     clearances and engaged teeth are those of g = 1. ``opts.group_size`` may also be the sizes of
-    consecutive groups (:func:`group_labels`).
+    consecutive groups (:func:`group_labels`). The pruned sweep then skips the samples that cannot
+    hold a group's least value (:func:`pruned_sweep`'s ``group``), which moves only rows that are not
+    their group's least, to values at least that least.
 
     ``opts.minima`` False: no sweep; only the metrics at fixed ψ (backlash, the radial clearances,
     the same numbers as the full evaluation's), min_* +inf at ψ 0, feasible True, no engaged teeth
@@ -926,7 +928,8 @@ def _evaluate_chunk(cl: Clearance, psi, opts: Options, half: bool = False, group
     if opts.prune:
         from .psi_bound import lipschitz_of
         lip = lipschitz_of(cl)
-        h_rg, h_gr, gap_c, gap_s, _ = pruned_sweep(cl, psi[cols], cols, opts.engaged_thresholds, lip, step)
+        h_rg, h_gr, gap_c, gap_s, _ = pruned_sweep(cl, psi[cols], cols, opts.engaged_thresholds, lip, step,
+                                                   group)
     else:
         table = cl.sample_placements(psi[cols])
         h_rg, h_gr, gap_c = cl.sweep(grid, table)
@@ -1011,7 +1014,7 @@ def _fixed_only(cl: Clearance, opts: Options) -> dict:
     return _fixed_metrics(cl, out, opts, np.zeros((cl.n, np.size(opts.engaged_thresholds))))
 
 
-def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):
+def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None, group=None):
     """Clearance.sweep over the columns ``cols`` (absolute sample indices, increasing) at ``psi`` (k,)
     [rad] with the deep samples deepened (Clearance.deepen), skipping the fine samples that can hold
     neither a minimum nor an engaged instant that the full sweep would count (issue 20). Every
@@ -1035,6 +1038,15 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):
       coarse g + M: every sample inside is below every threshold (gap_c < ε ⇔ gap < ε for ε ≥ 0), so
       it counts whole in the engaged measure whatever its value, and none is the lowest one.
     * the gap is needed unless above or below.
+
+    ``group`` (n,): the rows' groups (evaluate's group_size; None: each row its own): "the lowest
+    coarse value" of each metric is then the least over the run of consecutive rows of the row's
+    group (:func:`group_bounds`; for the gap the lowest coarse g, for "below" too). A group's least
+    result is at most every lowest coarse sample of its rows (a refined value never replaces a lower
+    sample), so a skipped sample, at least that least coarse sample + M, is above the group's least
+    and holds no minimum evaluate reports for the group; a row that is not its group's least may then
+    refine to a higher minimum than alone (evaluate's group_size allows it: its value stays at least
+    the group's least). The engaged instants are the same (the thresholds are the row's own).
 
     Where the gap is needed a sample is evaluated whole (Clearance.sweep: all three metrics); else
     h_RG and h_GR each where needed (Clearance.h_rg, h_gr). A skipped h_RG, h_GR is +inf; a skipped
@@ -1081,12 +1093,14 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None):
             inner[deep[q] + 1:deep[q + 1]] = q
         fine = inner >= 0
         vals = dict(h_rg=out[0][:, deep], h_gr=out[1][:, deep], gap=gap_s[:, deep])
+        # the lowest coarse value of each metric: the row's, or its group's (run of rows) least
+        lows = {name: group_bounds(v.min(axis=1), group) for name, v in vals.items()}
         iv = {}
         for name in METRICS[:2]:
             f = vals[name]
-            iv[name] = interval_bounds(f, psi[deep], L) < (f.min(axis=1) + PRUNE_MARGIN)[:, None]
+            iv[name] = interval_bounds(f, psi[deep], L) < (lows[name] + PRUNE_MARGIN)[:, None]
         g, gc = vals["gap"], out[2][:, deep]
-        low = g.min(axis=1)
+        low = lows["gap"]
         lb = interval_bounds(g, psi[deep], L)
         above = lb >= np.maximum(low + PRUNE_MARGIN, thr_max)[:, None]
         if thr_min >= 0.0:

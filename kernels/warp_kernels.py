@@ -577,6 +577,9 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
         run_first = up.array(runs[0] if grouped else np.zeros(2, np.int32), wp.int32, np.int32)
         run_w = up.array(runs[1] if grouped else np.zeros(1, np.int32), wp.int32, np.int32)
         bound = wp.empty((run_first.shape[0] - 1, 3), dtype=ns.real, device=device)   # per run and metric
+        pruned = grouped and bool(opts.prune)         # the sweep's pruning against each run's lows
+        low = wp.empty((n, 3) if pruned else (1, 3), dtype=ns.real, device=device)     # per row
+        group_low = wp.empty(bound.shape if pruned else (1, 3), dtype=ns.real, device=device)
         away = wp.zeros(n if grouped else 1, dtype=wp.int32, device=device)            # rows out of play
         clock("upload")
         shared = placement_table(hb.motions, inputs, k, period, wp, ns, device, up)
@@ -588,16 +591,21 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
                   outputs=[ceiling], device=device)
         wp.launch(ns.evaluate_overlap_kernel, dim=active,
                   inputs=inputs + [k, ns.real(period), counts, listed, ceiling], outputs=[deep], device=device)
+        if pruned:                      # each run's lowest coarse samples (pruned_sweep's group)
+            wp.launch(ns.evaluate_low_kernel, dim=n, inputs=[half_w, deep, k], outputs=[low], device=device)
+            wp.launch(ns.evaluate_group_kernel, dim=bound.shape[0], inputs=[run_first, low, 1, 0, 1],
+                      outputs=[group_low], device=device)
         clock("deep")
         wp.launch(ns.evaluate_sweep_kernel, dim=n,
-                  inputs=inputs + [half_w, deep, thr_w, lip_w, int(bool(opts.prune)), k, ns.real(period)],
+                  inputs=inputs + [half_w, deep, thr_w, lip_w, int(bool(opts.prune)), k, ns.real(period),
+                                   int(pruned), run_w, group_low],
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
         clock("sweep")
         for rank in range(cand):        # in order: each rank's pruning reads the results before it
             if grouped:                 # the group bounds: the rank-0 samples, then each rank's results
                 values, col = (ref_f, rank - 1) if rank else (cand_v, 0)
                 wp.launch(ns.evaluate_group_kernel, dim=bound.shape[0],
-                          inputs=[run_first, values, col, int(rank == 0)], outputs=[bound], device=device)
+                          inputs=[run_first, values, 3, col, int(rank == 0)], outputs=[bound], device=device)
             wp.launch(ns.evaluate_refine_kernel, dim=(3, n),
                       inputs=inputs + [cand_k, cand_v, gmin, lip_w, int(bool(opts.prune)), k, ns.real(period),
                                        iters, rank, int(grouped), run_w, bound],
@@ -614,6 +622,7 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
         keep = dict(inputs=inputs, uploaded=uploaded, staged=up, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
                     half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed, ceiling=ceiling,
                     run_first=run_first, run=run_w, bound=bound, grouped=int(grouped), away=away,
+                    low=low, group_low=group_low,
                     n_psi=k, period=period, iters=iters, **shared)
     else:
         keep = dict(inputs=inputs, uploaded=uploaded, staged=up)

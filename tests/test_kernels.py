@@ -670,9 +670,11 @@ def test_group_bounds_in_blocks_and_in_wave_order_keep_each_groups_least_gap(eng
     """Groups of rows (reference.Options.group_size: kernels.teeth's gears) split across blocks, and
     on a GPU in wave order: each block's bounds are over its part of a group, so each group's least
     values, the ψ of their first rows and the other keys are those without groups, bit for bit (two
-    interfering gears with eccentric circular splines, 84 rows each, in blocks of 50)."""
+    interfering gears with eccentric circular splines, 84 rows each, in blocks of 50; the engaged
+    teeth at 0.5 µm)."""
     from kernels import teeth as T
     rows, grouped = two_eccentric_gears(77)
+    grouped = replace(grouped, engaged_thresholds=(0.0005,))
     plain = engine.evaluate(rows, replace(grouped, group_size=1))
     reduce = lambda res: T.reduce_rows(res, 2, 42, 2)
     want = reduce(plain)
@@ -685,6 +687,34 @@ def test_group_bounds_in_blocks_and_in_wave_order_keep_each_groups_least_gap(eng
             np.testing.assert_array_equal(got[k], plain[k], err_msg=k)
         for k in ("min_h_rg", "min_h_gr", "min_gap"):
             assert np.all(got[k].reshape(2, -1) >= want[k][:, None]), k
+
+
+def test_grouped_rows_are_the_references_row_by_row(engine, monkeypatch):
+    """The sweep's pruning against each group's lowest coarse samples (reference.pruned_sweep's
+    ``group``; evaluate_low_kernel and evaluate_group_kernel before the sweep): 60 random designs
+    (20 with w0 raised 15 %: interfering) in groups of 4, 361 ψ, one block, have the reference's
+    grouped min_h_rg, min_h_gr and min_gap row by row to TOL64 (float64 engines: float32 may decide
+    a sample near a bound otherwise, which moves a row that is not its group's least), where the
+    reference pruning each row against its own samples differs from that by micrometres on some
+    rows: the engine prunes as the group rule does."""
+    if not engine.f64:
+        pytest.skip("float32 rounding moves the rows that are not their group's least (the group "
+                    "results: test_group_bounds_in_blocks_and_in_wave_order_keep_each_groups_least_gap)")
+    designs = [d for _, d in random_designs(4343, 40)]
+    designs += [d.with_(w0=1.15 * float(d.w0)) for d in designs[:20]]
+    batch = M.stack_designs(designs)
+    grouped = R.Options(group_size=4, psi_samples=361)
+    want = R.evaluate(batch, grouped)
+    got = engine.evaluate(batch, grouped)
+    keys = ("min_h_rg", "min_h_gr", "min_gap")
+    for k in keys:
+        assert np.abs(got[k] - want[k]).max() <= TOL64, (k, np.abs(got[k] - want[k]).max() * UM)
+    sweep = R.pruned_sweep
+    monkeypatch.setattr(R, "pruned_sweep", lambda cl, psi, cols, thresholds=(), lip=None, step=None,
+                        group=None: sweep(cl, psi, cols, thresholds, lip, step))
+    alone = R.evaluate(batch, grouped)
+    assert min(np.abs(alone[k] - want[k]).max() for k in keys) > 1e-3, \
+        {k: np.abs(alone[k] - want[k]).max() for k in keys}
 
 
 def test_flank_backlash_by_hand(engine):

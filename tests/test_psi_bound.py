@@ -321,3 +321,67 @@ def test_golden_section_ceilings_and_stop_change_no_value():
         assert np.all(dense.min(axis=1) >= best[rows, 0] + R.PRUNE_MARGIN - 1e-9)
         assert ran.sum() > 0
     assert stops > 20, stops
+
+
+@pytest.mark.parametrize("thresholds", [(), (0.0005,)])
+def test_group_pruning_skips_only_what_no_groups_least_needs(thresholds):
+    """pruned_sweep with ``group`` (the engagements of two interfering gears, 84 rows each, 241 ψ):
+    it skips every sample the per-row rule skips and more; the samples it evaluates are the full
+    sweep's bit for bit; dense samples (8 per step) of the true clearances over each interval whose
+    fine samples only the group rule skips are above the group's least reported value of that metric
+    by PRUNE_MARGIN (and a gap skipped "above" at least the largest threshold, one skipped "below"
+    below the smallest); evaluate's per-group least values, their ψ and every row's engaged teeth are
+    those of group_size 1. (No threshold, as kernels.teeth.gear_options, and one of 0.5 µm.)"""
+    from dataclasses import replace
+
+    from kernels import teeth as T
+    from designs import two_eccentric_gears
+    rows, opts = two_eccentric_gears(77)
+    opts = replace(opts, psi_samples=241, engaged_thresholds=thresholds)
+    cl = R.Clearance(rows)
+    assert not cl.symmetric.any()             # the whole sweep (eccentric splines): one kind of row
+    psi = R.sweep_grid(cl.period, opts.psi_samples)
+    cols = np.arange(psi.size)
+    group = R.group_labels(opts.group_size, cl.n)
+    alone = R.pruned_sweep(cl, psi, cols, thresholds)
+    grouped = R.pruned_sweep(cl, psi, cols, thresholds, group=group)
+    full = dict(zip(R.METRICS, cl.sweep(psi[None, :])))
+    res = R.evaluate(rows, opts)
+    plain = R.evaluate(rows, replace(opts, group_size=1))
+    reduce = lambda out: T.reduce_rows(out, 2, 42, 2)
+    want, got = reduce(plain), reduce(res)
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    np.testing.assert_array_equal(res["engaged_teeth"], plain["engaged_teeth"])
+    step = psi[1] - psi[0]
+    dense = psi[0] + step * np.arange(8 * (psi.size - 1) + 1) / 8
+    cur = R.curves(rows, dense)
+    deep = np.flatnonzero(cols % R.DEEP_STRIDE == 0)
+    at = np.arange(dense.size) / 8.0
+    q = np.searchsorted(deep, at, side="right") - 1                 # the coarse interval of a dense ψ
+    inside = (q >= 0) & (q < deep.size - 1) & ~np.isin(at, deep)
+    extra = 0
+    for i, m in enumerate(R.METRICS):
+        vals, skip, skip_alone = grouped[i], grouped[4][m], alone[4][m]
+        assert np.all(skip >= skip_alone), m
+        ok = ~skip
+        assert np.array_equal(vals[ok], full[m][ok]), m
+        least = want[f"min_{m}"].repeat(84)                             # each row's group's least
+        floor = least + R.PRUNE_MARGIN
+        only = skip & ~skip_alone
+        extra += int(only.sum())
+        for r in np.flatnonzero(only.any(axis=1)):
+            for sign in (np.inf, -np.inf):
+                mask = only[r] & (vals[r] == sign)
+                if not mask.any():
+                    continue
+                gone = np.unique(np.searchsorted(deep, np.flatnonzero(mask), side="right") - 1)
+                d = cur[m][r][inside & np.isin(q, gone)]
+                assert np.all(full[m][r][mask] >= floor[r] - 1e-12), (m, r)
+                assert np.all(d >= floor[r] - 1e-12), (m, r, d.min(), floor[r])
+                if m == "gap" and sign > 0 and thresholds:
+                    assert np.all(d >= max(thresholds) - 1e-12), (r, d.min())
+                if sign < 0:
+                    assert np.all(d < min(thresholds)), (r, d.max())
+    # (a threshold keeps most gap samples below it: the corner clearances' few then)
+    assert extra > (0.01 * cl.n * psi.size if not thresholds else 20), extra

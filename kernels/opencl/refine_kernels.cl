@@ -21,13 +21,15 @@
  * its corner clearances' candidates are held to their bounds (bound[3 run[e] + m]) as the gap's. */
 /* reference.group_bounds of each metric m (reference.Options.group_size), one work-item per run r
  * of rows of one group (rows run_first[r] … run_first[r + 1] − 1; 1-D NDRange of runs): bound[3 r + m]
- * = the least of values[i · N_CAND + 3 m + col] over its rows, and of bound[3 r + m] unless
- * first ≠ 0. Enqueued on the rank-0 candidate samples (cand_v, col 0) before the refinement
- * (first ≠ 0), then on each rank's refined results (ref_f, col the rank) before the next: each row's
- * result is at most both, so a bound stays at least its group's least result. */
+ * = the least of values[i · width + stride · m + col] over its rows, and of bound[3 r + m] unless
+ * first ≠ 0. Enqueued on the rows' lowest coarse samples (evaluate_low_kernel: width 3, stride 1,
+ * col 0) for the sweep's pruning; on the rank-0 candidate samples (cand_v: width N_CAND, stride 3,
+ * col 0) before the refinement (first ≠ 0), then on each rank's refined results (ref_f, col the
+ * rank) before the next: each row's result is at most both, so a bound stays at least its group's
+ * least result. */
 __kernel void evaluate_group_kernel(const int runs, __global const int *run_first,
-                                    __global const real *values, const int col, const int first,
-                                    __global real *bound)
+                                    __global const real *values, const int width, const int stride,
+                                    const int col, const int first, __global real *bound)
 {
     const int r = get_global_id(0);
     if (r >= runs)
@@ -35,7 +37,7 @@ __kernel void evaluate_group_kernel(const int runs, __global const int *run_firs
     for (int m = 0; m < 3; ++m) {
         real b = first ? SWG_INF : bound[3 * r + m];
         for (int i = run_first[r]; i < run_first[r + 1]; ++i)
-            b = fmin(b, values[(size_t)i * N_CAND + 3 * m + col]);
+            b = fmin(b, values[(size_t)i * width + stride * m + col]);
         bound[3 * r + m] = b;
     }
 }

@@ -145,6 +145,30 @@ __kernel void evaluate_ceiling_kernel(const int n, __global const int *mirrored,
     ceiling[e] = prune != 0 ? low + SWG_PRUNE_MARGIN + lip[e] * ((real)DEEP_STRIDE * step) : SWG_INF;
 }
 
+/* The lowest coarse h_RG, h_GR and deepened gap of design e (1-D NDRange, e < n): low[3 e + 0 … 2]
+ * the least of deep[e, j, 1], deep[e, j, 2], deep[e, j, 0] over the columns its sweep has, which
+ * evaluate_group_kernel makes its group's for the sweep's pruning (reference.pruned_sweep's
+ * ``group``). Enqueued after evaluate_overlap_kernel (the gap deepened). */
+__kernel void evaluate_low_kernel(const int n, __global const int *mirrored,
+                                  __global const real *deep_all, const int cols, const int n_psi,
+                                  __global real *low)
+{
+    const int e = get_global_id(0);
+    if (e >= n)
+        return;
+    const int first = mirrored[e] != 0 ? n_psi / 2 : 0;
+    __global const real *deep = deep_all + (size_t)e * cols * 4;
+    real lo_rg = SWG_INF, lo_gr = SWG_INF, lo_g = SWG_INF;
+    for (int j = (first + DEEP_STRIDE - 1) / DEEP_STRIDE; j < cols; ++j) {
+        lo_g = fmin(lo_g, deep[4 * j]);
+        lo_rg = fmin(lo_rg, deep[4 * j + 1]);
+        lo_gr = fmin(lo_gr, deep[4 * j + 2]);
+    }
+    low[3 * e] = lo_rg;
+    low[3 * e + 1] = lo_gr;
+    low[3 * e + 2] = lo_g;
+}
+
 /* Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one work-item
  * per entry t < counts[0] (1-D NDRange over an upper bound of the count, the host not waiting for
  * it): deep[e, j, 0] = the deepest overlap, searched from min(candidate gap, ceiling[e])
@@ -182,7 +206,9 @@ __kernel void evaluate_overlap_kernel(__global const real *geo, const int nh,
  * neighbours (the gap's, where the bodies overlap, those of the deepened coarse sequence:
  * reference.refine_gap), the smallest candidate gap (gmin_out) and the engaged-teeth measure
  * (engaged (n, n_thr), thresholds [mm]). prune ≠ 0: the samples reference.pruned_sweep skips are
- * skipped (prune_flags, with lip[e] the design's ψ-Lipschitz bound L [mm/rad]). */
+ * skipped (prune_flags, with lip[e] the design's ψ-Lipschitz bound L [mm/rad]); grouped ≠ 0: the
+ * lowest coarse h_RG, h_GR and gap they compare with are those of the row's run of its group,
+ * group_low[3 run[e] + 0 … 2] (evaluate_low_kernel, evaluate_group_kernel; pruned_sweep's group). */
 __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const int nh,
                                     __global const int *order, __global const real *wa_all,
                                     __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
@@ -191,8 +217,9 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
                                     __global const real *deep_all, const int cols,
                                     const int n_thr, __global const real *thresholds,
                                     __global const real *lip, const int prune,
-                                    const int n_psi, const real period, __global int *cand_k,
-                                    __global real *cand_v,
+                                    const int n_psi, const real period, const int grouped,
+                                    __global const int *run, __global const real *group_low,
+                                    __global int *cand_k, __global real *cand_v,
                                     __global real *gmin_out, __global real *engaged)
 {
     const int e = get_global_id(0);
@@ -241,6 +268,12 @@ __kernel void evaluate_sweep_kernel(const int n, __global const real *geo, const
             lo_rg = fmin(lo_rg, deep[4 * j + 1]);
             lo_gr = fmin(lo_gr, deep[4 * j + 2]);
             lo_gc = fmin(lo_gc, deep[4 * j + 3]);
+        }
+        if (grouped != 0) {
+            const int r = run[e];
+            lo_rg = group_low[3 * r];
+            lo_gr = group_low[3 * r + 1];
+            lo_g = group_low[3 * r + 2];
         }
     }
     const int overlap = lo_gc < (real)0.0;

@@ -21,7 +21,10 @@ def make(wp, real, ns):
     # that the deepest-overlap searches at the deep samples run on threads of their own:
     # evaluate_deep_kernel (one thread per (design, DEEP_STRIDE-th sample): the candidates there,
     # the overlapping samples listed), evaluate_ceiling_kernel (one thread per design: the ceiling of
-    # its searches), evaluate_overlap_kernel (one thread per listed sample: its deepest-overlap search), evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel
+    # its searches), evaluate_overlap_kernel (one thread per listed sample: its deepest-overlap
+    # search), for grouped rows evaluate_low_kernel (one thread per design: its lowest coarse
+    # samples) and evaluate_group_kernel (one thread per run of a group: their least, which the
+    # sweep prunes against), evaluate_sweep_kernel (one thread per design), evaluate_refine_kernel
     # (one thread per (refinement task, design)), evaluate_finish_kernel (one thread per design).
     # A GPU warp runs as long as its slowest thread: on the 201 x 201 x 13 grid 22 % of the deep
     # samples overlap, and 54 % of the warps of neighbouring samples held one; listed, the searches
@@ -131,14 +134,35 @@ def make(wp, real, ns):
 
 
     @wp.kernel(module="unique", enable_backward=False)
+    def evaluate_low_kernel(mirrored: wp.array(dtype=wp.int32), deep: wp.array3d(dtype=real), n_psi: int,
+                            low: wp.array2d(dtype=real)):
+        """The lowest coarse h_RG, h_GR and deepened gap of design i (one thread each; low[i, 0 … 2]:
+        the least of deep[i, j, 1], deep[i, j, 2], deep[i, j, 0] over the columns its sweep has),
+        which evaluate_group_kernel makes its group's for the sweep's pruning (reference.pruned_sweep's
+        ``group``). Launched after evaluate_overlap_kernel (the gap deepened)."""
+        i = wp.tid()
+        first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
+        lo_rg = real(INF)
+        lo_gr = real(INF)
+        lo_g = real(INF)
+        for j in range((first + DEEP_STRIDE - 1) // DEEP_STRIDE, deep.shape[1]):
+            lo_g = wp.min(lo_g, deep[i, j, 0])
+            lo_rg = wp.min(lo_rg, deep[i, j, 1])
+            lo_gr = wp.min(lo_gr, deep[i, j, 2])
+        low[i, 0] = lo_rg
+        low[i, 1] = lo_gr
+        low[i, 2] = lo_g
+
+    @wp.kernel(module="unique", enable_backward=False)
     def evaluate_group_kernel(run_first: wp.array(dtype=wp.int32), values: wp.array2d(dtype=real),
-                              col: int, first: int, bound: wp.array2d(dtype=real)):
+                              stride: int, col: int, first: int, bound: wp.array2d(dtype=real)):
         """reference.group_bounds of each metric m (reference.Options.group_size), one thread per run r
         of rows of one group (rows run_first[r] … run_first[r + 1] − 1): bound[r, m] = the least of
-        values[i, 3 m + col] over its rows, and of bound[r, m] unless ``first`` ≠ 0. Launched on the
-        rank-0 candidate samples (cand_v, col 0) before the refinement (first ≠ 0), then on each rank's
-        refined results (ref_f, col the rank) before the next: each row's result is at most both, so
-        a bound stays at least its group's least result."""
+        values[i, stride · m + col] over its rows, and of bound[r, m] unless ``first`` ≠ 0. Launched on
+        the rows' lowest coarse samples (evaluate_low_kernel, stride 1, col 0) for the sweep's pruning;
+        on the rank-0 candidate samples (cand_v, stride 3, col 0) before the refinement (first ≠ 0),
+        then on each rank's refined results (ref_f, col the rank) before the next: each row's result
+        is at most both, so a bound stays at least its group's least result."""
         inf_ = real(INF)
         r = wp.tid()
         for m in range(3):
@@ -146,7 +170,7 @@ def make(wp, real, ns):
             if first == 0:
                 b = bound[r, m]
             for i in range(run_first[r], run_first[r + 1]):
-                b = wp.min(b, values[i, 3 * m + col])
+                b = wp.min(b, values[i, stride * m + col])
             bound[r, m] = b
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)

@@ -30,7 +30,8 @@ def make(wp, real, ns):
                               wave: Wave, mirrored: wp.array(dtype=wp.int32),
                               deep: wp.array3d(dtype=real), thresholds: wp.array(dtype=real),
                               lip: wp.array(dtype=real), prune: int, n_psi: int,
-                              period: real, cand_k: wp.array2d(dtype=wp.int32),
+                              period: real, grouped: int, run: wp.array(dtype=wp.int32),
+                              group_low: wp.array2d(dtype=real), cand_k: wp.array2d(dtype=wp.int32),
                               cand_v: wp.array2d(dtype=real), gmin_out: wp.array(dtype=real),
                               engaged: wp.array2d(dtype=real)):
         """The sweep of reference._evaluate_chunk for design i: streamed over ψ, the three best local
@@ -40,7 +41,9 @@ def make(wp, real, ns):
         engaged-teeth measure. mirrored[i] ≠ 0: a mirror-symmetric cycle swept over its half ψ ≥ 0 only
         (reference.mirror_half: from sample n_psi // 2, mirrored neighbours beyond its ends, the
         measure twice the half's). prune ≠ 0: the samples reference.pruned_sweep skips are skipped
-        (prune_flags, with lip[i] the design's ψ-Lipschitz bound L [mm/rad])."""
+        (prune_flags, with lip[i] the design's ψ-Lipschitz bound L [mm/rad]); grouped ≠ 0: the
+        lowest coarse h_RG, h_GR and gap they compare with are those of the row's run of its group,
+        group_low[run[i]] (evaluate_low_kernel, evaluate_group_kernel; pruned_sweep's ``group``)."""
         # Warp caches a constant such as real(INF) in one variable and binds the first name given it
         # to that variable; a loop that then changes the name writes the cached constant (warp-lang
         # 1.19). Binding each constant first to a name that never changes keeps the others copies.
@@ -91,6 +94,11 @@ def make(wp, real, ns):
                 lo_rg = wp.min(lo_rg, deep[i, j, 1])
                 lo_gr = wp.min(lo_gr, deep[i, j, 2])
                 lo_gc = wp.min(lo_gc, deep[i, j, 3])
+            if grouped != 0:
+                r = run[i]
+                lo_rg = group_low[r, 0]
+                lo_gr = group_low[r, 1]
+                lo_g = group_low[r, 2]
         overlap = lo_gc < zero_
         left = wp.where(halved, first + n_psi % 2, last)
         wt = wp.where(halved, TWO, ONE)           # weight of an interval of the sweep
