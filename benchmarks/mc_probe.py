@@ -7,7 +7,7 @@ rest of the wall time is the wait for the batches made ahead (and the loop). Wit
 seconds, the interpreter lock shared). Two batches first (kernels loaded, threads or workers started).
 
     python benchmarks/mc_probe.py [--backend warp:cuda:0] [--samples 16384] [--batch 2048] [--psi 361]
-        [--queue 1] [--procs 0] [--ahead 2] [--staged cuda|on|off] [--alone 3]
+        [--queue 1] [--procs 0] [--ahead 4] [--staged cuda|on|off] [--alone 3]
 
 ``--alone N``: instead, one batch made ahead (explorer.montecarlo.prepare_batch) evaluated N times
 from its prepared host side alone (kernels.warp_kernels.evaluate: uploads, kernels, read; no host
@@ -46,7 +46,7 @@ def main():
     ap.add_argument("--psi", type=int, default=361)
     ap.add_argument("--queue", type=int, default=1)
     ap.add_argument("--procs", type=int, default=0)
-    ap.add_argument("--ahead", type=int, default=2)
+    ap.add_argument("--ahead", type=int, default=MC.PREPARE_AHEAD)
     ap.add_argument("--staged", choices=("cuda", "on", "off"), default="cuda")
     ap.add_argument("--alone", type=int, default=0)
     ap.add_argument("--made", action="store_true")

@@ -470,7 +470,7 @@ def evaluate_batch(kind: str, nominal: M.Design, settings: Settings, start: int,
     return T.evaluate_teeth(design, errors, backend, opts)
 
 
-PREPARE_AHEAD = 2         # on a GPU, batches whose host side is made meanwhile, at least (0: none)
+PREPARE_AHEAD = 4         # on a GPU, batches whose host side is made meanwhile, at least (0: none)
 PREPARE_PROCESSES = 0     # ... by this many worker processes (0: threads of this one; None: automatic)
 QUEUE_AHEAD = 1           # batches whose kernels are queued before the one before them is read (0: none)
 
