@@ -13,6 +13,11 @@ back on the same stream: every copy queued on it before its kernels has run). Th
 the same way (:meth:`Uploads.read`): a copy into pageable memory waits for the whole device, so a
 batch read while the next one is queued would wait for both.
 
+A block dropped unread (an exception between its submit and its read) may still have copies queued
+from its buffers: its :class:`Uploads`, collected, hands them to the pool's quarantine instead of
+letting Warp free them (cudaFreeHost under a pending DMA), and the pool's next :meth:`Pool.take`
+waits for the device once before it reuses them.
+
 A pinned allocation is dear (about 2.6 ms a 2 MB buffer on the H200's host), hence the pool: buffers
 in power-of-two sizes (at least MIN_BYTES), reused across blocks and batches, at most KEEP_BYTES kept
 free. ``STAGED`` says where uploads are staged: ``"cuda"`` (on a CUDA device, the default), ``True``
@@ -44,13 +49,17 @@ class Pool:
         self._free: dict = {}
         self._free_bytes = 0
         self._lock = threading.Lock()
+        self._dropped: list = []    # (bufs, pinned, device) of blocks collected unread
         self.made = 0
         self.refused = False        # a pinned allocation failed: none is tried again
 
     def take(self, wp, nbytes: int, pinned: bool):
         """A (warp uint8 array on the CPU, its NumPy view) of at least ``nbytes`` bytes, free or new;
         None where a pinned buffer cannot be allocated (the driver refuses: the caller copies from
-        pageable memory instead; after one refusal the pool asks no more)."""
+        pageable memory instead; after one refusal the pool asks no more). Buffers of blocks dropped
+        unread (:meth:`quarantine`) come back first, once their devices have run every queued copy."""
+        if self._dropped:
+            self._recover(wp)
         size = _bucket(nbytes)
         with self._lock:
             free = self._free.get((size, pinned))
@@ -80,6 +89,21 @@ class Pool:
                     continue
                 self._free.setdefault((size, pinned), []).append(buf)
                 self._free_bytes += size
+
+    def quarantine(self, bufs, pinned: bool, device):
+        """``bufs`` of a block collected unread, whose copies may still be queued on ``device``: kept
+        (not freed) until :meth:`take` has waited for that device. Makes no CUDA call (it runs in
+        a finaliser)."""
+        with self._lock:
+            self._dropped.append((bufs, pinned, device))
+
+    def _recover(self, wp):
+        with self._lock:
+            dropped, self._dropped = self._dropped, []
+        for device in {str(d) for _, _, d in dropped if str(d).startswith("cuda")}:
+            wp.synchronize_device(device)       # every copy queued from those buffers has run
+        for bufs, pinned, _ in dropped:
+            self.give(bufs, pinned)
 
     def free_count(self) -> int:
         with self._lock:
@@ -162,3 +186,13 @@ class Uploads:
         held, self.held = self.held, []
         if held:
             self.pool.give(held, self.pinned)
+
+    def __del__(self):
+        # collected unread: its copies may still be queued, so its buffers wait in the pool's
+        # quarantine for the device instead of being freed now
+        held, self.held = getattr(self, "held", None), []
+        if held:
+            try:
+                self.pool.quarantine(held, self.pinned, self.device)
+            except Exception:  # noqa: BLE001 - at interpreter exit the pool may be gone; nothing to keep
+                pass

@@ -161,3 +161,28 @@ def test_copies_no_block_keeps_take_no_pool_buffer(monkeypatch):
         np.testing.assert_array_equal(g, w)
     np.testing.assert_array_equal(got[1], want[1])
     assert pool.made == 0
+
+
+def test_a_block_dropped_unread_keeps_its_buffers_until_the_pool_takes_again():
+    """Uploads collected with its buffers still held (a block dropped between submit and read): the
+    buffers are neither freed nor free at once (its copies may still be queued), and the pool's next
+    take gives them back after waiting for the device: the same buffer, none made anew."""
+    import gc
+    wp, _ = _warp()
+    pool = U.Pool()
+    up = U.Uploads(wp, "cpu", staged=True, pool=pool, pinned=False)
+    x = np.arange(3000, dtype=np.float64)
+    np.testing.assert_array_equal(up.array(x, wp.float64).numpy(), x)
+    ptr = up.held[0][0].ptr
+    assert pool.made == 1 and pool.free_count() == 0
+    del up
+    gc.collect()
+    assert pool.free_count() == 0 and len(pool._dropped) == 1        # kept, not yet free
+    buf = pool.take(wp, x.nbytes, False)
+    assert buf[0].ptr == ptr and pool.made == 1 and not pool._dropped
+    released = U.Uploads(wp, "cpu", staged=True, pool=pool, pinned=False)
+    released.array(x, wp.float64)
+    released.release()
+    del released
+    gc.collect()
+    assert not pool._dropped and pool.free_count() == 1              # read and released: free
