@@ -20,7 +20,8 @@ def main():
     ap.add_argument("--precisions", default="float32,float64")
     ap.add_argument("--kernels", default="sweep_kernel,sweep_min_kernel,sweep_tips_kernel,evaluate_sweep_kernel,"
                     "evaluate_refine_kernel,evaluate_finish_kernel,evaluate_deep_kernel,"
-                    "evaluate_overlap_kernel,evaluate_ceiling_kernel,evaluate_low_kernel,evaluate_group_kernel,"
+                    "evaluate_overlap_kernel,evaluate_ceiling_kernel,evaluate_low_kernel,evaluate_skip_kernel,"
+                    "evaluate_odd_kernel,evaluate_group_kernel,"
                     "placement_table_kernel,"
                     "expand_rows_kernel")
     a = ap.parse_args()

@@ -9,7 +9,9 @@ adds that search on the host).
 ``evaluate_deep_kernel``, one work-item per (design, DEEP_STRIDE-th sample): the candidate gap there,
 the overlapping samples listed; ``evaluate_ceiling_kernel``, one per design: the ceiling of its
 deepest-overlap searches (reference.deep_ceiling); ``evaluate_overlap_kernel``, one per listed sample: the deepest
-overlap there (``Clearance.deepen``); for grouped rows ``evaluate_low_kernel`` (one per design: its
+overlap there (``Clearance.deepen``); pruned, the deep kernel takes the coarse pass's level 2 and
+``evaluate_skip_kernel`` (one per sample between two of level 2) and ``evaluate_odd_kernel`` (one per
+sample it kept) the others (reference.pruned_sweep); for grouped rows ``evaluate_low_kernel`` (one per design: its
 lowest coarse samples) and ``evaluate_group_kernel`` (one per run of a group: their least, which the
 sweep prunes against, reference.pruned_sweep's ``group``);
 ``evaluate_sweep_kernel``, one work-item per design: the streamed sweep with the three best local
@@ -93,7 +95,7 @@ from . import inputs
 
 SOURCE_DIR = Path(__file__).with_name("opencl")
 # the program's source files, joined in this order (each uses only what the ones before it define)
-SOURCES = ("geometry.cl", "placement.cl", "candidates.cl", "deep.cl", "evaluate.cl",
+SOURCES = ("geometry.cl", "placement.cl", "candidates.cl", "deep.cl", "evaluate.cl", "coarse_kernels.cl",
            "sweep_kernels.cl", "refine_kernels.cl")
 GEO_FIELDS = len(M.Geometry._fields)   # 27, in the order of model.Geometry
 GEO_STRIDE = GEO_FIELDS + 1            # then r_m
@@ -436,14 +438,40 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         bound = cl.Buffer(ctx, mf.READ_WRITE, 3 * n_runs * item)       # per run and metric
         away = cl.Buffer(ctx, mf.READ_WRITE, (n if grouped else 1) * 4)  # rows out of play
         pruned = bool(grouped) and bool(opts.prune)   # the sweep's pruning against each run's lows
-        low = cl.Buffer(ctx, mf.READ_WRITE, 3 * (n if pruned else 1) * item)             # per row
+        low = cl.Buffer(ctx, mf.READ_WRITE, 3 * (n if opts.prune else 1) * item)         # per row
         group_low = cl.Buffer(ctx, mf.READ_WRITE, 3 * (n_runs if pruned else 1) * item)  # per run
+        halves = cols // 2          # the coarse pass's second level: deep samples between two of level 2
+        todo_count = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.zeros(1, dtype=np.int32))
+        todo = cl.Buffer(ctx, mf.READ_WRITE, max(1, n * halves if opts.prune else 1) * 4)
         clock("upload")
         wave, shared = placement_table(ctx, queue, prg, host, wave, k, period)
         clock("kinematics")
+        grp = cl.Kernel(prg, "evaluate_group_kernel")
         knl = cl.Kernel(prg, "evaluate_deep_kernel")
-        knl.set_args(np.int32(n), *wave, half, np.int32(k), period, np.int32(cols), deep, counts, listed)
-        cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
+        if opts.prune:                  # reference.pruned_sweep's coarse pass in two levels
+            knl.set_args(np.int32(n), *wave, half, np.int32(k), period, np.int32(cols), np.int32(2), deep,
+                         counts, listed)
+            cl.enqueue_nd_range_kernel(queue, knl, (halves + 1, n), None)
+            knl = cl.Kernel(prg, "evaluate_low_kernel")
+            knl.set_args(np.int32(n), half, deep, np.int32(cols), np.int32(k), np.int32(2), low)
+            cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
+            if pruned:
+                grp.set_args(np.int32(n_runs), run_first, low, np.int32(3), np.int32(1), np.int32(0),
+                             np.int32(1), group_low)
+                cl.enqueue_nd_range_kernel(queue, grp, (n_runs,), None)
+            if halves:
+                knl = cl.Kernel(prg, "evaluate_skip_kernel")
+                knl.set_args(np.int32(n), half, lip, np.int32(thr.size), tbuf, np.int32(k), period,
+                             np.int32(cols), np.int32(halves), np.int32(pruned), run, low, group_low, deep,
+                             todo_count, todo)
+                cl.enqueue_nd_range_kernel(queue, knl, (halves, n), None)
+                knl = cl.Kernel(prg, "evaluate_odd_kernel")
+                knl.set_args(*wave, np.int32(k), period, np.int32(cols), todo_count, todo, deep, counts, listed)
+                cl.enqueue_nd_range_kernel(queue, knl, (n * halves,), None)
+        else:
+            knl.set_args(np.int32(n), *wave, half, np.int32(k), period, np.int32(cols), np.int32(0), deep,
+                         counts, listed)
+            cl.enqueue_nd_range_kernel(queue, knl, (cols, n), None)
         if active:
             knl = cl.Kernel(prg, "evaluate_ceiling_kernel")
             knl.set_args(np.int32(n), half, deep, np.int32(cols), lip, prune, np.int32(k), period, ceiling)
@@ -451,10 +479,9 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
             knl = cl.Kernel(prg, "evaluate_overlap_kernel")
             knl.set_args(*wave, np.int32(k), period, np.int32(cols), counts, listed, ceiling, deep)
             cl.enqueue_nd_range_kernel(queue, knl, (active,), None)
-        grp = cl.Kernel(prg, "evaluate_group_kernel")
         if pruned:                      # each run's lowest coarse samples (pruned_sweep's group)
             knl = cl.Kernel(prg, "evaluate_low_kernel")
-            knl.set_args(np.int32(n), half, deep, np.int32(cols), np.int32(k), low)
+            knl.set_args(np.int32(n), half, deep, np.int32(cols), np.int32(k), np.int32(0), low)
             cl.enqueue_nd_range_kernel(queue, knl, (n,), local)
             grp.set_args(np.int32(n_runs), run_first, low, np.int32(3), np.int32(1), np.int32(0), np.int32(1),
                          group_low)
@@ -485,7 +512,7 @@ def evaluate_launch(design: M.Design, opts, device, precision: str, stages: dict
         if eng.size:
             events.append(cl.enqueue_copy(queue, eng, ebuf, is_blocking=False))
         keep = [bufs, sym, half, tbuf, obuf, ebuf, ck, cv, gm, rx, rf, deep, counts, listed,
-                lip, ceiling, shared, run_first, run, bound, away, low, group_low]   # alive until read
+                lip, ceiling, shared, run_first, run, bound, away, low, group_low, todo_count, todo]   # alive until read
     return out, eng, events, clock, keep
 
 

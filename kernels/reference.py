@@ -1061,6 +1061,18 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None, g
     ceiling T is min(g, T) ≤ g, which cannot be the gap's minimum nor change which samples below T
     refine_gap takes as candidates, and which the bounds above use as a lower bound, as they may.
 
+    The coarse pass itself runs in two levels (:func:`coarse_levels`): the deep samples of level 2
+    (every other one from the first, and the last) first; a deep sample between two of them, 2 ·
+    DEEP_STRIDE steps apart, is skipped (+inf in every value, as a fine sample skipped "above") where
+    that interval's lower bound (f_a + f_b − L Δψ₂)/2 of every metric is at least its lowest level-2
+    value + M (h_RG, h_GR, and gap_c for the gap, at least the gap's least as the gap is at most
+    gap_c; the least over the row's run of its group with ``group``), the gap's also at least the
+    largest threshold, and gap_c ≥ 0 at both ends (there the gap is gap_c, so the bound holds for the
+    gap): no sample of the interval holds a minimum the full sweep would report (of the row, or of
+    its group with ``group``), an engaged instant, or an overlap of a row whose bodies are apart at
+    every level-2 sample. The fine samples beside it are then skipped too (their interval bounds are
+    +inf).
+
     The placements at the samples are computed once per motion (Clearance.sample_placements: the
     kinematics depend on the wave generator and ψ, not on the profile shifts), as in the kernels."""
     from .psi_bound import lipschitz_of
@@ -1080,8 +1092,26 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None, g
     if deep.size:
         grid = np.broadcast_to(psi[deep], (n, deep.size))
         table_d = table.take((slice(None), deep))
-        for o, v in zip(out, cl.sweep(grid, table_d)):
-            o[:, deep] = v
+        # the coarse pass in two levels (coarse_levels): the deep samples of level 2 first, then
+        # the others where their level-2 interval can hold a value that counts
+        two, odd = coarse_levels(deep.size)
+        for o, v in zip(out, cl.sweep(grid[:, two], table_d.take((slice(None), two)))):
+            o[:, deep[two]] = v
+        lows = [group_bounds(o[:, deep[two]].min(axis=1), group) for o in out]
+        if odd.size:
+            ends = lambda o: (o[:, deep[odd - 1]], o[:, deep[odd + 1]])
+            width2 = L[:, None] * (psi[deep[odd + 1]] - psi[deep[odd - 1]])
+            keep = np.zeros((n, odd.size), bool)
+            for o, low in zip(out, lows):
+                fa, fb = ends(o)
+                keep |= HALF_ * (fa + fb - width2) < (low + PRUNE_MARGIN)[:, None]
+            ga, gb = ends(out[2])
+            keep |= (HALF_ * (ga + gb - width2) < thr_max) | (ga < 0.0) | (gb < 0.0)
+            rows, pp = np.nonzero(keep)
+            if rows.size:
+                at = deep[odd[pp]]
+                for o, v in zip(out, cl.take(rows).sweep(psi[at][:, None], table.take((rows, at)).expand())):
+                    o[rows, at] = v[:, 0]
         if step is None and k >= 2:
             step = psi[1] - psi[0]
         ceiling = None if step is None else deep_ceiling(out[2][:, deep], L, DEEP_STRIDE * step)[:, None]
@@ -1128,6 +1158,15 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None, g
     out[2][below] = -INF
     skipped = {name: ~np.isfinite(o) for o, name in zip(out, METRICS)}
     return out[0], out[1], out[2], gap_s, skipped
+
+
+def coarse_levels(count: int):
+    """The deep samples 0 … count − 1 of a sweep in :func:`pruned_sweep`'s two levels: (two, odd),
+    the positions of level 2 (the even ones and the last) and the others (each between two of level
+    2, its neighbours), int arrays."""
+    pos = np.arange(count)
+    two = (pos % 2 == 0) | (pos == count - 1)
+    return pos[two], pos[~two]
 
 
 def psi_lipschitz(design: M.Design, period=None, kinematics=None) -> np.ndarray:

@@ -577,22 +577,41 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
         run_first = up.array(runs[0] if grouped else np.zeros(2, np.int32), wp.int32, np.int32)
         run_w = up.array(runs[1] if grouped else np.zeros(1, np.int32), wp.int32, np.int32)
         bound = wp.empty((run_first.shape[0] - 1, 3), dtype=ns.real, device=device)   # per run and metric
-        pruned = grouped and bool(opts.prune)         # the sweep's pruning against each run's lows
-        low = wp.empty((n, 3) if pruned else (1, 3), dtype=ns.real, device=device)     # per row
+        prune = bool(opts.prune)
+        pruned = grouped and prune          # the sweep's pruning against each run's lows
+        low = wp.empty((n, 3) if prune else (1, 3), dtype=ns.real, device=device)      # per row
         group_low = wp.empty(bound.shape if pruned else (1, 3), dtype=ns.real, device=device)
+        halves = cols // 2                  # the coarse pass's second level: deep samples between two of level 2
+        todo_count = wp.zeros(1, dtype=wp.int32, device=device)
+        todo = wp.empty(max(1, n * halves) if prune else 1, dtype=wp.int32, device=device)
         away = wp.zeros(n if grouped else 1, dtype=wp.int32, device=device)            # rows out of play
         clock("upload")
         shared = placement_table(hb.motions, inputs, k, period, wp, ns, device, up)
         clock("kinematics")
-        wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half_w, k, ns.real(period)],
-                  outputs=[deep, counts, listed], device=device)
+        if prune:                       # reference.pruned_sweep's coarse pass in two levels
+            wp.launch(ns.evaluate_deep_kernel, dim=(n, halves + 1), inputs=inputs + [half_w, k, ns.real(period), 2],
+                      outputs=[deep, counts, listed], device=device)
+            wp.launch(ns.evaluate_low_kernel, dim=n, inputs=[half_w, deep, k, 2], outputs=[low], device=device)
+            if pruned:
+                wp.launch(ns.evaluate_group_kernel, dim=bound.shape[0], inputs=[run_first, low, 1, 0, 1],
+                          outputs=[group_low], device=device)
+            if halves:
+                wp.launch(ns.evaluate_skip_kernel, dim=(n, halves),
+                          inputs=[half_w, lip_w, thr_w, k, ns.real(period), int(pruned), run_w, low, group_low],
+                          outputs=[deep, todo_count, todo], device=device)
+                wp.launch(ns.evaluate_odd_kernel, dim=n * halves,
+                          inputs=inputs + [k, ns.real(period), todo_count, todo],
+                          outputs=[deep, counts, listed], device=device)
+        else:
+            wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half_w, k, ns.real(period), 0],
+                      outputs=[deep, counts, listed], device=device)
         wp.launch(ns.evaluate_ceiling_kernel, dim=n,
                   inputs=[half_w, deep, lip_w, int(bool(opts.prune)), k, ns.real(period)],
                   outputs=[ceiling], device=device)
         wp.launch(ns.evaluate_overlap_kernel, dim=active,
                   inputs=inputs + [k, ns.real(period), counts, listed, ceiling], outputs=[deep], device=device)
         if pruned:                      # each run's lowest coarse samples (pruned_sweep's group)
-            wp.launch(ns.evaluate_low_kernel, dim=n, inputs=[half_w, deep, k], outputs=[low], device=device)
+            wp.launch(ns.evaluate_low_kernel, dim=n, inputs=[half_w, deep, k, 0], outputs=[low], device=device)
             wp.launch(ns.evaluate_group_kernel, dim=bound.shape[0], inputs=[run_first, low, 1, 0, 1],
                       outputs=[group_low], device=device)
         clock("deep")
@@ -622,7 +641,7 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
         keep = dict(inputs=inputs, uploaded=uploaded, staged=up, cand_k=cand_k, cand_v=cand_v, gmin=gmin, ref_x=ref_x, ref_f=ref_f,
                     half=half_w, deep=deep, thresholds=thr_w, lip=lip_w, symmetric=sym_w, counts=counts, listed=listed, ceiling=ceiling,
                     run_first=run_first, run=run_w, bound=bound, grouped=int(grouped), away=away,
-                    low=low, group_low=group_low,
+                    low=low, group_low=group_low, todo_count=todo_count, todo=todo,
                     n_psi=k, period=period, iters=iters, **shared)
     else:
         keep = dict(inputs=inputs, uploaded=uploaded, staged=up)

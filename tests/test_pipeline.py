@@ -193,7 +193,7 @@ def test_opencl_program_is_its_listed_files():
     assert kernels == {"sweep_kernel", "evaluate_deep_kernel", "evaluate_ceiling_kernel", "evaluate_overlap_kernel",
                        "evaluate_sweep_kernel", "evaluate_refine_kernel", "evaluate_finish_kernel",
                        "sweep_min_kernel", "sweep_tips_kernel", "placement_table_kernel", "evaluate_group_kernel",
-                       "evaluate_low_kernel"}
+                       "evaluate_low_kernel", "evaluate_skip_kernel", "evaluate_odd_kernel"}
     define = lambda name: int(re.search(rf"#define {name} (\d+)", src).group(1))
     assert define("EVAL_COLUMNS") == len(P.RESULT_COLUMNS)
     assert define("N_CAND") == P.CANDIDATE_SLOTS

@@ -136,6 +136,8 @@ def test_prune_equals_full_sweep(thresholds):
     psi = R.sweep_grid(cl.period, 721)
     skipped = R.pruned_sweep(cl, psi, np.arange(721), thresholds)[4]
     assert all(skipped[m].mean() > 0.3 for m in R.METRICS), {m: skipped[m].mean() for m in skipped}
+    deep = np.arange(0, 721, R.DEEP_STRIDE)
+    assert skipped["gap"][:, deep[R.coarse_levels(deep.size)[1]]].mean() > 0.05   # deep samples too
 
 
 def test_skipped_intervals_hold_no_minimum_nor_engaged_instant():
@@ -268,8 +270,9 @@ def interfering_designs(seed, count):
 def test_deep_ceiling_keeps_every_deepened_sample_below_it():
     """pruned_sweep's deepened coarse samples (searched from reference.deep_ceiling's T) are the
     deepened samples of the full sweep wherever those are below T or the bodies are apart, and T
-    elsewhere (min(deepened, T)): the lowest of them and every comparison among the samples below T
-    are the full sweep's."""
+    elsewhere (min(deepened, T)), but for those its second level skips (+inf: their full values at
+    least the lowest + PRUNE_MARGIN): the lowest of them and every comparison among the samples below
+    T are the full sweep's."""
     batch = M.stack_designs(interfering_designs(61, 24))
     cl = R.Clearance(batch)
     psi = R.sweep_grid(cl.period, 721)
@@ -284,9 +287,13 @@ def test_deep_ceiling_keeps_every_deepened_sample_below_it():
     step = psi[1] - psi[0]
     ceiling = gap_c.min(axis=1) + R.PRUNE_MARGIN + lip * R.DEEP_STRIDE * step
     pruned = R.pruned_sweep(cl, psi[cols], cols, (0.005,), lip, step)[3][:, deep - first]
+    # the deep samples the coarse pass's second level skipped (+inf) are above the lowest one
+    skipped = np.isinf(pruned)
+    assert np.all(full[skipped] >= (full.min(axis=1) + R.PRUNE_MARGIN)[:, None].repeat(deep.size, 1)[skipped])
     below = full < ceiling[:, None]
-    clipped = ~below & (gap_c < 0)          # searched: the samples where the bodies overlap
-    assert np.array_equal(pruned[~clipped], full[~clipped])
+    clipped = ~below & (gap_c < 0) & ~skipped       # searched: the samples where the bodies overlap
+    kept = ~clipped & ~skipped
+    assert np.array_equal(pruned[kept], full[kept])
     assert np.array_equal(pruned[clipped], np.broadcast_to(ceiling[:, None], full.shape)[clipped])
     assert np.array_equal(pruned.min(axis=1), full.min(axis=1))
     assert clipped.sum() > 0.3 * (gap_c < 0).sum(), (clipped.sum(), (gap_c < 0).sum())
@@ -331,7 +338,8 @@ def test_group_pruning_skips_only_what_no_groups_least_needs(thresholds):
     fine samples only the group rule skips are above the group's least reported value of that metric
     by PRUNE_MARGIN (and a gap skipped "above" at least the largest threshold, one skipped "below"
     below the smallest); evaluate's per-group least values, their ψ and every row's engaged teeth are
-    those of group_size 1. (No threshold, as kernels.teeth.gear_options, and one of 0.5 µm.)"""
+    those of group_size 1; the coarse pass's second level skips deep samples, more of them grouped.
+    (No threshold, as kernels.teeth.gear_options, and one of 0.5 µm.)"""
     from dataclasses import replace
 
     from kernels import teeth as T
@@ -385,3 +393,8 @@ def test_group_pruning_skips_only_what_no_groups_least_needs(thresholds):
                     assert np.all(d < min(thresholds)), (r, d.max())
     # (a threshold keeps most gap samples below it: the corner clearances' few then)
     assert extra > (0.01 * cl.n * psi.size if not thresholds else 20), extra
+    # the coarse pass's second level skips deep samples too (coarse_levels), the group's more
+    if not thresholds:
+        odd = deep[R.coarse_levels(deep.size)[1]]
+        d_alone, d_group = alone[4]["h_rg"][:, odd], grouped[4]["h_rg"][:, odd]
+        assert np.all(d_group >= d_alone) and d_group.sum() > d_alone.sum() > 0, (d_alone.sum(), d_group.sum())

@@ -1,6 +1,6 @@
 /* kernels/opencl/sweep_kernels.cl — the kernels (1 of 2): sweep_kernel (reference.Clearance.sweep),
- * then the first three of reference.evaluate's five: evaluate_deep_kernel, evaluate_overlap_kernel,
- * evaluate_sweep_kernel. The host is kernels/opencl_kernels.py, its layout kernels/pipeline.py.
+ * then reference.evaluate's evaluate_deep_kernel, evaluate_ceiling_kernel, evaluate_overlap_kernel,
+ * evaluate_sweep_kernel (the coarse pass's others: coarse_kernels.cl). The host is kernels/opencl_kernels.py, its layout kernels/pipeline.py.
  * Needs every file before it. */
 
 /* ------------------------------------------------------------------------ the kernels */
@@ -85,44 +85,37 @@ __kernel void placement_table_kernel(const int u, __global const real *geo, cons
     q[9] = pl.sd;
 }
 
-/* The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one work-item per
- * (design e, column j: sample DEEP_STRIDE·j): 2-D NDRange, global id 0 = j < cols (the columns of
- * one design side by side), 1 = e < n. deep (n, cols, 4): the candidate gap (which
- * evaluate_overlap_kernel lowers to the deepest overlap where it is negative: such a sample's
- * e·cols + j is appended to `listed`, counts[0] of them), then h_RG, h_GR and the candidate gap there
- * (the sweep reads them instead of computing them again); columns before the first sample of a half
- * sweep (mirrored[e] ≠ 0) are not written. */
+/* The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample (deep_sample), one
+ * work-item per (design e, k): 2-D NDRange, global id 0 = k (the columns of one design side by side),
+ * 1 = e < n. level 0: k is the column j < cols (sample DEEP_STRIDE·j); columns before the first sample
+ * of a half sweep (mirrored[e] ≠ 0) are not written. level 2: the columns of level 2 of
+ * reference.pruned_sweep's coarse pass (reference.coarse_levels), k < D / 2 + 1 of the design's D
+ * columns from its first, j0: position min(2 k, D − 1), column j0 + that (the others:
+ * evaluate_skip_kernel, evaluate_odd_kernel). */
 __kernel void evaluate_deep_kernel(const int n, __global const real *geo, const int nh,
                                    __global const int *order, __global const real *wa_all,
                                    __global const real *wb_all, const int exact, const int kin_step, const int kin_terms, __global const real *kin_all, __global const int *wg,
                                    const int table_stride, __global const real *table, __global const int *motion,
                                    __global const int *mirrored,
-                                   const int n_psi, const real period, const int cols,
+                                   const int n_psi, const real period, const int cols, const int level,
                                    __global real *deep, __global int *counts, __global int *listed)
 {
-    const int j = get_global_id(0);
+    const int k = get_global_id(0);
     const int e = get_global_id(1);
-    if (j >= cols || e >= n)
+    if (e >= n)
         return;
-    const int s = DEEP_STRIDE * j;
     const int first = mirrored[e] != 0 ? n_psi / 2 : 0;
-    if (s < first)
-        return;
-    const Geometry g = load_geometry(geo + (size_t)e * GEO_STRIDE);
-    const real rm = geo[(size_t)e * GEO_STRIDE + GEO_FIELDS];
-    const Wave wv = load_wave(e, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg, table_stride, table,
-                              motion);
-    const real step = period / (real)(n_psi - 1);
-    const Placement pl = sample_placement(s, (real)-0.5 * period + (real)s * step, &wv, rm, &g);
-    real f_tip, c_tip, gc;
-    candidate_minima(&pl, &g, rm, &f_tip, &c_tip, &gc);
-    __global real *d = deep + ((size_t)e * cols + j) * 4;
-    d[0] = gc;
-    d[1] = f_tip;
-    d[2] = c_tip;
-    d[3] = gc;
-    if (gc < (real)0.0)
-        listed[atomic_inc(&counts[0])] = e * cols + j;
+    const int j0 = (first + DEEP_STRIDE - 1) / DEEP_STRIDE;
+    int j = k;
+    int go = k < cols && DEEP_STRIDE * k >= first;
+    if (level != 0) {
+        const int d = cols - j0;
+        j = j0 + min(2 * k, d - 1);
+        go = k <= d / 2;
+    }
+    if (go)
+        deep_sample(e, j, geo, nh, order, wa_all, wb_all, exact, kin_step, kin_terms, kin_all, wg,
+                    table_stride, table, motion, n_psi, period, cols, deep, counts, listed);
 }
 
 /* reference.deep_ceiling of design e (1-D NDRange, e < n): min of its deep samples' candidate gaps
@@ -143,30 +136,6 @@ __kernel void evaluate_ceiling_kernel(const int n, __global const int *mirrored,
         low = fmin(low, deep[((size_t)e * cols + j) * 4 + 3]);
     const real step = period / (real)(n_psi - 1);
     ceiling[e] = prune != 0 ? low + SWG_PRUNE_MARGIN + lip[e] * ((real)DEEP_STRIDE * step) : SWG_INF;
-}
-
-/* The lowest coarse h_RG, h_GR and deepened gap of design e (1-D NDRange, e < n): low[3 e + 0 … 2]
- * the least of deep[e, j, 1], deep[e, j, 2], deep[e, j, 0] over the columns its sweep has, which
- * evaluate_group_kernel makes its group's for the sweep's pruning (reference.pruned_sweep's
- * ``group``). Enqueued after evaluate_overlap_kernel (the gap deepened). */
-__kernel void evaluate_low_kernel(const int n, __global const int *mirrored,
-                                  __global const real *deep_all, const int cols, const int n_psi,
-                                  __global real *low)
-{
-    const int e = get_global_id(0);
-    if (e >= n)
-        return;
-    const int first = mirrored[e] != 0 ? n_psi / 2 : 0;
-    __global const real *deep = deep_all + (size_t)e * cols * 4;
-    real lo_rg = SWG_INF, lo_gr = SWG_INF, lo_g = SWG_INF;
-    for (int j = (first + DEEP_STRIDE - 1) / DEEP_STRIDE; j < cols; ++j) {
-        lo_g = fmin(lo_g, deep[4 * j]);
-        lo_rg = fmin(lo_rg, deep[4 * j + 1]);
-        lo_gr = fmin(lo_gr, deep[4 * j + 2]);
-    }
-    low[3 * e] = lo_rg;
-    low[3 * e + 1] = lo_gr;
-    low[3 * e + 2] = lo_g;
 }
 
 /* Clearance.deepen at the overlapping deep samples that evaluate_deep_kernel listed, one work-item

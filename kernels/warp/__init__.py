@@ -14,8 +14,8 @@ side. Lengths in mm, angles in rad, as in the reference. The modules, in the ord
                     (sample_values); ψ as reported
     sweep           sweep_kernel, sweep_min_kernel, sweep_tips_kernel
     evaluate        placement_table_kernel, evaluate_deep_kernel, evaluate_ceiling_kernel, evaluate_overlap_kernel,
-                    evaluate_low_kernel, evaluate_group_kernel, evaluate_refine_kernel,
-                    evaluate_finish_kernel
+                    evaluate_low_kernel, evaluate_skip_kernel, evaluate_odd_kernel (deep_sample),
+                    evaluate_group_kernel, evaluate_refine_kernel, evaluate_finish_kernel
     evaluate_sweep  evaluate_sweep_kernel
     rows            expand_rows_kernel (a batch of one gear's engagements expanded on the device)
 

@@ -20,7 +20,9 @@ def make(wp, real, ns):
     # (one kernel of all ran at the register cap with 1.6 KB of spilled stack per thread), and so
     # that the deepest-overlap searches at the deep samples run on threads of their own:
     # evaluate_deep_kernel (one thread per (design, DEEP_STRIDE-th sample): the candidates there,
-    # the overlapping samples listed), evaluate_ceiling_kernel (one thread per design: the ceiling of
+    # the overlapping samples listed; pruned, those of the coarse pass's level 2, then
+    # evaluate_low_kernel, evaluate_skip_kernel (one thread per sample between two of level 2: skipped
+    # or listed) and evaluate_odd_kernel (one thread per listed one)), evaluate_ceiling_kernel (one thread per design: the ceiling of
     # its searches), evaluate_overlap_kernel (one thread per listed sample: its deepest-overlap
     # search), for grouped rows evaluate_low_kernel (one thread per design: its lowest coarse
     # samples) and evaluate_group_kernel (one thread per run of a group: their least, which the
@@ -58,35 +60,113 @@ def make(wp, real, ns):
         table[m, s, 8] = pl.cd
         table[m, s, 9] = pl.sd
 
+    @wp.func
+    def deep_sample(i: int, j: int, geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real), wave: Wave,
+                    n_psi: int, period: real, deep: wp.array3d(dtype=real),
+                    counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32)):
+        """Design i's candidates at sample DEEP_STRIDE · j (evaluate_deep_kernel): deep[i, j, 1–3]
+        h_RG, h_GR and the candidate gap, deep[i, j, 0] the candidate gap, which
+        evaluate_overlap_kernel lowers to the deepest overlap where it is negative: such a sample's
+        i · cols + j is appended to ``listed`` (counts[0] of them)."""
+        s = DEEP_STRIDE * j
+        g = load_geometry(geo, i)
+        rm = r_m[i]
+        step = period / real(float(n_psi - 1))
+        pl = sample_placement(s, -HALF * period + real(float(s)) * step, wave, i, rm, g)
+        f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
+        gc = wp.min(vf, vc)
+        deep[i, j, 0] = gc
+        deep[i, j, 1] = f_tip
+        deep[i, j, 2] = c_tip
+        deep[i, j, 3] = gc
+        if gc < ZERO:
+            slot = wp.atomic_add(counts, 0, 1)
+            listed[slot] = i * deep.shape[1] + j
+
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_deep_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real),
                              wave: Wave, mirrored: wp.array(dtype=wp.int32),
-                             n_psi: int, period: real, deep: wp.array3d(dtype=real),
+                             n_psi: int, period: real, level: int, deep: wp.array3d(dtype=real),
                              counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32)):
-        """The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample, one thread
-        per (design i, column j: sample DEEP_STRIDE · j; the columns of one design side by side):
-        deep[i, j, 1–3] are h_RG, h_GR and the candidate gap there, which the sweep reads instead of
-        computing them again, deep[i, j, 0] the candidate gap, which evaluate_overlap_kernel lowers
-        to the deepest overlap where it is negative: such a sample's i · cols + j is appended to
-        ``listed`` (counts[0] of them). Columns before the first sample of a half sweep
-        (mirrored[i] ≠ 0) are not written (the sweep does not read them)."""
-        i, j = wp.tid()
-        s = DEEP_STRIDE * j
+        """The candidates of Clearance.deepen on the sweep's every DEEP_STRIDE-th sample (deep_sample),
+        one thread per (design i, k; the columns of one design side by side). ``level`` 0: k is the
+        column j (sample DEEP_STRIDE · j; columns before the first sample of a half sweep,
+        mirrored[i] ≠ 0, are not written: the sweep does not read them). ``level`` 2: the columns of
+        level 2 of reference.pruned_sweep's coarse pass (reference.coarse_levels), k < D // 2 + 1 of
+        the design's D columns from its first, j0: position min(2 k, D − 1), column j0 + that; the
+        others are evaluate_skip_kernel's and evaluate_odd_kernel's."""
+        i, k = wp.tid()
+        cols = deep.shape[1]
         first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
-        if s >= first:
-            g = load_geometry(geo, i)
-            rm = r_m[i]
+        j0 = (first + DEEP_STRIDE - 1) // DEEP_STRIDE
+        j = k
+        go = DEEP_STRIDE * k >= first
+        if level != 0:
+            d = cols - j0
+            j = j0 + wp.min(2 * k, d - 1)
+            go = k <= d // 2
+        if go:
+            deep_sample(i, j, geo, r_m, wave, n_psi, period, deep, counts, listed)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def evaluate_skip_kernel(mirrored: wp.array(dtype=wp.int32), lip: wp.array(dtype=real),
+                             thresholds: wp.array(dtype=real), n_psi: int, period: real, grouped: int,
+                             run: wp.array(dtype=wp.int32), low: wp.array2d(dtype=real),
+                             group_low: wp.array2d(dtype=real), deep: wp.array3d(dtype=real),
+                             todo_count: wp.array(dtype=wp.int32), todo: wp.array(dtype=wp.int32)):
+        """reference.pruned_sweep's second level, one thread per (design i, q): the deep sample at
+        position p = 2 q + 1 < D − 1 from the first column j0 (column j = j0 + p, between the level-2
+        columns j ± 1, evaluate_deep_kernel's) is skipped (+inf in deep[i, j, 0 … 3]) where the lower
+        bound (f(j − 1) + f(j + 1) − L · 2 DEEP_STRIDE steps)/2 of h_RG, h_GR and the candidate gap is
+        at least the lowest level-2 value + PRUNE_MARGIN (low[i], evaluate_low_kernel of level 2; with
+        grouped ≠ 0 its run's, group_low[run[i]]), the gap's at least the largest threshold, and the
+        candidate gap at j ± 1 is not negative; else its i · cols + j is appended to ``todo``
+        (todo_count[0] of them) for evaluate_odd_kernel."""
+        i, q = wp.tid()
+        cols = deep.shape[1]
+        first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
+        j0 = (first + DEEP_STRIDE - 1) // DEEP_STRIDE
+        p = 2 * q + 1
+        if p < cols - j0 - 1:
+            j = j0 + p
             step = period / real(float(n_psi - 1))
-            pl = sample_placement(s, -HALF * period + real(float(s)) * step, wave, i, rm, g)
-            f_tip, c_tip, vf, vc = gap_candidates(pl, g, rm)
-            gc = wp.min(vf, vc)
-            deep[i, j, 0] = gc
-            deep[i, j, 1] = f_tip
-            deep[i, j, 2] = c_tip
-            deep[i, j, 3] = gc
-            if gc < ZERO:
-                slot = wp.atomic_add(counts, 0, 1)
-                listed[slot] = i * deep.shape[1] + j
+            width = lip[i] * (real(float(2 * DEEP_STRIDE)) * step)
+            lo_rg = low[i, 0]
+            lo_gr = low[i, 1]
+            lo_g = low[i, 2]
+            if grouped != 0:
+                r = run[i]
+                lo_rg = group_low[r, 0]
+                lo_gr = group_low[r, 1]
+                lo_g = group_low[r, 2]
+            thr_max = real(-INF)
+            for t in range(thresholds.shape[0]):
+                thr_max = wp.max(thr_max, thresholds[t])
+            ga = deep[i, j - 1, 3]
+            gb = deep[i, j + 1, 3]
+            lb = HALF * (ga + gb - width)
+            keep = ((HALF * (deep[i, j - 1, 1] + deep[i, j + 1, 1] - width) < lo_rg + PRUNE_MARGIN)
+                    or (HALF * (deep[i, j - 1, 2] + deep[i, j + 1, 2] - width) < lo_gr + PRUNE_MARGIN)
+                    or (lb < lo_g + PRUNE_MARGIN) or (lb < thr_max) or (ga < ZERO) or (gb < ZERO))
+            if keep:
+                slot = wp.atomic_add(todo_count, 0, 1)
+                todo[slot] = i * cols + j
+            else:
+                for v in range(4):
+                    deep[i, j, v] = real(INF)
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
+    def evaluate_odd_kernel(geo: wp.array2d(dtype=real), r_m: wp.array(dtype=real), wave: Wave,
+                            n_psi: int, period: real, todo_count: wp.array(dtype=wp.int32),
+                            todo: wp.array(dtype=wp.int32), deep: wp.array3d(dtype=real),
+                            counts: wp.array(dtype=wp.int32), listed: wp.array(dtype=wp.int32)):
+        """deep_sample at the deep samples evaluate_skip_kernel kept, one thread per entry t <
+        todo_count[0] (launched over an upper bound of the count, the host not waiting for it)."""
+        t = wp.tid()
+        if t < todo_count[0]:
+            e = todo[t]
+            cols = deep.shape[1]
+            deep_sample(e // cols, e % cols, geo, r_m, wave, n_psi, period, deep, counts, listed)
 
     @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=EVAL_REGISTERS)
     def evaluate_ceiling_kernel(mirrored: wp.array(dtype=wp.int32), deep: wp.array3d(dtype=real),
@@ -135,20 +215,26 @@ def make(wp, real, ns):
 
     @wp.kernel(module="unique", enable_backward=False)
     def evaluate_low_kernel(mirrored: wp.array(dtype=wp.int32), deep: wp.array3d(dtype=real), n_psi: int,
-                            low: wp.array2d(dtype=real)):
-        """The lowest coarse h_RG, h_GR and deepened gap of design i (one thread each; low[i, 0 … 2]:
-        the least of deep[i, j, 1], deep[i, j, 2], deep[i, j, 0] over the columns its sweep has),
-        which evaluate_group_kernel makes its group's for the sweep's pruning (reference.pruned_sweep's
-        ``group``). Launched after evaluate_overlap_kernel (the gap deepened)."""
+                            level: int, low: wp.array2d(dtype=real)):
+        """The lowest coarse h_RG, h_GR and gap of design i (one thread each; low[i, 0 … 2]). ``level``
+        0: the least of deep[i, j, 1], deep[i, j, 2] and the deepened gap deep[i, j, 0] over the
+        columns its sweep has, which evaluate_group_kernel makes its group's for the sweep's pruning
+        (reference.pruned_sweep's ``group``; launched after evaluate_overlap_kernel). ``level`` 2:
+        over the columns of level 2 (evaluate_deep_kernel) with the candidate gap deep[i, j, 3], for
+        evaluate_skip_kernel (launched before it)."""
         i = wp.tid()
+        cols = deep.shape[1]
         first = wp.where(mirrored[i] != 0, n_psi // 2, 0)
+        j0 = (first + DEEP_STRIDE - 1) // DEEP_STRIDE
         lo_rg = real(INF)
         lo_gr = real(INF)
         lo_g = real(INF)
-        for j in range((first + DEEP_STRIDE - 1) // DEEP_STRIDE, deep.shape[1]):
-            lo_g = wp.min(lo_g, deep[i, j, 0])
-            lo_rg = wp.min(lo_rg, deep[i, j, 1])
-            lo_gr = wp.min(lo_gr, deep[i, j, 2])
+        for j in range(j0, cols):
+            p = j - j0
+            if (level == 0) or (p % 2 == 0) or (j == cols - 1):
+                lo_g = wp.min(lo_g, deep[i, j, wp.where(level == 0, 0, 3)])
+                lo_rg = wp.min(lo_rg, deep[i, j, 1])
+                lo_gr = wp.min(lo_gr, deep[i, j, 2])
         low[i, 0] = lo_rg
         low[i, 1] = lo_gr
         low[i, 2] = lo_g
