@@ -48,7 +48,9 @@ class Pool:
     def __init__(self):
         self._free: dict = {}
         self._free_bytes = 0
-        self._lock = threading.Lock()
+        # re-entrant: a finaliser (Uploads.__del__ -> quarantine) may run inside a locked section of
+        # the same thread, when a collection starts there
+        self._lock = threading.RLock()
         self._dropped: list = []    # (bufs, pinned, device) of blocks collected unread
         self.made = 0
         self.refused = False        # a pinned allocation failed: none is tried again
