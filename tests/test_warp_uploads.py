@@ -186,3 +186,21 @@ def test_a_block_dropped_unread_keeps_its_buffers_until_the_pool_takes_again():
     del released
     gc.collect()
     assert not pool._dropped and pool.free_count() == 1              # read and released: free
+
+
+def test_a_finaliser_inside_a_locked_section_of_the_pool_does_not_block():
+    """Uploads.__del__ may run where a collection starts, inside the pool's own locked section of the
+    same thread: its quarantine must not wait for that lock (a plain lock would deadlock)."""
+    import threading
+    pool = U.Pool()
+    done = []
+
+    def locked_then_quarantine():
+        with pool._lock:
+            pool.quarantine([], False, "cpu")
+            done.append(True)
+
+    t = threading.Thread(target=locked_then_quarantine, daemon=True)
+    t.start()
+    t.join(10)
+    assert done and len(pool._dropped) == 1
