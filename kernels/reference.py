@@ -1097,12 +1097,12 @@ def pruned_sweep(cl: Clearance, psi, cols, thresholds=(), lip=None, step=None, g
         two, odd = coarse_levels(deep.size)
         for o, v in zip(out, cl.sweep(grid[:, two], table_d.take((slice(None), two)))):
             o[:, deep[two]] = v
-        lows = [group_bounds(o[:, deep[two]].min(axis=1), group) for o in out]
+        lows2 = [group_bounds(o[:, deep[two]].min(axis=1), group) for o in out]   # of level 2
         if odd.size:
             ends = lambda o: (o[:, deep[odd - 1]], o[:, deep[odd + 1]])
             width2 = L[:, None] * (psi[deep[odd + 1]] - psi[deep[odd - 1]])
             keep = np.zeros((n, odd.size), bool)
-            for o, low in zip(out, lows):
+            for o, low in zip(out, lows2):
                 fa, fb = ends(o)
                 keep |= HALF_ * (fa + fb - width2) < (low + PRUNE_MARGIN)[:, None]
             ga, gb = ends(out[2])

@@ -220,7 +220,7 @@ def _upload(host, wp, ns, npt, device, gather=None, keep=None, up=None):
     if gather and isinstance(host[0], RowRuns):
         rr, (exact, step, terms, kin, wg) = host
         orders = rr.orders
-        geo_w, rm_w, a_w, b_w = _gathered(rr, arr, wp, ns, device, keep, up)
+        geo_w, rm_w, a_w, b_w = _gathered(rr, up, wp, ns, npt, device, keep)
     else:
         geo, rm, orders, a, b, (exact, step, terms, kin, wg) = expanded(host)
         geo_w, rm_w, a_w, b_w = arr(geo), arr(rm), arr(a), arr(b)
@@ -239,15 +239,15 @@ def _upload(host, wp, ns, npt, device, gather=None, keep=None, up=None):
     return [geo_w, rm_w, wave]
 
 
-def _gathered(rr: RowRuns, arr, wp, ns, device, keep=None, up=None):
+def _gathered(rr: RowRuns, up: Uploads, wp, ns, npt, device, keep=None):
     """(geo, r_m, a, b) device arrays of every row of ``rr``: the runs' rows and the rows' places
-    uploaded (``arr``: _upload's host-to-device copy), the rows made by expand_rows_kernel on the
-    current stream (kernels.warp.rows). The uploaded arrays go into ``keep`` (Warp frees device
-    memory on the null stream, not ordered after kernels queued on another); without it the stream
-    is synchronised here. ``up``: the block's kernels.warp_uploads.Uploads (None: ``wp.array``)."""
+    uploaded through ``up`` (_upload's kernels.warp_uploads.Uploads), the rows made by
+    expand_rows_kernel on the current stream (kernels.warp.rows). The uploaded arrays go into
+    ``keep`` (Warp frees device memory on the null stream, not ordered after kernels queued on
+    another); without it the stream is synchronised here."""
     n = rr.n
-    run = (wp.array(rr.run, dtype=wp.int32, device=device) if up is None
-           else up.array(rr.run, wp.int32, np.int32))
+    arr = lambda x: up.array(x, ns.real, npt)
+    run = up.array(rr.run, wp.int32, np.int32)
     last = len(M.Geometry._fields)
     out, temps = [], [run]
     none = np.zeros((1, 0))                      # no place columns
@@ -606,7 +606,7 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
             wp.launch(ns.evaluate_deep_kernel, dim=(n, cols), inputs=inputs + [half_w, k, ns.real(period), 0],
                       outputs=[deep, counts, listed], device=device)
         wp.launch(ns.evaluate_ceiling_kernel, dim=n,
-                  inputs=[half_w, deep, lip_w, int(bool(opts.prune)), k, ns.real(period)],
+                  inputs=[half_w, deep, lip_w, int(prune), k, ns.real(period)],
                   outputs=[ceiling], device=device)
         wp.launch(ns.evaluate_overlap_kernel, dim=active,
                   inputs=inputs + [k, ns.real(period), counts, listed, ceiling], outputs=[deep], device=device)
@@ -616,7 +616,7 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
                       outputs=[group_low], device=device)
         clock("deep")
         wp.launch(ns.evaluate_sweep_kernel, dim=n,
-                  inputs=inputs + [half_w, deep, thr_w, lip_w, int(bool(opts.prune)), k, ns.real(period),
+                  inputs=inputs + [half_w, deep, thr_w, lip_w, int(prune), k, ns.real(period),
                                    int(pruned), run_w, group_low],
                   outputs=[cand_k, cand_v, gmin, eng], device=device)
         clock("sweep")
@@ -626,14 +626,14 @@ def launch_block(hb: HostBlock, opts, device: str, precision: str, clock):
                 wp.launch(ns.evaluate_group_kernel, dim=bound.shape[0],
                           inputs=[run_first, values, 3, col, int(rank == 0)], outputs=[bound], device=device)
             wp.launch(ns.evaluate_refine_kernel, dim=(3, n),
-                      inputs=inputs + [cand_k, cand_v, gmin, lip_w, int(bool(opts.prune)), k, ns.real(period),
+                      inputs=inputs + [cand_k, cand_v, gmin, lip_w, int(prune), k, ns.real(period),
                                        iters, rank, int(grouped), run_w, bound],
                       outputs=[ref_x, ref_f, away], device=device)
         clock("refine")
         wp.launch(ns.evaluate_finish_kernel, dim=n,
                   inputs=inputs + [sym_w, ref_x, ref_f, ns.real(period), cand,
                                    *(ns.real(m) for m in plan.margins), ns.real(plan.minor),
-                                   int(bool(opts.prune)), int(grouped), away],
+                                   int(prune), int(grouped), away],
                   outputs=[out], device=device)
         clock("finish")
         # every array lives until the results are read: Warp frees device memory on the null
@@ -655,12 +655,8 @@ def _read(handle):
     its upload buffers then go back to their pool (every copy queued on this stream before its
     kernels has run)."""
     out, eng, clock, keep = handle
-    staged = keep.get("staged")
-    if staged is None:
-        arrays = (out.numpy(), eng.numpy())
-    else:
-        arrays = staged.read(out, eng)
-        staged.release()
+    arrays = keep["staged"].read(out, eng)
+    keep["staged"].release()
     clock("read")
     return arrays
 
