@@ -117,22 +117,43 @@ def lipschitz_bound(x, y, f_x, f_y, scale, slope):
     return HALF_ * (f_x + f_y - (y - x) * (scale + slope * (x + y)))
 
 
-def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
+def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters, cert=None):
     """Golden-section search of f over [lo, hi] (elementwise, ``iters`` steps, the steps of
     :func:`golden_section`), given f at the ends; an element whose Lipschitz bound over its bracket
     [a, c, d, b] is not below ``best`` + PRUNE_MARGIN stops there. Returns f at the middle of the last
     bracket for the elements that ran every step, +inf for those that stopped (their minimum is
-    above ``best``). The last step narrows the bracket without evaluating its new point."""
+    above ``best``). The last step narrows the bracket without evaluating its new point.
+
+    ``cert`` (None: the Lipschitz bounds alone): a piece's term certificates (kernels/term_bound.py,
+    reference.PieceCertificate): ``cert.at(t)`` the term values at parameters t, ``cert.bound(p, q,
+    x, y)`` a second lower bound between x < y, taken where higher; ``cert.end_lo(q, y)`` /
+    ``cert.end_hi(p, x)``: for the stretch from the lower end vertex to y (x to the upper one),
+    whether it holds no point below that vertex's value (at least ``best``: that part of the bracket,
+    while its end is the piece's own, cannot lower the result and is left out of the bound) and its
+    bound from the vertex's term."""
     a, b, fa, fb = lo.copy(), hi.copy(), f_lo.copy(), f_hi.copy()
     c = b - GOLDEN * (b - a)
     d = a + GOLDEN * (b - a)
     fc, fd = f(c), f(d)
+    if cert is not None:
+        pa, pb, pc, pd = cert.at(lo), cert.at(hi), cert.at(c), cert.at(d)   # (pa, pb read where not at an end)
+        at_lo = np.ones(np.shape(lo), bool)          # a is still the piece's lower end (b its upper)
+        at_hi = at_lo.copy()
 
     def alive_now():
-        low = np.minimum(np.minimum(lipschitz_bound(a, c, fa, fc, scale, slope),
-                                    lipschitz_bound(c, d, fc, fd, scale, slope)),
-                         lipschitz_bound(d, b, fd, fb, scale, slope))
-        return low < best + PRUNE_MARGIN
+        l_ac = lipschitz_bound(a, c, fa, fc, scale, slope)
+        l_cd = lipschitz_bound(c, d, fc, fd, scale, slope)
+        l_db = lipschitz_bound(d, b, fd, fb, scale, slope)
+        if cert is not None:
+            # a stretch with an end vertex: cleared, or the vertex term's bound; else both points'
+            clear, bnd = cert.end_lo(pc, c)
+            bnd = np.where(at_lo, bnd, cert.bound(pa, pc, a, c))
+            l_ac = np.where(at_lo & clear, INF, np.maximum(l_ac, bnd))
+            l_cd = np.maximum(l_cd, cert.bound(pc, pd, c, d))
+            clear, bnd = cert.end_hi(pd, d)
+            bnd = np.where(at_hi, bnd, cert.bound(pd, pb, d, b))
+            l_db = np.where(at_hi & clear, INF, np.maximum(l_db, bnd))
+        return np.minimum(np.minimum(l_ac, l_cd), l_db) < best + PRUNE_MARGIN
 
     alive = (lipschitz_bound(lo, hi, f_lo, f_hi, scale, slope) < best + PRUNE_MARGIN) & alive_now()
     for step in range(iters):
@@ -150,8 +171,17 @@ def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters):
         fa = np.where(alive & ~left, fc, fa)
         d_new = np.where(left, c, a_new + GOLDEN * (b_new - a_new))
         c_new = np.where(left, b_new - GOLDEN * (b_new - a_new), d)
-        fnew = f(np.where(left, c_new, d_new))
+        x_new = np.where(left, c_new, d_new)
+        fnew = f(x_new)
         fc_new, fd_new = np.where(left, fnew, fd), np.where(left, fc, fnew)
+        if cert is not None:
+            pnew = cert.at(x_new)
+            pick = lambda m, p, q: {k: np.where(m, p[k], q[k]) for k in p}
+            pb = pick(alive & left, pd, pb)
+            pa = pick(alive & ~left, pc, pa)
+            pc, pd = pick(alive, pick(left, pnew, pd), pc), pick(alive, pick(left, pc, pnew), pd)
+            at_lo = at_lo & ~(alive & ~left)
+            at_hi = at_hi & ~(alive & left)
         a, b = np.where(alive, a_new, a), np.where(alive, b_new, b)
         c, d = np.where(alive, c_new, c), np.where(alive, d_new, d)
         fc, fd = np.where(alive, fc_new, fc), np.where(alive, fd_new, fd)
