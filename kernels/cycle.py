@@ -125,7 +125,7 @@ def pruned_golden(f, lo, hi, f_lo, f_hi, best, scale, slope, iters, cert=None):
     above ``best``). The last step narrows the bracket without evaluating its new point.
 
     ``cert`` (None: the Lipschitz bounds alone): a piece's term certificates (kernels/term_bound.py,
-    reference.PieceCertificate): ``cert.at(t)`` the term values at parameters t, ``cert.bound(p, q,
+    term_bound.PieceCertificate): ``cert.at(t)`` the term values at parameters t, ``cert.bound(p, q,
     x, y)`` a second lower bound between x < y, taken where higher; ``cert.end_lo(q, y)`` /
     ``cert.end_hi(p, x)``: for the stretch from the lower end vertex to y (x to the upper one),
     whether it holds no point below that vertex's value (at least ``best``: that part of the bracket,

@@ -139,107 +139,6 @@ def sd_flex(d, phi, g):
     return np.where(inside, -dist, dist)
 
 
-class PieceCertificate:
-    """The term certificates of one group of outline pieces for :func:`pruned_golden` (kernels/
-    term_bound.py), as the kernels run them: each end vertex inside the other body (f < 0) names the
-    smooth term least there (term_bound.circ_feature / flex_feature: its code, and the sign of its σ,
-    whose size is −f there); the piece's points are located in the other body's frame and both ends'
-    terms evaluated there. A stretch with an end vertex is checked at its other end alone, for every
-    point within its whole length s of it; a stretch between two evaluated points at both, within
-    s / 2. The piece's curvature bound: an involute of roll t 1 / (r_b t), an arc 1 / r, a radial line
-    0. Arrays (m, 1, c) as pruned_golden's."""
-
-    def __init__(self, cl, name, grp, pl, lo, hi, f_lo, f_hi, scale, slope):
-        from . import term_bound as T
-        self.cl, self.name, self.grp, self.pl, self.T = cl, name, grp, pl, T
-        self.flex = name.startswith("flex")       # points of the flexspline: sd_circ's terms
-        self.scale, self.slope, self.lo, self.hi = scale, slope, lo, hi
-        self.g = M.Geometry(*[cl._ex(x) for x in cl.g])
-        self.code_lo = self.code_hi = np.zeros(np.shape(lo), int)
-        self.code_lo, self.v_lo = self._vertex(lo, f_lo)
-        self.code_hi, self.v_hi = self._vertex(hi, f_hi)
-
-    def _vertex(self, t, f):
-        """(code, σ) of an end vertex at parameter t with value f: the least term's code where f < 0
-        (else 0), σ = ± (−f) with that term's sign."""
-        d, a = self._polar(t)
-        if self.flex:
-            code = self.T.circ_feature(d, a, self.g)
-            sig, _ = self.T.circ_sigma(code, d, a, self.g)
-        else:
-            code = self.T.flex_feature(d, a, self.g)
-            sig, _ = self.T.flex_sigma(code, d, a, self.g)
-        code = np.where(f < 0.0, code, 0)
-        return code, np.where(sig > 0.0, -f, f)
-
-    def _polar(self, t):
-        """(d, a): the piece points at t in the other body's polar frame, a its reduced angle."""
-        r, ang = self.cl._piece_point(self.name, self.grp, t)
-        if self.flex:
-            d, th = flex_to_circ(r, ang, self.pl.expand(), self.cl._ex(self.cl.r_m))
-            return d, self.T.circ_reduced(th, self.g)
-        d, ph = circ_to_flex(r, ang, self.pl.expand(), self.cl._ex(self.cl.r_m))
-        return d, np.abs(ph)
-
-    def at(self, t):
-        """The terms at parameters t: the point (d, a) and, for the lower and the upper end's feature,
-        σ and its auxiliary value (term_bound.circ_sigma / flex_sigma)."""
-        d, a = self._polar(t)
-        sig = self.T.circ_sigma if self.flex else self.T.flex_sigma
-        s_lo, x_lo = sig(self.code_lo, d, a, self.g)
-        s_hi, x_hi = sig(self.code_hi, d, a, self.g)
-        return dict(d=d, a=a, s_lo=s_lo, x_lo=x_lo, s_hi=s_hi, x_hi=x_hi)
-
-    def _length(self, x, y):
-        return (y - x) * (self.scale + self.slope * (x + y))
-
-    def _curvature(self, x):
-        """Bound of the pieces' curvature from parameter x up (x the lower)."""
-        g = self.g
-        with np.errstate(divide="ignore"):
-            if self.name.endswith("inv"):
-                r_b = g.r_br if self.flex else g.r_bg
-                return np.where(x > 0.0, 1.0 / (r_b * np.maximum(x, 0.0)), INF)
-            if self.name.endswith("arc"):
-                return 1.0 / self.grp["radius"] + 0.0 * x
-        return 0.0 * x
-
-    def _holds(self, code, p, side, h):
-        """term_bound.circ_holds / flex_holds of ``code`` at the point p (its auxiliary value of
-        ``side``) within h."""
-        hold = self.T.circ_holds if self.flex else self.T.flex_holds
-        return hold(code, p["d"], p["a"], p["x_" + side], h, self.g)
-
-    def bound(self, p, q, x, y):
-        """term_bound.sub_bound between parameters x < y (evaluated points p, q), the higher of the
-        two ends' features."""
-        s = self._length(x, y)
-        out = -INF
-        for code, side in ((self.code_lo, "lo"), (self.code_hi, "hi")):
-            ok_p, k_p = self._holds(code, p, side, 0.5 * s)
-            ok_q, k_q = self._holds(code, q, side, 0.5 * s)
-            k = np.maximum(k_p, k_q) + self._curvature(x)
-            out = np.maximum(out, self.T.sub_bound(p["s_" + side], q["s_" + side], ok_p & ok_q, k, s))
-        return out
-
-    def end_lo(self, q, y):
-        """(clears, bound) of the stretch from the lower end vertex to parameter y (its point q):
-        term_bound.clears_end, and sub_bound with the vertex's term."""
-        s = self._length(self.lo, y)
-        ok, k = self._holds(self.code_lo, q, "lo", s)
-        k = k + self._curvature(self.lo)
-        return (self.T.clears_end(self.v_lo, q["s_lo"], ok, k, s),
-                self.T.sub_bound(self.v_lo, q["s_lo"], ok, k, s))
-
-    def end_hi(self, p, x):
-        """(clears, bound) of the stretch from parameter x (its point p) to the upper end vertex."""
-        s = self._length(x, self.hi)
-        ok, k = self._holds(self.code_hi, p, "hi", s)
-        k = k + self._curvature(x)
-        return (self.T.clears_end(self.v_hi, p["s_hi"], ok, k, s),
-                self.T.sub_bound(self.v_hi, p["s_hi"], ok, k, s))
-
-
 # --------------------------------------------------------------------------- kinematics
 
 def wave_displacement(psi, terms):
@@ -832,7 +731,7 @@ class Clearance:
         vc = self._circ_points_sd(pl, *circ_outline_corners(g)[:2])
         return np.concatenate([vf, vc], axis=-1)
 
-    def deepest_overlap(self, psi, best=None, pl=None, certify=False):
+    def deepest_overlap(self, psi, best=None, pl=None, certify=None):
         """min(``best``, min over every outline piece of the signed distance of its points to the
         other body), each piece searched by golden section over its whole length (used where the
         bodies overlap); ``best`` (default +inf) is a value already reached at ψ (the candidate gap).
@@ -848,11 +747,11 @@ class Clearance:
         A piece whose bound over its whole length, and a search whose bound over its current bracket,
         is not below ``best`` + PRUNE_MARGIN (which covers rounding) cannot lower the result and
         stops (:func:`pruned_golden`): the result equals that of searching every piece to the end.
-        ``certify``: the stretches next to an end vertex inside the other body are bounded by the
-        smooth term of that body least at the vertex as well (:class:`PieceCertificate`,
-        kernels/term_bound.py), which stops a search whose lowest point is that vertex (the same
-        result, to rounding; in NumPy slower, as every element runs the loop's steps anyway: off by
-        default here)."""
+        ``certify`` (None: the Lipschitz bounds alone): the class of the pieces' term certificates
+        (kernels.term_bound.PieceCertificate), which bound the stretches of a piece by the smooth term
+        of the other body least at its end vertices as well and so stop a search whose lowest point
+        is such a vertex: the same result, to rounding (in NumPy slower, as every element runs the
+        loop's steps anyway, so the reference leaves it out; the kernels' searches use it)."""
         pl = self.placement(psi) if pl is None else pl
         shape = np.broadcast_shapes(np.shape(psi), (self.n, 1))
         best = np.full(shape, INF) if best is None else np.broadcast_to(best, shape).astype(float)
@@ -885,8 +784,10 @@ class Clearance:
             # a piece of zero length starts stopped (its bound set to +inf)
             flo = np.where((hi > lo)[rows, cols][:, None], f_lo[rows, cols][:, None], INF)
             s_lo, s_hi = lo[rows, cols][:, None], hi[rows, cols][:, None]
-            cert = (PieceCertificate(sub, name, sub_grp, sub_pl, s_lo, s_hi, f_lo[rows, cols][:, None],
-                                     f_hi[rows, cols][:, None], sc, sl) if certify else None)
+            cert = (None if certify is None else
+                    certify(sub, name, sub_grp, sub_pl, s_lo, s_hi,
+                            np.where(np.asarray(i_lo) < 20, f_lo[rows, cols][:, None], INF),
+                            np.where(np.asarray(i_hi) < 20, f_hi[rows, cols][:, None], INF), sc, sl))
             val = pruned_golden(f, s_lo, s_hi, flo, f_hi[rows, cols][:, None],
                                 best[rows, cols][:, None, None], sc, sl, DEEP_ITERATIONS, cert)
             best[rows, cols] = np.minimum(best[rows, cols], val.min(axis=-1)[:, 0])

@@ -1,6 +1,8 @@
-"""One smooth term of a body's signed distance as a lower bound of it: the certificates that let
-Clearance.deepest_overlap stop a search along an outline piece whose lowest point is its end vertex
-(the float64 NumPy reference; kernels/warp/deep.py and kernels/opencl/deep.cl translate it).
+"""One smooth term of a body's signed distance as a lower bound of it: the certificates that stop a
+deepest-overlap search along an outline piece whose lowest point is its end vertex (the float64
+NumPy definition; kernels/warp/terms.py and kernels/opencl/terms.cl translate it, and the kernels'
+deepest_overlap always uses it; reference.Clearance.deepest_overlap with
+``certify=PieceCertificate``).
 
 Why. sd_circ and sd_flex are ± the least of a few distance terms T_k (the flank, the arcs, the
 radial line, the corners), so at every point y and for every term
@@ -45,6 +47,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import model as M
+from .reference import arc_distance, circ_to_flex, flank_distance, flex_to_circ, point_distance, roll_involute
+
 INF = np.inf
 
 
@@ -57,7 +62,6 @@ def circ_reduced(theta, g):
 def _flank_sigma(d, a, r_b, beta_b):
     """σ = r_b δ of flank_distance (δ = a − (β_b − roll_involute(d, r_b))), l_d = √(d² − r_b²), and the
     foot's roll length l_d − r_b δ."""
-    from .reference import roll_involute
     delta = a - (beta_b - roll_involute(d, r_b))
     l_d = np.sqrt(np.maximum((d - r_b) * (d + r_b), 0.0))
     return r_b * delta, l_d, l_d - r_b * delta
@@ -67,7 +71,6 @@ def circ_feature(d, a, g):
     """Feature code (1 flank, 2 root arc, 3 tip land; 0: a corner) of the least term of sd_circ at the
     circular spline point (d, a) (a reduced): the smooth term equal to the least of all terms, in this
     order."""
-    from .reference import arc_distance, flank_distance, point_distance
     flank, _ = flank_distance(d, a, g.r_bg, g.beta_bg, g.l_ag, g.l_fg)
     root = arc_distance(d, a, g.r_fg, 0.0, g.tau_fg)
     tip = arc_distance(d, a, g.r_ag, g.tau_ag, INF)
@@ -79,7 +82,6 @@ def circ_feature(d, a, g):
 def flex_feature(d, a, g):
     """Feature code (1 flank, 2 tip land, 3 radial line, 4 root circle; 0: a corner) of the least term
     of sd_flex at the flexspline gear-frame point (d, a = |φ|), in this order."""
-    from .reference import arc_distance, flank_distance, point_distance
     flank, _ = flank_distance(d, a, g.r_br, g.beta_br, g.l_lo, g.l_ar)
     tip = arc_distance(d, a, g.r_ar, 0.0, g.tau_ar)
     along = d * np.cos(a - g.beta_br)
@@ -158,3 +160,104 @@ def clears_end(s_v, s_y, ok, k, s):
 
 CIRC_CODES = (1, 2, 3)
 FLEX_CODES = (1, 2, 3, 4)
+
+
+class PieceCertificate:
+    """The term certificates of one group of outline pieces for cycle.pruned_golden, given to
+    reference.Clearance.deepest_overlap as ``certify``, as the kernels are to run them: each end
+    vertex inside the other body (f < 0; the circular spline outline's two ends, no vertices, come
+    as +inf) names the smooth term least there (circ_feature / flex_feature: its code, and the sign of its σ,
+    whose size is −f there); the piece's points are located in the other body's frame and both ends'
+    terms evaluated there. A stretch with an end vertex is checked at its other end alone, for every
+    point within its whole length s of it; a stretch between two evaluated points at both, within
+    s / 2. The piece's curvature bound: an involute of roll t 1 / (r_b t), an arc 1 / r, a radial line
+    0. Arrays (m, 1, c) as pruned_golden's."""
+
+    def __init__(self, cl, name, grp, pl, lo, hi, f_lo, f_hi, scale, slope):
+        self.cl, self.name, self.grp, self.pl = cl, name, grp, pl
+        self.flex = name.startswith("flex")       # points of the flexspline: sd_circ's terms
+        self.scale, self.slope, self.lo, self.hi = scale, slope, lo, hi
+        self.g = M.Geometry(*[cl._ex(x) for x in cl.g])
+        self.code_lo = self.code_hi = np.zeros(np.shape(lo), int)
+        self.code_lo, self.v_lo = self._vertex(lo, f_lo)
+        self.code_hi, self.v_hi = self._vertex(hi, f_hi)
+
+    def _vertex(self, t, f):
+        """(code, σ) of an end vertex at parameter t with value f: the least term's code where f < 0
+        (else 0), σ = ± (−f) with that term's sign."""
+        d, a = self._polar(t)
+        if self.flex:
+            code = circ_feature(d, a, self.g)
+            sig, _ = circ_sigma(code, d, a, self.g)
+        else:
+            code = flex_feature(d, a, self.g)
+            sig, _ = flex_sigma(code, d, a, self.g)
+        code = np.where(f < 0.0, code, 0)
+        return code, np.where(sig > 0.0, -f, f)
+
+    def _polar(self, t):
+        """(d, a): the piece points at t in the other body's polar frame, a its reduced angle."""
+        r, ang = self.cl._piece_point(self.name, self.grp, t)
+        if self.flex:
+            d, th = flex_to_circ(r, ang, self.pl.expand(), self.cl._ex(self.cl.r_m))
+            return d, circ_reduced(th, self.g)
+        d, ph = circ_to_flex(r, ang, self.pl.expand(), self.cl._ex(self.cl.r_m))
+        return d, np.abs(ph)
+
+    def at(self, t):
+        """The terms at parameters t: the point (d, a) and, for the lower and the upper end's feature,
+        σ and its auxiliary value (circ_sigma / flex_sigma)."""
+        d, a = self._polar(t)
+        sig = circ_sigma if self.flex else flex_sigma
+        s_lo, x_lo = sig(self.code_lo, d, a, self.g)
+        s_hi, x_hi = sig(self.code_hi, d, a, self.g)
+        return dict(d=d, a=a, s_lo=s_lo, x_lo=x_lo, s_hi=s_hi, x_hi=x_hi)
+
+    def _length(self, x, y):
+        return (y - x) * (self.scale + self.slope * (x + y))
+
+    def _curvature(self, x):
+        """Bound of the pieces' curvature from parameter x up (x the lower)."""
+        g = self.g
+        with np.errstate(divide="ignore"):
+            if self.name.endswith("inv"):
+                r_b = g.r_br if self.flex else g.r_bg
+                return np.where(x > 0.0, 1.0 / (r_b * np.maximum(x, 0.0)), INF)
+            if self.name.endswith("arc"):
+                return 1.0 / self.grp["radius"] + 0.0 * x
+        return 0.0 * x
+
+    def _holds(self, code, p, side, h):
+        """circ_holds / flex_holds of ``code`` at the point p (its auxiliary value of
+        ``side``) within h."""
+        hold = circ_holds if self.flex else flex_holds
+        return hold(code, p["d"], p["a"], p["x_" + side], h, self.g)
+
+    def bound(self, p, q, x, y):
+        """sub_bound between parameters x < y (evaluated points p, q), the higher of the
+        two ends' features."""
+        s = self._length(x, y)
+        out = -INF
+        for code, side in ((self.code_lo, "lo"), (self.code_hi, "hi")):
+            ok_p, k_p = self._holds(code, p, side, 0.5 * s)
+            ok_q, k_q = self._holds(code, q, side, 0.5 * s)
+            k = np.maximum(k_p, k_q) + self._curvature(x)
+            out = np.maximum(out, sub_bound(p["s_" + side], q["s_" + side], ok_p & ok_q, k, s))
+        return out
+
+    def end_lo(self, q, y):
+        """(clears, bound) of the stretch from the lower end vertex to parameter y (its point q):
+        clears_end, and sub_bound with the vertex's term."""
+        s = self._length(self.lo, y)
+        ok, k = self._holds(self.code_lo, q, "lo", s)
+        k = k + self._curvature(self.lo)
+        return (clears_end(self.v_lo, q["s_lo"], ok, k, s),
+                sub_bound(self.v_lo, q["s_lo"], ok, k, s))
+
+    def end_hi(self, p, x):
+        """(clears, bound) of the stretch from parameter x (its point p) to the upper end vertex."""
+        s = self._length(x, self.hi)
+        ok, k = self._holds(self.code_hi, p, "hi", s)
+        k = k + self._curvature(x)
+        return (clears_end(self.v_hi, p["s_hi"], ok, k, s),
+                sub_bound(self.v_hi, p["s_hi"], ok, k, s))

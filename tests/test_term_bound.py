@@ -1,4 +1,4 @@
-"""kernels/term_bound.py and the certified deepest-overlap searches (reference.PieceCertificate): the
+"""kernels/term_bound.py and the certified deepest-overlap searches (term_bound.PieceCertificate): the
 smooth terms are the signed distances' own terms, their curvature bounds hold on dense samples, every
 stretch a certificate clears or bounds holds no point below its claim (dense samples along the
 piece), and the certified searches give the Lipschitz searches' results bit for bit."""
@@ -122,7 +122,7 @@ def test_the_curvature_bound_holds_along_random_segments():
 def _recording(monkeypatch):
     """Record every claim of PieceCertificate.end_lo, end_hi and bound: (cert, x, y, kind, claim)."""
     log = []
-    P = R.PieceCertificate
+    P = T.PieceCertificate
     end_lo, end_hi, bound = P.end_lo, P.end_hi, P.bound
 
     def rec_lo(self, q, y):
@@ -152,7 +152,7 @@ def test_every_certified_stretch_holds_no_point_below_its_claim(monkeypatch):
     claim (1e-12 mm). Both kinds of claim are made, and finite ones often."""
     log = _recording(monkeypatch)
     for cl, psi, gc in _states(40):
-        cl.deepest_overlap(psi, gc, certify=True)
+        cl.deepest_overlap(psi, gc, certify=T.PieceCertificate)
     bounded = 0
     for cert, x, y, claim in log:
         sd = cert.cl._flex_points_sd if cert.flex else cert.cl._circ_points_sd
@@ -184,14 +184,14 @@ def test_certified_searches_give_the_lipschitz_searches_results():
     R.pruned_golden = counted
     try:
         for cl, psi, gc in _states(60, seed=6):
-            a = cl.deepest_overlap(psi, gc, certify=False)
-            b = cl.deepest_overlap(psi, gc, certify=True)
+            a = cl.deepest_overlap(psi, gc, certify=None)
+            b = cl.deepest_overlap(psi, gc, certify=T.PieceCertificate)
             assert np.array_equal(a, b), (a, b)
         cl = R.Clearance(M.stack_designs(GRID))
         psi = np.linspace(-0.6, 0.6, 25)[None, :]
         _, _, gc = cl.sweep(np.broadcast_to(psi, (cl.n, psi.shape[1])))
-        a = cl.deepest_overlap(psi, gc, certify=False)
-        b = cl.deepest_overlap(psi, gc, certify=True)
+        a = cl.deepest_overlap(psi, gc, certify=None)
+        b = cl.deepest_overlap(psi, gc, certify=T.PieceCertificate)
         assert (gc < 0).sum() > 40
         np.testing.assert_array_equal(a, b)
     finally:
