@@ -95,8 +95,8 @@ from . import inputs
 
 SOURCE_DIR = Path(__file__).with_name("opencl")
 # the program's source files, joined in this order (each uses only what the ones before it define)
-SOURCES = ("geometry.cl", "placement.cl", "candidates.cl", "terms.cl", "deep.cl", "evaluate.cl",
-           "coarse_kernels.cl", "sweep_kernels.cl", "refine_kernels.cl")
+SOURCES = ("geometry.cl", "placement.cl", "candidates.cl", "deep.cl", "evaluate.cl", "coarse_kernels.cl",
+           "sweep_kernels.cl", "refine_kernels.cl")
 GEO_FIELDS = len(M.Geometry._fields)   # 27, in the order of model.Geometry
 GEO_STRIDE = GEO_FIELDS + 1            # then r_m
 

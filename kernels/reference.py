@@ -751,7 +751,7 @@ class Clearance:
         (kernels.term_bound.PieceCertificate), which bound the stretches of a piece by the smooth term
         of the other body least at its end vertices as well and so stop a search whose lowest point
         is such a vertex: the same result, to rounding (in NumPy slower, as every element runs the
-        loop's steps anyway, so the reference leaves it out; the kernels' searches use it)."""
+        loop's steps anyway, so the reference leaves it out; nor do the kernels: term_bound's note)."""
         pl = self.placement(psi) if pl is None else pl
         shape = np.broadcast_shapes(np.shape(psi), (self.n, 1))
         best = np.full(shape, INF) if best is None else np.broadcast_to(best, shape).astype(float)

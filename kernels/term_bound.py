@@ -1,8 +1,9 @@
 """One smooth term of a body's signed distance as a lower bound of it: the certificates that stop a
-deepest-overlap search along an outline piece whose lowest point is its end vertex (the float64
-NumPy definition; kernels/warp/terms.py and kernels/opencl/terms.cl translate it, and the kernels'
-deepest_overlap always uses it; reference.Clearance.deepest_overlap with
-``certify=PieceCertificate``).
+deepest-overlap search along an outline piece whose lowest point is its end vertex, in the float64
+NumPy reference (reference.Clearance.deepest_overlap with ``certify=PieceCertificate``). Not in the
+kernels: a Warp and an OpenCL translation (df7dfc5, reverted) cut a refinement's point evaluations by
+43 % but Warp's CPU time by 4 % only and made the GPU map 2.5× slower (BENCHMARKS.md, 2026-12-24
+18:20–20:15); the results are the same to rounding.
 
 Why. sd_circ and sd_flex are ± the least of a few distance terms T_k (the flank, the arcs, the
 radial line, the corners), so at every point y and for every term
@@ -164,7 +165,7 @@ FLEX_CODES = (1, 2, 3, 4)
 
 class PieceCertificate:
     """The term certificates of one group of outline pieces for cycle.pruned_golden, given to
-    reference.Clearance.deepest_overlap as ``certify``, as the kernels are to run them: each end
+    reference.Clearance.deepest_overlap as ``certify``, as the kernels ran them (df7dfc5): each end
     vertex inside the other body (f < 0; the circular spline outline's two ends, no vertices, come
     as +inf) names the smooth term least there (circ_feature / flex_feature: its code, and the sign of its σ,
     whose size is −f there); the piece's points are located in the other body's frame and both ends'

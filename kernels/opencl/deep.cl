@@ -1,7 +1,6 @@
 /* kernels/opencl/deep.cl — the clearances at one ψ: h_RG, h_GR, the outline pieces and the
- * deepest-overlap search along them with the term certificates of terms.cl
- * (reference.Clearance.deepest_overlap with certify=term_bound.PieceCertificate), the candidate
- * minima and the gap. Needs geometry.cl, placement.cl, candidates.cl and terms.cl. */
+ * deepest-overlap search along them (reference.Clearance.deepest_overlap), the candidate minima
+ * and the gap. Needs geometry.cl, placement.cl and candidates.cl. */
 
 /* ------------------------------------------------------------------------ clearances at one ψ
  *
@@ -23,7 +22,6 @@
 #define SWG_GOLDEN ((real)0.61803398874989484820)   /* (√5 − 1) / 2 */
 #define SWG_PRUNE_MARGIN ((real)PRUNE_MARGIN)
 #define N_PIECES 20
-#define VERTEX_UNKNOWN 99          /* a vertex code not found yet (Warp's UNKNOWN) */
 
 /* Clearance.h_rg: the flexspline tip corners to the circular spline. */
 real h_rg(const Placement *pl, const Geometry *g, real r_m)
@@ -103,6 +101,14 @@ void piece_point(int p, real t, const Geometry *g, real *r, real *a)
     }
 }
 
+/* Signed distance of the point of piece p at t to the other body. */
+real piece_sd(int p, real t, const Placement *pl, const Geometry *g, real r_m)
+{
+    real r, a;
+    piece_point(p, t, g, &r, &a);
+    return p < 7 ? flex_points_sd(pl, r, a, r_m, g) : circ_points_sd(pl, r, a, r_m, g);
+}
+
 /* Clearance.piece_metric: (*scale, *slope) of piece p; the arc length between parameters x < y is
  * (y − x)(scale + slope (x + y)). */
 void piece_metric(int p, const Geometry *g, real *scale, real *slope)
@@ -160,28 +166,19 @@ void piece_ends(int p, int *lo, int *hi)
     }
 }
 
-/* Clearance.deepest_overlap with the term certificates (term_bound.PieceCertificate): min(best,
- * each outline piece's minimum), each piece searched by golden section (DEEP_ITERATIONS steps over
- * its whole length) between its ends, the outline vertices v (outline_vertices; the circular spline
- * outline's two ends are evaluated here), the search starting from the lowest vertex; a piece or a
- * search whose bound is not below best + PRUNE_MARGIN stops (pruned_golden): each stretch of its
- * bracket bounded by the Lipschitz bound and by the terms of the end vertices inside the other body
- * (pair_bound; end_bound next to such a vertex, which also clears the stretch); a piece of zero
- * length is not searched. The code of an end vertex's least term (PieceCertificate._vertex) is found
- * by evaluating the piece there, only where the vertex is inside the other body and the piece's
- * whole-length bound does not stop it (its value stays the vertex's). One loop over the evaluations
- * of a piece (e = 0: lo, 1: hi, each taken from the vertices but the outline's ends and the vertices
- * whose code is needed, 2: c, 3: d, the golden steps, the last of which only narrows the bracket, the
- * middle of the last bracket), so that piece_terms has one call site: GPU compilers inline every
- * call. */
+/* Clearance.deepest_overlap: min(best, each outline piece's minimum), each piece searched by golden
+ * section (DEEP_ITERATIONS steps over its whole length) between its ends, the outline vertices v
+ * (outline_vertices; the circular spline outline's two ends are evaluated here), the search
+ * starting from the lowest vertex; a piece or a search whose Lipschitz bound is not below
+ * best + PRUNE_MARGIN stops (pruned_golden); a piece of zero length is not searched. One loop over
+ * the evaluations of a piece (e = 0: lo, 1: hi, each taken from the vertices but the outline's
+ * ends, 2: c, 3: d, the golden steps, the last of which only narrows the bracket, the middle of the
+ * last bracket), so that piece_sd has one call site: GPU compilers inline every call. */
 real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best, const real v[N_VERTICES])
 {
     const int last = DEEP_ITERATIONS + 3;   /* the last step's bracket, whose middle ends the piece */
     for (int q = 0; q < N_VERTICES; ++q)
         best = fmin(best, v[q]);
-    int known[N_VERTICES];                  /* the vertices' codes found so far (VERTEX_UNKNOWN: none yet) */
-    for (int q = 0; q < N_VERTICES; ++q)
-        known[q] = VERTEX_UNKNOWN;
 #pragma unroll 1
     for (int p = 0; p < N_PIECES; ++p) {
         real lo, hi, scale, slope;
@@ -189,48 +186,20 @@ real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best
         piece_range(p, g, &lo, &hi);
         piece_metric(p, g, &scale, &slope);
         piece_ends(p, &i_lo, &i_hi);
-        /* the end vertices inside the other body (their least terms' codes and σ, ± their depth,
-         * from their evaluation at e = 0, 1) where the piece's whole-length bound does not stop it */
-        int code_lo = 0, code_hi = 0;
-        real v_lo = (real)0.0, v_hi = (real)0.0;
-        int need_lo = 0, need_hi = 0;
-        if (i_lo >= 0 && i_hi >= 0) {
-            if (lipschitz_bound(lo, hi, v[i_lo], v[i_hi], scale, slope) < best + SWG_PRUNE_MARGIN) {
-                need_lo = v[i_lo] < (real)0.0;
-                need_hi = v[i_hi] < (real)0.0;
-            }
-        } else if (i_lo >= 0) {
-            need_lo = v[i_lo] < (real)0.0;
-        } else if (i_hi >= 0) {
-            need_hi = v[i_hi] < (real)0.0;
-        }
-        if (need_lo && known[i_lo] != VERTEX_UNKNOWN) {   /* a vertex evaluated for a piece before */
-            code_lo = abs(known[i_lo]);
-            v_lo = known[i_lo] > 0 ? -v[i_lo] : v[i_lo];
-            need_lo = 0;
-        }
-        if (need_hi && known[i_hi] != VERTEX_UNKNOWN) {
-            code_hi = abs(known[i_hi]);
-            v_hi = known[i_hi] > 0 ? -v[i_hi] : v[i_hi];
-            need_hi = 0;
-        }
         real a = lo, b = hi;
         real c = b - SWG_GOLDEN * (b - a);
         real d = a + SWG_GOLDEN * (b - a);
         real fa = SWG_INF, fb = SWG_INF, fc = SWG_INF, fd = SWG_INF;
-        Terms ta = {(real)0.0, (real)0.0, (real)0.0, (real)0.0, (real)0.0, (real)0.0};
-        Terms tb = ta, tc = ta, td = ta;
-        int at_lo = 1, at_hi = 1;           /* a is still the piece's lower end, b its upper */
         int left = 0, alive = hi > lo;      /* a radial line of zero length (r_fR ≥ r_bR): no piece */
 #pragma unroll 1
         for (int e = 0; alive; ++e) {
             real x = lo;
             int here = 1;                   /* evaluated here (not a vertex) */
             if (e == 0) {
-                here = (i_lo < 0) || need_lo;
+                here = i_lo < 0;
             } else if (e == 1) {
                 x = hi;
-                here = (i_hi < 0) || need_hi;
+                here = i_hi < 0;
             } else if (e == 2) {
                 x = c;
             } else if (e == 3) {
@@ -238,89 +207,37 @@ real deepest_overlap(const Placement *pl, const Geometry *g, real r_m, real best
             } else {                        /* a golden step */
                 left = fc <= fd;
                 if (left) {
-                    b = d;  fb = fd;  tb = td;  at_hi = 0;
-                    d = c;  fd = fc;  td = tc;
+                    b = d;  fb = fd;  d = c;  fd = fc;
                     c = b - SWG_GOLDEN * (b - a);
                     x = c;
                 } else {
-                    a = c;  fa = fc;  ta = tc;  at_lo = 0;
-                    c = d;  fc = fd;  tc = td;
+                    a = c;  fa = fc;  c = d;  fc = fd;
                     d = a + SWG_GOLDEN * (b - a);
                     x = d;
                 }
                 if (e == last)
                     x = (real)0.5 * (a + b);
             }
-            real fx = SWG_INF;
-            int cx = 0;
-            Terms tx = {(real)0.0, (real)0.0, (real)0.0, (real)0.0, (real)0.0, (real)0.0};
-            if (here) {
-                real r_, a_;
-                piece_point(p, x, g, &r_, &a_);
-                fx = piece_terms(p, r_, a_, pl, g, r_m, code_lo, code_hi, &cx, &tx);
-            }
+            const real fx = here ? piece_sd(p, x, pl, g, r_m) : SWG_INF;
             if (e == 0) {
                 fa = i_lo >= 0 ? v[i_lo] : fx;
-                if (need_lo) {
-                    code_lo = abs(cx);
-                    v_lo = cx > 0 ? -fa : fa;
-                    known[i_lo] = cx;
-                }
             } else if (e == 1) {
                 fb = i_hi >= 0 ? v[i_hi] : fx;
-                if (need_hi) {
-                    code_hi = abs(cx);
-                    v_hi = cx > 0 ? -fb : fb;
-                    known[i_hi] = cx;
-                }
                 best = fmin(best, fmin(fa, fb));
                 alive = lipschitz_bound(a, b, fa, fb, scale, slope) < best + SWG_PRUNE_MARGIN;
             } else if (e == 2) {
-                fc = fx;  tc = tx;
+                fc = fx;
             } else if (e < last) {
-                if (e == 3) {
-                    fd = fx;  td = tx;
-                } else if (left) {
-                    fc = fx;  tc = tx;
-                } else {
-                    fd = fx;  td = tx;
-                }
-                real s_ac = (c - a) * (scale + slope * (a + c));
-                real s_cd = (d - c) * (scale + slope * (c + d));
-                real s_db = (b - d) * (scale + slope * (d + b));
-                /* each stretch's Lipschitz bound, then (where that does not stop it and an end vertex
-                 * has a term) its terms' bound (the result is pruned_golden's max of both). (Warp's
-                 * ½ (f_x + f_y − s) is written lipschitz_bound's one expression here, as before the
-                 * certificates: the compiler may contract it, which a length computed apart would
-                 * round differently.) */
-                const real stop = best + SWG_PRUNE_MARGIN;
-                real l_ac = lipschitz_bound(a, c, fa, fc, scale, slope);
-                real l_cd = lipschitz_bound(c, d, fc, fd, scale, slope);
-                real l_db = lipschitz_bound(d, b, fd, fb, scale, slope);
-                if (code_lo > 0 || code_hi > 0) {
-                    real bnd;
-                    if (l_ac < stop) {
-                        if (at_lo) {
-                            int clear = end_bound(p, code_lo, v_lo, tc.s_lo, tc.d, tc.a, tc.x_lo, s_ac,
-                                                  piece_curvature(p, a, g), g, &bnd);
-                            l_ac = clear ? SWG_INF : fmax(l_ac, bnd);
-                        } else {
-                            l_ac = fmax(l_ac, pair_bound(p, &ta, &tc, a, s_ac, code_lo, code_hi, g));
-                        }
-                    }
-                    if (l_cd < stop)
-                        l_cd = fmax(l_cd, pair_bound(p, &tc, &td, c, s_cd, code_lo, code_hi, g));
-                    if (l_db < stop) {
-                        if (at_hi) {
-                            int clear = end_bound(p, code_hi, v_hi, td.s_hi, td.d, td.a, td.x_hi, s_db,
-                                                  piece_curvature(p, d, g), g, &bnd);
-                            l_db = clear ? SWG_INF : fmax(l_db, bnd);
-                        } else {
-                            l_db = fmax(l_db, pair_bound(p, &td, &tb, d, s_db, code_lo, code_hi, g));
-                        }
-                    }
-                }
-                alive = fmin(fmin(l_ac, l_cd), l_db) < stop;
+                if (e == 3)
+                    fd = fx;
+                else if (left)
+                    fc = fx;
+                else
+                    fd = fx;
+                real low = fmin(fmin(lipschitz_bound(a, c, fa, fc, scale, slope),
+                                     lipschitz_bound(c, d, fc, fd, scale, slope)),
+                                lipschitz_bound(d, b, fd, fb, scale, slope));
+                alive = low < best + SWG_PRUNE_MARGIN;
             } else {
                 best = fmin(best, fx);
                 alive = 0;

@@ -27,12 +27,10 @@
  * (kernels.inputs.kinematics_inputs; the Wave struct of placement.cl). The geometry and the series
  * are computed on the host in float64.
  *
- * One program in nine files of kernels/opencl/, joined by the host in this order (its SOURCES), each
+ * One program in seven files of kernels/opencl/, joined by the host in this order (its SOURCES), each
  * using only what the ones before it define: geometry.cl (this one: the scalar type, the Geometry and
- * Placement structs, the polar helpers and the signed distances to either outline, sd_circ_terms and
- * sd_flex_terms with the code of the least term and the flank's δ), placement.cl, candidates.cl,
- * terms.cl (the term certificates of the deepest-overlap searches, kernels/term_bound.py), deep.cl,
- * evaluate.cl, coarse_kernels.cl, sweep_kernels.cl, refine_kernels.cl.
+ * Placement structs, the polar helpers and the signed distances to either outline), placement.cl,
+ * candidates.cl, deep.cl, evaluate.cl, sweep_kernels.cl, refine_kernels.cl.
  */
 #ifdef SWG_DOUBLE
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
@@ -158,77 +156,6 @@ real arc_distance(real d, real a, real r, real a_lo, real a_hi)
 }
 
 /* ------------------------------------------------------------------------ signed distances */
-
-/* sd_circ with the terms of its least term (Warp's sd_circ_terms): the signed distance from (d, θ)
- * (circular spline frame) to the circular spline's material (returned); *code ± (1 flank, 2 root
- * arc, 3 tip land) of the least term (the sign of its σ: term_bound.circ_sigma), 0 where a corner is
- * less (term_bound.circ_feature); *a the reduced angle, *delta and *l_d = √(d² − r_b²) the flank's
- * (the terms of terms.cl from them). */
-real sd_circ_terms(real d, real theta, const Geometry *g, int *code, real *a_out, real *delta_out, real *l_d)
-{
-    real p = g->pitch_g;
-    real a = fabs(theta - p * rint(theta / p));
-    real delta;
-    real flank = flank_distance(d, a, g->r_bg, g->beta_bg, g->l_ag, g->l_fg, &delta);
-    real corner = fmin(point_distance(d, a, g->r_ag, g->tau_ag),       /* tip corner */
-                       point_distance(d, a, g->r_fg, g->tau_fg));      /* root corner */
-    real root = arc_distance(d, a, g->r_fg, (real)0.0, g->tau_fg);     /* root arc */
-    real tip = arc_distance(d, a, g->r_ag, g->tau_ag, SWG_INF);        /* tip land */
-    real dist = fmin(fmin(fmin(flank, corner), root), tip);
-    int c = 0;
-    if (flank <= dist)
-        c = delta > (real)0.0 ? 1 : -1;
-    else if (root <= dist)
-        c = d > g->r_fg ? 2 : -2;
-    else if (tip <= dist)
-        c = d > g->r_ag ? 3 : -3;
-    int inside = (d >= g->r_fg) || ((d >= g->r_ag) && (delta >= (real)0.0));
-    *code = c;
-    *a_out = a;
-    *delta_out = delta;
-    *l_d = sqrt(fmax((d - g->r_bg) * (d + g->r_bg), (real)0.0));
-    return inside ? -dist : dist;
-}
-
-/* sd_flex with the terms of its least term (Warp's sd_flex_terms): the signed distance from (d, φ)
- * (flexspline gear frame) to flexspline tooth 0 on its rim (returned); *code ± (1 flank, 2 tip land,
- * 3 radial line, 4 root circle), 0 where a corner is less (term_bound.flex_feature); *a = |φ|,
- * *delta and *l_d the flank's. */
-real sd_flex_terms(real d, real phi, const Geometry *g, int *code, real *a_out, real *delta_out, real *l_d)
-{
-    real a = fabs(phi);
-    real delta;
-    real flank = flank_distance(d, a, g->r_br, g->beta_br, g->l_lo, g->l_ar, &delta);
-    real corner = fmin(fmin(point_distance(d, a, g->r_ar, g->tau_ar),  /* tip corner */
-                            point_distance(d, a, g->r_lo, g->tau_lo)), /* foot of the involute */
-                       point_distance(d, a, g->r_fr, g->tau_lo));      /* root corner */
-    real tip = arc_distance(d, a, g->r_ar, (real)0.0, g->tau_ar);      /* tip land */
-    /* radial line at angle β_bR from r_fR up to r_bR (only where r_bR > r_fR) */
-    real line = SWG_INF, across = (real)0.0;
-    if (g->r_br > g->r_fr) {        /* (its cosine and sine only where there is a line) */
-        real along = d * cos(a - g->beta_br);
-        across = d * sin(a - g->beta_br);
-        line = (along >= g->r_fr && along <= g->r_br) ? fabs(across) : SWG_INF;
-    }
-    real root = arc_distance(d, a, g->r_fr, g->tau_lo, SWG_PI);       /* root circle (the rim) */
-    real dist = fmin(fmin(fmin(fmin(flank, corner), tip), line), root);
-    int c = 0;
-    if (flank <= dist)
-        c = delta > (real)0.0 ? 1 : -1;
-    else if (tip <= dist)
-        c = d > g->r_ar ? 2 : -2;
-    else if (line <= dist)
-        c = across > (real)0.0 ? 3 : -3;
-    else if (root <= dist)
-        c = d > g->r_fr ? 4 : -4;
-    int inside = (d < g->r_fr)
-        || ((d <= g->r_ar) && ((d > g->r_br) ? (delta <= (real)0.0) : (a <= g->beta_br)));
-    *code = c;
-    *a_out = a;
-    *delta_out = delta;
-    *l_d = sqrt(fmax((d - g->r_br) * (d + g->r_br), (real)0.0));
-    return inside ? -dist : dist;
-}
 
 /* Signed distance from (d, θ) in the circular spline frame to the circular spline's material. */
 real sd_circ(real d, real theta, const Geometry *g)

@@ -4,12 +4,10 @@ and builds it: ``warp_kernels.build(precision)``). One ``@wp.func`` per function
 side. Lengths in mm, angles in rad, as in the reference. The modules, in the order they are built:
 
     geometry        the structs Geometry and Placement, polar-distance helpers, sd_circ, sd_flex
-                    (sd_circ_terms, sd_flex_terms: with the code of the least term and the flank's δ)
     placement       wave-generator kinematics: the struct Wave (the launch's wave generators and
                     its placement table), tooth_placement (first-order), exact_placement (exact),
                     placement, sample_placement (shared kinematics), the frame transforms
     distances       candidate points, gap_candidates and the corner clearances h_rg, h_gr
-    terms           the term certificates of the deepest-overlap searches (kernels/term_bound.py)
     deep            the deepest-overlap search over the outline pieces, gap
     backlash        the flank side gaps (flank_side_gap)
     minima          metric_at, golden_section; the structs Best3 (insert3) and Sample
@@ -34,9 +32,9 @@ kernel cache built ahead of time (benchmarks/aot_build.py) matches whatever a pr
 import math
 import types
 
-from . import backlash, deep, distances, evaluate, evaluate_sweep, geometry, minima, placement, rows, sweep, terms
+from . import backlash, deep, distances, evaluate, evaluate_sweep, geometry, minima, placement, rows, sweep
 
-MODULES = (geometry, placement, distances, terms, deep, backlash, minima, sweep, evaluate, evaluate_sweep, rows)
+MODULES = (geometry, placement, distances, deep, backlash, minima, sweep, evaluate, evaluate_sweep, rows)
 
 
 def scalars(real) -> dict:

@@ -1,8 +1,7 @@
 """Warp device code, the deepest overlap: the outline pieces of both bodies (``piece_range``,
 ``piece_point``: reference.Clearance.outline_pieces, _piece_point; ``piece_metric``), the Lipschitz
-bound of the signed distance along a piece, the pruned golden-section search of every piece with the
-term certificates of kernels/warp/terms.py (``deepest_overlap``: reference.Clearance.deepest_overlap
-with certify=term_bound.PieceCertificate) and the gap (reference.Clearance.gap: the
+bound of the signed distance along a piece, the pruned golden-section search of every piece
+(``deepest_overlap``: reference.Clearance.deepest_overlap) and the gap (reference.Clearance.gap: the
 candidate gap, deepened where the bodies overlap). Lengths in mm, angles in rad."""
 # (no ``from __future__ import annotations``: Warp evaluates the annotations of the closures below)
 import math
@@ -18,8 +17,6 @@ def make(wp, real, ns):
     Geometry, Placement = ns.Geometry, ns.Placement
     circ_points_sd, flex_points_sd, gap_candidates = ns.circ_points_sd, ns.flex_points_sd, ns.gap_candidates
     gap_candidates_from, outline_vertices, Vertices = ns.gap_candidates_from, ns.outline_vertices, ns.Vertices
-    Terms, VertexCodes, end_bound, pair_bound = ns.Terms, ns.VertexCodes, ns.end_bound, ns.pair_bound
-    piece_curvature, piece_terms = ns.piece_curvature, ns.piece_terms
     involute_polar = ns.involute_polar
 
     # ------------------------------------------------------------------ clearances at one ψ
@@ -28,7 +25,6 @@ def make(wp, real, ns):
     DEEP_ITERATIONS = R.DEEP_ITERATIONS
     DEEP_STRIDE = R.DEEP_STRIDE
     PRUNE_MARGIN = real(R.PRUNE_MARGIN)
-    UNKNOWN = 99                      # a vertex code not found yet
 
     @wp.func
     def piece_range(p: int, g: Geometry):
@@ -149,6 +145,17 @@ def make(wp, real, ns):
         return r, a
 
     @wp.func
+    def piece_sd(p: int, t: real, pl: Placement, g: Geometry, r_m: real):
+        """Signed distance of the point of piece p at t to the other body."""
+        r, a = piece_point(p, t, g)
+        v = ZERO
+        if p < 7:
+            v = flex_points_sd(pl, r, a, g, r_m)
+        else:
+            v = circ_points_sd(pl, r, a, g, r_m)
+        return v
+
+    @wp.func
     def piece_metric(p: int, g: Geometry):
         """Clearance.piece_metric: (scale, slope) of piece p; arc length between parameters x < y is
         (y − x)(scale + slope (x + y))."""
@@ -177,22 +184,16 @@ def make(wp, real, ns):
 
     @wp.func
     def deepest_overlap(pl: Placement, g: Geometry, r_m: real, start: real, v: Vertices):
-        """Clearance.deepest_overlap with the term certificates (term_bound.PieceCertificate):
-        min(start, each outline piece's minimum), each piece searched by golden section
-        (DEEP_ITERATIONS steps over its whole length) between its ends, the outline vertices ``v``
-        (outline_vertices; the circular spline outline's two ends are evaluated here), the search
-        starting from the lowest vertex; a piece or a search whose bound is not below best +
-        PRUNE_MARGIN stops (pruned_golden): each stretch of its bracket bounded by the Lipschitz bound
-        and by the terms of the end vertices inside the other body (pair_bound; end_bound next to
-        such a vertex, which also clears the stretch); a piece of zero length is not searched. The
-        code of an end vertex's least term (PieceCertificate._vertex) is found by evaluating the
-        piece there, only where the vertex is inside the other body and the piece's whole-length
-        bound does not stop it (its value stays the vertex's).
+        """Clearance.deepest_overlap: min(start, each outline piece's minimum), each piece searched by
+        golden section (DEEP_ITERATIONS steps over its whole length) between its ends, the outline
+        vertices ``v`` (outline_vertices; the circular spline outline's two ends are evaluated
+        here), the search starting from the lowest vertex; a piece or a search whose Lipschitz bound
+        is not below best + PRUNE_MARGIN stops (pruned_golden); a piece of zero length is not
+        searched.
 
         Written as one loop over the evaluations of a piece (e = 0: lo, 1: hi, each taken from the
-        vertices but the outline's ends and the vertices whose code is needed, 2: c, 3: d, then the
-        golden steps, the last of which only
-        narrows the bracket, then the middle of the last bracket), so that piece_terms has one call
+        vertices but the outline's ends, 2: c, 3: d, then the golden steps, the last of which only
+        narrows the bracket, then the middle of the last bracket), so that piece_sd has one call
         site: the GPU compilers inline every call, and seven sites made the kernels seven times
         larger. (The last step's new point would only feed one more bound check, and a piece that
         check stops has its middle above best + PRUNE_MARGIN: the result is the same.)"""
@@ -205,39 +206,10 @@ def make(wp, real, ns):
         for q in range(20):
             best = wp.min(best, v[q])
         last = DEEP_ITERATIONS + 3      # the last step's bracket, whose middle ends the piece
-        known = VertexCodes()           # the vertices' codes found so far (UNKNOWN: not evaluated yet)
-        for q in range(20):
-            known[q] = UNKNOWN
         for p in range(20):
             lo, hi = piece_range(p, g)
             scale, slope = piece_metric(p, g)
             i_lo, i_hi = piece_ends(p)
-            # the end vertices inside the other body (their least terms' codes and σ, ± their depth,
-            # from their evaluation at e = 0, 1) where the piece's whole-length bound does not stop it
-            code_lo = int(0)
-            code_hi = int(0)
-            v_lo = real(ZERO)
-            v_hi = real(ZERO)
-            need_lo = bool(False)
-            need_hi = bool(False)
-            if (i_lo >= 0) and (i_hi >= 0):
-                if lipschitz_bound(lo, hi, v[i_lo], v[i_hi], scale, slope) < best + PRUNE_MARGIN:
-                    need_lo = v[i_lo] < zero_
-                    need_hi = v[i_hi] < zero_
-            elif i_lo >= 0:
-                need_lo = v[i_lo] < zero_
-            elif i_hi >= 0:
-                need_hi = v[i_hi] < zero_
-            if need_lo:                      # a vertex evaluated for the piece before: its code
-                if known[i_lo] != UNKNOWN:
-                    code_lo = wp.abs(known[i_lo])
-                    v_lo = wp.where(known[i_lo] > 0, -v[i_lo], v[i_lo])
-                    need_lo = False
-            if need_hi:
-                if known[i_hi] != UNKNOWN:
-                    code_hi = wp.abs(known[i_hi])
-                    v_hi = wp.where(known[i_hi] > 0, -v[i_hi], v[i_hi])
-                    need_hi = False
             a = lo
             b = hi
             c = b - GOLDEN * (b - a)
@@ -246,12 +218,6 @@ def make(wp, real, ns):
             fb = real(INF)
             fc = real(INF)
             fd = real(INF)
-            ta = Terms()
-            tb = Terms()
-            tc = Terms()
-            td = Terms()
-            at_lo = bool(True)               # a is still the piece's lower end, b its upper
-            at_hi = bool(True)
             left = bool(False)
             alive = hi > lo                  # a radial line of zero length (r_fR ≥ r_bR): no piece
             e = int(0)
@@ -259,10 +225,10 @@ def make(wp, real, ns):
                 x = lo
                 here = bool(True)               # evaluated here (not a vertex)
                 if e == 0:
-                    here = (i_lo < 0) or need_lo
+                    here = i_lo < 0
                 elif e == 1:
                     x = hi
-                    here = (i_hi < 0) or need_hi
+                    here = i_hi < 0
                 elif e == 2:
                     x = c
                 elif e == 3:
@@ -272,89 +238,45 @@ def make(wp, real, ns):
                     if left:
                         b = d
                         fb = fd
-                        tb = td
-                        at_hi = False
                         d = c
                         fd = fc
-                        td = tc
                         c = b - GOLDEN * (b - a)
                         x = c
                     else:
                         a = c
                         fa = fc
-                        ta = tc
-                        at_lo = False
                         c = d
                         fc = fd
-                        tc = td
                         d = a + GOLDEN * (b - a)
                         x = d
                     if e == last:
                         x = HALF * (a + b)
                 fx = real(INF)
-                cx = int(0)
-                tx = Terms()
                 if here:
-                    r_, a_ = piece_point(p, x, g)
-                    fx, cx, tx = piece_terms(p, r_, a_, pl, g, r_m, code_lo, code_hi)
+                    fx = piece_sd(p, x, pl, g, r_m)
                 if e == 0:
                     fa = fx
                     if i_lo >= 0:
                         fa = v[i_lo]
-                    if need_lo:
-                        code_lo = wp.abs(cx)
-                        v_lo = wp.where(cx > 0, -fa, fa)
-                        known[i_lo] = cx
                 elif e == 1:
                     fb = fx
                     if i_hi >= 0:
                         fb = v[i_hi]
-                    if need_hi:
-                        code_hi = wp.abs(cx)
-                        v_hi = wp.where(cx > 0, -fb, fb)
-                        known[i_hi] = cx
                     best = wp.min(best, wp.min(fa, fb))
                     alive = lipschitz_bound(a, b, fa, fb, scale, slope) < best + PRUNE_MARGIN
                 elif e == 2:
                     fc = fx
-                    tc = tx
                 elif e < last:
                     if e == 3:
                         fd = fx
-                        td = tx
                     elif left:
                         fc = fx
-                        tc = tx
                     else:
                         fd = fx
-                        td = tx
-                    s_ac = (c - a) * (scale + slope * (a + c))
-                    s_cd = (d - c) * (scale + slope * (c + d))
-                    s_db = (b - d) * (scale + slope * (d + b))
-                    # each stretch's Lipschitz bound, then (where that does not stop it and an end
-                    # vertex has a term) its terms' bound (the result is pruned_golden's max of both)
-                    stop = best + PRUNE_MARGIN
-                    l_ac = HALF * (fa + fc - s_ac)
-                    l_cd = HALF * (fc + fd - s_cd)
-                    l_db = HALF * (fd + fb - s_db)
-                    if (code_lo > 0) or (code_hi > 0):
-                        if l_ac < stop:
-                            if at_lo:
-                                clear, bnd = end_bound(p, code_lo, v_lo, tc.s_lo, tc.d, tc.a, tc.x_lo, s_ac,
-                                                       piece_curvature(p, a, g), g)
-                                l_ac = wp.where(clear, inf_, wp.max(l_ac, bnd))
-                            else:
-                                l_ac = wp.max(l_ac, pair_bound(p, ta, tc, a, s_ac, code_lo, code_hi, g))
-                        if l_cd < stop:
-                            l_cd = wp.max(l_cd, pair_bound(p, tc, td, c, s_cd, code_lo, code_hi, g))
-                        if l_db < stop:
-                            if at_hi:
-                                clear, bnd = end_bound(p, code_hi, v_hi, td.s_hi, td.d, td.a, td.x_hi, s_db,
-                                                       piece_curvature(p, d, g), g)
-                                l_db = wp.where(clear, inf_, wp.max(l_db, bnd))
-                            else:
-                                l_db = wp.max(l_db, pair_bound(p, td, tb, d, s_db, code_lo, code_hi, g))
-                    alive = wp.min(wp.min(l_ac, l_cd), l_db) < stop
+                    low = wp.min(wp.min(lipschitz_bound(a, c, fa, fc, scale, slope),
+                                        lipschitz_bound(c, d, fc, fd, scale, slope)),
+                                 lipschitz_bound(d, b, fd, fb, scale, slope))
+                    alive = low < best + PRUNE_MARGIN
                 else:
                     best = wp.min(best, fx)
                     alive = False

@@ -175,62 +175,6 @@ def make(wp, real, ns):
     # ------------------------------------------------------------------ signed distances
 
     @wp.func
-    def sd_circ_terms(d: real, theta: real, g: Geometry):
-        """(sd_circ: the signed distance from (d, θ) (circular spline frame) to the circular spline's
-        material, code, a, δ, l_d): code ± (1 flank, 2 root arc, 3 tip land) of the least term (the
-        sign of its σ: term_bound.circ_sigma), 0 where a corner is less (term_bound.circ_feature); a
-        the reduced angle, δ and l_d = √(d² − r_b²) the flank's (the terms of kernels/warp/terms.py
-        from them)."""
-        p = g.pitch_g
-        a = wp.abs(theta - p * wp.rint(theta / p))
-        flank, delta = flank_distance(d, a, g.r_bg, g.beta_bg, g.l_ag, g.l_fg)
-        corner = wp.min(point_distance(d, a, g.r_ag, g.tau_ag), point_distance(d, a, g.r_fg, g.tau_fg))
-        root = arc_distance(d, a, g.r_fg, ZERO, g.tau_fg)
-        tip = arc_distance(d, a, g.r_ag, g.tau_ag, INF)
-        dist = wp.min(wp.min(wp.min(flank, corner), root), tip)
-        code = int(0)
-        if flank <= dist:
-            code = wp.where(delta > ZERO, 1, -1)
-        elif root <= dist:
-            code = wp.where(d > g.r_fg, 2, -2)
-        elif tip <= dist:
-            code = wp.where(d > g.r_ag, 3, -3)
-        inside = (d >= g.r_fg) or ((d >= g.r_ag) and (delta >= ZERO))
-        l_d = wp.sqrt(wp.max((d - g.r_bg) * (d + g.r_bg), ZERO))
-        return wp.where(inside, -dist, dist), code, a, delta, l_d
-
-    @wp.func
-    def sd_flex_terms(d: real, phi: real, g: Geometry):
-        """(sd_flex: the signed distance from (d, φ) (flexspline gear frame) to flexspline tooth 0 on its
-        rim, code, a, δ, l_d): code ± (1 flank, 2 tip land, 3 radial line, 4 root circle), 0 where a
-        corner is less (term_bound.flex_feature); a = |φ|, δ and l_d the flank's."""
-        a = wp.abs(phi)
-        flank, delta = flank_distance(d, a, g.r_br, g.beta_br, g.l_lo, g.l_ar)
-        corner = wp.min(wp.min(point_distance(d, a, g.r_ar, g.tau_ar), point_distance(d, a, g.r_lo, g.tau_lo)),
-                        point_distance(d, a, g.r_fr, g.tau_lo))
-        tip = arc_distance(d, a, g.r_ar, ZERO, g.tau_ar)
-        line = real(INF)
-        across = real(ZERO)
-        if g.r_br > g.r_fr:
-            along = d * wp.cos(a - g.beta_br)
-            across = d * wp.sin(a - g.beta_br)
-            line = wp.where((along >= g.r_fr) and (along <= g.r_br), wp.abs(across), INF)
-        root = arc_distance(d, a, g.r_fr, g.tau_lo, PI)
-        dist = wp.min(wp.min(wp.min(wp.min(flank, corner), tip), line), root)
-        code = int(0)
-        if flank <= dist:
-            code = wp.where(delta > ZERO, 1, -1)
-        elif tip <= dist:
-            code = wp.where(d > g.r_ar, 2, -2)
-        elif line <= dist:
-            code = wp.where(across > ZERO, 3, -3)
-        elif root <= dist:
-            code = wp.where(d > g.r_fr, 4, -4)
-        inside = (d < g.r_fr) or ((d <= g.r_ar) and wp.where(d > g.r_br, delta <= ZERO, a <= g.beta_br))
-        l_d = wp.sqrt(wp.max((d - g.r_br) * (d + g.r_br), ZERO))
-        return wp.where(inside, -dist, dist), code, a, delta, l_d
-
-    @wp.func
     def sd_circ(d: real, theta: real, g: Geometry):
         """Signed distance from (d, θ) (circular spline frame) to the circular spline's material."""
         p = g.pitch_g
