@@ -179,7 +179,6 @@ class PieceCertificate:
         self.flex = name.startswith("flex")       # points of the flexspline: sd_circ's terms
         self.scale, self.slope, self.lo, self.hi = scale, slope, lo, hi
         self.g = M.Geometry(*[cl._ex(x) for x in cl.g])
-        self.code_lo = self.code_hi = np.zeros(np.shape(lo), int)
         self.code_lo, self.v_lo = self._vertex(lo, f_lo)
         self.code_hi, self.v_hi = self._vertex(hi, f_hi)
 

@@ -113,3 +113,21 @@ def two_eccentric_gears(seed):
     err = T.CircularSplineErrors(0.003 * rng.standard_normal(2), 0.003 * rng.standard_normal(2),
                                  0.003 * rng.standard_normal((2, 42)))
     return T.engagement_rows(d, err), T.gear_options(d, R.Options(psi_samples=121))
+
+
+def overlapping_states(designs, count, seed, per_design):
+    """(Clearance, ψ (1, 1), candidate gap) at states where the bodies overlap: ``per_design`` ψ drawn
+    (seed ``seed``) over each design's cycle in turn, until ``count`` are found."""
+    from kernels import reference as R
+    rng = np.random.default_rng(seed)
+    out = []
+    for d in designs:
+        cl = R.Clearance(d)
+        for p in rng.uniform(-cl.period / 2, cl.period / 2, per_design):
+            psi = np.array([[p]])
+            _, _, gc = cl.sweep(psi)
+            if gc[0, 0] < 0.0:
+                out.append((cl, psi, gc))
+        if len(out) >= count:
+            break
+    return out[:count]

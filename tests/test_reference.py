@@ -27,7 +27,7 @@ from kernels import model as M
 from kernels import reference as R
 
 import polygon_reference as P
-from designs import random_designs, shared_motion_batch, to_design  # noqa: F401
+from designs import overlapping_states, random_designs, shared_motion_batch, to_design  # noqa: F401
 
 UM = 1000.0
 TOL = 0.01 / UM          # 0.01 µm
@@ -668,18 +668,7 @@ def test_batch_equals_one_by_one(model):
 
 def _overlapping_states(count, seed=11):
     """(Clearance of one design, ψ (1, 1), candidate gap) at states where the bodies overlap."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for des, d in DESIGNS:
-        cl = R.Clearance(d)
-        for p in rng.uniform(-cl.period / 2, cl.period / 2, 6):
-            psi = np.array([[p]])
-            _, _, gc = cl.sweep(psi)
-            if gc[0, 0] < 0.0:
-                out.append((cl, psi, gc))
-        if len(out) >= count:
-            break
-    return out[:count]
+    return overlapping_states((d for _, d in DESIGNS), count, seed, 6)
 
 
 def test_signed_distance_is_1_lipschitz_along_every_outline_piece():

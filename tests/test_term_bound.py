@@ -11,7 +11,7 @@ from kernels import model as M
 from kernels import reference as R
 from kernels import term_bound as T
 
-from designs import random_designs
+from designs import overlapping_states, random_designs
 
 GRID = [M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr, x_circ=xg, w0=w)
         for xr, xg, w in ((0.7739, 0.0783, 0.1933), (0.5, 0.2, 0.24), (1.0, 0.4, 0.22), (0.2, -0.1, 0.2),
@@ -20,19 +20,7 @@ GRID = [M.Design(z_flex=200, z_circ=202, module=0.2, x_flex=xr, x_circ=xg, w0=w)
 
 def _states(count, seed=5):
     """(Clearance, ψ (1, 1), candidate gap) where the bodies overlap: grid designs and random ones."""
-    rng = np.random.default_rng(seed)
-    out = []
-    designs = GRID + [d for _, d in random_designs(seed, 40)]
-    for d in designs:
-        cl = R.Clearance(d)
-        for p in rng.uniform(-cl.period / 2, cl.period / 2, 8):
-            psi = np.array([[p]])
-            _, _, gc = cl.sweep(psi)
-            if gc[0, 0] < 0.0:
-                out.append((cl, psi, gc))
-        if len(out) >= count:
-            break
-    return out[:count]
+    return overlapping_states(GRID + [d for _, d in random_designs(seed, 40)], count, seed, 8)
 
 
 def _geometry(cl):
